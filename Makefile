@@ -1,0 +1,31 @@
+# Every target creates .venv and installs the project into it when needed, so each works from a
+# fresh clone with only Python 3.11, pip and gcc on the machine.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: demo test bench lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/snakeform run scenarios/paper_two_rooms.yaml --followers 3 --out logs/demo.mcap
+	$(BIN)/snakeform report logs/demo.mcap --out logs/demo-report
+	@echo "Open logs/demo.mcap in Foxglove (File > Open local file), or see logs/demo-report/."
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run_all.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check snakeform tests benchmarks tools
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,87 @@
+"""Multi-region obstacle avoidance: the regions of Section III-B and Algorithm 1.
+
+The obstacle is the nearest lidar return in the follower's ``base_link`` (ERRATA 9): distance
+rho_o in m from the follower's centre (math.inf when there is none) and bearing alpha_o in rad.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+
+from snakeform.agents.barrier import obstacle_barrier_grad
+from snakeform.agents.params import FollowerParams
+from snakeform.types import Twist, wrap_angle
+
+_HALF_PI = 0.5 * math.pi
+
+
+class Region(enum.StrEnum):
+    """Where the nearest obstacle lies (Section III-B); values are the log's strings.
+
+    NONE: no obstacle within rho_o_sen. TF / TB: transition region, rho_o_safe < rho_o <=
+    rho_o_sen, in front (|alpha_o| <= pi/2) / behind. SF / SB: safe region, rho_o <=
+    rho_o_safe, in front / behind.
+    """
+
+    NONE = "none"
+    TF = "tf"
+    TB = "tb"
+    SF = "sf"
+    SB = "sb"
+
+
+def obstacle_region(rho_o: float, alpha_o: float, p: FollowerParams) -> Region:
+    """The region of the obstacle at (rho_o [m], alpha_o [rad], ``base_link``).
+
+    rho_o = math.inf (no return) or rho_o > rho_o_sen gives NONE; alpha_o is wrapped to
+    (-pi, pi] first, and |alpha_o| = pi/2 counts as front. A NaN rho_o or alpha_o is a bug
+    upstream and raises ValueError.
+    """
+    if rho_o > p.rho_o_sen:
+        return Region.NONE
+    if math.isnan(rho_o) or math.isnan(alpha_o):
+        raise ValueError(f"obstacle_region: NaN input (rho_o={rho_o}, alpha_o={alpha_o})")
+    front = abs(wrap_angle(alpha_o)) <= _HALF_PI
+    if rho_o > p.rho_o_safe:
+        return Region.TF if front else Region.TB
+    return Region.SF if front else Region.SB
+
+
+def avoidance_turn(alpha_o: float, p: FollowerParams) -> float:
+    """omega_F,a = k_alpha_o grad B_alpha_o(alpha_o), rad/s (positive: turn left).
+
+    Turns away from the obstacle: right for one on the left, left for one on the right or dead
+    ahead, 0 beyond |alpha_o| > alpha_od (ERRATA 8). |omega_F,a| <= k_alpha_o G_alpha_o.
+    """
+    return p.k_alpha_o * obstacle_barrier_grad(alpha_o, p.alpha_od, p.beta_alpha_o)
+
+
+def arbitrate(
+    nominal: Twist, rho_o: float, alpha_o: float, p: FollowerParams
+) -> tuple[Twist, Region]:
+    """Algorithm 1: combine a nominal command with obstacle avoidance by region.
+
+    nominal: the objective's command (leader tracking (9), path following (12) or a recovery
+    motion), ``base_link``, m/s and rad/s. Returns the command and the region:
+
+    * NONE, TB: the nominal command unchanged;
+    * TF: v nominal, omega = clip(omega_nominal + omega_F,a, -omega_max, omega_max) (ERRATA 7);
+    * SF: v = 0, omega = omega_F,a (stop and turn away). For alpha_od >= pi/2, which the
+      sanity check requires, omega_F,a is non-zero everywhere in SF (|alpha_o| <= pi/2 <=
+      alpha_od, and it is 2 beta_alpha_o/alpha_od > 0 dead ahead); with a smaller alpha_od
+      an obstacle at alpha_od < |alpha_o| <= pi/2 would leave the follower standing still;
+    * SB: v = v_avoid, omega = 0 (drive straight away from the obstacle behind).
+
+    The output is not saturated except in TF; the caller saturates every command.
+    """
+    region = obstacle_region(rho_o, alpha_o, p)
+    if region is Region.NONE or region is Region.TB:
+        return nominal, region
+    if region is Region.TF:
+        w = nominal.omega + avoidance_turn(alpha_o, p)
+        w = p.omega_max if w > p.omega_max else (-p.omega_max if w < -p.omega_max else w)
+        return Twist(nominal.v, w), region
+    if region is Region.SF:
+        return Twist(0.0, avoidance_turn(alpha_o, p)), region
+    return Twist(p.v_avoid, 0.0), region

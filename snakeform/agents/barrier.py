@@ -1,0 +1,72 @@
+"""Bounded barrier functions of the paper, (7), (8) and the obstacle-bearing barrier.
+
+Pure scalar functions: no state, no I/O. The argument x and its bounds share one unit (m for
+the distance rho, rad for the bearing alpha); a barrier value is dimensionless and its gradient
+is in 1/unit.
+"""
+
+from __future__ import annotations
+
+from snakeform.types import wrap_angle
+
+
+def barrier(x: float, x_d: float, x_min: float, x_max: float, beta: float) -> float:
+    """The asymmetric quadratic barrier of (7) (distance) and (8) (bearing).
+
+    B(x) = beta (x - x_d)^2 / (x_max - x_d)^2 for x_d < x <= x_max and
+    beta (x - x_d)^2 / (x_d - x_min)^2 for x_min <= x <= x_d: 0 at x_d, beta at both bounds.
+    Outside [x_min, x_max] the argument is clamped to the interval (ERRATA 5), so B <= beta.
+    Requires x_min < x_d < x_max (not checked here: see params.check_design).
+    """
+    if x > x_max:
+        x = x_max
+    elif x < x_min:
+        x = x_min
+    e = x - x_d
+    span = (x_max - x_d) if e > 0.0 else (x_d - x_min)
+    return beta * e * e / (span * span)
+
+
+def barrier_grad(x: float, x_d: float, x_min: float, x_max: float, beta: float) -> float:
+    """dB/dx of :func:`barrier`, in 1/unit of x, with the argument clamped to [x_min, x_max].
+
+    2 beta (x - x_d) / (x_max - x_d)^2 above x_d, 2 beta (x - x_d) / (x_d - x_min)^2 below;
+    its magnitude is at most max(2 beta/(x_max - x_d), 2 beta/(x_d - x_min)) (ERRATA 2, 5).
+    """
+    if x > x_max:
+        x = x_max
+    elif x < x_min:
+        x = x_min
+    e = x - x_d
+    span = (x_max - x_d) if e > 0.0 else (x_d - x_min)
+    return 2.0 * beta * e / (span * span)
+
+
+def obstacle_barrier(alpha_o: float, alpha_od: float, beta: float) -> float:
+    """B_alpha_o of Section III-B; alpha_o is the obstacle bearing in ``base_link``, rad.
+
+    beta (alpha_o - alpha_od)^2 / alpha_od^2 for 0 < alpha_o <= alpha_od and
+    beta (alpha_o + alpha_od)^2 / alpha_od^2 for -alpha_od <= alpha_o <= 0; 0 for
+    |alpha_o| > alpha_od, where B reaches its minimum (ERRATA 8). alpha_o is wrapped first.
+    """
+    a = wrap_angle(alpha_o)
+    if a > alpha_od or a < -alpha_od:
+        return 0.0
+    e = (a - alpha_od) if a > 0.0 else (a + alpha_od)
+    return beta * e * e / (alpha_od * alpha_od)
+
+
+def obstacle_barrier_grad(alpha_o: float, alpha_od: float, beta: float) -> float:
+    """dB_alpha_o/dalpha_o, 1/rad; alpha_o (rad, ``base_link``) is wrapped first.
+
+    2 beta (alpha_o - alpha_od) / alpha_od^2 < 0 for an obstacle on the left (0 < alpha_o <=
+    alpha_od: turn right), 2 beta (alpha_o + alpha_od) / alpha_od^2 >= 0 on the right or dead
+    ahead (-alpha_od <= alpha_o <= 0: turn left; at alpha_o = 0 this second branch applies, so
+    an obstacle straight ahead makes the follower turn left), and 0 for |alpha_o| > alpha_od
+    (ERRATA 8). Its magnitude is at most G_alpha_o = 2 beta / alpha_od.
+    """
+    a = wrap_angle(alpha_o)
+    if a > alpha_od or a < -alpha_od:
+        return 0.0
+    e = (a - alpha_od) if a > 0.0 else (a + alpha_od)
+    return 2.0 * beta * e / (alpha_od * alpha_od)

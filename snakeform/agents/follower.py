@@ -1,0 +1,479 @@
+"""The follower's controller: a pure step function over a small state machine.
+
+``follower_step(measurement, memory, params, config, dt)`` returns the raw command (before
+saturation), the new memory and the values worth logging. Nothing here keeps state between
+calls; the caller carries the frozen memory.
+
+States and transitions (each tick, in this order):
+
+1. Camera. ``detection is None`` means no new camera frame this tick: everything is held and it
+   is neither a hit nor a miss. A visible detection is a hit while TRACKING; in any other state
+   it is a hit only when its (rho, alpha) satisfies (4), and then the follower returns to
+   TRACKING (event leader_reacquired, with the time lost). Any other frame is a miss.
+2. Loss. While TRACKING, loss_debounce consecutive missed frames declare the loss (ERRATA 16):
+   TRACKING -> LOST (event leader_lost). The follower's odometry pose at that tick becomes the
+   loss frame {T}; the goal is the last detection, kept with the odometry pose at which it was
+   seen and moved exactly into {T} (see :func:`loss_goal`); the path is the straight segment
+   from the {T} origin (the follower) to the goal point (ERRATA 13). Before the first detection
+   there is nothing to go to: misses are counted but no loss is declared and the follower holds
+   still.
+3. The tick after the loss: LOST -> PATH_FOLLOWING (event path_following_start), or, for a
+   policy that skips path following (``stop``), LOST -> RECOVERY (event recovery_start).
+4. PATH_FOLLOWING -> RECOVERY (events path_following_end, recovery_start) when the follower is
+   within goal_tolerance of the goal or has passed it along the path (projection >= length).
+5. RECOVERY -> GAVE_UP (events recovery_end, gave_up) when the policy says it is done.
+
+Commands by state: TRACKING uses law (9) on the latest hit (held across ticks without a frame
+and across misses below the debounce; zero before the first hit); LOST and PATH_FOLLOWING use
+(12) towards the virtual target, whose arc length l is integrated with l_dot dt and clamped to
+[0, length] (LOST already drives, from l = 0, so that losing the leader never stalls the robot
+for a tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still. The
+follower's pose in {T} comes from odometry only. Every nominal command, whatever the state,
+then goes through Algorithm 1 with the measured nearest obstacle, so avoidance keeps priority
+even when the follower is holding still.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from snakeform.agents.avoidance import Region, arbitrate
+from snakeform.agents.barrier import barrier, barrier_grad
+from snakeform.agents.params import FollowerParams, within_constraints
+from snakeform.agents.path_following import StraightPath, path_following_terms
+from snakeform.agents.recovery import get_policy, path_end_reached, policy_names
+from snakeform.agents.tracking import tracking_command
+from snakeform.types import Measurement, Pose2D, Twist, wrap_angle
+
+_STOP = Twist(0.0, 0.0)
+
+
+class FollowerState(enum.StrEnum):
+    """The follower's mode; values are the log's strings."""
+
+    TRACKING = "tracking"
+    LOST = "lost"
+    PATH_FOLLOWING = "path_following"
+    RECOVERY = "recovery"
+    GAVE_UP = "gave_up"
+
+
+class EventKind(enum.StrEnum):
+    """What a :class:`FollowerEvent` reports; values are the log's strings."""
+
+    LEADER_LOST = "leader_lost"
+    LEADER_REACQUIRED = "leader_reacquired"
+    PATH_FOLLOWING_START = "path_following_start"
+    PATH_FOLLOWING_END = "path_following_end"
+    RECOVERY_START = "recovery_start"
+    RECOVERY_END = "recovery_end"
+    GAVE_UP = "gave_up"
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerConfig:
+    """Knobs of the follower that are not in the paper, with their units.
+
+    loss_debounce: consecutive missed camera frames that declare a loss (ERRATA 16; 1 is the
+        paper's behaviour). Frames, not ticks: a tick without a frame does not count.
+    recovery: the registered name of the recovery policy (see snakeform.agents.recovery).
+    goal_tolerance: m; the leader-loss path (and the extrapolation segment) ends within this
+        distance of its end point.
+    align_tolerance: rad; a recovery turn has reached its heading within this error.
+    sweep_amplitude: rad, in (0, pi/2]; the sweep turns the body to the leader's last heading
+        +/- this. The default, the camera's half field of view (35 deg), makes the camera cover
+        +/- one full field of view (70 deg) about the leader's last heading.
+    sweep_rate: rad/s; the largest yaw rate of a recovery turn.
+    sweep_cycles: how many left-right sweeps (>= 0; 0 only aligns).
+    extrapolate_distance: m; how far the ``extrapolate`` policy drives along the leader's last
+        heading from the goal.
+    turn_gain: 1/s; recovery turns command omega = clip(turn_gain * error, +/- sweep_rate).
+    recovery_timeout_s: s; a moving policy gives up after this long in recovery (math.inf:
+        never), so an obstacle that blocks a turn cannot hold it forever.
+    """
+
+    loss_debounce: int = 1
+    recovery: str = "align_and_sweep"
+    goal_tolerance: float = 0.1
+    align_tolerance: float = math.radians(3.0)
+    sweep_amplitude: float = math.radians(35.0)
+    sweep_rate: float = 0.5
+    sweep_cycles: int = 1
+    extrapolate_distance: float = 1.5
+    turn_gain: float = 2.0
+    recovery_timeout_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        def bad(field: str, reason: str) -> ValueError:
+            return ValueError(f"FollowerConfig.{field}: {reason}, got {getattr(self, field)!r}")
+
+        def is_int(x: Any) -> bool:
+            return isinstance(x, int) and not isinstance(x, bool)
+
+        def is_real(x: Any) -> bool:
+            return isinstance(x, int | float) and not isinstance(x, bool) and not math.isnan(x)
+
+        if not is_int(self.loss_debounce) or self.loss_debounce < 1:
+            raise bad("loss_debounce", "must be an integer >= 1")
+        if not is_int(self.sweep_cycles) or self.sweep_cycles < 0:
+            raise bad("sweep_cycles", "must be an integer >= 0")
+        for name in ("goal_tolerance", "align_tolerance", "sweep_rate", "turn_gain"):
+            value = getattr(self, name)
+            if not is_real(value) or not (0.0 < value < math.inf):
+                raise bad(name, "must be a finite number > 0")
+        if not is_real(self.sweep_amplitude) or not 0.0 < self.sweep_amplitude <= 0.5 * math.pi:
+            raise bad("sweep_amplitude", "must be in (0, pi/2] rad")
+        if self.align_tolerance >= self.sweep_amplitude:
+            raise bad("align_tolerance", "must be smaller than sweep_amplitude")
+        if (
+            not is_real(self.extrapolate_distance)
+            or not 0.0 <= self.extrapolate_distance < math.inf
+        ):
+            raise bad("extrapolate_distance", "must be a finite number >= 0")
+        if not is_real(self.recovery_timeout_s) or not self.recovery_timeout_s > 0.0:
+            raise bad("recovery_timeout_s", "must be > 0 (math.inf for never)")
+        if self.recovery not in policy_names():
+            raise bad("recovery", f"must be one of {', '.join(policy_names())}")
+
+
+@dataclass(frozen=True, slots=True)
+class DetectionHold:
+    """The latest usable camera frame: t_s (s), rho (m), alpha (rad), heading (rad, the leader's
+    heading relative to the follower's, or None if the camera gave none), and odom, the
+    follower's odometry pose (``robot_K/odom``) when it was seen."""
+
+    t_s: float
+    rho: float
+    alpha: float
+    heading: float | None
+    odom: Pose2D
+
+
+@dataclass(frozen=True, slots=True)
+class LossContext:
+    """Fixed at the loss instant: t_s (s); frame, the follower's odometry pose then, which
+    defines {T}; goal, the leader's last detected pose in {T}; path, the straight segment in
+    {T} from the origin to the goal point."""
+
+    t_s: float
+    frame: Pose2D
+    goal: Pose2D
+    path: StraightPath
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerMemory:
+    """What the follower carries between ticks (frozen; each step returns a new one).
+
+    state: the mode. hold: the latest usable frame (None before the first). missed_frames:
+    consecutive missed frames since the last usable one. loss: the loss context (None while
+    TRACKING). l: the virtual target's arc length on loss.path, m. recovery: the recovery
+    policy's own state (None outside RECOVERY).
+    """
+
+    state: FollowerState
+    hold: DetectionHold | None
+    missed_frames: int
+    loss: LossContext | None
+    l: float  # noqa: E741 (the paper's arc length)
+    recovery: Any
+
+    @classmethod
+    def initial(cls) -> FollowerMemory:
+        """The memory at t = 0: TRACKING, nothing seen yet."""
+        return cls(FollowerState.TRACKING, None, 0, None, 0.0, None)
+
+
+@dataclass(frozen=True, slots=True)
+class PathDebug:
+    """Path-following errors of one tick: vx, vy (m) and vtheta (rad) of the follower in the
+    target frame {V}; delta (rad); l (m) where the target was; l_dot (m/s)."""
+
+    vx: float
+    vy: float
+    vtheta: float
+    delta: float
+    l: float  # noqa: E741 (the paper's arc length)
+    l_dot: float
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerDebug:
+    """Values of one tick for the log.
+
+    state: the state at the end of the tick. region: Algorithm 1's region. rho_o (m), alpha_o
+    (rad): the obstacle used. rho (m), alpha (rad): the leader measurement fed to (9) (None
+    unless tracking with a detection), with b_rho, b_alpha (dimensionless) and grad_b_rho
+    (1/m), grad_b_alpha (1/rad) at it. nominal: the command before Algorithm 1 (m/s, rad/s).
+    path: path-following errors (None unless LOST or PATH_FOLLOWING). missed_frames: see
+    FollowerMemory. recovery_phase: the policy's phase (None outside RECOVERY).
+    """
+
+    state: FollowerState
+    region: Region
+    rho_o: float
+    alpha_o: float
+    rho: float | None
+    alpha: float | None
+    b_rho: float | None
+    b_alpha: float | None
+    grad_b_rho: float | None
+    grad_b_alpha: float | None
+    nominal: Twist
+    path: PathDebug | None
+    missed_frames: int
+    recovery_phase: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerEvent:
+    """A state transition: at t_s (s), kind, from_state -> to_state, with a human reason.
+    duration_s: for leader_reacquired and gave_up, the time since the loss, s; else None."""
+
+    t_s: float
+    kind: EventKind
+    from_state: FollowerState
+    to_state: FollowerState
+    reason: str
+    duration_s: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerOutput:
+    """One tick's result. command: raw Twist in ``base_link`` (m/s, rad/s), after Algorithm 1
+    but before saturation (the drive saturates and logs both). memory: the next memory.
+    debug: values for the log. events: transitions of this tick, in order."""
+
+    command: Twist
+    memory: FollowerMemory
+    debug: FollowerDebug
+    events: tuple[FollowerEvent, ...]
+
+
+def _in_frame(frame: Pose2D, pose: Pose2D) -> Pose2D:
+    """pose (same parent frame as frame) expressed in frame: frame.relative(pose)."""
+    c = math.cos(frame.theta)
+    s = math.sin(frame.theta)
+    dx = pose.x - frame.x
+    dy = pose.y - frame.y
+    return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap_angle(pose.theta - frame.theta))
+
+
+def loss_goal(hold: DetectionHold, frame: Pose2D) -> Pose2D:
+    """The leader's last detected pose in {T}, m and rad.
+
+    The last frame puts the leader at (rho cos alpha, rho sin alpha) with heading ``heading``
+    in the follower's body frame at the time of that frame; composed with the odometry pose of
+    that time, this is the leader in ``odom``, then expressed in {T}, whose origin is the
+    odometry pose ``frame`` at the loss:
+
+        goal_T = frame.relative(hold.odom.compose(Pose2D(rho cos alpha, rho sin alpha, heading)))
+
+    When the loss tick is the tick of the last frame this is ERRATA 13's
+    (rho cos alpha, rho sin alpha, heading); with later losses (debounce > 1, ticks without a
+    frame) it accounts exactly for the follower's own motion since. A frame without heading
+    uses alpha (the leader assumed to drive along the line of sight).
+    """
+    heading = hold.alpha if hold.heading is None else hold.heading
+    in_body = Pose2D(hold.rho * math.cos(hold.alpha), hold.rho * math.sin(hold.alpha), heading)
+    return _in_frame(frame, hold.odom.compose(in_body))
+
+
+def follower_step(
+    meas: Measurement,
+    memory: FollowerMemory,
+    p: FollowerParams,
+    cfg: FollowerConfig,
+    dt: float,
+) -> FollowerOutput:
+    """Advance the follower by one control period (see the module docstring).
+
+    meas: this tick's measurement (t_s in s, detection in ``base_link``, obstacle in
+    ``base_link``, odom in ``robot_K/odom``). memory: the previous tick's (or
+    FollowerMemory.initial()). p: the paper's parameters; cfg: the other knobs. dt: the control
+    period, s (> 0), used to integrate the virtual target and the recovery timers.
+    """
+    if not dt > 0.0:
+        raise ValueError(f"follower_step: dt must be > 0 s, got {dt!r}")
+    t = meas.t_s
+    state = memory.state
+    hold = memory.hold
+    missed = memory.missed_frames
+    loss = memory.loss
+    l = memory.l  # noqa: E741
+    rec = memory.recovery
+    events: list[FollowerEvent] = []
+
+    det = meas.detection
+    if det is not None:
+        usable = (
+            det.visible
+            and det.rho is not None
+            and det.alpha is not None
+            and (state is FollowerState.TRACKING or within_constraints(det.rho, det.alpha, p))
+        )
+        if usable:
+            hold = DetectionHold(t, det.rho, det.alpha, det.heading, meas.odom)
+            missed = 0
+            if state is not FollowerState.TRACKING:
+                lost_for = t - loss.t_s
+                events.append(
+                    FollowerEvent(
+                        t,
+                        EventKind.LEADER_REACQUIRED,
+                        state,
+                        FollowerState.TRACKING,
+                        f"leader seen inside (4) at rho={det.rho:.3f} m, "
+                        f"alpha={det.alpha:.3f} rad after {lost_for:.3f} s",
+                        lost_for,
+                    )
+                )
+                state, loss, l, rec = FollowerState.TRACKING, None, 0.0, None  # noqa: E741
+        else:
+            missed += 1
+
+    policy = None
+    pose_t = None
+    if state is FollowerState.TRACKING:
+        if hold is not None and missed >= cfg.loss_debounce:
+            goal = loss_goal(hold, meas.odom)
+            path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
+            loss = LossContext(t, meas.odom, goal, path)
+            l, rec = 0.0, None  # noqa: E741
+            events.append(
+                FollowerEvent(
+                    t,
+                    EventKind.LEADER_LOST,
+                    state,
+                    FollowerState.LOST,
+                    f"{missed} consecutive missed frame(s); last seen at t={hold.t_s:.3f} s",
+                )
+            )
+            state = FollowerState.LOST
+            policy = get_policy(cfg.recovery)
+            pose_t = Pose2D(0.0, 0.0, 0.0)
+    else:
+        policy = get_policy(cfg.recovery)
+        pose_t = _in_frame(loss.frame, meas.odom)
+        if state is FollowerState.LOST:
+            if policy.skips_path_following:
+                events.append(
+                    FollowerEvent(
+                        t,
+                        EventKind.RECOVERY_START,
+                        state,
+                        FollowerState.RECOVERY,
+                        f"policy {cfg.recovery!r} skips path following",
+                    )
+                )
+                state = FollowerState.RECOVERY
+                rec = policy.initial_state(pose_t, loss.goal, p, cfg)
+            else:
+                events.append(
+                    FollowerEvent(
+                        t,
+                        EventKind.PATH_FOLLOWING_START,
+                        state,
+                        FollowerState.PATH_FOLLOWING,
+                        f"path of {loss.path.length:.3f} m to the last detection",
+                    )
+                )
+                state = FollowerState.PATH_FOLLOWING
+        if state is FollowerState.PATH_FOLLOWING and path_end_reached(
+            pose_t, loss.path, cfg.goal_tolerance
+        ):
+            gx = pose_t.x - loss.goal.x
+            gy = pose_t.y - loss.goal.y
+            events.append(
+                FollowerEvent(
+                    t,
+                    EventKind.PATH_FOLLOWING_END,
+                    state,
+                    FollowerState.RECOVERY,
+                    f"end of path, {math.hypot(gx, gy):.3f} m from the goal",
+                )
+            )
+            events.append(
+                FollowerEvent(
+                    t,
+                    EventKind.RECOVERY_START,
+                    state,
+                    FollowerState.RECOVERY,
+                    f"policy {cfg.recovery!r}",
+                )
+            )
+            state = FollowerState.RECOVERY
+            rec = policy.initial_state(pose_t, loss.goal, p, cfg)
+
+    rho = alpha = b_rho = b_alpha = g_rho = g_alpha = None
+    path_debug = None
+    phase = None
+    if state is FollowerState.TRACKING:
+        if hold is None:
+            nominal = _STOP
+        else:
+            rho, alpha = hold.rho, hold.alpha
+            nominal = tracking_command(rho, alpha, p)
+            b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+            b_alpha = barrier(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
+            g_rho = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+            g_alpha = barrier_grad(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
+    elif state is FollowerState.PATH_FOLLOWING or (
+        state is FollowerState.LOST and not policy.skips_path_following
+    ):
+        terms = path_following_terms(pose_t, loss.path.point_at(l), p)
+        nominal = terms.command
+        path_debug = PathDebug(terms.vx, terms.vy, terms.vtheta, terms.delta, l, terms.l_dot)
+        l = loss.path.clamp(l + terms.l_dot * dt)  # noqa: E741
+    elif state is FollowerState.RECOVERY:
+        nominal, rec, done = policy.step(pose_t, loss.goal, rec, p, cfg, dt)
+        phase = policy.phase(rec)
+        if done:
+            since = t - loss.t_s
+            events.append(
+                FollowerEvent(
+                    t,
+                    EventKind.RECOVERY_END,
+                    state,
+                    FollowerState.GAVE_UP,
+                    f"policy {cfg.recovery!r} exhausted",
+                )
+            )
+            events.append(
+                FollowerEvent(
+                    t,
+                    EventKind.GAVE_UP,
+                    state,
+                    FollowerState.GAVE_UP,
+                    f"leader not found {since:.3f} s after the loss; holding still",
+                    since,
+                )
+            )
+            state = FollowerState.GAVE_UP
+            nominal = _STOP
+    else:
+        nominal = _STOP
+
+    obstacle = meas.obstacle
+    command, region = arbitrate(nominal, obstacle.rho_o, obstacle.alpha_o, p)
+    new_memory = FollowerMemory(state, hold, missed, loss, l, rec)
+    debug = FollowerDebug(
+        state,
+        region,
+        obstacle.rho_o,
+        obstacle.alpha_o,
+        rho,
+        alpha,
+        b_rho,
+        b_alpha,
+        g_rho,
+        g_alpha,
+        nominal,
+        path_debug,
+        missed,
+        phase,
+    )
+    return FollowerOutput(command, new_memory, debug, tuple(events))

@@ -1,0 +1,166 @@
+"""The leader's own autonomy: pure-pursuit route following with its own lidar-based avoidance.
+
+The leader localises in ``world`` (it stands for the paper's leader, which ran SLAM); its route is
+a polyline of waypoints in ``world``. Commands are bounded by v_max = v_L_bar = 0.3 m/s and
+omega_max = omega_L_bar = 2 rad/s. Pure functions only: no PyBullet here.
+
+Avoidance uses the leader's own scan, summarised as the nearest return in the front sector and
+on each side (:class:`LeaderSight`): it slows down as an obstacle nears the front, steers away
+from the nearer side, and waits (v = 0) when the way ahead is blocked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from snakeform.types import Pose2D, Twist, wrap_angle
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderParams:
+    """Route following and avoidance settings (SI units).
+
+    v_max (m/s), omega_max (rad/s): the paper's v_L_bar, omega_L_bar. lookahead (m): pure-pursuit
+    look-ahead distance. turn_in_place (rad): heading error beyond which the leader turns on the
+    spot. waypoint_tolerance (m): distance at which the last waypoint counts as reached. loop:
+    drive the route again from its first waypoint when the end is reached. slow_distance (m):
+    a front return nearer than this scales the speed down; stop_distance (m): a front return
+    nearer than this makes the leader wait; steer_gain (rad/s per m): steering away from side
+    returns nearer than slow_distance. All distances are from the robot centre.
+    """
+
+    v_max: float = 0.3
+    omega_max: float = 2.0
+    lookahead: float = 0.8
+    turn_in_place: float = math.radians(60.0)
+    waypoint_tolerance: float = 0.25
+    loop: bool = False
+    slow_distance: float = 0.9
+    stop_distance: float = 0.5
+    steer_gain: float = 1.5
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderSight:
+    """Nearest lidar returns in the leader's ``base_link`` (m from the centre; inf when none).
+
+    front: within +/-30 degrees of x; left: 30..100 degrees; right: -100..-30 degrees.
+    """
+
+    front: float = math.inf
+    left: float = math.inf
+    right: float = math.inf
+
+
+CLEAR = LeaderSight()
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderMemory:
+    """Progress along the route: index of the segment being driven and whether it is done."""
+
+    segment: int = 0
+    done: bool = False
+    waiting: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class LeaderOutput:
+    command: Twist
+    memory: LeaderMemory
+    target: tuple[float, float]
+
+
+def _project(px: float, py: float, a: tuple[float, float], b: tuple[float, float]) -> float:
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    den = dx * dx + dy * dy
+    if den == 0.0:
+        return 1.0
+    return ((px - ax) * dx + (py - ay) * dy) / den
+
+
+def _lookahead_point(
+    route: tuple[tuple[float, float], ...], seg: int, pose: Pose2D, dist: float
+) -> tuple[float, float]:
+    """The point ``dist`` metres along the route ahead of the pose's projection on segment seg."""
+    a, b = route[seg], route[seg + 1]
+    t = min(max(_project(pose.x, pose.y, a, b), 0.0), 1.0)
+    x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+    remaining = dist
+    i = seg
+    while True:
+        nx, ny = route[i + 1]
+        d = math.hypot(nx - x, ny - y)
+        if d >= remaining or i + 2 >= len(route):
+            if d == 0.0:
+                return nx, ny
+            f = min(remaining / d, 1.0)
+            return x + f * (nx - x), y + f * (ny - y)
+        remaining -= d
+        x, y = nx, ny
+        i += 1
+
+
+def leader_step(
+    pose: Pose2D,
+    route: tuple[tuple[float, float], ...],
+    memory: LeaderMemory,
+    p: LeaderParams,
+    sight: LeaderSight = CLEAR,
+) -> LeaderOutput:
+    """One control tick of the leader: pose in ``world``, route of >= 2 waypoints in ``world``."""
+    if memory.done:
+        return LeaderOutput(Twist(0.0, 0.0), memory, route[-1])
+    seg = memory.segment
+    # Advance past segments whose end the robot has reached or passed.
+    while seg + 1 < len(route) - 1:
+        if (
+            _project(pose.x, pose.y, route[seg], route[seg + 1]) < 1.0
+            and math.hypot(route[seg + 1][0] - pose.x, route[seg + 1][1] - pose.y)
+            > p.waypoint_tolerance
+        ):
+            break
+        seg += 1
+    end = route[-1]
+    if (
+        math.hypot(end[0] - pose.x, end[1] - pose.y) < p.waypoint_tolerance
+        and seg >= len(route) - 2
+    ):
+        if p.loop:
+            return leader_step(pose, route, LeaderMemory(0, False, memory.waiting), p, sight)
+        return LeaderOutput(Twist(0.0, 0.0), LeaderMemory(seg, True, False), end)
+    tx, ty = _lookahead_point(route, seg, pose, p.lookahead)
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    dx, dy = tx - pose.x, ty - pose.y
+    lx, ly = c * dx + s * dy, -s * dx + c * dy
+    heading_err = math.atan2(ly, lx)
+    if abs(heading_err) > p.turn_in_place:
+        v = 0.0
+        omega = math.copysign(p.omega_max * 0.5, heading_err)
+    else:
+        l2 = max(lx * lx + ly * ly, 1e-6)
+        v = p.v_max * max(math.cos(heading_err), 0.0)
+        omega = 2.0 * v * ly / l2
+    waiting = False
+    if sight.front < p.slow_distance:
+        scale = (sight.front - p.stop_distance) / (p.slow_distance - p.stop_distance)
+        v *= min(max(scale, 0.0), 1.0)
+        waiting = v == 0.0
+    side = 0.0
+    if sight.left < p.slow_distance:
+        side -= p.steer_gain * (p.slow_distance - sight.left)
+    if sight.right < p.slow_distance:
+        side += p.steer_gain * (p.slow_distance - sight.right)
+    if not waiting:
+        omega += side
+    omega = min(max(omega, -p.omega_max), p.omega_max)
+    v = min(max(v, -p.v_max), p.v_max)
+    return LeaderOutput(Twist(v, omega), LeaderMemory(seg, False, waiting), (tx, ty))
+
+
+def route_heading(route: tuple[tuple[float, float], ...]) -> float:
+    """Heading (rad, ``world``) of the route's first segment."""
+    (ax, ay), (bx, by) = route[0], route[1]
+    return wrap_angle(math.atan2(by - ay, bx - ax))

@@ -1,0 +1,60 @@
+"""``snakeform run | probe | report | export | salvage | sweep``.
+
+Every subcommand lives in its own module and exposes ``add_arguments(parser)`` and
+``main(args) -> int``. Errors the user can fix (:class:`~snakeform.errors.SnakeformError`) print
+one line on stderr and exit with status 2; so do argparse's usage errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from snakeform import __version__
+from snakeform.errors import SnakeformError
+
+SUBCOMMANDS = {
+    "run": ("snakeform.commands.run", "run a scenario and write its MCAP log"),
+    "probe": ("snakeform.probe", "place a robot in a world and print what its sensors see"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse exits 2 as well; keep it to one line
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="snakeform",
+        description="Decentralized leader-follower formations of Pioneer 3-AT robots in PyBullet.",
+    )
+    parser.add_argument("--version", action="version", version=f"snakeform {__version__}")
+    subs = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subs.required = True
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        mod = importlib.import_module(module)
+        sp = subs.add_parser(name, help=help_text, description=help_text)
+        mod.add_arguments(sp)
+        sp.set_defaults(_main=mod.main)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._main(args) or 0)
+    except SnakeformError as e:
+        print(f"snakeform {args.command}: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print(f"snakeform {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

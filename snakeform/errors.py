@@ -1,0 +1,29 @@
+"""User-facing errors: bad input is reported in one line and exits with status 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class SnakeformError(Exception):
+    """An error the user can fix: bad arguments, files or parameters.
+
+    The CLI prints ``str(error)`` on one line and exits with status 2, without a traceback.
+    """
+
+    exit_code = 2
+
+
+class InputError(SnakeformError):
+    """A bad value in an input file or argument.
+
+    source: the file (or ``"--flag"`` for a CLI argument); field: the dotted path of the
+    offending field inside it ('' when the whole file is at fault); reason: what is wrong.
+    """
+
+    def __init__(self, source: str | Path, field: str, reason: str):
+        self.source = str(source)
+        self.field = field
+        self.reason = reason
+        where = f"{self.source}: {field}" if field else self.source
+        super().__init__(f"{where}: {reason}")

@@ -1,0 +1,160 @@
+"""The physics session: the one owner of the PyBullet client.
+
+Everything that touches PyBullet goes through a :class:`PhysicsSession`. It fixes the control
+period and the physics substep, both in seconds, and refuses a ratio that is not a whole number.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from snakeform.errors import InputError, SnakeformError
+
+_libc = ctypes.CDLL(None)
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence C-level writes to stdout (PyBullet prints its build time on import and some
+    loaders print warnings), so that machine-readable output such as ``--json`` stays clean."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        _libc.fflush(None)  # C stdio buffers must drain into /dev/null, not after restoring
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
+with _quiet_stdout():
+    import pybullet as _pb
+    from pybullet_utils.bullet_client import BulletClient
+
+URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+# The URDF ships inside the package too, so that an installed wheel finds it.
+if not URDF_DIR.is_dir():  # pragma: no cover - installed layout
+    URDF_DIR = Path(__file__).resolve().parent / "urdf"
+
+GRAVITY = 9.81  # m/s^2
+
+
+@dataclass(frozen=True, slots=True)
+class Timing:
+    """Control period and physics substeps. control_period_s = substeps * physics_dt_s."""
+
+    control_period_s: float
+    substeps: int
+
+    @property
+    def physics_dt_s(self) -> float:
+        return self.control_period_s / self.substeps
+
+    @staticmethod
+    def from_rates(control_period_s: float, physics_dt_s: float, source: str = "timing") -> Timing:
+        """Build a Timing from a control period and a physics step, both in seconds.
+
+        Raises InputError when the control period is not a whole number of physics steps.
+        """
+        if not control_period_s > 0:
+            raise InputError(source, "control_period_s", f"must be > 0, got {control_period_s}")
+        if not physics_dt_s > 0:
+            raise InputError(source, "physics_dt_s", f"must be > 0, got {physics_dt_s}")
+        ratio = control_period_s / physics_dt_s
+        n = round(ratio)
+        if n < 1 or not math.isclose(ratio, n, rel_tol=0, abs_tol=1e-9):
+            raise InputError(
+                source,
+                "physics_dt_s",
+                f"control period {control_period_s} s is {ratio:.6g} physics steps of "
+                f"{physics_dt_s} s; it must be a whole number",
+            )
+        return Timing(control_period_s, n)
+
+
+DEFAULT_TIMING = Timing(0.03, 8)
+
+
+class PhysicsSession:
+    """Owns one PyBullet client (DIRECT by default, GUI on request).
+
+    ``bullet`` is the client; other modules call PyBullet only through it. Time is counted in
+    whole control ticks so that it never drifts: ``time_s = tick * control_period_s``.
+    """
+
+    def __init__(self, timing: Timing = DEFAULT_TIMING, gui: bool = False):
+        self.timing = timing
+        self.gui = gui
+        if gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise SnakeformError(
+                "--gui: no display found (DISPLAY is not set); run without --gui, "
+                "or under a desktop session or xvfb-run"
+            )
+        mode = _pb.GUI if gui else _pb.DIRECT
+        with _quiet_stdout():
+            self.bullet = BulletClient(connection_mode=mode)
+        if gui and not self.bullet.isConnected():  # pragma: no cover - needs a display
+            raise SnakeformError("--gui: PyBullet could not open its window on this display")
+        self.pb = _pb  # module constants (GEOM_BOX, VELOCITY_CONTROL, ...)
+        self.tick = 0
+        self.bullet.setGravity(0, 0, -GRAVITY)
+        self.bullet.setPhysicsEngineParameter(
+            fixedTimeStep=timing.physics_dt_s, numSubSteps=1, deterministicOverlappingPairs=1
+        )
+        if gui:  # pragma: no cover - needs a display
+            self.bullet.configureDebugVisualizer(_pb.COV_ENABLE_GUI, 0)
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time in seconds since the session started."""
+        return self.tick * self.timing.control_period_s
+
+    @property
+    def time_ns(self) -> int:
+        """Simulated time in integer nanoseconds (exact: the period is a whole number of ns)."""
+        return self.tick * round(self.timing.control_period_s * 1e9)
+
+    def step(self) -> None:
+        """Advance one control period: ``substeps`` physics steps with the last commands held."""
+        step = self.bullet.stepSimulation
+        for _ in range(self.timing.substeps):
+            step()
+        self.tick += 1
+
+    def advance_kinematic(self) -> None:
+        """Advance one control period without integrating dynamics: bodies were teleported, so
+        only contacts are refreshed."""
+        self.bullet.performCollisionDetection()
+        self.tick += 1
+
+    def load_urdf(self, path: str | Path, position, orientation, flags: int = 0) -> int:
+        with _quiet_stdout():
+            return self.bullet.loadURDF(
+                str(path), basePosition=position, baseOrientation=orientation, flags=flags
+            )
+
+    def close(self) -> None:
+        if self.bullet is not None:
+            with contextlib.suppress(Exception):
+                self.bullet.disconnect()
+            self.bullet = None
+
+    def __enter__(self) -> PhysicsSession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,507 @@
+"""The follower's stereo camera as a visibility model of the robot ahead.
+
+No images are rendered: each frame decides whether the predecessor is detected, and if so what
+the detector reports, from the true states and a few line-of-sight rays.
+
+Defaults follow the paper's follower camera, a Stereolabs ZED at 720p: baseline 120 mm, focal
+length about 700 px, 30 frames/s, depth used from 0.5 m, with the paper's limits on distance
+(d_max = rho_max = 3 m) and bearing (+/-35 degrees, inside the ZED's 90 degree horizontal field
+of view). Stereo depth error grows with the square of the depth:
+sigma_Z = Z^2 * sigma_disparity / (focal_px * baseline), with a sub-pixel matching error
+sigma_disparity = 0.1 px (2.7 mm at 1.5 m, 10.7 mm at 3 m).
+
+Frames and reference points. The camera frame is parallel to ``base_link`` at the mount offset
+``RobotGeometry.camera``. The camera measures range and bearing from itself to the target's
+centre; noise is added there; the result is carried back to the follower's reference point, so
+that the reported ``rho`` and ``alpha`` are the paper's (2) between the robots' reference points
+(base_link origins) in the follower's ``base_link``. ``heading`` is theta_L - theta_F, wrapped.
+
+Scheduling. The camera has its own clock: frame instants k / rate_hz, k = 0, 1, ... A call of
+:meth:`Camera.observe` at time t returns a frame when the clock has reached a new instant since
+the last frame (the first call always does) and None otherwise; with 30 Hz frames and a 0.03 s
+control tick that is 30 frames in every 34 ticks, on a fixed, deterministic pattern. The frame
+is taken at the tick's instant (the states passed in).
+
+Order of the checks in one frame, and the reason reported for the first that fails:
+
+1. ``out_of_range``: the true range from the camera to the target's centre outside
+   [d_min, d_max];
+2. ``out_of_fov``: the bearing from the camera outside [-half_fov, half_fov];
+3. ``occluded``: rays from the camera to ``los_samples`` points of the target's body (its centre
+   at deck height, then the corners of its chassis, then of its upper body); a ray counts as
+   clear when the first body it meets is the target, or when nothing lies between the camera
+   and the point. Fewer than ``los_min_fraction`` clear: occluded. Any other body, another
+   robot or the follower's own sensor housing included, occludes. The rays start
+   :data:`LOS_START` from the camera;
+4. ``dropout``: a Gilbert-Elliott two-state Markov chain in its bad state;
+5. ``blur``: a miss with probability
+   p_blur = min(blur_max, blur_omega_gain |omega_F| + blur_relative_gain |d alpha / dt|),
+   where d alpha / dt comes from the true states through the paper's (3);
+6. light: the light-zone factor f in [0, 1] at the follower's position passes a frame with
+   probability f; a lighting miss is reported as ``dropout``.
+
+So the probability of a miss from dropout, blur and light together is 1 - f (1 - p), where
+p = 1 - (1 - p_bad)(1 - p_blur) is the miss probability from dropout and blur. The Markov chain
+advances once per camera frame whatever the geometry (so its statistics are stationary), and
+every frame draws the same random numbers whatever its outcome, so a camera's random stream
+never depends on the geometry.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Annotated, Any, ClassVar
+
+import annotated_types as at
+import numpy as np
+
+from snakeform.physics import PhysicsSession
+from snakeform.robots.lidar import MAX_RAYS_PER_BATCH, check_limits, clock_index
+from snakeform.types import Detection, DetectionReason, RobotState, wrap_angle
+
+LOS_START = 0.02  # m from the camera where line-of-sight rays start, clear of its own housing
+# Sample points on the target, in its base_link as fractions of its footprint (length, width)
+# and of its height above the floor: the centre at deck height, the chassis corners, the upper
+# corners. The first los_samples are used.
+LOS_FRACTIONS: tuple[tuple[float, float, float], ...] = (
+    (0.0, 0.0, 0.75),
+    (0.4, 0.25, 0.45),
+    (0.4, -0.25, 0.45),
+    (-0.4, 0.25, 0.45),
+    (-0.4, -0.25, 0.45),
+    (0.3, 0.25, 0.8),
+    (0.3, -0.25, 0.8),
+    (-0.3, 0.25, 0.8),
+    (-0.3, -0.25, 0.8),
+)
+MAX_LOS_SAMPLES = len(LOS_FRACTIONS)
+
+
+@dataclass(frozen=True, slots=True)
+class CameraConfig:
+    """The stereo camera's visibility model (defaults: a ZED with the paper's limits).
+
+    d_min, d_max (m): detection range from the camera. half_fov (rad; YAML ``half_fov_deg``):
+    bearing limit. rate_hz: frame rate. los_samples: line-of-sight sample points (1..9);
+    los_min_fraction: the least clear fraction. dropout_rate: the Gilbert-Elliott chain's
+    stationary probability of the bad state; burst_length (frames, >= 1): its mean bad-state
+    duration (independent losses: burst_length = 1 / (1 - dropout_rate)). blur_omega_gain
+    (per rad/s of the follower's |omega|), blur_relative_gain (per rad/s of the target bearing's
+    |d alpha/dt|), blur_max: the blur miss probability. baseline (m), focal_px (px),
+    sigma_disparity (px): the stereo depth noise. bearing_sigma, heading_sigma (rad; YAML
+    ``*_deg``): bearing and relative heading noise. noise: False turns measurement noise off
+    (dropout, blur and light still apply).
+    """
+
+    d_min: Annotated[float, at.Gt(0)] = 0.5
+    d_max: Annotated[float, at.Gt(0)] = 3.0
+    half_fov: Annotated[float, at.Gt(0), at.Le(math.pi)] = math.radians(35.0)
+    rate_hz: Annotated[float, at.Gt(0)] = 30.0
+    los_samples: Annotated[int, at.Interval(ge=1, le=MAX_LOS_SAMPLES)] = 5
+    los_min_fraction: Annotated[float, at.Interval(ge=0, le=1)] = 0.4
+    dropout_rate: Annotated[float, at.Interval(ge=0, le=1)] = 0.0
+    burst_length: Annotated[float, at.Ge(1)] = 5.0
+    blur_omega_gain: Annotated[float, at.Ge(0)] = 0.0
+    blur_relative_gain: Annotated[float, at.Ge(0)] = 0.0
+    blur_max: Annotated[float, at.Interval(ge=0, le=1)] = 0.5
+    baseline: Annotated[float, at.Gt(0)] = 0.12
+    focal_px: Annotated[float, at.Gt(0)] = 700.0
+    sigma_disparity: Annotated[float, at.Ge(0)] = 0.1
+    bearing_sigma: Annotated[float, at.Ge(0)] = math.radians(0.3)
+    heading_sigma: Annotated[float, at.Ge(0)] = math.radians(3.0)
+    noise: bool = True
+
+    ANGLE_FIELDS: ClassVar[frozenset[str]] = frozenset(
+        {"half_fov", "bearing_sigma", "heading_sigma"}
+    )
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError (naming the field) for out-of-range or inconsistent values."""
+        check_limits(self)
+        if not self.d_min < self.d_max:
+            raise ValueError(f"d_min: must be < d_max ({self.d_max:g} m), got {self.d_min:g}")
+        GilbertElliott.check(self.dropout_rate, self.burst_length)
+
+    def depth_sigma(self, depth: float) -> float:
+        """Stereo depth noise sigma (m) at ``depth`` (m): depth^2 sigma_d / (focal baseline)."""
+        return depth * depth * self.sigma_disparity / (self.focal_px * self.baseline)
+
+
+class GilbertElliott:
+    """A two-state (good/bad) Markov chain of frame losses.
+
+    loss_rate: the stationary probability of the bad state; burst_length (frames, >= 1): the
+    mean time spent in the bad state. Then p_bg = 1 / burst_length (bad -> good) and
+    p_gb = loss_rate p_bg / (1 - loss_rate) (good -> bad), which must not exceed 1, so
+    loss_rate <= burst_length / (burst_length + 1) unless loss_rate is exactly 1 (always bad).
+    """
+
+    __slots__ = ("loss_rate", "burst_length", "p_gb", "p_bg", "bad")
+
+    @staticmethod
+    def check(loss_rate: float, burst_length: float) -> None:
+        """Raise ValueError when (loss_rate, burst_length) cannot be met."""
+        if not 0.0 <= loss_rate <= 1.0:
+            raise ValueError(f"dropout_rate: must be in [0, 1], got {loss_rate:g}")
+        if not burst_length >= 1.0:
+            raise ValueError(f"burst_length: must be >= 1 frame, got {burst_length:g}")
+        limit = burst_length / (burst_length + 1.0)
+        if loss_rate != 1.0 and loss_rate > limit + 1e-12:
+            raise ValueError(
+                f"dropout_rate: with burst_length {burst_length:g} frames it must be <= "
+                f"{limit:.4g} (or exactly 1), got {loss_rate:g}"
+            )
+
+    def __init__(self, loss_rate: float, burst_length: float, bad: bool = False):
+        self.check(loss_rate, burst_length)
+        self.loss_rate = loss_rate
+        self.burst_length = burst_length
+        if loss_rate == 1.0:
+            self.p_bg, self.p_gb = 0.0, 1.0
+        else:
+            self.p_bg = 1.0 / burst_length
+            self.p_gb = min(1.0, loss_rate * self.p_bg / (1.0 - loss_rate))
+        self.bad = bool(bad)
+
+    def step_u(self, u: float) -> bool:
+        """Advance one frame with a uniform draw u in [0, 1); return the new state (True: bad)."""
+        self.bad = u >= self.p_bg if self.bad else u < self.p_gb
+        return self.bad
+
+    def step(self, rng: np.random.Generator) -> bool:
+        """Advance one frame; return the new state (True: bad)."""
+        return self.step_u(rng.random())
+
+    @property
+    def eigenvalue(self) -> float:
+        """The chain's second eigenvalue 1 - p_gb - p_bg (its frame-to-frame correlation)."""
+        return 1.0 - self.p_gb - self.p_bg
+
+
+@functools.lru_cache(maxsize=64)
+def los_points_local(
+    length: float, width: float, height: float, k: int
+) -> tuple[tuple[float, float, float], ...]:
+    """The first k line-of-sight sample points of a robot: (x, y) in its base_link (m) and z
+    above the floor (m), for a footprint length x width and a height (m)."""
+    return tuple((fx * length, fy * width, fz * height) for fx, fy, fz in LOS_FRACTIONS[:k])
+
+
+def _target_points(geometry: Any, k: int) -> tuple[tuple[float, float, float], ...]:
+    fp = geometry.footprint
+    return los_points_local(float(fp[0]), float(fp[1]), float(geometry.height), k)
+
+
+@dataclass(slots=True)
+class _Frame:
+    """One camera frame in progress (between the ray set-up and the ray results)."""
+
+    true_rho: float
+    true_alpha: float
+    true_heading: float
+    reason: DetectionReason | None
+    r_cam: float
+    b_cam: float
+    blur_p: float
+    u_blur: float
+    u_light: float
+    factor: float
+    bad: bool
+    z: np.ndarray
+    target_body: int
+    rays: tuple[list, list] | None = None
+
+
+class Camera:
+    """One follower's camera. mount: the camera frame's origin in base_link (x, y m; z above
+    the floor, m), e.g. ``RobotGeometry.camera``. rng: this camera's generator.
+
+    The chain starts in a state drawn from its stationary distribution.
+    """
+
+    def __init__(
+        self,
+        session: PhysicsSession,
+        cfg: CameraConfig,
+        mount: tuple[float, float, float],
+        rng: np.random.Generator,
+    ):
+        self.session = session
+        self.cfg = cfg
+        self.mount = (float(mount[0]), float(mount[1]), float(mount[2]))
+        self.rng = rng
+        self.chain = GilbertElliott(
+            cfg.dropout_rate, cfg.burst_length, bad=bool(rng.random() < cfg.dropout_rate)
+        )
+        self._last_index: int | None = None
+
+    # -- scheduling -------------------------------------------------------------------------
+
+    def due(self, t_s: float) -> bool:
+        """Would :meth:`observe` at time t_s (s) produce a frame?"""
+        return self._last_index is None or clock_index(t_s, self.cfg.rate_hz) > self._last_index
+
+    def _advance_clock(self, t_s: float) -> int:
+        """Frames elapsed since the last one (1 for the first), or 0 when none is due."""
+        k = clock_index(t_s, self.cfg.rate_hz)
+        if self._last_index is None:
+            self._last_index = k
+            return 1
+        n = k - self._last_index
+        if n <= 0:
+            return 0
+        self._last_index = k
+        return n
+
+    # -- one frame --------------------------------------------------------------------------
+
+    def _prepare(
+        self,
+        follower: RobotState,
+        target: RobotState,
+        target_body_id: int,
+        target_geometry: Any,
+        detection_factor: float,
+        chain_steps: int,
+        chain_bad: bool | None,
+    ) -> _Frame:
+        cfg = self.cfg
+        if not 0.0 <= detection_factor <= 1.0:
+            raise ValueError(f"detection_factor: must be in [0, 1], got {detection_factor}")
+        # One draw per chain step, then blur and light; then the three noise normals.
+        u = self.rng.random(chain_steps + 2)
+        if chain_bad is None:
+            step = self.chain.step_u
+            for i in range(chain_steps):
+                step(u[i])
+            bad = self.chain.bad
+        else:
+            bad = bool(chain_bad)
+        u_blur, u_light = u[-2], u[-1]
+        z = self.rng.standard_normal(3)
+
+        pf, pl = follower.pose, target.pose
+        c, s = math.cos(pf.theta), math.sin(pf.theta)
+        ex, ey = pl.x - pf.x, pl.y - pf.y
+        xt, yt = c * ex + s * ey, -s * ex + c * ey
+        true_rho, true_alpha = math.hypot(xt, yt), math.atan2(yt, xt)
+        true_heading = wrap_angle(pl.theta - pf.theta)
+        mx, my, mz = self.mount
+        xc, yc = xt - mx, yt - my  # the target's centre in the camera frame
+        r_cam, b_cam = math.hypot(xc, yc), math.atan2(yc, xc)
+
+        rho = max(true_rho, 1e-9)
+        alpha_dot = (  # the paper's (3)
+            -follower.twist.omega
+            + follower.twist.v / rho * math.sin(true_alpha)
+            + target.twist.v / rho * math.sin(true_heading - true_alpha)
+        )
+        blur_p = min(
+            cfg.blur_max,
+            cfg.blur_omega_gain * abs(follower.twist.omega)
+            + cfg.blur_relative_gain * abs(alpha_dot),
+        )
+        frame = _Frame(
+            true_rho,
+            true_alpha,
+            true_heading,
+            None,
+            r_cam,
+            b_cam,
+            blur_p,
+            float(u_blur),
+            float(u_light),
+            detection_factor,
+            bad,
+            z,
+            int(target_body_id),
+        )
+        if not cfg.d_min <= r_cam <= cfg.d_max:
+            frame.reason = DetectionReason.OUT_OF_RANGE
+        elif abs(b_cam) > cfg.half_fov:
+            frame.reason = DetectionReason.OUT_OF_FOV
+        else:
+            cl, sl = math.cos(pl.theta), math.sin(pl.theta)
+            cx, cy = pf.x + c * mx - s * my, pf.y + s * mx + c * my
+            ray_from, ray_to = [], []
+            for px, py, pz in _target_points(target_geometry, cfg.los_samples):
+                tx, ty = pl.x + cl * px - sl * py, pl.y + sl * px + cl * py
+                dx, dy, dz = tx - cx, ty - cy, pz - mz
+                k = LOS_START / math.sqrt(dx * dx + dy * dy + dz * dz)
+                ray_from.append((cx + k * dx, cy + k * dy, mz + k * dz))
+                ray_to.append((tx, ty, pz))
+            frame.rays = (ray_from, ray_to)
+        return frame
+
+    def _finish(self, frame: _Frame, hit_ids: Sequence[int] | None) -> Detection:
+        cfg = self.cfg
+        reason = frame.reason
+        if reason is None and hit_ids is not None:
+            tb = frame.target_body
+            clear = sum(1 for i in hit_ids if i == tb or i < 0)
+            if clear < cfg.los_min_fraction * len(hit_ids) - 1e-12:
+                reason = DetectionReason.OCCLUDED
+        if reason is None:
+            if frame.bad:
+                reason = DetectionReason.DROPOUT
+            elif frame.u_blur < frame.blur_p:
+                reason = DetectionReason.BLUR
+            elif frame.u_light >= frame.factor:
+                reason = DetectionReason.DROPOUT
+            else:
+                reason = DetectionReason.OK
+        if reason is not DetectionReason.OK:
+            return Detection(
+                False,
+                reason,
+                None,
+                None,
+                None,
+                frame.true_rho,
+                frame.true_alpha,
+                frame.true_heading,
+            )
+        r, b, heading = frame.r_cam, frame.b_cam, frame.true_heading
+        if cfg.noise:
+            z = frame.z
+            r = r + cfg.depth_sigma(r) * float(z[0])
+            b = b + cfg.bearing_sigma * float(z[1])
+            heading = wrap_angle(heading + cfg.heading_sigma * float(z[2]))
+        x = self.mount[0] + r * math.cos(b)
+        y = self.mount[1] + r * math.sin(b)
+        return Detection(
+            True,
+            reason,
+            math.hypot(x, y),
+            math.atan2(y, x),
+            heading,
+            frame.true_rho,
+            frame.true_alpha,
+            frame.true_heading,
+        )
+
+    def frame(
+        self,
+        follower: RobotState,
+        target: RobotState,
+        target_body_id: int,
+        target_geometry: Any,
+        detection_factor: float = 1.0,
+        chain_bad: bool | None = None,
+    ) -> Detection:
+        """One frame now, ignoring the clock. chain_bad None: the chain advances one frame;
+        True/False: that state is used and the chain is left as it is (the probe's single
+        frame uses False)."""
+        return observe_many(
+            [self],
+            None,
+            [follower],
+            [target],
+            [target_body_id],
+            [target_geometry],
+            [detection_factor],
+            chain_bad=chain_bad,
+        )[0]
+
+    def observe(
+        self,
+        t_s: float,
+        follower: RobotState,
+        target: RobotState,
+        target_body_id: int,
+        target_geometry: Any,
+        detection_factor: float = 1.0,
+    ) -> Detection | None:
+        """The frame at time t_s (s) if one is due, else None.
+
+        follower, target: true states in ``world``. target_body_id: the target's PyBullet body
+        (for the line-of-sight rays). target_geometry: its RobotGeometry (footprint, height).
+        detection_factor: the light-zone factor in [0, 1] at the follower's position.
+        """
+        return observe_many(
+            [self],
+            t_s,
+            [follower],
+            [target],
+            [target_body_id],
+            [target_geometry],
+            [detection_factor],
+        )[0]
+
+
+def observe_many(
+    cameras: Sequence[Camera],
+    t_s: float | None,
+    followers: Sequence[RobotState],
+    targets: Sequence[RobotState],
+    target_body_ids: Sequence[int],
+    target_geometries: Sequence[Any],
+    detection_factors: Sequence[float],
+    chain_bad: bool | None = None,
+) -> list[Detection | None]:
+    """:meth:`Camera.observe` for many cameras of one session at time t_s (s), with all their
+    line-of-sight rays in one rayTestBatch call. Same results as observing one by one.
+
+    t_s None: a frame for every camera now, ignoring the clocks (see :meth:`Camera.frame`).
+    """
+    n = len(cameras)
+    for name, seq in (
+        ("followers", followers),
+        ("targets", targets),
+        ("target_body_ids", target_body_ids),
+        ("target_geometries", target_geometries),
+        ("detection_factors", detection_factors),
+    ):
+        if len(seq) != n:
+            raise ValueError(f"{name}: expected {n} items, got {len(seq)}")
+    frames: list[_Frame | None] = []
+    for i, cam in enumerate(cameras):
+        steps = 1 if t_s is None else cam._advance_clock(t_s)
+        if steps == 0:
+            frames.append(None)
+            continue
+        frames.append(
+            cam._prepare(
+                followers[i],
+                targets[i],
+                target_body_ids[i],
+                target_geometries[i],
+                float(detection_factors[i]),
+                steps,
+                chain_bad,
+            )
+        )
+    ray_frames = [f for f in frames if f is not None and f.rays is not None]
+    hits: dict[int, list[int]] = {}
+    if ray_frames:
+        ray_from = [p for f in ray_frames for p in f.rays[0]]
+        ray_to = [p for f in ray_frames for p in f.rays[1]]
+        ids = _cast_ids(cameras[0].session, ray_from, ray_to)
+        lo = 0
+        for f in ray_frames:
+            k = len(f.rays[0])
+            hits[id(f)] = ids[lo : lo + k]
+            lo += k
+    out: list[Detection | None] = []
+    for cam, f in zip(cameras, frames, strict=True):
+        out.append(None if f is None else cam._finish(f, hits.get(id(f))))
+    return out
+
+
+def _cast_ids(session: PhysicsSession, ray_from: list, ray_to: list) -> list[int]:
+    """Body ids first struck by each ray (-1: none), in rayTestBatch chunks. A few dozen rays:
+    plain lists cost pybullet no more than numpy arrays and save the conversions."""
+    out: list[int] = []
+    for lo in range(0, len(ray_from), MAX_RAYS_PER_BATCH):
+        hi = lo + MAX_RAYS_PER_BATCH
+        res = session.bullet.rayTestBatch(
+            rayFromPositions=ray_from[lo:hi], rayToPositions=ray_to[lo:hi], numThreads=1
+        )
+        out.extend(r[0] for r in res)
+    return out

@@ -1,0 +1,468 @@
+"""Planar lidar scans by batched ray casting, and the obstacle summaries the controllers use.
+
+The model is a Hokuyo UTM-30LX (the paper's follower lidar): 1081 beams over 270 degrees
+(0.25 degree steps), 0.1 to 30 m, 40 Hz, and a range noise of 10 mm (1 sigma) below 10 m and
+30 mm beyond (the data sheet's accuracy figures).
+
+Frames. A scan is expressed in ``robot_K/laser``: parallel to ``base_link``, with its origin at
+the laser frame's origin (``RobotGeometry.laser``). Beam i points along
+``angle_min + i * angle_increment`` in that frame and the scan plane is horizontal at the laser's
+height above the floor. :func:`nearest_obstacle` and :func:`sector_minima` turn returns into
+points of ``base_link`` and measure from the robot's centre (its reference point).
+
+Self-exclusion. Every beam starts where it leaves the robot's own footprint rectangle (plus
+:data:`SELF_MARGIN`), so a robot never sees itself; the reported range is still measured from the
+laser origin. The rectangle is measured from the body's collision shapes (:func:`body_footprint`:
+chassis, deck, sensors and wheels, 0.508 x 0.489 m for the Pioneer 3-AT), so it bounds every part
+of the robot at any height and the exclusion holds whatever the scan height or the robot's tilt.
+The price: an object inside that rectangle at scan height (beside the deck, above the wheels)
+is not seen; every obstacle of a world stands on the floor and would touch the wheels first.
+
+Misses. A beam that meets nothing reads ``range_max`` with ``hit`` False and body id -1; so does
+a return closer than ``range_min`` (the real sensor reports those as errors).
+
+Noise. Gaussian on hits only, its sigma chosen by the true range, drawn from the robot's own
+generator; the result is clipped to [range_min, range_max]. A full scan's worth of normals is
+drawn whenever noise is on, so that a generator's stream never depends on the geometry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import typing
+from collections.abc import Sequence
+from dataclasses import dataclass
+from operator import itemgetter
+from typing import Annotated, ClassVar, Protocol
+
+import annotated_types as at
+import numpy as np
+
+from snakeform.physics import PhysicsSession
+from snakeform.types import NO_OBSTACLE, LidarScan, Obstacle, Pose2D
+
+MAX_RAYS_PER_BATCH = 16383  # pybullet's MAX_RAY_INTERSECTION_BATCH_SIZE
+SELF_MARGIN = 0.005  # m beyond the own footprint where each beam starts
+MASK_MARGIN = 0.15
+"""m added to the predecessor's footprint radius around its detected position when its returns
+are masked (ERRATA item 9): covers the camera's position noise and the scan's angular step."""
+_CLOCK_EPS = 1e-6  # in sensor periods: a tick that lands on a clock instant counts as reaching it
+
+
+# --------------------------------------------------------------------------------------------
+# Config checks shared by the sensor configs (camera and odometry import them).
+# --------------------------------------------------------------------------------------------
+
+
+@functools.cache
+def _limits(cls: type) -> tuple[tuple[str, tuple], ...]:
+    hints = typing.get_type_hints(cls, include_extras=True)
+    out = []
+    for f in dataclasses.fields(cls):
+        meta = getattr(hints[f.name], "__metadata__", ())
+        out.append((f.name, tuple(meta)))
+    return tuple(out)
+
+
+def check_limits(obj: object) -> None:
+    """Check a config dataclass's fields against their ``annotated_types`` bounds (Gt, Ge, Lt,
+    Le, Interval) and refuse NaN or infinite numbers. Raises ValueError naming the field."""
+    for name, meta in _limits(type(obj)):
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            continue
+        if not math.isfinite(value):
+            raise ValueError(f"{name}: must be a finite number, got {value}")
+        for m in meta:
+            bounds = (
+                [("gt", m.gt), ("ge", m.ge), ("lt", m.lt), ("le", m.le)]
+                if isinstance(m, at.Interval)
+                else [(k, getattr(m, k)) for k in ("gt", "ge", "lt", "le") if hasattr(m, k)]
+            )
+            for kind, bound in bounds:
+                if bound is None:
+                    continue
+                ok = {
+                    "gt": value > bound,
+                    "ge": value >= bound,
+                    "lt": value < bound,
+                    "le": value <= bound,
+                }[kind]
+                if not ok:
+                    sym = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}[kind]
+                    raise ValueError(f"{name}: must be {sym} {bound:g}, got {value:g}")
+
+
+def clock_index(t_s: float, rate_hz: float) -> int:
+    """Index of the last sensor clock instant k / rate_hz at or before t_s (s)."""
+    return math.floor(t_s * rate_hz + _CLOCK_EPS)
+
+
+# --------------------------------------------------------------------------------------------
+# Config and mounts.
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class LidarConfig:
+    """A planar lidar (defaults: Hokuyo UTM-30LX).
+
+    beams: number of beams, evenly spread over fov (rad; YAML ``fov_deg``), centred on the
+    laser's x axis. range_min, range_max (m): returns outside are misses. rate_hz: scan rate.
+    scan_every_tick: when True (default) every call of :meth:`LidarArray.scan` casts a new scan
+    (one per control tick); when False scans follow their own clock at rate_hz: a call casts a
+    new scan when the clock has reached an instant k / rate_hz since the last scan, and
+    otherwise returns the last scans unchanged (same ``stamp_s``). sigma_near, sigma_far (m):
+    range noise sigma below and from sigma_switch_range (m) on. num_threads: rayTestBatch's
+    numThreads (0 = all cores; use 1 when one process per core is already running). noise:
+    False turns all noise off.
+    """
+
+    beams: Annotated[int, at.Ge(2)] = 1081
+    fov: Annotated[float, at.Gt(0), at.Le(2 * math.pi)] = math.radians(270.0)
+    range_min: Annotated[float, at.Ge(0)] = 0.1
+    range_max: Annotated[float, at.Gt(0)] = 30.0
+    rate_hz: Annotated[float, at.Gt(0)] = 40.0
+    scan_every_tick: bool = True
+    sigma_near: Annotated[float, at.Ge(0)] = 0.010
+    sigma_far: Annotated[float, at.Ge(0)] = 0.030
+    sigma_switch_range: Annotated[float, at.Gt(0)] = 10.0
+    num_threads: Annotated[int, at.Ge(0)] = 0
+    noise: bool = True
+
+    ANGLE_FIELDS: ClassVar[frozenset[str]] = frozenset({"fov"})
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError (naming the field) for out-of-range or inconsistent values."""
+        check_limits(self)
+        if self.fov > 2 * math.pi + 1e-12:
+            raise ValueError(f"fov: must be <= 360 degrees, got {math.degrees(self.fov):g}")
+        if not self.range_min < self.range_max:
+            raise ValueError(
+                f"range_min: must be < range_max ({self.range_max:g} m), got {self.range_min:g}"
+            )
+
+    @property
+    def angle_min(self) -> float:
+        """Angle of the first beam in the laser frame, rad."""
+        return -0.5 * self.fov
+
+    @property
+    def angle_increment(self) -> float:
+        """Angle between consecutive beams, rad."""
+        return self.fov / (self.beams - 1)
+
+    def angles(self) -> np.ndarray:
+        """Beam angles in the laser frame, rad, shape (beams,)."""
+        return self.angle_min + self.angle_increment * np.arange(self.beams)
+
+
+class _RobotLike(Protocol):
+    body_id: int
+    geometry: typing.Any
+
+
+@dataclass(frozen=True, slots=True)
+class LidarMount:
+    """Where a lidar sits on its robot.
+
+    body_id: the robot's PyBullet body. laser: the laser frame's origin (x, y in base_link, m;
+    z: height of the scan plane above the floor, m). footprint: (x_min, x_max, y_min, y_max) in
+    base_link (m), a rectangle holding the whole robot; beams start outside it.
+    """
+
+    body_id: int
+    laser: tuple[float, float, float]
+    footprint: tuple[float, float, float, float]
+
+    @staticmethod
+    def from_robot(robot: _RobotLike, session: PhysicsSession) -> LidarMount:
+        """The mount of a :class:`~snakeform.robots.pioneer3at.Pioneer3AT` (or anything with
+        ``body_id`` and a ``geometry`` carrying ``laser``). The footprint is measured from the
+        body's collision shapes (:func:`body_footprint`)."""
+        return LidarMount(
+            int(robot.body_id),
+            tuple(float(v) for v in robot.geometry.laser),
+            body_footprint(session, robot.body_id),
+        )
+
+
+def _shape_half_extents(geom_type: int, dims: Sequence[float], pb) -> tuple[float, ...]:
+    if geom_type == pb.GEOM_BOX:
+        return (0.5 * dims[0], 0.5 * dims[1], 0.5 * dims[2])
+    if geom_type == pb.GEOM_CYLINDER:  # (length, radius), axis along the shape's z
+        return (dims[1], dims[1], 0.5 * dims[0])
+    if geom_type == pb.GEOM_CAPSULE:
+        return (dims[1], dims[1], 0.5 * dims[0] + dims[1])
+    if geom_type == pb.GEOM_SPHERE:
+        return (dims[0], dims[0], dims[0])
+    raise ValueError(f"body_footprint: unsupported collision shape type {geom_type}")
+
+
+def body_footprint(session: PhysicsSession, body_id: int) -> tuple[float, float, float, float]:
+    """The rectangle (x_min, x_max, y_min, y_max), m, in the body's base frame, holding every
+    collision shape of every link (boxes, cylinders, capsules, spheres), whatever the body's
+    current yaw. The base frame's heading is the base's yaw; its origin is the base link's
+    URDF frame."""
+    b, pb = session.bullet, session.pb
+
+    def frame(pos, orn) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(pos, float), np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
+
+    com_p, com_r = frame(*b.getBasePositionAndOrientation(body_id))
+    inertial_p = np.asarray(b.getDynamicsInfo(body_id, -1)[3], float)
+    base_p = com_p - com_r @ inertial_p  # the base inertial frame's rotation is identity in URDF
+    yaw = math.atan2(com_r[1, 0], com_r[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    to_base = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+    pts = []
+    for link in range(-1, b.getNumJoints(body_id)):
+        if link == -1:
+            lp, lr = com_p, com_r
+        else:
+            st = b.getLinkState(body_id, link, computeForwardKinematics=True)
+            lp, lr = frame(st[0], st[1])
+        for shape in b.getCollisionShapeData(body_id, link):
+            half = np.asarray(_shape_half_extents(shape[2], shape[3], pb))
+            sp, sr = frame(shape[5], shape[6])
+            corners = (signs * half) @ sr.T + sp  # in the link's inertial frame
+            world = corners @ lr.T + lp
+            pts.append((world - base_p) @ to_base.T)
+    if not pts:
+        raise ValueError(f"body_footprint: body {body_id} has no collision shapes")
+    xy = np.concatenate(pts)[:, :2]
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+
+
+def exit_distances(
+    origin_xy: tuple[float, float],
+    rect: tuple[float, float, float, float],
+    ux: np.ndarray,
+    uy: np.ndarray,
+) -> np.ndarray:
+    """Distance (m) along each unit direction (ux, uy) from origin_xy to where the ray leaves the
+    rectangle rect = (x_min, x_max, y_min, y_max); 0 for a direction that never crosses it
+    (slab method)."""
+    x0, x1, y0, y1 = rect
+    ox, oy = origin_xy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx1, tx2 = (x0 - ox) / ux, (x1 - ox) / ux
+        ty1, ty2 = (y0 - oy) / uy, (y1 - oy) / uy
+    # A direction parallel to a slab: inside it the slab never limits the ray, outside never hit.
+    in_x = x0 <= ox <= x1
+    in_y = y0 <= oy <= y1
+    px, py = ux == 0, uy == 0
+    tx_near = np.where(px, -np.inf if in_x else np.inf, np.minimum(tx1, tx2))
+    tx_far = np.where(px, np.inf if in_x else -np.inf, np.maximum(tx1, tx2))
+    ty_near = np.where(py, -np.inf if in_y else np.inf, np.minimum(ty1, ty2))
+    ty_far = np.where(py, np.inf if in_y else -np.inf, np.maximum(ty1, ty2))
+    t_near = np.maximum(tx_near, ty_near)
+    t_far = np.minimum(tx_far, ty_far)
+    crosses = (t_near <= t_far) & (t_far > 0)
+    return np.where(crosses, t_far, 0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Scanning.
+# --------------------------------------------------------------------------------------------
+
+_id_of = itemgetter(0)
+_fraction_of = itemgetter(2)
+
+
+class LidarArray:
+    """The lidars of all robots of a session, cast together in as few rayTestBatch calls as
+    possible (at most :data:`MAX_RAYS_PER_BATCH` rays each).
+
+    robots: one :class:`LidarMount` per robot, or robots (anything :meth:`LidarMount.from_robot`
+    accepts); scans come back in the same order.
+    """
+
+    def __init__(
+        self,
+        session: PhysicsSession,
+        cfg: LidarConfig,
+        robots: Sequence[LidarMount | _RobotLike],
+    ):
+        self.session = session
+        self.cfg = cfg
+        self.mounts = tuple(
+            m if isinstance(m, LidarMount) else LidarMount.from_robot(m, session) for m in robots
+        )
+        n, nb = len(self.mounts), cfg.beams
+        ang = cfg.angles()
+        ux, uy = np.cos(ang), np.sin(ang)
+        # Per robot and beam, in base_link: where the ray starts and ends, and the start's range.
+        self._start = np.empty((n, nb))
+        self._from_local = np.empty((n, nb, 2))
+        self._to_local = np.empty((n, nb, 2))
+        for k, m in enumerate(self.mounts):
+            lx, ly = m.laser[0], m.laser[1]
+            s = exit_distances((lx, ly), m.footprint, ux, uy) + SELF_MARGIN
+            self._start[k] = s
+            self._from_local[k, :, 0] = lx + s * ux
+            self._from_local[k, :, 1] = ly + s * uy
+            self._to_local[k, :, 0] = lx + cfg.range_max * ux
+            self._to_local[k, :, 1] = ly + cfg.range_max * uy
+        self._span = cfg.range_max - self._start
+        self._from = np.empty((n * nb, 3))
+        self._to = np.empty((n * nb, 3))
+        z = np.repeat([m.laser[2] for m in self.mounts], nb)
+        self._from[:, 2] = z
+        self._to[:, 2] = z
+        self._last: list[LidarScan] | None = None
+        self._last_index: int | None = None
+
+    def due(self, t_s: float) -> bool:
+        """Would :meth:`scan` at time t_s (s) cast a new scan?"""
+        if self._last is None or self.cfg.scan_every_tick:
+            return True
+        return clock_index(t_s, self.cfg.rate_hz) > self._last_index
+
+    def rays(self, poses: Sequence[Pose2D]) -> tuple[np.ndarray, np.ndarray]:
+        """The world-frame ray start and end points (shape (N * beams, 3), m) for robots at
+        ``poses`` (``world``), robot-major. Views of internal buffers: copy to keep them."""
+        n, nb = len(self.mounts), self.cfg.beams
+        if len(poses) != n:
+            raise ValueError(f"poses: expected {n} poses, got {len(poses)}")
+        th = np.fromiter((p.theta for p in poses), float, n)
+        x = np.fromiter((p.x for p in poses), float, n)[:, None]
+        y = np.fromiter((p.y for p in poses), float, n)[:, None]
+        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+        for local, out in ((self._from_local, self._from), (self._to_local, self._to)):
+            lx, ly = local[..., 0], local[..., 1]
+            out[:, 0] = (x + c * lx - s * ly).reshape(n * nb)
+            out[:, 1] = (y + s * lx + c * ly).reshape(n * nb)
+        return self._from, self._to
+
+    def cast(self, ray_from: np.ndarray, ray_to: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """rayTestBatch in chunks: (body ids int64, hit fractions float64), one per ray."""
+        total = len(ray_from)
+        ids = np.empty(total, dtype=np.int64)
+        frac = np.empty(total)
+        batch = self.session.bullet.rayTestBatch
+        for lo in range(0, total, MAX_RAYS_PER_BATCH):
+            hi = min(lo + MAX_RAYS_PER_BATCH, total)
+            res = batch(
+                rayFromPositions=ray_from[lo:hi],
+                rayToPositions=ray_to[lo:hi],
+                numThreads=self.cfg.num_threads,
+            )
+            ids[lo:hi] = np.fromiter(map(_id_of, res), np.int64, hi - lo)
+            frac[lo:hi] = np.fromiter(map(_fraction_of, res), float, hi - lo)
+        return ids, frac
+
+    def scan(
+        self, poses: Sequence[Pose2D], t_s: float, rngs: Sequence[np.random.Generator]
+    ) -> list[LidarScan]:
+        """Scans of every robot at ``poses`` (``world``; the bodies must already be there and
+        the broadphase refreshed) at time t_s (s). rngs: one generator per robot (noise).
+
+        When the config's scan clock has not advanced (``scan_every_tick`` False), returns the
+        previous scans unchanged.
+        """
+        cfg = self.cfg
+        if not self.due(t_s):
+            return self._last
+        n, nb = len(self.mounts), cfg.beams
+        ids, frac = self.cast(*self.rays(poses))
+        ids = ids.reshape(n, nb)
+        ranges = self._start + frac.reshape(n, nb) * self._span
+        hit = (ids >= 0) & (ranges >= cfg.range_min)
+        if cfg.noise:
+            sigma = np.where(ranges < cfg.sigma_switch_range, cfg.sigma_near, cfg.sigma_far)
+            z = np.stack([rngs[k].standard_normal(nb) for k in range(n)])
+            ranges = np.where(hit, ranges + sigma * z, ranges)
+            np.clip(ranges, cfg.range_min, cfg.range_max, out=ranges)
+        ranges[~hit] = cfg.range_max
+        ids[~hit] = -1
+        for a in (ranges, hit, ids):
+            a.flags.writeable = False
+        a_min, a_inc = cfg.angle_min, cfg.angle_increment
+        scans = [
+            LidarScan(t_s, a_min, a_inc, cfg.range_min, cfg.range_max, ranges[k], hit[k], ids[k])
+            for k in range(n)
+        ]
+        self._last = scans
+        self._last_index = clock_index(t_s, cfg.rate_hz)
+        return scans
+
+
+# --------------------------------------------------------------------------------------------
+# What the controllers read.
+# --------------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=16)
+def _beam_trig(angle_min: float, angle_increment: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    a = angle_min + angle_increment * np.arange(n)
+    c, s = np.cos(a), np.sin(a)
+    c.flags.writeable = False
+    s.flags.writeable = False
+    return c, s
+
+
+def scan_points(scan: LidarScan, laser_xy: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The hit returns of a scan as points (x, y) in ``base_link`` (m), laser at laser_xy."""
+    c, s = _beam_trig(scan.angle_min, scan.angle_increment, len(scan.ranges))
+    h = scan.hit
+    r = scan.ranges[h]
+    return laser_xy[0] + r * c[h], laser_xy[1] + r * s[h]
+
+
+def mask_radius_for(footprint_radius: float) -> float:
+    """The masking radius (m) around the detected predecessor: its footprint radius plus
+    :data:`MASK_MARGIN`."""
+    return footprint_radius + MASK_MARGIN
+
+
+def nearest_obstacle(
+    scan: LidarScan,
+    laser_xy: tuple[float, float],
+    mask_center: tuple[float, float] | None,
+    mask_radius: float,
+) -> Obstacle:
+    """The nearest return in ``base_link``, measured from the robot's centre (ERRATA item 9).
+
+    laser_xy: the laser's (x, y) in base_link (m). mask_center: the tracked predecessor's
+    detected position in base_link, (rho cos alpha, rho sin alpha) (m), or None when it is not
+    detected (nothing is masked). Returns within mask_radius (m) of it are dropped; every other
+    return, including other robots, is an obstacle. No return: :data:`NO_OBSTACLE`.
+    """
+    px, py = scan_points(scan, laser_xy)
+    if mask_center is not None and len(px):
+        mx, my = mask_center
+        keep = (px - mx) ** 2 + (py - my) ** 2 > mask_radius * mask_radius
+        px, py = px[keep], py[keep]
+    if not len(px):
+        return NO_OBSTACLE
+    d2 = px * px + py * py
+    i = int(np.argmin(d2))
+    return Obstacle(math.sqrt(float(d2[i])), math.atan2(float(py[i]), float(px[i])))
+
+
+def sector_minima(
+    scan: LidarScan,
+    laser_xy: tuple[float, float],
+    sectors: Sequence[tuple[float, float]],
+) -> tuple[float, ...]:
+    """The least distance (m) from the robot's centre to a return whose bearing from the centre
+    (rad, base_link, in (-pi, pi]) lies in each sector [lo, hi] (edges included); inf when none.
+    A sector with lo > hi wraps through pi. Nothing is masked."""
+    px, py = scan_points(scan, laser_xy)
+    if not len(px):
+        return tuple(math.inf for _ in sectors)
+    bearing = np.arctan2(py, px)
+    dist = np.hypot(px, py)
+    out = []
+    for lo, hi in sectors:
+        sel = (bearing >= lo) & (bearing <= hi) if lo <= hi else (bearing >= lo) | (bearing <= hi)
+        out.append(float(dist[sel].min()) if sel.any() else math.inf)
+    return tuple(out)

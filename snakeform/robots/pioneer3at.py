@@ -1,0 +1,298 @@
+"""The Pioneer 3-AT: load the URDF, turn (v, omega) commands into wheel motion, read the true state.
+
+Two fidelity modes:
+
+- ``dynamic`` (default): the four wheels are driven by PyBullet velocity motors with the motors'
+  torque limit, behind a rate limiter on (v, omega) that stands for the robot's acceleration limits
+  (the real firmware ramps too), so the robot has inertia and does not stop dead. Skid steering
+  slips, so the (v, omega) -> wheel-speed conversion uses an *effective* track width, larger than
+  the geometric one, calibrated so that commanded rates are met in steady state on the default
+  floor friction (see docs/robot.md and tools/calibrate_drive.py).
+- ``kinematic``: the unicycle model (1) is integrated exactly over each control period and the body
+  is teleported; PyBullet still detects contacts and casts rays against it.
+
+Both modes saturate the command to |v| <= v_max, |omega| <= omega_max and return the saturated
+command so that the caller can log it beside the raw one. Geometry (wheel radius, track, sensor
+frames) is read from the loaded URDF by link and joint *name*.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from snakeform.physics import URDF_DIR, PhysicsSession
+from snakeform.types import Pose2D, RobotState, Twist
+
+URDF_PATH = URDF_DIR / "pioneer3at.urdf"
+WHEEL_JOINTS = (
+    "front_left_wheel_joint",
+    "front_right_wheel_joint",
+    "rear_left_wheel_joint",
+    "rear_right_wheel_joint",
+)
+LEFT_WHEELS = ("front_left_wheel_joint", "rear_left_wheel_joint")
+
+
+class DriveMode(enum.StrEnum):
+    DYNAMIC = "dynamic"
+    KINEMATIC = "kinematic"
+
+
+@dataclass(frozen=True, slots=True)
+class DriveParams:
+    """Drive limits and the skid-steer calibration.
+
+    v_max (m/s), omega_max (rad/s): command saturation (the paper's v_F_bar, omega_F_bar).
+    accel_max (m/s^2), alpha_max (rad/s^2): acceleration limits of the dynamic mode.
+    wheel_torque_max (N m): each wheel motor's torque limit.
+    effective_track (m): the skid-steer track width B_eff in omega = (v_r - v_l) / B_eff;
+    calibrated for the default floor friction (0.8 x 1.0) in docs/robot.md.
+    wheel_friction: lateral friction coefficient of the tyres (PyBullet multiplies it with the
+    floor's).
+    """
+
+    v_max: float = 0.7
+    omega_max: float = 2.0
+    accel_max: float = 1.0
+    alpha_max: float = 6.0
+    wheel_torque_max: float = 6.0
+    effective_track: float = 0.98
+    wheel_friction: float = 1.0
+
+
+def saturate(cmd: Twist, v_max: float, omega_max: float) -> Twist:
+    """Clip a command to |v| <= v_max (m/s) and |omega| <= omega_max (rad/s)."""
+    return Twist(min(max(cmd.v, -v_max), v_max), min(max(cmd.omega, -omega_max), omega_max))
+
+
+def unicycle_step(pose: Pose2D, cmd: Twist, dt: float) -> Pose2D:
+    """Exact integration of the unicycle model (1) over dt seconds at a constant command."""
+    th = pose.theta
+    if abs(cmd.omega) < 1e-9:
+        return Pose2D(pose.x + cmd.v * dt * math.cos(th), pose.y + cmd.v * dt * math.sin(th), th)
+    th1 = th + cmd.omega * dt
+    r = cmd.v / cmd.omega
+    return Pose2D(
+        pose.x + r * (math.sin(th1) - math.sin(th)),
+        pose.y - r * (math.cos(th1) - math.cos(th)),
+        math.remainder(th1, math.tau),
+    )
+
+
+def _yaw_quat(theta: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+
+
+@dataclass(frozen=True, slots=True)
+class RobotGeometry:
+    """Geometry read from the URDF, in metres, in ``base_link``.
+
+    wheel_radius, track (lateral distance between left and right wheel centres), wheelbase,
+    axle_height (base_link's height above the floor), footprint (length, width) of the chassis
+    and wheels, footprint_radius (half diagonal), laser (x, y, z) and camera (x, y, z) frame
+    origins, payload_top (m above the floor).
+    """
+
+    wheel_radius: float
+    track: float
+    wheelbase: float
+    axle_height: float
+    footprint: tuple[float, float]
+    footprint_radius: float
+    laser: tuple[float, float, float]
+    camera: tuple[float, float, float]
+    height: float
+
+
+class Pioneer3AT:
+    """One Pioneer 3-AT body in a physics session.
+
+    pose is in ``world``; commands are body-frame (v m/s, omega rad/s).
+    """
+
+    def __init__(
+        self,
+        session: PhysicsSession,
+        pose: Pose2D,
+        mode: DriveMode = DriveMode.DYNAMIC,
+        params: DriveParams | None = None,
+        colour: tuple[float, float, float, float] | None = None,
+    ):
+        self.session = session
+        self.mode = DriveMode(mode)
+        self.params = params or DriveParams()
+        b, pb = session.bullet, session.pb
+        self._b = b
+        self.body_id = session.load_urdf(
+            URDF_PATH,
+            (pose.x, pose.y, 0.0),
+            _yaw_quat(pose.theta),
+            flags=pb.URDF_USE_IMPLICIT_CYLINDER,
+        )
+        self.joint = {}
+        self.link = {"base_link": -1}
+        for j in range(b.getNumJoints(self.body_id)):
+            info = b.getJointInfo(self.body_id, j)
+            self.joint[info[1].decode()] = j
+            self.link[info[12].decode()] = j
+        missing = [n for n in WHEEL_JOINTS if n not in self.joint]
+        if missing:
+            raise RuntimeError(f"{URDF_PATH}: missing wheel joints {missing}")
+        self.wheel_ids = [self.joint[n] for n in WHEEL_JOINTS]
+        # PyBullet places and reports the base by its centre of mass; base_link's origin sits
+        # at the axle height, centred between the wheels.
+        self._com = tuple(b.getDynamicsInfo(self.body_id, -1)[3])
+        self._z0 = 0.11 + 0.002
+        self._teleport(Pose2D(pose.x, pose.y, 0.0))  # extents are measured axis-aligned
+        self.geometry = self._read_geometry()
+        self._z0 = self.geometry.axle_height + 0.002
+        self._teleport(pose)
+        # PyBullet arms a velocity motor on every revolute joint; disable them before driving.
+        b.setJointMotorControlArray(
+            self.body_id,
+            self.wheel_ids,
+            pb.VELOCITY_CONTROL,
+            targetVelocities=[0.0] * 4,
+            forces=[0.0] * 4,
+        )
+        for w in self.wheel_ids:
+            b.changeDynamics(
+                self.body_id,
+                w,
+                lateralFriction=self.params.wheel_friction,
+                rollingFriction=0.0,
+                spinningFriction=0.0,
+            )
+        if colour is not None:
+            b.changeVisualShape(self.body_id, -1, rgbaColor=colour)
+        self._pose = pose
+        self._ramped = Twist(0.0, 0.0)
+        self._last_cmd = Twist(0.0, 0.0)
+
+    def _read_geometry(self) -> RobotGeometry:
+        b = self._b
+        # PyBullet gives a joint's origin relative to its parent's centre of mass.
+        cx, cy, cz = self._com
+
+        def frame(joint: str) -> tuple[float, float, float]:
+            x, y, z = b.getJointInfo(self.body_id, self.joint[joint])[14]
+            return (x + cx, y + cy, z + cz)
+
+        pos = {n: frame(n) for n in WHEEL_JOINTS}
+        shape = b.getCollisionShapeData(self.body_id, self.joint[WHEEL_JOINTS[0]])[0]
+        # Implicit cylinders report (length, radius, ...).
+        radius = float(shape[3][1])
+        fl, rl, fr = (
+            pos["front_left_wheel_joint"],
+            pos["rear_left_wheel_joint"],
+            pos["front_right_wheel_joint"],
+        )
+        track = fl[1] - fr[1]
+        wheelbase = fl[0] - rl[0]
+        length, width, height = self._extents()
+        laser = frame("laser_joint")
+        camera = frame("camera_joint")
+        return RobotGeometry(
+            wheel_radius=radius,
+            track=track,
+            wheelbase=wheelbase,
+            axle_height=radius,
+            footprint=(length, width),
+            footprint_radius=0.5 * math.hypot(length, width),
+            laser=(laser[0], laser[1], laser[2] + radius),
+            camera=(camera[0], camera[1], camera[2] + radius),
+            height=height,
+        )
+
+    def _extents(self) -> tuple[float, float, float]:
+        b = self._b
+        lo = [math.inf] * 3
+        hi = [-math.inf] * 3
+        for link in range(-1, b.getNumJoints(self.body_id)):
+            a, c = b.getAABB(self.body_id, link)
+            lo = [min(u, v) for u, v in zip(lo, a, strict=True)]
+            hi = [max(u, v) for u, v in zip(hi, c, strict=True)]
+        # AABBs carry PyBullet's collision margin; round it off.
+        return tuple(round(top - bottom, 3) for top, bottom in zip(hi, lo, strict=True))
+
+    def mass(self) -> float:
+        """Total mass in kg, summed over the links."""
+        b = self._b
+        return sum(
+            b.getDynamicsInfo(self.body_id, j)[0] for j in range(-1, b.getNumJoints(self.body_id))
+        )
+
+    def apply(self, raw: Twist) -> Twist:
+        """Saturate a body-frame command and hand it to the drive; return the saturated command.
+
+        In dynamic mode the command is ramped at the acceleration limits, converted to wheel
+        speeds with the effective track and held by the wheel motors until the next call. In
+        kinematic mode it is held and integrated exactly by :meth:`advance_kinematic`.
+        """
+        p = self.params
+        cmd = saturate(raw, p.v_max, p.omega_max)
+        self._last_cmd = cmd
+        if self.mode is DriveMode.DYNAMIC:
+            dt = self.session.timing.control_period_s
+            r = self._ramped
+            dv = min(max(cmd.v - r.v, -p.accel_max * dt), p.accel_max * dt)
+            dw = min(max(cmd.omega - r.omega, -p.alpha_max * dt), p.alpha_max * dt)
+            self._ramped = r = Twist(r.v + dv, r.omega + dw)
+            half = 0.5 * p.effective_track * r.omega
+            rad = self.geometry.wheel_radius
+            left, right = (r.v - half) / rad, (r.v + half) / rad
+            self._b.setJointMotorControlArray(
+                self.body_id,
+                self.wheel_ids,
+                self.session.pb.VELOCITY_CONTROL,
+                targetVelocities=[left, right, left, right],
+                forces=[p.wheel_torque_max] * 4,
+            )
+        return cmd
+
+    def advance_kinematic(self) -> None:
+        """Kinematic mode: integrate (1) over one control period and teleport the body."""
+        self._pose = unicycle_step(self._pose, self._last_cmd, self.session.timing.control_period_s)
+        self._teleport(self._pose)
+
+    def _teleport(self, pose: Pose2D) -> None:
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        cx, cy, cz = self._com
+        self._b.resetBasePositionAndOrientation(
+            self.body_id,
+            (pose.x + c * cx - s * cy, pose.y + s * cx + c * cy, self._z0 + cz),
+            _yaw_quat(pose.theta),
+        )
+
+    def state(self) -> RobotState:
+        """The true pose in ``world`` and twist in ``base_link``."""
+        if self.mode is DriveMode.KINEMATIC:
+            return RobotState(self._pose, self._last_cmd)
+        b = self._b
+        (x, y, _), q = b.getBasePositionAndOrientation(self.body_id)
+        (vx, vy, _), (_, _, wz) = b.getBaseVelocity(self.body_id)
+        qx, qy, qz, qw = q
+        theta = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        c, s = math.cos(theta), math.sin(theta)
+        cx, cy, _ = self._com
+        x, y = x - (c * cx - s * cy), y - (s * cx + c * cy)
+        return RobotState(Pose2D(x, y, theta), Twist(vx * c + vy * s, wz))
+
+    def wheel_speeds(self) -> tuple[float, float]:
+        """Mean (left, right) wheel angular speeds in rad/s, from the joint states (dynamic) or
+        from the held command through the effective track (kinematic)."""
+        if self.mode is DriveMode.KINEMATIC:
+            c = self._last_cmd
+            half = 0.5 * self.params.effective_track * c.omega
+            r = self.geometry.wheel_radius
+            return (c.v - half) / r, (c.v + half) / r
+        states = self._b.getJointStates(self.body_id, self.wheel_ids)
+        w = [s[1] for s in states]
+        return 0.5 * (w[0] + w[2]), 0.5 * (w[1] + w[3])
+
+    @property
+    def last_command(self) -> Twist:
+        """The saturated command currently held by the drive."""
+        return self._last_cmd

@@ -1,0 +1,395 @@
+"""The simulation loop: schedules the phases of a control tick; holds no math.
+
+One tick (control period 0.03 s by default):
+
+1. read the true state of every robot (ground truth feeds the sensors and the log only);
+2. sense, for every robot, at the same instant: lidar scans (one batched ray cast), the camera's
+   view of each follower's predecessor, wheel odometry;
+3. build each follower's :class:`~snakeform.types.Measurement`;
+4. compute every command with the pure controllers (leader and followers);
+5. saturate and hand each command to its drive;
+6. log the tick;
+7. advance the physics by one control period.
+
+The same :func:`run` serves the CLI, the tests and the sweeps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_step
+from snakeform.agents.leader import LeaderMemory, LeaderSight, leader_step
+from snakeform.config import Scenario
+from snakeform.formation import Formation, chain, from_edges, spawn_poses
+from snakeform.physics import PhysicsSession
+from snakeform.robots.camera import Camera
+from snakeform.robots.lidar import LidarArray, nearest_obstacle, sector_minima
+from snakeform.robots.odometry import WheelOdometry
+from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
+from snakeform.types import (
+    NO_OBSTACLE,
+    Detection,
+    LidarScan,
+    Measurement,
+    Obstacle,
+    Pose2D,
+    RobotState,
+    Twist,
+)
+from snakeform.world import build_world
+
+# The predecessor's returns are masked within its footprint radius plus this margin (m) around
+# its detected position (ERRATA item 9).
+MASK_MARGIN = 0.15
+LEADER_SECTORS = (
+    (math.radians(-30), math.radians(30)),
+    (math.radians(30), math.radians(100)),
+    (math.radians(-100), math.radians(-30)),
+)
+ROBOT_COLOURS = (
+    (0.1, 0.6, 0.1, 1.0),
+    (0.8, 0.15, 0.1, 1.0),
+)
+
+
+@dataclass(frozen=True, slots=True)
+class RunOptions:
+    """How to run a scenario (not what to simulate).
+
+    out: the MCAP log to write (None: no log). gui: open PyBullet's window. progress: show a
+    progress bar on stderr. sensors: simulate lidar, camera and odometry (off only for bare
+    benchmarks of the drive). controllers: run the followers' controllers (off: followers hold
+    still). should_stop: polled every tick; returning a signal number ends the run early and
+    cleanly (the log is finished).
+    """
+
+    out: Path | None = None
+    gui: bool = False
+    progress: bool = False
+    sensors: bool = True
+    controllers: bool = True
+    should_stop: Callable[[], int | None] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """A contact between a robot and something else at time t_s (s)."""
+
+    t_s: float
+    robot: int
+    other: str
+
+
+@dataclass(frozen=True, slots=True)
+class RunResult:
+    """The outcome of one run.
+
+    sim_s, wall_s: simulated and wall-clock seconds; rtf = sim_s / wall_s. collisions: contacts
+    that began during the run (a contact persisting over ticks counts once). interrupted: the
+    signal number that stopped the run early, or None.
+    """
+
+    scenario: str
+    seed: int
+    mode: str
+    robots: int
+    ticks: int
+    sim_s: float
+    wall_s: float
+    log_path: Path | None
+    interrupted: int | None
+    collisions: tuple[Contact, ...] = field(default=())
+    final_states: tuple[RobotState, ...] = field(default=())
+
+    @property
+    def rtf(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else math.inf
+
+
+def formation_of(scenario: Scenario) -> Formation:
+    src = str(scenario.path) if scenario.path else "<scenario>"
+    if scenario.formation.edges is not None:
+        return from_edges(scenario.formation.edges, src)
+    return chain(scenario.formation.followers)
+
+
+def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]:
+    """Independent generators per robot and per sensor, all derived from the scenario's seed.
+
+    Adding a robot never changes the streams of the robots before it."""
+    root = np.random.SeedSequence(seed)
+    out = []
+    for k in range(n_robots):
+        lidar, camera, odom = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(3)
+        out.append(
+            {
+                "lidar": np.random.default_rng(lidar),
+                "camera": np.random.default_rng(camera),
+                "odometry": np.random.default_rng(odom),
+            }
+        )
+    return out
+
+
+class Simulation:
+    """A scenario instantiated in a physics session: the robots, their sensors and memories.
+
+    Construct, then call :meth:`tick` repeatedly, or use :func:`run`. ``log`` receives each
+    tick's values; see :mod:`snakeform.runlog`.
+    """
+
+    def __init__(self, scenario: Scenario, options: RunOptions = RunOptions()):
+        self.scenario = scenario
+        self.options = options
+        self.session = PhysicsSession(scenario.timing, gui=options.gui)
+        self.world = build_world(self.session, scenario.world)
+        self.formation = formation_of(scenario)
+        geo = scenario.world.geometry
+        n = self.formation.size
+        probe_radius = 0.5 * math.hypot(0.508, 0.497)
+        src = str(scenario.path) if scenario.path else "<scenario>"
+        spawn = spawn_poses(
+            self.formation,
+            scenario.leader.start,
+            scenario.controller.rho_d,
+            lambda x, y: geo.is_free(x, y, probe_radius),
+            probe_radius,
+            src,
+        )
+        self.robots: list[Pioneer3AT] = []
+        for k in range(n):
+            if k == 0:
+                limits = (scenario.leader.params.v_max, scenario.leader.params.omega_max)
+            else:
+                limits = (scenario.controller.v_max, scenario.controller.omega_max)
+            drive = replace(scenario.drive, v_max=limits[0], omega_max=limits[1])
+            self.robots.append(
+                Pioneer3AT(
+                    self.session,
+                    spawn[k],
+                    scenario.mode,
+                    drive,
+                    colour=ROBOT_COLOURS[min(k, 1)],
+                )
+            )
+        self.spawn = spawn
+        self.body_to_robot = {r.body_id: k for k, r in enumerate(self.robots)}
+        self.rngs = robot_rngs(scenario.seed, n)
+        geom = self.robots[0].geometry
+        self.laser_xy = (geom.laser[0], geom.laser[1])
+        self.mask_radius = geom.footprint_radius + MASK_MARGIN
+        sens = scenario.sensors
+        self.lidar = LidarArray(self.session, sens.lidar, self.robots) if options.sensors else None
+        self.cameras: dict[int, Camera] = {}
+        self.odometry: list[WheelOdometry] = []
+        for k, r in enumerate(self.robots):
+            self.odometry.append(
+                WheelOdometry(
+                    sens.odometry,
+                    r.geometry.wheel_radius,
+                    scenario.drive.effective_track,
+                    self.rngs[k]["odometry"],
+                )
+            )
+            if k > 0:
+                self.cameras[k] = Camera(
+                    self.session, sens.camera, r.geometry.camera, self.rngs[k]["camera"]
+                )
+        self.leader_memory = LeaderMemory()
+        self.memories = {k: FollowerMemory.initial() for k in range(1, n)}
+        self.last_detection: dict[int, Detection | None] = {k: None for k in range(1, n)}
+        self.odom_poses = [Pose2D(0.0, 0.0, 0.0) for _ in range(n)]
+        self._contacts_now: set[tuple[int, int]] = set()
+        self.collisions: list[Contact] = []
+
+    # -- phases -----------------------------------------------------------------------------
+    def read_states(self) -> list[RobotState]:
+        return [r.state() for r in self.robots]
+
+    def sense(self, states: list[RobotState]) -> tuple[list[LidarScan] | None, dict, list[Pose2D]]:
+        t = self.session.time_s
+        dt = self.scenario.timing.control_period_s
+        scans = None
+        if self.lidar is not None:
+            scans = self.lidar.scan([s.pose for s in states], t, [g["lidar"] for g in self.rngs])
+        detections: dict[int, Detection | None] = {}
+        if self.options.sensors:
+            geo = self.scenario.world.geometry
+            for k, cam in self.cameras.items():
+                p = self.formation.predecessor[k]
+                me = states[k]
+                detections[k] = cam.observe(
+                    t,
+                    me,
+                    states[p],
+                    self.robots[p].body_id,
+                    self.robots[p].geometry,
+                    geo.detection_factor(me.pose.x, me.pose.y),
+                )
+            # Odometry integrates the wheel motion of the period that just ended.
+            if self.session.tick > 0:
+                for k, r in enumerate(self.robots):
+                    wl, wr = r.wheel_speeds()
+                    self.odom_poses[k] = self.odometry[k].update(wl, wr, dt)
+        return scans, detections, self.odom_poses
+
+    def obstacle_for(self, k: int, scans, detection: Detection | None) -> Obstacle:
+        if scans is None:
+            return NO_OBSTACLE
+        mask = None
+        if detection is not None and detection.visible:
+            mask = (
+                detection.rho * math.cos(detection.alpha),
+                detection.rho * math.sin(detection.alpha),
+            )
+        return nearest_obstacle(scans[k], self.laser_xy, mask, self.mask_radius)
+
+    def decide(self, states, scans, detections, odoms):
+        """Commands for every robot: (raw commands, follower outputs, leader target)."""
+        t = self.session.time_s
+        dt = self.scenario.timing.control_period_s
+        sight = LeaderSight()
+        if scans is not None:
+            sight = LeaderSight(*sector_minima(scans[0], self.laser_xy, LEADER_SECTORS))
+        lout = leader_step(
+            states[0].pose,
+            self.scenario.leader.route,
+            self.leader_memory,
+            self.scenario.leader.params,
+            sight,
+        )
+        self.leader_memory = lout.memory
+        raw = [lout.command]
+        outputs: dict[int, FollowerOutput] = {}
+        for k in range(1, len(self.robots)):
+            det = detections.get(k)
+            if det is not None:
+                self.last_detection[k] = det
+            held = det if det is not None else self.last_detection[k]
+            obstacle = self.obstacle_for(k, scans, held)
+            if not self.options.controllers:
+                raw.append(Twist(0.0, 0.0))
+                continue
+            meas = Measurement(t, det, obstacle, odoms[k])
+            out = follower_step(
+                meas, self.memories[k], self.scenario.controller, self.scenario.follower, dt
+            )
+            self.memories[k] = out.memory
+            outputs[k] = out
+            raw.append(out.command)
+        return raw, outputs, lout
+
+    def actuate(self, raw: list[Twist]) -> list[Twist]:
+        return [r.apply(c) for r, c in zip(self.robots, raw, strict=True)]
+
+    def advance(self) -> None:
+        if self.scenario.mode is DriveMode.KINEMATIC:
+            for r in self.robots:
+                r.advance_kinematic()
+            self.session.advance_kinematic()
+        else:
+            self.session.step()
+
+    def contacts(self) -> list[Contact]:
+        """Contacts that began this tick between a robot and anything but the floor."""
+        b = self.session.bullet
+        now: set[tuple[int, int]] = set()
+        floor = self.world.floor_id
+        for k, r in enumerate(self.robots):
+            for c in b.getContactPoints(bodyA=r.body_id):
+                other = c[2]
+                if other == floor or other == r.body_id:
+                    continue
+                if c[8] > 0.0:  # positive distance: a speculative contact, not a touch
+                    continue
+                now.add((k, other))
+        new = []
+        for k, other in sorted(now - self._contacts_now):
+            if other in self.body_to_robot:
+                j = self.body_to_robot[other]
+                if j < k and (j, self.robots[k].body_id) in now:
+                    continue
+                label = f"robot_{j}"
+            else:
+                label = self.world.labels.get(other, f"body {other}")
+            new.append(Contact(self.session.time_s, k, label))
+        self._contacts_now = now
+        self.collisions.extend(new)
+        return new
+
+    def close(self) -> None:
+        self.session.close()
+
+
+def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
+    """Run a scenario to its duration (or until options.should_stop fires) and return the result.
+
+    With ``options.out``, the MCAP log is finished cleanly however the run ends, including on an
+    exception, so that what was recorded stays readable.
+    """
+    from snakeform.runlog import RunLog  # the log layer imports the recorder lazily
+
+    sim = Simulation(scenario, options)
+    n_ticks = round(scenario.duration_s / scenario.timing.control_period_s)
+    log = RunLog.open(options.out, scenario, sim) if options.out is not None else None
+    bar = None
+    if options.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=round(scenario.duration_s, 2),
+            unit="sim s",
+            leave=False,
+            bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]",
+        )
+    interrupted = None
+    tick = 0
+    wall0 = time.perf_counter()
+    try:
+        for tick in range(n_ticks):
+            if options.should_stop is not None:
+                interrupted = options.should_stop()
+                if interrupted is not None:
+                    break
+            states = sim.read_states()
+            scans, detections, odoms = sim.sense(states)
+            raw, outputs, lout = sim.decide(states, scans, detections, odoms)
+            sat = sim.actuate(raw)
+            new_contacts = sim.contacts()
+            if log is not None:
+                log.tick(
+                    sim, states, scans, detections, odoms, raw, sat, outputs, lout, new_contacts
+                )
+            sim.advance()
+            if bar is not None and tick % 33 == 0:
+                bar.update(round(sim.session.time_s - bar.n, 2))
+        else:
+            tick = n_ticks
+    finally:
+        wall = time.perf_counter() - wall0
+        final = tuple(sim.read_states())
+        if bar is not None:
+            bar.close()
+        if log is not None:
+            log.close(wall_s=wall, interrupted=interrupted)
+        sim.close()
+    return RunResult(
+        scenario=scenario.name,
+        seed=scenario.seed,
+        mode=scenario.mode.value,
+        robots=len(sim.robots),
+        ticks=tick,
+        sim_s=tick * scenario.timing.control_period_s,
+        wall_s=wall,
+        log_path=options.out,
+        interrupted=interrupted,
+        collisions=tuple(sim.collisions),
+        final_states=final,
+    )

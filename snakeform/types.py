@@ -1,0 +1,153 @@
+"""Typed values exchanged between snakeform's modules.
+
+Units are SI throughout (metres, seconds, radians, kilograms). Frames follow REP-103 and REP-105:
+x forward, y left, z up; ``world`` is the fixed frame, ``robot_K/odom`` is robot K's odometry
+frame (its pose at t = 0) and ``robot_K/base_link`` is its body frame, centred on the chassis at
+the wheel-axle midpoint, on the floor plane's projection.
+
+Everything here is plain data: no PyBullet, no behaviour beyond trivial conversions.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle in radians to (-pi, pi]."""
+    w = math.remainder(a, math.tau)
+    return math.pi if w == -math.pi else w
+
+
+@dataclass(frozen=True, slots=True)
+class Twist:
+    """A planar velocity command or measurement in the body frame ``robot_K/base_link``.
+
+    v: forward speed, m/s (x of base_link). omega: yaw rate, rad/s (about z, counter-clockwise).
+    """
+
+    v: float
+    omega: float
+
+
+@dataclass(frozen=True, slots=True)
+class Pose2D:
+    """A planar pose: position (x, y) in metres and heading theta in radians, in a frame the
+    caller names (``world``, ``robot_K/odom`` or the frozen loss frame {T})."""
+
+    x: float
+    y: float
+    theta: float
+
+    def compose(self, other: Pose2D) -> Pose2D:
+        """self * other: ``other`` expressed in self's frame, returned in self's parent frame."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2D(
+            self.x + c * other.x - s * other.y,
+            self.y + s * other.x + c * other.y,
+            wrap_angle(self.theta + other.theta),
+        )
+
+    def inverse(self) -> Pose2D:
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2D(-c * self.x - s * self.y, s * self.x - c * self.y, wrap_angle(-self.theta))
+
+    def relative(self, other: Pose2D) -> Pose2D:
+        """``other`` (in the same parent frame as self) expressed in self's frame."""
+        return self.inverse().compose(other)
+
+
+@dataclass(frozen=True, slots=True)
+class RobotState:
+    """Ground truth of one robot at one instant, read from the physics session.
+
+    pose: in ``world``. twist: body-frame forward speed (m/s) and yaw rate (rad/s).
+    Ground truth feeds the sensor models and the log, never a controller.
+    """
+
+    pose: Pose2D
+    twist: Twist
+
+
+class DetectionReason(enum.StrEnum):
+    """Why the camera did or did not report its target."""
+
+    OK = "ok"
+    OUT_OF_RANGE = "out_of_range"
+    OUT_OF_FOV = "out_of_fov"
+    OCCLUDED = "occluded"
+    DROPOUT = "dropout"
+    BLUR = "blur"
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """What the follower's camera reports about its predecessor at one frame.
+
+    rho (m) and alpha (rad) are the paper's (2): distance between the robots' reference points
+    and the predecessor's bearing in the follower's ``base_link``. heading (rad) is the
+    predecessor's heading relative to the follower's, theta_L - theta_F, wrapped. When not
+    visible, rho, alpha and heading are None. The ``true_*`` fields are the noise-free values,
+    kept for the log only.
+    """
+
+    visible: bool
+    reason: DetectionReason
+    rho: float | None
+    alpha: float | None
+    heading: float | None
+    true_rho: float
+    true_alpha: float
+    true_heading: float
+
+
+@dataclass(frozen=True, slots=True)
+class LidarScan:
+    """One planar lidar scan in the lidar's frame (``robot_K/laser``, parallel to base_link).
+
+    ranges[i] (m) is the range along angle_min + i * angle_increment (rad). A beam that met
+    nothing inside [range_min, range_max] reads range_max and has hit[i] False. body_ids[i] is
+    the PyBullet body struck (-1 for a miss): ground truth for evaluation and masking only.
+    """
+
+    stamp_s: float
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    ranges: np.ndarray
+    hit: np.ndarray
+    body_ids: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Obstacle:
+    """The nearest obstacle return in the robot's ``base_link``, measured from its centre.
+
+    rho_o (m) is math.inf when nothing is within range; alpha_o (rad) is then 0.
+    """
+
+    rho_o: float
+    alpha_o: float
+
+
+NO_OBSTACLE = Obstacle(math.inf, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """Everything a follower's controller may know at one control tick, in its own frames.
+
+    t_s: simulated time, s. detection: the camera's report of the predecessor (or None when no
+    new frame arrived this tick). obstacle: the nearest lidar return after masking the detected
+    predecessor. odom: the pose in ``robot_K/odom`` from wheel odometry.
+    """
+
+    t_s: float
+    detection: Detection | None
+    obstacle: Obstacle
+    odom: Pose2D

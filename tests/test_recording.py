@@ -1,0 +1,742 @@
+"""MCAP recording: schemas, round trips through real files, crash safety, signals, salvage."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import orjson
+import pytest
+from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import StreamReader, breakup_chunk
+
+from snakeform import schemas as S
+from snakeform.agents.avoidance import Region
+from snakeform.agents.follower import FollowerDebug, FollowerState, PathDebug
+from snakeform.errors import InputError
+from snakeform.recording import (
+    DamagedMcapWarning,
+    Interrupted,
+    InvalidLogError,
+    InvalidMessageError,
+    Recorder,
+    TruncatedMcapWarning,
+    graceful_signals,
+    iter_messages,
+    read_summary_info,
+    salvage,
+    validate_log,
+    validate_payload,
+)
+from snakeform.runlog import controller_msg
+from snakeform.types import (
+    Detection,
+    DetectionReason,
+    LidarScan,
+    Pose2D,
+    RobotState,
+    Twist,
+    wrap_angle,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+DT_NS = 30_000_000  # the default control period, 0.03 s
+FOXGLOVE = {
+    "foxglove.LaserScan",
+    "foxglove.FrameTransforms",
+    "foxglove.FrameTransform",
+    "foxglove.SceneUpdate",
+    "foxglove.Log",
+    "foxglove.PoseInFrame",
+    "foxglove.PosesInFrame",
+}
+TOPICS = {
+    "/tf": "foxglove.FrameTransforms",
+    "/robot_1/truth": "snakeform.RobotTruth",
+    "/robot_1/odom": "foxglove.PoseInFrame",
+    "/robot_1/scan": "foxglove.LaserScan",
+    "/robot_2/detection": "snakeform.Detection",
+    "/robot_2/controller": "snakeform.ControllerDebug",
+    "/robot_2/cmd": "snakeform.Command",
+    "/events": "snakeform.Event",
+    "/log": "foxglove.Log",
+    "/scene": "foxglove.SceneUpdate",
+}
+
+
+def _scan(i: int, n: int = 1081) -> LidarScan:
+    rng = np.random.default_rng(i)
+    ranges = rng.uniform(0.1, 30.0, n)
+    hit = ranges < 25.0
+    ranges[~hit] = 30.0
+    return LidarScan(i * 0.03, -2.356, 4.712 / (n - 1), 0.1, 30.0, ranges, hit, np.full(n, -1))
+
+
+def _debug(visible: bool, obstacle: bool) -> FollowerDebug:
+    return FollowerDebug(
+        state=FollowerState.TRACKING if visible else FollowerState.PATH_FOLLOWING,
+        region=Region.TF if obstacle else Region.NONE,
+        rho_o=0.8 if obstacle else math.inf,
+        alpha_o=0.3 if obstacle else 0.0,
+        rho=1.6 if visible else None,
+        alpha=0.02 if visible else None,
+        b_rho=0.25 if visible else None,
+        b_alpha=0.01 if visible else None,
+        grad_b_rho=0.4 if visible else None,
+        grad_b_alpha=0.1 if visible else None,
+        nominal=Twist(0.5, 0.2),
+        path=None if visible else PathDebug(0.1, -0.02, 0.03, 0.01, 0.5, 0.3),
+        missed_frames=0 if visible else 2,
+        recovery_phase=None,
+    )
+
+
+def _tick_payloads(i: int) -> dict[str, dict]:
+    """One tick's payloads on every topic of TOPICS, in plain Python values."""
+    t = i * DT_NS
+    x, y, th = 0.01 * i, 0.5 - 0.002 * i, wrap_angle(0.05 * i)
+    visible = i % 7 != 3
+    det = Detection(
+        visible,
+        DetectionReason.OK if visible else DetectionReason.OCCLUDED,
+        0.9 + 0.001 * i if visible else None,
+        0.01 * i if visible else None,
+        -0.02 if visible else None,
+        0.9,
+        0.0,
+        -0.02,
+    )
+    obstacle = i % 5 == 0
+    return {
+        "/tf": {
+            "transforms": [
+                S.frame_transform_msg(t, "world", "robot_1/odom", 0.1, -0.2, 0.01),
+                S.frame_transform_msg(t, "robot_1/odom", "robot_1/base_link", x, y, th),
+            ]
+        },
+        "/robot_1/truth": S.robot_truth_msg(
+            "robot_1", RobotState(Pose2D(x, y, th), Twist(0.4, -0.1))
+        ),
+        "/robot_1/odom": {"frame_id": "robot_1/odom", "pose": S.pose_msg(x, y, th)},
+        "/robot_1/scan": S.laser_scan_msg(_scan(i), "robot_1/base_link", (0.1, 0.0, 0.35)),
+        "/robot_2/detection": S.detection_msg("robot_2", "robot_1", det),
+        "/robot_2/controller": controller_msg(
+            "robot_2",
+            "robot_1",
+            _debug(visible, obstacle),
+            Twist(0.8, 1.5),
+            Twist(0.7, 1.0),
+        ),
+        "/robot_2/cmd": S.command_msg("robot_2", Twist(0.8, 1.5), Twist(0.7, 1.0)),
+        "/events": S.event_msg(
+            "state_change",
+            robot="robot_2",
+            from_state="TRACKING",
+            to_state="LOST",
+            reason="occluded",
+            details={"rho": 0.9, "tick": i},
+        ),
+        "/log": S.log_msg("INFO", f"tick {i}", "sim", "sim.py", 42),
+        "/scene": {
+            "deletions": [],
+            "entities": [
+                {
+                    "timestamp": S.stamp(t),
+                    "frame_id": "world",
+                    "id": "wall_1",
+                    "lifetime": {"sec": 0, "nsec": 0},
+                    "frame_locked": False,
+                    "cubes": [
+                        {
+                            "pose": S.pose_msg(2.0, 0.0, 0.0, 0.5),
+                            "size": {"x": 0.2, "y": 4.0, "z": 1.0},
+                            "color": {"r": 0.5, "g": 0.5, "b": 0.5, "a": 1.0},
+                        }
+                    ],
+                    "texts": [
+                        {
+                            "pose": S.pose_msg(0.0, 0.0, 0.0, 1.0),
+                            "billboard": True,
+                            "font_size": 12.0,
+                            "scale_invariant": True,
+                            "color": {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0},
+                            "text": "robot_1",
+                        }
+                    ],
+                }
+            ],
+        },
+    }
+
+
+def _write_log(path: Path, n_ticks: int, **kwargs) -> list[tuple[str, int, dict]]:
+    """Write n_ticks ticks on every topic; return (topic, t_ns, payload) in write order."""
+    written = []
+    with Recorder(path, **kwargs) as rec:
+        for topic, schema_name in TOPICS.items():
+            rec.register(topic, schema_name)
+        for i in range(n_ticks):
+            t = i * DT_NS
+            for topic, payload in _tick_payloads(i).items():
+                rec.write(topic, t, payload)
+                written.append((topic, t, payload))
+            rec.maybe_flush(t)
+    return written
+
+
+def _expected(topic: str, t: int, payload: dict) -> dict:
+    """What a reader must decode: the payload as JSON, with the recorder's timestamp."""
+    if "timestamp" in S.schema(TOPICS[topic])["properties"] and "timestamp" not in payload:
+        payload = {"timestamp": S.stamp(t), **payload}
+    return orjson.loads(orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY))
+
+
+# --- schemas ----------------------------------------------------------------------------------
+
+
+def test_schema_names_are_foxglove_names_or_snakeform_prefixed():
+    names = set(S.SCHEMA_NAMES)
+    assert FOXGLOVE <= names
+    assert {n for n in names if n.startswith("foxglove.")} == FOXGLOVE
+    custom = names - FOXGLOVE
+    assert custom == {
+        "snakeform.RobotTruth",
+        "snakeform.Detection",
+        "snakeform.ControllerDebug",
+        "snakeform.Command",
+        "snakeform.Event",
+    }
+    for name in names:
+        schema = S.schema(name)
+        jsonschema.Draft202012Validator.check_schema(schema)
+        assert schema["title"] == name
+    with pytest.raises(ValueError, match="unknown schema"):
+        S.schema_bytes("foxglove.LaserScanX")
+
+
+def test_foxglove_schema_fields_match_foxglove():
+    time_shape = {"sec", "nsec"}
+    scan = S.schema("foxglove.LaserScan")["properties"]
+    assert set(scan) == {
+        "timestamp",
+        "frame_id",
+        "pose",
+        "start_angle",
+        "end_angle",
+        "ranges",
+        "intensities",
+    }
+    assert set(scan["timestamp"]["properties"]) == time_shape
+    assert set(scan["pose"]["properties"]) == {"position", "orientation"}
+    assert set(scan["pose"]["properties"]["orientation"]["properties"]) == {"x", "y", "z", "w"}
+    tf = S.schema("foxglove.FrameTransforms")["properties"]["transforms"]["items"]["properties"]
+    assert set(tf) == {"timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"}
+    assert set(S.schema("foxglove.FrameTransform")["properties"]) == set(tf)
+    log = S.schema("foxglove.Log")["properties"]
+    assert set(log) == {"timestamp", "level", "message", "name", "file", "line"}
+    assert [c["const"] for c in log["level"]["oneOf"]] == [0, 1, 2, 3, 4, 5]
+    update = S.schema("foxglove.SceneUpdate")["properties"]
+    assert set(update) == {"deletions", "entities"}
+    entity = update["entities"]["items"]["properties"]
+    assert {"timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata"} <= set(entity)
+    assert {
+        "arrows",
+        "cubes",
+        "spheres",
+        "cylinders",
+        "lines",
+        "triangles",
+        "texts",
+        "models",
+    } <= set(entity)
+    cylinder = entity["cylinders"]["items"]["properties"]
+    assert set(cylinder) == {"pose", "size", "bottom_scale", "top_scale", "color"}
+    line = entity["lines"]["items"]["properties"]
+    assert [c["const"] for c in line["type"]["oneOf"]] == [0, 1, 2]
+    assert {"thickness", "scale_invariant", "points", "color", "colors", "indices"} <= set(line)
+    poses = S.schema("foxglove.PosesInFrame")["properties"]
+    assert set(poses) == {"timestamp", "frame_id", "poses"}
+    assert set(S.schema("foxglove.PoseInFrame")["properties"]) == {"timestamp", "frame_id", "pose"}
+
+
+def test_every_message_schema_has_a_timestamp_or_nested_ones():
+    for name in S.SCHEMA_NAMES:
+        props = S.schema(name)["properties"]
+        if name == "foxglove.FrameTransforms":
+            assert "timestamp" in props["transforms"]["items"]["properties"]
+        elif name == "foxglove.SceneUpdate":
+            assert "timestamp" in props["entities"]["items"]["properties"]
+        else:
+            assert set(props["timestamp"]["properties"]) == {"sec", "nsec"}, name
+            assert "timestamp" in S.schema(name)["required"]
+
+
+def test_stamp_and_builders():
+    assert S.stamp(7_812_345_678) == {"sec": 7, "nsec": 812_345_678}
+    with pytest.raises(ValueError):
+        S.stamp(-1)
+    q = S.yaw_quaternion(math.pi / 2)
+    assert q["z"] == pytest.approx(math.sqrt(0.5), abs=1e-12)
+    assert q["w"] == pytest.approx(math.sqrt(0.5), abs=1e-12)
+    scan = _scan(3)
+    msg = S.laser_scan_msg(scan, "robot_1/base_link")
+    assert msg["start_angle"] == pytest.approx(-2.356)
+    assert msg["end_angle"] == pytest.approx(-2.356 + 4.712, abs=1e-12)
+    np.testing.assert_allclose(msg["ranges"], scan.ranges, atol=0.0005 + 1e-12)
+    decoded = orjson.loads(orjson.dumps(msg, option=orjson.OPT_SERIALIZE_NUMPY))
+    assert all(round(r, 3) == r for r in decoded["ranges"])
+    assert decoded["intensities"] == [1 if h else 0 for h in scan.hit]
+    assert S.finite_or_none(math.inf) is None and S.finite_or_none(float("nan")) is None
+    assert S.finite_or_none(2) == 2.0
+    with pytest.raises(ValueError):
+        S.log_msg("LOUD", "x", "sim")
+
+
+def test_validate_payload_catches_non_finite_numbers_and_detection_rules():
+    det = S.detection_msg(
+        "robot_2", "robot_1", Detection(True, DetectionReason.OK, 1.0, 0.1, 0.0, 1.0, 0.1, 0.0)
+    )
+    validate_payload("snakeform.Detection", {"timestamp": S.stamp(0), **det})
+    for field in ("true_rho", "rho"):
+        with pytest.raises(InvalidMessageError, match=field):
+            validate_payload(
+                "snakeform.Detection", {"timestamp": S.stamp(0), **det, field: math.inf}
+            )
+    hidden = {**det, "visible": False, "reason": "occluded"}
+    with pytest.raises(InvalidMessageError):  # not visible, yet rho/alpha/heading given
+        validate_payload("snakeform.Detection", {"timestamp": S.stamp(0), **hidden})
+    hidden.update(rho=None, alpha=None, heading=None)
+    validate_payload("snakeform.Detection", {"timestamp": S.stamp(0), **hidden})
+    ctrl = _tick_payloads(0)["/robot_2/controller"]
+    validate_payload("snakeform.ControllerDebug", {"timestamp": S.stamp(0), **ctrl})
+    with pytest.raises(InvalidMessageError, match="omega"):
+        bad = {**ctrl, "raw": {"v": 0.1, "omega": float("nan")}}
+        validate_payload("snakeform.ControllerDebug", {"timestamp": S.stamp(0), **bad})
+    with pytest.raises(InvalidMessageError, match="frameid"):
+        validate_payload(
+            "foxglove.PoseInFrame",
+            {"timestamp": S.stamp(0), "frame_id": "w", "frameid": "w", "pose": S.pose_msg(0, 0, 0)},
+        )
+
+
+# --- writer and reader ------------------------------------------------------------------------
+
+
+def test_round_trip_payloads_order_and_times(tmp_path):
+    path = tmp_path / "run.mcap"
+    written = _write_log(path, 40)
+    read = list(iter_messages(path))
+    assert [(m.topic, m.log_time_ns) for m in read] == [(tp, t) for tp, t, _ in written]
+    for m, (topic, t, payload) in zip(read, written, strict=True):
+        assert m.schema_name == TOPICS[topic]
+        assert m.data == _expected(topic, t, payload)
+    times = [m.log_time_ns for m in read]
+    assert times == sorted(times)
+    # An independent reader (mcap's, through the summary index) sees the same three times.
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        n = 0
+        for schema, channel, message in reader.iter_messages():
+            data = orjson.loads(message.data)
+            assert schema.name == TOPICS[channel.topic]
+            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            assert message.publish_time == message.log_time
+            if "timestamp" in data:
+                ts = data["timestamp"]
+                assert ts["sec"] * 10**9 + ts["nsec"] == message.log_time
+            n += 1
+        assert n == len(written)
+        assert reader.get_summary().statistics.message_count == len(written)
+    only = list(iter_messages(path, topics="/robot_1/truth"))
+    assert len(only) == 40 and {m.topic for m in only} == {"/robot_1/truth"}
+
+
+def test_every_message_validates_against_its_channel_schema(tmp_path):
+    path = tmp_path / "run.mcap"
+    written = _write_log(path, 30, validate=True)
+    assert validate_log(path) == len(written)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    names = [s.name for s in summary.schemas.values()]
+    assert sorted(names) == sorted(set(TOPICS.values())), "each schema is registered once"
+    for s in summary.schemas.values():
+        assert s.data == S.schema_bytes(s.name)
+
+
+def test_validate_log_reports_a_non_finite_number_turned_null(tmp_path):
+    path = tmp_path / "bad.mcap"
+    det = S.detection_msg(
+        "robot_2", "robot_1", Detection(True, DetectionReason.OK, 1.0, 0.1, 0.0, 1.0, 0.1, 0.0)
+    )
+    with Recorder(path) as rec:
+        rec.register("/robot_2/detection", "snakeform.Detection")
+        rec.write("/robot_2/detection", 0, det)
+        rec.write("/robot_2/detection", DT_NS, {**det, "true_rho": math.inf})
+    with pytest.raises(InvalidLogError, match="true_rho") as info:
+        validate_log(path)
+    assert info.value.total == 1
+    with Recorder(tmp_path / "strict.mcap", validate=True) as rec:
+        rec.register("/robot_2/detection", "snakeform.Detection")
+        with pytest.raises(InvalidMessageError, match="true_rho"):
+            rec.write("/robot_2/detection", 0, {**det, "true_rho": math.inf})
+        assert rec.messages_written == 0
+
+
+def test_no_nan_or_infinity_ever_reaches_the_file(tmp_path):
+    path = tmp_path / "nan.mcap"
+    with Recorder(path) as rec:
+        rec.register("/robot_2/controller", "snakeform.ControllerDebug")
+        rec.register("/robot_1/scan", "foxglove.LaserScan")
+        ctrl = _tick_payloads(0)["/robot_2/controller"]
+        rec.write("/robot_2/controller", 0, {**ctrl, "rho_o": math.inf, "alpha_o": math.nan})
+        scan = _scan(0)
+        scan.ranges[:10] = np.nan
+        scan.ranges[10:20] = np.inf
+        rec.write("/robot_1/scan", 0, S.laser_scan_msg(scan, "robot_1/base_link"))
+    with open(path, "rb") as f:
+        messages = [r for r in StreamReader(f).records if isinstance(r, Message)]
+    assert len(messages) == 2
+    for m in messages:
+        for token in (b"NaN", b"Infinity", b"inf", b"nan"):
+            assert token not in m.data
+        orjson.loads(m.data)  # strict JSON
+    ctrl_read, scan_read = [m.data for m in iter_messages(path)]
+    assert ctrl_read["rho_o"] is None and ctrl_read["alpha_o"] is None
+    assert scan_read["ranges"][:20] == [None] * 20
+    with pytest.raises(InvalidLogError, match="ranges"):  # a null range is not a number
+        validate_log(path)
+
+
+def test_metadata_and_attachments_round_trip(tmp_path):
+    path = tmp_path / "meta.mcap"
+    scenario = b"world: corridor\nrobots: 3\n"
+    with Recorder(
+        path,
+        metadata={"scenario": {"name": "corridor", "seed": "7"}},
+        attachments=[("scenario.yaml", "application/yaml", scenario)],
+    ) as rec:
+        rec.register("/robot_1/cmd", "snakeform.Command")
+        rec.write("/robot_1/cmd", 0, S.command_msg("robot_1", Twist(1, 0), Twist(0.7, 0)))
+        rec.add_metadata("result", {"status": "ok", "collisions": "0"})
+        rec.add_attachment("final.json", "application/json", b'{"ok": true}', 5 * DT_NS)
+        with pytest.raises(ValueError, match="already written"):
+            rec.add_metadata("result", {"status": "again"})
+        with pytest.raises(TypeError):
+            rec.add_metadata("bad", {"seed": 7})
+    info = read_summary_info(path)
+    assert info.complete and info.profile == "snakeform"
+    assert info.metadata == {
+        "scenario": {"name": "corridor", "seed": "7"},
+        "result": {"status": "ok", "collisions": "0"},
+    }
+    assert info.attachments == (
+        ("scenario.yaml", "application/yaml", len(scenario)),
+        ("final.json", "application/json", 12),
+    )
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        attachments = {
+            a.name: (a.media_type, a.data, a.log_time) for a in reader.iter_attachments()
+        }
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert attachments == {
+        "scenario.yaml": ("application/yaml", scenario, 0),
+        "final.json": ("application/json", b'{"ok": true}', 5 * DT_NS),
+    }
+    assert metadata["scenario"] == {"name": "corridor", "seed": "7"}
+
+
+def test_summary_info_counts(tmp_path):
+    path = tmp_path / "run.mcap"
+    _write_log(path, 12)
+    info = read_summary_info(path)
+    assert info.message_count == 12 * len(TOPICS)
+    assert info.start_time_ns == 0 and info.end_time_ns == 11 * DT_NS
+    assert {c.topic: (c.schema_name, c.message_count) for c in info.channels} == {
+        topic: (name, 12) for topic, name in TOPICS.items()
+    }
+
+
+def test_writer_refuses_out_of_order_times_and_misuse(tmp_path):
+    path = tmp_path / "order.mcap"
+    with Recorder(path) as rec:
+        rec.register("/robot_1/cmd", "snakeform.Command")
+        cmd = S.command_msg("robot_1", Twist(1, 0), Twist(1, 0))
+        rec.write("/robot_1/cmd", 2 * DT_NS, cmd)
+        rec.write("/robot_1/cmd", 2 * DT_NS, cmd)  # equal times are fine
+        with pytest.raises(ValueError, match="log-time order"):
+            rec.write("/robot_1/cmd", DT_NS, cmd)
+        with pytest.raises(TypeError, match="integer"):
+            rec.write("/robot_1/cmd", 0.06, cmd)
+        with pytest.raises(ValueError, match="not registered"):
+            rec.write("/robot_9/cmd", 3 * DT_NS, cmd)
+        with pytest.raises(ValueError, match="unknown schema"):
+            rec.register("/x", "foxglove.Nothing")
+        assert rec.register("/robot_1/cmd", "snakeform.Command") == 1
+        with pytest.raises(ValueError, match="registered with"):
+            rec.register("/robot_1/cmd", "snakeform.Event")
+        assert rec.messages_written == 2
+    assert rec.closed
+    rec.close()  # idempotent
+    assert rec.bytes_written == path.stat().st_size
+    with pytest.raises(ValueError, match="closed"):
+        rec.write("/robot_1/cmd", 3 * DT_NS, cmd)
+    with pytest.raises(InputError, match="already exists"):
+        Recorder(path)
+    with Recorder(path, overwrite=True):
+        pass
+    assert read_summary_info(path).message_count == 0
+
+
+def test_flushed_data_is_on_disk_within_one_simulated_second(tmp_path):
+    path = tmp_path / "live.mcap"
+    rec = Recorder(path)
+    rec.register("/robot_1/truth", "snakeform.RobotTruth")
+    state = RobotState(Pose2D(0, 0, 0), Twist(0, 0))
+    try:
+        for i in range(200):  # 6 s
+            t = i * DT_NS
+            rec.write("/robot_1/truth", t, S.robot_truth_msg("robot_1", state))
+            rec.maybe_flush(t)
+            if i % 37 == 36:  # look at what a kill -9 would leave, now
+                with pytest.warns(TruncatedMcapWarning):
+                    on_disk = [m.log_time_ns for m in iter_messages(path)]
+                assert on_disk == [k * DT_NS for k in range(len(on_disk))]
+                assert t - on_disk[-1] < 1_000_000_000
+    finally:
+        rec.close()
+    assert len(list(iter_messages(path, allow_truncated=False))) == 200
+
+
+# --- crash safety, signals, salvage -----------------------------------------------------------
+
+_CHILD_ENV = {**os.environ, "PYTHONPATH": str(REPO)}
+
+_KILLED_CHILD = textwrap.dedent(
+    """
+    import os, signal, sys
+    import numpy as np
+    from snakeform import schemas as S
+    from snakeform.recording import Recorder
+    from snakeform.types import LidarScan, Pose2D, RobotState, Twist
+
+    rec = Recorder(sys.argv[1], metadata={"scenario": {"name": "crash"}})
+    rec.register("/robot_1/truth", "snakeform.RobotTruth")
+    rec.register("/robot_1/scan", "foxglove.LaserScan")
+    rec.register("/tf", "foxglove.FrameTransforms")
+    rng = np.random.default_rng(0)
+    for i in range(334):  # 10 simulated seconds at 0.03 s
+        t = i * 30_000_000
+        state = RobotState(Pose2D(0.01 * i, 0.0, 0.0), Twist(0.33, 0.0))
+        rec.write("/robot_1/truth", t, S.robot_truth_msg("robot_1", state))
+        ranges = rng.uniform(0.1, 30.0, 1081)
+        scan = LidarScan(i * 0.03, -2.35, 0.0044, 0.1, 30.0, ranges, ranges < 30, ranges)
+        rec.write("/robot_1/scan", t, S.laser_scan_msg(scan, "robot_1/base_link"))
+        tf = S.frame_transform_msg(t, "robot_1/odom", "robot_1/base_link", 0.01 * i, 0, 0)
+        rec.write("/tf", t, {"transforms": [tf]})
+        rec.maybe_flush(t)
+        if i == int(sys.argv[2]):
+            os.kill(os.getpid(), signal.SIGKILL)
+    """
+)
+
+
+def test_kill_9_loses_at_most_the_last_simulated_second(tmp_path):
+    path = tmp_path / "cut.mcap"
+    kill_tick = 260  # t = 7.8 s
+    proc = subprocess.run(
+        [sys.executable, "-c", _KILLED_CHILD, str(path), str(kill_tick)],
+        env=_CHILD_ENV,
+        capture_output=True,
+        timeout=60,
+    )
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
+    t_kill = kill_tick * DT_NS
+    with pytest.warns(TruncatedMcapWarning, match="truncated"):
+        read = list(iter_messages(path))
+    by_topic: dict[str, list[int]] = {}
+    for m in read:
+        by_topic.setdefault(m.topic, []).append(m.log_time_ns)
+    assert set(by_topic) == {"/robot_1/truth", "/robot_1/scan", "/tf"}
+    for times in by_topic.values():
+        assert times == [k * DT_NS for k in range(len(times))], "no gap before the cut"
+        assert t_kill - 1_000_000_000 <= times[-1] <= t_kill
+    with pytest.raises(InputError, match="truncated"):
+        next(iter_messages(path, allow_truncated=False))
+
+    out = tmp_path / "salvaged.mcap"
+    report = salvage(path, out)
+    assert not report.was_complete
+    assert report.messages_recovered == len(read)
+    assert report.last_log_time_ns == max(m.log_time_ns for m in read)
+    assert report.channels_recovered == 3 and report.metadata_recovered == 1
+    assert validate_log(out) == len(read)
+    with open(out, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        assert reader.get_summary().statistics.message_count == len(read)
+        assert {m.name: m.metadata for m in reader.iter_metadata()} == {
+            "scenario": {"name": "crash"}
+        }
+    assert [m.data for m in iter_messages(out)] == [m.data for m in read]
+
+
+_SIGNALLED_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    from snakeform import schemas as S
+    from snakeform.recording import Interrupted, Recorder, graceful_signals
+    from snakeform.types import Twist
+
+    try:
+        with graceful_signals() as stop, Recorder(sys.argv[1]) as rec:
+            rec.register("/robot_1/cmd", "snakeform.Command")
+            for i in range(100_000):
+                stop.check()
+                t = i * 30_000_000
+                rec.write("/robot_1/cmd", t, S.command_msg("robot_1", Twist(1, 0), Twist(1, 0)))
+                rec.maybe_flush(t)
+                if i == 50:
+                    print("ready", flush=True)
+                time.sleep(0.001)  # keeps the file small while the parent signals
+    except Interrupted as exc:
+        sys.exit(exc.exit_code)
+    sys.exit(3)
+    """
+)
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_finishes_the_file_and_sets_the_exit_code(tmp_path, signum, code):
+    path = tmp_path / "signalled.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SIGNALLED_CHILD, str(path)],
+        env=_CHILD_ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        assert proc.stdout.readline().strip() == b"ready"
+        proc.send_signal(signum)
+        assert proc.wait(timeout=30) == code, proc.stderr.read().decode()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
+    with open(path, "rb") as f:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    assert summary is not None and summary.statistics.message_count >= 51
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        times = [m.log_time_ns for m in iter_messages(path, allow_truncated=False)]
+    assert times == [k * DT_NS for k in range(summary.statistics.message_count)]
+
+
+def test_graceful_signals_in_process():
+    previous = signal.getsignal(signal.SIGINT)
+    with graceful_signals() as stop:
+        stop.check()  # nothing yet
+        os.kill(os.getpid(), signal.SIGINT)
+        assert stop.requested and stop.signum == signal.SIGINT
+        with pytest.raises(Interrupted) as info:
+            stop.check()
+        assert info.value.exit_code == 130
+        with pytest.raises(Interrupted):  # a second signal does not wait for a check
+            os.kill(os.getpid(), signal.SIGTERM)
+    assert signal.getsignal(signal.SIGINT) is previous
+
+
+def _chunk_message_counts(path: Path) -> list[tuple[int, int, int]]:
+    """(start, end, messages) of every chunk, read with mcap's own code."""
+    out = []
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+        for index in summary.chunk_indexes:
+            f.seek(index.chunk_start_offset + 9)
+            chunk = Chunk.read(ReadDataStream(f))
+            n = sum(isinstance(r, Message) for r in breakup_chunk(chunk, validate_crc=True))
+            out.append((index.chunk_start_offset, index.chunk_length, n))
+    return out
+
+
+def test_salvage_keeps_exactly_the_complete_chunks(tmp_path):
+    src = tmp_path / "full.mcap"
+    written = _write_log(src, 120, metadata={"scenario": {"name": "s"}})  # 3.6 s: 4 chunks
+    chunks = _chunk_message_counts(src)
+    assert len(chunks) >= 4
+    data = src.read_bytes()
+    cuts = {20, len(data) - 1, len(data) - 30, len(data) - 200}
+    for start, length, _ in chunks:
+        cuts |= {start + 5, start + length // 2, start + length - 1, start + length}
+    all_messages = list(iter_messages(src))
+    for cut in sorted(cuts):
+        cut_path = tmp_path / f"cut_{cut}.mcap"
+        cut_path.write_bytes(data[:cut])
+        expected = sum(n for start, length, n in chunks if start + length <= cut)
+        out = tmp_path / f"salvaged_{cut}.mcap"
+        report = salvage(cut_path, out)
+        assert not report.was_complete
+        assert report.messages_recovered == expected, cut
+        assert validate_log(out, every=50) == expected
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            recovered = [m.data for m in iter_messages(out, allow_truncated=False)]
+        assert recovered == [m.data for m in all_messages[:expected]]
+        if expected:
+            assert report.last_log_time_ns == all_messages[expected - 1].log_time_ns
+            assert read_summary_info(out).metadata == {"scenario": {"name": "s"}}
+    report = salvage(src, tmp_path / "again.mcap")
+    assert report.was_complete and report.messages_recovered == len(written)
+
+
+def test_a_corrupt_chunk_is_skipped_and_reported(tmp_path):
+    src = tmp_path / "full.mcap"
+    _write_log(src, 100)
+    chunks = _chunk_message_counts(src)
+    start, length, lost = chunks[1]
+    data = bytearray(src.read_bytes())
+    data[start + length // 2] ^= 0xFF
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.warns(DamagedMcapWarning, match=f"chunk at byte {start}"):
+        n = sum(1 for _ in iter_messages(bad))
+    assert n == 100 * len(TOPICS) - lost
+    report = salvage(bad, tmp_path / "fixed.mcap")
+    assert report.was_complete and len(report.damaged_chunks) == 1
+    assert report.messages_recovered == n
+    assert validate_log(tmp_path / "fixed.mcap") == n
+
+
+def test_not_mcap_or_empty_input_raises_input_error(tmp_path):
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    text = tmp_path / "notes.mcap"
+    text.write_text("this is not an MCAP file at all\n")
+    for path, reason in (
+        (empty, "empty"),
+        (text, "bad magic"),
+        (tmp_path / "none.mcap", "no such"),
+    ):
+        with pytest.raises(InputError, match=reason) as info:
+            salvage(path, tmp_path / "out.mcap")
+        assert info.value.source == str(path) and info.value.field == ""
+        with pytest.raises(InputError, match=reason):
+            next(iter_messages(path))
+        with pytest.raises(InputError, match=reason):
+            read_summary_info(path)
+    assert not (tmp_path / "out.mcap").exists()
+    src = tmp_path / "ok.mcap"
+    _write_log(src, 2)
+    with pytest.raises(InputError, match="differ"):
+        salvage(src, src)
