@@ -17,6 +17,7 @@ from snakeform.errors import SnakeformError
 SUBCOMMANDS = {
     "run": ("snakeform.commands.run", "run a scenario and write its MCAP log"),
     "probe": ("snakeform.probe", "place a robot in a world and print what its sensors see"),
+    "sweep": ("snakeform.commands.sweep", "run a grid of seeded scenarios on a pool or Ray"),
 }
 
 

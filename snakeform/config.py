@@ -203,10 +203,13 @@ class LeaderConfig:
 @dataclass(frozen=True, slots=True)
 class FormationConfig:
     """A chain of ``followers`` behind robot_0, or an explicit list of (predecessor, follower)
-    edges for a tree."""
+    edges for a tree. sibling_spread (rad; YAML sibling_spread_deg): the bearing between
+    neighbouring followers that share one predecessor (see formation.setpoints)."""
 
     followers: int = 1
     edges: tuple[tuple[int, int], ...] | None = None
+    sibling_spread: float = math.radians(25.0)
+    ANGLE_FIELDS: typing.ClassVar[frozenset[str]] = frozenset({"sibling_spread"})
 
 
 @dataclass(frozen=True, slots=True)

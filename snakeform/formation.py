@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import networkx as nx
 
+from snakeform.agents.params import FollowerParams, k_alpha_bound
 from snakeform.errors import InputError
 from snakeform.types import Pose2D, wrap_angle
 
@@ -81,11 +82,16 @@ def from_edges(edges: Sequence[Sequence[int]], source: str, field: str = "format
         g.add_edge(a, b)
     n = g.number_of_nodes()
     nodes = sorted(g.nodes())
-    if any(x < 0 for x in nodes) or nodes != list(range(n)):
-        missing = sorted(set(range(max(max(nodes) + 1, n))) - set(nodes))
-        bad = [x for x in nodes if x < 0]
-        detail = f"missing ids {missing}" if missing else f"negative ids {bad}"
-        raise InputError(source, field, f"node ids must be 0..{n - 1} with none skipped: {detail}")
+    negative = [x for x in nodes if x < 0]
+    if negative:
+        raise InputError(source, field, f"node ids must be 0..N: negative ids {negative}")
+    if nodes != list(range(n)):
+        missing = sorted(set(range(max(nodes) + 1)) - set(nodes))
+        raise InputError(
+            source,
+            field,
+            f"node ids must be 0..{max(nodes)} with none skipped: missing ids {missing}",
+        )
     if not nx.is_directed_acyclic_graph(g):
         cycle = nx.find_cycle(g)
         raise InputError(
@@ -114,51 +120,98 @@ def from_edges(edges: Sequence[Sequence[int]], source: str, field: str = "format
     return Formation(g, tuple(pred), order)
 
 
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """A follower's desired distance rho_d (m) and bearing alpha_d (rad) to its predecessor."""
+
+    rho_d: float
+    alpha_d: float
+
+
+def setpoints(formation: Formation, rho_d: float, spread: float) -> tuple[Setpoint | None, ...]:
+    """The setpoint of each follower (None for the leader).
+
+    A follower that is its predecessor's only follower keeps the scenario's (rho_d, 0), as in
+    the paper. Siblings sharing a predecessor fan out: sibling i of m is given the bearing
+    alpha_d = (i - (m - 1) / 2) * spread (rad), and rho_d / cos(alpha_d) so that they all stay
+    level behind their predecessor, side by side.
+    """
+    out: list[Setpoint | None] = [None] * formation.size
+    for k in range(1, formation.size):
+        siblings = formation.followers_of(formation.predecessor[k])
+        m = len(siblings)
+        if m == 1:
+            out[k] = Setpoint(rho_d, 0.0)
+            continue
+        alpha_d = (siblings.index(k) - (m - 1) / 2) * spread
+        out[k] = Setpoint(rho_d / math.cos(alpha_d), alpha_d)
+    return tuple(out)
+
+
+# A sibling's k_alpha is lowered to this share of its design bound (10) when its offset
+# bearing alpha_d makes the paper's k_alpha too large.
+SIBLING_K_ALPHA_SHARE = 0.95
+
+
+def follower_params(base: FollowerParams, sp: Setpoint) -> FollowerParams:
+    """The controller parameters of a follower with setpoint ``sp``.
+
+    A lone follower runs ``base`` unchanged. A sibling with alpha_d != 0 has its barrier (8)
+    centred off-axis, so G_alpha grows and the bound (10) on k_alpha shrinks: k_alpha is then
+    lowered to SIBLING_K_ALPHA_SHARE of the new bound, so that check_design still passes.
+    """
+    if sp.rho_d == base.rho_d and sp.alpha_d == base.alpha_d:
+        return base
+    p = replace(base, rho_d=sp.rho_d, alpha_d=sp.alpha_d)
+    bound = k_alpha_bound(p)
+    if p.k_alpha > bound:
+        p = replace(p, k_alpha=SIBLING_K_ALPHA_SHARE * bound)
+    return p
+
+
 def spawn_poses(
     formation: Formation,
     leader: Pose2D,
-    rho_d: float,
+    targets: tuple[Setpoint | None, ...],
     is_free: Callable[[float, float], bool],
     robot_radius: float,
     source: str = "<scenario>",
-    sibling_spread: float = math.radians(32.0),
 ) -> tuple[Pose2D, ...]:
-    """Place each follower at distance rho_d (m) from its predecessor, facing it.
+    """Place each follower at its setpoint from its predecessor, so the constraints (4) hold at
+    t = 0 (rho = rho_d, alpha = alpha_d).
 
-    A follower goes straight behind its predecessor when that spot is free; otherwise the
-    direction swings in 10 degree steps, alternately left and right, up to 90 degrees, so that a
-    chain can curl around clutter. Siblings sharing a predecessor start ``sibling_spread`` (rad)
-    apart around the behind direction. Each follower faces its predecessor, so rho = rho_d and
-    alpha = 0 at t = 0 and the constraints (4) hold. Every pose is checked with ``is_free`` (a
-    disc of ``robot_radius`` clear of obstacles and inside the floor) and against the robots
-    already placed; when no direction works the error says where there is no room.
+    A follower goes where its setpoint puts it, with its predecessor's heading, when that spot
+    is free. Otherwise (a chain curling around clutter) it swings around its predecessor in
+    10 degree steps, alternately left and right, up to 90 degrees, and faces the predecessor
+    (alpha = alpha_d again). Every pose is checked with ``is_free`` (a disc of ``robot_radius``
+    clear of obstacles and inside the floor) and against the robots already placed; when no
+    direction works the error says where there is no room.
     """
     poses: dict[int, Pose2D] = {0: leader}
     swings = [0.0] + [s * math.radians(d) for d in range(10, 91, 10) for s in (1, -1)]
     for k in formation.order[1:]:
         p = formation.predecessor[k]
-        siblings = formation.followers_of(p)
-        m = len(siblings)
-        offset = (siblings.index(k) - (m - 1) / 2) * sibling_spread
+        sp = targets[k]
         pp = poses[p]
         chosen = None
         for swing in swings:
-            direction = pp.theta + math.pi + offset + swing
-            x = pp.x + rho_d * math.cos(direction)
-            y = pp.y + rho_d * math.sin(direction)
+            heading = wrap_angle(pp.theta + swing)
+            # The predecessor must be seen at bearing alpha_d from (x, y) with this heading.
+            x = pp.x - sp.rho_d * math.cos(heading + sp.alpha_d)
+            y = pp.y - sp.rho_d * math.sin(heading + sp.alpha_d)
             if not is_free(x, y):
                 continue
             if any(math.hypot(q.x - x, q.y - y) < 2 * robot_radius for q in poses.values()):
                 continue
-            chosen = Pose2D(x, y, wrap_angle(direction - math.pi))
+            chosen = Pose2D(x, y, heading)
             break
         if chosen is None:
             raise InputError(
                 source,
                 "formation",
-                f"no room to spawn robot_{k} at {rho_d} m from robot_{p} "
-                f"({pp.x:.2f}, {pp.y:.2f}): every direction within 90 degrees of straight "
-                "behind is blocked by an obstacle, the floor's edge or another robot; "
+                f"no room to spawn robot_{k} at {sp.rho_d:.2f} m from robot_{p} "
+                f"({pp.x:.2f}, {pp.y:.2f}): every direction within 90 degrees of its place "
+                "is blocked by an obstacle, the floor's edge or another robot; "
                 "move leader.start or use fewer followers",
             )
         poses[k] = chosen

@@ -27,6 +27,7 @@ odometry ``robot_K/odom -> robot_K/base_link``: composing the two gives the true
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import platform
 import sys
@@ -272,6 +273,10 @@ class RunLog:
                 "control_period_s": repr(scenario.timing.control_period_s),
             },
             "formation": sim.formation.to_metadata(),
+            "controllers": {
+                f"robot_{k}": orjson.dumps(dataclasses.asdict(p)).decode()
+                for k, p in sim.params.items()
+            },
             "spawn": {
                 f"robot_{k}": orjson.dumps([p.x, p.y, p.theta]).decode()
                 for k, p in enumerate(sim.spawn)

@@ -27,7 +27,14 @@ import numpy as np
 from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_step
 from snakeform.agents.leader import LeaderMemory, LeaderSight, leader_step
 from snakeform.config import Scenario
-from snakeform.formation import Formation, chain, from_edges, spawn_poses
+from snakeform.formation import (
+    Formation,
+    chain,
+    follower_params,
+    from_edges,
+    setpoints,
+    spawn_poses,
+)
 from snakeform.physics import PhysicsSession
 from snakeform.robots.camera import Camera
 from snakeform.robots.lidar import LidarArray, nearest_obstacle, sector_minima
@@ -155,10 +162,16 @@ class Simulation:
         n = self.formation.size
         probe_radius = 0.5 * math.hypot(0.508, 0.497)
         src = str(scenario.path) if scenario.path else "<scenario>"
+        self.setpoints = setpoints(
+            self.formation, scenario.controller.rho_d, scenario.formation.sibling_spread
+        )
+        self.params = {
+            k: follower_params(scenario.controller, self.setpoints[k]) for k in range(1, n)
+        }
         spawn = spawn_poses(
             self.formation,
             scenario.leader.start,
-            scenario.controller.rho_d,
+            self.setpoints,
             lambda x, y: geo.is_free(x, y, probe_radius),
             probe_radius,
             src,
@@ -207,11 +220,13 @@ class Simulation:
         self.last_detection: dict[int, Detection | None] = {k: None for k in range(1, n)}
         self.odom_poses = [Pose2D(0.0, 0.0, 0.0) for _ in range(n)]
         self._contacts_now: set[tuple[int, int]] = set()
+        self._states = [r.state() for r in self.robots]
         self.collisions: list[Contact] = []
 
     # -- phases -----------------------------------------------------------------------------
     def read_states(self) -> list[RobotState]:
-        return [r.state() for r in self.robots]
+        self._states = [r.state() for r in self.robots]
+        return self._states
 
     def sense(self, states: list[RobotState]) -> tuple[list[LidarScan] | None, dict, list[Pose2D]]:
         t = self.session.time_s
@@ -278,16 +293,16 @@ class Simulation:
                 raw.append(Twist(0.0, 0.0))
                 continue
             meas = Measurement(t, det, obstacle, odoms[k])
-            out = follower_step(
-                meas, self.memories[k], self.scenario.controller, self.scenario.follower, dt
-            )
+            out = follower_step(meas, self.memories[k], self.params[k], self.scenario.follower, dt)
             self.memories[k] = out.memory
             outputs[k] = out
             raw.append(out.command)
         return raw, outputs, lout
 
     def actuate(self, raw: list[Twist]) -> list[Twist]:
-        return [r.apply(c) for r, c in zip(self.robots, raw, strict=True)]
+        """Hand each command to its drive; the yaw-rate loop uses the twist read this tick."""
+        states = self._states
+        return [r.apply(c, s.twist) for r, c, s in zip(self.robots, raw, states, strict=True)]
 
     def advance(self) -> None:
         if self.scenario.mode is DriveMode.KINEMATIC:

@@ -27,7 +27,7 @@ def steady_state(cmd: Twist, params: DriveParams, seconds: float) -> tuple[float
         n = round(seconds / s.timing.control_period_s)
         vs, ws = [], []
         for i in range(n):
-            robot.apply(cmd)
+            robot.apply(cmd, robot.state().twist)
             s.step()
             if i >= n // 2:
                 st = robot.state()
@@ -40,8 +40,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--track", type=float, default=DriveParams().effective_track)
     ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--open-loop", action="store_true", help="no yaw-rate loop")
     a = ap.parse_args()
     params = DriveParams(effective_track=a.track)
+    if a.open_loop:
+        params = DriveParams(effective_track=a.track, yaw_rate_kp=0.0, yaw_rate_ki=0.0)
     print(f"effective track {a.track} m")
     print("| command v, omega | achieved v (m/s) | achieved omega (rad/s) |")
     print("|---|---|---|")

@@ -81,24 +81,53 @@ def _project(px: float, py: float, a: tuple[float, float], b: tuple[float, float
     return ((px - ax) * dx + (py - ay) * dy) / den
 
 
+def _segment_distance(pose: Pose2D, a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Distance (m) from the pose's position to the segment a-b (``world``)."""
+    t = min(max(_project(pose.x, pose.y, a, b), 0.0), 1.0)
+    return math.hypot(a[0] + t * (b[0] - a[0]) - pose.x, a[1] + t * (b[1] - a[1]) - pose.y)
+
+
 def _lookahead_point(
     route: tuple[tuple[float, float], ...], seg: int, pose: Pose2D, dist: float
 ) -> tuple[float, float]:
-    """The point ``dist`` metres along the route ahead of the pose's projection on segment seg."""
+    """The look-ahead target: the first point of the route ahead of the pose's projection on
+    segment seg that is at least ``dist`` metres along the route from that projection *and* at
+    least ``dist`` metres from the robot (the route's end when there is none).
+
+    The second condition matters at corners: a robot that has cut inside a corner can be
+    within ``dist`` of the point ``dist`` along the route, and a target on (or next to) the
+    robot has no defined bearing, so the robot would turn in place forever.
+    """
     a, b = route[seg], route[seg + 1]
     t = min(max(_project(pose.x, pose.y, a, b), 0.0), 1.0)
     x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
-    remaining = dist
+    remaining = dist  # arc length still to go before the first condition holds
+    r2 = dist * dist
     i = seg
     while True:
         nx, ny = route[i + 1]
-        d = math.hypot(nx - x, ny - y)
-        if d >= remaining or i + 2 >= len(route):
-            if d == 0.0:
-                return nx, ny
-            f = min(remaining / d, 1.0)
-            return x + f * (nx - x), y + f * (ny - y)
-        remaining -= d
+        dx, dy = nx - x, ny - y
+        d = math.hypot(dx, dy)
+        if d > 0.0:
+            # Earliest f in [f_arc, 1] on (x, y) + f (dx, dy) outside the circle of radius
+            # dist about the robot: |p + f u - c|^2 >= r^2, a quadratic in f.
+            f_arc = min(remaining / d, 1.0)
+            ox, oy = x - pose.x, y - pose.y
+            qa = d * d
+            qb = 2.0 * (ox * dx + oy * dy)
+            qc = ox * ox + oy * oy - r2
+            disc = qb * qb - 4.0 * qa * qc
+            f = f_arc
+            if disc > 0.0:
+                root = math.sqrt(disc)
+                f1, f2 = (-qb - root) / (2.0 * qa), (-qb + root) / (2.0 * qa)
+                if f1 < f < f2:
+                    f = f2
+            if remaining <= d and f <= 1.0:
+                return x + f * dx, y + f * dy
+            remaining = max(remaining - d, 0.0)
+        if i + 2 >= len(route):
+            return nx, ny
         x, y = nx, ny
         i += 1
 
@@ -114,12 +143,15 @@ def leader_step(
     if memory.done:
         return LeaderOutput(Twist(0.0, 0.0), memory, route[-1])
     seg = memory.segment
-    # Advance past segments whose end the robot has reached or passed.
+    # Advance past segments whose end the robot has reached or passed, or whose successor is
+    # nearer: a robot cutting a sharp corner may never reach the corner nor project past it.
     while seg + 1 < len(route) - 1:
         if (
             _project(pose.x, pose.y, route[seg], route[seg + 1]) < 1.0
             and math.hypot(route[seg + 1][0] - pose.x, route[seg + 1][1] - pose.y)
             > p.waypoint_tolerance
+            and _segment_distance(pose, route[seg + 1], route[seg + 2])
+            >= _segment_distance(pose, route[seg], route[seg + 1])
         ):
             break
         seg += 1

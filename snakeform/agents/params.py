@@ -292,12 +292,21 @@ def _sanity_conditions(p: FollowerParams) -> list[tuple[str, float, float, str, 
     return out
 
 
-def _design_conditions(p: FollowerParams) -> list[tuple[str, float, float, str, str]]:
-    rho_lo, rho_hi, alpha_lo, alpha_hi = ultimate_bounds(p)
-    k_rho_bound = (p.v_max * xi_rho(p) - p.v_leader_max) / g_rho(p)
-    k_alpha_bound = (p.omega_max * p.rho_min - p.v_leader_max - p.v_max * xi_alpha(p)) / (
+def k_rho_bound(p: FollowerParams) -> float:
+    """The largest k_rho allowed by (10): (v_F_bar xi_rho - v_L_bar) / G_rho (m/s per unit)."""
+    return (p.v_max * xi_rho(p) - p.v_leader_max) / g_rho(p)
+
+
+def k_alpha_bound(p: FollowerParams) -> float:
+    """The largest k_alpha allowed by (10):
+    (omega_F_bar rho_min - v_L_bar - v_F_bar xi_alpha) / (G_alpha rho_min) (rad/s per unit)."""
+    return (p.omega_max * p.rho_min - p.v_leader_max - p.v_max * xi_alpha(p)) / (
         g_alpha(p) * p.rho_min
     )
+
+
+def _design_conditions(p: FollowerParams) -> list[tuple[str, float, float, str, str]]:
+    rho_lo, rho_hi, alpha_lo, alpha_hi = ultimate_bounds(p)
     omega_path = (
         p.k2
         + p.theta_delta * p.beta_delta * p.v_follow
@@ -305,13 +314,13 @@ def _design_conditions(p: FollowerParams) -> list[tuple[str, float, float, str, 
     )
     return [
         _condition(
-            "k_rho", p.k_rho, "<=", k_rho_bound, "(10): k_rho <= (v_F_bar xi_rho - v_L_bar)/G_rho"
+            "k_rho", p.k_rho, "<=", k_rho_bound(p), "(10): k_rho <= (v_F_bar xi_rho - v_L_bar)/G_rho"
         ),
         _condition(
             "k_alpha",
             p.k_alpha,
             "<=",
-            k_alpha_bound,
+            k_alpha_bound(p),
             "(10): k_alpha <= (omega_F_bar rho_min - v_L_bar - v_F_bar xi_alpha)/(G_alpha rho_min)",
         ),
         _condition(

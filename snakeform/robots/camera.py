@@ -40,6 +40,13 @@ Order of the checks in one frame, and the reason reported for the first that fai
 6. light: the light-zone factor f in [0, 1] at the follower's position passes a frame with
    probability f; a lighting miss is reported as ``dropout``.
 
+Blackouts. ``CameraConfig.blackouts`` lists scheduled windows [t_start_s, t_end_s) of
+simulated time in which the camera is blinded (a fault injected by a scenario): every frame
+whose instant falls inside a window misses with reason ``dropout``, whatever the geometry, and
+casts no line-of-sight rays. Such frames still draw their random numbers and advance the
+Markov chain, so a blackout changes no other frame. Frames taken with :meth:`Camera.frame`
+(no clock) ignore blackouts.
+
 So the probability of a miss from dropout, blur and light together is 1 - f (1 - p), where
 p = 1 - (1 - p_bad)(1 - p_blur) is the miss probability from dropout and blur. The Markov chain
 advances once per camera frame whatever the geometry (so its statistics are stationary), and
@@ -93,7 +100,9 @@ class CameraConfig:
     |d alpha/dt|), blur_max: the blur miss probability. baseline (m), focal_px (px),
     sigma_disparity (px): the stereo depth noise. bearing_sigma, heading_sigma (rad; YAML
     ``*_deg``): bearing and relative heading noise. noise: False turns measurement noise off
-    (dropout, blur and light still apply).
+    (dropout, blur and light still apply). blackouts: windows (t_start_s, t_end_s) of simulated
+    time, s, with 0 <= t_start_s < t_end_s, in which every frame misses with reason
+    ``dropout`` (YAML: a list of [start, end] pairs; see the module docstring).
     """
 
     d_min: Annotated[float, at.Gt(0)] = 0.5
@@ -113,6 +122,7 @@ class CameraConfig:
     bearing_sigma: Annotated[float, at.Ge(0)] = math.radians(0.3)
     heading_sigma: Annotated[float, at.Ge(0)] = math.radians(3.0)
     noise: bool = True
+    blackouts: tuple[tuple[float, float], ...] = ()
 
     ANGLE_FIELDS: ClassVar[frozenset[str]] = frozenset(
         {"half_fov", "bearing_sigma", "heading_sigma"}
@@ -127,6 +137,22 @@ class CameraConfig:
         if not self.d_min < self.d_max:
             raise ValueError(f"d_min: must be < d_max ({self.d_max:g} m), got {self.d_min:g}")
         GilbertElliott.check(self.dropout_rate, self.burst_length)
+        for i, window in enumerate(self.blackouts):
+            if len(window) != 2:
+                raise ValueError(f"blackouts[{i}]: must be [t_start_s, t_end_s], got {window!r}")
+            start, end = window
+            if not (math.isfinite(start) and math.isfinite(end)):
+                raise ValueError(f"blackouts[{i}]: times must be finite, got {window!r}")
+            if start < 0.0:
+                raise ValueError(f"blackouts[{i}]: t_start_s must be >= 0 s, got {start:g}")
+            if not start < end:
+                raise ValueError(
+                    f"blackouts[{i}]: t_start_s must be < t_end_s, got [{start:g}, {end:g}]"
+                )
+
+    def blacked_out(self, t_s: float) -> bool:
+        """True when time t_s (s) falls inside a blackout window [t_start_s, t_end_s)."""
+        return any(start <= t_s < end for start, end in self.blackouts)
 
     def depth_sigma(self, depth: float) -> float:
         """Stereo depth noise sigma (m) at ``depth`` (m): depth^2 sigma_d / (focal baseline)."""
@@ -466,17 +492,19 @@ def observe_many(
         if steps == 0:
             frames.append(None)
             continue
-        frames.append(
-            cam._prepare(
-                followers[i],
-                targets[i],
-                target_body_ids[i],
-                target_geometries[i],
-                float(detection_factors[i]),
-                steps,
-                chain_bad,
-            )
+        frame = cam._prepare(
+            followers[i],
+            targets[i],
+            target_body_ids[i],
+            target_geometries[i],
+            float(detection_factors[i]),
+            steps,
+            chain_bad,
         )
+        if t_s is not None and cam.cfg.blackouts and cam.cfg.blacked_out(t_s):
+            frame.reason = DetectionReason.DROPOUT
+            frame.rays = None
+        frames.append(frame)
     ray_frames = [f for f in frames if f is not None and f.rays is not None]
     hits: dict[int, list[int]] = {}
     if ray_frames:

@@ -51,6 +51,10 @@ class DriveParams:
     calibrated for the default floor friction (0.8 x 1.0) in docs/robot.md.
     wheel_friction: lateral friction coefficient of the tyres (PyBullet multiplies it with the
     floor's).
+    yaw_rate_kp (1), yaw_rate_ki (1/s), yaw_rate_i_max (rad/s): the gyro-aided yaw-rate loop of
+    the dynamic mode. Skid steering slips more in some manoeuvres than in others, so the
+    firmware-style loop corrects the wheel-speed difference with the measured yaw rate, as the
+    Pioneer's gyro correction does; kp = ki = 0 turns it off (open loop through B_eff only).
     """
 
     v_max: float = 0.7
@@ -60,6 +64,9 @@ class DriveParams:
     wheel_torque_max: float = 6.0
     effective_track: float = 0.98
     wheel_friction: float = 1.0
+    yaw_rate_kp: float = 0.8
+    yaw_rate_ki: float = 3.0
+    yaw_rate_i_max: float = 0.5
 
 
 def saturate(cmd: Twist, v_max: float, omega_max: float) -> Twist:
@@ -169,6 +176,7 @@ class Pioneer3AT:
             b.changeVisualShape(self.body_id, -1, rgbaColor=colour)
         self._pose = pose
         self._ramped = Twist(0.0, 0.0)
+        self._yaw_i = 0.0
         self._last_cmd = Twist(0.0, 0.0)
 
     def _read_geometry(self) -> RobotGeometry:
@@ -224,12 +232,14 @@ class Pioneer3AT:
             b.getDynamicsInfo(self.body_id, j)[0] for j in range(-1, b.getNumJoints(self.body_id))
         )
 
-    def apply(self, raw: Twist) -> Twist:
+    def apply(self, raw: Twist, measured: Twist | None = None) -> Twist:
         """Saturate a body-frame command and hand it to the drive; return the saturated command.
 
-        In dynamic mode the command is ramped at the acceleration limits, converted to wheel
-        speeds with the effective track and held by the wheel motors until the next call. In
-        kinematic mode it is held and integrated exactly by :meth:`advance_kinematic`.
+        In dynamic mode the command is ramped at the acceleration limits, corrected by the
+        yaw-rate loop with ``measured`` (the body twist read this tick: its omega stands for the
+        gyro), converted to wheel speeds with the effective track and held by the wheel motors
+        until the next call. In kinematic mode it is held and integrated exactly by
+        :meth:`advance_kinematic`.
         """
         p = self.params
         cmd = saturate(raw, p.v_max, p.omega_max)
@@ -240,7 +250,13 @@ class Pioneer3AT:
             dv = min(max(cmd.v - r.v, -p.accel_max * dt), p.accel_max * dt)
             dw = min(max(cmd.omega - r.omega, -p.alpha_max * dt), p.alpha_max * dt)
             self._ramped = r = Twist(r.v + dv, r.omega + dw)
-            half = 0.5 * p.effective_track * r.omega
+            omega = r.omega
+            if measured is not None and (p.yaw_rate_kp or p.yaw_rate_ki):
+                err = r.omega - measured.omega
+                i = self._yaw_i + p.yaw_rate_ki * err * dt
+                self._yaw_i = i = min(max(i, -p.yaw_rate_i_max), p.yaw_rate_i_max)
+                omega = r.omega + p.yaw_rate_kp * err + i
+            half = 0.5 * p.effective_track * omega
             rad = self.geometry.wheel_radius
             left, right = (r.v - half) / rad, (r.v + half) / rad
             self._b.setJointMotorControlArray(

@@ -1,0 +1,86 @@
+"""``snakeform sweep SWEEP.yaml``: many seeded runs over a grid, on a process pool or Ray.
+
+See :mod:`snakeform.sweep` for the sweep file and the outputs. Exit status: 0 when every run of
+the sweep succeeded, 1 when some failed (they are recorded with their error and retried by the
+next invocation), 2 on bad input, 130 when interrupted (finished runs are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return v
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sweep", type=Path, help="sweep YAML file (see scenarios/sweeps/)")
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool on this machine (default); ray: Ray tasks",
+    )
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        metavar="N",
+        help="parallel runs (default: the cores available; with --address: the cluster's CPUs)",
+    )
+    p.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="an existing Ray cluster to connect to, e.g. 10.0.0.5:6379 or auto "
+        "(default: start a local Ray instance)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output directory (default: sweeps/<sweep name>); re-running resumes",
+    )
+    p.add_argument(
+        "--keep-logs", action="store_true", help="keep every run's MCAP log in DIR/logs/"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def main(args: argparse.Namespace) -> int:
+    from snakeform.errors import InputError
+    from snakeform.sweep import load_sweep, run_sweep
+
+    if args.address and args.backend != "ray":
+        raise InputError("--address", "", "is only used with --backend ray")
+    sweep = load_sweep(args.sweep)
+    out = args.out or Path("sweeps") / sweep.name
+    summary = run_sweep(
+        sweep,
+        out,
+        backend=args.backend,
+        workers=args.workers,
+        address=args.address,
+        keep_logs=args.keep_logs,
+        progress=not args.no_progress,
+    )
+    print(
+        f"{sweep.name}: {summary.total} runs ({sweep.combinations} combinations x "
+        f"{len(sweep.seeds)} seeds); {summary.skipped} already done, {summary.executed} run now "
+        f"in {summary.wall_s:.1f} s; {summary.failed} failed"
+    )
+    print(f"results: {summary.results_csv}, {summary.results_parquet.name}, summary.md")
+    for plot in summary.plots:
+        print(f"plot: {plot}")
+    for note in summary.notes:
+        print(f"note: {note}")
+    if summary.failed:
+        print(f"failed runs: see the error column of {summary.results_csv}; re-run to retry")
+        return 1
+    return 0

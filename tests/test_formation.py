@@ -1,0 +1,202 @@
+"""Formation graphs: validation of every bad shape, setpoints, spawn checks, a tree in motion."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+from snakeform.agents.params import FollowerParams, check_design, within_constraints
+from snakeform.config import scenario_from_mapping
+from snakeform.errors import InputError
+from snakeform.formation import (
+    Setpoint,
+    chain,
+    follower_params,
+    from_edges,
+    setpoints,
+    spawn_poses,
+)
+from snakeform.sim import RunOptions, Simulation, run
+from snakeform.types import Pose2D
+
+RADIUS = 0.36
+
+
+def test_default_chain():
+    f = chain(3)
+    assert f.predecessor == (None, 0, 1, 2)
+    assert f.order == (0, 1, 2, 3)
+    assert f.depth(3) == 3
+    assert f.to_metadata() == {"nodes": "0,1,2,3", "edges": "0->1;1->2;2->3", "kind": "chain"}
+
+
+def test_tree():
+    f = from_edges([[0, 1], [0, 2], [1, 3]], "t.yaml")
+    assert f.predecessor == (None, 0, 0, 1)
+    assert f.followers_of(0) == (1, 2)
+    assert f.to_metadata()["kind"] == "tree"
+
+
+@pytest.mark.parametrize(
+    ("edges", "message"),
+    [
+        ([[0, 1], [2, 3]], r"exactly one root \(robot 0\).*\[2\]"),
+        ([[0, 1], [0, 2], [1, 2]], r"robot 2 has predecessors \[0, 1\]"),
+        ([[0, 1], [1, 2], [2, 1]], r"robot 1 has predecessors|cycle"),
+        ([[1, 2], [2, 1]], r"cycle|exactly one root|missing"),
+        ([[0, 1], [1, 3]], r"missing ids \[2\]"),
+        ([[0, -1]], r"negative ids \[-1\]"),
+        ([[0, 0]], r"self-loop 0->0"),
+        ([[0, 1], [0, 1]], r"duplicate edge 0->1"),
+        ([[1, 0]], r"robot 0 is the leader"),
+        ([[0, 1, 2]], r"\[predecessor, follower\]"),
+        ([[0, "a"]], r"\[predecessor, follower\]"),
+    ],
+)
+def test_bad_graphs_are_refused_naming_what_is_wrong(edges, message):
+    with pytest.raises(InputError, match=message) as e:
+        from_edges(edges, "f.yaml")
+    assert str(e.value).startswith("f.yaml: formation.edges")
+
+
+def test_a_cycle_that_keeps_one_predecessor_each_is_named():
+    # 0 -> 1 and a separate 2 -> 3 -> 2 loop: every node has at most one predecessor.
+    with pytest.raises(InputError, match=r"cycle: (2->3, 3->2|3->2, 2->3)"):
+        from_edges([[0, 1], [2, 3], [3, 2]], "f.yaml")
+
+
+def test_sibling_setpoints_fan_out_and_pass_the_design_check():
+    f = from_edges([[0, 1], [0, 2], [0, 3]], "t")
+    sps = setpoints(f, 1.5, math.radians(25))
+    assert sps[0] is None
+    assert [round(math.degrees(s.alpha_d), 6) for s in sps[1:]] == [-25.0, 0.0, 25.0]
+    assert sps[2] == Setpoint(1.5, 0.0)
+    assert sps[3].rho_d == pytest.approx(1.5 / math.cos(math.radians(25)))
+    base = FollowerParams.paper()
+    for sp in sps[1:]:
+        p = follower_params(base, sp)
+        assert check_design(p) == []
+        assert p.alpha_d == sp.alpha_d
+    assert follower_params(base, sps[2]) is base  # the middle sibling runs the paper's values
+    assert follower_params(base, sps[3]).k_alpha < base.k_alpha
+
+
+def _free(x, y):
+    return True
+
+
+@pytest.mark.parametrize("edges", [[[0, 1], [1, 2], [2, 3]], [[0, 1], [0, 2], [0, 3], [2, 4]]])
+def test_spawn_satisfies_the_constraints_at_t0(edges):
+    f = from_edges(edges, "t")
+    p = FollowerParams.paper()
+    sps = setpoints(f, p.rho_d, math.radians(25))
+    poses = spawn_poses(f, Pose2D(0, 0, 0.4), sps, _free, RADIUS)
+    for k in range(1, f.size):
+        rel = poses[k].relative(poses[f.predecessor[k]])
+        rho, alpha = math.hypot(rel.x, rel.y), math.atan2(rel.y, rel.x)
+        assert rho == pytest.approx(sps[k].rho_d, abs=1e-9)
+        assert alpha == pytest.approx(sps[k].alpha_d, abs=1e-9)
+        assert within_constraints(rho, alpha, p)
+        for j in range(k):
+            assert math.hypot(poses[j].x - poses[k].x, poses[j].y - poses[k].y) >= 2 * RADIUS
+
+
+def test_spawn_swings_around_an_obstacle_and_still_faces_its_predecessor():
+    f = chain(1)
+    sps = setpoints(f, 1.5, 0.4)
+
+    def free(x, y):  # a wall straight behind the leader
+        return not (-1.8 < x < -1.2 and abs(y) < 0.5)
+
+    poses = spawn_poses(f, Pose2D(0, 0, 0), sps, free, RADIUS)
+    assert free(poses[1].x, poses[1].y)
+    rel = poses[1].relative(poses[0])
+    assert math.hypot(rel.x, rel.y) == pytest.approx(1.5)
+    assert math.atan2(rel.y, rel.x) == pytest.approx(0.0, abs=1e-9)
+    assert abs(poses[1].theta) >= math.radians(10) - 1e-9
+
+
+def test_spawn_with_no_room_says_so():
+    f = chain(2)
+
+    def boxed_in(x, y):
+        return math.hypot(x, y) < 1.0
+
+    with pytest.raises(InputError, match="no room to spawn robot_1"):
+        spawn_poses(f, Pose2D(0, 0, 0), setpoints(f, 1.5, 0.4), boxed_in, RADIUS)
+    # Five siblings squeezed 0.1 rad apart: those that overlap swing away, none overlaps.
+    fan = from_edges([[0, k] for k in range(1, 6)], "t")
+    poses = spawn_poses(fan, Pose2D(0, 0, 0), setpoints(fan, 1.5, 0.1), _free, RADIUS)
+    for a in range(6):
+        for b in range(a + 1, 6):
+            d = math.hypot(poses[a].x - poses[b].x, poses[a].y - poses[b].y)
+            assert d >= 2 * RADIUS
+
+
+def _scenario(**over):
+    data = {
+        "name": "tree",
+        "world": "open",
+        "seed": 3,
+        "duration_s": 45,
+        "mode": "kinematic",
+        "leader": {
+            "start": {"x": -12.0, "y": 0.0, "yaw_deg": 0},
+            "route": [[0.0, 0.0], [6.0, 6.0], [12.0, 6.0]],
+        },
+        "formation": {"edges": [[0, 1], [0, 2], [0, 3]]},
+        "controller": {"preset": "paper"},
+        "sensors": {"lidar": {"range_max": 8.0}},
+    }
+    data.update(over)
+    return scenario_from_mapping(data, None)
+
+
+def test_spawn_is_checked_against_the_world():
+    sc = _scenario(leader={"start": {"x": -19.5, "y": 0.0, "yaw_deg": 0}, "route": [[0, 0]]})
+    with pytest.raises(InputError, match="no room to spawn robot_"):
+        Simulation(sc, RunOptions(sensors=False))
+
+
+def test_tree_of_one_leader_and_three_followers_runs_without_collisions():
+    sc = _scenario()
+    result = run(sc, RunOptions())
+    assert result.collisions == ()
+    final = result.final_states
+    start = sc.leader.start
+    assert math.hypot(final[0].pose.x - start.x, final[0].pose.y - start.y) > 12.0
+    for k in (1, 2, 3):
+        rel = final[k].pose.relative(final[0].pose)
+        rho, alpha = math.hypot(rel.x, rel.y), math.atan2(rel.y, rel.x)
+        assert within_constraints(rho, alpha, sc.controller), (k, rho, alpha)
+    # The siblings keep apart: no two closer than two footprint radii (0.71 m).
+    for a in (1, 2, 3):
+        for b in range(a + 1, 4):
+            pa, pb = final[a].pose, final[b].pose
+            assert math.hypot(pa.x - pb.x, pa.y - pb.y) > 0.71
+
+
+def test_followers_flag_overrides_the_chain_length(tmp_path):
+    out = tmp_path / "x.mcap"
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakeform.cli",
+        "run",
+        "scenarios/open_square.yaml",
+        "--followers",
+        "3",
+        "--duration",
+        "1",
+        "--mode",
+        "kinematic",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
+    assert "4 robots (1 leader, 3 followers)" in res.stdout
