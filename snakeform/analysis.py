@@ -43,7 +43,6 @@ Bad input (not an MCAP file, no snakeform topic, an unknown topic or format) rai
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 import os
@@ -52,7 +51,7 @@ import tempfile
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -62,7 +61,6 @@ import orjson
 from snakeform.errors import InputError
 from snakeform.recording import (
     MAGIC,
-    DamagedMcapWarning,
     iter_messages,
     read_summary_info,
 )
@@ -125,7 +123,9 @@ def _kind(sub: Mapping[str, Any]) -> str | Mapping[str, Any]:
         return "json"
     if "enum" in sub:
         values = sub["enum"]
-        return "int" if all(isinstance(v, int) and not isinstance(v, bool) for v in values) else "str"
+        return (
+            "int" if all(isinstance(v, int) and not isinstance(v, bool) for v in values) else "str"
+        )
     if "const" in sub:
         return "str" if isinstance(sub["const"], str) else "json"
     types = _types(sub) - {"null"}
@@ -252,9 +252,7 @@ class Table:
 
     def where(self, mask: np.ndarray) -> Table:
         """The rows where ``mask`` (bool, one per row) is true."""
-        return dataclasses.replace(
-            self, columns={k: v[mask] for k, v in self.columns.items()}
-        )
+        return dataclasses.replace(self, columns={k: v[mask] for k, v in self.columns.items()})
 
     @staticmethod
     def empty(topic: str, schema_name: str, arrays: ArrayMode = "drop") -> Table:
@@ -539,7 +537,10 @@ def select_topics(head: LogHead, topics: Iterable[str] | None) -> dict[str, str]
         name = t if t.startswith("/") else "/" + t
         if name not in known:
             if name in head.channels:
-                reason = f"topic {t!r} has schema {head.channels[name]!r}, which snakeform cannot tabulate"
+                reason = (
+                    f"topic {t!r} has schema {head.channels[name]!r}, "
+                    "which snakeform cannot tabulate"
+                )
             else:
                 listed = ", ".join(sorted(known))
                 reason = f"unknown topic {t!r} (the log has: {listed})"
@@ -875,3 +876,1118 @@ def export(
         w.close(Table.empty(topic, wanted[topic], arrays))
         files.append(ExportedFile(topic, w.path, w.rows))
     return ExportResult(p, out, fmt, tuple(sorted(files, key=lambda f: f.topic)), head.complete)
+
+
+# --- runs -------------------------------------------------------------------------------------
+
+
+def _robot_index(name: str) -> int:
+    m = re.fullmatch(r"robot_(\d+)", name)
+    if m is None:
+        raise ValueError(f"not a robot name: {name!r}")
+    return int(m.group(1))
+
+
+class Run:
+    """One run's log, opened for analysis.
+
+    Reading the head is cheap; tables are read on demand (:meth:`tables` reads several topics
+    in one pass and caches them, without array columns). Works on a cut file: ``complete`` is
+    False, ``result`` is None, and each pass over the messages warns TruncatedMcapWarning.
+    InputError for a file that is not MCAP or has no snakeform topic.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]):
+        self.path = Path(path)
+        self.head = read_head(self.path)
+        self.topics: dict[str, str] = snakeform_topics(self.head)
+        self._tables: dict[str, Table] = {}
+        self._cache: dict[str, Any] = {}
+
+    # -- metadata --------------------------------------------------------------------------
+
+    @property
+    def complete(self) -> bool:
+        return self.head.complete
+
+    @property
+    def metadata(self) -> Mapping[str, Mapping[str, str]]:
+        return self.head.metadata
+
+    @property
+    def scenario(self) -> dict[str, Any]:
+        """The resolved scenario (SI units, radians): each metadata value parsed from JSON."""
+        if "scenario" not in self._cache:
+            out = {}
+            for k, v in self.metadata.get("scenario", {}).items():
+                try:
+                    out[k] = orjson.loads(v)
+                except orjson.JSONDecodeError:
+                    raise InputError(self.path, f"metadata.scenario.{k}", "is not JSON") from None
+            self._cache["scenario"] = out
+        return self._cache["scenario"]
+
+    @property
+    def run_info(self) -> Mapping[str, str]:
+        """The ``run`` metadata: seed, versions, mode, robots, control_period_s (strings)."""
+        return self.metadata.get("run", {})
+
+    @property
+    def result(self) -> dict[str, Any] | None:
+        """wall_s and sim_s (s) and interrupted (signal number or None); None when the run did
+        not finish its log (a cut file)."""
+        r = self.metadata.get("result")
+        if r is None:
+            return None
+
+        def num(key: str) -> float | None:
+            try:
+                return float(r[key])
+            except (KeyError, ValueError):
+                return None
+
+        interrupted = r.get("interrupted", "")
+        return {
+            "wall_s": num("wall_s"),
+            "sim_s": num("sim_s"),
+            "interrupted": int(interrupted) if interrupted.strip().isdigit() else None,
+        }
+
+    @property
+    def formation(self):
+        """The formation (:class:`snakeform.formation.Formation`) from the ``formation``
+        metadata; a chain over the robots found in the topics when the log has none."""
+        if "formation" not in self._cache:
+            from snakeform.formation import from_edges
+
+            meta = self.metadata.get("formation")
+            if meta is not None and meta.get("edges", "").strip():
+                edges = []
+                for part in meta["edges"].split(";"):
+                    try:
+                        a, b = (int(x) for x in part.split("->"))
+                    except ValueError:
+                        raise InputError(
+                            self.path, "metadata.formation.edges", f"bad edge {part!r}"
+                        ) from None
+                    edges.append((a, b))
+                f = from_edges(edges, f"{self.path}: metadata.formation")
+            else:
+                ks = sorted(
+                    {_robot_index(m.group(1)) for t in self.topics if (m := _ROBOT_TOPIC.match(t))}
+                )
+                n = (max(ks) + 1) if ks else 1
+                f = from_edges([(k, k + 1) for k in range(n - 1)], str(self.path))
+            self._cache["formation"] = f
+        return self._cache["formation"]
+
+    @property
+    def robots(self) -> tuple[str, ...]:
+        return tuple(f"robot_{k}" for k in range(self.formation.size))
+
+    @property
+    def followers(self) -> tuple[str, ...]:
+        return self.robots[1:]
+
+    def predecessor(self, robot: str) -> str | None:
+        p = self.formation.predecessor[_robot_index(robot)]
+        return None if p is None else f"robot_{p}"
+
+    def successors(self, robot: str) -> tuple[str, ...]:
+        return tuple(f"robot_{k}" for k in self.formation.followers_of(_robot_index(robot)))
+
+    @property
+    def params(self):
+        """The scenario's follower :class:`~snakeform.agents.params.FollowerParams` (the
+        paper's values, with a warning, when the log has none). Followers may differ from it
+        (siblings get their own alpha_d): see :meth:`params_of`."""
+        if "params" not in self._cache:
+            from snakeform.agents.params import FollowerParams
+
+            p = _params_from(self.scenario.get("controller"))
+            if p is None:
+                warnings.warn(
+                    f"{self.path}: no controller parameters in the metadata; using the paper's",
+                    stacklevel=2,
+                )
+                p = FollowerParams.paper()
+            self._cache["params"] = p
+        return self._cache["params"]
+
+    def params_of(self, robot: str):
+        """The parameters follower ``robot`` ran with: its entry of the ``controllers``
+        metadata, else :attr:`params`."""
+        key = f"params:{robot}"
+        if key not in self._cache:
+            raw = self.metadata.get("controllers", {}).get(robot)
+            p = None
+            if raw is not None:
+                try:
+                    p = _params_from(orjson.loads(raw))
+                except orjson.JSONDecodeError:
+                    p = None
+                if p is None:
+                    raise InputError(
+                        self.path, f"metadata.controllers.{robot}", "not a set of parameters"
+                    )
+            self._cache[key] = p if p is not None else self.params
+        return self._cache[key]
+
+    @property
+    def control_period_s(self) -> float:
+        """The control period (s): from the run metadata, else the scenario, else 0.03."""
+        try:
+            return float(self.run_info["control_period_s"])
+        except (KeyError, ValueError):
+            timing = self.scenario.get("timing") or {}
+            value = timing.get("control_period_s") if isinstance(timing, Mapping) else None
+            return float(value) if isinstance(value, int | float) else 0.03
+
+    def attachment(self, name: str) -> bytes | None:
+        return self.head.attachments.get(name)
+
+    @property
+    def world(self):
+        """The world (:class:`snakeform.world.WorldSpec`) from the ``world.yaml`` attachment,
+        so that a log is self-contained; else from the scenario's world path when that file
+        exists; else None."""
+        if "world" not in self._cache:
+            import yaml
+
+            from snakeform.world import load_world, world_from_mapping
+
+            spec = None
+            data = self.attachment("world.yaml")
+            if data is not None:
+                try:
+                    mapping = yaml.safe_load(data.decode("utf-8"))
+                except (yaml.YAMLError, UnicodeDecodeError) as exc:
+                    raise InputError(
+                        self.path, "attachments.world.yaml", f"bad YAML: {exc}"
+                    ) from None
+                spec = world_from_mapping(mapping, f"{self.path}: world.yaml")
+            else:
+                ref = self.scenario.get("world")
+                if isinstance(ref, str) and Path(ref).is_file():
+                    spec = load_world(ref)
+            self._cache["world"] = spec
+        return self._cache["world"]
+
+    # -- tables ----------------------------------------------------------------------------
+
+    def tables(self, topics: Iterable[str]) -> dict[str, Table]:
+        """The whole tables of ``topics`` (arrays dropped), read in one pass for those not yet
+        cached. A topic the log does not declare gives an empty table of its schema when the
+        name tells the schema (``/robot_K/truth``, ...), else InputError."""
+        want = list(dict.fromkeys(topics))
+        missing = [t for t in want if t not in self._tables and t in self.topics]
+        if missing:
+            self._tables.update(read_tables(self.path, missing, arrays="drop", head=self.head))
+        out = {}
+        for t in want:
+            if t not in self._tables:
+                schema_name = _schema_by_name(t)
+                if schema_name is None:
+                    select_topics(self.head, [t])  # raises the unknown-topic error
+                self._tables[t] = Table.empty(t, schema_name)
+            out[t] = self._tables[t]
+        return out
+
+    def table(self, topic: str) -> Table:
+        return self.tables([topic])[topic]
+
+    def load(self) -> None:
+        """Read every topic the report and the metrics need, in one pass."""
+        need = [f"/{r}/truth" for r in self.robots]
+        for r in self.followers:
+            need += [f"/{r}/controller", f"/{r}/detection", f"/{r}/cmd"]
+        need += ["/events/typed", "/robots"]
+        self.tables(need)
+
+    @property
+    def events(self) -> Table:
+        return self.table("/events/typed")
+
+    @property
+    def footprint(self) -> tuple[float, float]:
+        """Robot (length, width), m: the box of robot_0 in the first ``/robots`` message, else
+        :data:`DEFAULT_FOOTPRINT`."""
+        if "footprint" not in self._cache:
+            fp = DEFAULT_FOOTPRINT
+            scene = self.table("/robots")
+            if len(scene):
+                for ent in orjson.loads(scene["entities"][0] or "[]"):
+                    cubes = ent.get("cubes") or []
+                    if ent.get("id") == "robot_0" and cubes:
+                        size = cubes[0].get("size", {})
+                        fp = (float(size.get("x", fp[0])), float(size.get("y", fp[1])))
+                        break
+            self._cache["footprint"] = fp
+        return self._cache["footprint"]
+
+    @property
+    def end_time_s(self) -> float:
+        """The last log time of the truth topics (s), 0 for an empty log."""
+        ends = [
+            float(t["time_s"][-1])
+            for t in self.tables([f"/{r}/truth" for r in self.robots]).values()
+            if len(t)
+        ]
+        return max(ends, default=0.0)
+
+
+_SCHEMA_BY_SUFFIX = {
+    "truth": "snakeform.RobotTruth",
+    "odom": "foxglove.PoseInFrame",
+    "scan": "foxglove.LaserScan",
+    "cmd": "snakeform.Command",
+    "detection": "snakeform.Detection",
+    "controller": "snakeform.ControllerDebug",
+}
+_SCHEMA_BY_TOPIC = {
+    "/tf": "foxglove.FrameTransforms",
+    "/world": "foxglove.SceneUpdate",
+    "/robots": "foxglove.SceneUpdate",
+    "/events": "foxglove.Log",
+    "/events/typed": "snakeform.Event",
+}
+
+
+def _params_from(data: Any):
+    """FollowerParams from a mapping of its fields (SI, radians), or None when one is missing."""
+    from snakeform.agents.params import FollowerParams
+
+    names = [f.name for f in dataclasses.fields(FollowerParams)]
+    if not isinstance(data, Mapping) or not all(
+        isinstance(data.get(n), int | float) and not isinstance(data.get(n), bool) for n in names
+    ):
+        return None
+    return FollowerParams(**{n: float(data[n]) for n in names})
+
+
+def _schema_by_name(topic: str) -> str | None:
+    if topic in _SCHEMA_BY_TOPIC:
+        return _SCHEMA_BY_TOPIC[topic]
+    m = re.fullmatch(r"/robot_\d+/(\w+)", topic)
+    return _SCHEMA_BY_SUFFIX.get(m.group(1)) if m else None
+
+
+def _as_run(run: Run | str | os.PathLike[str]) -> Run:
+    return run if isinstance(run, Run) else Run(run)
+
+
+# --- per-follower series ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FollowerSeries:
+    """What the report plots for one follower; times in s, lengths in m, angles in rad.
+
+    Truth (``t``): the follower's true pose and body twist at the ticks where its
+    predecessor's truth is logged too, and the true rho and alpha of (2) recomputed from the
+    two true poses (distance between the reference points; bearing of the predecessor in the
+    follower's base_link). Controller (``ctrl_t``): state, region, the measured nearest
+    obstacle (rho_o, alpha_o; NaN: none), the measured rho and alpha fed to law (9) (NaN when
+    not tracking). Commands (``cmd_t``): the saturated command sent to the drive and the raw one.
+    Camera (``det_t``): visible, reason and the measured rho, alpha (NaN when not visible).
+    """
+
+    robot: str
+    predecessor: str
+    t: np.ndarray
+    t_ns: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    true_rho: np.ndarray
+    true_alpha: np.ndarray
+    ctrl_t: np.ndarray
+    ctrl_t_ns: np.ndarray
+    state: np.ndarray
+    region: np.ndarray
+    rho_o: np.ndarray
+    alpha_o: np.ndarray
+    rho: np.ndarray
+    alpha: np.ndarray
+    cmd_t: np.ndarray
+    cmd_v: np.ndarray
+    cmd_omega: np.ndarray
+    cmd_raw_v: np.ndarray
+    cmd_raw_omega: np.ndarray
+    det_t: np.ndarray
+    visible: np.ndarray
+    reason: np.ndarray
+    det_rho: np.ndarray
+    det_alpha: np.ndarray
+
+
+def true_rho_alpha(
+    xf: np.ndarray, yf: np.ndarray, thf: np.ndarray, xl: np.ndarray, yl: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's (2) from true poses: rho (m) between the follower (xf, yf, heading thf) and
+    its leader (xl, yl), and the leader's bearing alpha (rad) in the follower's base_link."""
+    dx, dy = xl - xf, yl - yf
+    c, s = np.cos(thf), np.sin(thf)
+    return np.hypot(dx, dy), np.arctan2(-s * dx + c * dy, c * dx + s * dy)
+
+
+def follower_series(run: Run, robot: str) -> FollowerSeries:
+    """The time series of one follower (see :class:`FollowerSeries`)."""
+    pred = run.predecessor(robot)
+    if pred is None:
+        raise ValueError(f"{robot} is the leader, not a follower")
+    tabs = run.tables(
+        [f"/{robot}/truth", f"/{pred}/truth", f"/{robot}/controller", f"/{robot}/detection"]
+        + [f"/{robot}/cmd"]
+    )
+    me, lead = tabs[f"/{robot}/truth"], tabs[f"/{pred}/truth"]
+    _, i, j = np.intersect1d(
+        me["time_ns"], lead["time_ns"], assume_unique=False, return_indices=True
+    )
+    xf, yf, thf = me["pose_x"][i], me["pose_y"][i], me["pose_theta"][i]
+    rho, alpha = true_rho_alpha(xf, yf, thf, lead["pose_x"][j], lead["pose_y"][j])
+    ctrl, det, cmd = (
+        tabs[f"/{robot}/controller"],
+        tabs[f"/{robot}/detection"],
+        tabs[f"/{robot}/cmd"],
+    )
+    return FollowerSeries(
+        robot=robot,
+        predecessor=pred,
+        t=me["time_s"][i],
+        t_ns=me["time_ns"][i],
+        x=xf,
+        y=yf,
+        theta=thf,
+        v=me["twist_v"][i],
+        omega=me["twist_omega"][i],
+        true_rho=rho,
+        true_alpha=alpha,
+        ctrl_t=ctrl["time_s"],
+        ctrl_t_ns=ctrl["time_ns"],
+        state=ctrl["state"],
+        region=ctrl["region"],
+        rho_o=ctrl["rho_o"],
+        alpha_o=ctrl["alpha_o"],
+        rho=ctrl["rho"],
+        alpha=ctrl["alpha"],
+        cmd_t=cmd["time_s"],
+        cmd_v=cmd["saturated_v"],
+        cmd_omega=cmd["saturated_omega"],
+        cmd_raw_v=cmd["raw_v"],
+        cmd_raw_omega=cmd["raw_omega"],
+        det_t=det["time_s"],
+        visible=det["visible"],
+        reason=det["reason"],
+        det_rho=det["rho"],
+        det_alpha=det["alpha"],
+    )
+
+
+def hold_weights(t: np.ndarray, period_s: float) -> np.ndarray:
+    """How long each sample holds (s): until the next sample, and ``period_s`` for the last.
+    The time fractions of the summary weight the samples by these."""
+    t = np.asarray(t, dtype=float)
+    if not len(t):
+        return np.zeros(0)
+    return np.append(np.diff(t), period_s)
+
+
+def segments(t: np.ndarray, values: np.ndarray, period_s: float) -> list[tuple[float, float, Any]]:
+    """Runs of equal values as (start_s, end_s, value); a sample holds until the next one."""
+    out: list[tuple[float, float, Any]] = []
+    n = len(t)
+    if not n:
+        return out
+    vals = list(values)
+    start = 0
+    for k in range(1, n + 1):
+        if k == n or vals[k] != vals[start]:
+            end = float(t[k]) if k < n else float(t[-1]) + period_s
+            out.append((float(t[start]), end, vals[start]))
+            start = k
+    return out
+
+
+def _finite_min(a: np.ndarray) -> float | None:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(a.min()) if len(a) else None
+
+
+def _finite_max(a: np.ndarray) -> float | None:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(a.max()) if len(a) else None
+
+
+def _abs_max(a: np.ndarray) -> float | None:
+    return _finite_max(np.abs(np.asarray(a, dtype=float)))
+
+
+def rectangle_distance(
+    px: np.ndarray,
+    py: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    yaw: np.ndarray,
+    length: float,
+    width: float,
+) -> np.ndarray:
+    """Distance (m) from points (px, py) to rectangles of ``length`` x ``width`` (m) centred at
+    (cx, cy) with heading yaw (rad); 0 inside."""
+    dx, dy = px - cx, py - cy
+    c, s = np.cos(yaw), np.sin(yaw)
+    lx, ly = np.abs(c * dx + s * dy), np.abs(-s * dx + c * dy)
+    return np.hypot(np.maximum(lx - 0.5 * length, 0.0), np.maximum(ly - 0.5 * width, 0.0))
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """True clearance of one robot at its truth ticks ``t_ns``, m, from its centre (the truth
+    pose's point, base_link's origin): ``static`` to the nearest surface of the world's walls
+    and obstacles (WorldGeometry.clearance_many; NaN without a world), ``robots`` to the
+    nearest point of any other robot's footprint rectangle (true poses at the same tick,
+    predecessor included; inf when alone), ``total`` the smaller of the two. ``lidar_view``
+    leaves the predecessor out, as the follower's obstacle returns do while it tracks: the
+    true counterpart of the measured rho_o."""
+
+    t_ns: np.ndarray
+    static: np.ndarray
+    robots: np.ndarray
+    total: np.ndarray
+    lidar_view: np.ndarray
+
+
+def clearance(run: Run, robot: str) -> Clearance:
+    """The true clearance of ``robot`` over its truth (see :class:`Clearance`)."""
+    truths = run.tables([f"/{r}/truth" for r in run.robots])
+    me = truths[f"/{robot}/truth"]
+    xy = np.column_stack([me["pose_x"], me["pose_y"]])
+    world = run.world
+    static = world.geometry.clearance_many(xy) if world is not None else np.full(len(me), np.nan)
+    length, width = run.footprint
+    robots = np.full(len(me), np.inf)
+    others = np.full(len(me), np.inf)
+    pred = run.predecessor(robot)
+    for other in run.robots:
+        if other == robot:
+            continue
+        o = truths[f"/{other}/truth"]
+        _, i, j = np.intersect1d(me["time_ns"], o["time_ns"], return_indices=True)
+        d = rectangle_distance(
+            me["pose_x"][i],
+            me["pose_y"][i],
+            o["pose_x"][j],
+            o["pose_y"][j],
+            o["pose_theta"][j],
+            length,
+            width,
+        )
+        robots[i] = np.minimum(robots[i], d)
+        if other != pred:
+            others[i] = np.minimum(others[i], d)
+    return Clearance(
+        me["time_ns"], static, robots, np.fmin(static, robots), np.fmin(static, others)
+    )
+
+
+# --- events and loss intervals -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Event:
+    """One snakeform.Event: time (s), kind, robot (None: run-wide), states, reason, details."""
+
+    t: float
+    kind: str
+    robot: str | None
+    from_state: str | None
+    to_state: str | None
+    reason: str
+    details: Mapping[str, Any]
+
+
+def events(run: Run) -> tuple[Event, ...]:
+    tab = run.events
+    out = []
+    for k in range(len(tab)):
+        details = tab["details"][k]
+        out.append(
+            Event(
+                float(tab["time_s"][k]),
+                str(tab["kind"][k]),
+                tab["robot"][k],
+                tab["from_state"][k],
+                tab["to_state"][k],
+                tab["reason"][k] or "",
+                orjson.loads(details) if details else {},
+            )
+        )
+    return tuple(out)
+
+
+def collisions_of(evs: Iterable[Event], robot: str) -> list[Event]:
+    """Collision events involving ``robot``: reported by it, or by another robot that touched
+    it (``details.other``); a robot-robot contact is logged once, by the higher index."""
+    return [
+        e
+        for e in evs
+        if e.kind == "collision" and (e.robot == robot or e.details.get("other") == robot)
+    ]
+
+
+@dataclass(frozen=True)
+class LossInterval:
+    """One loss of the leader by a follower: from its leader_lost event (start_s) to its
+    leader_reacquired event (end_s; None when the log ends first). cause: the reason of the
+    last camera frame at or before the loss that did not see the leader ("" when none was
+    logged). reasons: (reason, count) of every camera frame after the last frame that saw the
+    leader before the loss, up to the end; states: the controller states visited during the
+    loss, in order; gave_up: a gave_up event fell inside it."""
+
+    robot: str
+    start_s: float
+    end_s: float | None
+    cause: str
+    reasons: tuple[tuple[str, int], ...]
+    states: tuple[str, ...]
+    gave_up: bool
+
+    @property
+    def duration_s(self) -> float | None:
+        return None if self.end_s is None else self.end_s - self.start_s
+
+    @property
+    def recovered(self) -> bool:
+        return self.end_s is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "robot": self.robot,
+            "start_s": self.start_s,
+            "end_s": self.end_s,
+            "duration_s": self.duration_s,
+            "cause": self.cause,
+            "reasons": dict(self.reasons),
+            "states": list(self.states),
+            "gave_up": self.gave_up,
+        }
+
+
+def loss_intervals(run: Run) -> dict[str, tuple[LossInterval, ...]]:
+    """Every follower's loss intervals, from its leader_lost / leader_reacquired events, with
+    their causes from its camera frames and controller states (see :class:`LossInterval`)."""
+    evs = events(run)
+    out: dict[str, tuple[LossInterval, ...]] = {}
+    for robot in run.followers:
+        tabs = run.tables([f"/{robot}/detection", f"/{robot}/controller"])
+        det, ctrl = tabs[f"/{robot}/detection"], tabs[f"/{robot}/controller"]
+        spans: list[list[Any]] = []  # [start, end, gave_up]
+        for e in evs:
+            if e.robot != robot:
+                continue
+            if e.kind == "leader_lost" and (not spans or spans[-1][1] is not None):
+                spans.append([e.t, None, False])
+            elif e.kind == "leader_reacquired" and spans and spans[-1][1] is None:
+                spans[-1][1] = e.t
+            elif e.kind == "gave_up" and spans and spans[-1][1] is None:
+                spans[-1][2] = True
+        dt, dvis, dreason = det["time_s"], det["visible"], det["reason"]
+        ct, cstate = ctrl["time_s"], ctrl["state"]
+        intervals = []
+        for start, end, gave_up in spans:
+            stop = math.inf if end is None else end
+            seen = np.flatnonzero(dvis & (dt < start))
+            after = dt[seen[-1]] if len(seen) else -math.inf
+            missed = np.flatnonzero(~dvis & (dt <= start))
+            cause = str(dreason[missed[-1]]) if len(missed) else ""
+            inside = (dt > after) & (dt < stop)
+            reasons: dict[str, int] = {}
+            for r in dreason[inside]:
+                reasons[str(r)] = reasons.get(str(r), 0) + 1
+            in_ctrl = (ct >= start) & (ct < stop)
+            states = tuple(dict.fromkeys(str(s) for s in cstate[in_ctrl]))
+            intervals.append(
+                LossInterval(
+                    robot, start, end, cause, tuple(sorted(reasons.items())), states, gave_up
+                )
+            )
+        out[robot] = tuple(intervals)
+    return out
+
+
+# --- the report's summary ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TailStats:
+    """True rho (m) and alpha (rad) over the last ``window_s`` of a follower's truth
+    (``t_start_s`` to ``t_end_s``), on the ticks with no measured obstacle within rho_o_sen
+    (controller rho_o null or > rho_o_sen); ``samples`` of them (None values when 0)."""
+
+    window_s: float
+    t_start_s: float | None
+    t_end_s: float | None
+    samples: int
+    rho_min: float | None
+    rho_max: float | None
+    alpha_min: float | None
+    alpha_max: float | None
+
+
+@dataclass(frozen=True)
+class FollowerSummary:
+    """The summary.json figures of one follower. Units: s, m, m/s, rad, rad/s.
+
+    collisions: collision events involving it (see :func:`collisions_of`). min_rho_o: the
+    least measured obstacle distance (controller rho_o; None if no obstacle was ever seen).
+    min_clearance: the least TRUE clearance (see :class:`Clearance`: centre to the nearest
+    surface of a wall, an obstacle or another robot's footprint), with its two parts
+    min_clearance_static and min_clearance_robots. max_abs_v, max_abs_omega: of the saturated
+    command sent to the drive (``/robot_K/cmd``); *_raw: before saturation; *_measured: of
+    the true body twist. loss_events: leader_lost events; recovered: losses ended by a
+    leader_reacquired; gave_up: gave_up events. reacquire_time_*: over the recovered losses
+    (None without any). tracking_fraction: time in state tracking / duration (controller
+    samples weighted by :func:`hold_weights`); constraint_fraction: time with the true rho and
+    alpha inside (4) / duration (truth samples, likewise). duration_s: of its truth.
+    """
+
+    robot: str
+    predecessor: str
+    collisions: int
+    min_rho_o: float | None
+    min_clearance: float | None
+    min_clearance_static: float | None
+    min_clearance_robots: float | None
+    max_abs_v: float | None
+    max_abs_omega: float | None
+    max_abs_v_raw: float | None
+    max_abs_omega_raw: float | None
+    max_abs_v_measured: float | None
+    max_abs_omega_measured: float | None
+    loss_events: int
+    recovered: int
+    gave_up: int
+    reacquire_time_mean_s: float | None
+    reacquire_time_max_s: float | None
+    tracking_fraction: float | None
+    constraint_fraction: float | None
+    duration_s: float
+    tail: TailStats
+
+
+def tail_stats(s: FollowerSeries, params, window_s: float = 20.0) -> TailStats:
+    """See :class:`TailStats`."""
+    if not window_s > 0:
+        raise ValueError(f"window_s must be > 0, got {window_s}")
+    if not len(s.t):
+        return TailStats(window_s, None, None, 0, None, None, None, None)
+    t_end = float(s.t[-1])
+    t_start = max(float(s.t[0]), t_end - window_s)
+    in_window = s.t >= t_end - window_s
+    k = np.searchsorted(s.ctrl_t_ns, s.t_ns)
+    has_ctrl = k < len(s.ctrl_t_ns)
+    has_ctrl[has_ctrl] = s.ctrl_t_ns[k[has_ctrl]] == s.t_ns[has_ctrl]
+    rho_o = np.full(len(s.t), np.nan)
+    rho_o[has_ctrl] = s.rho_o[k[has_ctrl]]
+    clear = has_ctrl & ~(rho_o <= params.rho_o_sen)  # NaN (no obstacle) counts as clear
+    sel = in_window & clear
+    n = int(sel.sum())
+    if not n:
+        return TailStats(window_s, t_start, t_end, 0, None, None, None, None)
+    r, a = s.true_rho[sel], s.true_alpha[sel]
+    return TailStats(
+        window_s, t_start, t_end, n, float(r.min()), float(r.max()), float(a.min()), float(a.max())
+    )
+
+
+def follower_summary(
+    run: Run, robot: str, window_s: float = 20.0, intervals: Sequence[LossInterval] | None = None
+) -> FollowerSummary:
+    """The summary.json figures of one follower (see :class:`FollowerSummary`)."""
+    from snakeform.agents.params import within_constraints
+
+    p = run.params_of(robot)
+    s = follower_series(run, robot)
+    evs = events(run)
+    if intervals is None:
+        intervals = loss_intervals(run)[robot]
+    done = [iv.duration_s for iv in intervals if iv.duration_s is not None]
+    period = run.control_period_s
+    w_ctrl = hold_weights(s.ctrl_t, period)
+    w_truth = hold_weights(s.t, period)
+    inside = np.array(
+        [within_constraints(r, a, p) for r, a in zip(s.true_rho, s.true_alpha, strict=True)],
+        dtype=bool,
+    )
+    cl = clearance(run, robot)
+    return FollowerSummary(
+        robot=robot,
+        predecessor=s.predecessor,
+        collisions=len(collisions_of(evs, robot)),
+        min_rho_o=_finite_min(s.rho_o),
+        min_clearance=_finite_min(cl.total),
+        min_clearance_static=_finite_min(cl.static),
+        min_clearance_robots=_finite_min(cl.robots),
+        max_abs_v=_abs_max(s.cmd_v),
+        max_abs_omega=_abs_max(s.cmd_omega),
+        max_abs_v_raw=_abs_max(s.cmd_raw_v),
+        max_abs_omega_raw=_abs_max(s.cmd_raw_omega),
+        max_abs_v_measured=_abs_max(s.v),
+        max_abs_omega_measured=_abs_max(s.omega),
+        loss_events=len(intervals),
+        recovered=len(done),
+        gave_up=sum(1 for e in evs if e.kind == "gave_up" and e.robot == robot),
+        reacquire_time_mean_s=float(np.mean(done)) if done else None,
+        reacquire_time_max_s=float(np.max(done)) if done else None,
+        tracking_fraction=float(w_ctrl[s.state == "tracking"].sum() / w_ctrl.sum())
+        if len(w_ctrl)
+        else None,
+        constraint_fraction=float(w_truth[inside].sum() / w_truth.sum()) if len(w_truth) else None,
+        duration_s=float(w_truth.sum()),
+        tail=tail_stats(s, p, window_s),
+    )
+
+
+# --- cascades ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cascade:
+    """A cascade of leader losses. It starts with the loss ``root`` (of follower root.robot)
+    and takes in every loss of a follower whose predecessor's loss, already in the cascade,
+    was still on or had ended at most W seconds before it began. robots: the followers
+    reached, in the order their losses began; depth: how many (the cascade depth); levels:
+    the longest line of successive followers in it (equal to depth in a chain)."""
+
+    root: LossInterval
+    intervals: tuple[LossInterval, ...]
+    robots: tuple[str, ...]
+    depth: int
+    levels: int
+
+    @property
+    def start_s(self) -> float:
+        return self.root.start_s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "root": self.root.robot,
+            "start_s": self.start_s,
+            "robots": list(self.robots),
+            "depth": self.depth,
+            "levels": self.levels,
+        }
+
+
+def find_cascades(
+    intervals: Mapping[str, Sequence[LossInterval]],
+    predecessor: Callable[[str], str | None],
+    window_s: float = 5.0,
+) -> tuple[Cascade, ...]:
+    """Group loss intervals into cascades (see :class:`Cascade`).
+
+    A loss B of follower j joins the loss A of its predecessor k when
+    ``A.start <= B.start <= A.end + window_s`` (A.end = inf while A is on); with several such
+    losses of k, the latest-starting one. A loss that joins none starts a cascade. Cascades are
+    returned by start time.
+    """
+    if not window_s >= 0:
+        raise ValueError(f"window_s must be >= 0, got {window_s}")
+    parent: dict[int, int] = {}
+    flat = [iv for ivs in intervals.values() for iv in ivs]
+    index = {id(iv): n for n, iv in enumerate(flat)}
+    for n, b in enumerate(flat):
+        k = predecessor(b.robot)
+        best = None
+        for a in intervals.get(k, ()) if k is not None else ():
+            end = math.inf if a.end_s is None else a.end_s
+            if a.start_s <= b.start_s <= end + window_s and (
+                best is None or a.start_s > best.start_s
+            ):
+                best = a
+        if best is not None:
+            parent[n] = index[id(best)]
+    children: dict[int, list[int]] = {}
+    for c, p in parent.items():
+        children.setdefault(p, []).append(c)
+    out = []
+    for n, iv in enumerate(flat):
+        if n in parent:
+            continue
+        members, levels, stack = [], 0, [(n, 1)]
+        while stack:
+            m, level = stack.pop()
+            members.append(flat[m])
+            levels = max(levels, level)
+            stack += [(c, level + 1) for c in children.get(m, ())]
+        members.sort(key=lambda x: (x.start_s, x.robot))
+        robots = tuple(dict.fromkeys(x.robot for x in members))
+        out.append(Cascade(iv, tuple(members), robots, len(robots), levels))
+    out.sort(key=lambda c: (c.start_s, c.root.robot))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class CascadeMetrics:
+    """Per-run leader-loss figures (issue 7). window_s: W, s. cascades and depth_counts (depth
+    -> number of cascades); max_depth: 0 without losses. all_tracking_after_s: from the start
+    of the last loss until every follower is tracking again (no loss on); 0.0 without losses,
+    None when the log ends first. survived: every follower is tracking at the end of the log
+    and no collision happened. collisions: every collision event of the run; gave_up: gave_up
+    events; loss_events; recovered; mean_reacquire_s / max_reacquire_s: over recovered losses
+    (None without any). end_states: each follower's last controller state."""
+
+    window_s: float
+    intervals: Mapping[str, tuple[LossInterval, ...]]
+    cascades: tuple[Cascade, ...]
+    max_depth: int
+    depth_counts: Mapping[int, int]
+    all_tracking_after_s: float | None
+    survived: bool
+    collisions: int
+    gave_up: int
+    loss_events: int
+    recovered: int
+    mean_reacquire_s: float | None
+    max_reacquire_s: float | None
+    end_states: Mapping[str, str | None]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "window_s": self.window_s,
+            "max_depth": self.max_depth,
+            "depth_counts": {str(k): v for k, v in sorted(self.depth_counts.items())},
+            "all_tracking_after_s": self.all_tracking_after_s,
+            "survived": self.survived,
+            "collisions": self.collisions,
+            "gave_up": self.gave_up,
+            "loss_events": self.loss_events,
+            "recovered": self.recovered,
+            "mean_reacquire_s": self.mean_reacquire_s,
+            "max_reacquire_s": self.max_reacquire_s,
+            "end_states": dict(self.end_states),
+            "cascades": [c.to_dict() for c in self.cascades],
+        }
+
+
+def cascade_metrics(
+    run: Run | str | os.PathLike[str],
+    window_s: float = 5.0,
+    intervals: Mapping[str, Sequence[LossInterval]] | None = None,
+) -> CascadeMetrics:
+    """The cascade figures of a run (see :class:`CascadeMetrics`)."""
+    run = _as_run(run)
+    if intervals is None:
+        intervals = loss_intervals(run)
+    intervals = {k: tuple(v) for k, v in intervals.items()}
+    cascades = find_cascades(intervals, run.predecessor, window_s)
+    depth_counts: dict[int, int] = {}
+    for c in cascades:
+        depth_counts[c.depth] = depth_counts.get(c.depth, 0) + 1
+    flat = [iv for ivs in intervals.values() for iv in ivs]
+    if not flat:
+        after: float | None = 0.0
+    elif any(iv.end_s is None for iv in flat):
+        after = None
+    else:
+        last = max(iv.start_s for iv in flat)
+        after = max(iv.end_s for iv in flat) - last  # type: ignore[type-var]
+    end_states: dict[str, str | None] = {}
+    for r in run.followers:
+        ctrl = run.table(f"/{r}/controller")
+        end_states[r] = str(ctrl["state"][-1]) if len(ctrl) else None
+    evs = events(run)
+    n_coll = sum(1 for e in evs if e.kind == "collision")
+    tracking_at_end = all(
+        (st == "tracking") if st is not None else not any(iv.end_s is None for iv in intervals[r])
+        for r, st in end_states.items()
+    )
+    done = [iv.duration_s for iv in flat if iv.duration_s is not None]
+    return CascadeMetrics(
+        window_s=window_s,
+        intervals=intervals,
+        cascades=cascades,
+        max_depth=max((c.depth for c in cascades), default=0),
+        depth_counts=depth_counts,
+        all_tracking_after_s=after,
+        survived=bool(tracking_at_end and n_coll == 0),
+        collisions=n_coll,
+        gave_up=sum(1 for e in evs if e.kind == "gave_up"),
+        loss_events=len(flat),
+        recovered=len(done),
+        mean_reacquire_s=float(np.mean(done)) if done else None,
+        max_reacquire_s=float(np.max(done)) if done else None,
+        end_states=end_states,
+    )
+
+
+METRIC_COLUMNS = (
+    "collisions",
+    "loss_events",
+    "max_cascade_depth",
+    "mean_reacquire_s",
+    "survived",
+    "gave_up",
+)
+
+
+def run_metrics(path: str | os.PathLike[str], window_s: float = 5.0) -> dict[str, Any]:
+    """One row of a sweep's results, computed from a run's log.
+
+    The sweep's metric columns (:data:`METRIC_COLUMNS`): collisions (int, every collision
+    event), loss_events (int), max_cascade_depth (int, with cascade window W = ``window_s``,
+    s), mean_reacquire_s (float s or None), survived (bool), gave_up (int). Extras, all scalars:
+    followers (int), recovered (int), max_reacquire_s (float or None), cascades (int),
+    cascade_depth_counts (JSON text, depth -> count), all_tracking_after_s (float or None),
+    sim_s (float, the log's last truth time), log_complete (bool: the log has its footer).
+    """
+    run = Run(path)
+    run.tables(
+        ["/events/typed"]
+        + [f"/{r}/{kind}" for r in run.followers for kind in ("controller", "detection")]
+    )
+    m = cascade_metrics(run, window_s)
+    row = {
+        "collisions": m.collisions,
+        "loss_events": m.loss_events,
+        "max_cascade_depth": m.max_depth,
+        "mean_reacquire_s": m.mean_reacquire_s,
+        "survived": m.survived,
+        "gave_up": m.gave_up,
+        "followers": len(run.followers),
+        "recovered": m.recovered,
+        "max_reacquire_s": m.max_reacquire_s,
+        "cascades": len(m.cascades),
+        "cascade_depth_counts": orjson.dumps(
+            {str(k): v for k, v in sorted(m.depth_counts.items())}
+        ).decode(),
+        "all_tracking_after_s": m.all_tracking_after_s,
+        "sim_s": _last_time(run),
+        "log_complete": run.complete,
+    }
+    return row
+
+
+def _last_time(run: Run) -> float:
+    ends = [float(t["time_s"][-1]) for t in run._tables.values() if len(t)]
+    return max(ends, default=0.0)
+
+
+# --- the whole summary ------------------------------------------------------------------------
+
+
+def _jsonable(x: Any) -> Any:
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What summary.json holds: ``run`` (the log and the run's metadata), ``wall_s``,
+    ``bounds`` (robot -> the constraints, ultimate bounds and input bounds it ran with, as
+    drawn on the plots),
+    ``followers`` (robot -> :class:`FollowerSummary`), ``cascades`` (:class:`CascadeMetrics`)
+    and ``loss_intervals`` (robot -> list)."""
+
+    run: Mapping[str, Any]
+    wall_s: float | None
+    bounds: Mapping[str, Mapping[str, float]]
+    followers: Mapping[str, FollowerSummary]
+    cascades: CascadeMetrics
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "run": _jsonable(self.run),
+            "wall_s": _jsonable(self.wall_s),
+            "bounds": _jsonable(self.bounds),
+            "followers": {k: _jsonable(v) for k, v in self.followers.items()},
+            "cascades": _jsonable(self.cascades.to_dict()),
+            "loss_intervals": {
+                r: [iv.to_dict() for iv in ivs] for r, ivs in self.cascades.intervals.items()
+            },
+        }
+
+
+def bounds(params) -> dict[str, float]:
+    """The lines the report draws: constraints (4), ultimate bounds (Theorem 1), the obstacle
+    distances and the input bounds (6). m, rad, m/s, rad/s."""
+    from snakeform.agents.params import ultimate_bounds
+
+    rho_lo, rho_hi, alpha_lo, alpha_hi = ultimate_bounds(params)
+    return {
+        "rho_min": params.rho_min,
+        "rho_max": params.rho_max,
+        "alpha_min": params.alpha_min,
+        "alpha_max": params.alpha_max,
+        "rho_d": params.rho_d,
+        "alpha_d": params.alpha_d,
+        "rho_ultimate_lo": rho_lo,
+        "rho_ultimate_hi": rho_hi,
+        "alpha_ultimate_lo": alpha_lo,
+        "alpha_ultimate_hi": alpha_hi,
+        "rho_o_safe": params.rho_o_safe,
+        "rho_o_sen": params.rho_o_sen,
+        "alpha_od": params.alpha_od,
+        "v_max": params.v_max,
+        "omega_max": params.omega_max,
+    }
+
+
+def run_info(run: Run) -> dict[str, Any]:
+    """The run's metadata as the summary reports it."""
+    sc = run.scenario
+    info = dict(run.run_info)
+    result = run.result or {}
+    return {
+        "log": str(run.path),
+        "complete": run.complete,
+        "scenario": sc.get("name"),
+        "world": sc.get("world"),
+        "seed": int(info["seed"]) if str(info.get("seed", "")).isdigit() else sc.get("seed"),
+        "mode": info.get("mode", sc.get("mode")),
+        "recovery": sc.get("recovery"),
+        "duration_s": sc.get("duration_s"),
+        "robots": len(run.robots),
+        "formation": dict(run.metadata.get("formation", {})),
+        "control_period_s": run.control_period_s,
+        "versions": {
+            k: info[k]
+            for k in ("snakeform_version", "pybullet_version", "python_version")
+            if k in info
+        },
+        "sim_s": result.get("sim_s"),
+        "wall_s": result.get("wall_s"),
+        "interrupted": result.get("interrupted"),
+        "log_end_s": run.end_time_s,
+    }
+
+
+def summarize(
+    run: Run | str | os.PathLike[str], window_s: float = 20.0, cascade_window_s: float = 5.0
+) -> RunSummary:
+    """Everything summary.json reports, for every follower (see :class:`RunSummary`)."""
+    run = _as_run(run)
+    run.load()
+    intervals = loss_intervals(run)
+    followers = {r: follower_summary(run, r, window_s, intervals[r]) for r in run.followers}
+    info = run_info(run)
+    return RunSummary(
+        run=info,
+        wall_s=info["wall_s"],
+        bounds={r: bounds(run.params_of(r)) for r in run.followers},
+        followers=followers,
+        cascades=cascade_metrics(run, cascade_window_s, intervals),
+    )

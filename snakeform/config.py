@@ -30,6 +30,7 @@ from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
 from snakeform.errors import InputError
+from snakeform.formation import from_edges
 from snakeform.physics import Timing
 from snakeform.robots.camera import CameraConfig
 from snakeform.robots.lidar import LidarConfig
@@ -347,6 +348,8 @@ def scenario_from_mapping(
     formation = build_dataclass(FormationConfig, data.get("formation"), src, "formation")
     if formation.followers < 0:
         raise InputError(src, "formation.followers", f"must be >= 0, got {formation.followers}")
+    if formation.edges is not None:
+        from_edges(formation.edges, src)
 
     ctrl_raw = dict(data.get("controller") or {})
     preset = ctrl_raw.pop("preset", None)

@@ -364,6 +364,13 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
             leave=False,
             bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]",
         )
+    overlay = None
+    if options.gui:  # pragma: no cover - needs a display
+        from snakeform.gui import GuiOverlay
+
+        overlay = GuiOverlay(
+            sim.session, sim.robots, scenario.sensors.camera, sim.robots[0].geometry.laser[2]
+        )
     interrupted = None
     tick = 0
     wall0 = time.perf_counter()
@@ -382,6 +389,12 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
                 log.tick(
                     sim, states, scans, detections, odoms, raw, sat, outputs, lout, new_contacts
                 )
+            if overlay is not None:  # pragma: no cover - needs a display
+                overlay.update([s.pose for s in states], outputs)
+                # A window is for watching: hold the run to real time.
+                ahead = sim.session.time_s - (time.perf_counter() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
             sim.advance()
             if bar is not None and tick % 33 == 0:
                 bar.update(round(sim.session.time_s - bar.n, 2))

@@ -48,7 +48,6 @@ import multiprocessing
 import os
 import re
 import signal
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -383,6 +382,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     ``spec.keep_log``, and return the row. Any exception is caught and reported in the row
     (``status`` ``failed``, ``error`` one line); ``wall_s`` (s) covers the whole run, metrics
     included."""
+    from snakeform.analysis import run_metrics
     from snakeform.sim import RunOptions, run
 
     t0 = time.perf_counter()
@@ -393,8 +393,6 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         os.close(fd)
         log = Path(name)
     try:
-        from snakeform.analysis import run_metrics
-
         scenario = load_scenario(spec.scenario, dict(spec.overrides))
         log.parent.mkdir(parents=True, exist_ok=True)
         run(scenario, RunOptions(out=log))
@@ -603,7 +601,9 @@ def write_tables(rows: Sequence[Mapping[str, Any]], axes: Sequence[str], out_dir
 
     types = {"run_id": pa.string(), "seed": pa.int64(), "wall_s": pa.float64()}
     types.update({"status": pa.string(), "error": pa.string()})
-    types.update({n: {int: pa.int64(), float: pa.float64(), bool: pa.bool_()}[k] for n, k in METRICS})
+    types.update(
+        {n: {int: pa.int64(), float: pa.float64(), bool: pa.bool_()}[k] for n, k in METRICS}
+    )
     arrays = []
     for i, c in enumerate(cols):
         values = [line[i] for line in cells]
@@ -748,7 +748,7 @@ def summary_table(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> str
     policy = _policy_axis(axes)
     keys = sorted({r.get(policy) for r in rows}, key=str) if policy else [None]
     lines = [
-        f"| {policy or 'runs'} | runs | failed | survived | mean max depth | largest depth | "
+        f"| {policy or 'group'} | runs | failed | survived | mean max depth | largest depth | "
         "loss events/run | gave up/run | collisions/run | mean reacquire s |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]

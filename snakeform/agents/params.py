@@ -314,7 +314,11 @@ def _design_conditions(p: FollowerParams) -> list[tuple[str, float, float, str, 
     )
     return [
         _condition(
-            "k_rho", p.k_rho, "<=", k_rho_bound(p), "(10): k_rho <= (v_F_bar xi_rho - v_L_bar)/G_rho"
+            "k_rho",
+            p.k_rho,
+            "<=",
+            k_rho_bound(p),
+            "(10): k_rho <= (v_F_bar xi_rho - v_L_bar)/G_rho",
         ),
         _condition(
             "k_alpha",

@@ -1,0 +1,75 @@
+"""``snakeform export LOG --format csv|parquet|npz --out DIR [--topics ...]``: one file per topic.
+
+Files are named after their topic (``/robot_1/truth`` -> ``robot_1.truth.csv``); the columns
+are described in :mod:`snakeform.analysis`. A cut log is exported up to its last complete
+chunk, with a one-line warning on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+
+@contextlib.contextmanager
+def warnings_to_stderr(command: str) -> Iterator[None]:
+    """Print each distinct warning raised inside the block as one line on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            seen = set()
+            for w in caught:
+                if not issubclass(w.category, UserWarning):
+                    continue
+                text = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
+                if text not in seen:
+                    seen.add(text)
+                    print(f"snakeform {command}: warning: {text}", file=sys.stderr)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, help="the run's MCAP log (a cut one works too)")
+    p.add_argument(
+        "--format",
+        required=True,
+        metavar="FMT",
+        help="csv, parquet or npz",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--topics",
+        nargs="+",
+        metavar="TOPIC",
+        help="only these topics (e.g. /robot_1/truth /events/typed); default: all",
+    )
+    p.add_argument(
+        "--no-arrays",
+        action="store_true",
+        help="leave out array fields (the scans' ranges and intensities)",
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    from snakeform.analysis import export
+
+    with warnings_to_stderr("export"):
+        result = export(
+            args.log,
+            args.out,
+            args.format,
+            args.topics,
+            arrays="drop" if args.no_arrays else "keep",
+        )
+    rows = sum(f.rows for f in result.files)
+    width = max((len(f.path.name) for f in result.files), default=0)
+    for f in result.files:
+        print(f"  {f.path.name:<{width}}  {f.rows:>8} rows  ({f.topic})")
+    cut = "" if result.complete else " (cut log: complete chunks only)"
+    print(f"wrote {len(result.files)} {result.format} files, {rows} rows, to {result.out_dir}{cut}")
+    return 0

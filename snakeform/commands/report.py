@@ -1,0 +1,55 @@
+"""``snakeform report LOG --out DIR``: paper-style plots, summary.json and a text table.
+
+See :mod:`snakeform.report` for the files and :mod:`snakeform.analysis` for the figures. A
+cut log is reported up to its last complete chunk, with a one-line warning on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from snakeform.commands.export import warnings_to_stderr
+from snakeform.commands.run import positive_float
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, help="the run's MCAP log (a cut one works too)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output folder (default: the log's path without .mcap, plus -report)",
+    )
+    p.add_argument(
+        "--window",
+        type=positive_float,
+        default=20.0,
+        metavar="S",
+        help="tail window of the summary's rho/alpha bounds, s (default 20)",
+    )
+    p.add_argument(
+        "--cascade-window",
+        type=positive_float,
+        default=5.0,
+        metavar="S",
+        help="W: a loss joins its predecessor's cascade within W s of its end (default 5)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="write summary.json only")
+
+
+def main(args: argparse.Namespace) -> int:
+    from snakeform.report import write_report
+
+    out = args.out or args.log.with_name(args.log.stem + "-report")
+    with warnings_to_stderr("report"):
+        result = write_report(
+            args.log,
+            out,
+            window_s=args.window,
+            cascade_window_s=args.cascade_window,
+            plots=not args.no_plots,
+        )
+    print(result.table)
+    print(f"wrote {', '.join(p.name for p in result.files)} to {out}")
+    return 0

@@ -1,0 +1,38 @@
+"""``snakeform salvage CUT.mcap OUT.mcap``: rewrite every complete record of a cut log."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("cut", type=Path, help="the cut (or damaged) MCAP log")
+    p.add_argument("out", type=Path, help="the valid, indexed MCAP file to write")
+
+
+def _t(ns: int | None) -> str:
+    return "-" if ns is None else f"{ns / 1e9:.3f} s"
+
+
+def main(args: argparse.Namespace) -> int:
+    from snakeform.recording import salvage
+
+    r = salvage(args.cut, args.out)
+    if r.was_complete:
+        state = "the input was complete (footer present); rewritten as is"
+    else:
+        state = f"the input stops at byte {r.stopped_at_byte} ({r.reason})"
+    print(f"{r.input_path}: {state}")
+    print(
+        f"recovered {r.messages_recovered} messages from {_t(r.first_log_time_ns)} to "
+        f"{_t(r.last_log_time_ns)}, {r.channels_recovered} channels, {r.schemas_recovered} "
+        f"schemas, {r.metadata_recovered} metadata records, {r.attachments_recovered} "
+        "attachments"
+    )
+    for chunk in r.damaged_chunks:
+        print(f"skipped a damaged chunk: {chunk}")
+    if r.orphan_messages:
+        print(f"dropped {r.orphan_messages} messages whose channel record was lost")
+    print(f"wrote {r.output_path}")
+    return 0

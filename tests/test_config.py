@@ -1,0 +1,166 @@
+"""Scenario files: validation errors name the file and the field, and the CLI exits 2."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from snakeform.config import load_scenario
+from snakeform.errors import InputError
+
+REPO = Path(__file__).resolve().parent.parent
+BASE = yaml.safe_load((REPO / "scenarios" / "paper_two_rooms.yaml").read_text())
+
+
+def _write(tmp_path: Path, data: dict, name: str = "s.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def _with(**changes) -> dict:
+    d = yaml.safe_load(yaml.safe_dump(BASE))
+    d["world"] = str(REPO / "worlds" / "two_rooms.yaml")
+    for dotted, value in changes.items():
+        node = d
+        *parents, last = dotted.split("__")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[last] = value
+    return d
+
+
+def test_the_shipped_scenario_resolves_every_default():
+    sc = load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml")
+    assert sc.controller.alpha_max == pytest.approx(math.radians(35))
+    assert sc.timing.substeps == 8 and sc.timing.physics_dt_s == pytest.approx(0.00375)
+    assert sc.world_path == (REPO / "worlds" / "two_rooms.yaml").resolve()
+    assert sc.raw["controller"]["k_rho"] == 0.0068
+    assert sc.raw["sensors"]["camera"]["d_max"] == 3.0
+
+
+@pytest.mark.parametrize(
+    ("changes", "field", "reason"),
+    [
+        ({"colour": "red"}, "colour", "unknown key"),
+        ({"seed": "one"}, "seed", "must be int"),
+        ({"duration_s": -5}, "duration_s", "must be > 0"),
+        ({"mode": "fast"}, "mode", "dynamic or kinematic"),
+        ({"controller__k_rho": "big"}, "controller.k_rho", "valid number"),
+        ({"controller__alpha_max": 0.6}, "controller.alpha_max", "use alpha_max_deg"),
+        ({"controller__k_rho": 0.01}, "controller", "k_rho"),
+        ({"sensors__camera__d_max": -3.0}, "sensors.camera", "d_max"),
+        ({"sensors__lidar__fov_deg": 400}, "sensors.lidar", "fov"),
+        ({"sensors__lidar__beams": 10.5}, "sensors.lidar.beams", "valid integer"),
+        ({"sensors__sonar": {}}, "sensors.sonar", "unknown key"),
+        ({"timing": {"physics_dt_s": 0.004}}, "physics_dt_s", "whole number"),
+        ({"timing": {"physics_dt_s": 0.004, "physics_substeps": 3}}, "timing", "not both"),
+        ({"leader__start": {"x": -3.6, "y": -5.2}}, "leader.start", "obstacle"),
+        ({"leader__start": {"x": 30.0, "y": 0.0}}, "leader.start", "outside the floor"),
+        ({"leader__route": [[-8.5, -4.0], [1.2, -3.0]]}, "leader.route[1]", "inside an obstacle"),
+        ({"leader__route": [[1, 2, 3]]}, "leader.route[0]", "[x, y]"),
+        ({"recovery": "pray"}, "recovery", "unknown policy"),
+        ({"formation__edges": [[0, 1], [1, 0]]}, "formation.edges", ""),
+        ({"controller__preset": "fancy"}, "controller.preset", "unknown preset"),
+    ],
+)
+def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, field, reason):
+    path = _write(tmp_path, _with(**changes))
+    with pytest.raises(InputError) as e:
+        load_scenario(path)
+    msg = str(e.value)
+    assert msg.startswith(f"{path}: "), msg
+    assert field in msg and reason in msg, msg
+
+
+def test_unsafe_parameters_run_when_allowed(tmp_path):
+    sc = load_scenario(_write(tmp_path, _with(controller__k_rho=0.01, allow_unsafe_params=True)))
+    assert sc.controller.k_rho == 0.01
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "snakeform.cli", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=REPO,
+    )
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda tmp: _write(tmp, _with(seed="one")),
+        lambda tmp: tmp / "missing.yaml",
+        lambda tmp: (tmp / "bad.yaml").write_text("name: [unclosed\n") and tmp / "bad.yaml",
+        lambda tmp: _write(tmp, {**_with(), "world": "nowhere"}),
+    ],
+)
+def test_cli_reports_bad_files_in_one_line_with_status_2(tmp_path, make):
+    path = make(tmp_path)
+    res = _cli("run", str(path), "--duration", "1", "--out", str(tmp_path / "o.mcap"))
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("snakeform run: error:")]
+    assert len(lines) == 1, res.stderr
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run"],
+        ["run", "scenarios/paper_two_rooms.yaml", "--duration", "-1"],
+        ["run", "scenarios/paper_two_rooms.yaml", "--followers", "two"],
+        ["run", "scenarios/paper_two_rooms.yaml", "--mode", "fast"],
+        ["run", "scenarios/paper_two_rooms.yaml", "--out", "x.txt"],
+        ["fly"],
+    ],
+)
+def test_cli_rejects_bad_arguments_with_status_2(args):
+    res = _cli(*args)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr
+    assert "error" in res.stderr
+
+
+def test_gui_without_a_display_is_a_clear_error(tmp_path):
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "snakeform.cli",
+            "run",
+            "scenarios/paper_two_rooms.yaml",
+            "--gui",
+            "--duration",
+            "1",
+            "--out",
+            str(tmp_path / "g.mcap"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=REPO,
+        env=env,
+    )
+    assert res.returncode == 2
+    assert "no display" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_the_key_reference_in_the_docs_is_current():
+    sys.path.insert(0, str(REPO / "tools"))
+    try:
+        import gen_config_docs
+    finally:
+        sys.path.pop(0)
+    text = gen_config_docs.DOC.read_text()
+    assert gen_config_docs.render(text) == text, "run: python tools/gen_config_docs.py"

@@ -1,0 +1,74 @@
+"""The leader's route following (snakeform.agents.leader), driven with the exact unicycle model:
+routes with sharp corners are completed, and the look-ahead target never sits on the robot."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from snakeform.agents.leader import (
+    LeaderMemory,
+    LeaderParams,
+    _lookahead_point,
+    leader_step,
+)
+from snakeform.robots.pioneer3at import unicycle_step
+from snakeform.types import Pose2D
+
+DT = 0.03
+P = LeaderParams()
+
+
+def drive(route, start: Pose2D, max_s: float = 120.0):
+    """Drive the leader along route from start; (time it finished or None, last pose, max |v|,
+    max |omega|)."""
+    pose, memory = start, LeaderMemory()
+    v_max = w_max = 0.0
+    for k in range(round(max_s / DT)):
+        out = leader_step(pose, route, memory, P)
+        memory = out.memory
+        if memory.done:
+            return k * DT, pose, v_max, w_max
+        v_max = max(v_max, abs(out.command.v))
+        w_max = max(w_max, abs(out.command.omega))
+        pose = unicycle_step(pose, out.command, DT)
+    return None, pose, v_max, w_max
+
+
+@pytest.mark.parametrize("turn_deg", [30.0, 90.0, 116.0, 150.0])
+def test_corners_are_completed(turn_deg):
+    """A corner of any sharpness is driven through: a leader cutting a sharp corner neither
+    reaches the corner nor projects past it, and once stalled there turning in place forever
+    (the look-ahead target sat on the robot, and the segment never advanced)."""
+    heading = math.radians(turn_deg)
+    corner = (0.0, 0.0)
+    end = (6.0 * math.cos(heading), 6.0 * math.sin(heading))
+    route = ((-6.0, 0.0), corner, end)
+    done, pose, v_max, w_max = drive(route, Pose2D(-6.0, 0.0, 0.0))
+    assert done is not None
+    # 12 m at 0.3 m/s take 40 s; the corner costs a little more.
+    assert done < 40.0 + 10.0
+    assert math.hypot(pose.x - end[0], pose.y - end[1]) < P.waypoint_tolerance
+    assert v_max <= P.v_max + 1e-12 and w_max <= P.omega_max + 1e-12
+
+
+def test_lookahead_target_is_never_on_the_robot():
+    rng = np.random.default_rng(4)
+    route = ((-6.0, 0.0), (0.0, 0.0), (-3.0, 6.0), (3.0, 8.0))
+    for _ in range(2000):
+        seg = int(rng.integers(0, len(route) - 1))
+        a, b = np.array(route[seg]), np.array(route[seg + 1])
+        on = a + rng.uniform(0.0, 1.0) * (b - a)
+        x, y = on + rng.normal(0.0, 0.4, 2)
+        pose = Pose2D(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        tx, ty = _lookahead_point(route, seg, pose, P.lookahead)
+        at_end = (tx, ty) == route[-1]
+        assert at_end or math.hypot(tx - x, ty - y) >= P.lookahead - 1e-9
+
+
+def test_lookahead_on_a_straight_route_is_the_arc_length_point():
+    route = ((0.0, 0.0), (10.0, 0.0))
+    assert _lookahead_point(route, 0, Pose2D(2.0, 0.0, 0.0), 0.8) == pytest.approx((2.8, 0.0))
+    assert _lookahead_point(route, 0, Pose2D(9.5, 0.0, 0.0), 0.8) == pytest.approx((10.0, 0.0))

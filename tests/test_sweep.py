@@ -1,0 +1,282 @@
+"""Sweeps: grid expansion, outputs, resuming, failures, local against Ray, bad input.
+
+The sweeps are tiny (2 short kinematic runs on the empty floor) so that the file stays fast; one
+local sweep is shared by several tests, and Ray is started once.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import orjson
+import pyarrow.parquet as pq
+import pytest
+
+from snakeform.analysis import run_metrics
+from snakeform.errors import InputError
+from snakeform.sweep import (
+    METRIC_NAMES,
+    expand,
+    load_sweep,
+    read_journal,
+    run_sweep,
+    summary_plots,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+OPEN = REPO / "scenarios" / "open_square.yaml"
+AXES = ("formation.followers",)
+
+
+def write_sweep(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def tiny_sweep(dir_: Path) -> Path:
+    """Two runs (1 and 2 followers), 6 s, kinematic, with a lossy camera so that the chain
+    loses its leaders and the metrics are not all zero."""
+    return write_sweep(
+        dir_ / "tiny.yaml",
+        f"""
+base: {OPEN}
+duration_s: 6
+seeds: 1
+seed_base: 3
+overrides:
+  mode: kinematic
+  sensors.camera.dropout_rate: 0.5
+  sensors.camera.burst_length: 30
+grid:
+  formation.followers: [1, 2]
+""",
+    )
+
+
+def rows_without_wall(path: Path) -> list[dict]:
+    rows = [orjson.loads(line) for line in path.read_bytes().splitlines() if line.strip()]
+    for r in rows:
+        r.pop("wall_s")
+    return sorted(rows, key=lambda r: r["run_id"])
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    """The tiny sweep run once on the local backend with --keep-logs, through the CLI."""
+    from snakeform.cli import main
+
+    d = tmp_path_factory.mktemp("local")
+    sweep = tiny_sweep(d)
+    out = d / "out"
+    code = main(
+        [
+            "sweep",
+            str(sweep),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--keep-logs",
+            "--no-progress",
+        ]
+    )
+    return sweep, out, code
+
+
+def test_grid_expansion_order_and_stable_run_ids(tmp_path):
+    text = f"""
+base: {OPEN}
+seeds: 2
+grid:
+  formation.followers: [1, 2, 3]
+  recovery: [paper, stop]
+"""
+    a = load_sweep(write_sweep(tmp_path / "a.yaml", text))
+    specs = expand(a)
+    assert a.size == len(specs) == 3 * 2 * 2
+    assert [(dict(s.axes)["formation.followers"], dict(s.axes)["recovery"], s.seed) for s in specs][
+        :5
+    ] == [(1, "paper", 0), (1, "paper", 1), (1, "stop", 0), (1, "stop", 1), (2, "paper", 0)]
+    ids = [s.run_id for s in specs]
+    assert len(set(ids)) == len(ids)
+    assert ids[0].startswith("followers=1_recovery=paper_seed=0_")
+    # the chain length overrides any edges of the base; the seed comes last
+    ov = dict(specs[0].overrides)
+    assert ov["formation.edges"] is None and ov["seed"] == 0
+    # the same file elsewhere gives the same ids; another duration gives other ids
+    b = load_sweep(write_sweep(tmp_path / "b.yaml", text))
+    assert [s.run_id for s in expand(b)] == ids
+    c = load_sweep(write_sweep(tmp_path / "c.yaml", text + "duration_s: 7\n"))
+    assert not set(s.run_id for s in expand(c)) & set(ids)
+    # seed_base shifts the seeds
+    d = load_sweep(write_sweep(tmp_path / "d.yaml", text + "seed_base: 10\n"))
+    assert sorted({s.seed for s in expand(d)}) == [10, 11]
+
+
+def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
+    sweep, out, code = local_run
+    assert code == 0
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    table = pq.read_table(out / "results.parquet")
+    assert len(rows) == table.num_rows == 2
+    head = ["run_id", "seed", *AXES, *METRIC_NAMES]
+    assert list(rows[0])[: len(head)] == head
+    assert list(rows[0])[-3:] == ["wall_s", "status", "error"]
+    assert table.column_names == list(rows[0])
+    assert table.schema.field("survived").type == "bool"
+    assert table.schema.field("max_cascade_depth").type == "int64"
+    assert [r["formation.followers"] for r in rows] == ["1", "2"]
+    by_id = {r["run_id"]: r for r in table.to_pylist()}
+    losses = 0
+    for run_id, row in by_id.items():
+        assert row["status"] == "ok" and row["error"] is None
+        assert row["seed"] == 3 and row["wall_s"] > 0
+        log = out / "logs" / f"{run_id}.mcap"
+        m = run_metrics(log, window_s=5.0)
+        for name in METRIC_NAMES:
+            assert row[name] == pytest.approx(m[name], rel=1e-12), name
+        losses += row["loss_events"]
+    assert losses > 0  # the lossy camera made the comparison non-trivial
+    assert (out / "cascade_depth_vs_followers.png").stat().st_size > 1000
+    assert (out / "survival_vs_followers.png").stat().st_size > 1000
+    assert "| all | 2 | 0 |" in (out / "summary.md").read_text()
+
+
+def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):
+    sweep_path, src, _ = local_run
+    out = tmp_path / "out"
+    shutil.copytree(src, out)
+    sweep = load_sweep(sweep_path)
+    again = run_sweep(sweep, out, workers=2, progress=False)
+    assert (again.total, again.skipped, again.executed, again.failed) == (2, 2, 0, 0)
+    journal = out / "results.jsonl"
+    before = rows_without_wall(journal)
+    lines = journal.read_bytes().splitlines(keepends=True)
+    journal.write_bytes(lines[0])  # forget the second run
+    third = run_sweep(sweep, out, workers=2, progress=False)
+    assert (third.skipped, third.executed, third.failed) == (1, 1, 0)
+    assert rows_without_wall(journal) == before  # the same row again: runs are deterministic
+    assert len(list(csv.DictReader((out / "results.csv").open()))) == 2
+
+
+def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    # A 1.2 m wide lane: the chain can only stand in a line, so 5 followers do not fit.
+    (tmp_path / "lane.yaml").write_text("name: lane\nfloor: {size: [8, 1.2]}\n")
+    (tmp_path / "lane_scenario.yaml").write_text(
+        """
+name: lane
+world: lane.yaml
+duration_s: 4
+mode: kinematic
+leader:
+  start: {x: 3.0, y: 0.0, yaw_deg: 0}
+  route: [[3.5, 0.0]]
+controller: {preset: paper}
+"""
+    )
+    sweep = load_sweep(
+        write_sweep(
+            tmp_path / "lane_sweep.yaml",
+            "base: lane_scenario.yaml\nseeds: 1\ngrid:\n  formation.followers: [1, 5]\n",
+        )
+    )
+    out = tmp_path / "out"
+    s = run_sweep(sweep, out, workers=2, progress=False)
+    assert (s.executed, s.failed) == (2, 1)
+    rows = {r["formation.followers"]: r for r in read_journal(out / "results.jsonl").values()}
+    assert rows[1]["status"] == "ok" and rows[1]["error"] is None
+    assert rows[5]["status"] == "failed"
+    assert "no room to spawn robot_5" in rows[5]["error"]
+    assert all(rows[5][m] is None for m in METRIC_NAMES)
+    assert "\n" not in rows[5]["error"]
+    # a re-run retries only the failed run
+    s2 = run_sweep(sweep, out, workers=2, progress=False)
+    assert (s2.skipped, s2.executed, s2.failed) == (1, 1, 1)
+
+
+def test_ray_gives_the_same_rows_as_local(local_run, tmp_path):
+    sweep_path, local_out, _ = local_run
+    out = tmp_path / "ray"
+    s = run_sweep(
+        load_sweep(sweep_path), out, backend="ray", workers=2, keep_logs=True, progress=False
+    )
+    assert (s.executed, s.failed) == (2, 0)
+    assert rows_without_wall(out / "results.jsonl") == rows_without_wall(
+        local_out / "results.jsonl"
+    )
+    # --keep-logs on Ray sends the logs back to the driver
+    for run_id in read_journal(out / "results.jsonl"):
+        assert (out / "logs" / f"{run_id}.mcap").stat().st_size > 10_000
+
+
+def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path):
+    axes = (
+        ("formation.followers", (2, 4)),
+        ("sensors.camera.dropout_rate", (0.0, 0.3)),
+        ("recovery", ("paper", "stop")),
+    )
+    rows = []
+    for n in (2, 4):
+        for d in (0.0, 0.3):
+            for p in ("paper", "stop"):
+                depth = n // 2 + int(d > 0)
+                ok = {"status": "ok", "max_cascade_depth": depth, "survived": p == "stop"}
+                rows.append({"formation.followers": n, "sensors.camera.dropout_rate": d,
+                             "recovery": p, **ok})  # fmt: skip
+    plots, notes = summary_plots(rows, axes, tmp_path)
+    assert [p.name for p in plots] == [
+        "cascade_depth_vs_dropout_rate.png",
+        "survival_vs_followers.png",
+    ]
+    assert notes == []
+    only_policy = (("recovery", ("paper", "stop")),)
+    plots, notes = summary_plots(rows, only_policy, tmp_path)
+    assert [p.name for p in plots] == ["cascade_depth_vs_recovery.png", "survival_vs_recovery.png"]
+    assert any("no sensors.camera.dropout_rate axis" in n for n in notes)
+    assert all(p.stat().st_size > 1000 for p in plots)
+
+
+BAD = {
+    "unknown dotted path": (
+        "seeds: 1\ngrid:\n  sensors.camera.dropout: [0.1]\n",
+        "grid.sensors.camera.dropout: not in the scenario: unknown key",
+    ),
+    "empty grid": ("seeds: 1\ngrid: {}\n", "grid: is empty"),
+    "seeds below one": ("seeds: 0\ngrid:\n  recovery: [paper]\n", "seeds: input should be"),
+    "invalid value": (
+        "seeds: 1\ngrid:\n  sensors.camera.dropout_rate: [0.1, 1.5]\n",
+        "grid.sensors.camera.dropout_rate: 1.5: input should be less than or equal to 1",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_sweep_files_exit_2_with_one_line(case, tmp_path):
+    body, expected = BAD[case]
+    sweep = write_sweep(tmp_path / "bad.yaml", f"base: {OPEN}\n{body}")
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakeform.cli", "sweep", str(sweep), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
+    lines = [x for x in proc.stderr.splitlines() if not x.startswith("pybullet build time")]
+    assert proc.returncode == 2, proc.stderr
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0].startswith(f"snakeform sweep: error: {sweep}: ")
+    assert expected in lines[0]
+    assert not (tmp_path / "results.jsonl").exists()  # nothing ran
+
+
+def test_a_missing_base_is_an_input_error(tmp_path):
+    sweep = write_sweep(tmp_path / "s.yaml", "base: nowhere.yaml\nseeds: 1\ngrid: {a: [1]}\n")
+    with pytest.raises(InputError, match=r"s\.yaml: base: nowhere\.yaml: scenario file not found"):
+        load_sweep(sweep)
+    with pytest.raises(InputError, match="grid.seed: the seeds come from"):
+        load_sweep(write_sweep(tmp_path / "t.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{seed: [1]}}"))

@@ -1,0 +1,81 @@
+"""Regenerate the key reference of docs/scenarios.md from the configuration dataclasses.
+
+Every section's keys, YAML names (angles as ``<name>_deg``) and defaults come from the frozen
+dataclasses that consume them, so the reference cannot drift from the code; tests/test_config.py
+checks that the file is current. Run: python tools/gen_config_docs.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+from snakeform.agents.follower import FollowerConfig
+from snakeform.agents.leader import LeaderParams
+from snakeform.agents.params import FollowerParams
+from snakeform.config import FormationConfig, StartPose, TimingConfig, angle_fields
+from snakeform.robots.camera import CameraConfig
+from snakeform.robots.lidar import LidarConfig
+from snakeform.robots.odometry import OdometryConfig
+from snakeform.robots.pioneer3at import DriveParams
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
+BEGIN = "<!-- BEGIN GENERATED KEY REFERENCE (tools/gen_config_docs.py) -->"
+END = "<!-- END GENERATED KEY REFERENCE -->"
+SECTIONS = (
+    ("timing", TimingConfig),
+    ("leader.start", StartPose),
+    ("leader", LeaderParams),
+    ("formation", FormationConfig),
+    ("controller", FollowerParams),
+    ("follower", FollowerConfig),
+    ("sensors.lidar", LidarConfig),
+    ("sensors.camera", CameraConfig),
+    ("sensors.odometry", OdometryConfig),
+    ("drive", DriveParams),
+)
+
+
+def _default(cls, f: dataclasses.Field, angle: bool) -> str:
+    if cls is FollowerParams:
+        value = getattr(FollowerParams.paper(), f.name)
+    elif f.default is not dataclasses.MISSING:
+        value = f.default
+    elif f.default_factory is not dataclasses.MISSING:
+        value = f.default_factory()
+    else:
+        return "required"
+    if angle and isinstance(value, float) and math.isfinite(value):
+        value = round(math.degrees(value), 6)
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return repr(value) if not isinstance(value, str) else value
+
+
+def reference() -> str:
+    lines = [BEGIN, ""]
+    for prefix, cls in SECTIONS:
+        angles = angle_fields(cls)
+        note = " (defaults: `preset: paper`)" if cls is FollowerParams else ""
+        lines += [f"### `{prefix}`{note}", "", "| key | default |", "|---|---|"]
+        for f in dataclasses.fields(cls):
+            if prefix == "leader" and f.name in ("start", "route"):
+                continue
+            angle = f.name in angles
+            key = f"{f.name}_deg" if angle else f.name
+            lines.append(f"| `{key}` | {_default(cls, f, angle)} |")
+        lines.append("")
+    lines.append(END)
+    return "\n".join(lines)
+
+
+def render(text: str) -> str:
+    head, _, rest = text.partition(BEGIN)
+    _, _, tail = rest.partition(END)
+    return head + reference() + tail
+
+
+if __name__ == "__main__":
+    DOC.write_text(render(DOC.read_text()))
+    print(f"wrote {DOC}")
