@@ -31,10 +31,12 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT_DIR = Path(__file__).resolve().parent / "out"
+
+T = TypeVar("T")
 
 OPS: Mapping[str, Callable[[float, float], bool]] = {
     ">=": lambda a, b: a >= b,
@@ -66,14 +68,14 @@ def time_call(fn: Callable[[], object], repeats: int, warmup: int = 1) -> list[f
     return out
 
 
-def alternate(measures: Mapping[str, Callable[[], float]], rounds: int) -> dict[str, list[float]]:
+def alternate(measures: Mapping[str, Callable[[], T]], rounds: int) -> dict[str, list[T]]:
     """Call each measure once per round, in turn (a, b, a, b, ...), and collect what they
     return (typically seconds). Alternating spreads the machine's changing load over all the
     measures alike, so that the medians, and the ratios of paired rounds, compare fairly."""
-    out: dict[str, list[float]] = {k: [] for k in measures}
+    out: dict[str, list[T]] = {k: [] for k in measures}
     for _ in range(rounds):
         for k, fn in measures.items():
-            out[k].append(float(fn()))
+            out[k].append(fn())
     return out
 
 

@@ -323,10 +323,29 @@ class _TopicBuffer:
         self.t: list[int] = []
         self.robot: list[str | None] = []
         self.values: list[list[Any]] = [[] for _ in self.specs]
+        # (getter, output list) by kind, so that adding a row branches once per kind.
+        by_kind: dict[str, list[tuple[Callable[[Mapping[str, Any]], Any], list[Any]]]] = {}
+        for spec, get, out in zip(self.specs, self.getters, self.values, strict=True):
+            kind = spec.kind if spec.kind in ("array", "json", "yaw") else "plain"
+            by_kind.setdefault(kind, []).append((get, out))
+        self._plain = by_kind.get("plain", [])
+        self._arrays = by_kind.get("array", [])
+        self._json = by_kind.get("json", [])
+        self._yaw = by_kind.get("yaw", [])
         self.nbytes = 0
 
     def __len__(self) -> int:
         return len(self.t)
+
+    def _robot_of(self, row: Mapping[str, Any]) -> str | None:
+        if self.payload_robot:
+            return row.get("robot")
+        if self.topic_robot is not None:
+            return self.topic_robot
+        if self.exploded:
+            m = _ROBOT_FRAME.match(str(row.get("child_frame_id", "")))
+            return m.group(1) if m else None
+        return None
 
     def add(self, t_ns: int, payload: Mapping[str, Any]) -> None:
         rows = payload.get(self.exploded) if self.exploded else (payload,)
@@ -336,30 +355,21 @@ class _TopicBuffer:
             if not isinstance(row, dict):
                 continue
             self.t.append(t_ns)
-            if self.payload_robot:
-                self.robot.append(row.get("robot"))
-            elif self.topic_robot is not None:
-                self.robot.append(self.topic_robot)
-            elif self.exploded:
-                m = _ROBOT_FRAME.match(str(row.get("child_frame_id", "")))
-                self.robot.append(m.group(1) if m else None)
-            else:
-                self.robot.append(None)
+            self.robot.append(self._robot_of(row))
+            for get, out in self._plain:
+                out.append(get(row))
             cost = self.scalar_cost
-            for spec, get, out in zip(self.specs, self.getters, self.values, strict=True):
+            for get, out in self._arrays:
                 v = get(row)
-                kind = spec.kind
-                if kind == "array":
-                    v = v if isinstance(v, list) else ()
-                    a = np.fromiter(v, dtype=np.float64, count=len(v))
-                    cost += a.nbytes
-                    out.append(a)
-                elif kind == "json":
-                    out.append(None if v is None else orjson.dumps(v).decode())
-                elif kind == "yaw":
-                    out.append(quaternion_yaw(v))
-                else:
-                    out.append(v)
+                v = v if isinstance(v, list) else ()
+                a = np.fromiter(v, dtype=np.float64, count=len(v))
+                cost += a.nbytes
+                out.append(a)
+            for get, out in self._json:
+                v = get(row)
+                out.append(None if v is None else orjson.dumps(v).decode())
+            for get, out in self._yaw:
+                out.append(quaternion_yaw(get(row)))
             self.nbytes += cost
 
     def take(self) -> Table:
@@ -655,7 +665,8 @@ def _arrow_type(kind: str, width: int) -> Any:
     if kind == "bool":
         return pa.bool_()
     if kind == "array":
-        return pa.list_(pa.float64(), width)
+        # Arrow has no fixed-size list of width 0 (a topic without messages).
+        return pa.list_(pa.float64(), width) if width else pa.list_(pa.float64())
     return pa.string()
 
 
@@ -688,6 +699,8 @@ def _arrow_table(t: Table, arrow_schema: Any, expand: bool) -> Any:
             width = col.shape[1]
             if expand:
                 arrays += [pa.array(col[:, i], type=pa.float64()) for i in range(width)]
+            elif width == 0:
+                arrays.append(pa.array([[]] * len(col), type=pa.list_(pa.float64())))
             else:
                 flat = pa.array(np.ascontiguousarray(col).reshape(-1), type=pa.float64())
                 arrays.append(pa.FixedSizeListArray.from_arrays(flat, width))

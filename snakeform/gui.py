@@ -101,6 +101,16 @@ class GuiOverlay:
 
     def update(self, poses: Sequence[Pose2D], outputs: dict[int, FollowerOutput]) -> None:
         self._paint(0, "leader")
+        # Keep the formation in view: look at its centroid from behind the leader.
+        cx = sum(p.x for p in poses) / len(poses)
+        cy = sum(p.y for p in poses) / len(poses)
+        spread = max(math.hypot(p.x - cx, p.y - cy) for p in poses)
+        self.b.resetDebugVisualizerCamera(
+            cameraDistance=3.0 + 1.5 * spread,
+            cameraYaw=math.degrees(poses[0].theta) - 90.0,
+            cameraPitch=-55.0,
+            cameraTargetPosition=(cx, cy, 0.0),
+        )
         for k in range(1, len(self.robots)):
             mount = self.robots[k].geometry.camera
             segs = fov_segments(poses[k], mount, self.cam.half_fov, self.cam.d_min, self.cam.d_max)

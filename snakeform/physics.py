@@ -117,6 +117,7 @@ class PhysicsSession:
         )
         if gui:  # pragma: no cover - needs a display
             self.bullet.configureDebugVisualizer(_pb.COV_ENABLE_GUI, 0)
+            self.bullet.configureDebugVisualizer(_pb.COV_ENABLE_SHADOWS, 0)
 
     @property
     def time_s(self) -> float:

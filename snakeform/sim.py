@@ -36,7 +36,7 @@ from snakeform.formation import (
     spawn_poses,
 )
 from snakeform.physics import PhysicsSession
-from snakeform.robots.camera import Camera
+from snakeform.robots.camera import Camera, observe_many
 from snakeform.robots.lidar import LidarArray, nearest_obstacle, sector_minima
 from snakeform.robots.odometry import WheelOdometry
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
@@ -60,6 +60,10 @@ LEADER_SECTORS = (
     (math.radians(30), math.radians(100)),
     (math.radians(-100), math.radians(-30)),
 )
+# The GUI's debug lines are redrawn every GUI_EVERY ticks (0.15 s): each redraw is a round trip
+# to PyBullet's render thread.
+GUI_EVERY = 5
+HOLD = Twist(0.0, 0.0)  # the command of a follower whose controller is off
 ROBOT_COLOURS = (
     (0.1, 0.6, 0.1, 1.0),
     (0.8, 0.15, 0.1, 1.0),
@@ -222,6 +226,26 @@ class Simulation:
         self._contacts_now: set[tuple[int, int]] = set()
         self._states = [r.state() for r in self.robots]
         self.collisions: list[Contact] = []
+        self._get_contacts = self.session.bullet.getContactPoints
+        # Followers in camera order, with their predecessors: the sensing phase's fixed lists.
+        self._camera_list = list(self.cameras.values())
+        self._camera_robots = list(self.cameras)
+        self._camera_targets = [self.formation.predecessor[k] for k in self._camera_robots]
+        self._camera_target_ids = [self.robots[p].body_id for p in self._camera_targets]
+        self._camera_target_geoms = [self.robots[p].geometry for p in self._camera_targets]
+        if scenario.mode is DriveMode.KINEMATIC:
+            # Teleported bodies never rest on the floor and contacts() ignores the floor, so
+            # robot-floor pairs are only work for the collision detection: skip them.
+            b = self.session.bullet
+            floor = self.world.floor_id
+            for r in self.robots:
+                for link in range(-1, b.getNumJoints(r.body_id)):
+                    b.setCollisionFilterPair(floor, r.body_id, -1, link, 0)
+                # The filter leaves the body's bounding boxes stale until the next collision
+                # pass, and the first scan comes before it: place the body where it is.
+                b.resetBasePositionAndOrientation(
+                    r.body_id, *b.getBasePositionAndOrientation(r.body_id)
+                )
 
     # -- phases -----------------------------------------------------------------------------
     def read_states(self) -> list[RobotState]:
@@ -236,18 +260,21 @@ class Simulation:
             scans = self.lidar.scan([s.pose for s in states], t, [g["lidar"] for g in self.rngs])
         detections: dict[int, Detection | None] = {}
         if self.options.sensors:
-            geo = self.scenario.world.geometry
-            for k, cam in self.cameras.items():
-                p = self.formation.predecessor[k]
-                me = states[k]
-                detections[k] = cam.observe(
+            if self._camera_list:
+                # All cameras at once: one ray batch (same results as one by one).
+                followers = [states[k] for k in self._camera_robots]
+                xy = np.array([(s.pose.x, s.pose.y) for s in followers])
+                factors = self.scenario.world.geometry.detection_factor_many(xy)
+                seen = observe_many(
+                    self._camera_list,
                     t,
-                    me,
-                    states[p],
-                    self.robots[p].body_id,
-                    self.robots[p].geometry,
-                    geo.detection_factor(me.pose.x, me.pose.y),
+                    followers,
+                    [states[p] for p in self._camera_targets],
+                    self._camera_target_ids,
+                    self._camera_target_geoms,
+                    factors,
                 )
+                detections = dict(zip(self._camera_robots, seen, strict=True))
             # Odometry integrates the wheel motion of the period that just ended.
             if self.session.tick > 0:
                 for k, r in enumerate(self.robots):
@@ -287,11 +314,11 @@ class Simulation:
             det = detections.get(k)
             if det is not None:
                 self.last_detection[k] = det
+            if not self.options.controllers:
+                raw.append(HOLD)
+                continue
             held = det if det is not None else self.last_detection[k]
             obstacle = self.obstacle_for(k, scans, held)
-            if not self.options.controllers:
-                raw.append(Twist(0.0, 0.0))
-                continue
             meas = Measurement(t, det, obstacle, odoms[k])
             out = follower_step(meas, self.memories[k], self.params[k], self.scenario.follower, dt)
             self.memories[k] = out.memory
@@ -314,17 +341,22 @@ class Simulation:
 
     def contacts(self) -> list[Contact]:
         """Contacts that began this tick between a robot and anything but the floor."""
-        b = self.session.bullet
         now: set[tuple[int, int]] = set()
         floor = self.world.floor_id
-        for k, r in enumerate(self.robots):
-            for c in b.getContactPoints(bodyA=r.body_id):
-                other = c[2]
-                if other == floor or other == r.body_id:
-                    continue
-                if c[8] > 0.0:  # positive distance: a speculative contact, not a touch
-                    continue
-                now.add((k, other))
+        robot_of = self.body_to_robot.get
+        # One query for every contact point of the session; each touch counts for each robot
+        # in it, as (robot index, other body).
+        for c in self._get_contacts():
+            if c[8] > 0.0:  # positive distance: a speculative contact, not a touch
+                continue
+            a, b = c[1], c[2]
+            if a == b:
+                continue
+            ka, kb = robot_of(a), robot_of(b)
+            if ka is not None and b != floor:
+                now.add((ka, b))
+            if kb is not None and a != floor:
+                now.add((kb, a))
         new = []
         for k, other in sorted(now - self._contacts_now):
             if other in self.body_to_robot:
@@ -389,7 +421,7 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
                 log.tick(
                     sim, states, scans, detections, odoms, raw, sat, outputs, lout, new_contacts
                 )
-            if overlay is not None:  # pragma: no cover - needs a display
+            if overlay is not None and tick % GUI_EVERY == 0:  # pragma: no cover - display
                 overlay.update([s.pose for s in states], outputs)
                 # A window is for watching: hold the run to real time.
                 ahead = sim.session.time_s - (time.perf_counter() - wall0)

@@ -28,6 +28,17 @@ and a hash of everything that defines it (the base scenario's file name and cont
 overrides, the duration, the axis values and the seed). One function, :func:`run_one`, executes a
 run on either backend, so both give the same rows for the same seeds (except ``wall_s``).
 
+Seeds are ``seed_base .. seed_base + seeds - 1`` for every combination, set as the scenario's
+``seed``. A run's id depends on its seed, not on the number of seeds, so raising ``seeds``
+later (or adding a value to an axis) runs only the new runs.
+
+Columns of the results, one row per run: ``run_id``, ``seed``, one column per axis (named by
+its dotted path), the metrics of :func:`snakeform.analysis.run_metrics` (``collisions``,
+``loss_events``, ``max_cascade_depth``, ``mean_reacquire_s`` (s), ``survived``, ``gave_up``,
+then its extra scalars sorted by name), ``wall_s`` (s, the whole run: loading, simulating,
+writing the log and computing the metrics), ``status`` (``ok`` or ``failed``) and ``error``
+(one line, or empty). A failed run has empty metrics.
+
 Outputs in the out directory: ``results.jsonl`` (the journal: one line per finished run,
 appended as runs finish, so an interrupted sweep loses only the runs in flight), and, written
 from the journal at the end and at most every :data:`TABLE_PERIOD_S` seconds, ``results.csv``
@@ -49,9 +60,11 @@ import os
 import re
 import signal
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -432,29 +445,68 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def _stop_workers(ex: ProcessPoolExecutor) -> None:
+    # ProcessPoolExecutor has no public way to stop running workers before Python 3.14
+    # (terminate_workers); without this an interrupted sweep would wait for the runs in flight.
+    for proc in list(getattr(ex, "_processes", {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+
+
 def local_backend(specs: Sequence[RunSpec], workers: int) -> Iterator[Outcome]:
     """Run specs on a process pool of ``workers`` 'spawn' processes (PyBullet clients are never
-    forked); yield (row, None) as runs finish, in completion order."""
-    if not specs:
-        return
+    forked); yield (row, None) as runs finish, in completion order.
+
+    At most ``workers`` runs are in flight, so when a worker process dies (a crash, a kill) the
+    runs recorded as failed are only those that were running; the pool is then replaced and the
+    sweep goes on. Closing the generator early (an interrupt) stops the workers.
+    """
+    queue = list(specs)
     ctx = multiprocessing.get_context("spawn")
-    ex = ProcessPoolExecutor(
-        max_workers=min(workers, len(specs)), mp_context=ctx, initializer=_worker_init
-    )
-    clean = False
-    try:
-        pending: dict[Future, RunSpec] = {ex.submit(run_one, s): s for s in specs}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                spec = pending.pop(fut)
-                try:
-                    yield fut.result(), None
-                except Exception as e:  # the worker process died (BrokenProcessPool) or similar
-                    yield failed_row(spec, f"worker failed: {_one_line(e)}"), None
-        clean = True
-    finally:
-        ex.shutdown(wait=clean, cancel_futures=True)
+    while queue:
+        ex = ProcessPoolExecutor(
+            max_workers=min(workers, len(queue)), mp_context=ctx, initializer=_worker_init
+        )
+        clean = False
+        finished = 0
+        try:
+            pending: dict[Future, RunSpec] = {}
+            broken = False
+            while (queue and not broken) or pending:
+                while queue and not broken and len(pending) < workers:
+                    spec = queue.pop(0)
+                    try:
+                        pending[ex.submit(run_one, spec)] = spec
+                    except BrokenProcessPool:
+                        queue.insert(0, spec)
+                        broken = True
+                if not pending:
+                    break
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    spec = pending.pop(fut)
+                    try:
+                        row = fut.result()
+                    except BrokenProcessPool as e:
+                        broken = True
+                        row = failed_row(
+                            spec,
+                            "worker process died while running this run or one beside it: "
+                            + _one_line(e),
+                        )
+                    except Exception as e:
+                        row = failed_row(spec, f"worker failed: {_one_line(e)}")
+                    finished += 1
+                    yield row, None
+            if broken and finished == 0:  # the pool cannot even start: fail the rest, stop
+                for spec in queue:
+                    yield failed_row(spec, "no worker process could start"), None
+                queue = []
+            clean = not broken
+        finally:
+            if not clean and not broken:
+                _stop_workers(ex)
+            ex.shutdown(wait=clean, cancel_futures=True)
 
 
 def _import_ray():
@@ -645,6 +697,7 @@ def _plot(
     panel_axis: str | None,
     path: Path,
     title: str,
+    ylim: tuple[float | None, float | None],
 ) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -659,11 +712,14 @@ def _plot(
         xs = sorted(xs)
     fig = Figure(figsize=(3.6 * len(panels) + 0.6, 3.4), layout="constrained")
     FigureCanvasAgg(fig)
+    # lines of different policies are shifted a little sideways so that their error bars show
+    span = (max(xs) - min(xs) if numeric and len(xs) > 1 else 1.0) * 0.015
     ax0 = None
     for j, pv in enumerate(panels):
         ax = fig.add_subplot(1, len(panels), j + 1, sharey=ax0)
         ax0 = ax0 or ax
-        for g in groups:
+        for gi, g in enumerate(groups):
+            shift = (gi - (len(groups) - 1) / 2) * span
             px, py, pe = [], [], []
             for i, xv in enumerate(xs):
                 sel = [
@@ -676,19 +732,22 @@ def _plot(
                 ]
                 if sel:
                     m, se = _mean_se([float(s) for s in sel])
-                    px.append(xv if numeric else i)
+                    px.append((xv if numeric else i) + shift)
                     py.append(m)
                     pe.append(se)
             if px:
                 ax.errorbar(px, py, yerr=pe, marker="o", ms=4, capsize=3, label=g or "all runs")
         if not numeric:
             ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+        elif len(xs) <= 8:
+            ax.set_xticks(xs, [f"{x:g}" for x in xs])
         ax.set_xlabel(x_axis)
         if j == 0:
             ax.set_ylabel(ylabel)
         if pv is not None:
             ax.set_title(f"{panel_axis.rsplit('.', 1)[-1]} = {pv}", fontsize=9)
         ax.grid(alpha=0.3)
+    ax0.set_ylim(*ylim)
     if policy:
         ax0.legend(fontsize=7, title=policy, title_fontsize=7)
     fig.suptitle(title, fontsize=10)
@@ -728,6 +787,7 @@ def summary_plots(
         ("cascade_depth", depth_x, "max_cascade_depth", "mean max cascade depth", "Cascade depth"),
         ("survival", surv_x, "survived", "fraction survived", "Survival"),
     ]
+    ylims = {"cascade_depth": (0.0, None), "survival": (-0.05, 1.05)}
     for stem, x_axis, metric, ylabel, title in specs:
         if x_axis is None:
             continue
@@ -736,7 +796,8 @@ def summary_plots(
         )
         label = x_axis.rsplit(".", 1)[-1]
         path = out_dir / f"{stem}_vs_{label}.png"
-        _plot(ok, axes, x_axis, metric, ylabel, panel, path, f"{title} ({len(ok)} runs)")
+        title = f"{title} ({len(ok)} runs; mean and standard error)"
+        _plot(ok, axes, x_axis, metric, ylabel, panel, path, title, ylims[stem])
         plots.append(path)
     return plots, notes
 
@@ -807,6 +868,19 @@ def _lock(out_dir: Path) -> Iterator[None]:
         fh.close()
 
 
+def _sigterm_as_interrupt() -> Callable[[], None]:
+    """Treat SIGTERM like Ctrl-C while the sweep runs (finished runs are kept, workers stopped);
+    returns the function that restores the previous handler. Only in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)
+
+
 def default_workers() -> int:
     """The cores this process may run on."""
     try:
@@ -873,6 +947,7 @@ def run_sweep(
             return [done[s.run_id] for s in specs if s.run_id in done]
 
         journal = Journal(journal_path)
+        restore = _sigterm_as_interrupt()
         bar = tqdm(
             total=len(pending),
             unit="run",
@@ -901,6 +976,7 @@ def run_sweep(
             raise
         finally:
             outcomes.close()
+            restore()
             bar.close()
             journal.close()
         rows = current_rows()

@@ -274,9 +274,19 @@ def test_bad_sweep_files_exit_2_with_one_line(case, tmp_path):
     assert not (tmp_path / "results.jsonl").exists()  # nothing ran
 
 
-def test_a_missing_base_is_an_input_error(tmp_path):
+def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
+    from snakeform.cli import main
+
     sweep = write_sweep(tmp_path / "s.yaml", "base: nowhere.yaml\nseeds: 1\ngrid: {a: [1]}\n")
     with pytest.raises(InputError, match=r"s\.yaml: base: nowhere\.yaml: scenario file not found"):
         load_sweep(sweep)
     with pytest.raises(InputError, match="grid.seed: the seeds come from"):
         load_sweep(write_sweep(tmp_path / "t.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{seed: [1]}}"))
+    with pytest.raises(InputError, match="grid.recovery: duplicate value 'stop'"):
+        load_sweep(
+            write_sweep(
+                tmp_path / "u.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{recovery: [stop, stop]}}"
+            )
+        )
+    assert main(["sweep", str(sweep), "--address", "10.0.0.5:6379"]) == 2
+    assert "--address: is only used with --backend ray" in capsys.readouterr().err

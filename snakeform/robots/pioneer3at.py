@@ -71,7 +71,10 @@ class DriveParams:
 
 def saturate(cmd: Twist, v_max: float, omega_max: float) -> Twist:
     """Clip a command to |v| <= v_max (m/s) and |omega| <= omega_max (rad/s)."""
-    return Twist(min(max(cmd.v, -v_max), v_max), min(max(cmd.omega, -omega_max), omega_max))
+    v, w = cmd.v, cmd.omega
+    if -v_max <= v <= v_max and -omega_max <= w <= omega_max:
+        return cmd  # already within the limits (NaN fails the test and is clipped as before)
+    return Twist(min(max(v, -v_max), v_max), min(max(w, -omega_max), omega_max))
 
 
 def unicycle_step(pose: Pose2D, cmd: Twist, dt: float) -> Pose2D:
@@ -132,6 +135,13 @@ class Pioneer3AT:
         self.params = params or DriveParams()
         b, pb = session.bullet, session.pb
         self._b = b
+        # The client's methods, bound once: BulletClient looks each one up on every access.
+        self._get_base = b.getBasePositionAndOrientation
+        self._get_velocity = b.getBaseVelocity
+        self._reset_base = b.resetBasePositionAndOrientation
+        self._set_motors = b.setJointMotorControlArray
+        self._get_joints = b.getJointStates
+        self._velocity_control = pb.VELOCITY_CONTROL
         self.body_id = session.load_urdf(
             URDF_PATH,
             (pose.x, pose.y, 0.0),
@@ -178,6 +188,9 @@ class Pioneer3AT:
         self._ramped = Twist(0.0, 0.0)
         self._yaw_i = 0.0
         self._last_cmd = Twist(0.0, 0.0)
+        # The wheel motors' targets (rad/s) and torque limit (N m) as last sent: a motor holds
+        # its setting, so an unchanged one is not sent again.
+        self._motors: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def _read_geometry(self) -> RobotGeometry:
         b = self._b
@@ -259,13 +272,16 @@ class Pioneer3AT:
             half = 0.5 * p.effective_track * omega
             rad = self.geometry.wheel_radius
             left, right = (r.v - half) / rad, (r.v + half) / rad
-            self._b.setJointMotorControlArray(
-                self.body_id,
-                self.wheel_ids,
-                self.session.pb.VELOCITY_CONTROL,
-                targetVelocities=[left, right, left, right],
-                forces=[p.wheel_torque_max] * 4,
-            )
+            motors = (left, right, p.wheel_torque_max)
+            if motors != self._motors:
+                self._set_motors(
+                    self.body_id,
+                    self.wheel_ids,
+                    self._velocity_control,
+                    targetVelocities=[left, right, left, right],
+                    forces=[p.wheel_torque_max] * 4,
+                )
+                self._motors = motors
         return cmd
 
     def advance_kinematic(self) -> None:
@@ -274,22 +290,21 @@ class Pioneer3AT:
         self._teleport(self._pose)
 
     def _teleport(self, pose: Pose2D) -> None:
-        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        th = pose.theta
+        c, s = math.cos(th), math.sin(th)
         cx, cy, cz = self._com
-        self._b.resetBasePositionAndOrientation(
+        self._reset_base(
             self.body_id,
             (pose.x + c * cx - s * cy, pose.y + s * cx + c * cy, self._z0 + cz),
-            _yaw_quat(pose.theta),
+            (0.0, 0.0, math.sin(th / 2), math.cos(th / 2)),
         )
 
     def state(self) -> RobotState:
         """The true pose in ``world`` and twist in ``base_link``."""
         if self.mode is DriveMode.KINEMATIC:
             return RobotState(self._pose, self._last_cmd)
-        b = self._b
-        (x, y, _), q = b.getBasePositionAndOrientation(self.body_id)
-        (vx, vy, _), (_, _, wz) = b.getBaseVelocity(self.body_id)
-        qx, qy, qz, qw = q
+        (x, y, _), (qx, qy, qz, qw) = self._get_base(self.body_id)
+        (vx, vy, _), (_, _, wz) = self._get_velocity(self.body_id)
         theta = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         c, s = math.cos(theta), math.sin(theta)
         cx, cy, _ = self._com
@@ -304,9 +319,8 @@ class Pioneer3AT:
             half = 0.5 * self.params.effective_track * c.omega
             r = self.geometry.wheel_radius
             return (c.v - half) / r, (c.v + half) / r
-        states = self._b.getJointStates(self.body_id, self.wheel_ids)
-        w = [s[1] for s in states]
-        return 0.5 * (w[0] + w[2]), 0.5 * (w[1] + w[3])
+        fl, fr, rl, rr = self._get_joints(self.body_id, self.wheel_ids)
+        return 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
 
     @property
     def last_command(self) -> Twist:

@@ -1,0 +1,296 @@
+"""The MCAP log's costs: logging overhead, bytes per robot-minute, export speed and memory.
+
+1. **Overhead.** ``scenarios/paper_two_rooms.yaml`` with N = 10 robots (9 followers), dynamic
+   mode, the scenario's seed, sensors and controllers on, full-rate scans (1081 beams per
+   robot per tick): :func:`snakeform.sim.run` with a log against the very same run without
+   one, alternating in the same benchmark run. Each run is timed as a whole (log set-up and
+   closing included) in wall-clock and in this process's CPU time; the overhead is the median
+   of the per-round ratios, headline on CPU time (the machine is shared: other processes
+   stretch wall time in bursts), wall time beside it. Target: at most 1.15.
+2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
+   5 MB), with each topic group's share of the uncompressed JSON.
+3. **Export throughput.** ``snakeform.analysis.export`` of that log, every topic with arrays
+   kept, to csv, parquet and npz (and parquet without the scans' arrays): MB of log per second
+   of wall time and of CPU time (medians over repeats).
+4. **Memory.** A log of 1 GB (``--quick``: 256 MB) is made by replaying the logged run's
+   messages end to end with shifted times (the same payloads and zstd level as the simulator
+   writes), then exported to parquet and to npz, each in a fresh process that reports its
+   peak RSS (``ru_maxrss``). Target: under 500 MB for 1 GB.
+
+Prints markdown; writes benchmarks/out/logging.json.
+Run: python benchmarks/bench_logging.py [--quick]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+import warnings
+from pathlib import Path
+
+from common import (
+    ROOT,
+    alternate,
+    figure,
+    markdown,
+    median,
+    paired_ratio,
+    parse_args,
+    table,
+    write_result,
+)
+from mcap.reader import make_reader
+
+from snakeform import analysis as A
+from snakeform.config import load_scenario
+from snakeform.recording import Recorder, iter_messages
+from snakeform.schemas import stamp
+from snakeform.sim import RunOptions, run
+
+SCENARIO = ROOT / "scenarios" / "paper_two_rooms.yaml"
+ROBOTS = 10
+MB = 1e6
+
+_EXPORT = textwrap.dedent(
+    """
+    import resource, sys, time, warnings
+    warnings.simplefilter("ignore")
+    from snakeform.analysis import export
+    t0, c0 = time.perf_counter(), time.process_time()
+    export(sys.argv[1], sys.argv[2], sys.argv[3])
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, wall, cpu)
+    """
+)
+
+
+def timed_run(scenario, out: Path | None) -> tuple[float, float]:
+    t0, c0 = time.perf_counter(), time.process_time()
+    run(scenario, RunOptions(out=out))
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def topic_group(topic: str) -> str:
+    return topic.rsplit("/", 1)[-1] if topic.startswith("/robot_") else topic
+
+
+def raw_bytes_by_group(log: Path) -> dict[str, int]:
+    out: dict[str, int] = {}
+    with open(log, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages(log_time_order=False):
+            g = topic_group(channel.topic)
+            out[g] = out.get(g, 0) + len(msg.data)
+    return out
+
+
+def replay(src: Path, dst: Path, target_bytes: float) -> tuple[int, float]:
+    """Write ``dst`` by repeating ``src``'s messages with shifted log times until it holds
+    ``target_bytes``; returns (repeats, seconds)."""
+    head = A.read_head(src)
+    shift = (head.end_ns or 0) + 30_000_000
+    meta = {k: v for k, v in head.metadata.items() if k != "result"}
+    attachments = [(n, "application/yaml", d) for n, d in head.attachments.items()]
+    t0 = time.perf_counter()
+    reps = 0
+    with Recorder(dst, metadata=meta, attachments=attachments, overwrite=True) as rec:
+        for topic, schema_name in head.channels.items():
+            rec.register(topic, schema_name)
+        while rec.bytes_written < target_bytes:
+            offset = reps * shift
+            for m in iter_messages(src):
+                t = m.log_time_ns + offset
+                data = m.data
+                if "timestamp" in data:
+                    data["timestamp"] = stamp(t)
+                rec.write(m.topic, t, data)
+            reps += 1
+        end = reps * shift
+        rec.add_metadata("result", {"wall_s": "0", "interrupted": "", "sim_s": f"{end / 1e9}"})
+    return reps, time.perf_counter() - t0
+
+
+def export_in_subprocess(log: Path, out: Path, fmt: str) -> tuple[float, float, float]:
+    """(peak RSS in MB, wall s, CPU s) of exporting ``log`` in a fresh process."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _EXPORT, str(log), str(out), fmt],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    rss_kb, wall, cpu = proc.stdout.split()[-3:]
+    return int(rss_kb) * 1024 / MB, float(wall), float(cpu)
+
+
+def main() -> int:
+    args = parse_args(__doc__.splitlines()[0])
+    duration = 8.0 if args.quick else 15.0
+    rounds = 2 if args.quick else 3
+    big_target = (256 if args.quick else 1024) * MB
+    export_repeats = 1 if args.quick else 2
+    scenario = load_scenario(
+        SCENARIO,
+        {"formation.followers": ROBOTS - 1, "duration_s": duration, "mode": "dynamic"},
+    )
+    work = Path(tempfile.mkdtemp(prefix="bench-logging-"))
+    log = work / "run.mcap"
+    try:
+        # 1. overhead -------------------------------------------------------------------------
+        times = alternate(
+            {"no_log": lambda: timed_run(scenario, None), "log": lambda: timed_run(scenario, log)},
+            rounds,
+        )
+        wall_ratio = paired_ratio([w for w, _ in times["log"]], [w for w, _ in times["no_log"]])
+        cpu_ratio = paired_ratio([c for _, c in times["log"]], [c for _, c in times["no_log"]])
+        overhead_rows = [
+            [k, i + 1, w, c, duration / w]
+            for k in ("no_log", "log")
+            for i, (w, c) in enumerate(times[k])
+        ]
+
+        # 2. size ------------------------------------------------------------------------------
+        size = log.stat().st_size
+        minutes = duration / 60.0
+        per_robot_minute = size / ROBOTS / minutes / MB
+        groups = raw_bytes_by_group(log)
+        raw_total = sum(groups.values())
+        size_rows = [
+            [g, b / ROBOTS / minutes / MB, 100.0 * b / raw_total]
+            for g, b in sorted(groups.items(), key=lambda kv: -kv[1])
+        ]
+
+        # 3. export throughput -----------------------------------------------------------------
+        export_rows = []
+        cases = [(f, "keep") for f in A.FORMATS] + [("parquet", "drop")]
+        throughput = {}
+        for fmt, arrays in cases:
+            walls, cpus = [], []
+            for _ in range(export_repeats):
+                out = work / f"export-{fmt}-{arrays}"
+                t0, c0 = time.perf_counter(), time.process_time()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    res = A.export(log, out, fmt, arrays=arrays)
+                walls.append(time.perf_counter() - t0)
+                cpus.append(time.process_time() - c0)
+                written = sum(f.path.stat().st_size for f in res.files)
+                shutil.rmtree(out)
+            name = fmt if arrays == "keep" else f"{fmt}, no arrays"
+            throughput[name] = size / MB / median(walls)
+            export_rows.append(
+                [name, size / MB / median(walls), size / MB / median(cpus), written / MB]
+            )
+
+        # 4. memory on a big log ---------------------------------------------------------------
+        big = work / "big.mcap"
+        reps, gen_s = replay(log, big, big_target)
+        big_size = big.stat().st_size
+        log.unlink()
+        memory_rows = []
+        peak = {}
+        for fmt in ("parquet", "npz"):
+            out = work / f"big-{fmt}"
+            rss, wall, cpu = export_in_subprocess(big, out, fmt)
+            shutil.rmtree(out)
+            peak[fmt] = rss
+            memory_rows.append([fmt, big_size / MB, rss, big_size / MB / wall, wall, cpu])
+        big.unlink()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    gb = big_size >= 1e9
+    rss_name = (
+        "peak RSS exporting a 1 GB log"
+        if gb
+        else f"peak RSS exporting a {big_size / MB:.0f} MB log"
+    )
+    figures = [
+        figure(
+            "logging overhead, N = 10 dynamic (CPU time)",
+            cpu_ratio,
+            "x",
+            kind="ratio",
+            baseline="the same run without a log",
+            target=("<=", 1.15),
+        ),
+        figure(
+            "logging overhead, N = 10 dynamic (wall time)",
+            wall_ratio,
+            "x",
+            kind="ratio",
+            baseline="the same run without a log",
+        ),
+        figure(
+            "log size per robot per simulated minute (full-rate scans)",
+            per_robot_minute,
+            "MB",
+            target=("<=", 5.0),
+        ),
+        figure("export throughput, parquet", throughput["parquet"], "MB/s of log"),
+        figure("export throughput, csv", throughput["csv"], "MB/s of log"),
+        figure("export throughput, npz", throughput["npz"], "MB/s of log"),
+        figure(
+            f"{rss_name} to parquet",
+            peak["parquet"],
+            "MB",
+            target=("<", 500.0) if gb else None,
+        ),
+        figure(f"{rss_name} to npz", peak["npz"], "MB", target=("<", 500.0) if gb else None),
+    ]
+    notes = [
+        f"Overhead: {rounds} alternating rounds of {duration:g} s simulated, N = {ROBOTS}, "
+        f"dynamic, seed {scenario.seed}. Size: the logged run's {size / MB:.1f} MB file "
+        f"(zstd level 9 chunks; the uncompressed JSON is {raw_total / size:.1f}x larger).",
+        f"Memory: the {size / MB:.1f} MB log replayed {reps} times into a "
+        f"{big_size / MB:.0f} MB log in {gen_s:.0f} s, then exported with the default row "
+        f"budget ({A.DEFAULT_BUDGET_BYTES // 2**20} MiB of buffered rows), every topic, "
+        "scans' arrays kept.",
+    ]
+    path = write_result(
+        "logging",
+        "Logging: overhead, size, export",
+        figures,
+        tables=[
+            table(
+                "Runs (s; RTF = simulated / wall)",
+                ["log", "round", "wall s", "CPU s", "RTF"],
+                overhead_rows,
+            ),
+            table(
+                "Uncompressed JSON by topic, per robot per simulated minute",
+                ["topic", "MB", "share %"],
+                size_rows,
+            ),
+            table(
+                "Export of the N = 10 log (every topic)",
+                ["format", "MB/s (wall)", "MB/s (CPU)", "MB written"],
+                export_rows,
+            ),
+            table(
+                "Export of the big log in a fresh process",
+                ["format", "log MB", "peak RSS MB", "MB/s (wall)", "wall s", "CPU s"],
+                memory_rows,
+            ),
+        ],
+        params={
+            "scenario": str(SCENARIO.relative_to(ROOT)),
+            "robots": ROBOTS,
+            "duration_s": duration,
+            "rounds": rounds,
+            "quick": args.quick,
+            "big_log_bytes": big_size,
+        },
+        notes=notes,
+    )
+    print(markdown(json.loads(path.read_text())))
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONWARNINGS", "ignore")
+    sys.exit(main())

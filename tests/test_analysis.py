@@ -1,0 +1,430 @@
+"""snakeform.analysis: tables from real logs, streaming, runs, loss intervals and cascades."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import orjson
+import pytest
+from logfixtures import REPO, LogBuilder, cut_copy, real_log
+from mcap.writer import Writer
+
+from snakeform import analysis as A
+from snakeform.agents.params import FollowerParams
+from snakeform.errors import InputError
+from snakeform.recording import Recorder, TruncatedMcapWarning, iter_messages
+from snakeform.world import load_world
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    return real_log(tmp_path_factory)
+
+
+def _raw(payload, path):
+    x = payload
+    for k in path:
+        if not isinstance(x, dict):
+            return None
+        x = x.get(k)
+    return x
+
+
+def _assert_row_equals(spec: A.ColumnSpec, value, raw) -> None:
+    if spec.kind == "float":
+        if raw is None:
+            assert math.isnan(value), spec.name
+        else:
+            assert value == raw, spec.name
+    elif spec.kind == "yaw":
+        q = raw
+        yaw = math.atan2(
+            2 * (q["w"] * q["z"] + q["x"] * q["y"]), 1 - 2 * (q["y"] ** 2 + q["z"] ** 2)
+        )
+        assert value == pytest.approx(yaw, abs=1e-15), spec.name
+    elif spec.kind == "json":
+        assert (None if value is None else orjson.loads(value)) == raw, spec.name
+    elif spec.kind == "array":
+        np.testing.assert_array_equal(value, np.asarray(raw, dtype=float), err_msg=spec.name)
+    else:
+        assert value == raw, spec.name
+
+
+TOPICS = [
+    "/robot_1/truth",
+    "/robot_2/controller",
+    "/robot_2/detection",
+    "/robot_2/cmd",
+    "/robot_1/odom",
+    "/events/typed",
+    "/events",
+]
+
+
+def test_every_table_cell_equals_the_logged_payload(log):
+    tables = A.read_tables(log, TOPICS)
+    raw = {t: [] for t in TOPICS}
+    for m in iter_messages(log, TOPICS):
+        raw[m.topic].append(m)
+    for topic in TOPICS:
+        tab = tables[topic]
+        msgs = raw[topic]
+        assert len(tab) == len(msgs) > 0, topic
+        np.testing.assert_array_equal(tab["time_ns"], [m.log_time_ns for m in msgs])
+        np.testing.assert_array_equal(tab["time_s"], [m.log_time_ns / 1e9 for m in msgs])
+        robot = topic.split("/")[1] if topic.startswith("/robot_") else None
+        for k, m in enumerate(msgs):
+            assert tab["robot"][k] == (m.data.get("robot") if robot is None else robot)
+            for spec in tab.specs:
+                _assert_row_equals(spec, tab[spec.name][k], _raw(m.data, spec.path))
+
+
+def test_flattened_names_and_null_encoding(log):
+    ctrl = A.read_tables(log, ["/robot_1/controller"])["/robot_1/controller"]
+    names = ctrl.names
+    assert names[:3] == ("time_s", "time_ns", "robot")
+    for col in ("rho_o", "path_l_dot", "saturated_omega", "nominal_v", "missed_frames"):
+        assert col in names
+    assert ctrl["missed_frames"].dtype == np.int64
+    # Tracking ticks have no path-following errors: null in the log, NaN in the table.
+    tracking = ctrl["state"] == "tracking"
+    assert tracking.any() and np.isnan(ctrl["path_l"][tracking]).all()
+    assert ctrl["recovery_phase"].dtype == object
+    truth = A.read_tables(log, ["/robot_0/truth"])["/robot_0/truth"]
+    assert truth.names == (
+        "time_s",
+        "time_ns",
+        "robot",
+        "frame_id",
+        "pose_x",
+        "pose_y",
+        "pose_theta",
+        "twist_v",
+        "twist_omega",
+    )
+
+
+def test_tf_has_one_row_per_transform_and_its_yaw(log):
+    tf = A.read_tables(log, ["/tf"])["/tf"]
+    n = sum(len(m.data["transforms"]) for m in iter_messages(log, "/tf"))
+    assert len(tf) == n
+    odom = A.read_tables(log, ["/robot_1/odom"])["/robot_1/odom"]
+    rows = tf.where(tf["child_frame_id"] == "robot_1/base_link")
+    assert len(rows) == len(odom)
+    assert set(rows["robot"]) == {"robot_1"}
+    np.testing.assert_array_equal(rows["time_ns"], odom["time_ns"])
+    np.testing.assert_allclose(rows["yaw"], odom["pose_yaw"], atol=1e-15)
+    np.testing.assert_array_equal(rows["translation_x"], odom["pose_position_x"])
+
+
+def test_scan_arrays_are_kept_as_fixed_width_columns_or_dropped(log):
+    scan = A.read_tables(log, ["/robot_1/scan"], arrays="keep")["/robot_1/scan"]
+    msgs = list(iter_messages(log, "/robot_1/scan"))
+    assert scan["ranges"].shape == (len(msgs), 1081)
+    assert scan["intensities"].shape == (len(msgs), 1081)
+    np.testing.assert_array_equal(scan["ranges"][7], msgs[7].data["ranges"])
+    dropped = A.read_tables(log, ["/robot_1/scan"], arrays="drop")["/robot_1/scan"]
+    assert "ranges" not in dropped and "start_angle" in dropped
+
+
+def test_streamed_chunks_rebuild_the_tables_within_their_bounds(log):
+    topics = ["/robot_1/scan", "/robot_2/scan", "/robot_1/truth", "/tf", "/events/typed"]
+    whole = A.read_tables(log, topics, arrays="keep")
+    row_bytes = 2 * 1081 * 8
+    budget = 40 * row_bytes
+    parts: dict[str, list[A.Table]] = {t: [] for t in topics}
+    for chunk in A.iter_table_chunks(log, topics, chunk_rows=150, budget_bytes=budget):
+        assert 0 < len(chunk) <= 150
+        if chunk.topic.endswith("/scan"):
+            # The two scan buffers share the budget: neither holds more than it.
+            assert len(chunk) * row_bytes <= budget + row_bytes
+        parts[chunk.topic].append(chunk)
+    assert len(parts["/robot_1/scan"]) > len(whole["/robot_1/scan"]) // 41
+    for t in topics:
+        rebuilt = A.Table.concat(parts[t])
+        assert rebuilt.names == whole[t].names
+        for name in rebuilt.names:
+            a, b = rebuilt[name], whole[t][name]
+            if a.dtype == object:
+                assert list(a) == list(b)
+            else:
+                np.testing.assert_array_equal(a, b)
+
+
+def test_run_metadata_formation_world_and_parameters(log):
+    run = A.Run(log)
+    assert run.complete
+    assert run.scenario["name"] == "paper_two_rooms"
+    assert run.scenario["formation"]["followers"] == 2
+    assert run.robots == ("robot_0", "robot_1", "robot_2")
+    assert run.predecessor("robot_2") == "robot_1" and run.predecessor("robot_0") is None
+    assert run.successors("robot_1") == ("robot_2",)
+    assert run.result["sim_s"] == pytest.approx(12.0)
+    assert run.result["wall_s"] > 0 and run.result["interrupted"] is None
+    assert run.control_period_s == 0.03
+    world = run.world  # from the attachment, not the file
+    ref = load_world(REPO / "worlds" / "two_rooms.yaml")
+    assert world.floor_size == ref.floor_size
+    assert sorted(world.geometry.footprints()) == sorted(ref.geometry.footprints())
+    stored = orjson.loads(run.metadata["controllers"]["robot_2"])
+    p = run.params_of("robot_2")
+    assert isinstance(p, FollowerParams)
+    assert p.rho_min == stored["rho_min"] == 1.0 and p.alpha_d == stored["alpha_d"]
+    length, width = run.footprint
+    assert 0.4 < length < 0.6 and 0.4 < width < 0.6
+
+
+def test_true_rho_alpha_from_truth_poses_equal_the_cameras_noise_free_values(log):
+    run = A.Run(log)
+    for robot in run.followers:
+        s = A.follower_series(run, robot)
+        det = run.table(f"/{robot}/detection")
+        _, i, j = np.intersect1d(s.t_ns, det["time_ns"], return_indices=True)
+        assert len(j) == len(det) > 300
+        np.testing.assert_allclose(s.true_rho[i], det["true_rho"][j], atol=1e-9)
+        np.testing.assert_allclose(s.true_alpha[i], det["true_alpha"][j], atol=1e-9)
+
+
+def test_loss_intervals_are_exactly_the_non_tracking_controller_ticks(log):
+    run = A.Run(log)
+    intervals = A.loss_intervals(run)
+    assert sum(len(v) for v in intervals.values()) > 5
+    durations = [e.details["duration_s"] for e in A.events(run) if e.kind == "leader_reacquired"]
+    got = [iv.duration_s for ivs in intervals.values() for iv in ivs if iv.recovered]
+    assert sorted(got) == pytest.approx(sorted(durations), abs=1e-9)
+    for robot, ivs in intervals.items():
+        ctrl = run.table(f"/{robot}/controller")
+        inside = np.zeros(len(ctrl), dtype=bool)
+        for iv in ivs:
+            end = math.inf if iv.end_s is None else iv.end_s
+            inside |= (ctrl["time_s"] >= iv.start_s - 1e-9) & (ctrl["time_s"] < end - 1e-9)
+            assert iv.states[0] == "lost"
+            assert iv.cause in ("dropout", "blur", "occluded", "out_of_fov", "out_of_range")
+        np.testing.assert_array_equal(inside, ctrl["state"] != "tracking")
+
+
+# --- cascades on constructed logs ---------------------------------------------------------------
+
+
+def _cascade_log(tmp_path, edges, losses, t_end=40.0, name="c.mcap", collisions=()):
+    b = LogBuilder(edges, period_s=0.5)
+    for robot, spans in losses.items():
+        b.losses(robot, spans, t_end)
+    for k in range(1, len(edges) + 1):
+        if f"robot_{k}" not in losses:
+            b.losses(f"robot_{k}", [], t_end)
+    for t, robot, other in collisions:
+        b.event(t, "collision", robot, {"other": other})
+    return b.write(tmp_path / name)
+
+
+CHAIN3 = [(0, 1), (1, 2), (2, 3)]
+
+
+def test_a_depth_3_cascade_down_a_chain(tmp_path):
+    path = _cascade_log(
+        tmp_path,
+        CHAIN3,
+        {
+            "robot_1": [(10.0, 14.0)],
+            "robot_2": [(12.0, 20.0)],  # while robot_1 is lost
+            "robot_3": [(24.0, 26.0)],  # 4 s after robot_2 is back: within W = 5
+        },
+    )
+    m = A.cascade_metrics(path, 5.0)
+    assert len(m.cascades) == 1
+    c = m.cascades[0]
+    assert (c.root.robot, c.start_s, c.robots, c.depth, c.levels) == (
+        "robot_1",
+        10.0,
+        ("robot_1", "robot_2", "robot_3"),
+        3,
+        3,
+    )
+    assert m.max_depth == 3 and dict(m.depth_counts) == {3: 1}
+    assert m.all_tracking_after_s == pytest.approx(26.0 - 24.0)
+    assert m.loss_events == 3 and m.recovered == 3
+    assert m.mean_reacquire_s == pytest.approx((4.0 + 8.0 + 2.0) / 3)
+    assert m.survived and m.collisions == 0 and m.gave_up == 0
+    row = A.run_metrics(path)
+    assert {k: row[k] for k in A.METRIC_COLUMNS} == {
+        "collisions": 0,
+        "loss_events": 3,
+        "max_cascade_depth": 3,
+        "mean_reacquire_s": pytest.approx(14.0 / 3),
+        "survived": True,
+        "gave_up": 0,
+    }
+    assert row["cascade_depth_counts"] == '{"3":1}' and row["cascades"] == 1
+    assert row["followers"] == 3 and row["log_complete"] is True
+    # With W = 3 s the loss of robot_3 (4 s after) starts a cascade of its own.
+    m3 = A.cascade_metrics(path, 3.0)
+    assert [c.depth for c in m3.cascades] == [2, 1]
+
+
+def test_losses_farther_apart_than_w_are_not_a_cascade(tmp_path):
+    path = _cascade_log(
+        tmp_path,
+        CHAIN3,
+        {
+            "robot_1": [(10.0, 12.0)],
+            "robot_2": [(17.5, 18.0), (9.0, 9.5)],  # 5.5 s after; and one before robot_1's
+            "robot_3": [(13.0, 13.5)],  # 3.5 s after robot_2's first loss ended: joins it
+        },
+    )
+    m = A.cascade_metrics(path, 5.0)
+    got = sorted((c.root.robot, c.start_s, c.depth) for c in m.cascades)
+    assert got == [("robot_1", 10.0, 1), ("robot_2", 9.0, 2), ("robot_2", 17.5, 1)]
+    assert m.max_depth == 2 and dict(m.depth_counts) == {1: 2, 2: 1}
+    # The boundary counts: 17.5 s is W = 5.5 s after robot_1's loss ended at 12 s.
+    wider = A.cascade_metrics(path, 5.5)
+    got = sorted((c.root.robot, c.start_s, c.robots) for c in wider.cascades)
+    assert got == [
+        ("robot_1", 10.0, ("robot_1", "robot_2")),
+        ("robot_2", 9.0, ("robot_2", "robot_3")),
+    ]
+
+
+def test_a_cascade_in_a_tree_reaches_both_branches(tmp_path):
+    tree = [(0, 1), (1, 2), (1, 3), (3, 4)]
+    path = _cascade_log(
+        tmp_path,
+        tree,
+        {
+            "robot_1": [(10.0, 15.0)],
+            "robot_2": [(11.0, 13.0)],
+            "robot_3": [(14.0, 16.0), (40.0, None)],
+            "robot_4": [(30.0, 31.0)],  # robot_3 was back 14 s before: alone
+        },
+        t_end=45.0,
+    )
+    m = A.cascade_metrics(path, 5.0)
+    depths = [(c.root.robot, c.robots, c.depth, c.levels) for c in m.cascades]
+    assert depths == [
+        ("robot_1", ("robot_1", "robot_2", "robot_3"), 3, 2),
+        ("robot_4", ("robot_4",), 1, 1),
+        ("robot_3", ("robot_3",), 1, 1),
+    ]
+    assert m.max_depth == 3
+    # robot_3 is still lost when the log ends: never all tracking again, not survived.
+    assert m.all_tracking_after_s is None
+    assert not m.survived and m.end_states["robot_3"] == "path_following"
+    assert m.loss_events == 5 and m.recovered == 4
+
+
+def test_a_collision_means_not_survived(tmp_path):
+    path = _cascade_log(
+        tmp_path,
+        [(0, 1)],
+        {"robot_1": [(3.0, 4.0)]},
+        t_end=10.0,
+        collisions=[(5.0, "robot_1", "boxes[2]"), (6.0, "robot_0", "walls[0]")],
+    )
+    row = A.run_metrics(path)
+    assert row["collisions"] == 2 and row["survived"] is False
+    assert row["loss_events"] == 1 and row["max_cascade_depth"] == 1
+    assert row["all_tracking_after_s"] == pytest.approx(1.0)
+    empty = _cascade_log(tmp_path, [(0, 1)], {}, t_end=10.0, name="none.mcap")
+    row = A.run_metrics(empty)
+    assert row["loss_events"] == 0 and row["max_cascade_depth"] == 0
+    assert row["mean_reacquire_s"] is None and row["survived"] is True
+    assert row["all_tracking_after_s"] == 0.0
+
+
+def test_find_cascades_refuses_a_negative_window():
+    with pytest.raises(ValueError):
+        A.find_cascades({}, lambda r: None, -1.0)
+
+
+# --- bad input and cut files --------------------------------------------------------------------
+
+
+def test_bad_files_are_input_errors_naming_the_file(tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("not an mcap\n")
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    for path, reason in (
+        (text, "not an MCAP file"),
+        (empty, "empty file"),
+        (tmp_path, "is a directory"),
+        (tmp_path / "missing.mcap", "no such file"),
+    ):
+        with pytest.raises(InputError, match=reason) as err:
+            A.Run(path)
+        assert str(path) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_an_mcap_without_snakeform_topics_is_refused(tmp_path):
+    only_log = tmp_path / "log-only.mcap"
+    with Recorder(only_log) as rec:
+        rec.register("/events", "foxglove.Log")
+        rec.write("/events", 0, {"level": 2, "message": "hi", "name": "x", "file": "", "line": 0})
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("acme.Thing", "jsonschema", b"{}")
+        cid = w.register_channel("/thing", "json", sid)
+        w.add_message(cid, 0, b"{}", 0)
+        w.finish()
+    for path in (only_log, other):
+        with pytest.raises(InputError, match="not a snakeform log"):
+            A.Run(path)
+        with pytest.raises(InputError, match="not a snakeform log"):
+            A.export(path, tmp_path / "out", "csv")
+
+
+def test_unknown_topics_and_formats_are_refused(log, tmp_path):
+    head = A.read_head(log)
+    with pytest.raises(InputError, match="unknown topic '/robot_9/truth'"):
+        A.select_topics(head, ["/robot_9/truth"])
+    assert list(A.select_topics(head, ["robot_1/truth"])) == ["/robot_1/truth"]
+    with pytest.raises(InputError, match="unknown format 'xlsx'"):
+        A.export(log, tmp_path, "xlsx")
+    with pytest.raises(InputError, match="unknown topic"):
+        A.Run(log).table("/nope")
+
+
+def test_a_cut_log_reads_its_complete_chunks_with_a_warning(log, tmp_path):
+    cut = cut_copy(log, tmp_path / "cut.mcap", 0.6)
+    run = A.Run(cut)
+    assert not run.complete and run.result is None
+    assert run.scenario["name"] == "paper_two_rooms" and run.world is not None
+    with pytest.warns(TruncatedMcapWarning, match="truncated"):
+        part = run.table("/robot_1/truth")
+    full = A.Run(log).table("/robot_1/truth")
+    assert 0 < len(part) < len(full)
+    np.testing.assert_array_equal(part["pose_x"], full["pose_x"][: len(part)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedMcapWarning)
+        m = A.run_metrics(cut)
+    assert m["log_complete"] is False and 0 < m["sim_s"] < 12.0
+
+
+# --- small pieces ----------------------------------------------------------------------------
+
+
+def test_geometry_and_time_helpers():
+    d = A.rectangle_distance(
+        np.array([0.0, 1.0, 0.0, 3.0]),
+        np.array([0.0, 0.0, 2.0, 4.0]),
+        np.zeros(4),
+        np.zeros(4),
+        np.array([0.0, 0.0, math.pi / 2, 0.0]),
+        2.0,
+        1.0,
+    )
+    # inside; on the short edge; beyond the long edge of a box turned 90 deg; off a corner
+    np.testing.assert_allclose(d, [0.0, 0.0, 1.0, math.hypot(2.0, 3.5)])
+    np.testing.assert_allclose(A.hold_weights(np.array([0.0, 0.5, 1.5]), 0.25), [0.5, 1.0, 0.25])
+    segs = A.segments(np.array([0.0, 1.0, 2.0, 3.0]), np.array(["a", "a", "b", "a"]), 1.0)
+    assert segs == [(0.0, 2.0, "a"), (2.0, 3.0, "b"), (3.0, 4.0, "a")]
+    rho, alpha = A.true_rho_alpha(
+        np.array([0.0]), np.array([0.0]), np.array([math.pi / 2]), np.array([1.0]), np.array([1.0])
+    )
+    assert rho[0] == pytest.approx(math.sqrt(2)) and alpha[0] == pytest.approx(-math.pi / 4)
+    assert A.topic_filename("/robot_1/truth", "csv") == "robot_1.truth.csv"
+    assert A.topic_filename("/events/typed", "npz") == "events.typed.npz"

@@ -1,0 +1,126 @@
+"""``snakeform export | report | salvage`` through the real entry point, in subprocesses."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pyarrow.parquet as pq
+import pytest
+from logfixtures import cut_copy, real_log
+
+from snakeform.recording import Recorder
+
+CLI = [sys.executable, "-m", "snakeform.cli"]
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    return real_log(tmp_path_factory)
+
+
+def _run_all(commands: dict[str, list[str]]) -> dict[str, subprocess.CompletedProcess]:
+    """Run the CLI commands side by side (each is mostly interpreter start-up)."""
+    procs = {
+        k: subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for k, args in commands.items()
+    }
+    out = {}
+    for k, p in procs.items():
+        stdout, stderr = p.communicate(timeout=300)
+        out[k] = subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
+    return out
+
+
+def _own_lines(stderr: str) -> list[str]:
+    # pybullet prints its build banner when a subcommand module imports it.
+    return [line for line in stderr.splitlines() if not line.startswith("pybullet build time")]
+
+
+def test_bad_input_is_one_clean_line_and_exit_2(log, tmp_path):
+    text = tmp_path / "notes.mcap"
+    text.write_text("hello\n")
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    foreign = tmp_path / "foreign.mcap"
+    with Recorder(foreign) as rec:
+        rec.register("/chatter", "foxglove.Log")
+        rec.write("/chatter", 0, {"level": 2, "message": "x", "name": "n", "file": "", "line": 0})
+    out = str(tmp_path / "out")
+    cases = {
+        "not_mcap": (["export", str(text), "--format", "csv", "--out", out], "not an MCAP file"),
+        "empty": (["report", str(empty), "--out", out], "empty file"),
+        "missing": (["report", str(tmp_path / "nope.mcap"), "--out", out], "no such file"),
+        "foreign": (["export", str(foreign), "--format", "npz", "--out", out], "not a snakeform"),
+        "foreign_report": (["report", str(foreign), "--out", out], "not a snakeform log"),
+        "topic": (
+            ["export", str(log), "--format", "csv", "--out", out, "--topics", "/robot_5/odom"],
+            "unknown topic '/robot_5/odom'",
+        ),
+        "format": (["export", str(log), "--format", "xls", "--out", out], "unknown format 'xls'"),
+        "salvage": (["salvage", str(text), str(tmp_path / "s.mcap")], "not an MCAP file"),
+    }
+    results = _run_all({k: args for k, (args, _) in cases.items()})
+    for name, (args, reason) in cases.items():
+        r = results[name]
+        lines = _own_lines(r.stderr)
+        assert r.returncode == 2, (name, r.stderr)
+        assert "Traceback" not in r.stderr, name
+        assert len(lines) == 1, (name, lines)
+        assert lines[0].startswith(f"snakeform {args[0]}: error: ") and reason in lines[0], name
+    assert not (tmp_path / "out").exists()
+
+
+def test_export_report_and_salvage_of_a_cut_log(log, tmp_path):
+    cut = cut_copy(log, tmp_path / "cut.mcap", 0.5)
+    fixed = tmp_path / "fixed.mcap"
+    first = _run_all(
+        {
+            "export": [
+                "export",
+                str(cut),
+                "--format",
+                "parquet",
+                "--out",
+                str(tmp_path / "e"),
+                "--topics",
+                "/robot_1/truth",
+                "/events/typed",
+            ],
+            "report": ["report", str(cut), "--out", str(tmp_path / "r"), "--window", "5"],
+            "salvage": ["salvage", str(cut), str(fixed)],
+        }
+    )
+    for name in ("export", "report"):
+        r = first[name]
+        assert r.returncode == 0, r.stderr
+        lines = _own_lines(r.stderr)
+        assert len(lines) == 1 and lines[0].startswith(f"snakeform {name}: warning: ")
+        assert "truncated" in lines[0]
+    assert "robot_1.truth.parquet" in first["export"].stdout
+    assert "cut log" in first["export"].stdout
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["run"]["complete"] is False
+    assert summary["followers"]["robot_1"]["tail"]["window_s"] == 5.0
+    assert "robot_2" in first["report"].stdout and "CUT" in first["report"].stdout
+    s = first["salvage"]
+    assert s.returncode == 0 and "recovered" in s.stdout and "stops at byte" in s.stdout
+    # The salvaged file is complete: the same rows, no warning.
+    again = _run_all(
+        {
+            "export": [
+                "export",
+                str(fixed),
+                "--format",
+                "parquet",
+                "--out",
+                str(tmp_path / "f"),
+                "--topics",
+                "/robot_1/truth",
+            ]
+        }
+    )["export"]
+    assert again.returncode == 0 and _own_lines(again.stderr) == []
+    rows = pq.read_table(tmp_path / "f" / "robot_1.truth.parquet").num_rows
+    assert rows == pq.read_table(tmp_path / "e" / "robot_1.truth.parquet").num_rows > 0

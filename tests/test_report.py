@@ -1,0 +1,273 @@
+"""snakeform report: summary.json against values computed by hand on a constructed log, and the
+plots on a real one."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import pytest
+from logfixtures import LogBuilder, cut_copy, real_log, rel_polar
+
+from snakeform import analysis as A
+from snakeform.agents.params import FollowerParams, ultimate_bounds
+from snakeform.recording import TruncatedMcapWarning
+from snakeform.report import text_table, write_report
+
+P = FollowerParams.paper()
+PERIOD = 0.5
+N = 12
+T = [PERIOD * k for k in range(N)]  # 0.0 .. 5.5 s
+BOX = {"center": [3.0, 2.0], "size": [1.0, 1.0, 0.5]}  # x in [2.5, 3.5], y in [1.5, 2.5]
+FOOTPRINT = (0.5, 0.4)
+
+# The leader drives along x; the follower's offsets behind it are chosen by hand.
+LEADER = [(0.2 * k, 0.0, 0.0) for k in range(N)]
+DX = [1.5, 1.6, 1.4, 3.5, 2.0, 1.2, 1.5, 1.5, 1.7, 1.3, 1.6, 1.5]
+DY = [0.0, 0.1, -0.1, 0.0, 1.5, 0.2, 0.0, 0.1, -0.2, 0.0, 0.1, 0.0]
+TH = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, -0.05, 0.0, 0.0, 0.02, 0.0, 0.0]
+FOLLOWER = [(LEADER[k][0] - DX[k], DY[k], TH[k]) for k in range(N)]
+V_TRUE = [0.3, 0.3, 0.3, 0.3, 0.75, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
+W_TRUE = [0.0, 0.1, -0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0, -1.1]
+STATES = ["tracking"] * 3 + ["lost", "path_following", "path_following"] + ["tracking"] * 3
+STATES += ["lost", "recovery", "gave_up"]
+RHO_O = [None, 0.8, 1.2, None, 0.6, 0.7, 1.5, None, 0.85, 2.0, None, 1.1]
+SAT_V = [0.1, 0.2, 0.7, 0.3, -0.5, 0.3, 0.2, 0.1, 0.0, 0.3, 0.2, 0.0]
+RAW_V = [0.1, 0.2, 0.95, 0.3, -0.5, 0.3, 0.2, 0.1, 0.0, 0.3, 0.2, 0.0]
+SAT_W = [0.0, 0.5, -2.0, 0.3, 0.0, 1.2, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0]
+RAW_W = [0.0, 0.5, -2.6, 0.3, 0.0, 1.2, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0]
+# Camera frames: none at tick 5.
+FRAMES = {
+    0: "ok",
+    1: "ok",
+    2: "ok",
+    3: "occluded",
+    4: "out_of_fov",
+    6: "ok",
+    7: "ok",
+    8: "ok",
+    9: "dropout",
+    10: "blur",
+    11: "dropout",
+}
+
+
+def _build(path, finish=True):
+    world = {"name": "one_box", "floor": {"size": [40, 40], "friction": 0.8}, "boxes": [BOX]}
+    b = LogBuilder([(0, 1)], period_s=PERIOD, world=world, footprint=FOOTPRINT)
+    for k, t in enumerate(T):
+        b.truth(t, "robot_0", *LEADER[k], v=0.2 / PERIOD)
+        b.truth(t, "robot_1", *FOLLOWER[k], v=V_TRUE[k], omega=W_TRUE[k])
+        b.cmd(t, "robot_0", (0.4, 0.0), (0.4, 0.0))
+        b.cmd(t, "robot_1", (RAW_V[k], RAW_W[k]), (SAT_V[k], SAT_W[k]))
+        rho, alpha = rel_polar(*FOLLOWER[k], LEADER[k][0], LEADER[k][1])
+        b.controller(
+            t,
+            "robot_1",
+            "robot_0",
+            STATES[k],
+            rho_o=RHO_O[k],
+            alpha_o=0.5 if RHO_O[k] is not None else None,
+            raw=(RAW_V[k], RAW_W[k]),
+            sat=(SAT_V[k], SAT_W[k]),
+        )
+        if k in FRAMES:
+            seen = FRAMES[k] == "ok"
+            b.detection(t, "robot_1", "robot_0", seen, FRAMES[k], rho + 0.01, alpha)
+    b.event(1.5, "leader_lost", "robot_1", from_state="tracking", to_state="lost")
+    b.event(3.0, "leader_reacquired", "robot_1", {"duration_s": 1.5}, "path_following", "tracking")
+    b.event(4.5, "leader_lost", "robot_1", from_state="tracking", to_state="lost")
+    b.event(5.5, "gave_up", "robot_1", {"duration_s": 1.0}, "recovery", "gave_up")
+    b.event(2.0, "collision", "robot_1", {"other": "boxes[0]"})
+    b.event(4.0, "collision", "robot_1", {"other": "robot_0"})  # logged by the higher index
+    b.event(5.0, "collision", "robot_0", {"other": "walls[0]"})  # not robot_1's
+    b.event(1.5, "constraint_4_violated", "robot_1", {"rho": 3.5, "alpha": 0.0})
+    return b.write(path, finish=finish)
+
+
+def _by_hand():
+    """Every summary figure of robot_1, from the lists above with plain arithmetic."""
+    polar = [rel_polar(*FOLLOWER[k], LEADER[k][0], LEADER[k][1]) for k in range(N)]
+    inside = [P.rho_min <= r <= P.rho_max and P.alpha_min <= a <= P.alpha_max for r, a in polar]
+
+    def box_distance(x, y):
+        dx = max(2.5 - x, 0.0, x - 3.5)
+        dy = max(1.5 - y, 0.0, y - 2.5)
+        return math.hypot(dx, dy)
+
+    def leader_distance(k):  # the leader's box is axis-aligned (theta = 0)
+        x, y, _ = FOLLOWER[k]
+        lx, ly, _ = LEADER[k]
+        return math.hypot(
+            max(abs(x - lx) - FOOTPRINT[0] / 2, 0.0), max(abs(y - ly) - FOOTPRINT[1] / 2, 0.0)
+        )
+
+    static = [box_distance(x, y) for x, y, _ in FOLLOWER]
+    robots = [leader_distance(k) for k in range(N)]
+    window = 2.0
+    tail = [
+        k
+        for k in range(N)
+        if T[k] >= T[-1] - window and (RHO_O[k] is None or RHO_O[k] > P.rho_o_sen)
+    ]
+    return {
+        "collisions": 2,
+        "min_rho_o": min(r for r in RHO_O if r is not None),
+        "min_clearance": min(min(s, r) for s, r in zip(static, robots, strict=True)),
+        "min_clearance_static": min(static),
+        "min_clearance_robots": min(robots),
+        "max_abs_v": max(abs(v) for v in SAT_V),
+        "max_abs_omega": max(abs(w) for w in SAT_W),
+        "max_abs_v_raw": max(abs(v) for v in RAW_V),
+        "max_abs_omega_raw": max(abs(w) for w in RAW_W),
+        "max_abs_v_measured": max(abs(v) for v in V_TRUE),
+        "max_abs_omega_measured": max(abs(w) for w in W_TRUE),
+        "loss_events": 2,
+        "recovered": 1,
+        "gave_up": 1,
+        "reacquire_time_mean_s": 3.0 - 1.5,
+        "reacquire_time_max_s": 3.0 - 1.5,
+        "tracking_fraction": STATES.count("tracking") / N,
+        "constraint_fraction": sum(inside) / N,
+        "duration_s": N * PERIOD,
+        "tail": {
+            "window_s": window,
+            "t_start_s": T[-1] - window,
+            "t_end_s": T[-1],
+            "samples": len(tail),
+            "rho_min": min(polar[k][0] for k in tail),
+            "rho_max": max(polar[k][0] for k in tail),
+            "alpha_min": min(polar[k][1] for k in tail),
+            "alpha_max": max(polar[k][1] for k in tail),
+        },
+    }
+
+
+def test_the_constructed_log_exercises_every_branch():
+    """The hand-chosen values do what the test below relies on."""
+    expected = _by_hand()
+    assert 0 < expected["constraint_fraction"] < 1  # ticks 3 (rho) and 4 (alpha) leave (4)
+    assert expected["tail"]["samples"] == 4  # tick 8 has an obstacle within rho_o_sen
+    assert expected["min_clearance_robots"] < expected["min_clearance_static"]
+    assert expected["max_abs_v_raw"] > expected["max_abs_v"]
+
+
+def test_summary_json_equals_the_figures_computed_by_hand(tmp_path):
+    log = _build(tmp_path / "hand.mcap")
+    result = write_report(log, tmp_path / "report", window_s=2.0, plots=False)
+    data = json.loads((tmp_path / "report" / "summary.json").read_text())
+    got = data["followers"]["robot_1"]
+    expected = _by_hand()
+    for key, value in expected.items():
+        if key == "tail":
+            for k, v in value.items():
+                assert got["tail"][k] == pytest.approx(v, abs=1e-12), f"tail.{k}"
+        else:
+            assert got[key] == pytest.approx(value, abs=1e-12), key
+    assert got["predecessor"] == "robot_0"
+    assert data["wall_s"] == pytest.approx(1.25)
+    run = data["run"]
+    assert (run["scenario"], run["seed"], run["mode"], run["robots"]) == (
+        "constructed",
+        7,
+        "kinematic",
+        2,
+    )
+    assert run["formation"]["edges"] == "0->1" and run["complete"] is True
+    assert run["sim_s"] == pytest.approx(5.5) and run["control_period_s"] == PERIOD
+    b = data["bounds"]["robot_1"]
+    lo, hi, alo, ahi = ultimate_bounds(P)
+    assert (b["rho_ultimate_lo"], b["rho_ultimate_hi"]) == pytest.approx((lo, hi))
+    assert (b["alpha_ultimate_lo"], b["alpha_ultimate_hi"]) == pytest.approx((alo, ahi))
+    assert (b["rho_min"], b["v_max"], b["rho_o_sen"]) == (P.rho_min, P.v_max, P.rho_o_sen)
+    # Loss intervals, their causes and the run's cascade figures.
+    ivs = data["loss_intervals"]["robot_1"]
+    assert ivs == [
+        {
+            "robot": "robot_1",
+            "start_s": 1.5,
+            "end_s": 3.0,
+            "duration_s": 1.5,
+            "cause": "occluded",
+            "reasons": {"occluded": 1, "out_of_fov": 1},
+            "states": ["lost", "path_following"],
+            "gave_up": False,
+        },
+        {
+            "robot": "robot_1",
+            "start_s": 4.5,
+            "end_s": None,
+            "duration_s": None,
+            "cause": "dropout",
+            "reasons": {"dropout": 2, "blur": 1},
+            "states": ["lost", "recovery", "gave_up"],
+            "gave_up": True,
+        },
+    ]
+    c = data["cascades"]
+    assert (c["max_depth"], c["depth_counts"], c["collisions"], c["gave_up"]) == (
+        1,
+        {"1": 2},
+        3,
+        1,
+    )
+    assert c["survived"] is False and c["all_tracking_after_s"] is None
+    assert "robot_1" in result.table and "CUT" not in result.table
+
+
+def test_the_tail_window_and_a_cut_log(tmp_path):
+    log = _build(tmp_path / "hand.mcap")
+    s = A.summarize(log, window_s=100.0)
+    tail = s.followers["robot_1"].tail
+    clear = [k for k in range(N) if RHO_O[k] is None or RHO_O[k] > P.rho_o_sen]
+    assert (tail.t_start_s, tail.samples) == (0.0, len(clear))
+    with pytest.raises(ValueError):
+        A.summarize(log, window_s=0.0)
+    unfinished = _build(tmp_path / "unfinished.mcap", finish=False)
+    s = A.summarize(unfinished)
+    assert s.wall_s is None and s.run["sim_s"] is None
+    assert "wall -" in text_table(s)
+
+
+@pytest.fixture(scope="module")
+def real(tmp_path_factory):
+    return real_log(tmp_path_factory)
+
+
+def test_report_of_a_real_run_writes_the_plots_and_the_summary(real, tmp_path):
+    out = tmp_path / "rep"
+    result = write_report(real, out)
+    names = sorted(p.name for p in result.files)
+    assert names == [
+        "robot_1_fig3.png",
+        "robot_2_fig3.png",
+        "summary.json",
+        "timeline.png",
+        "trajectories.png",
+    ]
+    for p in result.files:
+        if p.suffix == ".png":
+            data = p.read_bytes()
+            assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary == json.loads(json.dumps(A.summarize(real).to_dict()))
+    assert set(summary["followers"]) == {"robot_1", "robot_2"}
+    for f in summary["followers"].values():
+        assert f["max_abs_v"] <= P.v_max + 1e-9 and f["max_abs_omega"] <= P.omega_max + 1e-9
+        assert 0.0 <= f["tracking_fraction"] <= 1.0 and f["tail"]["samples"] > 0
+        assert f["min_clearance"] <= f["min_clearance_static"]
+    lines = result.table.splitlines()
+    assert lines[0].split()[0] == "follower" and lines[2].startswith("robot_1")
+
+
+def test_report_of_a_cut_log_uses_what_is_complete(real, tmp_path):
+    cut = cut_copy(real, tmp_path / "cut.mcap", 0.5)
+    with pytest.warns(TruncatedMcapWarning):
+        result = write_report(cut, tmp_path / "rep")
+    s = result.summary
+    assert s.run["complete"] is False and "CUT" in result.table
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedMcapWarning)
+        full = A.summarize(real)
+    assert s.followers["robot_1"].duration_s < full.followers["robot_1"].duration_s
