@@ -256,6 +256,16 @@ def main() -> int:
                     (">=", TARGET_RTF[mode]) if n == 10 else None,
                 )
             )
+            if n == 10:
+                figures.append(
+                    figure(
+                        f"loop RTF on CPU time, {mode}, N={n}",
+                        period / median(lc),
+                        "x real time",
+                        "median",
+                        note="what the wall-clock RTF would be with a core to itself",
+                    )
+                )
             figures.append(
                 figure(
                     f"loop / bare CPU time, {mode}, N={n}",

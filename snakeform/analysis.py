@@ -27,10 +27,13 @@ length from message to message cannot be kept (InputError: drop them).
 
 **Streaming.** :func:`iter_table_chunks` reads a log once, in file order, through
 :func:`snakeform.recording.iter_messages`, and yields tables of at most ``chunk_rows`` rows per
-topic, interleaved; the buffered rows of all topics are held under ``budget_bytes`` (the largest
-buffer is emitted when they grow past it), so memory does not grow with the log. :func:`export`
-writes those chunks as they come (see :mod:`snakeform.report` for the plots). A cut file is read
-up to its last complete chunk, with a :class:`~snakeform.recording.TruncatedMcapWarning`.
+topic, interleaved; the buffered rows of all topics are held under ``budget_bytes`` (32 MiB by
+default; the largest buffer is emitted when they grow past it), so memory does not grow with
+the log. :func:`export` writes those chunks as they come: CSV through Arrow's incremental CSV
+writer, Parquet through ``ParquetWriter`` (a row group per chunk), NPZ through per-column
+temporary files that are streamed into the archive at the end (see :class:`_NpzWriter`). A cut
+file is read up to its last complete chunk, with a
+:class:`~snakeform.recording.TruncatedMcapWarning`. The plots live in :mod:`snakeform.report`.
 
 **Runs.** :class:`Run` opens a log: its metadata (scenario, run, formation, result), the
 formation graph, its attachments, and its tables (read on demand, in one pass for several
@@ -69,7 +72,7 @@ from snakeform.schemas import MESSAGE_ENCODING, SCHEMA_NAMES, schema
 ArrayMode = Literal["keep", "drop"]
 FORMATS = ("csv", "parquet", "npz")
 DEFAULT_CHUNK_ROWS = 8192
-DEFAULT_BUDGET_BYTES = 48 << 20
+DEFAULT_BUDGET_BYTES = 32 << 20
 _ROBOT_TOPIC = re.compile(r"^/(robot_\d+)/")
 _ROBOT_FRAME = re.compile(r"^(robot_\d+)/")
 # Schemas whose rows are the items of one array field: (field, item schema).
@@ -300,6 +303,47 @@ def _empty_column(kind: str) -> np.ndarray:
     return np.zeros(0, dtype=object)
 
 
+_BLOCK_ROWS = 64
+
+
+class _RowBlocks:
+    """The rows of one array column, written into preallocated (64, width) float64 blocks.
+
+    Converting each message's list straight into a block row avoids one small numpy array per
+    row: thousands of 8 kB allocations freed in bulk fragment the heap, and the process would
+    keep several times the buffered bytes."""
+
+    def __init__(self, width: int | None):
+        self.width = width
+        self.blocks: list[np.ndarray] = []
+        self.n = 0
+
+    def __len__(self) -> int:
+        return self.n
+
+    def append(self, v: Any) -> int:
+        """Add a row; returns its bytes. ValueError when its length is not the column's."""
+        row = v if isinstance(v, list) else []
+        if self.width is None:
+            self.width = len(row)
+        if len(row) != self.width:
+            raise ValueError(f"{len(row)} values where earlier rows had {self.width}")
+        i = self.n % _BLOCK_ROWS
+        if i == 0:
+            self.blocks.append(np.empty((_BLOCK_ROWS, self.width)))
+        if self.width:
+            self.blocks[-1][i] = row
+        self.n += 1
+        return 8 * self.width
+
+    def take(self) -> np.ndarray:
+        out = np.empty((self.n, self.width or 0))
+        for k, block in enumerate(self.blocks):
+            rows = min(_BLOCK_ROWS, self.n - k * _BLOCK_ROWS)
+            out[k * _BLOCK_ROWS : k * _BLOCK_ROWS + rows] = block[:rows]
+        return out
+
+
 class _TopicBuffer:
     """Rows of one topic accumulated column by column until taken as a :class:`Table`."""
 
@@ -322,14 +366,17 @@ class _TopicBuffer:
     def _reset(self) -> None:
         self.t: list[int] = []
         self.robot: list[str | None] = []
-        self.values: list[list[Any]] = [[] for _ in self.specs]
-        # (getter, output list) by kind, so that adding a row branches once per kind.
+        self.values: list[Any] = [
+            _RowBlocks(self.width.get(c.name)) if c.kind == "array" else [] for c in self.specs
+        ]
+        # (getter, output) by kind, so that adding a row branches once per kind.
         by_kind: dict[str, list[tuple[Callable[[Mapping[str, Any]], Any], list[Any]]]] = {}
         for spec, get, out in zip(self.specs, self.getters, self.values, strict=True):
             kind = spec.kind if spec.kind in ("array", "json", "yaw") else "plain"
             by_kind.setdefault(kind, []).append((get, out))
         self._plain = by_kind.get("plain", [])
         self._arrays = by_kind.get("array", [])
+        self._array_names = [c.name for c in self.specs if c.kind == "array"]
         self._json = by_kind.get("json", [])
         self._yaw = by_kind.get("yaw", [])
         self.nbytes = 0
@@ -359,15 +406,20 @@ class _TopicBuffer:
             for get, out in self._plain:
                 out.append(get(row))
             cost = self.scalar_cost
-            for get, out in self._arrays:
-                v = get(row)
-                v = v if isinstance(v, list) else ()
-                a = np.fromiter(v, dtype=np.float64, count=len(v))
-                cost += a.nbytes
-                out.append(a)
+            for (get, out), name in zip(self._arrays, self._array_names, strict=True):
+                try:
+                    cost += out.append(get(row))
+                except (ValueError, TypeError) as exc:
+                    raise InputError(
+                        self.source,
+                        f"{self.topic}: {name}",
+                        f"array lengths change between messages ({exc}); export without arrays",
+                    ) from None
             for get, out in self._json:
                 v = get(row)
-                out.append(None if v is None else orjson.dumps(v).decode())
+                text = None if v is None else orjson.dumps(v).decode()
+                cost += 0 if text is None else len(text)
+                out.append(text)
             for get, out in self._yaw:
                 out.append(quaternion_yaw(get(row)))
             self.nbytes += cost
@@ -395,18 +447,9 @@ class _TopicBuffer:
                     raise TypeError("not a boolean")
                 return np.asarray(values, dtype=bool)
             if kind == "array":
-                if not values:
-                    return np.zeros((0, self.width.get(spec.name, 0)))
-                widths = {len(v) for v in values}
-                width = self.width.setdefault(spec.name, len(values[0]))
-                if widths != {width}:
-                    raise InputError(
-                        self.source,
-                        f"{self.topic}: {spec.name}",
-                        f"array lengths change between messages ({sorted(widths | {width})}); "
-                        "export without arrays",
-                    )
-                return np.stack(values) if width else np.zeros((len(values), 0))
+                out = values.take()
+                self.width.setdefault(spec.name, out.shape[1])
+                return out
             return np.asarray(values, dtype=object)
         except (TypeError, ValueError) as exc:
             raise InputError(
@@ -1750,9 +1793,10 @@ class CascadeMetrics:
     -> number of cascades); max_depth: 0 without losses. all_tracking_after_s: from the start
     of the last loss until every follower is tracking again (no loss on); 0.0 without losses,
     None when the log ends first. survived: every follower is tracking at the end of the log
-    and no collision happened. collisions: every collision event of the run; gave_up: gave_up
-    events; loss_events; recovered; mean_reacquire_s / max_reacquire_s: over recovered losses
-    (None without any). end_states: each follower's last controller state."""
+    (its last controller state; a follower without any is not) and no collision happened.
+    collisions: every collision event of the run; gave_up: gave_up events; loss_events;
+    recovered; mean_reacquire_s / max_reacquire_s: over recovered losses (None without any).
+    end_states: each follower's last controller state."""
 
     window_s: float
     intervals: Mapping[str, tuple[LossInterval, ...]]
@@ -1815,10 +1859,7 @@ def cascade_metrics(
         end_states[r] = str(ctrl["state"][-1]) if len(ctrl) else None
     evs = events(run)
     n_coll = sum(1 for e in evs if e.kind == "collision")
-    tracking_at_end = all(
-        (st == "tracking") if st is not None else not any(iv.end_s is None for iv in intervals[r])
-        for r, st in end_states.items()
-    )
+    tracking_at_end = all(st == "tracking" for st in end_states.values())
     done = [iv.duration_s for iv in flat if iv.duration_s is not None]
     return CascadeMetrics(
         window_s=window_s,
@@ -1856,7 +1897,8 @@ def run_metrics(path: str | os.PathLike[str], window_s: float = 5.0) -> dict[str
     s), mean_reacquire_s (float s or None), survived (bool), gave_up (int). Extras, all scalars:
     followers (int), recovered (int), max_reacquire_s (float or None), cascades (int),
     cascade_depth_counts (JSON text, depth -> count), all_tracking_after_s (float or None),
-    sim_s (float, the log's last truth time), log_complete (bool: the log has its footer).
+    sim_s (float, s: the last log time of the topics read, i.e. the last control tick),
+    log_complete (bool: the log has its footer).
     """
     run = Run(path)
     run.tables(

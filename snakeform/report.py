@@ -119,7 +119,8 @@ def plot_trajectories(run: A.Run, path: Path) -> Path:
     ax.set_ylabel("y [m]")
     title = run.scenario.get("name") or run.path.stem
     ax.set_title(f"{title}: paths over the map (o start, > end, x collision)")
-    ax.legend(loc="upper right", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=8)
     return _save(fig, path)
 
 

@@ -23,6 +23,12 @@ applies. Every combination's scenario is loaded and validated when the sweep is 
 any run starts, so that an unknown dotted path or a value that makes a scenario invalid is an
 :class:`~snakeform.errors.InputError` naming the sweep file and the axis.
 
+The base scenario's text is read once, when the sweep is loaded, and travels with every run:
+editing the file during a sweep changes none of its runs, and a Ray worker needs only the
+world file. (Each run builds its scenario with
+:func:`snakeform.config.scenario_from_mapping`, which is what
+:func:`~snakeform.config.load_scenario` does after reading the file.)
+
 Each run has a stable ``run_id``: a readable part (``followers=4_dropout_rate=0.05_..._seed=3``)
 and a hash of everything that defines it (the base scenario's file name and content, the fixed
 overrides, the duration, the axis values and the seed). One function, :func:`run_one`, executes a
@@ -70,9 +76,10 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import orjson
+import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from snakeform.config import load_scenario, load_yaml
+from snakeform.config import load_yaml, scenario_from_mapping
 from snakeform.errors import InputError, SnakeformError
 
 METRICS: tuple[tuple[str, type], ...] = (
@@ -118,15 +125,17 @@ class _SweepFile(BaseModel):
 class Sweep:
     """A validated sweep file.
 
-    path: the sweep file; base: the base scenario (absolute); base_sha: the SHA-256 of the base
-    scenario's text; duration_s (s): the duration override or None; seeds: the seeds of every
-    combination; window_s (s): the cascade window; overrides: fixed dotted overrides, in file
-    order; axes: (dotted path, values) in file order.
+    path: the sweep file; base: the base scenario (absolute); base_text: its text, read once
+    (every run uses this text, so editing the file during a sweep changes nothing);
+    base_sha: the SHA-256 of that text; duration_s (s): the duration override or None; seeds:
+    the seeds of every combination; window_s (s): the cascade window; overrides: fixed dotted
+    overrides, in file order; axes: (dotted path, values) in file order.
     """
 
     path: Path
     name: str
     base: Path
+    base_text: str
     base_sha: str
     duration_s: float | None
     seeds: tuple[int, ...]
@@ -151,7 +160,9 @@ class Sweep:
 class RunSpec:
     """One run of a sweep (picklable; crosses process and node boundaries).
 
-    scenario: the base scenario's path; overrides: every dotted override of this run (fixed
+    scenario: the base scenario's path (it names the scenario in errors; the world file is found
+    relative to it); scenario_text: the base scenario's YAML text, as read when the sweep was
+    loaded; overrides: every dotted override of this run (fixed
     ones, the axis values, the seed and the duration), in application order; axes: the axis
     values, for the row; seed; duration_s (s) or None for the scenario's; window_s (s): the
     cascade window; log_path: where to write the MCAP log (None: a temporary file);
@@ -160,6 +171,7 @@ class RunSpec:
 
     run_id: str
     scenario: str
+    scenario_text: str
     overrides: tuple[tuple[str, Any], ...]
     axes: tuple[tuple[str, Any], ...]
     seed: int
@@ -207,7 +219,7 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
         raise _pydantic_error(path, e) from None
     base = (path.parent / f.base).resolve()
     try:
-        base_text = base.read_bytes()
+        base_text = base.read_text()
     except OSError:
         raise InputError(path, "base", f"{f.base}: scenario file not found ({base})") from None
     if not f.grid:
@@ -248,7 +260,8 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
         path=path,
         name=f.name or path.stem,
         base=base,
-        base_sha=hashlib.sha256(base_text).hexdigest(),
+        base_text=base_text,
+        base_sha=hashlib.sha256(base_text.encode()).hexdigest(),
         duration_s=f.duration_s,
         seeds=tuple(range(f.seed_base, f.seed_base + f.seeds)),
         window_s=f.window_s,
@@ -277,12 +290,25 @@ def _overrides(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int):
     return tuple(out)
 
 
+def _scenario(path: str, text: str, overrides: Sequence[tuple[str, Any]]):
+    """The scenario from its YAML text, as if read from path, with the overrides applied."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise InputError(path, "", "not valid YAML") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise InputError(path, "", f"must be a mapping of keys, got {type(data).__name__}")
+    return scenario_from_mapping(data, Path(path), dict(overrides))
+
+
 def check_sweep(sweep: Sweep) -> None:
     """Load every combination's scenario (with the first seed) and turn any InputError into one
     naming the sweep file and the axis at fault (or the whole combination)."""
     for combo in _combos(sweep):
         try:
-            load_scenario(sweep.base, dict(_overrides(sweep, combo, sweep.seeds[0])))
+            _scenario(str(sweep.base), sweep.base_text, _overrides(sweep, combo, sweep.seeds[0]))
         except InputError as e:
             for axis, value in combo:
                 if _overlap(axis, e.field) or e.field.startswith(axis + "["):
@@ -334,6 +360,7 @@ def expand(sweep: Sweep) -> list[RunSpec]:
                 RunSpec(
                     run_id=run_id_for(sweep, combo, seed),
                     scenario=str(sweep.base),
+                    scenario_text=sweep.base_text,
                     overrides=_overrides(sweep, combo, seed),
                     axes=combo,
                     seed=seed,
@@ -406,7 +433,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         os.close(fd)
         log = Path(name)
     try:
-        scenario = load_scenario(spec.scenario, dict(spec.overrides))
+        scenario = _scenario(spec.scenario, spec.scenario_text, spec.overrides)
         log.parent.mkdir(parents=True, exist_ok=True)
         run(scenario, RunOptions(out=log))
         metrics = _metric_values(run_metrics(log, window_s=spec.window_s))
@@ -538,7 +565,10 @@ def ray_backend(
     if owned:
         common = {"log_to_driver": False, "logging_level": "ERROR"}
         if address:
-            ray.init(address=address, **common)
+            try:
+                ray.init(address=address, **common)
+            except Exception as e:  # Ray raises ConnectionError, ValueError, RuntimeError, ...
+                raise SweepError(f"--address {address}: cannot connect: {_one_line(e)}") from None
         else:
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
             ray.init(

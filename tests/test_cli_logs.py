@@ -88,7 +88,15 @@ def test_export_report_and_salvage_of_a_cut_log(log, tmp_path):
                 "/robot_1/truth",
                 "/events/typed",
             ],
-            "report": ["report", str(cut), "--out", str(tmp_path / "r"), "--window", "5"],
+            "report": [  # the plots of a cut log: test_report.py
+                "report",
+                str(cut),
+                "--out",
+                str(tmp_path / "r"),
+                "--window",
+                "5",
+                "--no-plots",
+            ],
             "salvage": ["salvage", str(cut), str(fixed)],
         }
     )

@@ -51,8 +51,8 @@ class Trace:
     pose[i, k]: robot k's true (x, y, theta) in ``world`` (m, rad). rho, alpha: the paper's (2)
     between robot 1 and robot 0 from those true poses (m, rad). raw[i, k]: robot k's raw
     command (v m/s, omega rad/s). state, phase, region: follower 1's state, recovery phase and
-    Algorithm 1 region at the end of the tick. seen[i]: a usable camera frame this tick.
-    events: (tick, event) of follower 1. losses: tick -> the loss context frozen that tick.
+    Algorithm 1 region at the end of the tick. seen[i]: a camera frame saw the leader this
+    tick. events: (tick, event) of follower 1. losses: tick -> the loss context frozen that tick.
     clearance[i, k]: true distance (m) from robot k's centre to the nearest obstacle surface.
     """
 
@@ -92,7 +92,8 @@ def simulate(scenario: Scenario, hold_until_s: float = 0.0) -> Trace:
     sim = Simulation(scenario, RunOptions())
     geo = scenario.world.geometry
     n = round(scenario.duration_s / scenario.timing.control_period_s)
-    cols: dict[str, list] = {k: [] for k in Trace.__dataclass_fields__}
+    per_tick = ("t", "pose", "raw", "rho", "alpha", "state", "phase", "region", "seen")
+    cols: dict[str, list] = {k: [] for k in (*per_tick, "clearance")}
     events: list[tuple[int, FollowerEvent]] = []
     losses: dict[int, LossContext] = {}
     contacts: list[Contact] = []
@@ -303,10 +304,13 @@ def test_noise_tolerances_are_small_against_the_sets():
 # Algorithm 1.
 # --------------------------------------------------------------------------------------------
 
-# The leader turns a 117 degree corner at the origin; the follower, heading for the leader,
-# cuts the corner right through this cylinder, about 0.9 m from the leader's own path.
-CYLINDER = {"center": [-1.4, 0.45], "radius": 0.2, "height": 0.8}
-CORNER_ROUTE = [[0.0, 0.0], [-4.0, 8.0]]
+# The leader turns a 117 degree corner at the origin and stops 3.6 m further on. The follower,
+# heading for the leader, cuts the corner right through this cylinder (its surface is about
+# 0.45 m from the leader's own path). Turning away from it the follower loses sight of the
+# leader, and the straight path to the last detection passes the cylinder too, so Algorithm 1
+# wraps both tracking and path following.
+CYLINDER = {"center": [-1.25, 0.8], "radius": 0.3, "height": 0.8}
+CORNER_ROUTE = [[0.0, 0.0], [-1.6, 3.2]]
 # Every tick (Algorithm 1 acts on each period's scan), 0.75 degree beams, 3 m range.
 AVOID_LIDAR = {"beams": 361, "range_max": 3.0, "scan_every_tick": True, "num_threads": 1}
 
@@ -322,7 +326,7 @@ def stopping_distance(mode: str, drive: DriveParams) -> float:
     return travel
 
 
-def corner_scenario(make_scenario, make_world, mode: str, duration_s: float = 45.0):
+def corner_scenario(make_scenario, make_world, mode: str, duration_s: float = 35.0):
     world = make_world({"name": "corner", "floor": {"size": [40, 40]}, "cylinders": [CYLINDER]})
     return make_scenario(
         world=str(world),
@@ -351,7 +355,7 @@ def test_algorithm_1_keeps_the_clearance_and_tracking_resumes(make_scenario, mak
     clearance = tr.clearance[:, 1]
     bound = P.rho_o_safe - stopping_distance(mode, scenario.drive)
     assert clearance.min() >= bound
-    assert not [c for c in tr.contacts if c.robot == 1]
+    assert not tr.contacts  # neither robot touched anything
     # The avoidance was engaged: the follower came inside rho_o_sen and Algorithm 1 stopped it
     # and turned it away (front safe region) at least once.
     assert clearance.min() < P.rho_o_sen and "sf" in tr.region and "tf" in tr.region
@@ -365,6 +369,24 @@ def test_algorithm_1_keeps_the_clearance_and_tracking_resumes(make_scenario, mak
 # --------------------------------------------------------------------------------------------
 # Leader loss (Algorithm 2) with the camera blinded.
 # --------------------------------------------------------------------------------------------
+
+
+# The leader-loss scenarios are turned by TURNED about the origin, and the leader starts facing
+# START_OFFSET to the left of its route, so that it first turns in place and the follower,
+# spawned behind it, has to swing round too: world, the follower's odom and {T} are then all
+# rotated from one another, and a frame mix-up cannot pass unseen.
+TURNED = math.radians(130.0)
+START_OFFSET = math.radians(70.0)
+
+
+def turned_leader(route: list[list[float]]) -> dict:
+    """A leader at the origin on the route (given as if it started along +x) turned by TURNED,
+    facing START_OFFSET left of it."""
+    c, s = math.cos(TURNED), math.sin(TURNED)
+    return {
+        "start": {"x": 0.0, "y": 0.0, "yaw_deg": math.degrees(TURNED + START_OFFSET)},
+        "route": [[c * x - s * y, s * x + c * y] for x, y in route],
+    }
 
 
 def world_of(loss: LossContext, pose_at_loss: np.ndarray) -> tuple[float, float]:
@@ -382,14 +404,15 @@ def single_loss(tr: Trace, t_start: float) -> tuple[int, int]:
 
 
 def test_three_second_blinding(make_scenario):
-    """The leader drives straight, the camera goes blind for 3 s while the leader reaches a
-    34 degree corner and turns. The follower drives along the straight path to the last seen
-    point using odometry only; at v_follow = 0.3 m/s the 1.7 m path takes about 6 s, so when
-    the camera returns it is still on its way, and it reacquires the leader at once."""
+    """The leader drives straight, the camera goes blind for 3 s, and meanwhile the leader
+    reaches a 46 degree corner and begins to turn (20 degrees by the end). The follower drives
+    along the straight path to the last seen point using odometry only; at v_follow = 0.3 m/s
+    the 1.7 m path takes about 6 s, so when the camera returns it is still on its way, and it
+    reacquires the leader at once."""
     t0, t1 = 15.0, 18.0
     scenario = make_scenario(
         duration_s=35.0,
-        leader={"route": [[5.0, 0.0], [5.0 + 8.0 * math.cos(0.6), 8.0 * math.sin(0.6)]]},
+        leader=turned_leader([[5.0, 0.0], [5.0 + 8.0 * math.cos(0.8), 8.0 * math.sin(0.8)]]),
         sensors={"camera": {"blackouts": [[t0, t1]]}},
     )
     tr = simulate(scenario)
@@ -433,7 +456,7 @@ def test_long_blinding_reaches_the_last_seen_point(make_scenario, mode):
     scenario = make_scenario(
         mode=mode,
         duration_s=24.0,
-        leader={"route": [[12.0, 0.0], [12.0 + 8.0 * math.cos(0.6), 8.0 * math.sin(0.6)]]},
+        leader=turned_leader([[12.0, 0.0], [12.0 + 8.0 * math.cos(0.6), 8.0 * math.sin(0.6)]]),
         sensors={"camera": {"blackouts": [[t0, t1]]}},
     )
     tr = simulate(scenario)
@@ -450,12 +473,12 @@ def test_long_blinding_reaches_the_last_seen_point(make_scenario, mode):
 # Recovery policies.
 # --------------------------------------------------------------------------------------------
 
-# The leader turns 46 degrees left at (5, 0); the camera goes blind for good at 17.5 s, in the
-# turn, so that the leader's last heading differs from the follower's path heading by about
-# 25 degrees. Camera noise is off so that the last heading is known exactly; the odometry
-# keeps its noise and drift.
+# The leader turns 46 degrees left 5 m along its route (turned as in turned_leader); the camera
+# goes blind for good at 19 s, in the turn, so that the leader's last heading differs from the
+# follower's path heading by about 22 degrees. Camera noise is off so that the last heading is
+# known exactly; the odometry keeps its noise and drift.
 POLICY_ROUTE = [[5.0, 0.0], [5.0 + 8.0 * math.cos(0.8), 8.0 * math.sin(0.8)]]
-BLIND_FROM = 17.5
+BLIND_FROM = 19.0
 
 
 @dataclass
@@ -471,7 +494,7 @@ def lose_for_good(make_scenario, policy: str) -> Lost:
     scenario = make_scenario(
         duration_s=40.0,
         recovery=policy,
-        leader={"route": POLICY_ROUTE},
+        leader=turned_leader(POLICY_ROUTE),
         sensors={"camera": {"noise": False, "blackouts": [[BLIND_FROM, 1000.0]]}},
     )
     tr = simulate(scenario)

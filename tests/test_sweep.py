@@ -194,9 +194,15 @@ controller: {preset: paper}
     assert "no room to spawn robot_5" in rows[5]["error"]
     assert all(rows[5][m] is None for m in METRIC_NAMES)
     assert "\n" not in rows[5]["error"]
-    # a re-run retries only the failed run
+    # a re-run retries only the failed run, with the scenario as it was when the sweep was
+    # loaded: editing the file meanwhile changes nothing
+    (tmp_path / "lane_scenario.yaml").write_text("name: [not, valid]\n")
     s2 = run_sweep(sweep, out, workers=2, progress=False)
     assert (s2.skipped, s2.executed, s2.failed) == (1, 1, 1)
+    assert (
+        "no room to spawn robot_5"
+        in read_journal(out / "results.jsonl")[rows[5]["run_id"]]["error"]
+    )
 
 
 def test_ray_gives_the_same_rows_as_local(local_run, tmp_path):
