@@ -20,28 +20,35 @@ _libc = ctypes.CDLL(None)
 
 
 @contextlib.contextmanager
-def _quiet_stdout():
+def _quiet_stdout(fds: tuple[int, ...] = (1,)):
     """Silence C-level writes to stdout (PyBullet prints its build time on import and some
-    loaders print warnings), so that machine-readable output such as ``--json`` stays clean."""
+    loaders print warnings), so that machine-readable output such as ``--json`` stays clean.
+    ``fds``: the file descriptors to silence (1 = stdout, 2 = stderr)."""
+    streams = {1: sys.stdout, 2: sys.stderr}
     try:
-        fd = sys.stdout.fileno()
+        for fd in fds:
+            if streams[fd].fileno() != fd:
+                raise ValueError
     except (AttributeError, OSError, ValueError):
         yield
         return
-    sys.stdout.flush()
-    saved = os.dup(fd)
+    for fd in fds:
+        streams[fd].flush()
+    saved = {fd: os.dup(fd) for fd in fds}
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, fd)
+        for fd in fds:
+            os.dup2(devnull, fd)
         yield
     finally:
         _libc.fflush(None)  # C stdio buffers must drain into /dev/null, not after restoring
-        os.dup2(saved, fd)
-        os.close(saved)
+        for fd, copy in saved.items():
+            os.dup2(copy, fd)
+            os.close(copy)
         os.close(devnull)
 
 
-with _quiet_stdout():
+with _quiet_stdout((1, 2)):
     import pybullet as _pb
     from pybullet_utils.bullet_client import BulletClient
 
