@@ -10,15 +10,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from snakeform.commands.run import whole_number
 
-def positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return v
+positive_int = whole_number(1)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
