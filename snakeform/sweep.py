@@ -19,8 +19,11 @@ The runs are the Cartesian product of the grid's values (in the file's order, th
 varying fastest), each with every seed (fastest of all). Overrides are applied with
 :func:`snakeform.config.set_dotted` semantics; when ``formation.followers`` is set (by the grid
 or the overrides) and ``formation.edges`` is not, the edges are cleared so the chain length
-applies. Every combination's scenario is loaded and validated when the sweep is loaded, before
-any run starts, so that an unknown dotted path or a value that makes a scenario invalid is an
+applies; and unless the sweep sets ``sensors.lidar.num_threads``, every run casts its lidar
+rays on one thread, since the runs already fill the cores (the scans are the same on any
+number of threads, and the run ids do not include this). Every combination's scenario is
+loaded and validated when the sweep is loaded, before any run starts, so that an unknown
+dotted path or a value that makes a scenario invalid is an
 :class:`~snakeform.errors.InputError` naming the sweep file and the axis.
 
 The base scenario's text is read once, when the sweep is loaded, and travels with every run:
@@ -98,6 +101,9 @@ TABLE_PERIOD_S = 30.0  # the csv/parquet tables are rewritten at most this often
 POLICY_AXES = ("recovery", "follower.recovery")
 DROPOUT_AXIS = "sensors.camera.dropout_rate"
 FOLLOWERS_AXIS = "formation.followers"
+# The runs fill the cores, so each simulation casts its lidar rays on one thread (the scans do
+# not depend on the thread count); a sweep's overrides or grid may set it otherwise.
+LIDAR_THREADS = "sensors.lidar.num_threads"
 Backend = Literal["local", "ray"]
 
 
@@ -284,6 +290,8 @@ def _overrides(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int):
     keys = {k for k, _ in out}
     if FOLLOWERS_AXIS in keys and "formation.edges" not in keys:
         out.append(("formation.edges", None))
+    if not any(_overlap(k, LIDAR_THREADS) for k in keys):
+        out.append((LIDAR_THREADS, 1))
     if sweep.duration_s is not None:
         out.append(("duration_s", sweep.duration_s))
     out.append(("seed", seed))

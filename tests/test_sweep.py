@@ -107,6 +107,7 @@ grid:
     # the chain length overrides any edges of the base; the seed comes last
     ov = dict(specs[0].overrides)
     assert ov["formation.edges"] is None and ov["seed"] == 0
+    assert ov["sensors.lidar.num_threads"] == 1  # the runs fill the cores, not the lidar
     # the same file elsewhere gives the same ids; another duration gives other ids
     b = load_sweep(write_sweep(tmp_path / "b.yaml", text))
     assert [s.run_id for s in expand(b)] == ids
