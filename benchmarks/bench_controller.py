@@ -26,11 +26,10 @@ Run: python benchmarks/bench_controller.py [--quick]
 
 from __future__ import annotations
 
-import json
 import math
 import time
 
-from common import ROOT, figure, markdown, median, parse_args, table, write_result
+from common import ROOT, figure, median, parse_args, publish, table
 
 from snakeform.agents.follower import (
     FollowerConfig,
@@ -182,7 +181,7 @@ def main() -> int:
             run_rows,
         ),
     ]
-    path = write_result(
+    publish(
         "controller",
         "Follower controller: cost per tick and full-run real-time factor",
         figures,
@@ -190,9 +189,6 @@ def main() -> int:
         params={"quick": args.quick, "rounds": rounds, "calls": CALLS, "runs": runs},
         notes=notes,
     )
-    print()
-    print(markdown(json.loads(path.read_text())))
-    print(f"wrote {path}")
     return 0
 
 

@@ -23,7 +23,6 @@ Run: python benchmarks/bench_logging.py [--quick]
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -38,12 +37,11 @@ from common import (
     ROOT,
     alternate,
     figure,
-    markdown,
     median,
     paired_ratio,
     parse_args,
+    publish,
     table,
-    write_result,
 )
 from mcap.reader import make_reader
 
@@ -251,7 +249,7 @@ def main() -> int:
         f"budget ({A.DEFAULT_BUDGET_BYTES // 2**20} MiB of buffered rows), every topic, "
         "scans' arrays kept.",
     ]
-    path = write_result(
+    publish(
         "logging",
         "Logging: overhead, size, export",
         figures,
@@ -287,7 +285,6 @@ def main() -> int:
         },
         notes=notes,
     )
-    print(markdown(json.loads(path.read_text())))
     return 0
 
 

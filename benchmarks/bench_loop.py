@@ -31,7 +31,6 @@ Prints markdown; writes benchmarks/out/loop.json. Run: python benchmarks/bench_l
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, replace
 
@@ -39,12 +38,11 @@ from common import (
     ROOT,
     alternate,
     figure,
-    markdown,
     median,
     paired_ratio,
     parse_args,
+    publish,
     table,
-    write_result,
 )
 
 from snakeform.config import Scenario, load_scenario
@@ -342,7 +340,7 @@ def main() -> int:
             phase_rows,
         ),
     ]
-    path = write_result(
+    publish(
         "loop",
         "Simulation loop: real-time factor",
         figures,
@@ -350,9 +348,6 @@ def main() -> int:
         params={"quick": args.quick, "rounds": p.rounds, "full_rounds": p.full_rounds},
         notes=notes,
     )
-    print()
-    print(markdown(json.loads(path.read_text())))
-    print(f"wrote {path}")
     return 0
 
 

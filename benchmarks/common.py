@@ -181,6 +181,15 @@ def write_result(
     return path
 
 
+def publish(name: str, title: str, figures, tables=(), params=None, notes=()) -> Path:
+    """Write the JSON result (:func:`write_result`), print its markdown section and its path."""
+    path = write_result(name, title, figures, tables, params, notes)
+    print()
+    print(markdown(json.loads(path.read_text())))
+    print(f"wrote {path}")
+    return path
+
+
 def _jsonable(x: Any) -> Any:
     if hasattr(x, "item"):  # numpy scalars
         return x.item()
