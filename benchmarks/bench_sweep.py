@@ -1,8 +1,10 @@
 """Sweep throughput: 1 worker against 2 workers on the local backend, and Ray's overhead per run.
 
 The same 8 runs each time: open_square in kinematic mode, 2 followers, RUN_S simulated seconds,
-seeds 0..7 (the runs differ only in their noise, so they cost the same). Each configuration runs
-REPEATS times into a fresh out directory; the medians are reported:
+seeds 0..7 (the runs differ only in their noise, so they cost the same), each casting its lidar
+rays on one thread as sweeps do by default. Each configuration runs
+REPEATS times into a fresh out directory; the medians are reported, and the speed-up is also
+given from the fastest repeats (the least disturbed by other processes):
 
 - local, 1 worker and 2 workers: the wall time of the whole sweep (pool start-up included) and
   the speed-up wall(1) / wall(2) (target: at least 1.8 on 2 free cores);
@@ -86,7 +88,9 @@ def main() -> None:
     load1 = os.getloadavg()
     med = {k: statistics.median(r["wall_s"] for r in v) for k, v in results.items()}
     run_med = {k: statistics.median(r["run_wall_s"] / RUNS for r in v) for k, v in results.items()}
+    best = {k: min(r["wall_s"] for r in v) for k, v in results.items()}
     speedup = med["local1"] / med["local2"]
+    speedup_best = best["local1"] / best["local2"]
     overhead = (med["ray2"] - med["local2"]) / RUNS
     print(f"{RUNS} runs of open_square, kinematic, 2 followers, {RUN_S:.0f} s each; ")
     print(f"medians of {REPEATS}; load average before {load0[0]:.2f}, after {load1[0]:.2f}\n")
@@ -96,7 +100,10 @@ def main() -> None:
         print(
             f"| {name} | {w} | {med[key]:.2f} | {60 * RUNS / med[key]:.1f} | {run_med[key]:.2f} |"
         )
-    print(f"\nspeed-up 1 -> 2 local workers: {speedup:.2f}x (target >= 1.8x)")
+    print(
+        f"\nspeed-up 1 -> 2 local workers: {speedup:.2f}x from the medians, "
+        f"{speedup_best:.2f}x from the fastest repeats (target >= 1.8x)"
+    )
     print(f"Ray overhead per run against local (2 workers): {overhead * 1000:.0f} ms")
     print(f"Ray local start-up (ray.init): {ray_start:.1f} s, not included above")
     OUT.parent.mkdir(parents=True, exist_ok=True)
@@ -110,7 +117,9 @@ def main() -> None:
                 "results": results,
                 "median_wall_s": med,
                 "median_run_wall_s": run_med,
+                "best_wall_s": best,
                 "speedup_1_to_2": speedup,
+                "speedup_1_to_2_best": speedup_best,
                 "ray_overhead_per_run_s": overhead,
                 "ray_init_s": ray_start,
                 "loadavg_before": load0,
