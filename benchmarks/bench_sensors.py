@@ -21,10 +21,10 @@ import math
 import platform
 import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from common import time_call
 
 from snakeform.physics import PhysicsSession
 from snakeform.robots.camera import Camera, CameraConfig, observe_many
@@ -44,14 +44,7 @@ CONTROL_PERIOD = 0.03
 
 
 def median_s(fn, repeats: int, warmup: int = 3) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(time_call(fn, repeats, warmup))
 
 
 def find_lane(spec, n: int, spacing: float, seed: int = 0) -> list[Pose2D]:
