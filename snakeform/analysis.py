@@ -1606,7 +1606,9 @@ class FollowerSummary:
     command sent to the drive (``/robot_K/cmd``); *_raw: before saturation; *_measured: of
     the true body twist. loss_events: leader_lost events; recovered: losses ended by a
     leader_reacquired; gave_up: gave_up events. reacquire_time_*: over the recovered losses
-    (None without any). tracking_fraction: time in state tracking / duration (controller
+    (None without any). acquired_s: when it first saw its predecessor (the first controller
+    sample out of state acquiring; None if it never did). tracking_fraction: time in state
+    tracking / duration (controller
     samples weighted by :func:`hold_weights`); constraint_fraction: time with the true rho and
     alpha inside (4) / duration (truth samples, likewise). duration_s: of its truth.
     """
@@ -1629,6 +1631,7 @@ class FollowerSummary:
     gave_up: int
     reacquire_time_mean_s: float | None
     reacquire_time_max_s: float | None
+    acquired_s: float | None
     tracking_fraction: float | None
     constraint_fraction: float | None
     duration_s: float
@@ -1680,6 +1683,7 @@ def follower_summary(
         dtype=bool,
     )
     cl = clearance(run, robot)
+    acquired = np.flatnonzero(s.state != "acquiring")
     return FollowerSummary(
         robot=robot,
         predecessor=s.predecessor,
@@ -1699,6 +1703,7 @@ def follower_summary(
         gave_up=sum(1 for e in evs if e.kind == "gave_up" and e.robot == robot),
         reacquire_time_mean_s=float(np.mean(done)) if done else None,
         reacquire_time_max_s=float(np.max(done)) if done else None,
+        acquired_s=float(s.ctrl_t[acquired[0]]) if len(acquired) else None,
         tracking_fraction=float(w_ctrl[s.state == "tracking"].sum() / w_ctrl.sum())
         if len(w_ctrl)
         else None,

@@ -169,6 +169,12 @@ def follower_params(base: FollowerParams, sp: Setpoint) -> FollowerParams:
     return p
 
 
+# Spawn tries these swings of a follower around its predecessor, in this order (rad).
+SPAWN_SWINGS = (0.0,) + tuple(s * math.radians(d) for d in range(10, 91, 10) for s in (1, -1))
+
+SightCheck = Callable[[Pose2D, Pose2D, Sequence[Pose2D]], bool]
+
+
 def spawn_poses(
     formation: Formation,
     leader: Pose2D,
@@ -176,25 +182,29 @@ def spawn_poses(
     is_free: Callable[[float, float], bool],
     robot_radius: float,
     source: str = "<scenario>",
+    sees: SightCheck | None = None,
 ) -> tuple[Pose2D, ...]:
     """Place each follower at its setpoint from its predecessor, so the constraints (4) hold at
-    t = 0 (rho = rho_d, alpha = alpha_d).
+    t = 0 (rho = rho_d, alpha = alpha_d), with its camera seeing its predecessor.
 
     A follower goes where its setpoint puts it, with its predecessor's heading, when that spot
     is free. Otherwise (a chain curling around clutter) it swings around its predecessor in
     10 degree steps, alternately left and right, up to 90 degrees, and faces the predecessor
     (alpha = alpha_d again). Every pose is checked with ``is_free`` (a disc of ``robot_radius``
-    clear of obstacles and inside the floor) and against the robots already placed; when no
-    direction works the error says where there is no room.
+    clear of obstacles and inside the floor) and against the robots already placed. With
+    ``sees(viewer, target, others)`` (poses in ``world``; others: the robots that may stand in
+    between), the pose must also give the follower a line of sight to its predecessor, and
+    must not block the sight of a follower already placed. When no direction works the error
+    says where there is no room, or no line of sight.
     """
     poses: dict[int, Pose2D] = {0: leader}
-    swings = [0.0] + [s * math.radians(d) for d in range(10, 91, 10) for s in (1, -1)]
     for k in formation.order[1:]:
         p = formation.predecessor[k]
         sp = targets[k]
         pp = poses[p]
         chosen = None
-        for swing in swings:
+        unseen = 0
+        for swing in SPAWN_SWINGS:
             heading = wrap_angle(pp.theta + swing)
             # The predecessor must be seen at bearing alpha_d from (x, y) with this heading.
             x = pp.x - sp.rho_d * math.cos(heading + sp.alpha_d)
@@ -203,16 +213,39 @@ def spawn_poses(
                 continue
             if any(math.hypot(q.x - x, q.y - y) < 2 * robot_radius for q in poses.values()):
                 continue
-            chosen = Pose2D(x, y, heading)
+            pose = Pose2D(x, y, heading)
+            if sees is not None and not _sight_kept(formation, poses, k, pose, sees):
+                unseen += 1
+                continue
+            chosen = pose
             break
         if chosen is None:
+            where = f"at {sp.rho_d:.2f} m from robot_{p} ({pp.x:.2f}, {pp.y:.2f})"
+            if unseen:
+                reason = (
+                    f"no spot for robot_{k} {where} from which its camera sees robot_{p}: "
+                    f"{unseen} free direction(s) within 90 degrees, each with the line of sight "
+                    "blocked by an obstacle or another robot; "
+                )
+            else:
+                reason = (
+                    f"no room to spawn robot_{k} {where}: every direction within 90 degrees of "
+                    "its place is blocked by an obstacle, the floor's edge or another robot; "
+                )
             raise InputError(
-                source,
-                "formation",
-                f"no room to spawn robot_{k} at {sp.rho_d:.2f} m from robot_{p} "
-                f"({pp.x:.2f}, {pp.y:.2f}): every direction within 90 degrees of its place "
-                "is blocked by an obstacle, the floor's edge or another robot; "
-                "move leader.start or use fewer followers",
+                source, "formation", reason + "move leader.start or use fewer followers"
             )
         poses[k] = chosen
     return tuple(poses[k] for k in range(formation.size))
+
+
+def _sight_kept(
+    formation: Formation, poses: dict[int, Pose2D], k: int, pose: Pose2D, sees: SightCheck
+) -> bool:
+    """Would robot k at pose see its predecessor, with every follower already placed still
+    seeing its own?"""
+    p = formation.predecessor[k]
+    if not sees(pose, poses[p], [q for j, q in poses.items() if j != p]):
+        return False
+    # The others' sight was checked when they were placed: only the new robot can block it now.
+    return all(sees(q, poses[formation.predecessor[j]], [pose]) for j, q in poses.items() if j)

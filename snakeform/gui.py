@@ -16,8 +16,10 @@ from snakeform.types import Pose2D
 Point3 = tuple[float, float, float]
 Segment = tuple[Point3, Point3]
 
+# The one palette of robot states: the GUI, the log's scene markers and the report use it.
 STATE_RGB = {
     "leader": (0.1, 0.6, 0.1),
+    FollowerState.ACQUIRING.value: (0.55, 0.55, 0.6),
     FollowerState.TRACKING.value: (0.15, 0.35, 0.9),
     FollowerState.LOST.value: (0.95, 0.75, 0.1),
     FollowerState.PATH_FOLLOWING.value: (0.95, 0.55, 0.1),

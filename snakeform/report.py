@@ -32,6 +32,7 @@ import numpy as np
 import orjson
 
 from snakeform import analysis as A
+from snakeform.gui import STATE_RGB
 
 LEADER_COLOUR = "#2ca02c"
 FOLLOWER_COLOURS = (
@@ -46,11 +47,9 @@ FOLLOWER_COLOURS = (
     "#bcbd22",
 )
 STATE_COLOURS = {
-    "tracking": "#3a5fe5",
-    "lost": "#f2bf1a",
-    "path_following": "#f28c1a",
-    "recovery": "#d9501a",
-    "gave_up": "#bf0d0d",
+    k: "#" + "".join(f"{round(255 * c):02x}" for c in rgb)
+    for k, rgb in STATE_RGB.items()
+    if k != "leader"
 }
 REASON_COLOURS = {
     "ok": "#4daf4a",
@@ -287,6 +286,9 @@ def text_table(summary: A.RunSummary) -> str:
             f"{f.gave_up:>6} {_f(f.reacquire_time_mean_s, '.2f'):>7} {_f(track, '.1f'):>6} "
             f"{_f(inside, '.1f'):>6} {rho:>13} {alpha:>16}"
         )
+    never = [name for name, f in summary.followers.items() if f.acquired_s is None]
+    if never:
+        lines.append(f"never saw its predecessor (state acquiring): {', '.join(never)}")
     c = summary.cascades
     run = summary.run
     lines.append("")

@@ -41,6 +41,7 @@ from snakeform import __version__
 from snakeform import schemas as S
 from snakeform.agents.follower import FollowerDebug, FollowerOutput, FollowerState
 from snakeform.agents.params import within_constraints
+from snakeform.gui import STATE_RGB
 from snakeform.recording import Recorder
 from snakeform.types import Detection, LidarScan, Pose2D, RobotState, Twist
 
@@ -50,14 +51,7 @@ if TYPE_CHECKING:
 
 WORLD_PERIOD_NS = 5_000_000_000
 ROBOTS_PERIOD_NS = 500_000_000
-STATE_COLOURS = {
-    "leader": (0.1, 0.65, 0.15, 0.9),
-    FollowerState.TRACKING.value: (0.15, 0.35, 0.9, 0.9),
-    FollowerState.LOST.value: (0.95, 0.75, 0.1, 0.9),
-    FollowerState.PATH_FOLLOWING.value: (0.95, 0.55, 0.1, 0.9),
-    FollowerState.RECOVERY.value: (0.85, 0.3, 0.1, 0.9),
-    FollowerState.GAVE_UP.value: (0.75, 0.05, 0.05, 0.9),
-}
+STATE_COLOURS = {k: (*rgb, 0.9) for k, rgb in STATE_RGB.items()}
 
 
 def _colour(rgba) -> dict[str, float]:
@@ -249,7 +243,7 @@ class RunLog:
             rec.register(topic, schema)
         self._next_world = 0
         self._next_robots = 0
-        self._states = ["leader"] + [FollowerState.TRACKING.value] * (n - 1)
+        self._states = ["leader"] + [FollowerState.ACQUIRING.value] * (n - 1)
         self._in_4 = [True] * n
         self._over_6 = [False] * n
         g = sim.robots[0].geometry

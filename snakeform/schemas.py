@@ -443,7 +443,14 @@ def _controller_debug() -> JsonDict:
             "leader": _with_description(_STRING, "the predecessor being tracked"),
             "state": {
                 "type": "string",
-                "enum": ["tracking", "lost", "path_following", "recovery", "gave_up"],
+                "enum": [
+                    "acquiring",
+                    "tracking",
+                    "lost",
+                    "path_following",
+                    "recovery",
+                    "gave_up",
+                ],
                 "description": "State machine state at the end of the tick",
             },
             "region": {

@@ -18,17 +18,19 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_step
 from snakeform.agents.leader import LeaderMemory, LeaderSight, leader_step
 from snakeform.config import Scenario
 from snakeform.formation import (
     Formation,
+    SightCheck,
     chain,
     follower_params,
     from_edges,
@@ -36,10 +38,10 @@ from snakeform.formation import (
     spawn_poses,
 )
 from snakeform.physics import PhysicsSession
-from snakeform.robots.camera import Camera, observe_many
+from snakeform.robots.camera import Camera, CameraConfig, los_points_local, observe_many
 from snakeform.robots.lidar import LidarArray, nearest_obstacle, sector_minima
 from snakeform.robots.odometry import WheelOdometry
-from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
+from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT, RobotGeometry
 from snakeform.types import (
     NO_OBSTACLE,
     Detection,
@@ -50,7 +52,7 @@ from snakeform.types import (
     RobotState,
     Twist,
 )
-from snakeform.world import build_world
+from snakeform.world import WorldGeometry, build_world
 
 # The predecessor's returns are masked within its footprint radius plus this margin (m) around
 # its detected position (ERRATA item 9).
@@ -149,6 +151,44 @@ def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]
     return out
 
 
+def sight_check(geo: WorldGeometry, geometry: RobotGeometry, camera: CameraConfig) -> SightCheck:
+    """The camera's line-of-sight test for planning, in the plane (for the spawn).
+
+    sees(viewer, target, others) (poses in ``world``, m and rad) is True when at least
+    los_min_fraction of the camera's sight lines, from the viewer's camera mount to the
+    target's line-of-sight sample points (as :class:`~snakeform.robots.camera.Camera` casts
+    them), cross neither an obstacle footprint nor the footprint of a robot in others. Heights
+    are ignored, which is exact for obstacles taller than the camera (all shipped ones are) and
+    cautious for lower ones.
+    """
+    mx, my, _ = geometry.camera
+    length, width = geometry.footprint
+    local = np.array(
+        [(x, y) for x, y, _ in los_points_local(length, width, geometry.height, camera.los_samples)]
+    )
+    half = 0.5 * np.array([[length, width], [-length, width], [-length, -width], [length, -width]])
+
+    def placed(pose: Pose2D, xy: np.ndarray) -> np.ndarray:
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        return np.column_stack(
+            (pose.x + c * xy[:, 0] - s * xy[:, 1], pose.y + s * xy[:, 0] + c * xy[:, 1])
+        )
+
+    def sees(viewer: Pose2D, target: Pose2D, others: Sequence[Pose2D]) -> bool:
+        cam = placed(viewer, np.array([[mx, my]]))
+        ends = placed(target, local)
+        starts = np.repeat(cam, len(ends), axis=0)
+        blocked = geo.segments_blocked(starts, ends)
+        if others:
+            lines = shapely.linestrings(np.stack([starts, ends], axis=1))
+            bodies = shapely.polygons([placed(q, half) for q in others])
+            blocked |= shapely.intersects(lines[:, None], bodies[None, :]).any(axis=1)
+        clear = int((~blocked).sum())
+        return clear >= camera.los_min_fraction * len(ends) - 1e-12
+
+    return sees
+
+
 class Simulation:
     """A scenario instantiated in a physics session: the robots, their sensors and memories.
 
@@ -164,7 +204,6 @@ class Simulation:
         self.formation = formation_of(scenario)
         geo = scenario.world.geometry
         n = self.formation.size
-        probe_radius = 0.5 * math.hypot(0.508, 0.497)
         src = str(scenario.path) if scenario.path else "<scenario>"
         self.setpoints = setpoints(
             self.formation, scenario.controller.rho_d, scenario.formation.sibling_spread
@@ -172,30 +211,19 @@ class Simulation:
         self.params = {
             k: follower_params(scenario.controller, self.setpoints[k]) for k in range(1, n)
         }
+        # The leader first: every robot is a Pioneer 3-AT, and the spawn needs its geometry.
+        self.robots: list[Pioneer3AT] = [self._make_robot(0, scenario.leader.start)]
+        geometry = self.robots[0].geometry
         spawn = spawn_poses(
             self.formation,
             scenario.leader.start,
             self.setpoints,
-            lambda x, y: geo.is_free(x, y, probe_radius),
-            probe_radius,
+            lambda x, y: geo.is_free(x, y, geometry.footprint_radius),
+            geometry.footprint_radius,
             src,
+            sees=sight_check(geo, geometry, scenario.sensors.camera),
         )
-        self.robots: list[Pioneer3AT] = []
-        for k in range(n):
-            if k == 0:
-                limits = (scenario.leader.params.v_max, scenario.leader.params.omega_max)
-            else:
-                limits = (scenario.controller.v_max, scenario.controller.omega_max)
-            drive = replace(scenario.drive, v_max=limits[0], omega_max=limits[1])
-            self.robots.append(
-                Pioneer3AT(
-                    self.session,
-                    spawn[k],
-                    scenario.mode,
-                    drive,
-                    colour=ROBOT_COLOURS[min(k, 1)],
-                )
-            )
+        self.robots += [self._make_robot(k, spawn[k]) for k in range(1, n)]
         self.spawn = spawn
         self.body_to_robot = {r.body_id: k for k, r in enumerate(self.robots)}
         self.rngs = robot_rngs(scenario.seed, n)
@@ -248,6 +276,16 @@ class Simulation:
                 )
 
     # -- phases -----------------------------------------------------------------------------
+    def _make_robot(self, k: int, pose: Pose2D) -> Pioneer3AT:
+        """Robot k at pose (``world``), with the leader's or the followers' speed limits."""
+        sc = self.scenario
+        if k == 0:
+            limits = (sc.leader.params.v_max, sc.leader.params.omega_max)
+        else:
+            limits = (sc.controller.v_max, sc.controller.omega_max)
+        drive = replace(sc.drive, v_max=limits[0], omega_max=limits[1])
+        return Pioneer3AT(self.session, pose, sc.mode, drive, colour=ROBOT_COLOURS[min(k, 1)])
+
     def read_states(self) -> list[RobotState]:
         self._states = [r.state() for r in self.robots]
         return self._states

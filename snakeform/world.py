@@ -394,6 +394,30 @@ class WorldGeometry:
         """The light-zone factor at (x, y) (m); see :meth:`detection_factor_many`."""
         return float(self.detection_factor_many(np.array([[x, y]]))[0])
 
+    # -- sight lines ----------------------------------------------------------------------
+
+    def segments_blocked(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """For each plane segment starts[i] -> ends[i] ((N, 2) each, m, ``world``): does it
+        touch an obstacle footprint? Heights are ignored: every obstacle counts as tall enough
+        to block the segment."""
+        a = np.asarray(starts, dtype=float).reshape(-1, 2)
+        b = np.asarray(ends, dtype=float).reshape(-1, 2)
+        out = np.zeros(len(a), dtype=bool)
+        if not len(a):
+            return out
+        if self._tree is not None:
+            lines = shapely.linestrings(np.stack([a, b], axis=1))
+            hit, _ = self._tree.query(lines, predicate="intersects")
+            out[hit] = True
+        if len(self._cyl_r):
+            d = b - a
+            ll = np.maximum((d * d).sum(axis=1), 1e-18)
+            rel = self._cyl_xy[None, :, :] - a[:, None, :]
+            u = np.clip((rel * d[:, None, :]).sum(axis=2) / ll[:, None], 0.0, 1.0)
+            near = a[:, None, :] + u[..., None] * d[:, None, :] - self._cyl_xy[None, :, :]
+            out |= (np.hypot(near[..., 0], near[..., 1]) <= self._cyl_r[None, :]).any(axis=1)
+        return out
+
     # -- paths ----------------------------------------------------------------------------
 
     def path_clearance(self, points: Sequence[Point2], include_walls: bool = True) -> float:

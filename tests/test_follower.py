@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from snakeform.agents.avoidance import arbitrate, avoidance_turn
+from snakeform.agents.avoidance import Region, arbitrate, avoidance_turn
 from snakeform.agents.barrier import barrier, barrier_grad
 from snakeform.agents.follower import (
     EventKind,
@@ -16,7 +16,7 @@ from snakeform.agents.follower import (
     FollowerState,
     follower_step,
 )
-from snakeform.agents.params import FollowerParams, ultimate_bounds
+from snakeform.agents.params import FollowerParams, ultimate_bounds, within_constraints
 from snakeform.agents.path_following import path_following_command
 from snakeform.agents.recovery import (
     PolicyRegistry,
@@ -119,10 +119,10 @@ def run_until(sim, predicate, detection=MISS, max_ticks=5000, on_tick=None):
 
 def test_enum_values_and_initial_memory():
     assert [s.value for s in FollowerState] == [
-        "tracking", "lost", "path_following", "recovery", "gave_up",
+        "acquiring", "tracking", "lost", "path_following", "recovery", "gave_up",
     ]  # fmt: skip
     m = FollowerMemory.initial()
-    assert m.state is S.TRACKING and m.hold is None and m.loss is None and m.missed_frames == 0
+    assert m.state is S.ACQUIRING and m.hold is None and m.loss is None and m.missed_frames == 0
     assert [f.name for f in dataclasses.fields(FollowerEvent)][:5] == [
         "t_s", "kind", "from_state", "to_state", "reason",
     ]  # fmt: skip
@@ -133,7 +133,44 @@ def test_before_any_detection_the_follower_holds_still():
     for _ in range(5):
         out = sim.tick(MISS)
         assert out.command == Twist(0.0, 0.0) and out.events == ()
-    assert sim.state is S.TRACKING and sim.memory.missed_frames == 5
+    assert sim.state is S.ACQUIRING and sim.memory.missed_frames == 5
+    assert out.debug.state is S.ACQUIRING and out.debug.rho is None
+
+
+def test_the_first_detection_acquires_the_leader():
+    sim = Sim()
+    sim.tick(MISS)
+    sim.tick(None)
+    t_first = sim.t
+    out = sim.tick(det(1.6, 0.02))
+    assert sim.state is S.TRACKING and sim.memory.missed_frames == 0
+    (event,) = out.events
+    assert event.kind is K.LEADER_ACQUIRED
+    assert (event.from_state, event.to_state) == (S.ACQUIRING, S.TRACKING)
+    assert event.t_s == event.duration_s == t_first
+    assert out.command == tracking_command(1.6, 0.02, P)
+    # Acquired once: a later loss is a loss, not a second acquisition.
+    out = sim.tick(MISS)
+    assert sim.state is S.LOST and [e.kind for e in out.events] == [K.LEADER_LOST]
+
+
+def test_a_leader_never_seen_is_never_tracked_nor_lost():
+    """Misses from the start (an occluded predecessor) keep the follower ACQUIRING: it has
+    nothing to track and no last position, so it holds still and declares no loss."""
+    sim = Sim()
+    for _ in range(int(120.0 / DT)):
+        out = sim.tick(MISS)
+        assert out.command == Twist(0.0, 0.0)
+    assert sim.state is S.ACQUIRING and sim.events == []
+    assert sim.pose == Pose2D(0.0, 0.0, 0.0)
+
+
+def test_acquiring_takes_a_first_detection_outside_the_constraints():
+    """The first sighting is all there is: unlike a reacquisition it need not lie in (4)."""
+    sim = Sim()
+    assert not within_constraints(3.2, 0.4, P)
+    out = sim.tick(det(3.2, 0.4))
+    assert sim.state is S.TRACKING and out.events[0].kind is K.LEADER_ACQUIRED
 
 
 def test_tracking_uses_law_9_and_logs_barriers():
@@ -243,6 +280,7 @@ def test_path_following_reaches_the_goal_then_paper_gives_up():
     )
     assert sim.state is S.GAVE_UP
     assert sim.kinds() == [
+        K.LEADER_ACQUIRED,
         K.LEADER_LOST,
         K.PATH_FOLLOWING_START,
         K.PATH_FOLLOWING_END,
@@ -255,7 +293,7 @@ def test_path_following_reaches_the_goal_then_paper_gives_up():
     end = sim.pose
     assert math.hypot(end.x - leader[0], end.y - leader[1]) <= 0.1 + 1e-9
     gave_up = sim.events[-1]
-    assert gave_up.duration_s == pytest.approx(gave_up.t_s - sim.events[0].t_s)
+    assert gave_up.duration_s == pytest.approx(gave_up.t_s - sim.events[1].t_s)
     # 'paper' holds still at the goal, without turning.
     for _ in range(100):
         assert sim.tick(MISS).command == Twist(0.0, 0.0)
@@ -410,8 +448,8 @@ def test_stop_never_moves_and_never_gives_up():
         assert out.command == Twist(0.0, 0.0)
     assert sim.pose == here
     assert sim.state is S.RECOVERY
-    assert sim.kinds() == [K.LEADER_LOST, K.RECOVERY_START]
-    assert sim.events[1].from_state is S.LOST
+    assert sim.kinds() == [K.LEADER_ACQUIRED, K.LEADER_LOST, K.RECOVERY_START]
+    assert sim.events[2].from_state is S.LOST
 
 
 def test_recovery_timeout_gives_up():
@@ -453,6 +491,61 @@ def test_path_following_goes_through_algorithm_1():
     assert out.debug.region.value == "sf" and out.debug.path is not None
 
 
+WALL_Y = 0.7  # m: a wall along x, left of a follower at the origin, inside region TF
+
+
+def wall_on_the_left(pose):
+    """The nearest point of the wall y = WALL_Y, in the follower's base_link."""
+    return Obstacle(WALL_Y - pose.y, wrap_angle(0.5 * math.pi - pose.theta))
+
+
+def test_a_recovery_turn_in_place_is_not_cancelled_by_region_tf():
+    """The leader is lost straight ahead with a wall 0.7 m to the left (region TF). The sweep
+    first turns left, towards the wall, where Algorithm 1's TF turn pushes right. Turning in
+    place keeps rho_o, so the turn passes unchanged and the sweep completes in a few seconds,
+    long before recovery_timeout_s (it stalled there when TF's turn was added)."""
+    cfg = FollowerConfig()
+    sim = Sim(cfg)
+    sim.tick(det(1.5, 0.0, 0.0), obstacle=wall_on_the_left(sim.pose))
+    trace = []
+    for _ in range(int(cfg.recovery_timeout_s / DT)):
+        pose = sim.pose
+        out = sim.tick(MISS, obstacle=wall_on_the_left(pose))
+        if out.debug.state is S.RECOVERY:
+            trace.append((out.debug.region, pose, out.command, out.debug.nominal))
+        if sim.state is S.GAVE_UP:
+            break
+    assert sim.state is S.GAVE_UP
+    assert len(trace) * DT < 10.0
+    # Facing the wall's side the obstacle lies in front (TF); past -35 deg it is behind (TB).
+    assert all(r is Region.TF for r, p, _, _ in trace if p.theta >= 0.0)
+    assert {r for r, _, _, _ in trace} == {Region.TF, Region.TB}
+    assert all(c == n and c.v == 0.0 for _, _, c, n in trace)
+    headings = [p.theta for _, p, _, _ in trace]
+    assert max(headings) >= cfg.sweep_amplitude - cfg.align_tolerance
+    assert min(headings) <= -cfg.sweep_amplitude + cfg.align_tolerance
+    assert all(p.y == pytest.approx(trace[0][1].y, abs=1e-9) for _, p, _, _ in trace)
+
+
+def test_tf_still_bends_a_recovery_drive_and_sf_still_stops_a_recovery_turn():
+    """Only turns in place pass TF unchanged: extrapolate's drive (v > 0) gets the avoidance
+    turn added, and in region SF a recovery turn is replaced by the stop-and-turn-away."""
+    cfg = FollowerConfig(recovery="extrapolate")
+    sim = Sim(cfg)
+    lose_leader(sim, 0.3, 0.0, 0.0)
+    run_until(sim, lambda s: s.memory.recovery is not None and s.memory.recovery.phase == "drive")
+    tf = Obstacle(0.7, 0.6)
+    out = sim.tick(MISS, obstacle=tf, move=False)
+    assert out.debug.nominal.v > 0.0 and out.debug.region is Region.TF
+    assert out.command == arbitrate(out.debug.nominal, 0.7, 0.6, P)[0] != out.debug.nominal
+    sim = Sim(FollowerConfig())
+    lose_leader(sim, 0.3, 0.0, math.radians(60.0))
+    run_until(sim, lambda s: s.state is S.RECOVERY)
+    out = sim.tick(MISS, obstacle=Obstacle(0.45, 0.6), move=False)
+    assert out.debug.nominal.omega > 0.0 and out.debug.region is Region.SF
+    assert out.command == Twist(0.0, avoidance_turn(0.6, P))
+
+
 def test_holding_still_yields_to_an_obstacle_behind():
     sim = Sim(FollowerConfig(recovery="stop"))
     lose_leader(sim)
@@ -492,8 +585,8 @@ def test_closed_loop_with_dropout_and_reacquisition():
         if t > 55.0:
             late.append((rho, alpha))
     kinds = sim.kinds()
-    assert kinds[0] is K.LEADER_LOST and K.LEADER_REACQUIRED in kinds
-    assert 20.0 <= sim.events[0].t_s < 20.1
+    assert kinds[:2] == [K.LEADER_ACQUIRED, K.LEADER_LOST] and K.LEADER_REACQUIRED in kinds
+    assert sim.events[0].t_s == 0.0 and 20.0 <= sim.events[1].t_s < 20.1
     assert sim.state is S.TRACKING
     assert all(lo < r < hi and alo < a < ahi for r, a in late)
 

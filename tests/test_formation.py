@@ -20,7 +20,7 @@ from snakeform.formation import (
     spawn_poses,
 )
 from snakeform.sim import RunOptions, Simulation, run
-from snakeform.types import Pose2D
+from snakeform.types import Pose2D, RobotState, Twist
 
 RADIUS = 0.36
 
@@ -200,3 +200,71 @@ def test_followers_flag_overrides_the_chain_length(tmp_path):
     res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr
     assert "4 robots (1 leader, 3 followers)" in res.stdout
+
+
+def test_spawn_needs_a_line_of_sight_to_the_predecessor():
+    f = chain(1)
+    sps = setpoints(f, 1.5, 0.4)
+
+    def sees(viewer, target, others):  # blind within 0.5 m of the leader's axis
+        return abs(viewer.y) > 0.5
+
+    poses = spawn_poses(f, Pose2D(0, 0, 0), sps, _free, RADIUS, sees=sees)
+    assert abs(poses[1].y) > 0.5
+    rel = poses[1].relative(poses[0])
+    assert math.atan2(rel.y, rel.x) == pytest.approx(0.0, abs=1e-9)  # still facing it
+    with pytest.raises(InputError, match="from which its camera sees robot_0.*line of sight"):
+        spawn_poses(f, Pose2D(0, 0, 0), sps, _free, RADIUS, sees=lambda v, t, o: False)
+
+
+def test_spawn_keeps_the_sight_of_followers_already_placed():
+    """Two siblings of robot_0, the second one's straight spot in robot_1's line of sight:
+    it must go elsewhere."""
+    fan = from_edges([[0, 1], [0, 2]], "t")
+    sps = (None, Setpoint(3.0, 0.0), Setpoint(1.5, 0.0))
+
+    def sees(viewer, target, others):  # blocked by a robot within 0.3 m of the line
+        dx, dy = target.x - viewer.x, target.y - viewer.y
+        for q in others:
+            u = max(
+                0.0, min(1.0, ((q.x - viewer.x) * dx + (q.y - viewer.y) * dy) / (dx**2 + dy**2))
+            )
+            if math.hypot(viewer.x + u * dx - q.x, viewer.y + u * dy - q.y) < 0.3:
+                return False
+        return True
+
+    poses = spawn_poses(fan, Pose2D(0, 0, 0), sps, _free, RADIUS, sees=sees)
+    assert poses[1].x == pytest.approx(-3.0) and poses[1].y == pytest.approx(0.0, abs=1e-9)
+    assert abs(poses[2].y) > 0.3  # not on robot_1's sight line y = 0
+    assert sees(poses[1], poses[0], [poses[2]])
+    unchecked = spawn_poses(fan, Pose2D(0, 0, 0), sps, _free, RADIUS)
+    assert not sees(unchecked[1], unchecked[0], [unchecked[2]])
+
+
+PILLAR_WORLD = {
+    "name": "pillar",
+    "floor": {"size": [30, 30]},
+    # Between the leader at the origin and the spot 1.5 m straight behind it.
+    "cylinders": [{"center": [-0.75, 0.0], "radius": 0.15, "height": 1.0}],
+}
+
+
+def test_the_spawn_sight_check_agrees_with_the_camera(make_world, make_scenario):
+    """Straight behind the leader, a pillar hides it. The spawn swings robot_1 to where the real
+    (ray-cast) camera sees robot_0, and the camera does report the straight spot occluded."""
+    world = make_world(PILLAR_WORLD)
+    sc = make_scenario(world=str(world), sensors={"camera": {"noise": False}})
+    sim = Simulation(sc, RunOptions())
+    try:
+        spawn = sim.spawn[1]
+        assert abs(spawn.theta) >= math.radians(10) - 1e-9
+        cam, leader = sim.cameras[1], sim.robots[0]
+        states = sim.read_states()
+        frame = cam.frame(states[1], states[0], leader.body_id, leader.geometry, chain_bad=False)
+        assert frame.visible, frame.reason
+        behind = RobotState(Pose2D(-1.5, 0.0, 0.0), Twist(0.0, 0.0))
+        sim.robots[1]._teleport(behind.pose)
+        frame = cam.frame(behind, states[0], leader.body_id, leader.geometry, chain_bad=False)
+        assert frame.reason.value == "occluded"
+    finally:
+        sim.close()

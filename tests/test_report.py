@@ -30,7 +30,8 @@ TH = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, -0.05, 0.0, 0.0, 0.02, 0.0, 0.0]
 FOLLOWER = [(LEADER[k][0] - DX[k], DY[k], TH[k]) for k in range(N)]
 V_TRUE = [0.3, 0.3, 0.3, 0.3, 0.75, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
 W_TRUE = [0.0, 0.1, -0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0, -1.1]
-STATES = ["tracking"] * 3 + ["lost", "path_following", "path_following"] + ["tracking"] * 3
+STATES = ["acquiring"] + ["tracking"] * 2 + ["lost", "path_following", "path_following"]
+STATES += ["tracking"] * 3
 STATES += ["lost", "recovery", "gave_up"]
 RHO_O = [None, 0.8, 1.2, None, 0.6, 0.7, 1.5, None, 0.85, 2.0, None, 1.1]
 SAT_V = [0.1, 0.2, 0.7, 0.3, -0.5, 0.3, 0.2, 0.1, 0.0, 0.3, 0.2, 0.0]
@@ -128,6 +129,7 @@ def _by_hand():
         "gave_up": 1,
         "reacquire_time_mean_s": 3.0 - 1.5,
         "reacquire_time_max_s": 3.0 - 1.5,
+        "acquired_s": T[1],
         "tracking_fraction": STATES.count("tracking") / N,
         "constraint_fraction": sum(inside) / N,
         "duration_s": N * PERIOD,

@@ -7,30 +7,35 @@ calls; the caller carries the frozen memory.
 States and transitions (each tick, in this order):
 
 1. Camera. ``detection is None`` means no new camera frame this tick: everything is held and it
-   is neither a hit nor a miss. A visible detection is a hit while TRACKING; in any other state
-   it is a hit only when its (rho, alpha) satisfies (4), and then the follower returns to
-   TRACKING (event leader_reacquired, with the time lost). Any other frame is a miss.
+   is neither a hit nor a miss. A visible detection is a hit while ACQUIRING or TRACKING; in
+   any other state it is a hit only when its (rho, alpha) satisfies (4), and then the follower
+   returns to TRACKING (event leader_reacquired, with the time lost). Any other frame is a
+   miss. The follower starts ACQUIRING: it has not seen its predecessor yet, so there is no
+   loss to declare and nowhere to go; it holds still, counting misses, until its first hit
+   takes it to TRACKING (event leader_acquired). A follower that never sees its predecessor
+   stays ACQUIRING, and the log says so, rather than passing for one that tracks.
 2. Loss. While TRACKING, loss_debounce consecutive missed frames declare the loss (ERRATA 16):
    TRACKING -> LOST (event leader_lost). The follower's odometry pose at that tick becomes the
    loss frame {T}; the goal is the last detection, kept with the odometry pose at which it was
    seen and moved exactly into {T} (see :func:`loss_goal`); the path is the straight segment
-   from the {T} origin (the follower) to the goal point (ERRATA 13). Before the first detection
-   there is nothing to go to: misses are counted but no loss is declared and the follower holds
-   still.
+   from the {T} origin (the follower) to the goal point (ERRATA 13).
 3. The tick after the loss: LOST -> PATH_FOLLOWING (event path_following_start), or, for a
    policy that skips path following (``stop``), LOST -> RECOVERY (event recovery_start).
 4. PATH_FOLLOWING -> RECOVERY (events path_following_end, recovery_start) when the follower is
    within goal_tolerance of the goal or has passed it along the path (projection >= length).
 5. RECOVERY -> GAVE_UP (events recovery_end, gave_up) when the policy says it is done.
 
-Commands by state: TRACKING uses law (9) on the latest hit (held across ticks without a frame
-and across misses below the debounce; zero before the first hit); LOST and PATH_FOLLOWING use
+Commands by state: ACQUIRING holds still; TRACKING uses law (9) on the latest hit (held across
+ticks without a frame and across misses below the debounce); LOST and PATH_FOLLOWING use
 (12) towards the virtual target, whose arc length l is integrated with l_dot dt and clamped to
 [0, length] (LOST already drives, from l = 0, so that losing the leader never stalls the robot
 for a tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still. The
 follower's pose in {T} comes from odometry only. Every nominal command, whatever the state,
 then goes through Algorithm 1 with the measured nearest obstacle, so avoidance keeps priority
-even when the follower is holding still.
+even when the follower is holding still. One exception: a recovery turn in place (v = 0) in
+region TF is passed unchanged. Turning about its centre the follower keeps rho_o, which is
+measured from that centre, and with rho_o > rho_o_safe its footprint cannot reach the obstacle;
+adding TF's avoidance turn would cancel a sweep towards a wall and stall it.
 """
 
 from __future__ import annotations
@@ -52,8 +57,10 @@ _STOP = Twist(0.0, 0.0)
 
 
 class FollowerState(enum.StrEnum):
-    """The follower's mode; values are the log's strings."""
+    """The follower's mode; values are the log's strings. ACQUIRING: not yet seen its
+    predecessor (the initial state)."""
 
+    ACQUIRING = "acquiring"
     TRACKING = "tracking"
     LOST = "lost"
     PATH_FOLLOWING = "path_following"
@@ -64,6 +71,7 @@ class FollowerState(enum.StrEnum):
 class EventKind(enum.StrEnum):
     """What a :class:`FollowerEvent` reports; values are the log's strings."""
 
+    LEADER_ACQUIRED = "leader_acquired"
     LEADER_LOST = "leader_lost"
     LEADER_REACQUIRED = "leader_reacquired"
     PATH_FOLLOWING_START = "path_following_start"
@@ -183,8 +191,8 @@ class FollowerMemory:
 
     @classmethod
     def initial(cls) -> FollowerMemory:
-        """The memory at t = 0: TRACKING, nothing seen yet."""
-        return cls(FollowerState.TRACKING, None, 0, None, 0.0, None)
+        """The memory at t = 0: ACQUIRING, nothing seen yet."""
+        return cls(FollowerState.ACQUIRING, None, 0, None, 0.0, None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -231,7 +239,8 @@ class FollowerDebug:
 @dataclass(frozen=True, slots=True)
 class FollowerEvent:
     """A state transition: at t_s (s), kind, from_state -> to_state, with a human reason.
-    duration_s: for leader_reacquired and gave_up, the time since the loss, s; else None."""
+    duration_s: for leader_reacquired and gave_up, the time since the loss, s; for
+    leader_acquired, the time since t = 0; else None."""
 
     t_s: float
     kind: EventKind
@@ -313,12 +322,28 @@ def follower_step(
             det.visible
             and det.rho is not None
             and det.alpha is not None
-            and (state is FollowerState.TRACKING or within_constraints(det.rho, det.alpha, p))
+            and (
+                state is FollowerState.TRACKING
+                or state is FollowerState.ACQUIRING
+                or within_constraints(det.rho, det.alpha, p)
+            )
         )
         if usable:
             hold = DetectionHold(t, det.rho, det.alpha, det.heading, meas.odom)
             missed = 0
-            if state is not FollowerState.TRACKING:
+            if state is FollowerState.ACQUIRING:
+                events.append(
+                    FollowerEvent(
+                        t,
+                        EventKind.LEADER_ACQUIRED,
+                        state,
+                        FollowerState.TRACKING,
+                        f"first detection at rho={det.rho:.3f} m, alpha={det.alpha:.3f} rad",
+                        t,
+                    )
+                )
+                state = FollowerState.TRACKING
+            elif state is not FollowerState.TRACKING:
                 lost_for = t - loss.t_s
                 events.append(
                     FollowerEvent(
@@ -337,8 +362,10 @@ def follower_step(
 
     policy = None
     pose_t = None
-    if state is FollowerState.TRACKING:
-        if hold is not None and missed >= cfg.loss_debounce:
+    if state is FollowerState.ACQUIRING:
+        pass
+    elif state is FollowerState.TRACKING:
+        if missed >= cfg.loss_debounce:
             goal = loss_goal(hold, meas.odom)
             path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
             loss = LossContext(t, meas.odom, goal, path)
@@ -412,15 +439,12 @@ def follower_step(
     path_debug = None
     phase = None
     if state is FollowerState.TRACKING:
-        if hold is None:
-            nominal = _STOP
-        else:
-            rho, alpha = hold.rho, hold.alpha
-            nominal = tracking_command(rho, alpha, p)
-            b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
-            b_alpha = barrier(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
-            g_rho = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
-            g_alpha = barrier_grad(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
+        rho, alpha = hold.rho, hold.alpha
+        nominal = tracking_command(rho, alpha, p)
+        b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+        b_alpha = barrier(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
+        g_rho = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+        g_alpha = barrier_grad(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
     elif state is FollowerState.PATH_FOLLOWING or (
         state is FollowerState.LOST and not policy.skips_path_following
     ):
@@ -459,6 +483,11 @@ def follower_step(
 
     obstacle = meas.obstacle
     command, region = arbitrate(nominal, obstacle.rho_o, obstacle.alpha_o, p)
+    if region is Region.TF and state is FollowerState.RECOVERY and nominal.v == 0.0:
+        # TF's added turn bends a forward motion away from the obstacle. A turn in place keeps
+        # rho_o (measured from the centre) and cannot close on it; adding the avoidance turn
+        # would only cancel a sweep towards the obstacle and stall it until the timeout.
+        command = nominal
     new_memory = FollowerMemory(state, hold, missed, loss, l, rec)
     debug = FollowerDebug(
         state,
