@@ -171,6 +171,8 @@ def follower_params(base: FollowerParams, sp: Setpoint) -> FollowerParams:
 
 # Spawn tries these swings of a follower around its predecessor, in this order (rad).
 SPAWN_SWINGS = (0.0,) + tuple(s * math.radians(d) for d in range(10, 91, 10) for s in (1, -1))
+# Candidate poses the spawn's search may examine before it gives up.
+SPAWN_BUDGET = 20_000
 
 SightCheck = Callable[[Pose2D, Pose2D, Sequence[Pose2D]], bool]
 
@@ -190,53 +192,93 @@ def spawn_poses(
     A follower goes where its setpoint puts it, with its predecessor's heading, when that spot
     is free. Otherwise (a chain curling around clutter) it swings around its predecessor in
     10 degree steps, alternately left and right, up to 90 degrees, and faces the predecessor
-    (alpha = alpha_d again). Every pose is checked with ``is_free`` (a disc of ``robot_radius``
-    clear of obstacles and inside the floor) and against the robots already placed. With
-    ``sees(viewer, target, others)`` (poses in ``world``; others: the robots that may stand in
-    between), the pose must also give the follower a line of sight to its predecessor, and
-    must not block the sight of a follower already placed. When no direction works the error
-    says where there is no room, or no line of sight.
+    (alpha = alpha_d again). Every pose is checked with ``is_free`` (the simulation asks for
+    obstacles beyond rho_o_safe and the footprint on the floor) and against the robots already
+    placed (centres 2 robot_radius apart). With ``sees(viewer, target, others)`` (poses in
+    ``world``; others: the robots that may stand in between), the pose must also give the
+    follower a line of sight to its predecessor, and must not block the sight of a follower
+    already placed.
+
+    The search backtracks: when a follower has no place, the one placed before it takes its
+    next swing, and so on, so a chain cornered by a wall bends earlier instead of failing. A
+    chain with room to stand straight is placed straight. When there is no placement (or
+    after SPAWN_BUDGET candidates) the error names the deepest follower that could not be
+    placed and says whether it lacked room or a line of sight.
     """
+    order = formation.order[1:]
     poses: dict[int, Pose2D] = {0: leader}
-    for k in formation.order[1:]:
-        p = formation.predecessor[k]
-        sp = targets[k]
-        pp = poses[p]
-        chosen = None
-        unseen = 0
-        for swing in SPAWN_SWINGS:
-            heading = wrap_angle(pp.theta + swing)
-            # The predecessor must be seen at bearing alpha_d from (x, y) with this heading.
-            x = pp.x - sp.rho_d * math.cos(heading + sp.alpha_d)
-            y = pp.y - sp.rho_d * math.sin(heading + sp.alpha_d)
-            if not is_free(x, y):
-                continue
-            if any(math.hypot(q.x - x, q.y - y) < 2 * robot_radius for q in poses.values()):
-                continue
-            pose = Pose2D(x, y, heading)
-            if sees is not None and not _sight_kept(formation, poses, k, pose, sees):
-                unseen += 1
-                continue
-            chosen = pose
-            break
-        if chosen is None:
-            where = f"at {sp.rho_d:.2f} m from robot_{p} ({pp.x:.2f}, {pp.y:.2f})"
-            if unseen:
-                reason = (
-                    f"no spot for robot_{k} {where} from which its camera sees robot_{p}: "
-                    f"{unseen} free direction(s) within 90 degrees, each with the line of sight "
-                    "blocked by an obstacle or another robot; "
-                )
-            else:
-                reason = (
-                    f"no room to spawn robot_{k} {where}: every direction within 90 degrees of "
-                    "its place is blocked by an obstacle, the floor's edge or another robot; "
-                )
+    next_swing = [0] * len(order)
+    failure: tuple[int, str] = (-1, "")
+    budget = SPAWN_BUDGET
+    i = 0
+    while i < len(order):
+        k = order[i]
+        pose, next_swing[i], unseen, examined = _place(
+            formation, poses, k, targets[k], next_swing[i], is_free, robot_radius, sees
+        )
+        budget -= examined
+        if pose is not None:
+            poses[k] = pose
+            i += 1
+            if i < len(order):
+                next_swing[i] = 0
+            continue
+        if i >= failure[0]:
+            failure = (i, _no_place(k, formation.predecessor[k], poses, targets[k], unseen))
+        if i == 0 or budget <= 0:
             raise InputError(
-                source, "formation", reason + "move leader.start or use fewer followers"
+                source, "formation", failure[1] + "move leader.start or use fewer followers"
             )
-        poses[k] = chosen
+        i -= 1
+        del poses[order[i]]
     return tuple(poses[k] for k in range(formation.size))
+
+
+def _place(
+    formation: Formation,
+    poses: dict[int, Pose2D],
+    k: int,
+    sp: Setpoint,
+    first: int,
+    is_free: Callable[[float, float], bool],
+    robot_radius: float,
+    sees: SightCheck | None,
+) -> tuple[Pose2D | None, int, int, int]:
+    """The first acceptable pose of robot k from swing index first on: (pose or None, the
+    swing index to resume from, candidates that were free but unseen, candidates examined)."""
+    pp = poses[formation.predecessor[k]]
+    unseen = 0
+    for j in range(first, len(SPAWN_SWINGS)):
+        heading = wrap_angle(pp.theta + SPAWN_SWINGS[j])
+        # The predecessor must be seen at bearing alpha_d from (x, y) with this heading.
+        x = pp.x - sp.rho_d * math.cos(heading + sp.alpha_d)
+        y = pp.y - sp.rho_d * math.sin(heading + sp.alpha_d)
+        if not is_free(x, y):
+            continue
+        if any(math.hypot(q.x - x, q.y - y) < 2 * robot_radius for q in poses.values()):
+            continue
+        pose = Pose2D(x, y, heading)
+        if sees is not None and not _sight_kept(formation, poses, k, pose, sees):
+            unseen += 1
+            continue
+        return pose, j + 1, unseen, j + 1 - first
+    return None, len(SPAWN_SWINGS), unseen, len(SPAWN_SWINGS) - first
+
+
+def _no_place(k: int, p: int, poses: dict[int, Pose2D], sp: Setpoint, unseen: int) -> str:
+    pp = poses[p]
+    where = f"at {sp.rho_d:.2f} m from robot_{p} ({pp.x:.2f}, {pp.y:.2f})"
+    if unseen:
+        return (
+            f"no spot for robot_{k} {where} from which its camera sees robot_{p}: {unseen} "
+            "free direction(s) within 90 degrees, each with the line of sight blocked by an "
+            "obstacle or another robot; "
+        )
+    return (
+        f"no room to spawn robot_{k} {where}: every direction within 90 degrees of its place "
+        "is blocked by an obstacle (closer than the safe distance rho_o_safe), the floor's edge "
+        "or another robot; "
+    )
 
 
 def _sight_kept(

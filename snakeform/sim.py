@@ -54,6 +54,9 @@ from snakeform.types import (
 )
 from snakeform.world import WorldGeometry, build_world
 
+# A follower spawns with every obstacle farther than rho_o_safe plus this margin (m), so that
+# lidar noise does not put it in Algorithm 1's safe region at t = 0.
+SPAWN_CLEARANCE_MARGIN = 0.05
 # The predecessor's returns are masked within its footprint radius plus this margin (m) around
 # its detected position (ERRATA item 9).
 MASK_MARGIN = 0.15
@@ -214,11 +217,16 @@ class Simulation:
         # The leader first: every robot is a Pioneer 3-AT, and the spawn needs its geometry.
         self.robots: list[Pioneer3AT] = [self._make_robot(0, scenario.leader.start)]
         geometry = self.robots[0].geometry
+        # A follower spawned with an obstacle inside rho_o_safe would start in Algorithm 1's
+        # safe region, stopped and turning away from the predecessor it is meant to track.
+        clear_of = max(
+            geometry.footprint_radius, scenario.controller.rho_o_safe + SPAWN_CLEARANCE_MARGIN
+        )
         spawn = spawn_poses(
             self.formation,
             scenario.leader.start,
             self.setpoints,
-            lambda x, y: geo.is_free(x, y, geometry.footprint_radius),
+            lambda x, y: geo.is_free(x, y, clear_of),
             geometry.footprint_radius,
             src,
             sees=sight_check(geo, geometry, scenario.sensors.camera),

@@ -202,6 +202,29 @@ def test_followers_flag_overrides_the_chain_length(tmp_path):
     assert "4 robots (1 leader, 3 followers)" in res.stdout
 
 
+def test_spawn_backtracks_when_a_later_follower_is_cornered():
+    """A pocket 1.6 m wide and 2.4 m deep behind the leader: robot_1 fits straight behind it, but
+    then robot_2 has no spot within 90 degrees. The search swings robot_1 instead."""
+
+    def pocket(x, y):
+        return x > -2.4 and abs(y) < 0.8
+
+    f = chain(2)
+    sps = setpoints(f, 1.5, 0.4)
+    # With robot_1 straight behind, at (-1.5, 0), no swing within 90 degrees fits robot_2.
+    for deg in range(-90, 91, 10):
+        h = math.radians(deg)
+        assert not pocket(-1.5 - 1.5 * math.cos(h), -1.5 * math.sin(h))
+    poses = spawn_poses(f, Pose2D(0, 0, 0), sps, pocket, RADIUS)
+    assert abs(poses[1].theta) >= math.radians(10) - 1e-9  # robot_1 moved off the straight spot
+    for k in (1, 2):
+        assert pocket(poses[k].x, poses[k].y)
+        rel = poses[k].relative(poses[k - 1])
+        assert math.hypot(rel.x, rel.y) == pytest.approx(1.5)
+        assert math.atan2(rel.y, rel.x) == pytest.approx(0.0, abs=1e-9)
+    assert math.hypot(poses[2].x - poses[0].x, poses[2].y - poses[0].y) >= 2 * RADIUS
+
+
 def test_spawn_needs_a_line_of_sight_to_the_predecessor():
     f = chain(1)
     sps = setpoints(f, 1.5, 0.4)
@@ -266,5 +289,31 @@ def test_the_spawn_sight_check_agrees_with_the_camera(make_world, make_scenario)
         sim.robots[1]._teleport(behind.pose)
         frame = cam.frame(behind, states[0], leader.body_id, leader.geometry, chain_bad=False)
         assert frame.reason.value == "occluded"
+    finally:
+        sim.close()
+
+
+def test_followers_spawn_outside_the_safe_region(make_world, make_scenario):
+    """A post 0.4 m beside the spot straight behind the leader: the footprint fits there, but
+    the follower would start in Algorithm 1's safe region (rho_o < rho_o_safe = 0.5 m), stopped
+    and turning away from its leader. It is placed farther off, where its first tick tracks."""
+    world = make_world(
+        {
+            "name": "post",
+            "floor": {"size": [30, 30]},
+            "cylinders": [{"center": [-1.5, 0.5], "radius": 0.1, "height": 1.0}],
+        }
+    )
+    sc = make_scenario(world=str(world))
+    geo = sc.world.geometry
+    assert 0.36 < geo.clearance(-1.5, 0.0) < sc.controller.rho_o_safe
+    sim = Simulation(sc, RunOptions())
+    try:
+        spawn = sim.spawn[1]
+        assert geo.clearance(spawn.x, spawn.y) > sc.controller.rho_o_safe
+        states = sim.read_states()
+        _, outputs, _ = sim.decide(states, *sim.sense(states))
+        assert outputs[1].debug.region.value in ("none", "tf", "tb")
+        assert outputs[1].debug.state.value == "tracking"
     finally:
         sim.close()

@@ -16,6 +16,15 @@ from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
 SCENARIOS = {"two_rooms": "scenarios/paper_two_rooms.yaml", "corridor": "scenarios/corridor.yaml"}
+# The corridor's closed end leaves room for five followers behind the shipped start; ten start
+# on its third leg instead, the chain spawned back around two corners.
+OVERRIDES = {
+    ("corridor", 10): {
+        "leader.start": {"x": -1.0, "y": 0.0, "yaw_deg": 0.0},
+        "leader.route": [[4.0, 0.0], [4.0, 6.0], [12.5, 6.0]],
+        "duration_s": 80.0,
+    }
+}
 
 
 def fmt(x, spec=".2f") -> str:
@@ -32,7 +41,8 @@ def main() -> None:
     a.out.mkdir(parents=True, exist_ok=True)
     for world in a.worlds:
         for n in a.n:
-            sc = load_scenario(SCENARIOS[world], {"formation.followers": n, "mode": a.mode})
+            over = {"formation.followers": n, "mode": a.mode, **OVERRIDES.get((world, n), {})}
+            sc = load_scenario(SCENARIOS[world], over)
             log = a.out / f"{world}-{n}-{a.mode}.mcap"
             res = run(sc, RunOptions(out=log))
             s = summarize(log)
@@ -44,10 +54,10 @@ def main() -> None:
             )
             print(
                 "| follower | collisions | min rho_o (m) | min clearance (m) | losses | "
-                "recovered | gave up | tracking % | in (4) % | tail rho (m) | "
-                "tail alpha (rad) |"
+                "recovered | gave up | first seen (s) | tracking % | in (4) % | "
+                "tail rho (m) | tail alpha (rad) |"
             )
-            print("|---|---|---|---|---|---|---|---|---|---|---|")
+            print("|---|---|---|---|---|---|---|---|---|---|---|---|")
             for name, f in s.followers.items():
                 t = f.tail
                 tail_rho = f"{fmt(t.rho_min)}..{fmt(t.rho_max)}" if t.samples else "-"
@@ -57,7 +67,7 @@ def main() -> None:
                 print(
                     f"| {name} | {f.collisions} | {fmt(f.min_rho_o)} | "
                     f"{fmt(f.min_clearance)} | {f.loss_events} | {f.recovered} | "
-                    f"{f.gave_up} | {100 * f.tracking_fraction:.1f} | "
+                    f"{f.gave_up} | {fmt(f.acquired_s)} | {100 * f.tracking_fraction:.1f} | "
                     f"{100 * f.constraint_fraction:.1f} | {tail_rho} | {tail_a} |",
                     flush=True,
                 )
