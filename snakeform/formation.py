@@ -193,11 +193,11 @@ def spawn_poses(
     is free. Otherwise (a chain curling around clutter) it swings around its predecessor in
     10 degree steps, alternately left and right, up to 90 degrees, and faces the predecessor
     (alpha = alpha_d again). Every pose is checked with ``is_free`` (the simulation asks for
-    obstacles beyond rho_o_safe and the footprint on the floor) and against the robots already
-    placed (centres 2 robot_radius apart). With ``sees(viewer, target, others)`` (poses in
-    ``world``; others: the robots that may stand in between), the pose must also give the
-    follower a line of sight to its predecessor, and must not block the sight of a follower
-    already placed.
+    obstacles beyond rho_o_safe, the footprint on the floor and the leader's route ahead beyond
+    rho_o_sen) and against the robots already placed (centres 2 robot_radius apart). With
+    ``sees(viewer, target, others)`` (poses in ``world``; others: the robots that may stand in
+    between), the pose must also give the follower a line of sight to its predecessor, and
+    must not block the sight of a follower already placed.
 
     The search backtracks: when a follower has no place, the one placed before it takes its
     next swing, and so on, so a chain cornered by a wall bends earlier instead of failing. A
@@ -276,8 +276,8 @@ def _no_place(k: int, p: int, poses: dict[int, Pose2D], sp: Setpoint, unseen: in
         )
     return (
         f"no room to spawn robot_{k} {where}: every direction within 90 degrees of its place "
-        "is blocked by an obstacle (closer than the safe distance rho_o_safe), the floor's edge "
-        "or another robot; "
+        "is blocked by an obstacle (closer than the safe distance rho_o_safe), the leader's "
+        "route ahead, the floor's edge or another robot; "
     )
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import shapely
+import shapely.ops
 
 from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_step
 from snakeform.agents.leader import LeaderMemory, LeaderSight, leader_step
@@ -154,6 +155,14 @@ def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]
     return out
 
 
+def route_ahead(route: Sequence[tuple[float, float]], length: float) -> shapely.Geometry:
+    """The first ``length`` metres of the leader's route (its start first; ``world``, m)."""
+    line = shapely.LineString(route) if len(route) > 1 else shapely.Point(route[0])
+    if isinstance(line, shapely.Point) or line.length <= length:
+        return line
+    return shapely.ops.substring(line, 0.0, length)
+
+
 def sight_check(geo: WorldGeometry, geometry: RobotGeometry, camera: CameraConfig) -> SightCheck:
     """The camera's line-of-sight test for planning, in the plane (for the spawn).
 
@@ -222,11 +231,18 @@ class Simulation:
         clear_of = max(
             geometry.footprint_radius, scenario.controller.rho_o_safe + SPAWN_CLEARANCE_MARGIN
         )
+        # Nor may a follower stand in the way the head of the chain is about to drive.
+        ahead = route_ahead(scenario.leader.route, n * scenario.controller.rho_d)
+        keep_off = scenario.controller.rho_o_sen
+
+        def free(x: float, y: float) -> bool:
+            return geo.is_free(x, y, clear_of) and ahead.distance(shapely.Point(x, y)) > keep_off
+
         spawn = spawn_poses(
             self.formation,
             scenario.leader.start,
             self.setpoints,
-            lambda x, y: geo.is_free(x, y, clear_of),
+            free,
             geometry.footprint_radius,
             src,
             sees=sight_check(geo, geometry, scenario.sensors.camera),

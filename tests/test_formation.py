@@ -317,3 +317,17 @@ def test_followers_spawn_outside_the_safe_region(make_world, make_scenario):
         assert outputs[1].debug.state.value == "tracking"
     finally:
         sim.close()
+
+
+def test_followers_do_not_spawn_on_the_route_the_leader_is_about_to_drive(make_scenario):
+    """The leader faces east but its route goes west, over the spot straight behind it. The
+    follower is placed more than rho_o_sen (0.9 m) off that route, the smallest such swing."""
+    sc = make_scenario(leader={"start": {"x": 0.0, "y": 0.0, "yaw_deg": 0.0}, "route": [[-8, 0]]})
+    sim = Simulation(sc, RunOptions(sensors=False))
+    try:
+        spawn = sim.spawn[1]
+    finally:
+        sim.close()
+    assert abs(spawn.y) > sc.controller.rho_o_sen
+    assert abs(spawn.theta) == pytest.approx(math.radians(40.0))
+    assert math.hypot(spawn.x, spawn.y) == pytest.approx(1.5)
