@@ -194,7 +194,8 @@ def spawn_poses(
     10 degree steps, alternately left and right, up to 90 degrees, and faces the predecessor
     (alpha = alpha_d again). Every pose is checked with ``is_free`` (the simulation asks for
     obstacles beyond rho_o_safe, the footprint on the floor and the leader's route ahead beyond
-    rho_o_sen) and against the robots already placed (centres 2 robot_radius apart). With
+    rho_o_sen) and against the robots already placed (centres 2 robot_radius apart, and rho_d
+    from every ancestor above the predecessor, so that a chain never coils on itself). With
     ``sees(viewer, target, others)`` (poses in ``world``; others: the robots that may stand in
     between), the pose must also give the follower a line of sight to its predecessor, and
     must not block the sight of a follower already placed.
@@ -257,12 +258,25 @@ def _place(
             continue
         if any(math.hypot(q.x - x, q.y - y) < 2 * robot_radius for q in poses.values()):
             continue
+        if any(math.hypot(q.x - x, q.y - y) < sp.rho_d for q in _upper_line(formation, poses, k)):
+            continue
         pose = Pose2D(x, y, heading)
         if sees is not None and not _sight_kept(formation, poses, k, pose, sees):
             unseen += 1
             continue
         return pose, j + 1, unseen, j + 1 - first
     return None, len(SPAWN_SWINGS), unseen, len(SPAWN_SWINGS) - first
+
+
+def _upper_line(formation: Formation, poses: dict[int, Pose2D], k: int) -> list[Pose2D]:
+    """The poses of robot k's ancestors above its predecessor: a follower nearer than rho_d to
+    one of them would coil the chain, each robot inside the avoidance range of another."""
+    out = []
+    a = formation.predecessor[formation.predecessor[k]]
+    while a is not None:
+        out.append(poses[a])
+        a = formation.predecessor[a]
+    return out
 
 
 def _no_place(k: int, p: int, poses: dict[int, Pose2D], sp: Setpoint, unseen: int) -> str:
@@ -277,7 +291,8 @@ def _no_place(k: int, p: int, poses: dict[int, Pose2D], sp: Setpoint, unseen: in
     return (
         f"no room to spawn robot_{k} {where}: every direction within 90 degrees of its place "
         "is blocked by an obstacle (closer than the safe distance rho_o_safe), the leader's "
-        "route ahead, the floor's edge or another robot; "
+        "route ahead, the floor's edge or another robot, or would coil the chain (nearer than "
+        "rho_d to a robot ahead in its own line); "
     )
 
 

@@ -212,6 +212,14 @@ class Simulation:
         self.scenario = scenario
         self.options = options
         self.session = PhysicsSession(scenario.timing, gui=options.gui)
+        try:
+            self._build()
+        except BaseException:
+            self.session.close()  # a refused spawn must not leave a client (or a window) open
+            raise
+
+    def _build(self) -> None:
+        scenario, options = self.scenario, self.options
         self.world = build_world(self.session, scenario.world)
         self.formation = formation_of(scenario)
         geo = scenario.world.geometry
@@ -353,7 +361,9 @@ class Simulation:
                 detection.rho * math.cos(detection.alpha),
                 detection.rho * math.sin(detection.alpha),
             )
-        return nearest_obstacle(scans[k], self.laser_xy, mask, self.mask_radius)
+        return nearest_obstacle(
+            scans[k], self.laser_xy, mask, self.mask_radius, self.params[k].rho_o_safe
+        )
 
     def decide(self, states, scans, detections, odoms):
         """Commands for every robot: (raw commands, follower outputs, leader target)."""

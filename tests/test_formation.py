@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from snakeform.agents.params import FollowerParams, check_design, within_constraints
-from snakeform.config import scenario_from_mapping
+from snakeform.config import load_scenario, scenario_from_mapping
 from snakeform.errors import InputError
 from snakeform.formation import (
     Setpoint,
@@ -331,3 +331,31 @@ def test_followers_do_not_spawn_on_the_route_the_leader_is_about_to_drive(make_s
     assert abs(spawn.y) > sc.controller.rho_o_sen
     assert abs(spawn.theta) == pytest.approx(math.radians(40.0))
     assert math.hypot(spawn.x, spawn.y) == pytest.approx(1.5)
+
+
+def test_a_long_chain_in_clutter_is_placed_without_coiling_or_refused():
+    """The corridor's third leg: ten followers bend back around two corners, every follower
+    more than rho_d from each robot ahead of its predecessor (no coil), each seeing its
+    predecessor. From the paper's start in the cluttered room ten do not fit without coiling,
+    and the run is refused, naming the follower that has no place."""
+    over = {
+        "formation.followers": 10,
+        "mode": "kinematic",
+        "leader.start": {"x": -1.0, "y": 0.0, "yaw_deg": 0.0},
+        "leader.route": [[4.0, 0.0], [4.0, 6.0], [12.5, 6.0]],
+    }
+    sc = load_scenario("scenarios/corridor.yaml", over)
+    sim = Simulation(sc, RunOptions(sensors=False))
+    try:
+        poses = sim.spawn
+    finally:
+        sim.close()
+    assert max(abs(p.theta) for p in poses) >= math.radians(80)  # really bent
+    for k in range(3, 11):
+        for a in range(k - 1):
+            assert math.hypot(poses[k].x - poses[a].x, poses[k].y - poses[a].y) >= 1.5 - 1e-9
+    with pytest.raises(InputError, match="no room to spawn robot_9 .*coil the chain"):
+        Simulation(
+            load_scenario("scenarios/paper_two_rooms.yaml", {"formation.followers": 10}),
+            RunOptions(sensors=False),
+        )

@@ -15,15 +15,16 @@ from snakeform.agents.leader import (
     leader_step,
 )
 from snakeform.robots.pioneer3at import unicycle_step
-from snakeform.types import Pose2D
+from snakeform.types import Pose2D, Twist
 
 DT = 0.03
 P = LeaderParams()
 
 
-def drive(route, start: Pose2D, max_s: float = 120.0):
+def drive(route, start: Pose2D, max_s: float = 120.0, creep: float = 0.0):
     """Drive the leader along route from start; (time it finished or None, last pose, max |v|,
-    max |omega|)."""
+    max |omega|). creep (m/s): a drift along x added to every turn in place, as a skid-steer
+    body's slip gives in the dynamic mode."""
     pose, memory = start, LeaderMemory()
     v_max = w_max = 0.0
     for k in range(round(max_s / DT)):
@@ -33,20 +34,26 @@ def drive(route, start: Pose2D, max_s: float = 120.0):
             return k * DT, pose, v_max, w_max
         v_max = max(v_max, abs(out.command.v))
         w_max = max(w_max, abs(out.command.omega))
-        pose = unicycle_step(pose, out.command, DT)
+        cmd = out.command
+        if cmd.v == 0.0 and cmd.omega != 0.0:
+            cmd = Twist(creep, cmd.omega)
+        pose = unicycle_step(pose, cmd, DT)
     return None, pose, v_max, w_max
 
 
-@pytest.mark.parametrize("turn_deg", [30.0, 90.0, 116.0, 150.0])
-def test_corners_are_completed(turn_deg):
+@pytest.mark.parametrize("creep", [0.0, 0.02, -0.02])
+@pytest.mark.parametrize("turn_deg", [30.0, 90.0, 116.0, 150.0, 170.0, 180.0])
+def test_corners_are_completed(turn_deg, creep):
     """A corner of any sharpness is driven through: a leader cutting a sharp corner neither
     reaches the corner nor projects past it, and once stalled there turning in place forever
-    (the look-ahead target sat on the robot, and the segment never advanced)."""
+    (the look-ahead target sat on the robot, and the segment never advanced). At a hairpin,
+    with the drift of a turn in place, the target flipped between the legs and the leader
+    turned back and forth for ever (-0.02 m/s at 170 degrees; 180 degrees in the dynamic mode)."""
     heading = math.radians(turn_deg)
     corner = (0.0, 0.0)
     end = (6.0 * math.cos(heading), 6.0 * math.sin(heading))
     route = ((-6.0, 0.0), corner, end)
-    done, pose, v_max, w_max = drive(route, Pose2D(-6.0, 0.0, 0.0))
+    done, pose, v_max, w_max = drive(route, Pose2D(-6.0, 0.0, 0.0), creep=creep)
     assert done is not None
     # 12 m at 0.3 m/s take 40 s; the corner costs a little more.
     assert done < 40.0 + 10.0

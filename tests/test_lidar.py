@@ -284,6 +284,12 @@ def test_nearest_obstacle_masks_the_predecessor_only(session):
     assert ob.alpha_o < 0  # the other robot is on the right
     # A mask around the wrong place removes nothing of the predecessor.
     assert nearest_obstacle(scan, laser, (-3.0, 0.0), radius).rho_o == pytest.approx(d_pred)
+    # Returns of the predecessor nearer than unmask_within stay: that close it is a collision.
+    assert nearest_obstacle(scan, laser, detected, radius, d_pred - 0.01).rho_o == pytest.approx(
+        d_other
+    )
+    ob = nearest_obstacle(scan, laser, detected, radius, d_pred + 0.01)
+    assert ob.rho_o == pytest.approx(d_pred) and ob.alpha_o > 0
 
 
 def test_sector_minima():

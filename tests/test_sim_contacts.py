@@ -15,6 +15,7 @@ import pytest
 
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, Simulation, run
+from snakeform.types import Pose2D
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 STILL = RunOptions(sensors=False, controllers=False)  # followers hold still, no avoidance
@@ -22,23 +23,27 @@ STILL = RunOptions(sensors=False, controllers=False)  # followers hold still, no
 
 @pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
 def test_leader_reversing_into_a_still_follower_is_one_contact(mode):
-    # The leader starts 1.5 m ahead of robot_1, turns back at x = 0.5 m and drives through the
-    # spot where robot_1 stands: it meets robot_1's front after about 2 m of driving.
+    # The leader starts 1.5 m ahead of robot_1, turns back at x = 3 m and drives through the
+    # spot where robot_1 stands: it meets robot_1's front after about 6 m of driving. (Sooner,
+    # and the spawn would keep robot_1 off the route ahead.)
     sc = load_scenario(
         SCENARIOS / "open_square.yaml",
         {
             "mode": mode,
-            "duration_s": 9.0,
+            "duration_s": 30.0,
             "formation.followers": 2,
             "leader.start": {"x": 0.0, "y": 0.0, "yaw_deg": 0.0},
-            "leader.route": [[0.5, 0.0], [-3.0, 0.0]],
+            "leader.route": [[3.0, 0.0], [-3.0, 0.0]],
         },
     )
+    sim = Simulation(sc, STILL)
+    assert sim.spawn[1] == Pose2D(-1.5, 0.0, 0.0)
+    sim.close()
     result = run(sc, STILL)
     assert result.collisions, "the leader never touched robot_1"
     first = result.collisions[0]
     assert (first.robot, first.other) == (0, "robot_1")
-    assert 3.0 < first.t_s < 9.0
+    assert 15.0 < first.t_s < 30.0
     # A robot-robot touch is reported once, by the lower index, not by both robots.
     assert not [c for c in result.collisions if c.robot == 1 and c.other == "robot_0"]
     assert all(c.other != "floor" for c in result.collisions)

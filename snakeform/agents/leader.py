@@ -54,6 +54,8 @@ class LeaderSight:
 
 
 CLEAR = LeaderSight()
+# A route turning sharper than this (rad) at a waypoint makes the leader drive to it.
+HAIRPIN_TURN = math.radians(160.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +99,10 @@ def _lookahead_point(
     The second condition matters at corners: a robot that has cut inside a corner can be
     within ``dist`` of the point ``dist`` along the route, and a target on (or next to) the
     robot has no defined bearing, so the robot would turn in place forever.
+
+    A hairpin (a turn sharper than HAIRPIN_TURN) is not cut: the target stops at its waypoint
+    until the robot reaches it. Beyond a hairpin the route comes back past the robot, and the
+    target flipped between the two legs, ahead and behind, as the robot crept while turning.
     """
     a, b = route[seg], route[seg + 1]
     t = min(max(_project(pose.x, pose.y, a, b), 0.0), 1.0)
@@ -126,10 +132,16 @@ def _lookahead_point(
             if remaining <= d and f <= 1.0:
                 return x + f * dx, y + f * dy
             remaining = max(remaining - d, 0.0)
-        if i + 2 >= len(route):
+        if i + 2 >= len(route) or _turn_at(route, i + 1) > HAIRPIN_TURN:
             return nx, ny
         x, y = nx, ny
         i += 1
+
+
+def _turn_at(route: tuple[tuple[float, float], ...], k: int) -> float:
+    """|Change of heading| (rad) of the route at its inner waypoint k."""
+    (ax, ay), (bx, by), (cx, cy) = route[k - 1], route[k], route[k + 1]
+    return abs(wrap_angle(math.atan2(cy - by, cx - bx) - math.atan2(by - ay, bx - ax)))
 
 
 def leader_step(

@@ -428,18 +428,22 @@ def nearest_obstacle(
     laser_xy: tuple[float, float],
     mask_center: tuple[float, float] | None,
     mask_radius: float,
+    unmask_within: float = 0.0,
 ) -> Obstacle:
     """The nearest return in ``base_link``, measured from the robot's centre (ERRATA item 9).
 
     laser_xy: the laser's (x, y) in base_link (m). mask_center: the tracked predecessor's
     detected position in base_link, (rho cos alpha, rho sin alpha) (m), or None when it is not
-    detected (nothing is masked). Returns within mask_radius (m) of it are dropped; every other
-    return, including other robots, is an obstacle. No return: :data:`NO_OBSTACLE`.
+    detected (nothing is masked). Returns within mask_radius (m) of it are dropped, except
+    those nearer than unmask_within (m) to the robot's centre: a predecessor that close is a
+    collision, not a target. Every other return, including other robots, is an obstacle. No
+    return: :data:`NO_OBSTACLE`.
     """
     px, py = scan_points(scan, laser_xy)
     if mask_center is not None and len(px):
         mx, my = mask_center
         keep = (px - mx) ** 2 + (py - my) ** 2 > mask_radius * mask_radius
+        keep |= px * px + py * py < unmask_within * unmask_within
         px, py = px[keep], py[keep]
     if not len(px):
         return NO_OBSTACLE
