@@ -171,8 +171,9 @@ def follower_params(base: FollowerParams, sp: Setpoint) -> FollowerParams:
 
 # Spawn tries these swings of a follower around its predecessor, in this order (rad).
 SPAWN_SWINGS = (0.0,) + tuple(s * math.radians(d) for d in range(10, 91, 10) for s in (1, -1))
-# Candidate poses the spawn's search may examine before it gives up.
-SPAWN_BUDGET = 20_000
+# Candidate poses the spawn's search may examine, for each bound on the swings, before it
+# tries the next bound.
+SPAWN_BUDGET = 5_000
 
 SightCheck = Callable[[Pose2D, Pose2D, Sequence[Pose2D]], bool]
 
@@ -201,11 +202,35 @@ def spawn_poses(
     must not block the sight of a follower already placed.
 
     The search backtracks: when a follower has no place, the one placed before it takes its
-    next swing, and so on, so a chain cornered by a wall bends earlier instead of failing. A
-    chain with room to stand straight is placed straight. When there is no placement (or
-    after SPAWN_BUDGET candidates) the error names the deepest follower that could not be
-    placed and says whether it lacked room or a line of sight.
+    next swing, and so on, so a chain cornered by a wall bends earlier instead of failing. It
+    runs with the swings bounded by 0, 10, ..., 90 degrees in turn and keeps the first
+    placement found: the one whose sharpest bend is the least, since a sharp bend makes a
+    predecessor's first move sweep across its follower's field of view. A chain with room to
+    stand straight is placed straight. When there is no placement (or after SPAWN_BUDGET
+    candidates at 90 degrees) the error names the deepest follower that could not be placed
+    and says whether it lacked room or a line of sight.
     """
+    failure = ""
+    for n in range(1, len(SPAWN_SWINGS) + 1, 2):
+        poses, failure = _search(
+            formation, leader, targets, is_free, robot_radius, sees, SPAWN_SWINGS[:n]
+        )
+        if poses is not None:
+            return tuple(poses[k] for k in range(formation.size))
+    raise InputError(source, "formation", failure + "move leader.start or use fewer followers")
+
+
+def _search(
+    formation: Formation,
+    leader: Pose2D,
+    targets: tuple[Setpoint | None, ...],
+    is_free: Callable[[float, float], bool],
+    robot_radius: float,
+    sees: SightCheck | None,
+    swings: tuple[float, ...],
+) -> tuple[dict[int, Pose2D] | None, str]:
+    """The backtracking search with these swings: (poses, "") or (None, why the deepest
+    follower reached had no place)."""
     order = formation.order[1:]
     poses: dict[int, Pose2D] = {0: leader}
     next_swing = [0] * len(order)
@@ -215,7 +240,7 @@ def spawn_poses(
     while i < len(order):
         k = order[i]
         pose, next_swing[i], unseen, examined = _place(
-            formation, poses, k, targets[k], next_swing[i], is_free, robot_radius, sees
+            formation, poses, k, targets[k], swings, next_swing[i], is_free, robot_radius, sees
         )
         budget -= examined
         if pose is not None:
@@ -227,12 +252,10 @@ def spawn_poses(
         if i >= failure[0]:
             failure = (i, _no_place(k, formation.predecessor[k], poses, targets[k], unseen))
         if i == 0 or budget <= 0:
-            raise InputError(
-                source, "formation", failure[1] + "move leader.start or use fewer followers"
-            )
+            return None, failure[1]
         i -= 1
         del poses[order[i]]
-    return tuple(poses[k] for k in range(formation.size))
+    return poses, ""
 
 
 def _place(
@@ -240,6 +263,7 @@ def _place(
     poses: dict[int, Pose2D],
     k: int,
     sp: Setpoint,
+    swings: tuple[float, ...],
     first: int,
     is_free: Callable[[float, float], bool],
     robot_radius: float,
@@ -249,8 +273,8 @@ def _place(
     swing index to resume from, candidates that were free but unseen, candidates examined)."""
     pp = poses[formation.predecessor[k]]
     unseen = 0
-    for j in range(first, len(SPAWN_SWINGS)):
-        heading = wrap_angle(pp.theta + SPAWN_SWINGS[j])
+    for j in range(first, len(swings)):
+        heading = wrap_angle(pp.theta + swings[j])
         # The predecessor must be seen at bearing alpha_d from (x, y) with this heading.
         x = pp.x - sp.rho_d * math.cos(heading + sp.alpha_d)
         y = pp.y - sp.rho_d * math.sin(heading + sp.alpha_d)
@@ -265,7 +289,7 @@ def _place(
             unseen += 1
             continue
         return pose, j + 1, unseen, j + 1 - first
-    return None, len(SPAWN_SWINGS), unseen, len(SPAWN_SWINGS) - first
+    return None, len(swings), unseen, len(swings) - first
 
 
 def _upper_line(formation: Formation, poses: dict[int, Pose2D], k: int) -> list[Pose2D]:

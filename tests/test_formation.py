@@ -20,7 +20,7 @@ from snakeform.formation import (
     spawn_poses,
 )
 from snakeform.sim import RunOptions, Simulation, run
-from snakeform.types import Pose2D, RobotState, Twist
+from snakeform.types import Pose2D, RobotState, Twist, wrap_angle
 
 RADIUS = 0.36
 
@@ -256,12 +256,13 @@ def test_spawn_keeps_the_sight_of_followers_already_placed():
                 return False
         return True
 
-    poses = spawn_poses(fan, Pose2D(0, 0, 0), sps, _free, RADIUS, sees=sees)
-    assert poses[1].x == pytest.approx(-3.0) and poses[1].y == pytest.approx(0.0, abs=1e-9)
-    assert abs(poses[2].y) > 0.3  # not on robot_1's sight line y = 0
-    assert sees(poses[1], poses[0], [poses[2]])
     unchecked = spawn_poses(fan, Pose2D(0, 0, 0), sps, _free, RADIUS)
+    assert unchecked[1] == Pose2D(-3.0, 0.0, 0.0) and unchecked[2] == Pose2D(-1.5, 0.0, 0.0)
     assert not sees(unchecked[1], unchecked[0], [unchecked[2]])
+    poses = spawn_poses(fan, Pose2D(0, 0, 0), sps, _free, RADIUS, sees=sees)
+    assert sees(poses[1], poses[0], [poses[2]]) and sees(poses[2], poses[0], [poses[1]])
+    # The least sharp way out: no swing sharper than 10 degrees.
+    assert max(abs(p.theta) for p in poses[1:]) == pytest.approx(math.radians(10))
 
 
 PILLAR_WORLD = {
@@ -351,6 +352,10 @@ def test_a_long_chain_in_clutter_is_placed_without_coiling_or_refused():
     finally:
         sim.close()
     assert max(abs(p.theta) for p in poses) >= math.radians(80)  # really bent
+    # ... gently: the 90 degrees are spread so that no link bends more than 30 degrees
+    # (the first placement found with swings up to 90 degrees bent one by 70).
+    bends = [abs(wrap_angle(poses[k].theta - poses[k - 1].theta)) for k in range(1, 11)]
+    assert max(bends) == pytest.approx(math.radians(30))
     for k in range(3, 11):
         for a in range(k - 1):
             assert math.hypot(poses[k].x - poses[a].x, poses[k].y - poses[a].y) >= 1.5 - 1e-9
