@@ -546,6 +546,23 @@ def test_tf_still_bends_a_recovery_drive_and_sf_still_stops_a_recovery_turn():
     assert out.command == Twist(0.0, avoidance_turn(0.6, P))
 
 
+def test_backing_off_stops_short_of_an_obstacle_behind():
+    """Law (9) backs off when the leader is too close (rho < rho_d). With an obstacle behind in
+    region TB the follower keeps its turn but does not reverse onto it; with the obstacle in
+    front (TF) it still backs away from the leader."""
+    nominal = tracking_command(1.1, 0.1, P)
+    assert nominal.v < 0.0
+    out = Sim().tick(det(1.1, 0.1), obstacle=Obstacle(0.7, 2.8), move=False)
+    assert out.debug.region is Region.TB
+    assert out.command == Twist(0.0, nominal.omega)
+    out = Sim().tick(det(1.1, 0.1), obstacle=Obstacle(0.7, 0.3), move=False)
+    assert out.debug.region is Region.TF and out.command.v == nominal.v
+    # Driving forward, TB passes the command unchanged, as Algorithm 1 says.
+    forward = tracking_command(1.8, 0.1, P)
+    out = Sim().tick(det(1.8, 0.1), obstacle=Obstacle(0.7, 2.8), move=False)
+    assert forward.v > 0.0 and out.command == forward
+
+
 def test_holding_still_yields_to_an_obstacle_behind():
     sim = Sim(FollowerConfig(recovery="stop"))
     lose_leader(sim)
