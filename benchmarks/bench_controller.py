@@ -14,7 +14,8 @@ every call does the same work), in three cases:
 Each case is timed in rounds of ``CALLS`` calls; the figure is the median over rounds of the
 time per call (target: at most 50 microseconds), with the 90th percentile beside it.
 
-Part 2, full runs. ``scenarios/paper_two_rooms.yaml`` with N = 1, 5 and 10 followers (a chain),
+Part 2, full runs. ``scenarios/paper_two_rooms.yaml`` with N = 1, 5 and 10 followers (a chain;
+the 10 start before the door, which the paper's start has no room for: common.paper_chain),
 in its own (dynamic) mode and in kinematic mode: :func:`snakeform.sim.run` with sensing (lidar,
 camera, odometry), the controllers and the drive, no log. RTF = simulated seconds / wall
 seconds over run()'s ticks (timed by a clock polled as ``RunOptions.should_stop``, so the
@@ -29,7 +30,7 @@ from __future__ import annotations
 import math
 import time
 
-from common import ROOT, figure, median, parse_args, publish, table
+from common import PAPER_SCENARIO, figure, median, paper_chain, parse_args, publish, table
 
 from snakeform.agents.follower import (
     FollowerConfig,
@@ -38,7 +39,6 @@ from snakeform.agents.follower import (
     follower_step,
 )
 from snakeform.agents.params import FollowerParams
-from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 from snakeform.types import (
     NO_OBSTACLE,
@@ -49,7 +49,7 @@ from snakeform.types import (
     Pose2D,
 )
 
-SCENARIO = ROOT / "scenarios" / "paper_two_rooms.yaml"
+SCENARIO = PAPER_SCENARIO
 FOLLOWERS = (1, 5, 10)
 MODES = ("dynamic", "kinematic")
 TARGET_US = 50.0
@@ -122,9 +122,7 @@ class TickClock:
 def full_run(followers: int, mode: str, duration_s: float) -> tuple[float, float]:
     """(RTF in wall-clock time, RTF in this process's CPU time) of one run of the paper
     scenario, over run()'s ticks."""
-    sc = load_scenario(
-        SCENARIO, {"formation.followers": followers, "mode": mode, "duration_s": duration_s}
-    )
+    sc = paper_chain(followers, mode=mode, duration_s=duration_s)
     clock = TickClock()
     run(sc, RunOptions(should_stop=clock))
     sim_s = (len(clock.wall) - 1) * sc.timing.control_period_s
@@ -163,7 +161,8 @@ def main() -> int:
         f"Controller: `follower_step` with `FollowerParams.paper()` and the default "
         f"`FollowerConfig`, {rounds} rounds of {CALLS} calls per case on a fixed measurement "
         "and memory; median and 90th percentile of the time per call over rounds.",
-        f"Full runs: `scenarios/paper_two_rooms.yaml`, `formation.followers` = N, "
+        f"Full runs: `scenarios/paper_two_rooms.yaml`, `formation.followers` = N (10 start "
+        "5.1 m before the door: the paper's start has room for 8), "
         f"{sim_s:g} s simulated, `run(scenario, RunOptions())` (lidar, camera, odometry, the "
         f"controllers and the drive; no log); RTF = simulated s / wall s over run()'s ticks "
         f"(set-up excluded), median of {runs}; RTF (CPU) uses this process's CPU time, which "

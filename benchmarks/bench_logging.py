@@ -1,12 +1,13 @@
 """The MCAP log's costs: logging overhead, bytes per robot-minute, export speed and memory.
 
-1. **Overhead.** ``scenarios/paper_two_rooms.yaml`` with N = 10 robots (9 followers), dynamic
-   mode, the scenario's seed, sensors and controllers on, full-rate scans (1081 beams per
-   robot per tick): :func:`snakeform.sim.run` with a log against the very same run without
-   one, alternating in the same benchmark run. Each run is timed as a whole (log set-up and
-   closing included) in wall-clock and in this process's CPU time; the overhead is the median
-   of the per-round ratios, headline on CPU time (the machine is shared: other processes
-   stretch wall time in bursts), wall time beside it. Target: at most 1.15.
+1. **Overhead.** ``scenarios/paper_two_rooms.yaml`` with N = 10 robots (9 followers, started
+   before the door: common.paper_chain), dynamic mode, the scenario's seed, sensors and
+   controllers on, full-rate scans (1081 beams per robot per tick): :func:`snakeform.sim.run`
+   with a log against the very same run without one, alternating in the same benchmark run.
+   Each run is timed as a whole (log set-up and closing included) in wall-clock and in this
+   process's CPU time; the overhead is the median of the per-round ratios, headline on CPU
+   time (the machine is shared: other processes stretch wall time in bursts), wall time beside
+   it. Target: at most 1.15.
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB), with each topic group's share of the uncompressed JSON.
 3. **Export throughput.** ``snakeform.analysis.export`` of that log, every topic with arrays
@@ -34,11 +35,13 @@ import warnings
 from pathlib import Path
 
 from common import (
+    PAPER_SCENARIO,
     ROOT,
     alternate,
     figure,
     median,
     paired_ratio,
+    paper_chain,
     parse_args,
     publish,
     table,
@@ -46,12 +49,11 @@ from common import (
 from mcap.reader import make_reader
 
 from snakeform import analysis as A
-from snakeform.config import load_scenario
 from snakeform.recording import Recorder, iter_messages
 from snakeform.schemas import stamp
 from snakeform.sim import RunOptions, run
 
-SCENARIO = ROOT / "scenarios" / "paper_two_rooms.yaml"
+SCENARIO = PAPER_SCENARIO
 ROBOTS = 10
 MB = 1e6
 
@@ -131,10 +133,7 @@ def main() -> int:
     rounds = 2 if args.quick else 3
     big_target = (256 if args.quick else 1024) * MB
     export_repeats = 1 if args.quick else 2
-    scenario = load_scenario(
-        SCENARIO,
-        {"formation.followers": ROBOTS - 1, "duration_s": duration, "mode": "dynamic"},
-    )
+    scenario = paper_chain(ROBOTS - 1, duration_s=duration, mode="dynamic")
     work = Path(tempfile.mkdtemp(prefix="bench-logging-"))
     log = work / "run.mcap"
     try:

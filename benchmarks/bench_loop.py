@@ -22,9 +22,10 @@ shared: other processes stretch wall time in bursts). Targets: dynamic N = 10 at
 time, kinematic N = 10 at least 200x, the loop at most 10 % over bare (ratio <= 1.10).
 
 Part 2, the full sensing loop (issue 3, item 9). ``scenarios/paper_two_rooms.yaml`` with
-N = 1, 5 and 10 robots, sensors and controllers on (lidar 1081 beams per robot per tick,
-camera, odometry, the paper's controller), no log, in its own (dynamic) mode and in kinematic
-mode. No target. A phase breakdown at N = 10 shows where a tick's time goes.
+N = 1, 5 and 10 robots (the 9 followers of N = 10 start before the door: common.paper_chain),
+sensors and controllers on (lidar 1081 beams per robot per tick, camera, odometry, the paper's
+controller), no log, in its own (dynamic) mode and in kinematic mode. No target. A phase
+breakdown at N = 10 shows where a tick's time goes.
 
 Prints markdown; writes benchmarks/out/loop.json. Run: python benchmarks/bench_loop.py [--quick]
 """
@@ -40,6 +41,7 @@ from common import (
     figure,
     median,
     paired_ratio,
+    paper_chain,
     parse_args,
     publish,
     table,
@@ -97,9 +99,7 @@ def loop_scenario(n: int, mode: str, duration_s: float) -> Scenario:
 
 
 def full_scenario(n: int, mode: str, duration_s: float) -> Scenario:
-    return load_scenario(
-        FULL_SCENARIO, {"formation.followers": n - 1, "mode": mode, "duration_s": duration_s}
-    )
+    return paper_chain(n - 1, mode=mode, duration_s=duration_s)
 
 
 @dataclass(frozen=True)
@@ -305,7 +305,8 @@ def main() -> int:
         "controllers=False)`, no log; leader and followers stand still. Bare: the "
         "same set-up, then only `session.step()` (dynamic, motors held at zero) or one "
         "`resetBasePositionAndOrientation` per body plus `performCollisionDetection` "
-        "(kinematic), for as many ticks. Full sensing: `scenarios/paper_two_rooms.yaml`, "
+        "(kinematic), for as many ticks. Full sensing: `scenarios/paper_two_rooms.yaml` (9 "
+        "followers start 5.1 m before the door), "
         "sensors and controllers on, no log. RTF = control period / wall time per tick of "
         "run()'s ticks (set-up excluded). Loop and bare runs alternate; medians over "
         f"{p.rounds} rounds ({p.full_rounds} for full sensing); the loop / bare ratio is the "
