@@ -366,9 +366,7 @@ def follower_step(
 
     policy = None
     pose_t = None
-    if state is FollowerState.ACQUIRING:
-        pass
-    elif state is FollowerState.TRACKING:
+    if state is FollowerState.TRACKING:
         if missed >= cfg.loss_debounce:
             goal = loss_goal(hold, meas.odom)
             path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
@@ -386,7 +384,7 @@ def follower_step(
             state = FollowerState.LOST
             policy = get_policy(cfg.recovery)
             pose_t = Pose2D(0.0, 0.0, 0.0)
-    else:
+    elif state is not FollowerState.ACQUIRING:
         policy = get_policy(cfg.recovery)
         pose_t = _in_frame(loss.frame, meas.odom)
         if state is FollowerState.LOST:
