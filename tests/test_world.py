@@ -308,6 +308,23 @@ def test_clearance_matches_analytic_distances():
     assert geo.nearest_obstacle(0.0, 4.0) == ("cylinders[0]", pytest.approx(0.7))
 
 
+def test_segments_blocked_by_boxes_cylinders_and_walls():
+    geo = world_from_mapping(probe_world(), "probe").geometry
+    segments = [
+        ((3.0, 1.0), (3.0, -1.0), True),  # through the box [2.7, 3.3] x [-0.2, 0.2]
+        ((2.0, 1.0), (4.0, 1.0), False),  # 0.8 m above it
+        ((-1.0, 3.0), (1.0, 3.0), True),  # through the cylinder at (0, 3), r = 0.3
+        ((-1.0, 3.29), (1.0, 3.29), True),  # grazing inside its edge
+        ((-1.0, 3.31), (1.0, 3.31), False),  # just outside: exact circle, not a polygon
+        ((0.0, 3.5), (0.0, 4.0), False),  # ends short of it
+        ((1.0, -4.0), (1.0, -6.0), True),  # across the wall y in [-5.1, -4.9]
+    ]
+    starts = np.array([a for a, _, _ in segments])
+    ends = np.array([b for _, b, _ in segments])
+    assert geo.segments_blocked(starts, ends).tolist() == [x for _, _, x in segments]
+    assert geo.segments_blocked(np.empty((0, 2)), np.empty((0, 2))).shape == (0,)
+
+
 def test_clearance_many_agrees_with_scalar_and_shapely():
     spec = world_from_mapping(probe_world(), "probe")
     geo = spec.geometry
