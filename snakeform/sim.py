@@ -53,7 +53,7 @@ from snakeform.types import (
     RobotState,
     Twist,
 )
-from snakeform.world import WorldGeometry, build_world
+from snakeform.world import WorldGeometry, build_world, rectangle
 
 # A follower spawns with every obstacle farther than rho_o_safe plus this margin (m), so that
 # lidar noise does not put it in Algorithm 1's safe region at t = 0.
@@ -157,10 +157,10 @@ def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]
 
 def route_ahead(route: Sequence[tuple[float, float]], length: float) -> shapely.Geometry:
     """The first ``length`` metres of the leader's route (its start first; ``world``, m)."""
-    line = shapely.LineString(route) if len(route) > 1 else shapely.Point(route[0])
-    if isinstance(line, shapely.Point) or line.length <= length:
-        return line
-    return shapely.ops.substring(line, 0.0, length)
+    if len(route) < 2:
+        return shapely.Point(route[0])
+    line = shapely.LineString(route)
+    return line if line.length <= length else shapely.ops.substring(line, 0.0, length)
 
 
 def sight_check(geo: WorldGeometry, geometry: RobotGeometry, camera: CameraConfig) -> SightCheck:
@@ -178,7 +178,6 @@ def sight_check(geo: WorldGeometry, geometry: RobotGeometry, camera: CameraConfi
     local = np.array(
         [(x, y) for x, y, _ in los_points_local(length, width, geometry.height, camera.los_samples)]
     )
-    half = 0.5 * np.array([[length, width], [-length, width], [-length, -width], [length, -width]])
 
     def placed(pose: Pose2D, xy: np.ndarray) -> np.ndarray:
         c, s = math.cos(pose.theta), math.sin(pose.theta)
@@ -193,7 +192,7 @@ def sight_check(geo: WorldGeometry, geometry: RobotGeometry, camera: CameraConfi
         blocked = geo.segments_blocked(starts, ends)
         if others:
             lines = shapely.linestrings(np.stack([starts, ends], axis=1))
-            bodies = shapely.polygons([placed(q, half) for q in others])
+            bodies = np.array([rectangle((q.x, q.y), length, width, q.theta) for q in others])
             blocked |= shapely.intersects(lines[:, None], bodies[None, :]).any(axis=1)
         clear = int((~blocked).sum())
         return clear >= camera.los_min_fraction * len(ends) - 1e-12

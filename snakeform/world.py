@@ -247,7 +247,8 @@ class WorldSpec:
 # --------------------------------------------------------------------------------------------
 
 
-def _rectangle(center: Point2, sx: float, sy: float, yaw: float) -> shapely.Polygon:
+def rectangle(center: Point2, sx: float, sy: float, yaw: float) -> shapely.Polygon:
+    """The sx by sy rectangle (m) centred at center (``world``), turned by yaw (rad)."""
     c, s = math.cos(yaw), math.sin(yaw)
     hx, hy = sx / 2, sy / 2
     corners = [(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)]
@@ -260,9 +261,9 @@ def footprint(obstacle: Obstacle) -> shapely.Polygon:
     """The obstacle's 2D footprint in ``world`` (m). A cylinder's is a 128-gon inscribed in its
     circle; :class:`WorldGeometry` measures distances to cylinders exactly instead."""
     if isinstance(obstacle, Wall):
-        return _rectangle(obstacle.center, obstacle.length, obstacle.thickness, obstacle.yaw)
+        return rectangle(obstacle.center, obstacle.length, obstacle.thickness, obstacle.yaw)
     if isinstance(obstacle, Box):
-        return _rectangle(obstacle.center, obstacle.size[0], obstacle.size[1], obstacle.yaw)
+        return rectangle(obstacle.center, obstacle.size[0], obstacle.size[1], obstacle.yaw)
     if isinstance(obstacle, Cylinder):
         return shapely.Point(obstacle.center).buffer(obstacle.radius, quad_segs=CIRCLE_QUAD_SEGS)
     if isinstance(obstacle, PolygonObstacle):
