@@ -68,6 +68,12 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         raise InputError(path, "", "file not found") from None
     except OSError as e:
         raise InputError(path, "", f"cannot read: {e.strerror}") from None
+    return parse_yaml(text, path)
+
+
+def parse_yaml(text: str, path: str | Path) -> dict[str, Any]:
+    """A YAML mapping from text read from path (named in errors); a syntax error or a
+    non-mapping is an InputError."""
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:

@@ -79,10 +79,9 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import orjson
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from snakeform.config import load_yaml, scenario_from_mapping
+from snakeform.config import load_yaml, parse_yaml, scenario_from_mapping
 from snakeform.errors import InputError, SnakeformError
 
 METRICS: tuple[tuple[str, type], ...] = (
@@ -300,15 +299,7 @@ def _overrides(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int):
 
 def _scenario(path: str, text: str, overrides: Sequence[tuple[str, Any]]):
     """The scenario from its YAML text, as if read from path, with the overrides applied."""
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise InputError(path, "", "not valid YAML") from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise InputError(path, "", f"must be a mapping of keys, got {type(data).__name__}")
-    return scenario_from_mapping(data, Path(path), dict(overrides))
+    return scenario_from_mapping(parse_yaml(text, path), Path(path), dict(overrides))
 
 
 def check_sweep(sweep: Sweep) -> None:
