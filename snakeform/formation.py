@@ -272,6 +272,7 @@ def _place(
     """The first acceptable pose of robot k from swing index first on: (pose or None, the
     swing index to resume from, candidates that were free but unseen, candidates examined)."""
     pp = poses[formation.predecessor[k]]
+    upper = _upper_line(formation, poses, k)
     unseen = 0
     for j in range(first, len(swings)):
         heading = wrap_angle(pp.theta + swings[j])
@@ -282,7 +283,7 @@ def _place(
             continue
         if any(math.hypot(q.x - x, q.y - y) < 2 * robot_radius for q in poses.values()):
             continue
-        if any(math.hypot(q.x - x, q.y - y) < sp.rho_d for q in _upper_line(formation, poses, k)):
+        if any(math.hypot(q.x - x, q.y - y) < sp.rho_d for q in upper):
             continue
         pose = Pose2D(x, y, heading)
         if sees is not None and not _sight_kept(formation, poses, k, pose, sees):

@@ -290,13 +290,12 @@ class Pioneer3AT:
         self._teleport(self._pose)
 
     def _teleport(self, pose: Pose2D) -> None:
-        th = pose.theta
-        c, s = math.cos(th), math.sin(th)
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
         cx, cy, cz = self._com
         self._reset_base(
             self.body_id,
             (pose.x + c * cx - s * cy, pose.y + s * cx + c * cy, self._z0 + cz),
-            (0.0, 0.0, math.sin(th / 2), math.cos(th / 2)),
+            _yaw_quat(pose.theta),
         )
 
     def state(self) -> RobotState:
