@@ -35,23 +35,19 @@ from typing import Any, TypeVar
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_SCENARIO = ROOT / "scenarios" / "paper_two_rooms.yaml"
-# The paper's start has room for 8 followers; longer chains start 5.1 m before the door, on the
-# route's last leg through the clutter (docs/chains.md).
+# The paper's start has room for 8 followers; longer chains run two_rooms_door.yaml, which
+# starts 5.1 m before the door and drives the paper's route from it (docs/chains.md).
+DOOR_SCENARIO = ROOT / "scenarios" / "two_rooms_door.yaml"
 PAPER_START_FITS = 8
-DOOR = (2.6, 0.0)
 
 
 def paper_chain(followers: int, **overrides: Any):
     """The paper's scenario with a chain of ``followers`` and the given dotted overrides; a
-    chain longer than PAPER_START_FITS starts before the door and drives the route from it."""
+    chain longer than PAPER_START_FITS runs DOOR_SCENARIO instead."""
     from snakeform.config import load_scenario
 
-    over: dict[str, Any] = {"formation.followers": followers, **overrides}
-    if followers > PAPER_START_FITS:
-        route = [list(p) for p in load_scenario(PAPER_SCENARIO, {}).leader.route]
-        over["leader.start"] = {"x": -2.5, "y": 0.0, "yaw_deg": 0.0}
-        over["leader.route"] = route[route.index(list(DOOR)) :]
-    return load_scenario(PAPER_SCENARIO, over)
+    path = PAPER_SCENARIO if followers <= PAPER_START_FITS else DOOR_SCENARIO
+    return load_scenario(path, {"formation.followers": followers, **overrides})
 
 
 OUT_DIR = Path(__file__).resolve().parent / "out"

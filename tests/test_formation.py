@@ -364,3 +364,13 @@ def test_a_long_chain_in_clutter_is_placed_without_coiling_or_refused():
             load_scenario("scenarios/paper_two_rooms.yaml", {"formation.followers": 10}),
             RunOptions(sensors=False),
         )
+    # scenarios/two_rooms_door.yaml is where the ten go instead: 5.1 m before the door.
+    sim = Simulation(load_scenario("scenarios/two_rooms_door.yaml"), RunOptions(sensors=False))
+    try:
+        poses = sim.spawn
+    finally:
+        sim.close()
+    assert len(poses) == 11
+    for k in range(3, 11):
+        for a in range(k - 1):
+            assert math.hypot(poses[k].x - poses[a].x, poses[k].y - poses[a].y) >= 1.5 - 1e-9

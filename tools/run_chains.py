@@ -17,18 +17,10 @@ from snakeform.sim import RunOptions, run
 
 SCENARIOS = {"two_rooms": "scenarios/paper_two_rooms.yaml", "corridor": "scenarios/corridor.yaml"}
 # Neither shipped start has room for ten followers (the spawn refuses). In two_rooms the
-# 10-chain starts on the route's last leg through the clutter, 5.1 m before the door, and bends
-# along the west and south walls; in the corridor it starts on the third leg, bent back around
-# two corners.
-TWO_ROOMS_ROUTE = [
-    [float(x), float(y)] for x, y in load_scenario(SCENARIOS["two_rooms"], {}).leader.route
-]
+# 10-chain runs scenarios/two_rooms_door.yaml, which starts 5.1 m before the door; in the
+# corridor it starts on the third leg, bent back around two corners.
+LONG_CHAIN = {("two_rooms", 10): "scenarios/two_rooms_door.yaml"}
 OVERRIDES = {
-    ("two_rooms", 10): {
-        "leader.start": {"x": -2.5, "y": 0.0, "yaw_deg": 0.0},
-        "leader.route": TWO_ROOMS_ROUTE[TWO_ROOMS_ROUTE.index([2.6, 0.0]) :],
-        "duration_s": 150.0,
-    },
     ("corridor", 10): {
         "leader.start": {"x": -1.0, "y": 0.0, "yaw_deg": 0.0},
         "leader.route": [[4.0, 0.0], [4.0, 6.0], [12.5, 6.0]],
@@ -52,7 +44,7 @@ def main() -> None:
     for world in a.worlds:
         for n in a.n:
             over = {"formation.followers": n, "mode": a.mode, **OVERRIDES.get((world, n), {})}
-            sc = load_scenario(SCENARIOS[world], over)
+            sc = load_scenario(LONG_CHAIN.get((world, n), SCENARIOS[world]), over)
             log = a.out / f"{world}-{n}-{a.mode}.mcap"
             res = run(sc, RunOptions(out=log))
             s = summarize(log)
