@@ -95,6 +95,14 @@ def test_row_tb_keeps_nominal():
     assert region is Region.TB and cmd == NOMINAL
 
 
+def test_row_tb_does_not_back_onto_the_obstacle():
+    """Backing off (v < 0) towards an obstacle behind is stopped; the turn is kept."""
+    cmd, region = arbitrate(Twist(-0.3, 0.5), 0.8, 2.5, P)
+    assert region is Region.TB and cmd == Twist(0.0, 0.5)
+    cmd, region = arbitrate(Twist(-0.3, 0.5), 0.8, 0.3, P)  # obstacle in front: backing away
+    assert region is Region.TF and cmd.v == -0.3
+
+
 def test_row_sf_stops_and_turns_away():
     cmd, region = arbitrate(NOMINAL, 0.45, -0.4, P)
     assert region is Region.SF

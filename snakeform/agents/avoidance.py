@@ -65,7 +65,10 @@ def arbitrate(
     nominal: the objective's command (leader tracking (9), path following (12) or a recovery
     motion), ``base_link``, m/s and rad/s. Returns the command and the region:
 
-    * NONE, TB: the nominal command unchanged;
+    * NONE: the nominal command unchanged;
+    * TB: the nominal command, except that a backward v (law (9) backs off when rho < rho_d,
+      ERRATA 6) becomes 0: the paper wrote Algorithm 1 for forward motion, and reversing here
+      drives onto the obstacle behind. The turn is kept;
     * TF: v nominal, omega = clip(omega_nominal + omega_F,a, -omega_max, omega_max) (ERRATA 7);
     * SF: v = 0, omega = omega_F,a (stop and turn away). For alpha_od >= pi/2, which the
       sanity check requires, omega_F,a is non-zero everywhere in SF (|alpha_o| <= pi/2 <=
@@ -76,8 +79,10 @@ def arbitrate(
     The output is not saturated except in TF; the caller saturates every command.
     """
     region = obstacle_region(rho_o, alpha_o, p)
-    if region is Region.NONE or region is Region.TB:
+    if region is Region.NONE:
         return nominal, region
+    if region is Region.TB:
+        return (Twist(0.0, nominal.omega) if nominal.v < 0.0 else nominal), region
     if region is Region.TF:
         w = nominal.omega + avoidance_turn(alpha_o, p)
         w = p.omega_max if w > p.omega_max else (-p.omega_max if w < -p.omega_max else w)

@@ -35,11 +35,8 @@ then goes through Algorithm 1 with the measured nearest obstacle, so avoidance k
 even when the follower is holding still. One exception: a recovery turn in place (v = 0) in
 region TF is passed unchanged. Turning about its centre the follower keeps rho_o, which is
 measured from that centre, and with rho_o > rho_o_safe its footprint cannot reach the obstacle;
-adding TF's avoidance turn would cancel a sweep towards a wall and stall it. And in region TB a
-command that backs off (v < 0, which law (9) gives when rho < rho_d, ERRATA 6) keeps its turn
-but not its speed: backing up there drives towards the obstacle, which Algorithm 1, written for
-forward motion, lets through (two followers side by side, each behind the other, backed into
-each other in a 10-chain).
+adding TF's avoidance turn would cancel a sweep towards a wall and stall it. (Algorithm 1 also
+stops a follower from backing off in region TB: see :func:`arbitrate`.)
 """
 
 from __future__ import annotations
@@ -490,10 +487,6 @@ def follower_step(
         # rho_o (measured from the centre) and cannot close on it; adding the avoidance turn
         # would only cancel a sweep towards the obstacle and stall it until the timeout.
         command = nominal
-    elif region is Region.TB and command.v < 0.0:
-        # Algorithm 1 passes a nominal command when the obstacle is behind, but law (9) backs
-        # off when rho < rho_d (ERRATA 6): that would drive the follower onto the obstacle.
-        command = Twist(0.0, command.omega)
     new_memory = FollowerMemory(state, hold, missed, loss, l, rec)
     debug = FollowerDebug(
         state,
