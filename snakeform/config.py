@@ -14,15 +14,14 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import functools
 import math
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import ConfigDict, ValidationError, create_model
+import annotated_types as at
 
 from snakeform.agents.follower import FollowerConfig
 from snakeform.agents.leader import LeaderParams
@@ -30,9 +29,23 @@ from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
 from snakeform.errors import InputError
 from snakeform.formation import from_edges
-from snakeform.inputs import dotted, read_yaml, require_mapping, validation_error
+from snakeform.inputs import cut, read_yaml, require_mapping
 from snakeform.physics import Timing
+from snakeform.ranges import (
+    MAX_EXTENT,
+    MAX_RAYS_PER_TICK,
+    MAX_ROBOTS,
+    MAX_TICKS,
+    Angle,
+    Followers,
+    HalfTurn,
+    Metres,
+    Seconds,
+    Seed,
+    span,
+)
 from snakeform.robots.pioneer3at import DriveMode, DriveParams
+from snakeform.sections import build_dataclass
 from snakeform.sensors.camera import CameraConfig
 from snakeform.sensors.lidar import LidarConfig
 from snakeform.sensors.odometry import OdometryConfig
@@ -42,98 +55,8 @@ from snakeform.world import WorldSpec, load_world, resolve_world
 REPO_DIR = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = REPO_DIR / "scenarios"
 
-ANGLE_FIELDS: dict[type, frozenset[str]] = {
-    FollowerParams: frozenset({"alpha_min", "alpha_max", "alpha_d", "alpha_od", "theta_delta"}),
-    LeaderParams: frozenset({"turn_in_place"}),
-    FollowerConfig: frozenset(
-        {
-            n
-            for n in ("align_tolerance", "sweep_amplitude")
-            if n in {f.name for f in dataclasses.fields(FollowerConfig)}
-        }
-    ),
-}
-
-
-def angle_fields(cls: type) -> frozenset[str]:
-    return ANGLE_FIELDS.get(cls) or getattr(cls, "ANGLE_FIELDS", frozenset())
-
-
-def _tuples(x: Any) -> Any:
-    if isinstance(x, list):
-        return tuple(_tuples(i) for i in x)
-    if isinstance(x, dict):
-        return {k: _tuples(v) for k, v in x.items()}
-    return x
-
-
-@functools.cache
-def _model_for(cls: type):
-    hints = typing.get_type_hints(cls, include_extras=True)
-    spec = {}
-    for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
-            default = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            default = f.default_factory()
-        else:
-            default = ...
-        spec[f.name] = (hints[f.name], default)
-    return create_model(
-        f"{cls.__name__}Model",
-        __config__=ConfigDict(strict=True, extra="forbid", arbitrary_types_allowed=True),
-        **spec,
-    )
-
-
-def build_dataclass(cls: type, data: Any, source: str | Path, prefix: str, base=None):
-    """Validate a YAML mapping into the frozen dataclass ``cls``.
-
-    ``base``: an instance whose values are the defaults (a preset); otherwise the dataclass's
-    own defaults apply. Angles listed in ANGLE_FIELDS are read from ``<name>_deg`` in degrees.
-    """
-    if data is None:
-        data = {}
-    if not isinstance(data, Mapping):
-        raise InputError(source, prefix, f"must be a mapping, got {type(data).__name__}")
-    names = {f.name for f in dataclasses.fields(cls)}
-    angles = angle_fields(cls)
-    values: dict[str, Any] = {}
-    if base is not None:
-        values.update({n: getattr(base, n) for n in names})
-    renamed: dict[str, str] = {}
-    for key, value in data.items():
-        key = str(key)
-        if key.endswith("_deg") and key[:-4] in angles:
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise InputError(source, dotted((key,), prefix), "must be a number of degrees")
-            values[key[:-4]] = math.radians(value)
-            renamed[key[:-4]] = key
-        elif key in angles:
-            raise InputError(
-                source, dotted((key,), prefix), f"angles are given in degrees: use {key}_deg"
-            )
-        elif key in names:
-            values[key] = value
-        else:
-            allowed = sorted([n for n in names if n not in angles] + [f"{n}_deg" for n in angles])
-            raise InputError(
-                source, dotted((key,), prefix), f"unknown key (allowed: {', '.join(allowed)})"
-            )
-    model = _model_for(cls)
-    try:
-        checked = model.model_validate(_tuples(values))
-    except ValidationError as e:
-        raise validation_error(source, e, model, prefix, renamed) from None
-    kwargs = {n: getattr(checked, n) for n in names}
-    try:
-        obj = cls(**kwargs)
-        validate = getattr(obj, "validate", None)
-        if callable(validate):
-            validate()
-    except (ValueError, TypeError) as e:
-        raise InputError(source, prefix, str(e)) from None
-    return obj
+MAX_WAYPOINTS = 10_000
+RobotId = Annotated[int, at.Interval(ge=0, le=MAX_ROBOTS - 1)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,18 +64,26 @@ class TimingConfig:
     """control_period_s (s) and the whole number of physics substeps per period; or
     physics_dt_s (s), which must divide the period exactly."""
 
-    control_period_s: float = 0.03
-    physics_substeps: int | None = None
-    physics_dt_s: float | None = None
+    control_period_s: Annotated[float, at.Interval(ge=1e-4, le=10.0)] = 0.03
+    physics_substeps: Annotated[int, at.Interval(ge=1, le=1000)] | None = None
+    physics_dt_s: Annotated[float, at.Interval(ge=1e-5, le=10.0)] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class RunLength:
+    """The scenario's top-level numbers: seed (of every random draw) and duration_s (s)."""
+
+    duration_s: Seconds
+    seed: Seed = 0
 
 
 @dataclass(frozen=True, slots=True)
 class StartPose:
     """A pose in ``world``: x, y in metres, yaw in radians (YAML: yaw_deg)."""
 
-    x: float
-    y: float
-    yaw: float = 0.0
+    x: Metres
+    y: Metres
+    yaw: Angle = 0.0
     ANGLE_FIELDS: typing.ClassVar[frozenset[str]] = frozenset({"yaw"})
 
 
@@ -171,9 +102,9 @@ class FormationConfig:
     edges for a tree. sibling_spread (rad; YAML sibling_spread_deg): the bearing between
     neighbouring followers that share one predecessor (see formation.setpoints)."""
 
-    followers: int = 1
-    edges: tuple[tuple[int, int], ...] | None = None
-    sibling_spread: float = math.radians(25.0)
+    followers: Followers = 1
+    edges: tuple[tuple[RobotId, RobotId], ...] | None = None
+    sibling_spread: HalfTurn = math.radians(25.0)
     ANGLE_FIELDS: typing.ClassVar[frozenset[str]] = frozenset({"sibling_spread"})
 
 
@@ -280,12 +211,10 @@ def scenario_from_mapping(
     world_ref = need("world", (str,))
     world_path = resolve_world(world_ref, base_dir).resolve()
     world = load_world(world_path)
-    seed = need("seed", (int,), 0)
-    if seed < 0:
-        raise InputError(src, "seed", f"must be >= 0, got {seed}")
-    duration = float(need("duration_s", (int, float)))
-    if not duration > 0:
-        raise InputError(src, "duration_s", f"must be > 0, got {duration}")
+    length = build_dataclass(
+        RunLength, {k: data[k] for k in ("seed", "duration_s") if k in data}, src, ""
+    )
+    seed, duration = length.seed, float(length.duration_s)
     mode_s = need("mode", (str,), "dynamic")
     try:
         mode = DriveMode(mode_s)
@@ -301,6 +230,7 @@ def scenario_from_mapping(
         if n < 1:
             raise InputError(src, "timing.physics_substeps", f"must be >= 1, got {n}")
         timing = Timing.from_rates(tc.control_period_s, tc.control_period_s / n, src)
+    _check_ticks(duration, timing.control_period_s, src)
 
     leader_raw = data.get("leader")
     if not isinstance(leader_raw, Mapping):
@@ -317,13 +247,19 @@ def scenario_from_mapping(
     if formation.followers < 0:
         raise InputError(src, "formation.followers", f"must be >= 0, got {formation.followers}")
     if formation.edges is not None:
+        _check_edges(formation, data.get("formation") or {}, src)
         from_edges(formation.edges, src)
 
-    ctrl_raw = dict(data.get("controller") or {})
-    preset = ctrl_raw.pop("preset", None)
-    if preset not in (None, "paper"):
-        raise InputError(src, "controller.preset", f"unknown preset {preset!r} (known: paper)")
-    base = FollowerParams.paper() if preset == "paper" else None
+    ctrl_raw = data.get("controller")
+    if ctrl_raw is not None and not isinstance(ctrl_raw, Mapping):
+        raise InputError(
+            src, "controller", f"must be a mapping of keys, got a {type(ctrl_raw).__name__}"
+        )
+    ctrl_raw = dict(ctrl_raw or {})
+    preset = ctrl_raw.pop("preset", "paper")
+    if preset != "paper":
+        raise InputError(src, "controller.preset", f"unknown preset {cut(preset)} (known: paper)")
+    base = FollowerParams.paper()
     controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base)
     follower = build_dataclass(FollowerConfig, data.get("follower"), src, "follower")
     recovery = need("recovery", (str,), follower.recovery)
@@ -346,6 +282,15 @@ def scenario_from_mapping(
         build_dataclass(OdometryConfig, sens_raw.get("odometry"), src, "sensors.odometry"),
     )
     drive = build_dataclass(DriveParams, data.get("drive"), src, "drive")
+    robots = 1 + (len(formation.edges) if formation.edges is not None else formation.followers)
+    rays = robots * sensors.lidar.beams
+    if rays > MAX_RAYS_PER_TICK:
+        raise InputError(
+            src,
+            "sensors.lidar.beams",
+            f"{sensors.lidar.beams} beams x {robots} robots = {rays} rays per tick, more than "
+            f"the limit of {MAX_RAYS_PER_TICK}",
+        )
     allow_unsafe = need("allow_unsafe_params", (bool,), False)
     scenario = Scenario(
         name=name,
@@ -370,9 +315,47 @@ def scenario_from_mapping(
     return dataclasses.replace(scenario, raw=resolved_mapping(scenario))
 
 
+def _check_ticks(duration: float, period: float, src: str) -> None:
+    """At least one control tick, and at most MAX_TICKS."""
+    if duration < period:
+        raise InputError(
+            src,
+            "duration_s",
+            f"must be at least one control period ({period:g} s), got {duration:g}",
+        )
+    ticks = duration / period
+    if ticks > MAX_TICKS:
+        raise InputError(
+            src,
+            "duration_s",
+            f"{duration:g} s at {period:g} s a tick is {ticks:.3g} ticks, more than the limit "
+            f"of {MAX_TICKS} (raise timing.control_period_s or shorten the run)",
+        )
+
+
+def _check_edges(formation: FormationConfig, given: Any, src: str) -> None:
+    """An explicit edge list is not empty and agrees with an explicit follower count."""
+    n = len(formation.edges or ())
+    if n == 0:
+        raise InputError(
+            src, "formation.edges", "must list at least one edge (for no followers: followers: 0)"
+        )
+    if isinstance(given, Mapping) and "followers" in given and given["followers"] != n:
+        raise InputError(
+            src,
+            "formation.followers",
+            f"is {cut(given['followers'])} but formation.edges gives {n} followers; "
+            "give one of the two",
+        )
+
+
 def _route(route_raw: Any, src: str) -> tuple[tuple[float, float], ...]:
     if not isinstance(route_raw, list) or not route_raw:
         raise InputError(src, "leader.route", "is required: a non-empty list of [x, y] waypoints")
+    if len(route_raw) > MAX_WAYPOINTS:
+        raise InputError(
+            src, "leader.route", f"has {len(route_raw)} waypoints, more than {MAX_WAYPOINTS}"
+        )
     out = []
     for i, wp in enumerate(route_raw):
         ok = (
@@ -381,7 +364,14 @@ def _route(route_raw: Any, src: str) -> tuple[tuple[float, float], ...]:
             and all(isinstance(c, int | float) and not isinstance(c, bool) for c in wp)
         )
         if not ok:
-            raise InputError(src, f"leader.route[{i}]", f"must be [x, y] in metres, got {wp!r}")
+            raise InputError(src, f"leader.route[{i}]", f"must be [x, y] in metres, got {cut(wp)}")
+        if not all(math.isfinite(c) and abs(c) <= MAX_EXTENT for c in wp):
+            raise InputError(
+                src,
+                f"leader.route[{i}]",
+                f"each coordinate must be a number {span(-MAX_EXTENT, MAX_EXTENT)} m, "
+                f"got {cut(wp)}",
+            )
         out.append((float(wp[0]), float(wp[1])))
     return tuple(out)
 

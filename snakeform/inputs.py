@@ -10,11 +10,15 @@ line before exiting with status 2:
 - a key given twice in one mapping, with the dotted field and both lines (PyYAML would keep the
   last one silently): ``w.yaml: floor.size: duplicate key, at line 2 and again at line 5``;
 - a value pydantic refuses, through :func:`validation_error`:
-  ``w.yaml: boxes[2].size[1]: must be > 0, got -0.4``.
+  ``w.yaml: boxes[2].size[1]: must be a number in (0, 10000], got -0.4``.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import re
+import stat
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import UnionType
@@ -22,23 +26,179 @@ from typing import Annotated, Any, Union, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError
+from pydantic.fields import FieldInfo
 
 from snakeform.errors import InputError
+from snakeform.ranges import INT_MAX, describe
 
 MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
-def read_text(path: str | Path) -> str:
-    """The UTF-8 text of a file; a missing, unreadable or undecodable file is an InputError."""
+class _Cut:
+    """A value whose ``!r`` is its repr cut to 80 characters (see :func:`cut`)."""
+
+    def __init__(self, value: Any):
+        self.value = value
+
+    def __repr__(self) -> str:
+        return cut(self.value)
+
+
+MAX_FILE_BYTES = 1_000_000
+"""The largest scenario, world or sweep file read (1 MB; the shipped ones are < 10 kB)."""
+MAX_DEPTH = 64
+"""The deepest nesting of mappings and lists in an input file."""
+MAX_NODES = 200_000
+"""The most values a file may hold once its aliases are expanded (an alias bomb's defence)."""
+
+
+def regular_file(path: str | Path, what: str = "file") -> os.stat_result:
+    """The stat of an existing regular file, or an InputError: missing, a directory, a FIFO,
+    a device, a symlink loop. Checked before opening, so a FIFO never blocks the reader."""
     source = str(path)
     try:
-        return Path(path).read_text(encoding="utf-8")
+        st = os.stat(path)
     except FileNotFoundError:
-        raise InputError(source, "", "file not found") from None
-    except IsADirectoryError:
-        raise InputError(source, "", "is a directory, not a YAML file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(source, "", f"cannot read: {exc}") from None
+        raise InputError(source, "", f"{what} not found") from None
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise InputError(source, "", f"cannot read: {reason.lower()}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(source, "", f"is a directory, not a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device or special file"
+        raise InputError(source, "", f"is {kind}, not a regular {what}")
+    return st
+
+
+def read_text(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes; anything else (missing,
+    a directory or special file, too large, unreadable, not UTF-8) is an InputError."""
+    source = str(path)
+    st = regular_file(path)
+    if st.st_size > limit:
+        raise InputError(source, "", f"is {st.st_size} bytes, more than the limit of {limit} bytes")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise InputError(source, "", f"cannot read: {(exc.strerror or str(exc)).lower()}") from None
+    if len(data) > limit:
+        raise InputError(source, "", f"is more than the limit of {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            source, "", f"is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})"
+        ) from None
+
+
+# --- the YAML loader: YAML 1.2 numbers, bounded depth and aliases ---------------------------
+
+_INT_12 = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_FLOAT_12 = re.compile(
+    r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+    r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+)
+_BOOL = re.compile(
+    r"^(?:true|True|TRUE|false|False|FALSE|yes|Yes|YES|no|No|NO|on|On|ON|off|Off|OFF)$"
+)
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's SafeLoader with YAML 1.2 core-schema numbers and bounded nesting and aliases.
+
+    Numbers: decimal, ``0o`` octal and ``0x`` hex integers, and floats with ``.inf``/``.nan``;
+    so ``1:30`` (YAML 1.1's sexagesimal 90), ``0b1`` and ``1_000`` are strings, which the
+    schema then refuses, and ``017`` is 17. Booleans keep YAML 1.1's words (``yes``/``no``/
+    ``on``/``off`` as well as ``true``/``false``), so ``safety: off`` means false, as users
+    of PyYAML expect. Integers beyond 64 bits are refused where they stand.
+    """
+
+    yaml_implicit_resolvers: dict = {}
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            mark = self.peek_event().start_mark
+            raise yaml.composer.ComposerError(
+                None, None, f"nested more than {MAX_DEPTH} levels deep", mark
+            )
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_yaml_int(self, node):
+        text = self.construct_scalar(node)
+        sign, digits = (-1, text[1:]) if text[:1] == "-" else (1, text.lstrip("+"))
+        if digits.startswith("0x"):
+            value = sign * int(digits[2:], 16)
+        elif digits.startswith("0o"):
+            value = sign * int(digits[2:], 8)
+        else:
+            value = sign * int(digits, 10)
+        if not -INT_MAX - 1 <= value <= INT_MAX:
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"integer {cut(text, 40)[1:-1]} does not fit in 64 bits",
+                node.start_mark,
+            )
+        return value
+
+
+for _first, _resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items():
+    StrictLoader.yaml_implicit_resolvers[_first] = [
+        (tag, regexp)
+        for tag, regexp in _resolvers
+        if tag.rsplit(":", 1)[-1] not in ("int", "float", "bool")
+    ]
+StrictLoader.add_implicit_resolver("tag:yaml.org,2002:bool", _BOOL, list("tTfFyYnNoO"))
+StrictLoader.add_implicit_resolver("tag:yaml.org,2002:int", _INT_12, list("-+0123456789"))
+StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+.0123456789"))
+StrictLoader.add_constructor("tag:yaml.org,2002:int", StrictLoader.construct_yaml_int)
+
+
+def _expanded_size(root: yaml.Node, source: str) -> None:
+    """Refuse a document whose aliases expand it beyond MAX_NODES values or MAX_DEPTH levels
+    (each node's expanded size and depth computed once, so a bomb costs its own size)."""
+    sizes: dict[int, tuple[int, int]] = {}
+    order: list[yaml.Node] = []
+    stack = [root]
+    while stack:  # children before parents
+        node = stack.pop()
+        if id(node) in sizes:
+            continue
+        sizes[id(node)] = (0, 0)
+        order.append(node)
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                stack.extend((k, v))
+    for node in reversed(order):
+        if isinstance(node, yaml.SequenceNode):
+            kids = node.value
+        elif isinstance(node, yaml.MappingNode):
+            kids = [n for kv in node.value for n in kv]
+        else:
+            kids = []
+        size = 1 + sum(sizes[id(k)][0] for k in kids)
+        depth = 1 + max((sizes[id(k)][1] for k in kids), default=0)
+        if size > MAX_NODES or depth > MAX_DEPTH:
+            line = node.start_mark.line + 1
+            what = (
+                f"more than {MAX_NODES} values"
+                if size > MAX_NODES
+                else f"nesting more than {MAX_DEPTH} levels deep"
+            )
+            raise InputError(source, "", f"line {line}: its aliases expand to {what} (the limit)")
+        sizes[id(node)] = (size, depth)
 
 
 def dotted(loc: Sequence[int | str], prefix: str = "") -> str:
@@ -95,11 +255,12 @@ def parse_yaml(text: str, source: str | Path) -> Any:
     """
     source = str(source)
     try:
-        loader = yaml.SafeLoader(text)
+        loader = StrictLoader(text)
         try:
             node = loader.get_single_node()
             if node is None:
                 return None
+            _expanded_size(node, source)
             _check_duplicates(loader, node, source, "")
             return loader.construct_document(node)
         finally:
@@ -110,7 +271,9 @@ def parse_yaml(text: str, source: str | Path) -> Any:
         what = exc.problem or exc.context or "not valid YAML"
         raise InputError(source, "", f"{where}{what}") from None
     except yaml.YAMLError as exc:
-        raise InputError(source, "", f"not valid YAML: {' '.join(str(exc).split())}") from None
+        raise InputError(source, "", f"not valid YAML: {cut(str(exc))[1:-1]}") from None
+    except RecursionError:
+        raise InputError(source, "", f"nested more than {MAX_DEPTH} levels deep") from None
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -142,24 +305,72 @@ def _unwrap(annotation: Any) -> Any:
             return annotation
 
 
-def _model_at(root: type[BaseModel] | None, loc: Sequence[int | str]) -> type[BaseModel] | None:
-    """The model below ``root`` that holds the keys at ``loc`` (for 'allowed keys' hints)."""
+def _field_at(root: type[BaseModel] | None, loc: Sequence[int | str]) -> Any:
+    """The annotation (or FieldInfo) of the value at ``loc`` below ``root``; None if unknown."""
     current: Any = root
     for part in loc:
+        if isinstance(current, FieldInfo):
+            current = current.annotation
         current = _unwrap(current)
         if isinstance(part, int):
-            if get_origin(current) is not list:
+            origin = get_origin(current)
+            args = get_args(current)
+            if origin is list and args:
+                current = args[0]
+            elif origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+                current = args[0]
+            elif origin is tuple and part < len(args):
+                current = args[part]
+            else:
                 return None
-            current = get_args(current)[0]
         else:
             if not (isinstance(current, type) and issubclass(current, BaseModel)):
                 return None
             fields = {f.alias or k: f for k, f in current.model_fields.items()}
             if part not in fields:
                 return None
-            current = fields[part].annotation
+            current = fields[part]
+    return current
+
+
+def _model_at(root: type[BaseModel] | None, loc: Sequence[int | str]) -> type[BaseModel] | None:
+    """The model below ``root`` that holds the keys at ``loc`` (for 'allowed keys' hints)."""
+    current = _field_at(root, loc) if loc else root
+    if isinstance(current, FieldInfo):
+        current = current.annotation
     current = _unwrap(current)
     return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+
+
+def _range_at(
+    root: type[BaseModel] | None, loc: Sequence[int | str], scale: float
+) -> tuple[str, str]:
+    """The declared range of the value at ``loc`` ('' if none), e.g. 'in (0, 20]', and what
+    the value must be ('a number', 'an integer')."""
+    found = _field_at(root, loc)
+    if found is None:
+        return "", ""
+    meta: list = []
+    if isinstance(found, FieldInfo):
+        meta = list(found.metadata)
+        found = found.annotation
+    meta = [n for m in meta for n in (m.metadata if isinstance(m, FieldInfo) else [m])]
+    while get_origin(found) is Annotated or get_origin(found) in (Union, UnionType):
+        if get_origin(found) is Annotated:
+            meta = list(found.__metadata__) + meta
+            found = get_args(found)[0]
+        else:
+            found = [a for a in get_args(found) if a is not type(None)][0]
+    meta = [n for m in meta for n in (m.metadata if isinstance(m, FieldInfo) else [m])]
+    return describe(tuple(meta), scale), "an integer" if found is int else "a number"
+
+
+def cut(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters (an error line stays one short line)."""
+    text = repr(value)
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return " ".join(text.split())
 
 
 _REASONS = {
@@ -191,8 +402,28 @@ _REASONS = {
 }
 
 
-def _reason(err: Mapping[str, Any], root: type[BaseModel] | None) -> str:
+_RANGED = {
+    "greater_than",
+    "greater_than_equal",
+    "less_than",
+    "less_than_equal",
+    "finite_number",
+    "int_type",
+    "int_from_float",
+    "float_type",
+}
+
+
+def _reason(err: Mapping[str, Any], root: type[BaseModel] | None, scale: float = 1.0) -> str:
     kind, ctx = err["type"], err.get("ctx") or {}
+    if kind in _RANGED:
+        accepted, what = _range_at(root, err["loc"], scale)
+        if accepted:
+            what = "a finite number" if kind == "finite_number" else what
+            got = err.get("input")
+            if scale != 1.0 and isinstance(got, float):
+                got = round(got * scale, 9)
+            return f"must be {what} {accepted}, got {cut(got)}"
     if kind == "extra_forbidden":
         model = _model_at(root, err["loc"][:-1])
         allowed = sorted(f.alias or k for k, f in model.model_fields.items()) if model else []
@@ -200,7 +431,7 @@ def _reason(err: Mapping[str, Any], root: type[BaseModel] | None) -> str:
     template = _REASONS.get(kind)
     if template is not None:
         try:
-            return template.format(got=err.get("input"), **ctx)
+            return template.format(got=_Cut(err.get("input")), **ctx)
         except (KeyError, ValueError, TypeError):  # a context pydantic did not give
             pass
     msg = str(err["msg"])
@@ -223,10 +454,11 @@ def validation_error(
     """
     errors = exc.errors(include_url=False)
     first = errors[0]
-    reason = _reason(first, root)
+    loc = tuple(first["loc"])
+    degrees = bool(rename and loc and str(rename.get(loc[0], "")).endswith("_deg"))
+    reason = _reason(first, root, math.degrees(1.0) if degrees else 1.0)
     if len(errors) > 1:
         reason += f" (and {len(errors) - 1} more error{'s' if len(errors) > 2 else ''})"
-    loc = tuple(first["loc"])
     if rename and loc and loc[0] in rename:
         loc = (rename[loc[0]], *loc[1:])
     return InputError(source, dotted(loc, prefix), reason)

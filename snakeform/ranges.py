@@ -9,7 +9,7 @@ A field states its range where it is declared, with one of these ``Annotated`` t
         range_max: PositiveMetres = 4.0
         dropout: Probability = 0.0
 
-The one model builder of the scenario files (``snakeform.config.build_dataclass``) turns the
+The one model builder of the scenario files (``snakeform.sections.build_dataclass``) turns the
 annotation into a pydantic constraint, and refuses in one line, naming the file, the dotted
 field, the value and this range. Every float is also finite there (NaN and infinities refused)
 unless the field carries :data:`INFINITY_ALLOWED`; every integer without a declared upper
@@ -66,6 +66,8 @@ Fraction = Probability
 Gain = Annotated[float, at.Interval(gt=0, le=MAX_GAIN)]
 """A strictly positive gain, slope or weight."""
 NonNegativeGain = Annotated[float, at.Interval(ge=0, le=MAX_GAIN)]
+Friction = Annotated[float, at.Interval(ge=0, le=10)]
+"""A friction coefficient."""
 
 # --- lengths (m) ---
 Metres = Annotated[float, at.Interval(ge=-MAX_EXTENT, le=MAX_EXTENT)]
@@ -94,6 +96,7 @@ Accel = Annotated[float, at.Interval(gt=0, le=MAX_ACCEL)]
 Hz = Annotated[float, at.Interval(gt=0, le=MAX_HZ)]
 Seconds = Annotated[float, at.Interval(gt=0, le=MAX_DURATION_S)]
 """A strictly positive time, s."""
+NonNegativeSeconds = Annotated[float, at.Interval(ge=0, le=MAX_DURATION_S)]
 Timeout = Annotated[float, at.Interval(gt=0, le=math.inf), INFINITY_ALLOWED]
 """A strictly positive time in s, or .inf for never."""
 

@@ -98,7 +98,8 @@ BAD_FIELD = {
 def test_one_formatter_words_a_bad_value_alike_in_every_file(kind, tmp_path):
     text, field = BAD_FIELD[kind]
     path, err = _error(kind, text, tmp_path)
-    assert str(err) == f"{path}: {field}: must be a number, got 'fast'"
+    assert str(err).startswith(f"{path}: {field}: must be a number ")
+    assert str(err).endswith(", got 'fast'")
 
 
 def test_unknown_keys_list_the_allowed_ones(tmp_path):

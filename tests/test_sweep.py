@@ -254,10 +254,13 @@ BAD = {
         "grid.sensors.camera.dropout: not in the scenario: unknown key",
     ),
     "empty grid": ("seeds: 1\ngrid: {}\n", "grid: is empty"),
-    "seeds below one": ("seeds: 0\ngrid:\n  recovery: [paper]\n", "seeds: must be >= 1, got 0"),
+    "seeds below one": (
+        "seeds: 0\ngrid:\n  recovery: [paper]\n",
+        "seeds: must be an integer in [1, 100000], got 0",
+    ),
     "invalid value": (
         "seeds: 1\ngrid:\n  sensors.camera.dropout_rate: [0.1, 1.5]\n",
-        "grid.sensors.camera.dropout_rate: must be <= 1, got 1.5",
+        "grid.sensors.camera.dropout_rate: must be a number in [0, 1], got 1.5",
     ),
 }
 

@@ -9,13 +9,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
+import typing
 from pathlib import Path
 
 from snakeform.agents.follower import FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams
-from snakeform.config import FormationConfig, StartPose, TimingConfig, angle_fields
+from snakeform.config import FormationConfig, StartPose, TimingConfig
+from snakeform.ranges import describe
 from snakeform.robots.pioneer3at import DriveParams
+from snakeform.sections import angle_fields
 from snakeform.sensors.camera import CameraConfig
 from snakeform.sensors.lidar import LidarConfig
 from snakeform.sensors.odometry import OdometryConfig
@@ -53,18 +57,31 @@ def _default(cls, f: dataclasses.Field, angle: bool) -> str:
     return repr(value) if not isinstance(value, str) else value
 
 
+def _accepted(hint, scale: float) -> str:
+    """The declared range of a field (snakeform.ranges), or its element's for a list."""
+    while typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = [a for a in typing.get_args(hint) if a is not type(None)][0]
+    if typing.get_origin(hint) is tuple:
+        inner = _accepted(typing.get_args(hint)[0], scale)
+        return f"list; each {inner}" if inner else "list"
+    text = describe(getattr(hint, "__metadata__", ()), scale)
+    return text.replace("in ", "", 1) if text.startswith("in ") else text
+
+
 def reference() -> str:
     lines = [BEGIN, ""]
     for prefix, cls in SECTIONS:
         angles = angle_fields(cls)
         note = " (defaults: `preset: paper`)" if cls is FollowerParams else ""
-        lines += [f"### `{prefix}`{note}", "", "| key | default |", "|---|---|"]
+        lines += [f"### `{prefix}`{note}", "", "| key | default | accepted |", "|---|---|---|"]
+        hints = typing.get_type_hints(cls, include_extras=True)
         for f in dataclasses.fields(cls):
             if prefix == "leader" and f.name in ("start", "route"):
                 continue
             angle = f.name in angles
             key = f"{f.name}_deg" if angle else f.name
-            lines.append(f"| `{key}` | {_default(cls, f, angle)} |")
+            accepted = _accepted(hints[f.name], math.degrees(1.0) if angle else 1.0)
+            lines.append(f"| `{key}` | {_default(cls, f, angle)} | {accepted} |")
         lines.append("")
     lines.append(END)
     return "\n".join(lines)

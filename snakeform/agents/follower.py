@@ -58,6 +58,16 @@ from snakeform.agents.recovery import (
     policy_settings,
 )
 from snakeform.agents.tracking import tracking_command
+from snakeform.ranges import (
+    AngularSpeed,
+    Count,
+    Gain,
+    HalfTurn,
+    NonNegativeMetres,
+    PositiveCount,
+    PositiveMetres,
+    Timeout,
+)
 from snakeform.types import Measurement, Pose2D, Twist
 
 _STOP = Twist(0.0, 0.0)
@@ -113,16 +123,16 @@ class FollowerConfig:
     snakeform.agents.recovery.policy_settings); the rest are the state machine's.
     """
 
-    loss_debounce: int = 1
+    loss_debounce: PositiveCount = 1
     recovery: str = "align_and_sweep"
-    goal_tolerance: float = 0.1
-    align_tolerance: float = math.radians(3.0)
-    sweep_amplitude: float = math.radians(35.0)
-    sweep_rate: float = 0.5
-    sweep_cycles: int = 1
-    extrapolate_distance: float = 1.5
-    turn_gain: float = 2.0
-    recovery_timeout_s: float = 60.0
+    goal_tolerance: PositiveMetres = 0.1
+    align_tolerance: HalfTurn = math.radians(3.0)
+    sweep_amplitude: HalfTurn = math.radians(35.0)
+    sweep_rate: AngularSpeed = 0.5
+    sweep_cycles: Count = 1
+    extrapolate_distance: NonNegativeMetres = 1.5
+    turn_gain: Gain = 2.0
+    recovery_timeout_s: Timeout = 60.0
 
     def __post_init__(self) -> None:
         def bad(field: str, reason: str) -> ValueError:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from snakeform.ranges import AngularSpeed, Gain, HalfTurn, NonNegativeMetres, PositiveMetres, Speed
 from snakeform.types import Pose2D, Twist, wrap_angle
 
 
@@ -31,15 +32,15 @@ class LeaderParams:
     returns nearer than slow_distance. All distances are from the robot centre.
     """
 
-    v_max: float = 0.3
-    omega_max: float = 2.0
-    lookahead: float = 0.8
-    turn_in_place: float = math.radians(60.0)
-    waypoint_tolerance: float = 0.25
+    v_max: Speed = 0.3
+    omega_max: AngularSpeed = 2.0
+    lookahead: PositiveMetres = 0.8
+    turn_in_place: HalfTurn = math.radians(60.0)
+    waypoint_tolerance: PositiveMetres = 0.25
     loop: bool = False
-    slow_distance: float = 0.9
-    stop_distance: float = 0.5
-    steer_gain: float = 1.5
+    slow_distance: NonNegativeMetres = 0.9
+    stop_distance: NonNegativeMetres = 0.5
+    steer_gain: Gain = 1.5
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,6 +22,8 @@ from typing import Any
 
 import orjson
 
+from snakeform.ranges import Angle, AngularSpeed, Gain, HalfTurn, PositiveMetres, Speed
+
 KAPPA = 0.2785
 """The constant of |x| - x tanh(x/eps) <= KAPPA * eps (Polycarpou and Ioannou; paper note 1)."""
 
@@ -61,33 +63,33 @@ class FollowerParams:
     :func:`sanity_violations`) before using a set of parameters.
     """
 
-    rho_min: float
-    rho_max: float
-    alpha_min: float
-    alpha_max: float
-    rho_d: float
-    alpha_d: float
-    beta_rho: float
-    beta_alpha: float
-    k_rho: float
-    delta_rho: float
-    k_alpha: float
-    delta_alpha: float
-    v_leader_max: float
-    v_max: float
-    omega_max: float
-    rho_o_safe: float
-    rho_o_sen: float
-    beta_alpha_o: float
-    k_alpha_o: float
-    alpha_od: float
-    v_avoid: float
-    k1: float
-    k2: float
-    gamma: float
-    v_follow: float
-    theta_delta: float
-    beta_delta: float
+    rho_min: PositiveMetres
+    rho_max: PositiveMetres
+    alpha_min: Angle
+    alpha_max: Angle
+    rho_d: PositiveMetres
+    alpha_d: Angle
+    beta_rho: Gain
+    beta_alpha: Gain
+    k_rho: Gain
+    delta_rho: Gain
+    k_alpha: Gain
+    delta_alpha: Gain
+    v_leader_max: Speed
+    v_max: Speed
+    omega_max: AngularSpeed
+    rho_o_safe: PositiveMetres
+    rho_o_sen: PositiveMetres
+    beta_alpha_o: Gain
+    k_alpha_o: Gain
+    alpha_od: HalfTurn
+    v_avoid: Speed
+    k1: Gain
+    k2: Gain
+    gamma: Gain
+    v_follow: Speed
+    theta_delta: HalfTurn
+    beta_delta: Gain
 
     @classmethod
     def paper(cls) -> FollowerParams:

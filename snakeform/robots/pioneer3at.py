@@ -27,6 +27,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from snakeform.physics import URDF_DIR, PhysicsSession
+from snakeform.ranges import (
+    Accel,
+    AngularSpeed,
+    Friction,
+    NonNegative,
+    NonNegativeGain,
+    Positive,
+    PositiveMetres,
+    Speed,
+)
 from snakeform.robots.shapes import body_footprint
 from snakeform.types import Pose2D, RobotState, Twist, yaw_quaternion
 
@@ -83,16 +93,16 @@ class DriveParams:
     Pioneer's gyro correction does; kp = ki = 0 turns it off (open loop through B_eff only).
     """
 
-    v_max: float = 0.7
-    omega_max: float = 2.0
-    accel_max: float = 1.0
-    alpha_max: float = 6.0
-    wheel_torque_max: float = 6.0
-    effective_track: float = 0.98
-    wheel_friction: float = 1.0
-    yaw_rate_kp: float = 0.3
-    yaw_rate_ki: float = 3.0
-    yaw_rate_i_max: float = 0.5
+    v_max: Speed = 0.7
+    omega_max: AngularSpeed = 2.0
+    accel_max: Accel = 1.0
+    alpha_max: Accel = 6.0
+    wheel_torque_max: Positive = 6.0
+    effective_track: PositiveMetres = 0.98
+    wheel_friction: Friction = 1.0
+    yaw_rate_kp: NonNegativeGain = 0.3
+    yaw_rate_ki: NonNegativeGain = 3.0
+    yaw_rate_i_max: NonNegative = 0.5
 
 
 def saturate(cmd: Twist, v_max: float, omega_max: float) -> Twist:

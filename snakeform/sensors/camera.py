@@ -68,6 +68,7 @@ from typing import Annotated, Any, ClassVar
 import annotated_types as at
 import numpy as np
 
+from snakeform import ranges as r
 from snakeform.physics import PhysicsSession
 from snakeform.sensors.clock import CheckedConfig, SensorClock, check_limits
 from snakeform.sensors.dropout import GilbertElliott
@@ -111,24 +112,24 @@ class CameraConfig(CheckedConfig):
     ``dropout`` (YAML: a list of [start, end] pairs; see the module docstring).
     """
 
-    d_min: Annotated[float, at.Gt(0)] = 0.5
-    d_max: Annotated[float, at.Gt(0)] = 3.0
-    half_fov: Annotated[float, at.Gt(0), at.Le(math.pi)] = math.radians(35.0)
-    rate_hz: Annotated[float, at.Gt(0)] = 30.0
+    d_min: r.PositiveMetres = 0.5
+    d_max: r.PositiveMetres = 3.0
+    half_fov: r.HalfTurn = math.radians(35.0)
+    rate_hz: r.Hz = 30.0
     los_samples: Annotated[int, at.Interval(ge=1, le=MAX_LOS_SAMPLES)] = 5
     los_min_fraction: Annotated[float, at.Interval(ge=0, le=1)] = 0.4
     dropout_rate: Annotated[float, at.Interval(ge=0, le=1)] = 0.0
-    burst_length: Annotated[float, at.Ge(1)] = 5.0
-    blur_omega_gain: Annotated[float, at.Ge(0)] = 0.0
-    blur_relative_gain: Annotated[float, at.Ge(0)] = 0.0
+    burst_length: Annotated[float, at.Interval(ge=1, le=1e6)] = 5.0
+    blur_omega_gain: r.NonNegativeGain = 0.0
+    blur_relative_gain: r.NonNegativeGain = 0.0
     blur_max: Annotated[float, at.Interval(ge=0, le=1)] = 0.5
-    baseline: Annotated[float, at.Gt(0)] = 0.12
-    focal_px: Annotated[float, at.Gt(0)] = 700.0
-    sigma_disparity: Annotated[float, at.Ge(0)] = 0.1
-    bearing_sigma: Annotated[float, at.Ge(0)] = math.radians(0.3)
-    heading_sigma: Annotated[float, at.Ge(0)] = math.radians(3.0)
+    baseline: r.PositiveMetres = 0.12
+    focal_px: Annotated[float, at.Interval(gt=0, le=1e6)] = 700.0
+    sigma_disparity: Annotated[float, at.Interval(ge=0, le=1e3)] = 0.1
+    bearing_sigma: r.NoiseAngle = math.radians(0.3)
+    heading_sigma: r.NoiseAngle = math.radians(3.0)
     noise: bool = True
-    blackouts: tuple[tuple[float, float], ...] = ()
+    blackouts: tuple[tuple[r.NonNegativeSeconds, r.NonNegativeSeconds], ...] = ()
 
     ANGLE_FIELDS: ClassVar[frozenset[str]] = frozenset(
         {"half_fov", "bearing_sigma", "heading_sigma"}

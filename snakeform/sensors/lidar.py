@@ -37,12 +37,20 @@ import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from operator import itemgetter
-from typing import Annotated, ClassVar, Literal, Protocol
+from typing import ClassVar, Literal, Protocol
 
-import annotated_types as at
 import numpy as np
 
 from snakeform.physics import PhysicsSession
+from snakeform.ranges import (
+    Beams,
+    FullTurn,
+    Hz,
+    NoiseMetres,
+    NonNegativeMetres,
+    PositiveMetres,
+    Threads,
+)
 from snakeform.robots.shapes import body_footprint
 from snakeform.sensors.clock import CheckedConfig, SensorClock, check_limits
 from snakeform.types import LidarScan, Pose2D
@@ -73,16 +81,16 @@ class LidarConfig(CheckedConfig):
     casts every beam with rayTestBatch in the 3D scene (the reference).
     """
 
-    beams: Annotated[int, at.Ge(2)] = 1081
-    fov: Annotated[float, at.Gt(0), at.Le(2 * math.pi)] = math.radians(270.0)
-    range_min: Annotated[float, at.Ge(0)] = 0.1
-    range_max: Annotated[float, at.Gt(0)] = 30.0
-    rate_hz: Annotated[float, at.Gt(0)] = 40.0
+    beams: Beams = 1081
+    fov: FullTurn = math.radians(270.0)
+    range_min: NonNegativeMetres = 0.1
+    range_max: PositiveMetres = 30.0
+    rate_hz: Hz = 40.0
     scan_every_tick: bool = True
-    sigma_near: Annotated[float, at.Ge(0)] = 0.010
-    sigma_far: Annotated[float, at.Ge(0)] = 0.030
-    sigma_switch_range: Annotated[float, at.Gt(0)] = 10.0
-    num_threads: Annotated[int, at.Ge(0)] = 0
+    sigma_near: NoiseMetres = 0.010
+    sigma_far: NoiseMetres = 0.030
+    sigma_switch_range: PositiveMetres = 10.0
+    num_threads: Threads = 0
     noise: bool = True
     backend: Literal["planar", "pybullet"] = "planar"
 

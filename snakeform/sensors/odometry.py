@@ -27,6 +27,7 @@ from typing import Annotated, ClassVar
 import annotated_types as at
 import numpy as np
 
+from snakeform.ranges import MAX_RATE, NoiseAngle
 from snakeform.sensors.clock import CheckedConfig
 from snakeform.types import Pose2D, wrap_angle
 
@@ -43,10 +44,10 @@ class OdometryConfig(CheckedConfig):
     accrued even at rest, as with a gyro-fused heading. noise: False gives exact integration.
     """
 
-    slip_sigma: Annotated[float, at.Ge(0)] = 0.01
-    heading_sigma: Annotated[float, at.Ge(0)] = math.radians(0.5)
-    heading_drift: float = math.radians(0.2)
-    yaw_rate_bias: float = 0.0
+    slip_sigma: Annotated[float, at.Interval(ge=0, le=1)] = 0.01
+    heading_sigma: NoiseAngle = math.radians(0.5)
+    heading_drift: Annotated[float, at.Interval(ge=-1, le=1)] = math.radians(0.2)
+    yaw_rate_bias: Annotated[float, at.Interval(ge=-MAX_RATE, le=MAX_RATE)] = 0.0
     noise: bool = True
 
     ANGLE_FIELDS: ClassVar[frozenset[str]] = frozenset(

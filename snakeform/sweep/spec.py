@@ -18,22 +18,24 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from snakeform.config import Scenario, scenario_from_mapping
 from snakeform.errors import InputError
 from snakeform.inputs import parse_yaml, read_yaml, require_mapping, validation_error
+from snakeform.ranges import INT_MAX, Seconds
 
 FOLLOWERS_AXIS = "formation.followers"
 # The runs fill the cores, so each simulation casts its lidar rays on one thread (the scans do
 # not depend on the thread count); a sweep's overrides or grid may set it otherwise.
 LIDAR_THREADS = "sensors.lidar.num_threads"
+MAX_SEEDS = 100_000
 
 
 class _SweepFile(BaseModel):
-    model_config = ConfigDict(strict=True, extra="forbid")
+    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
 
     name: str | None = None
     base: str
-    duration_s: Annotated[float, Field(gt=0)] | None = None
-    seeds: Annotated[int, Field(ge=1)]
-    seed_base: Annotated[int, Field(ge=0)] = 0
-    window_s: Annotated[float, Field(gt=0)] = 5.0
+    duration_s: Seconds | None = None
+    seeds: Annotated[int, Field(ge=1, le=MAX_SEEDS)]
+    seed_base: Annotated[int, Field(ge=0, le=INT_MAX - MAX_SEEDS)] = 0
+    window_s: Seconds = 5.0
     overrides: dict[str, Any] = {}
     grid: dict[str, list[Any]]
 

@@ -11,14 +11,18 @@ from typing import Annotated, Any, Literal
 from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field, Strict
 from pydantic_core import PydanticCustomError
 
+from snakeform.ranges import INT_MAX, MAX_EXTENT
+
 FLOOR_FRICTION = 0.8
 """Default lateral friction coefficient of the floor (PyBullet multiplies it with the tyres')."""
 DEFAULT_WALL_THICKNESS = 0.1  # m
 DEFAULT_WALL_HEIGHT = 1.0  # m
 DEFAULT_RANDOM_HEIGHT = 0.8  # m
+MAX_DENSITY = 10.0  # random obstacles per square metre
 DEFAULT_MIN_GAP = 1.2  # m: > 2 x rho_o_safe (0.5 m), so a follower fits between any two
 
-Number = Annotated[float, Strict(), AllowInfNan(False)]
+Number = Annotated[float, Strict(), AllowInfNan(False), Field(ge=-MAX_EXTENT, le=MAX_EXTENT)]
+"""A finite number of at most MAX_EXTENT (m, or degrees for yaw_deg) in magnitude."""
 PositiveNumber = Annotated[Number, Field(gt=0)]
 NonNegativeNumber = Annotated[Number, Field(ge=0)]
 
@@ -92,8 +96,8 @@ class KeepClearModel(StrictModel):
 
 
 class RandomModel(StrictModel):
-    seed: Annotated[int, Strict(), Field(ge=0)]
-    density: NonNegativeNumber
+    seed: Annotated[int, Strict(), Field(ge=0, le=INT_MAX)]
+    density: Annotated[Number, Field(ge=0, le=MAX_DENSITY)]
     region: Region
     kinds: Annotated[list[Literal["box", "cylinder"]], Field(min_length=1)] = Field(
         default_factory=lambda: ["box", "cylinder"]
