@@ -13,6 +13,7 @@ import sys
 
 from snakeform import __version__
 from snakeform.errors import SnakeformError
+from snakeform.log.signals import Interrupted
 
 SUBCOMMANDS = {
     "run": ("snakeform.commands.run", "run a scenario and write its MCAP log"),
@@ -58,9 +59,19 @@ def main(argv: list[str] | None = None) -> int:
     except SnakeformError as e:
         print(f"snakeform {args.command}: error: {e}", file=sys.stderr)
         return e.exit_code
+    except Interrupted as e:  # a signal in the set-up, or a second one: no traceback
+        print(f"snakeform {args.command}: {e}", file=sys.stderr)
+        return e.exit_code
     except KeyboardInterrupt:
         print(f"snakeform {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as e:  # a file the checks could not foresee (a full disk, a lost mount)
+        where = f"{e.filename}: " if e.filename else ""
+        print(
+            f"snakeform {args.command}: error: {where}{(e.strerror or str(e)).lower()}",
+            file=sys.stderr,
+        )
+        return 2
 
 
 if __name__ == "__main__":

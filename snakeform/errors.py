@@ -31,3 +31,16 @@ class InputError(SnakeformError):
 
 class SweepError(SnakeformError):
     """A sweep cannot proceed (e.g. another sweep holds the out directory, Ray is missing)."""
+
+
+class OutputError(SnakeformError):
+    """A file could not be written (a full disk, a vanished folder): one line naming the file
+    and the cause; what was written up to ``sim_s`` (s) can be recovered with ``salvage``."""
+
+    def __init__(self, path: str | Path, exc: OSError, sim_s: float):
+        self.path = str(path)
+        reason = (exc.strerror or str(exc)).lower()
+        super().__init__(
+            f"{self.path}: cannot write: {reason}; the log up to t = {sim_s:.2f} s can be "
+            f"recovered with `snakeform salvage {self.path} FIXED.mcap`"
+        )

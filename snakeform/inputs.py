@@ -52,14 +52,17 @@ MAX_NODES = 200_000
 """The most values a file may hold once its aliases are expanded (an alias bomb's defence)."""
 
 
-def regular_file(path: str | Path, what: str = "file") -> os.stat_result:
-    """The stat of an existing regular file, or an InputError: missing, a directory, a FIFO,
-    a device, a symlink loop. Checked before opening, so a FIFO never blocks the reader."""
+def regular_file(
+    path: str | Path, what: str = "file", missing: str | None = None
+) -> os.stat_result:
+    """The stat of an existing regular file, or an InputError: missing (``missing``, default
+    '<what> not found'), a directory, a FIFO, a device, a symlink loop. Checked before
+    opening, so a FIFO never blocks the reader."""
     source = str(path)
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise InputError(source, "", f"{what} not found") from None
+        raise InputError(source, "", missing or f"{what} not found") from None
     except (OSError, ValueError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise InputError(source, "", f"cannot read: {reason.lower()}") from None
@@ -75,7 +78,7 @@ def read_text(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
     """The UTF-8 text of a regular file of at most ``limit`` bytes; anything else (missing,
     a directory or special file, too large, unreadable, not UTF-8) is an InputError."""
     source = str(path)
-    st = regular_file(path)
+    st = regular_file(path, missing="file not found")
     if st.st_size > limit:
         raise InputError(source, "", f"is {st.st_size} bytes, more than the limit of {limit} bytes")
     try:

@@ -124,7 +124,12 @@ def test_records_round_trip_through_a_file(tmp_path):
     assert md.controller_from_metadata(meta[md.CONTROLLERS], "robot_2", path) == params
     assert list(md.spawn_from_metadata(meta[md.SPAWN], path).values()) == poses
     assert md.result_from_metadata(meta[md.RESULT]) == md.ResultRecord(1.25, 30.0, 2)
-    assert meta[md.RESULT] == {"wall_s": "1.250000", "interrupted": "2", "sim_s": "30.000000"}
+    assert meta[md.RESULT] == {
+        "wall_s": "1.250000",
+        "interrupted": "2",
+        "signal": "SIGINT",
+        "sim_s": "30.000000",
+    }
 
 
 def test_bad_records_are_input_errors():

@@ -13,28 +13,48 @@ import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, span
+
 
 def positive_float(text: str) -> float:
-    """An argparse type: a number of seconds > 0."""
+    """An argparse type: a finite number of seconds in (0, MAX_DURATION_S]."""
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    if not 0 < v <= MAX_DURATION_S:
+        raise argparse.ArgumentTypeError(
+            f"must be a number of seconds {span(0, MAX_DURATION_S, lo_open=True)}, got {text}"
+        )
     return v
 
 
-def whole_number(minimum: int) -> Callable[[str], int]:
-    """An argparse type: a whole number >= minimum, with a one-line error otherwise."""
+def finite_float(text: str) -> float:
+    """An argparse type: a finite number of at most 1e4 in magnitude (m or degrees)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not -MAX_EXTENT <= v <= MAX_EXTENT:
+        raise argparse.ArgumentTypeError(
+            f"must be a finite number {span(-MAX_EXTENT, MAX_EXTENT)}, got {text}"
+        )
+    return v
+
+
+def whole_number(minimum: int, maximum: int = INT_MAX) -> Callable[[str], int]:
+    """An argparse type: a whole number in [minimum, maximum], with a one-line error
+    otherwise (the default maximum: what a 64-bit integer holds)."""
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text[:80]!r}") from None
+        if not minimum <= v <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number {span(minimum, maximum)}, got {text[:80]}"
+            )
         return v
 
     return parse
@@ -47,6 +67,11 @@ positive_int = whole_number(1)
 def add_log_argument(p: argparse.ArgumentParser) -> None:
     """The positional LOG of the commands that read a run's MCAP log."""
     p.add_argument("log", type=Path, help="the run's MCAP log (a cut one works too)")
+
+
+def add_force_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--force``: overwrite ``what`` if it exists (without it the command refuses)."""
+    p.add_argument("--force", action="store_true", help=f"overwrite {what} if it exists")
 
 
 @contextlib.contextmanager

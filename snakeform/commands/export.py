@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from snakeform.commands.args import add_log_argument, warnings_to_stderr
+from snakeform.commands.args import add_force_argument, add_log_argument, warnings_to_stderr
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,10 +33,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="leave out array fields (the scans' ranges and intensities)",
     )
+    add_force_argument(p, "the files of an --out folder that already holds some")
 
 
 def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.export import export
+    from snakeform.log.reader import open_mcap
+    from snakeform.outputs import check_output_dir
+
+    open_mcap(args.log).close()
+    check_output_dir(args.out, "--out", args.force)
 
     with warnings_to_stderr("export"):
         result = export(

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from snakeform.commands.args import finite_float, non_negative_int
 from snakeform.errors import InputError
 from snakeform.measurement import nearest_obstacle, sector_minima
 from snakeform.physics import PhysicsSession
@@ -260,7 +261,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--at",
         nargs=3,
-        type=float,
+        type=finite_float,
         required=True,
         metavar=("X", "Y", "THETA_DEG"),
         help="the robot's pose in world: x, y in metres and heading in degrees",
@@ -268,13 +269,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--target",
         nargs=3,
-        type=float,
+        type=finite_float,
         metavar=("X", "Y", "THETA_DEG"),
         help="a second robot for the camera to look at",
     )
     parser.add_argument("--no-noise", action="store_true", help="noise-free sensors")
     parser.add_argument("--json", action="store_true", help="print the JSON contract")
-    parser.add_argument("--seed", type=int, default=0, metavar="K", help="noise seed (default 0)")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, metavar="K", help="noise seed (default 0)"
+    )
 
 
 def _pose(values) -> Pose2D:

@@ -9,7 +9,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from snakeform.commands.args import add_log_argument, positive_float, warnings_to_stderr
+from snakeform.commands.args import (
+    add_force_argument,
+    add_log_argument,
+    positive_float,
+    warnings_to_stderr,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,12 +40,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="W: a loss joins its predecessor's cascade within W s of its end (default 5)",
     )
     p.add_argument("--no-plots", action="store_true", help="write summary.json only")
+    add_force_argument(p, "the files of an --out folder that already holds some")
 
 
 def main(args: argparse.Namespace) -> int:
+    from snakeform.log.reader import open_mcap
+    from snakeform.outputs import check_output_dir
     from snakeform.report.write import write_report
 
     out = args.out or args.log.with_name(args.log.stem + "-report")
+    open_mcap(args.log).close()  # the input first: a bad log is named before --out
+    check_output_dir(out, "--out", args.force)
     with warnings_to_stderr("report"):
         result = write_report(
             args.log,

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from snakeform.commands.args import non_negative_int, positive_float
-from snakeform.errors import InputError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,7 +32,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run even if the controller parameters violate the design conditions",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--force", action="store_true", help="overwrite the log if it exists (else refused)"
+    )
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument(
+        "--progress", action="store_true", help="show the progress bar even when stderr is no tty"
+    )
+    bar.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -54,23 +60,22 @@ def overrides_from(args: argparse.Namespace) -> dict:
 
 def main(args: argparse.Namespace) -> int:
     from snakeform.config import load_scenario
-    from snakeform.log.signals import graceful_signals
+    from snakeform.log.signals import graceful_signals, signal_name
+    from snakeform.outputs import check_output_file, default_log_path, make_parent
     from snakeform.sim import RunOptions, run
 
-    scenario = load_scenario(args.scenario, overrides_from(args))
-    out = args.out or Path("logs") / f"{scenario.name}-{scenario.seed}.mcap"
-    if out.suffix != ".mcap":
-        raise InputError("--out", "", f"must end in .mcap, got {out}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with graceful_signals() as stop:
+    if args.out is not None:  # before any work: a bad --out must not wait for the spawn search
+        check_output_file(args.out, "--out", args.force, ".mcap")
+    with graceful_signals(defer=False) as stop:
+        scenario = load_scenario(args.scenario, overrides_from(args))
+        out = args.out or default_log_path(Path("logs"), scenario.name, scenario.seed)
+        if args.out is None:
+            check_output_file(out, "--out", args.force, ".mcap")
+        make_parent(out, "--out")
+        progress = args.progress or (not args.no_progress and sys.stderr.isatty())
         result = run(
             scenario,
-            RunOptions(
-                out=out,
-                gui=args.gui,
-                progress=not args.no_progress,
-                should_stop=lambda: stop.signum if stop.requested else None,
-            ),
+            RunOptions(out=out, gui=args.gui, progress=progress, stop=stop, overwrite=args.force),
         )
     n_f = result.robots - 1
     print(
@@ -85,7 +90,8 @@ def main(args: argparse.Namespace) -> int:
     if result.interrupted is not None:
         code = 128 + result.interrupted
         print(
-            f"interrupted by signal {result.interrupted}; the log is finished and readable: {out}",
+            f"interrupted by {signal_name(result.interrupted)}; the log is finished and "
+            f"readable: {out}",
             file=sys.stderr,
         )
         return code

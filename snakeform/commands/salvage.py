@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from snakeform.errors import InputError
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("cut", type=Path, help="the cut (or damaged) MCAP log")
     p.add_argument("out", type=Path, help="the valid, indexed MCAP file to write")
+    p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
 
 
 def _t(ns: int | None) -> str:
@@ -16,7 +19,14 @@ def _t(ns: int | None) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
+    from snakeform.log.reader import open_mcap
     from snakeform.log.salvage import salvage
+    from snakeform.outputs import check_output_file
+
+    open_mcap(args.cut).close()
+    if args.out.exists() and args.out.resolve() == args.cut.resolve():
+        raise InputError("OUT", "", f"{args.out} is the input; salvage writes a new file")
+    check_output_file(args.out, "OUT", args.force)
 
     r = salvage(args.cut, args.out)
     if r.was_complete:

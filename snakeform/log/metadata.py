@@ -23,6 +23,7 @@ import orjson
 from snakeform import __version__
 from snakeform.agents.params import FollowerParams
 from snakeform.errors import InputError
+from snakeform.log.signals import signal_name
 from snakeform.log.topics import robot_name
 from snakeform.types import Pose2D
 
@@ -162,10 +163,11 @@ class ResultRecord:
 
 def result_metadata(wall_s: float, interrupted: int | None, sim_s: float) -> dict[str, str]:
     """The ``result`` record: wall and simulated time (s, 6 decimals) and the signal that
-    interrupted the run ("" when none)."""
+    interrupted the run, by number and name ("" when none)."""
     return {
         "wall_s": f"{wall_s:.6f}",
         "interrupted": "" if interrupted is None else str(interrupted),
+        "signal": "" if interrupted is None else signal_name(interrupted),
         "sim_s": f"{sim_s:.6f}",
     }
 

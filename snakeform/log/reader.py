@@ -37,6 +37,7 @@ from mcap.records import (
 )
 
 from snakeform.errors import InputError
+from snakeform.inputs import regular_file
 from snakeform.log.format import FOOTER_RECORD_SIZE, MAGIC
 from snakeform.log.schemas.catalogue import MESSAGE_ENCODING
 
@@ -73,6 +74,7 @@ _SKIPPED = {
 
 def open_mcap(path: Path) -> io.BufferedReader:
     """Open an MCAP for reading, past its magic; InputError if it is missing, empty or not MCAP."""
+    regular_file(path, "MCAP file", missing="no such file")  # a FIFO would block the open
     try:
         f = open(path, "rb", buffering=1 << 20)
     except FileNotFoundError:
@@ -286,7 +288,13 @@ def iter_messages(
             if channel is None or (wanted is not None and channel[0] not in wanted):
                 continue
             count += 1
-            yield LoggedMessage(channel[0], channel[1], record.log_time, orjson.loads(record.data))
+            try:
+                payload = orjson.loads(record.data)
+            except orjson.JSONDecodeError as exc:
+                raise InputError(
+                    p, channel[0], f"message at {record.log_time / 1e9:.3f} s is not JSON ({exc})"
+                ) from None
+            yield LoggedMessage(channel[0], channel[1], record.log_time, payload)
         elif isinstance(record, Schema):
             schema_names[record.id] = record.name
         elif isinstance(record, Channel):

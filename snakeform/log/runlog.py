@@ -34,6 +34,7 @@ from typing import Any
 
 from snakeform.agents.follower import FollowerState
 from snakeform.agents.params import FollowerParams
+from snakeform.errors import OutputError
 from snakeform.formation import Formation
 from snakeform.log import metadata as M
 from snakeform.log.messages import controller_msg, static_frames
@@ -128,7 +129,9 @@ class RunLog:
         self._scan = LaserScanEncoder(header.laser)
 
     @classmethod
-    def open(cls, path: Path, header: RunHeader) -> RunLog:
+    def open(cls, path: Path, header: RunHeader, overwrite: bool = True) -> RunLog:
+        """Create the log (``overwrite``: replace an existing file, else refuse it) and write
+        the header's metadata and attachments."""
         meta = {
             M.SCENARIO: M.scenario_metadata(header.scenario_raw),
             M.RUN: M.run_metadata(
@@ -149,7 +152,10 @@ class RunLog:
         ):
             if p is not None and Path(p).is_file():
                 attachments.append((label, "application/yaml", Path(p).read_bytes()))
-        rec = Recorder(path, metadata=meta, attachments=attachments, overwrite=True)
+        try:
+            rec = Recorder(path, metadata=meta, attachments=attachments, overwrite=overwrite)
+        except OSError as exc:
+            raise OutputError(path, exc, 0.0) from None
         return cls(rec, header)
 
     # -- per tick ---------------------------------------------------------------------------
@@ -230,8 +236,12 @@ class RunLog:
                 {"other": c.other},
                 level="ERROR",
             )
-        self.rec.write_many(t, out)
-        self.rec.maybe_flush(t)
+        try:
+            self.rec.write_many(t, out)
+            self.rec.maybe_flush(t)
+        except OSError as exc:  # a full disk: one line, and the file stays salvageable
+            self.rec.abandon()
+            raise OutputError(self.rec.path, exc, t / 1e9) from None
 
     @staticmethod
     def _event(out, kind, robot, from_state, to_state, reason, details, level="INFO"):
@@ -250,6 +260,13 @@ class RunLog:
 
     def close(self, wall_s: float, interrupted: int | None, sim_s: float) -> None:
         """Finish the file: the run's wall-clock and simulated seconds (s) and the signal that
-        interrupted it (None: it ran to its end) go into the ``result`` metadata."""
-        self.rec.add_metadata(M.RESULT, M.result_metadata(wall_s, interrupted, sim_s))
-        self.rec.close()
+        interrupted it (None: it ran to its end) go into the ``result`` metadata. A log whose
+        writing failed (a full disk, a signal mid-write) is closed as it stands, for salvage;
+        a failure here is an OutputError."""
+        try:
+            if not self.rec.broken:
+                self.rec.add_metadata(M.RESULT, M.result_metadata(wall_s, interrupted, sim_s))
+            self.rec.close()
+        except OSError as exc:
+            self.rec.abandon()
+            raise OutputError(self.rec.path, exc, sim_s) from None

@@ -19,11 +19,29 @@ class Interrupted(BaseException):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
 
+def signal_name(signum: int) -> str:
+    """``SIGINT`` for 2, ``SIGTERM`` for 15; ``signal N`` for a number without a name."""
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
 @dataclass
 class StopRequest:
-    """Set by the handlers of :func:`graceful_signals`; polled by the loop."""
+    """Set by the handlers of :func:`graceful_signals`; polled by the loop.
+
+    defer: while True the first signal only sets the request (the loop polls it at a safe
+    point); while False (set-up, the spawn search) it raises Interrupted at once, since there
+    is nothing to finish yet. The run loop switches it on while its log is open.
+    """
 
     signum: int | None = None
+    defer: bool = True
+
+    def __call__(self) -> int | None:
+        """The pending signal number, or None: usable as ``RunOptions.should_stop``."""
+        return self.signum
 
     @property
     def requested(self) -> bool:
@@ -37,18 +55,20 @@ class StopRequest:
 
 @contextlib.contextmanager
 def graceful_signals(
-    signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM),
+    signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM), defer: bool = True
 ) -> Iterator[StopRequest]:
     """Turn the given signals into a :class:`StopRequest` for the duration of the block.
 
-    The first signal only sets the request; the loop raises it at its next ``check()``. A
-    further signal while the request is pending raises Interrupted immediately. The previous
-    handlers are restored on exit. Must be entered in the main thread (a Python rule).
+    The first signal only sets the request (when ``stop.defer``, see StopRequest); the loop
+    raises it at its next ``check()``. A further signal while the request is pending raises
+    Interrupted immediately. The previous handlers are restored on exit. Must be entered in
+    the main thread (a Python rule).
     """
-    stop = StopRequest()
+    stop = StopRequest(defer=defer)
 
     def handler(signum: int, frame: object) -> None:
-        if stop.signum is not None:
+        if stop.signum is not None or not stop.defer:
+            stop.signum = stop.signum or signum
             raise Interrupted(signum)
         stop.signum = signum
 

@@ -43,9 +43,10 @@ that hangs); the file may then be cut, and salvage recovers it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -127,6 +128,7 @@ class Recorder:
         self._messages = 0
         self._closed = False
         self._busy = False
+        self._broken = False
         self._path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self._file = open(self._path, "wb" if overwrite else "xb")
@@ -255,15 +257,12 @@ class Recorder:
         for channel, data in encoded:
             batch.append((channel.id, channel.sequence, data))
             channel.sequence = (channel.sequence + 1) & 0xFFFFFFFF
-        self._busy = True
-        try:
+        with self._writing():
             if self._last_flush_t is None:
                 self._last_flush_t = t
             elif t - self._last_flush_t >= self._flush_period_ns:
                 self._flush(t)
             self._writer.add_messages(t, batch)
-        finally:
-            self._busy = False
         self._last_t = t
         self._messages += len(batch)
 
@@ -275,14 +274,16 @@ class Recorder:
         bad = [k for k, v in data.items() if not (isinstance(k, str) and isinstance(v, str))]
         if bad:
             raise TypeError(f"metadata {name!r}: keys and values must be str (bad: {bad})")
-        self._writer.add_metadata(name, dict(data))
+        with self._writing():
+            self._writer.add_metadata(name, dict(data))
         self._metadata_names.add(name)
 
     def add_attachment(self, name: str, media_type: str, data: bytes, t_ns: int = 0) -> None:
         """Write an Attachment record (e.g. the scenario YAML) with log and create time t_ns."""
         self._check_open()
         t = int(t_ns)
-        self._writer.add_attachment(t, t, name, media_type, bytes(data))
+        with self._writing():
+            self._writer.add_attachment(t, t, name, media_type, bytes(data))
 
     # durability
 
@@ -293,21 +294,15 @@ class Recorder:
         t = int(t_ns)
         if self._last_flush_t is not None and t - self._last_flush_t < self._flush_period_ns:
             return False
-        self._busy = True
-        try:
+        with self._writing():
             self._flush(t)
-        finally:
-            self._busy = False
         return True
 
     def flush(self) -> None:
         """Finish the open chunk and hand everything to the OS now (fsync if asked)."""
         self._check_open()
-        self._busy = True
-        try:
+        with self._writing():
             self._flush(self._last_t)
-        finally:
-            self._busy = False
 
     def _flush(self, t: int) -> None:
         self._writer.finish_chunk()
@@ -327,14 +322,49 @@ class Recorder:
             return
         if self._busy:
             raise RuntimeError("Recorder.close() interrupted a write; use graceful_signals()")
+        if self._broken:
+            self.abandon()
+            return
         self._closed = True
         try:
-            self._writer.finish()
-            self._file.flush()
-            if self._fsync:
-                os.fsync(self._file.fileno())
-        finally:
+            with self._writing():
+                self._writer.finish()
+                self._file.flush()
+                if self._fsync:
+                    os.fsync(self._file.fileno())
+        except BaseException:
+            self.abandon()
+            raise
+        self._file.close()
+
+    @property
+    def broken(self) -> bool:
+        """Whether a write failed or was interrupted part-way (the file then ends mid-record)."""
+        return self._broken
+
+    def abandon(self) -> None:
+        """Close the file as it stands, without a footer (``salvage`` recovers its complete
+        chunks): for a write that failed (a full disk) or was cut by a second signal."""
+        if self._closed and self._file.closed:
+            return
+        self._closed = self._broken = True
+        try:
             self._file.close()
+        except OSError:
+            pass  # the buffered tail is lost; the chunks before it are on disk
+
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Mark a write in progress; an exception part-way (OSError, a signal's Interrupted)
+        leaves the recorder broken, so close() will not write a footer after a torn record."""
+        self._busy = True
+        try:
+            yield
+        except BaseException:
+            self._broken = True
+            raise
+        finally:
+            self._busy = False
 
     def __enter__(self) -> Recorder:
         return self

@@ -28,6 +28,7 @@ import orjson
 
 from snakeform.analysis.run import Run, as_run
 from snakeform.analysis.summary import RunSummary, summarize
+from snakeform.errors import InputError
 from snakeform.report.plots import plot_follower, plot_timeline, plot_trajectories
 from snakeform.report.text import text_table
 
@@ -54,9 +55,11 @@ def write_report(
     window_s: the tail window of the summary (s); cascade_window_s: W of the cascades (s).
     """
     run = as_run(log)
+    summary = summarize(run, window_s, cascade_window_s)  # reads the truth tables, once
+    if not any(len(t) for t in run.tables([f"/{r}/truth" for r in run.robots]).values()):
+        raise InputError(run.path, "", "no messages: the log records no tick, nothing to report")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    summary = summarize(run, window_s, cascade_window_s)
     files = []
     path = out / "summary.json"
     path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")

@@ -29,6 +29,7 @@ import numpy as np
 from snakeform.config import Scenario
 from snakeform.formation import Formation, chain, follower_params, from_edges, setpoints
 from snakeform.log.runlog import RunHeader, RunLog
+from snakeform.log.signals import Interrupted, StopRequest
 from snakeform.measurement import mask_radius_for
 from snakeform.physics import PYBULLET_API_VERSION, PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
@@ -61,7 +62,10 @@ class RunOptions:
     progress bar on stderr. sensors: simulate lidar, camera and odometry (off only for bare
     benchmarks of the drive). controllers: run the followers' controllers (off: followers hold
     still). should_stop: polled every tick; returning a signal number ends the run early and
-    cleanly (the log is finished).
+    cleanly (the log is finished). stop: the CLI's signal state (log.signals.StopRequest):
+    signals end the set-up at once, and are deferred to the next tick once the log is open;
+    it is polled like should_stop. overwrite: replace an existing log (the CLI refuses one
+    without --force before the run starts).
     """
 
     out: Path | None = None
@@ -70,6 +74,8 @@ class RunOptions:
     sensors: bool = True
     controllers: bool = True
     should_stop: Callable[[], int | None] | None = None
+    stop: StopRequest | None = None
+    overwrite: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -358,13 +364,25 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
     """
     sim = Simulation(scenario, options)
     n_ticks = round(scenario.duration_s / scenario.timing.control_period_s)
-    log = RunLog.open(options.out, sim.header()) if options.out is not None else None
+    should_stop = options.should_stop or options.stop
+    if options.stop is not None:
+        options.stop.defer = True  # from here on a first signal finishes the log cleanly
+    try:
+        log = (
+            RunLog.open(options.out, sim.header(), overwrite=options.overwrite)
+            if options.out is not None
+            else None
+        )
+    except BaseException:
+        sim.close()
+        raise
     bar = None
+    total_s = round(n_ticks * scenario.timing.control_period_s, 2)
     if options.progress:
         from tqdm import tqdm
 
         bar = tqdm(
-            total=round(scenario.duration_s, 2),
+            total=total_s,
             unit="sim s",
             leave=False,
             bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]",
@@ -381,8 +399,8 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
     wall0 = time.perf_counter()
     try:
         for tick in range(n_ticks):
-            if options.should_stop is not None:
-                interrupted = options.should_stop()
+            if should_stop is not None:
+                interrupted = should_stop()
                 if interrupted is not None:
                     break
             record = sim.step()
@@ -396,9 +414,12 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
                     time.sleep(ahead)
             sim.advance()
             if bar is not None and tick % 33 == 0:
-                bar.update(round(sim.session.time_s - bar.n, 2))
+                bar.update(round(min(sim.session.time_s, total_s) - bar.n, 2))
         else:
             tick = n_ticks
+    except Interrupted as exc:  # a second signal: the result record still names it
+        interrupted = exc.signum
+        raise
     finally:
         wall = time.perf_counter() - wall0
         final = tuple(sim.read_states())

@@ -1,0 +1,115 @@
+"""Output paths, checked before any work: writable, not a directory or special file, never
+overwritten without ``--force``; default names built from a sanitised name.
+
+Every refusal is an :class:`~snakeform.errors.InputError` naming the flag (or the positional
+argument) and the path, so the CLI prints it on one line and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import stat
+import tempfile
+from pathlib import Path
+
+from snakeform.errors import InputError
+
+MAX_NAME = 100
+"""The longest sanitised name used in a default file name."""
+
+
+def safe_name(name: str, fallback: str = "run") -> str:
+    """``name`` as one harmless file-name component: letters, digits, ``.``, ``_`` and ``-``
+    only (anything else, ``/`` and NUL included, becomes ``_``), no leading dot, at most
+    MAX_NAME characters; ``fallback`` when nothing is left. ``../../evil`` -> ``evil``."""
+    text = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name))
+    text = re.sub(r"\.{2,}", "_", text).strip("._-")[:MAX_NAME].rstrip("._-")
+    return text or fallback
+
+
+def _reason(exc: OSError) -> str:
+    return (exc.strerror or str(exc)).lower()
+
+
+def _first_existing(path: Path) -> Path:
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_folder(folder: Path, flag: str, path: Path) -> None:
+    """``folder`` (or its nearest existing ancestor) is a directory this process can create
+    files in; probed by creating and removing a temporary file."""
+    base = _first_existing(folder)
+    if not base.is_dir():
+        raise InputError(flag, "", f"cannot write {path}: {base} is not a directory")
+    if base == folder:
+        try:
+            fd, probe = tempfile.mkstemp(dir=folder, prefix=".snakeform-probe-")
+        except OSError as exc:
+            raise InputError(flag, "", f"cannot write in {folder}: {_reason(exc)}") from None
+        os.close(fd)
+        os.unlink(probe)
+    elif not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(flag, "", f"cannot create {folder}: {base} is not writable")
+
+
+def check_output_file(path: str | Path, flag: str, force: bool, suffix: str | None = None) -> Path:
+    """Check a file the command will write: ``suffix`` (e.g. ``.mcap``), its folder writable,
+    the path not a directory or special file, and not an existing file unless ``force``."""
+    path = Path(path)
+    if "\x00" in str(path):
+        raise InputError(flag, "", "a path cannot contain a NUL byte")
+    if suffix is not None and path.suffix != suffix:
+        raise InputError(flag, "", f"must end in {suffix}, got {path}")
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise InputError(flag, "", f"cannot write {path}: {_reason(exc)}") from None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError(flag, "", f"{path} is a directory")
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(flag, "", f"{path} is a special file, not a regular one")
+        if not force:
+            raise InputError(flag, "", f"{path} exists; pass --force to overwrite it")
+    _check_folder(path.parent if str(path.parent) else Path("."), flag, path)
+    return path
+
+
+def check_output_dir(path: str | Path, flag: str, force: bool) -> Path:
+    """Check a folder the command will write files into: not a file, creatable or writable,
+    and not a folder that already holds files unless ``force``."""
+    path = Path(path)
+    if "\x00" in str(path):
+        raise InputError(flag, "", "a path cannot contain a NUL byte")
+    if os.path.lexists(path) and not path.is_dir():
+        raise InputError(flag, "", f"{path} exists and is not a directory")
+    if path.is_dir():
+        try:
+            busy = any(os.scandir(path))
+        except OSError as exc:
+            raise InputError(flag, "", f"cannot read {path}: {_reason(exc)}") from None
+        if busy and not force:
+            raise InputError(
+                flag, "", f"{path} already holds files; pass --force to overwrite them"
+            )
+    _check_folder(path, flag, path)
+    return path
+
+
+def make_parent(path: Path, flag: str) -> None:
+    """Create the folder of ``path`` (checked before), as a one-line error if that fails."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(flag, "", f"cannot create {path.parent}: {_reason(exc)}") from None
+
+
+def default_log_path(folder: Path, name: str, seed: int) -> Path:
+    """``folder/<safe name>-<seed>.mcap``, kept inside ``folder``."""
+    return folder / f"{safe_name(name, 'scenario')}-{seed}.mcap"
