@@ -28,7 +28,7 @@ from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
 from snakeform.errors import InputError
-from snakeform.formation import from_edges
+from snakeform.formation import Formation, from_edges
 from snakeform.inputs import cut, read_yaml, require_mapping
 from snakeform.physics import Timing
 from snakeform.ranges import (
@@ -139,6 +139,20 @@ class Scenario:
     raw: dict
 
 
+SECTIONS: tuple[tuple[str, type], ...] = (
+    ("timing", TimingConfig),
+    ("leader.start", StartPose),
+    ("leader", LeaderParams),
+    ("formation", FormationConfig),
+    ("controller", FollowerParams),
+    ("follower", FollowerConfig),
+    ("sensors.lidar", LidarConfig),
+    ("sensors.camera", CameraConfig),
+    ("sensors.odometry", OdometryConfig),
+    ("drive", DriveParams),
+)
+"""Each scenario section's dotted prefix and the dataclass it builds (docs, fuzzing)."""
+
 TOP_KEYS = (
     "name",
     "world",
@@ -248,7 +262,7 @@ def scenario_from_mapping(
         raise InputError(src, "formation.followers", f"must be >= 0, got {formation.followers}")
     if formation.edges is not None:
         _check_edges(formation, data.get("formation") or {}, src)
-        from_edges(formation.edges, src)
+        tree = from_edges(formation.edges, src)
 
     ctrl_raw = data.get("controller")
     if ctrl_raw is not None and not isinstance(ctrl_raw, Mapping):
@@ -261,6 +275,8 @@ def scenario_from_mapping(
         raise InputError(src, "controller.preset", f"unknown preset {cut(preset)} (known: paper)")
     base = FollowerParams.paper()
     controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base)
+    if formation.edges is not None:
+        _check_fan(tree, formation.sibling_spread, controller, src)
     follower = build_dataclass(FollowerConfig, data.get("follower"), src, "follower")
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():
@@ -347,6 +363,24 @@ def _check_edges(formation: FormationConfig, given: Any, src: str) -> None:
             f"is {cut(given['followers'])} but formation.edges gives {n} followers; "
             "give one of the two",
         )
+
+
+def _check_fan(tree: Formation, spread: float, params: FollowerParams, src: str) -> None:
+    """Siblings fan out sibling_spread apart (formation.setpoints): the outermost must stay
+    inside the controller's bearing bounds, or its setpoint breaks constraint (4)."""
+    limit = min(params.alpha_max, -params.alpha_min)
+    most = 1 + 2 * math.floor((limit - 1e-9) / spread)  # an odd fan: one sibling on the axis
+    for k in range(tree.size):
+        m = len(tree.followers_of(k))
+        if m > 1 and (m - 1) / 2 * spread >= limit:
+            raise InputError(
+                src,
+                "formation.edges",
+                f"robot_{k} has {m} followers: {math.degrees(spread):g} degrees apart the "
+                f"outermost stand {math.degrees((m - 1) / 2 * spread):g} degrees off its axis, "
+                f"beyond the controller's {math.degrees(limit):g} degree bearing bound; give at "
+                f"most {max(most, 1)} followers per robot or a smaller sibling_spread_deg",
+            )
 
 
 def _route(route_raw: Any, src: str) -> tuple[tuple[float, float], ...]:

@@ -40,20 +40,18 @@ def _first_existing(path: Path) -> Path:
 
 
 def _check_folder(folder: Path, flag: str, path: Path) -> None:
-    """``folder`` (or its nearest existing ancestor) is a directory this process can create
-    files in; probed by creating and removing a temporary file."""
+    """``folder`` (or its nearest existing ancestor, where the folder would be made) is a
+    directory this process can create files in: probed by creating and removing a file, which
+    also catches what permissions do not tell (/proc, a read-only mount)."""
     base = _first_existing(folder)
     if not base.is_dir():
         raise InputError(flag, "", f"cannot write {path}: {base} is not a directory")
-    if base == folder:
-        try:
-            fd, probe = tempfile.mkstemp(dir=folder, prefix=".snakeform-probe-")
-        except OSError as exc:
-            raise InputError(flag, "", f"cannot write in {folder}: {_reason(exc)}") from None
-        os.close(fd)
-        os.unlink(probe)
-    elif not os.access(base, os.W_OK | os.X_OK):
-        raise InputError(flag, "", f"cannot create {folder}: {base} is not writable")
+    try:
+        fd, probe = tempfile.mkstemp(dir=base, prefix=".snakeform-probe-")
+    except OSError as exc:
+        raise InputError(flag, "", f"cannot write in {base}: {_reason(exc)}") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def check_output_file(path: str | Path, flag: str, force: bool, suffix: str | None = None) -> Path:

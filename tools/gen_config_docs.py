@@ -13,32 +13,14 @@ import types
 import typing
 from pathlib import Path
 
-from snakeform.agents.follower import FollowerConfig
-from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams
-from snakeform.config import FormationConfig, StartPose, TimingConfig
+from snakeform.config import SECTIONS
 from snakeform.ranges import describe
-from snakeform.robots.pioneer3at import DriveParams
 from snakeform.sections import angle_fields
-from snakeform.sensors.camera import CameraConfig
-from snakeform.sensors.lidar import LidarConfig
-from snakeform.sensors.odometry import OdometryConfig
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
 BEGIN = "<!-- BEGIN GENERATED KEY REFERENCE (tools/gen_config_docs.py) -->"
 END = "<!-- END GENERATED KEY REFERENCE -->"
-SECTIONS = (
-    ("timing", TimingConfig),
-    ("leader.start", StartPose),
-    ("leader", LeaderParams),
-    ("formation", FormationConfig),
-    ("controller", FollowerParams),
-    ("follower", FollowerConfig),
-    ("sensors.lidar", LidarConfig),
-    ("sensors.camera", CameraConfig),
-    ("sensors.odometry", OdometryConfig),
-    ("drive", DriveParams),
-)
 
 
 def _default(cls, f: dataclasses.Field, angle: bool) -> str:

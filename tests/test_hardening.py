@@ -1,0 +1,163 @@
+"""Issue 15's corpus as regression tests: each malformed scenario or world is refused by the
+input layer in one line naming the file, the field and the accepted range; the special files,
+YAML 1.2 numbers and the CLI's own argument checks too."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import pytest
+from hardening_cases import SCENARIO_CASES, WORLD_CASES, scenario, with_duration
+
+from snakeform.cli import main as cli
+from snakeform.config import load_scenario
+from snakeform.errors import InputError
+from snakeform.inputs import MAX_FILE_BYTES, parse_yaml
+from snakeform.world import load_world
+
+
+def _refusal(loader, path: Path, source: str | None = None) -> str:
+    with pytest.raises(InputError) as info:
+        loader(path)
+    msg = str(info.value)
+    assert "\n" not in msg and len(msg) < 1000, msg
+    assert msg.startswith(f"{source or path}: "), msg
+    return msg
+
+
+@pytest.mark.parametrize("case", sorted(SCENARIO_CASES))
+def test_every_scenario_case_of_the_issue_is_refused_in_one_line(case, tmp_path):
+    text, field, words = SCENARIO_CASES[case]
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    msg = _refusal(load_scenario, path, words.split(":")[0] if words.startswith("/dev/") else None)
+    if field:
+        assert msg.startswith(f"{path}: {field}: "), msg
+    assert words in msg, msg
+
+
+@pytest.mark.parametrize("case", sorted(WORLD_CASES))
+def test_every_world_case_of_the_issue_is_refused_in_one_line(case, tmp_path):
+    text, field, words = WORLD_CASES[case]
+    path = tmp_path / "w.yaml"
+    path.write_text(text)
+    msg = _refusal(load_world, path)
+    if field:
+        assert msg.startswith(f"{path}: {field}: "), msg
+    assert words in msg, msg
+
+
+def test_the_base_of_the_corpus_is_valid(tmp_path):
+    """Each case changes one thing in a scenario that loads: the refusal is that thing's."""
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration())
+    s = load_scenario(path)
+    assert s.duration_s == 1.0 and s.formation.followers == 1 and s.seed == 0
+
+
+def test_leaving_out_the_controller_means_the_paper_preset(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration())
+    assert load_scenario(path).controller.k_rho == 0.0068
+    path.write_text(with_duration("controller: {k_alpha: 0.3}\n"))
+    c = load_scenario(path).controller
+    assert c.k_alpha == 0.3 and c.rho_d == 1.5  # the rest from the paper
+
+
+def test_a_timeout_may_be_infinite_but_not_nan(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration("follower: {recovery_timeout_s: .inf}\n"))
+    assert math.isinf(load_scenario(path).follower.recovery_timeout_s)
+    path.write_text(with_duration("follower: {recovery_timeout_s: .nan}\n"))
+    assert "follower.recovery_timeout_s" in _refusal(load_scenario, path)
+
+
+def test_a_non_utf8_scenario_names_the_byte(tmp_path):
+    path = tmp_path / "s.yaml"
+    head = with_duration().encode() + b"name: caf"
+    path.write_bytes(head + b"\xe9\n")
+    msg = _refusal(load_scenario, path)
+    assert msg.endswith(f"is not UTF-8 text (byte 0xe9 at offset {len(head)})")
+
+
+def test_a_file_over_the_size_limit_is_refused_before_parsing(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration() + "#" * MAX_FILE_BYTES + "\n")
+    assert "more than the limit of 1000000 bytes" in _refusal(load_scenario, path)
+
+
+def test_a_fifo_world_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "w.yaml"
+    os.mkfifo(fifo)
+    assert _refusal(load_world, fifo).endswith("is a FIFO, not a regular file")
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration(world=str(fifo)))
+    assert _refusal(load_scenario, path, str(fifo)).endswith("is a FIFO, not a regular file")
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("1:30", "1:30"),  # YAML 1.1 read 90
+        ("017", 17),  # YAML 1.1 read octal 15
+        ("0o17", 15),
+        ("0x1f", 31),
+        ("1e3", 1000.0),  # YAML 1.1 read a string
+        ("1_000", "1_000"),
+        ("0b11", "0b11"),
+        (".inf", math.inf),
+        ("-.5", -0.5),
+        ("off", False),  # booleans keep YAML 1.1's words (docs/scenarios.md)
+        ("On", True),
+        ("yes", True),
+        ("false", False),
+        ("~", None),
+    ],
+)
+def test_yaml_numbers_follow_yaml_1_2(text, value):
+    assert parse_yaml(f"v: {text}\n", "x.yaml") == {"v": value}
+
+
+def test_a_large_but_honest_file_with_aliases_still_loads():
+    text = "base: &b {x: 1, y: [1, 2, 3]}\n" + "".join(f"k{i}: *b\n" for i in range(1000))
+    data = parse_yaml(text, "x.yaml")
+    assert len(data) == 1001 and data["k999"] == {"x": 1, "y": [1, 2, 3]}
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["run", "S", "--seed", "99999999999999999999999"], "--seed: must be a whole number in"),
+        (["run", "S", "--duration", "inf"], "--duration: must be a number of seconds in (0, "),
+        (["run", "S", "--duration", "nan"], "--duration: must be a number of seconds in (0, "),
+        (["probe", "open", "--seed", "-1"], "--seed: must be a whole number in [0, "),
+        (["probe", "open", "--at", "nan", "0", "0"], "--at: must be a finite number in"),
+    ],
+)
+def test_cli_numbers_are_bounded_in_one_line(argv, words, tmp_path, capsys):
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration())
+    argv = [str(path) if a == "S" else a for a in argv]
+    with pytest.raises(SystemExit) as info:
+        cli(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert words in err[-1] and "Traceback" not in "\n".join(err), err
+
+
+def test_probe_refuses_a_fifo_world(tmp_path, capsys):
+    fifo = tmp_path / "w.yaml"
+    os.mkfifo(fifo)
+    assert cli(["probe", str(fifo), "--at", "0", "0", "0"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"snakeform probe: error: {fifo}: is a FIFO, not a regular file"
+    )
+
+
+def test_a_world_with_a_nul_byte_in_its_path_is_one_line(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(scenario("duration_s: 1\n", world="a\\0b.yaml").replace("a\\0b", '"a\\0b"'))
+    msg = _refusal(load_scenario, path)
+    assert "world" in msg or "cannot read" in msg, msg

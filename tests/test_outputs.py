@@ -1,0 +1,272 @@
+"""Outputs and the terminal: every output path is checked before any work, nothing is
+overwritten without --force, default names stay inside their folder, a full disk ends the run
+in one line with a salvageable log, signals end every phase cleanly, and the progress bar only
+draws on a terminal (or with --progress)."""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hardening_cases import REPO, with_duration
+
+from snakeform.analysis.run import Run
+from snakeform.cli import main as cli
+from snakeform.log.reader import read_summary_info
+from snakeform.outputs import safe_name
+
+
+def _scenario(tmp_path: Path, body: str = "", duration: str = "0.5", name: str = "s") -> Path:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(with_duration(body, duration=duration))
+    return path
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("log")
+    out = folder / "run.mcap"
+    assert cli(["run", str(_scenario(folder)), "--out", str(out)]) == 0
+    return out
+
+
+def _refused(argv: list[str], capsys) -> str:
+    assert cli(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0], err
+    return err[0]
+
+
+def _output_cases(tmp: Path, log: Path) -> dict[str, tuple[list[str], str]]:
+    a_file = tmp / "file.txt"
+    a_file.write_text("x")
+    full = tmp / "full"
+    full.mkdir()
+    (full / "summary.json").write_text("{}")
+    existing = tmp / "old.mcap"
+    existing.write_bytes(b"precious")
+    s = str(_scenario(tmp))
+    (tmp / "d.mcap").mkdir()
+    out = {}
+    for cmd, argv in (
+        ("run", ["run", s, "--out"]),
+        ("salvage", ["salvage", str(log)]),
+    ):
+        out |= {
+            f"{cmd} into /proc": (argv + ["/proc/x.mcap"], "cannot write"),
+            f"{cmd} onto a directory": (argv + [str(tmp / "d.mcap")], "is a directory"),
+            f"{cmd} under a regular file": (argv + [str(a_file / "x.mcap")], "not a directory"),
+            f"{cmd} over an existing file": (argv + [str(existing)], "pass --force"),
+            f"{cmd} with a NUL byte": (argv + [str(tmp / "a\x00b.mcap")], "NUL byte"),
+        }
+    for cmd, argv in (
+        ("report", ["report", str(log), "--out"]),
+        ("export", ["export", str(log), "--format", "csv", "--out"]),
+    ):
+        out |= {
+            f"{cmd} into /proc": (argv + ["/proc/x"], "cannot"),
+            f"{cmd} onto a regular file": (argv + [str(a_file)], "is not a directory"),
+            f"{cmd} under a regular file": (argv + [str(a_file / "x")], "not a directory"),
+            f"{cmd} into a folder with files": (argv + [str(full)], "pass --force"),
+            f"{cmd} with a NUL byte": (argv + [str(tmp / "a\x00b")], "NUL byte"),
+        }
+    out["run with a bad suffix"] = (["run", s, "--out", str(tmp / "x.txt")], "must end in .mcap")
+    out["salvage onto its input"] = (["salvage", str(log), str(log)], "is the input")
+    return out
+
+
+CASES = [
+    f"{c} {w}" for c in ("run", "salvage") for w in (
+        "into /proc", "onto a directory", "under a regular file", "over an existing file",
+        "with a NUL byte")
+] + [
+    f"{c} {w}" for c in ("report", "export") for w in (
+        "into /proc", "onto a regular file", "under a regular file", "into a folder with files",
+        "with a NUL byte")
+] + ["run with a bad suffix", "salvage onto its input"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_a_bad_output_path_is_one_line_exit_2_and_touches_nothing(case, log, tmp_path, capsys):
+    argv, words = _output_cases(tmp_path, log)[case]
+    msg = _refused(argv, capsys)
+    assert words in msg, msg
+    assert (tmp_path / "old.mcap").read_bytes() == b"precious"
+    assert (tmp_path / "full" / "summary.json").read_text() == "{}"
+
+
+def test_run_checks_out_before_reading_the_scenario(tmp_path, capsys):
+    missing = tmp_path / "nope.yaml"  # never read: --out is refused first
+    assert "pass --force" in _refused(["run", str(missing), "--out", str(log_path(tmp_path))],
+                                      capsys)
+
+
+def log_path(tmp_path: Path) -> Path:
+    p = tmp_path / "exists.mcap"
+    p.write_bytes(b"x")
+    return p
+
+
+def test_force_overwrites_and_every_command_succeeds_where_legitimate(log, tmp_path, capsys):
+    out = log_path(tmp_path)
+    assert cli(["run", str(_scenario(tmp_path, duration="0.2")), "--out", str(out),
+                "--force"]) == 0
+    assert read_summary_info(out).message_count > 0
+    full = tmp_path / "rep"
+    full.mkdir()
+    (full / "summary.json").write_text("{}")
+    assert cli(["report", str(log), "--out", str(full), "--no-plots", "--force"]) == 0
+    assert (full / "summary.json").read_text() != "{}"
+    assert cli(["export", str(log), "--format", "csv", "--out", str(tmp_path / "new")]) == 0
+    assert cli(["salvage", str(log), str(out), "--force"]) == 0
+    assert read_summary_info(out).message_count == read_summary_info(log).message_count
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    ("name", "safe"),
+    [("../../evil", "evil"), ("x/y", "x_y"), ("a\x00b", "a_b"), ("..", "run"),
+     ("ok-name_1.2", "ok-name_1.2"), ("é" * 300, "run")],
+)
+def test_names_are_sanitised_into_one_component(name, safe):
+    assert safe_name(name) == safe
+
+
+def test_a_scenario_name_cannot_escape_logs(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    path = _scenario(tmp_path, 'name: "../../evil/x\\0y"\n', duration="0.1")
+    assert cli(["run", str(path)]) == 0
+    assert [p.name for p in (tmp_path / "logs").iterdir()] == ["evil_x_y-0.mcap"]
+    assert "log: logs/evil_x_y-0.mcap" in capsys.readouterr().out
+
+
+def test_report_of_a_log_without_ticks_says_no_messages(tmp_path, capsys):
+    from snakeform.config import load_scenario
+    from snakeform.log.runlog import RunLog
+    from snakeform.sim import RunOptions, Simulation
+
+    sim = Simulation(load_scenario(_scenario(tmp_path)), RunOptions())
+    log = RunLog.open(tmp_path / "empty.mcap", sim.header())
+    log.close(wall_s=0.0, interrupted=None, sim_s=0.0)
+    sim.close()
+    msg = _refused(["report", str(tmp_path / "empty.mcap"), "--out", str(tmp_path / "r")], capsys)
+    assert msg.endswith("no messages: the log records no tick, nothing to report")
+
+
+# --- a full disk ------------------------------------------------------------------------------
+
+
+def _limit_file_size() -> None:  # in the child: writes past 200 kB fail with EFBIG
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+
+
+def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path):
+    out = tmp_path / "cut.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="30")),
+         "--out", str(out)],
+        capture_output=True, text=True, timeout=300, cwd=REPO, preexec_fn=_limit_file_size,
+        check=False,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"snakeform run: error: {out}: cannot write: file too large")
+    assert "snakeform salvage" in lines[0]
+    assert 0 < out.stat().st_size <= 200_000
+    fixed = tmp_path / "fixed.mcap"
+    assert cli(["salvage", str(out), str(fixed)]) == 0
+    run = Run(fixed)
+    assert 1.0 < run.end_time_s < 30.0  # seconds of the run survive, the cut tail does not
+
+
+# --- signals ----------------------------------------------------------------------------------
+
+
+def _kill_self_in(monkeypatch, module, name: str, signums: list[int], at_call: int = 1):
+    """Wrap module.name so that its ``at_call``-th call first sends ``signums`` to us."""
+    original = getattr(module, name)
+    calls = {"n": 0}
+
+    def wrapper(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == at_call:
+            for s in signums:
+                os.kill(os.getpid(), s)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, wrapper)
+
+
+def test_a_first_signal_ends_the_spawn_search(tmp_path, monkeypatch, capsys):
+    import snakeform.sim.loop as loop
+
+    _kill_self_in(monkeypatch, loop, "place_followers", [signal.SIGTERM])
+    out = tmp_path / "o.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform run: interrupted by SIGTERM"
+    assert not out.exists()  # the log is opened after the set-up
+
+
+def test_a_first_signal_in_the_loop_finishes_the_log_and_names_the_signal(
+    tmp_path, monkeypatch, capsys
+):
+    from snakeform.log.runlog import RunLog
+
+    _kill_self_in(monkeypatch, RunLog, "tick", [signal.SIGINT], at_call=5)
+    out = tmp_path / "o.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 130
+    assert "interrupted by SIGINT; the log is finished" in capsys.readouterr().err
+    result = Run(out).metadata["result"]
+    assert result["interrupted"] == "2" and result["signal"] == "SIGINT"
+
+
+def test_two_signals_exit_at_once_without_a_traceback(tmp_path, monkeypatch, capsys):
+    from snakeform.log.runlog import RunLog
+
+    _kill_self_in(monkeypatch, RunLog, "tick", [signal.SIGINT, signal.SIGTERM], at_call=5)
+    out = tmp_path / "o.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform run: interrupted by SIGTERM"
+    result = Run(out).metadata["result"]  # the signal that ended the run, as its exit status
+    assert result["signal"] == "SIGTERM" and float(result["sim_s"]) < 0.2
+
+
+def test_two_real_signals_to_a_running_process(tmp_path):
+    out = tmp_path / "o.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="120")),
+         "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+    )
+    deadline = time.monotonic() + 60
+    while (not out.exists() or out.stat().st_size < 50_000) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    fixed = tmp_path / "fixed.mcap"
+    assert cli(["salvage", str(out), str(fixed)]) == 0
+    assert Run(fixed).end_time_s > 0
+
+
+# --- the terminal -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("flag", [None, "--progress"])
+def test_the_progress_bar_draws_only_on_a_terminal_or_when_forced(flag, tmp_path):
+    argv = [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="3")),
+            "--out", str(tmp_path / "o.mcap")]
+    proc = subprocess.run(argv + ([flag] if flag else []), capture_output=True, text=True,
+                          timeout=300, cwd=REPO, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert ("sim s" in proc.stderr) == (flag is not None), proc.stderr
+    assert "TqdmWarning" not in proc.stderr and "clamping" not in proc.stderr
