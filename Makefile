@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/snakeform run scenarios/paper_two_rooms.yaml --followers 3 --out logs/demo.mcap
-	$(BIN)/snakeform report logs/demo.mcap --out logs/demo-report
+	$(BIN)/snakeform run scenarios/paper_two_rooms.yaml --followers 3 --out logs/demo.mcap --force
+	$(BIN)/snakeform report logs/demo.mcap --out logs/demo-report --force
 	@echo "Open logs/demo.mcap in Foxglove (File > Open local file), or see logs/demo-report/."
 
 test: $(STAMP)

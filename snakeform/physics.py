@@ -10,6 +10,7 @@ import contextlib
 import ctypes
 import math
 import os
+import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,6 +104,28 @@ PYBULLET_API_VERSION = str(_pb.getAPIVersion())
 """The PyBullet API version a log names (YYYYMMDD)."""
 
 
+def x_display_reachable(display: str, timeout_s: float = 1.0) -> bool:
+    """Whether an X server answers at ``display`` (``:N``, ``unix:N`` or ``host:N``, an
+    optional ``.screen``): its socket in /tmp/.X11-unix, or TCP port 6000 + N."""
+    host, _, rest = display.rpartition(":")
+    number = rest.split(".")[0]
+    if not number.isdigit():
+        return False
+    if host in ("", "unix"):
+        path = f"/tmp/.X11-unix/X{number}"
+        for address in (path, "\0" + path):  # the socket file, then Linux's abstract one
+            with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX) as sock:
+                sock.settimeout(timeout_s)
+                sock.connect(address)
+                return True
+        return False
+    try:
+        with socket.create_connection((host, 6000 + int(number)), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
 class PhysicsSession:
     """Owns one PyBullet client (DIRECT by default, GUI on request).
 
@@ -118,6 +141,13 @@ class PhysicsSession:
                 "--gui: no display found (DISPLAY is not set); run without --gui, "
                 "or under a desktop session or xvfb-run"
             )
+        if gui and not os.environ.get("WAYLAND_DISPLAY"):
+            display = os.environ["DISPLAY"]
+            if not x_display_reachable(display):  # PyBullet would exit(1) with its own words
+                raise SnakeformError(
+                    f"--gui: cannot reach the X display {display!r}; run without --gui, "
+                    "or under a desktop session or xvfb-run"
+                )
         mode = _pb.GUI if gui else _pb.DIRECT
         with _quiet_stdout():
             self.bullet = BulletClient(connection_mode=mode)

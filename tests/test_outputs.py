@@ -270,3 +270,31 @@ def test_the_progress_bar_draws_only_on_a_terminal_or_when_forced(flag, tmp_path
     assert proc.returncode == 0, proc.stderr
     assert ("sim s" in proc.stderr) == (flag is not None), proc.stderr
     assert "TqdmWarning" not in proc.stderr and "clamping" not in proc.stderr
+
+
+def test_gui_with_an_unreachable_display_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("DISPLAY", ":97")  # no X server there (checked below)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    from snakeform.physics import x_display_reachable
+
+    assert not x_display_reachable(":97") and not x_display_reachable("localhost:97")
+    msg = _refused(["run", str(_scenario(tmp_path)), "--gui", "--out", str(tmp_path / "g.mcap")],
+                   capsys)
+    assert msg == (
+        "snakeform run: error: --gui: cannot reach the X display ':97'; run without --gui, "
+        "or under a desktop session or xvfb-run"
+    )
+
+
+def test_a_sweep_name_stays_inside_sweeps_and_a_file_is_no_out_folder(tmp_path, monkeypatch,
+                                                                       capsys):
+    base = _scenario(tmp_path)
+    sweep = tmp_path / "sw.yaml"
+    sweep.write_text(f"name: ../../evil\nbase: {base}\nseeds: 1\ngrid:\n  recovery: [stop]\n")
+    (tmp_path / "file.txt").write_text("x")
+    msg = _refused(["sweep", str(sweep), "--out", str(tmp_path / "file.txt")], capsys)
+    assert msg.endswith("file.txt exists and is not a directory")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sweeps").write_text("a file where the default folder goes")
+    msg = _refused(["sweep", str(sweep)], capsys)
+    assert msg.endswith("--out: cannot write sweeps/evil: sweeps is not a directory"), msg

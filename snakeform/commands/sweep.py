@@ -47,13 +47,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from snakeform.errors import InputError
-    from snakeform.outputs import safe_name
+    from snakeform.outputs import check_output_dir, safe_name
     from snakeform.sweep import load_sweep, run_sweep
 
     if args.address and args.backend != "ray":
         raise InputError("--address", "", "is only used with --backend ray")
     sweep = load_sweep(args.sweep)
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
+    check_output_dir(out, "--out", force=True)  # a sweep resumes in a folder that has files
     summary = run_sweep(
         sweep,
         out,
