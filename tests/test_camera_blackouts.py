@@ -106,7 +106,7 @@ def test_scenario_reads_blackouts_in_seconds(make_scenario):
     "value, where",
     [
         ([[4.0, 1.0]], "sensors.camera: blackouts[0]: t_start_s must be < t_end_s"),
-        ([[-0.5, 1.0]], "sensors.camera: blackouts[0]: t_start_s must be >= 0"),
+        ([[-0.5, 1.0]], "sensors.camera.blackouts[0][0]: must be a number in [0, 86400], got -0.5"),
         ([[1.0]], "sensors.camera.blackouts[0]"),
         ([[1.0, "a"]], "sensors.camera.blackouts[0][1]"),
         ("soon", "sensors.camera.blackouts"),
