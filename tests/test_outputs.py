@@ -298,3 +298,37 @@ def test_a_sweep_name_stays_inside_sweeps_and_a_file_is_no_out_folder(tmp_path, 
     (tmp_path / "sweeps").write_text("a file where the default folder goes")
     msg = _refused(["sweep", str(sweep)], capsys)
     assert msg.endswith("--out: cannot write sweeps/evil: sweeps is not a directory"), msg
+
+
+def _spoilt_copy(log: Path, out: Path) -> None:
+    """``log`` rewritten with the truth payloads replaced by bytes that are not JSON."""
+    from mcap.reader import make_reader
+
+    from snakeform.log.writer import Recorder
+
+    with open(log, "rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
+        for schema, channel, msg in make_reader(f).iter_messages():
+            rec.register(channel.topic, schema.name)
+            spoilt = channel.topic.endswith("/truth") and msg.log_time > 0
+            rec.write(channel.topic, msg.log_time, b"{not json" if spoilt else msg.data)
+
+
+@pytest.mark.parametrize("command", ["report", "export", "salvage"])
+def test_readers_refuse_fifos_loops_and_bad_payloads_in_one_line(command, log, tmp_path, capsys):
+    fifo = tmp_path / "fifo.mcap"
+    os.mkfifo(fifo)
+    loop = tmp_path / "loop.mcap"
+    loop.symlink_to(tmp_path / "loop2.mcap")
+    (tmp_path / "loop2.mcap").symlink_to(loop)
+    bad = tmp_path / "bad.mcap"
+    _spoilt_copy(log, bad)
+    tail = {"report": ["--out", str(tmp_path / "r")], "salvage": [str(tmp_path / "s.mcap")],
+            "export": ["--format", "csv", "--out", str(tmp_path / "e")]}[command]
+    msg = _refused([command, str(fifo), *tail], capsys)
+    assert msg.endswith("is a FIFO, not a regular MCAP file")
+    assert "too many levels of symbolic links" in _refused([command, str(loop), *tail], capsys)
+    if command != "salvage":  # salvage copies payloads as they are
+        msg = _refused([command, str(bad), *tail], capsys)
+        assert "/robot_0/truth: message at 0.030 s is not JSON" in msg, msg
