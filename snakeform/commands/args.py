@@ -69,6 +69,20 @@ def add_log_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", type=Path, help="the run's MCAP log (a cut one works too)")
 
 
+def add_progress_arguments(p: argparse.ArgumentParser) -> None:
+    """``--progress`` / ``--no-progress``: by default the bar draws only on a terminal."""
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument(
+        "--progress", action="store_true", help="show the progress bar even when stderr is no tty"
+    )
+    bar.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def wants_progress(args: argparse.Namespace) -> bool:
+    """Whether to draw the bar: forced, refused, or (the default) when stderr is a terminal."""
+    return args.progress or (not args.no_progress and sys.stderr.isatty())
+
+
 def add_force_argument(p: argparse.ArgumentParser, what: str) -> None:
     """``--force``: overwrite ``what`` if it exists (without it the command refuses)."""
     p.add_argument("--force", action="store_true", help=f"overwrite {what} if it exists")

@@ -6,7 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from snakeform.commands.args import non_negative_int, positive_float
+from snakeform.commands.args import (
+    add_progress_arguments,
+    non_negative_int,
+    positive_float,
+    wants_progress,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,11 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--force", action="store_true", help="overwrite the log if it exists (else refused)"
     )
-    bar = p.add_mutually_exclusive_group()
-    bar.add_argument(
-        "--progress", action="store_true", help="show the progress bar even when stderr is no tty"
-    )
-    bar.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_arguments(p)
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -72,10 +73,15 @@ def main(args: argparse.Namespace) -> int:
         if args.out is None:
             check_output_file(out, "--out", args.force, ".mcap")
         make_parent(out, "--out")
-        progress = args.progress or (not args.no_progress and sys.stderr.isatty())
         result = run(
             scenario,
-            RunOptions(out=out, gui=args.gui, progress=progress, stop=stop, overwrite=args.force),
+            RunOptions(
+                out=out,
+                gui=args.gui,
+                progress=wants_progress(args),
+                stop=stop,
+                overwrite=args.force,
+            ),
         )
     n_f = result.robots - 1
     print(

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from snakeform.commands.args import positive_int
+from snakeform.commands.args import add_progress_arguments, positive_int, wants_progress
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -42,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--keep-logs", action="store_true", help="keep every run's MCAP log in DIR/logs/"
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_arguments(p)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -62,7 +62,7 @@ def main(args: argparse.Namespace) -> int:
         workers=args.workers,
         address=args.address,
         keep_logs=args.keep_logs,
-        progress=not args.no_progress,
+        progress=wants_progress(args),
     )
     print(
         f"{sweep.name}: {summary.total} runs ({sweep.combinations} combinations x "
