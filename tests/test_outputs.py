@@ -332,3 +332,41 @@ def test_readers_refuse_fifos_loops_and_bad_payloads_in_one_line(command, log, t
     if command != "salvage":  # salvage copies payloads as they are
         msg = _refused([command, str(bad), *tail], capsys)
         assert "/robot_0/truth: message at 0.030 s is not JSON" in msg, msg
+
+
+def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, capsys):
+    """The writer's file reports a full disk once 150 kB are written (as ENOSPC would)."""
+    import errno
+
+    from snakeform.log.mcap_writer import McapWriter
+
+    original = McapWriter._write
+
+    def write(self, data: bytes) -> None:
+        if self.offset + len(data) > 150_000:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        original(self, data)
+
+    monkeypatch.setattr(McapWriter, "_write", write)
+    out = tmp_path / "full.mcap"
+    msg = _refused(["run", str(_scenario(tmp_path, duration="30")), "--out", str(out)], capsys)
+    assert msg.startswith(f"snakeform run: error: {out}: cannot write: no space left on device")
+    monkeypatch.setattr(McapWriter, "_write", original)
+    assert cli(["salvage", str(out), str(tmp_path / "fixed.mcap")]) == 0
+    assert 0.5 < Run(tmp_path / "fixed.mcap").end_time_s < 30.0
+
+
+def test_a_folder_that_refuses_files_is_named_before_any_work(log, tmp_path, monkeypatch,
+                                                               capsys):
+    """What a read-only folder does (root ignores mode bits, so the refusal is simulated)."""
+    import snakeform.outputs as outputs
+
+    def refuse(**kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(outputs.tempfile, "mkstemp", refuse)
+    for argv in (["run", str(tmp_path / "never-read.yaml"), "--out", str(tmp_path / "o.mcap")],
+                 ["report", str(log), "--out", str(tmp_path / "r")],
+                 ["salvage", str(log), str(tmp_path / "s.mcap")]):
+        msg = _refused(argv, capsys)
+        assert msg.endswith(f"cannot write in {tmp_path}: permission denied"), msg
