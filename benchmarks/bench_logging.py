@@ -6,12 +6,14 @@
    against the very same run without one, alternating in the same benchmark run. Each run is
    timed as a whole (log set-up and closing included) in wall-clock and in this process's CPU
    time; the overhead is the median of the per-round ratios, headline on CPU time (the machine
-   is shared: other processes stretch wall time in bursts), wall time beside it. Target: at
-   most 1.15. Three lidars: ``rayTestBatch`` every tick (today's cost); the same lidar with
-   its cast made ten times cheaper (:func:`cheap_lidar`: a real cast every tenth tick, the
-   others reuse it, so the scans still vary with fresh noise and the log holds the same
-   amount: the speed issue 12's planar lidar aims at, where logging is a larger share of a
-   tick); and ``sensors.lidar.beams: 108``, a config-only stand-in with 10x smaller scans.
+   is shared: other processes stretch wall time in bursts), wall time beside it, and the
+   main thread's CPU time (the recorder compresses and writes chunks on a worker thread, so
+   this is what a free second core leaves on the simulation's path). Target: at most 1.15.
+   Three lidars: ``rayTestBatch`` every tick (today's cost); the same lidar with its cast
+   made ten times cheaper (:func:`cheap_lidar`: a real cast every tenth tick, the others
+   reuse it, so the scans still vary with fresh noise and the log holds the same amount: the
+   speed issue 12's planar lidar aims at, where logging is a larger share of a tick); and
+   ``sensors.lidar.beams: 108``, a config-only stand-in with 10x smaller scans.
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB), with each topic group's share of the uncompressed JSON, and the logged run's chunks
    recompressed with other zstd settings (size and CPU time per tick).
@@ -72,15 +74,20 @@ MB = 1e6
 MODE = "kinematic"
 CHEAPER = 10  # the cheap lidar casts every CHEAPER-th tick
 ZSTD_OPTIONS = {
-    "default (fast, 7-byte matches)": lambda: zstd_compressor(None),
-    "level 1": lambda: zstd_compressor(1),
-    "level 3": lambda: zstd_compressor(3),
-    "level 9 (the old default)": lambda: zstd_compressor(9),
-    "lazy2, 7-byte matches, search 1": lambda: zstandard.ZstdCompressor(
+    "default (lazy2, 7-byte matches, search 1, hash 18)": lambda: zstd_compressor(None),
+    "fast, 7-byte matches (the default before)": lambda: zstandard.ZstdCompressor(
         compression_params=zstandard.ZstdCompressionParameters(
-            strategy=zstandard.STRATEGY_LAZY2, min_match=7, search_log=1, window_log=20
+            strategy=zstandard.STRATEGY_FAST, min_match=7, hash_log=16, window_log=20
         )
     ),
+    "dfast, 7-byte matches, hash 18": lambda: zstandard.ZstdCompressor(
+        compression_params=zstandard.ZstdCompressionParameters(
+            strategy=zstandard.STRATEGY_DFAST, min_match=7, hash_log=18, window_log=20
+        )
+    ),
+    "level 1": lambda: zstd_compressor(1),
+    "level 3": lambda: zstd_compressor(3),
+    "level 9": lambda: zstd_compressor(9),
 }
 
 _EXPORT = textwrap.dedent(
@@ -118,11 +125,12 @@ def cheap_lidar(every: int = CHEAPER):
         LidarArray.cast = real
 
 
-def timed_run(scenario, out: Path | None, cheap: bool = False) -> tuple[float, float]:
+def timed_run(scenario, out: Path | None, cheap: bool = False) -> tuple[float, float, float]:
+    """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run."""
     with cheap_lidar() if cheap else contextlib.nullcontext():
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
         run(scenario, RunOptions(out=out))
-        return time.perf_counter() - t0, time.process_time() - c0
+        return time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
 
 
 def raw_chunks(log: Path) -> list[bytes]:
@@ -237,13 +245,14 @@ def main() -> int:
         for name in variants:
             logged, bare = times[(name, "log")], times[(name, "no_log")]
             ratios[name] = (
-                paired_ratio([c for _, c in logged], [c for _, c in bare]),
-                paired_ratio([w for w, _ in logged], [w for w, _ in bare]),
+                paired_ratio([c for _, c, _ in logged], [c for _, c, _ in bare]),
+                paired_ratio([w for w, _, _ in logged], [w for w, _, _ in bare]),
+                paired_ratio([m for _, _, m in logged], [m for _, _, m in bare]),
             )
             overhead_rows += [
-                [name, k, i + 1, w, c, duration / w]
+                [name, k, i + 1, w, c, m, duration / w]
                 for k, ts in (("no_log", bare), ("log", logged))
-                for i, (w, c) in enumerate(ts)
+                for i, (w, c, m) in enumerate(ts)
             ]
         # The last run written is the 108-beam one: log the full scans again for the size.
         timed_run(scenario, log, cheap=True)
@@ -307,7 +316,7 @@ def main() -> int:
         else f"peak RSS exporting a {big_size / MB:.0f} MB log"
     )
     figures = []
-    for name, (cpu_ratio, wall_ratio) in ratios.items():
+    for name, (cpu_ratio, wall_ratio, main_ratio) in ratios.items():
         figures.append(
             figure(
                 f"logging overhead, N = 10 kinematic, lidar {name} (CPU time)",
@@ -316,6 +325,15 @@ def main() -> int:
                 kind="ratio",
                 baseline="the same run without a log",
                 target=("<=", 1.15),
+            )
+        )
+        figures.append(
+            figure(
+                f"logging overhead, N = 10 kinematic, lidar {name} (main thread's CPU time)",
+                main_ratio,
+                "x",
+                kind="ratio",
+                baseline="the same run without a log",
             )
         )
         figures.append(
@@ -362,7 +380,7 @@ def main() -> int:
         tables=[
             table(
                 "Runs (s; RTF = simulated / wall)",
-                ["lidar", "log", "round", "wall s", "CPU s", "RTF"],
+                ["lidar", "log", "round", "wall s", "CPU s", "main thread CPU s", "RTF"],
                 overhead_rows,
             ),
             table(

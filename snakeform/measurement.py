@@ -80,6 +80,45 @@ def nearest_obstacle(
     return Obstacle(math.sqrt(float(d2[i])), math.atan2(float(py[i]), float(px[i])))
 
 
+def nearest_obstacles(
+    scans: Sequence[LidarScan],
+    laser_xy: tuple[float, float],
+    mask_centers: Sequence[tuple[float, float] | None],
+    mask_radius: float,
+    unmask_within: Sequence[float],
+) -> list[Obstacle]:
+    """:func:`nearest_obstacle` of every scan (mask_centers[k] and unmask_within[k] for
+    scans[k]; m, base_link), bit for bit, in one numpy pass when the scans share their beams."""
+    if len({(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}) != 1:
+        return [
+            nearest_obstacle(s, laser_xy, m, mask_radius, u)
+            for s, m, u in zip(scans, mask_centers, unmask_within, strict=True)
+        ]
+    first = scans[0]
+    c, s = _beam_trig(first.angle_min, first.angle_increment, len(first.ranges))
+    r = np.array([sc.ranges for sc in scans], dtype=np.float64)
+    keep = np.array([sc.hit for sc in scans], dtype=bool)
+    # The same elementwise arithmetic as scan_points and nearest_obstacle, on every beam.
+    px, py = laser_xy[0] + r * c, laser_xy[1] + r * s
+    d2 = px * px + py * py
+    masked = np.array([m is not None for m in mask_centers])
+    if masked.any():
+        centers = np.array([(0.0, 0.0) if m is None else m for m in mask_centers])
+        mx, my = centers[:, :1], centers[:, 1:]
+        u = np.asarray(unmask_within, dtype=np.float64)[:, None]
+        inside = (px - mx) ** 2 + (py - my) ** 2 <= mask_radius * mask_radius
+        keep &= ~(inside & masked[:, None]) | (d2 < u * u)
+    best = np.argmin(np.where(keep, d2, np.inf), axis=1)
+    found = keep[np.arange(len(scans)), best].tolist()
+    rows = range(len(scans))
+    return [
+        Obstacle(math.sqrt(float(d2[k, i])), math.atan2(float(py[k, i]), float(px[k, i])))
+        if ok
+        else NO_OBSTACLE
+        for k, i, ok in zip(rows, best.tolist(), found, strict=True)
+    ]
+
+
 def sector_minima(
     scan: LidarScan,
     laser_xy: tuple[float, float],
@@ -122,6 +161,32 @@ def follower_measurement(
             mask = (held.rho * math.cos(held.alpha), held.rho * math.sin(held.alpha))
         obstacle = nearest_obstacle(scan, laser_xy, mask, mask_radius, unmask_within)
     return Measurement(t_s, detection, obstacle, odom)
+
+
+def follower_measurements(
+    t_s: float,
+    detections: Sequence[Detection | None],
+    held: Sequence[Detection | None],
+    scans: Sequence[LidarScan] | None,
+    odoms: Sequence[Pose2D],
+    laser_xy: tuple[float, float],
+    mask_radius: float,
+    unmask_within: Sequence[float],
+) -> list[Measurement]:
+    """:func:`follower_measurement` of several followers at once (element k of each sequence
+    for the k-th; scans None: no lidar), the nearest obstacles in one numpy pass."""
+    if scans is None or not len(scans):
+        return [Measurement(t_s, d, NO_OBSTACLE, o) for d, o in zip(detections, odoms, strict=True)]
+    masks = [
+        (h.rho * math.cos(h.alpha), h.rho * math.sin(h.alpha))
+        if h is not None and h.visible
+        else None
+        for h in held
+    ]
+    obstacles = nearest_obstacles(scans, laser_xy, masks, mask_radius, unmask_within)
+    return [
+        Measurement(t_s, d, ob, o) for d, ob, o in zip(detections, obstacles, odoms, strict=True)
+    ]
 
 
 def leader_sight(scan: LidarScan | None, laser_xy: tuple[float, float]) -> LeaderSight:

@@ -24,18 +24,25 @@ DEFAULT_LEVEL = {"lz4": 0, "none": 0}
 # Chunks end at each flush (one simulated second); this only splits a long second.
 DEFAULT_CHUNK_SIZE = 16 * 1024 * 1024
 # The scans' noisy last digits are literals whatever the level, and matches shorter than 7
-# bytes cost more than they save: zstd's fast strategy with 7-byte minimum matches writes
-# ~7 % more bytes than level 9 at ~6x its speed (benchmarks/bench_logging.py).
+# bytes cost more than they save. zstd's lazy2 strategy with one search and 7-byte matches
+# writes ~6 % fewer bytes than its fast strategy, for ~3.7x its CPU (1.4 against 0.38 ms per
+# tick at N = 10): the chunks are compressed on the recorder's worker thread, off the
+# simulation's critical path (benchmarks/bench_logging.py).
 _ZSTD_DEFAULT = zstandard.ZstdCompressionParameters(
-    strategy=zstandard.STRATEGY_FAST, min_match=7, hash_log=16, window_log=20
+    strategy=zstandard.STRATEGY_LAZY2,
+    min_match=7,
+    hash_log=18,
+    chain_log=16,
+    search_log=1,
+    window_log=20,
 )
 FOOTER_RECORD_SIZE = 1 + 8 + 20
-_ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
 def encode_payload(payload: Mapping[str, Any]) -> bytes:
     """The JSON bytes of a payload as the recorder writes them (numpy arrays allowed)."""
-    return orjson.dumps(payload, option=_ORJSON_OPTIONS)
+    return orjson.dumps(payload, option=ORJSON_OPTIONS)
 
 
 def zstd_compressor(level: int | None = None) -> zstandard.ZstdCompressor:

@@ -10,7 +10,8 @@ import struct
 import sys
 import zlib
 from array import array
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import BinaryIO
 
 import lz4.frame
@@ -60,6 +61,10 @@ class McapWriter:
     and both matter here: the first bounds what a crash loses, the second the cost and size of
     the scans. level: zstd's level, or None for :func:`~snakeform.log.format.zstd_compressor`'s
     default parameters; lz4's level (0 by default).
+    A chunk may be finished in the background (:meth:`finish_chunk` with ``background``): a
+    worker thread compresses it (zstandard and lz4 release the GIL), writes it and calls
+    ``then``, while the caller goes on filling the next chunk. One chunk at a time is in
+    flight: the next finish, and every other write, waits for it first.
     Records are serialised by mcap's record classes. Schema and Channel records go to the data
     section outside chunks, at once, so that they precede every chunk that uses them; the
     summary repeats them, with statistics, chunk, attachment and metadata indexes.
@@ -74,7 +79,6 @@ class McapWriter:
         self._level = DEFAULT_LEVEL.get(compression, 0) if level is None else int(level)
         self._zstd = zstd_compressor(level) if compression == "zstd" else None
         self._chunk_size = chunk_size
-        self.offset = 0
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunk_indexes: list[ChunkIndex] = []
@@ -88,10 +92,27 @@ class McapWriter:
         self._chunk_index: dict[int, array[int]] = {}  # channel -> log time, offset, ...
         self._chunk_start = 0
         self._chunk_end = 0
+        self._offset = 0
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending: Future | None = None
+
+    @property
+    def offset(self) -> int:
+        """Bytes written to ``out`` so far (after the chunk in flight, if any)."""
+        self.wait()
+        return self._offset
+
+    def wait(self) -> None:
+        """Block until the chunk finished in the background (if any) is written; re-raise what
+        went wrong there."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
 
     def _write(self, data: bytes) -> None:
+        self.wait()
         self._out.write(data)
-        self.offset += len(data)
+        self._offset += len(data)
 
     def start(self, profile: str, library: str) -> None:
         self._write(MAGIC + _record_bytes(Header(profile=profile, library=library)))
@@ -140,17 +161,16 @@ class McapWriter:
         else:
             self._start_time = min(self._start_time, log_time)
             self._end_time = max(self._end_time, log_time)
-        chunk, index, counts = self._chunk, self._chunk_index, self._channel_counts
-        pack, opcode = _MESSAGE_HEAD.pack, Opcode.MESSAGE
+        chunk, index = self._chunk, self._chunk_index
+        pack, opcode, get = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get
         for channel_id, sequence, data in messages:
-            entries = index.get(channel_id)
+            entries = get(channel_id)
             if entries is None:
                 entries = index[channel_id] = array("Q")
             entries.append(log_time)
             entries.append(len(chunk))
             chunk += pack(opcode, 22 + len(data), channel_id, sequence, log_time, publish_time)
             chunk += data
-            counts[channel_id] = counts.get(channel_id, 0) + 1
         self._message_count += len(messages)
         if len(chunk) >= self._chunk_size:
             self.finish_chunk()
@@ -187,11 +207,37 @@ class McapWriter:
         )
         self._write(record)
 
-    def finish_chunk(self) -> None:
-        """Write the open chunk (if it holds a message) and its message indexes."""
+    def finish_chunk(self, background: bool = False, then: Callable[[], None] | None = None):
+        """Write the open chunk (if it holds a message) and its message indexes, then call
+        ``then`` (e.g. flush the file). background: compress and write it on the worker
+        thread and return at once (the chunk finished before is written first)."""
         if not self._chunk:
+            if then is not None:
+                self.wait()
+                then()
             return
-        raw = bytes(self._chunk)
+        counts = self._channel_counts
+        for channel_id, entries in self._chunk_index.items():
+            counts[channel_id] = counts.get(channel_id, 0) + len(entries) // 2
+        job = (bytes(self._chunk), self._chunk_start, self._chunk_end, self._chunk_index, then)
+        self._chunk = bytearray()
+        self._chunk_index = {}
+        self.wait()
+        if not background:
+            self._write_chunk(*job)
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="mcap-chunk")
+        self._pending = self._pool.submit(self._write_chunk, *job)
+
+    def _write_chunk(
+        self,
+        raw: bytes,
+        start: int,
+        end: int,
+        chunk_index: dict[int, array[int]],
+        then: Callable[[], None] | None,
+    ) -> None:
         if self._zstd is not None:
             compressed, name = self._zstd.compress(raw), "zstd"
         elif self._compression == "lz4":
@@ -201,46 +247,50 @@ class McapWriter:
         chunk = Chunk(
             compression=name,
             data=compressed,
-            message_start_time=self._chunk_start,
-            message_end_time=self._chunk_end,
+            message_start_time=start,
+            message_end_time=end,
             uncompressed_crc=zlib.crc32(raw),
             uncompressed_size=len(raw),
         )
-        chunk_offset = self.offset
+        chunk_offset = self._offset
         chunk_record = _record_bytes(chunk)
-        self._write(chunk_record)
+        out = [chunk_record]
         index_offsets: dict[int, int] = {}
-        parts = []
-        at = self.offset
-        for channel_id, entries in self._chunk_index.items():
+        at = chunk_offset + len(chunk_record)
+        for channel_id, entries in chunk_index.items():
             index_offsets[channel_id] = at
             if _SWAP:
                 entries.byteswap()
             body = entries.tobytes()
             n = len(body)
-            parts += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + n, channel_id, n), body)
+            out += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + n, channel_id, n), body)
             at += _INDEX_HEAD.size + n
-        indexes = b"".join(parts)
-        self._write(indexes)
+        indexes_length = at - chunk_offset - len(chunk_record)
+        data = b"".join(out)
+        self._out.write(data)
+        self._offset += len(data)
         self._chunk_indexes.append(
             ChunkIndex(
-                message_start_time=self._chunk_start,
-                message_end_time=self._chunk_end,
+                message_start_time=start,
+                message_end_time=end,
                 chunk_start_offset=chunk_offset,
                 chunk_length=len(chunk_record),
                 message_index_offsets=index_offsets,
-                message_index_length=len(indexes),
+                message_index_length=indexes_length,
                 compression=name,
                 compressed_size=len(compressed),
                 uncompressed_size=len(raw),
             )
         )
-        self._chunk = bytearray()
-        self._chunk_index = {}
+        if then is not None:
+            then()
 
     def finish(self) -> None:
         """Write the last chunk, the data end, the summary, the footer and the closing magic."""
         self.finish_chunk()
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
         self._write(_record_bytes(DataEnd(data_section_crc=0)))
         summary_start = self.offset
         builder = RecordBuilder()

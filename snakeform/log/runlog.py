@@ -40,6 +40,7 @@ from snakeform.log.messages import controller_msg, static_frames
 from snakeform.log.scene import robots_scene, world_scene
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.laser import LaserScanEncoder
+from snakeform.log.schemas.payloads import stamp
 from snakeform.log.topics import run_topics
 from snakeform.log.writer import Recorder
 from snakeform.tick import TickRecord
@@ -164,21 +165,38 @@ class RunLog:
         scan_bytes = None
         if scans is not None:
             scan_bytes = self._scan.encode_many(scans, self._base_frames, t)
+        ts = stamp(t)
+        pose_msg = S.pose_msg
         for k, name in enumerate(self.names):
             topic = self._topics[k]
             st = states[k]
             w((topic.truth, S.robot_truth_msg(name, st)))
             o = odoms[k]
-            w((topic.odom, {"frame_id": topic.odom_frame, "pose": S.pose_msg(o.x, o.y, o.theta)}))
+            odom = pose_msg(o.x, o.y, o.theta)
+            w((topic.odom, {"timestamp": ts, "frame_id": topic.odom_frame, "pose": odom}))
             if scan_bytes is not None:
                 w((topic.scan, scan_bytes[k]))
             w((topic.cmd, S.command_msg(name, raw[k], sat[k])))
-            drift = st.pose.compose(o.inverse())
+            d = st.pose.compose(o.inverse())
+            drift = pose_msg(d.x, d.y, d.theta)
+            # frame_transform_msg's payloads, sharing the tick's stamp and the odometry's pose.
             transforms.append(
-                S.frame_transform_msg(t, "world", topic.odom_frame, drift.x, drift.y, drift.theta)
+                {
+                    "timestamp": ts,
+                    "parent_frame_id": "world",
+                    "child_frame_id": topic.odom_frame,
+                    "translation": drift["position"],
+                    "rotation": drift["orientation"],
+                }
             )
             transforms.append(
-                S.frame_transform_msg(t, topic.odom_frame, topic.base_frame, o.x, o.y, o.theta)
+                {
+                    "timestamp": ts,
+                    "parent_frame_id": topic.odom_frame,
+                    "child_frame_id": topic.base_frame,
+                    "translation": odom["position"],
+                    "rotation": odom["orientation"],
+                }
             )
             if k == 0:
                 continue

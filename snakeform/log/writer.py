@@ -10,11 +10,14 @@ time earlier than the last one written; equal times are fine. The loop logs a ti
 computing it, so this costs nothing and keeps chunks, indexes and readers simple.
 
 **Crash safety.** Chunks are compressed in memory and reach the file only when finished. The
-recorder finishes the open chunk and flushes the file to the OS at least once per
-``flush_period_s`` of simulated time (1 s by default), so after ``kill -9`` at most the last
-period is lost, and :func:`~snakeform.log.salvage.salvage` turns the cut file into a valid
-indexed one. Call :meth:`Recorder.maybe_flush` at the end of each tick; ``write`` also flushes
-by itself when a message's log time is a period past the last flush. ``fsync=True`` also
+recorder finishes the open chunk every third of ``flush_period_s`` of simulated time (1 s by
+default); a worker thread compresses it, writes it and flushes the file to the OS while the
+run goes on, and the next finish waits for it. So after ``kill -9`` at most two thirds of the
+period plus two ticks are lost (within the period while messages come at least every sixth of
+it: the loop's control period is 0.03 s), and :func:`~snakeform.log.salvage.salvage` turns
+the cut file into a valid indexed one. Call :meth:`Recorder.maybe_flush` at the end of each
+tick; ``write`` also finishes a chunk by itself when a message's log time is a third of a
+period past the last one. :meth:`Recorder.flush` writes at once. ``fsync=True`` also
 survives power loss.
 
 **Strict JSON.** orjson never writes NaN or Infinity: it writes ``null`` instead, which is
@@ -57,6 +60,7 @@ from snakeform.errors import InputError
 from snakeform.log.format import (
     DEFAULT_CHUNK_SIZE,
     LIBRARY,
+    ORJSON_OPTIONS,
     Compression,
     check_chunking,
     encode_payload,
@@ -72,6 +76,8 @@ from snakeform.log.schemas.payloads import stamp
 from snakeform.log.validate import InvalidMessageError, short_error, validator_for
 
 __all__ = ["Recorder", "encode_payload"]
+
+FLUSHES_PER_PERIOD = 3
 
 
 @dataclass(slots=True)
@@ -89,7 +95,7 @@ class Recorder:
     path: the output file; its directory is created. An existing file is refused unless
     ``overwrite``. profile: the MCAP header profile. metadata: name -> {key: value} records
     written first. attachments: (name, media_type, data) written first, at log time 0.
-    flush_period_s: simulated seconds between forced chunk ends (the crash-loss bound).
+    flush_period_s: the crash-loss bound, simulated s (a chunk ends every third of it).
     compression, compression_level: chunk compression (zstd with the parameters of
     :func:`~snakeform.log.format.zstd_compressor` by default; a level picks zstd's level).
     chunk_size: bytes of uncompressed records after which a chunk is finished early. fsync:
@@ -116,7 +122,9 @@ class Recorder:
             raise ValueError(f"flush_period_s must be a positive number, not {flush_period_s!r}")
         check_chunking(compression, chunk_size)
         self._path = Path(path)
-        self._flush_period_ns = round(flush_period_s * 1e9)
+        # Chunks are written in the background, one in flight: finishing one every third of
+        # the period keeps what a crash can lose within the period (see the module's notes).
+        self._flush_period_ns = round(flush_period_s * 1e9 / FLUSHES_PER_PERIOD)
         self._fsync = fsync
         self._validate = validate
         self._channels: dict[str, _Channel] = {}
@@ -228,9 +236,11 @@ class Recorder:
         self._check_open()
         t = self._check_time(t_ns)
         ts = None
+        channels, dumps = self._channels, orjson.dumps
         encoded: list[tuple[_Channel, bytes]] = []
+        append = encoded.append
         for topic, payload in messages:
-            channel = self._channels.get(topic)
+            channel = channels.get(topic)
             if channel is None:
                 raise ValueError(f"topic {topic!r} is not registered")
             if isinstance(payload, bytes):
@@ -240,7 +250,7 @@ class Recorder:
                     ts = ts or stamp(t)
                     payload = {"timestamp": ts, **payload}
                 try:
-                    data = encode_payload(payload)
+                    data = dumps(payload, option=ORJSON_OPTIONS)
                 except orjson.JSONEncodeError as exc:
                     raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
             if channel.validate is not None:
@@ -248,13 +258,14 @@ class Recorder:
                     channel.validate(orjson.loads(data))
                 except Exception as exc:
                     raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
-            encoded.append((channel, data))
+            append((channel, data))
         if not encoded:
             return
         batch = []
         for channel, data in encoded:
-            batch.append((channel.id, channel.sequence, data))
-            channel.sequence = (channel.sequence + 1) & 0xFFFFFFFF
+            sequence = channel.sequence
+            batch.append((channel.id, sequence, data))
+            channel.sequence = (sequence + 1) & 0xFFFFFFFF
         self._busy = True
         try:
             if self._last_flush_t is None:
@@ -305,16 +316,18 @@ class Recorder:
         self._check_open()
         self._busy = True
         try:
-            self._flush(self._last_t)
+            self._flush(self._last_t, background=False)
         finally:
             self._busy = False
 
-    def _flush(self, t: int) -> None:
-        self._writer.finish_chunk()
+    def _flush(self, t: int, background: bool = True) -> None:
+        self._writer.finish_chunk(background=background, then=self._sync)
+        self._last_flush_t = t
+
+    def _sync(self) -> None:
         self._file.flush()
         if self._fsync:
             os.fsync(self._file.fileno())
-        self._last_flush_t = t
 
     def close(self) -> None:
         """Finish the file (last chunk, summary, footer) and close it. Idempotent.

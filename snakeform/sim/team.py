@@ -14,7 +14,7 @@ from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_s
 from snakeform.agents.leader import LeaderMemory, LeaderOutput, leader_step
 from snakeform.agents.params import FollowerParams
 from snakeform.config import Scenario
-from snakeform.measurement import follower_measurement, leader_sight
+from snakeform.measurement import follower_measurements, leader_sight
 from snakeform.types import Detection, LidarScan, Pose2D, RobotState, Twist
 
 HOLD = Twist(0.0, 0.0)  # the command of a follower whose controller is off
@@ -64,24 +64,24 @@ class Team:
         self.leader_memory = lout.memory
         raw = [lout.command]
         outputs: dict[int, FollowerOutput] = {}
-        for k in range(1, len(states)):
-            det = detections.get(k)
+        followers = range(1, len(states))
+        dets = [detections.get(k) for k in followers]
+        for k, det in zip(followers, dets, strict=True):
             if det is not None:
                 self.last_detection[k] = det
-            if not self.controllers:
-                raw.append(HOLD)
-                continue
-            held = det if det is not None else self.last_detection[k]
-            meas = follower_measurement(
-                t,
-                det,
-                held,
-                None if scans is None else scans[k],
-                odoms[k],
-                self.laser_xy,
-                self.mask_radius,
-                self.params[k].rho_o_safe,
-            )
+        if not self.controllers:
+            return raw + [HOLD] * len(dets), outputs, lout
+        measurements = follower_measurements(
+            t,
+            dets,
+            [self.last_detection[k] for k in followers],
+            None if scans is None else scans[1:],
+            odoms[1:],
+            self.laser_xy,
+            self.mask_radius,
+            [self.params[k].rho_o_safe for k in followers],
+        )
+        for k, meas in zip(followers, measurements, strict=True):
             out = follower_step(meas, self.memories[k], self.params[k], sc.follower, dt)
             self.memories[k] = out.memory
             outputs[k] = out

@@ -1,0 +1,69 @@
+"""The batched obstacle summary equals the per-robot one, bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from snakeform.measurement import nearest_obstacle, nearest_obstacles
+from snakeform.types import NO_OBSTACLE, LidarScan
+
+BEAMS = 1081
+A_MIN, A_INC = math.radians(-135.0), math.radians(270.0) / (BEAMS - 1)
+LASER = (0.13, 0.0)
+
+
+def _scans(rng: np.random.Generator, n: int, beams: int = BEAMS) -> list[LidarScan]:
+    out = []
+    for _ in range(n):
+        hit = rng.random(beams) < rng.choice([0.0, 0.05, 0.6, 1.0])
+        # Millimetre ranges, as the lidar reports them, so that exact ties occur.
+        ranges = np.where(hit, np.round(rng.uniform(0.1, 4.0, beams), 3), 30.0)
+        out.append(LidarScan(0.0, A_MIN, A_INC, 0.1, 30.0, ranges, hit, np.where(hit, 3, -1)))
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 12))
+def test_nearest_obstacles_is_nearest_obstacle_of_each_scan(seed, n):
+    rng = np.random.default_rng(seed)
+    scans = _scans(rng, n)
+    masks = [
+        None if rng.random() < 0.3 else (float(rng.uniform(0.3, 2.0)), float(rng.uniform(-1, 1)))
+        for _ in range(n)
+    ]
+    unmask = rng.choice([0.0, 0.4, 0.8], n).tolist()
+    batch = nearest_obstacles(scans, LASER, masks, 0.5, unmask)
+    single = [
+        nearest_obstacle(s, LASER, m, 0.5, u) for s, m, u in zip(scans, masks, unmask, strict=True)
+    ]
+    assert batch == single
+
+
+def test_scans_of_different_beams_and_empty_scans():
+    rng = np.random.default_rng(7)
+    scans = _scans(rng, 2) + _scans(rng, 1, beams=108)
+    scans[0] = LidarScan(
+        0.0,
+        A_MIN,
+        A_INC,
+        0.1,
+        30.0,
+        np.full(BEAMS, 30.0),
+        np.zeros(BEAMS, bool),
+        np.full(BEAMS, -1),
+    )
+    masks = [None, (1.0, 0.0), None]
+    batch = nearest_obstacles(scans, LASER, masks, 0.5, [0.0, 0.4, 0.0])
+    assert batch[0] == NO_OBSTACLE
+    assert batch == [
+        nearest_obstacle(s, LASER, m, 0.5, u)
+        for s, m, u in zip(scans, masks, [0.0, 0.4, 0.0], strict=True)
+    ]
+    # A scan whose every return lies inside the mask sees nothing.
+    hit = np.ones(BEAMS, bool)
+    ring = LidarScan(0.0, A_MIN, A_INC, 0.1, 30.0, np.full(BEAMS, 0.2), hit, np.full(BEAMS, 5))
+    assert nearest_obstacles([ring], (0.0, 0.0), [(0.0, 0.0)], 0.5, [0.0]) == [NO_OBSTACLE]
