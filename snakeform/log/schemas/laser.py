@@ -20,7 +20,7 @@ from snakeform.log.format import encode_payload
 from snakeform.log.schemas.payloads import laser_scan_msg, pose_msg, stamp
 from snakeform.types import LidarScan
 
-# A table of 2 million texts (2 km at 1 mm) is ~16 MB; beyond that the general path is used.
+# A table of 2 million texts (2 km at 1 mm) is ~32 MB; beyond that the general path is used.
 MAX_TABLE_ROWS = 2_000_001
 _COMMA = ord(",")
 _ZERO = ord("0")
@@ -41,6 +41,8 @@ class LaserScanEncoder:
         self.resolution_m = resolution_m
         self._pose = pose_msg(mount[0], mount[1], 0.0, mount[2])
         self._table: np.ndarray | None = None
+        self._lengths: np.ndarray | None = None  # each table row's text length, comma included
+        self._heads: dict[tuple, bytes] = {}
 
     def encode(self, scan: LidarScan, frame_id: str, t_ns: int) -> bytes:
         """The message's JSON bytes, ``timestamp`` (t_ns, ns) first."""
@@ -61,35 +63,39 @@ class LaserScanEncoder:
                 index = self._indexes(ranges, max(s.range_max for s in scans))
         if index is None:
             return [self._general(s, f, t_ns) for s, f in zip(scans, frame_ids, strict=True)]
-        assert self._table is not None
-        rows = self._table.take(index, axis=0)
-        keep = rows != 0
-        texts = rows[keep].tobytes()
-        ends = np.cumsum(keep.sum(axis=(1, 2))).tolist()
+        assert self._table is not None and self._lengths is not None
+        # Rows are gathered as 8-byte words and their NUL padding deleted: texts hold no NUL.
+        words = self._table.view(np.uint64)
+        texts = words.take(index, axis=0).tobytes().translate(None, b"\0")
+        ends = np.cumsum(self._lengths.take(index).sum(axis=1)).tolist()
         n = ranges.shape[1]
         flags = np.empty((len(scans), n, 2), dtype=np.uint8)
         np.add(hit, _ZERO, out=flags[:, :, 0], dtype=np.uint8, casting="unsafe")
         flags[:, :, 1] = _COMMA
         flag_bytes = flags.tobytes()
-        stamp_t = stamp(t_ns)
+        stamp_head = b'{"timestamp":' + encode_payload(stamp(t_ns)) + b","
         out = []
         start = 0
         for k, (scan, frame_id) in enumerate(zip(scans, frame_ids, strict=True)):
-            head = encode_payload(
-                {
-                    "timestamp": stamp_t,
-                    "frame_id": frame_id,
-                    "pose": self._pose,
-                    "start_angle": float(scan.angle_min),
-                    "end_angle": float(scan.angle_min + (n - 1) * scan.angle_increment),
-                    "ranges": [],
-                    "intensities": [],
-                }
-            )
+            key = (frame_id, scan.angle_min, scan.angle_increment, n)
+            rest = self._heads.get(key)
+            if rest is None:
+                # The message's JSON after its timestamp, up to the ranges' opening bracket.
+                rest = self._heads[key] = encode_payload(
+                    {
+                        "frame_id": frame_id,
+                        "pose": self._pose,
+                        "start_angle": float(scan.angle_min),
+                        "end_angle": float(scan.angle_min + (n - 1) * scan.angle_increment),
+                        "ranges": [],
+                        "intensities": [],
+                    }
+                )[1 : -len(_TAIL)]
             out.append(
                 b"".join(
                     (
-                        head[: -len(_TAIL)],
+                        stamp_head,
+                        rest,
                         texts[start : ends[k] - 1],
                         b'],"intensities":[',
                         flag_bytes[2 * n * k : 2 * n * (k + 1) - 1],
@@ -120,6 +126,7 @@ class LaserScanEncoder:
         if self._table is None or top >= self._table.shape[0]:
             full = round(range_max / res) if math.isfinite(range_max) else 0
             self._table = _texts(res, min(max(int(top), full) + 1, MAX_TABLE_ROWS))
+            self._lengths = (self._table != 0).sum(axis=1)
         return steps.astype(np.intp)
 
     @property
@@ -129,10 +136,10 @@ class LaserScanEncoder:
 
 def _texts(res: float, rows: int) -> np.ndarray:
     """(rows, width) uint8: row k is the JSON text of range k * res as laser_scan_msg rounds
-    it, then a comma, NUL-padded."""
+    it, then a comma, NUL-padded to a width that is a multiple of 8 bytes."""
     decimals = max(0, -math.floor(math.log10(res)))
     values = np.round(np.arange(rows, dtype=np.float64) * res, decimals)
     texts = orjson.dumps(values, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
-    width = max(map(len, texts)) + 1
+    width = -(-(max(map(len, texts)) + 1) // 8) * 8
     padded = b"".join((t + b",").ljust(width, b"\0") for t in texts)
     return np.frombuffer(padded, dtype=np.uint8).reshape(rows, width).copy()
