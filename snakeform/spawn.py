@@ -26,8 +26,9 @@ from snakeform.errors import InputError
 from snakeform.formation import Formation, Setpoint
 from snakeform.robots.pioneer3at import RobotGeometry
 from snakeform.sensors.camera import CameraConfig, los_points_local
+from snakeform.sensors.planar import PlanarScene
 from snakeform.types import Pose2D, wrap_angle
-from snakeform.world import WorldGeometry, rectangle
+from snakeform.world import WorldGeometry
 from snakeform.world.geometry import CLEARANCE_TOL, point_segment_distances
 from snakeform.world.grid import LipschitzGrid
 from snakeform.world.obstacles import Point2
@@ -43,6 +44,8 @@ SPAWN_BUDGET = 5_000
 # The segment from a camera to its target is checked on the clearance grid at samples at
 # most this far apart (m).
 SIGHT_STEP = 0.1
+
+_NO_SEGMENTS, _NO_CIRCLES = np.empty((0, 2, 2)), np.empty((0, 3))
 
 SightCheck = Callable[[Pose2D, Pose2D, Sequence[Pose2D]], bool]
 FreeCheck = Callable[[float, float], bool]
@@ -244,10 +247,13 @@ def sight_check(
     sees(viewer, target, others) (poses in ``world``, m and rad) is True when at least
     los_min_fraction of the camera's sight lines, from the viewer's camera mount to the
     target's line-of-sight sample points (as :class:`~snakeform.sensors.camera.Camera` casts
-    them), cross neither an obstacle footprint nor the footprint of a robot in others. Heights
-    are ignored, which is exact for obstacles taller than the camera (all shipped ones are) and
-    cautious for lower ones. clearance (:func:`clearance_grid` of geo) spares the exact test of
-    the lines it shows clear of every obstacle.
+    them), cross neither an obstacle's outline nor the footprint of a robot in others. The
+    lines are cast on the planar scene the lidar and the camera use
+    (:meth:`~snakeform.sensors.planar.PlanarScene.first_hits`, cylinders as the 64-gons the
+    robots collide with). Heights are ignored, which is exact for obstacles taller than the
+    camera (all shipped ones are) and cautious for lower ones. clearance
+    (:func:`clearance_grid` of geo) spares the cast of the lines it shows clear of every
+    obstacle.
     """
     grid = clearance_grid(geo) if clearance is None else clearance
     mx, my, _ = geometry.camera
@@ -261,6 +267,11 @@ def sight_check(
     spread = float(np.hypot(lx, ly).max()) + 1e-9
     reach = 0.5 * math.hypot(length, width) + spread + 1e-3
     n = len(local)
+    scene = PlanarScene.of_world(geo)
+    hx, hy = length / 2, width / 2
+    corners = np.array([(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)])
+    body = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)  # counter-clockwise
+    no_skip = np.full(n, -1)
     # (viewer, target) -> (camera point, which lines obstacles block or None for none, how
     # many are clear): the search asks about the same pair again and again.
     pairs: dict[tuple[Pose2D, Pose2D], tuple[Point2, np.ndarray | None, int]] = {}
@@ -279,18 +290,19 @@ def sight_check(
             if _clear(grid, cam, (target.x, target.y), spread):
                 pair = (cam, None, n)
             else:
-                blocked = geo.segments_blocked_fast(*lines(cam, target))
+                blocked = scene.first_hits(*lines(cam, target), no_skip) >= 0
                 pair = (cam, blocked, n - int(blocked.sum()))
             pairs[viewer, target] = pair
         cam, blocked, clear = pair
         near = [q for q in others if _segment_distance(q, cam, target) <= reach]
         if near:
+            near_ids = list(range(len(near)))
             starts, ends = lines(cam, target)
             if blocked is None:
                 blocked = np.zeros(n, dtype=bool)
-            segments = shapely.linestrings(np.stack([starts, ends], axis=1))
-            bodies = np.array([rectangle((q.x, q.y), length, width, q.theta) for q in near])
-            blocked = blocked | shapely.intersects(segments[:, None], bodies[None, :]).any(axis=1)
+            robots = PlanarScene(_NO_SEGMENTS, [], _NO_CIRCLES, [], [body] * len(near), near_ids)
+            robots.update(near)
+            blocked = blocked | (robots.first_hits(starts, ends, no_skip) >= 0)
             clear = int((~blocked).sum())
         return clear >= need
 

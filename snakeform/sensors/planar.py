@@ -204,6 +204,16 @@ class PlanarScene:
             [r.body_id for r in robots],
         )
 
+    @classmethod
+    def of_world(cls, geometry, robots: Sequence[np.ndarray] = ()) -> PlanarScene:
+        """The scene of a world's geometry (:class:`~snakeform.world.geometry.WorldGeometry`)
+        before its bodies exist, outlined as :meth:`build` outlines it: each obstacle reports
+        its index in ``spec.obstacles``, and robot k (edges in its base_link, m) that count
+        plus k."""
+        segs, seg_owner, circles, circle_owner = geometry.outlines(CYLINDER_MESH_SEGMENTS)
+        ids = [len(geometry.spec.obstacles) + k for k in range(len(robots))]
+        return cls(segs, seg_owner, circles, circle_owner, list(robots), ids)
+
     def update(self, poses: Sequence[Pose2D]) -> None:
         """Place every robot's cross-section at its pose (``world``), robots in build order."""
         k = self._robot_of_edge
