@@ -28,6 +28,7 @@ from snakeform.agents.follower import FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
+from snakeform.agents.safety import SafetyParams
 from snakeform.errors import InputError
 from snakeform.formation import from_edges
 from snakeform.inputs import dotted, read_yaml, require_mapping, validation_error
@@ -36,6 +37,7 @@ from snakeform.robots.pioneer3at import DriveMode, DriveParams
 from snakeform.sensors.camera import CameraConfig
 from snakeform.sensors.lidar import LidarConfig
 from snakeform.sensors.odometry import OdometryConfig
+from snakeform.sensors.sonar import SonarConfig
 from snakeform.types import Pose2D
 from snakeform.world import WorldSpec, load_world, resolve_world
 
@@ -182,6 +184,7 @@ class SensorsConfig:
     lidar: LidarConfig
     camera: CameraConfig
     odometry: OdometryConfig
+    sonar: SonarConfig = SonarConfig()
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,6 +209,7 @@ class Scenario:
     drive: DriveParams
     allow_unsafe_params: bool
     raw: dict
+    safety: SafetyParams = SafetyParams()
 
 
 TOP_KEYS = (
@@ -223,6 +227,7 @@ TOP_KEYS = (
     "sensors",
     "drive",
     "allow_unsafe_params",
+    "safety",
 )
 
 
@@ -336,14 +341,15 @@ def scenario_from_mapping(
     if not isinstance(sens_raw, Mapping):
         raise InputError(src, "sensors", "must be a mapping")
     for key in sens_raw:
-        if key not in ("lidar", "camera", "odometry"):
+        if key not in ("lidar", "camera", "odometry", "sonar"):
             raise InputError(
-                src, f"sensors.{key}", "unknown key (allowed: camera, lidar, odometry)"
+                src, f"sensors.{key}", "unknown key (allowed: camera, lidar, odometry, sonar)"
             )
     sensors = SensorsConfig(
         build_dataclass(LidarConfig, sens_raw.get("lidar"), src, "sensors.lidar"),
         build_dataclass(CameraConfig, sens_raw.get("camera"), src, "sensors.camera"),
         build_dataclass(OdometryConfig, sens_raw.get("odometry"), src, "sensors.odometry"),
+        build_dataclass(SonarConfig, sens_raw.get("sonar"), src, "sensors.sonar"),
     )
     drive = build_dataclass(DriveParams, data.get("drive"), src, "drive")
     allow_unsafe = need("allow_unsafe_params", (bool,), False)
@@ -365,9 +371,23 @@ def scenario_from_mapping(
         drive=drive,
         allow_unsafe_params=allow_unsafe,
         raw={},
+        safety=safety_params(data.get("safety"), src),
     )
     check_scenario(scenario, src)
     return dataclasses.replace(scenario, raw=resolved_mapping(scenario))
+
+
+SAFETY_SWITCHES = {False: False, "off": False, True: True, "on": True}
+
+
+def safety_params(value: Any, src: str) -> SafetyParams:
+    """The ``safety`` key: a mapping of :class:`SafetyParams`, or a switch (``off``/``on``,
+    false/true: YAML 1.1 reads a bare ``off`` as false, YAML 1.2 as the string)."""
+    if value is None or isinstance(value, Mapping):
+        return build_dataclass(SafetyParams, value, src, "safety")
+    if isinstance(value, bool | str) and value in SAFETY_SWITCHES:
+        return SafetyParams(enabled=SAFETY_SWITCHES[value])
+    raise InputError(src, "safety", f"must be on, off or a mapping, got {value!r}")
 
 
 def _route(route_raw: Any, src: str) -> tuple[tuple[float, float], ...]:
@@ -450,4 +470,5 @@ def resolved_mapping(s: Scenario) -> dict:
         "sensors": _plain(s.sensors),
         "drive": _plain(s.drive),
         "allow_unsafe_params": s.allow_unsafe_params,
+        "safety": _plain(s.safety),
     }

@@ -12,7 +12,7 @@ from typing import Any
 
 from snakeform.agents.follower import FollowerOutput
 from snakeform.agents.leader import LeaderOutput
-from snakeform.types import Detection, LidarScan, Pose2D, RobotState, Twist
+from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,7 +47,9 @@ class TickRecord:
     odometry poses (``robot_K/odom``). followers: the followers' controller outputs (none when
     the controllers are off). leader: the leader's output. raw, saturated: the commands before
     and after the drives' limits. contacts: the contacts that began this tick. events: what the
-    constraint monitors reported this tick.
+    constraint monitors and the collision monitor reported this tick. raw is what the
+    controllers commanded; saturated, what the drives got after the collision monitor and their
+    limits. sonar: each robot's last sonar reading (None: no sonar).
     """
 
     tick: int
@@ -63,4 +65,4 @@ class TickRecord:
     saturated: tuple[Twist, ...]
     contacts: tuple[Contact, ...]
     events: tuple[MonitorEvent, ...]
-
+    sonar: tuple[SonarReading, ...] | None = None

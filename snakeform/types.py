@@ -134,6 +134,20 @@ class LidarScan:
 
 
 @dataclass(frozen=True, slots=True)
+class SonarReading:
+    """One ping of a robot's sonar rings (:mod:`snakeform.sensors.sonar`), per transducer.
+
+    ranges[i] (m): transducer i's echo, measured from the transducer along its bearing; a
+    transducer that heard nothing inside [range_min, range_max] reads range_max and has hit[i]
+    False. stamp_s (s): when the rings pinged.
+    """
+
+    stamp_s: float
+    ranges: np.ndarray
+    hit: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class Obstacle:
     """The nearest obstacle return in the robot's ``base_link``, measured from its centre.
 

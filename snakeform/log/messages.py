@@ -7,6 +7,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from snakeform.agents.follower import FollowerDebug
 from snakeform.log.schemas import payloads as S
 from snakeform.types import Twist
@@ -76,3 +78,29 @@ def static_frames(
             S.frame_transform_msg(t, f"{name}/base_link", f"{name}/camera", cx, cy, 0.0, cz - ah)
         )
     return out
+
+
+def sonar_msg(
+    robot: str,
+    frame: str,
+    reading,
+    mounts: Sequence[tuple[float, float, float]],
+    limits: tuple[float, float, float],
+) -> dict[str, Any]:
+    """The snakeform.Sonar payload of one ping (a SonarReading), stamped with the ping's time.
+    mounts: (x m, y m, bearing rad) per transducer in frame; limits: (cone rad, range_min m,
+    range_max m). Ranges are rounded to 1 mm (the noise is 10 mm): the log budget."""
+    cone, lo, hi = limits
+    return {
+        "timestamp": S.stamp(round(reading.stamp_s * 1e9)),
+        "robot": robot,
+        "frame_id": frame,
+        "range_min": lo,
+        "range_max": hi,
+        "cone": cone,
+        "x": [m[0] for m in mounts],
+        "y": [m[1] for m in mounts],
+        "bearing": [m[2] for m in mounts],
+        "ranges": np.round(reading.ranges, 3).tolist(),
+        "hit": reading.hit.tolist(),
+    }

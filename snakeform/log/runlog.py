@@ -10,15 +10,19 @@ Topics (K is the robot index; robot_0 is the leader):
   noise-free truth beside it;
 - ``/robot_K/controller`` (snakeform.ControllerDebug): state, region, rho_o/alpha_o, barrier
   values, path-following errors, nominal, raw and saturated commands;
-- ``/robot_K/cmd`` (snakeform.Command): the raw and the saturated command of every robot;
+- ``/robot_K/cmd`` (snakeform.Command): the raw and the saturated command of every robot
+  (saturated: after the collision monitor and the drive's limits);
+- ``/robot_K/sonar`` (snakeform.Sonar): each ping of the sonar rings, in ``robot_K/base_link``;
 - ``/tf`` (foxglove.FrameTransforms): ``world -> robot_K/odom -> robot_K/base_link`` each tick,
   and the static ``robot_K/base_link -> robot_K/laser | robot_K/camera`` every 5 s;
 - ``/world`` (foxglove.SceneUpdate): the static geometry, republished every 5 s so a seek shows it;
 - ``/robots`` (foxglove.SceneUpdate): a box per robot coloured by its state and the camera's
   field-of-view wedge, at 2 Hz and on every state change;
 - ``/events`` (foxglove.Log) and ``/events/typed`` (snakeform.Event): leader_lost,
-  leader_reacquired, recovery start and end, gave_up, collisions, and violations of the
-  constraints (4) and (6).
+  leader_reacquired, recovery start and end, gave_up, collisions, violations of the
+  constraints (4) and (6), and the collision monitor's interventions (start and end, with
+  their cause);
+- ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 5 Hz.
 
 A transform tree gives each frame one parent, so the truth ``world -> robot_K/base_link`` is
 published as ``world -> robot_K/odom`` (the odometry's drift, truth o odom^-1) followed by the
@@ -36,8 +40,8 @@ from snakeform.agents.follower import FollowerState
 from snakeform.agents.params import FollowerParams
 from snakeform.formation import Formation
 from snakeform.log import metadata as M
-from snakeform.log.messages import controller_msg, static_frames
-from snakeform.log.scene import robots_scene, world_scene
+from snakeform.log.messages import controller_msg, sonar_msg, static_frames
+from snakeform.log.scene import robots_scene, sonar_scene, world_scene
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.laser import LaserScanEncoder
 from snakeform.log.topics import run_topics
@@ -48,6 +52,7 @@ from snakeform.world import WorldSpec
 
 WORLD_PERIOD_NS = 5_000_000_000
 ROBOTS_PERIOD_NS = 500_000_000
+SONAR_SCENE_PERIOD_NS = 200_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +67,8 @@ class RunHeader:
     attached when they exist. seed, mode, control_period_s (s): the run's; pybullet_version:
     the physics engine's API version. params: each
     follower's controller parameters; spawn: the start poses (``world``); formation: the graph.
+    sonar_mounts: each sonar transducer's (x m, y m, bearing rad) in base_link; sonar: the
+    rings' (cone rad, range_min m, range_max m); both None without a sonar.
     """
 
     names: tuple[str, ...]
@@ -83,6 +90,8 @@ class RunHeader:
     params: Mapping[int, FollowerParams]
     spawn: tuple[Pose2D, ...]
     formation: Formation
+    sonar_mounts: tuple[tuple[float, float, float], ...] | None = None
+    sonar: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,6 +135,9 @@ class RunLog:
         self._pred_names = [None if p is None else f"robot_{p}" for p in header.predecessor]
         self._base_frames = [topic.base_frame for topic in self._topics]
         self._scan = LaserScanEncoder(header.laser)
+        self._sonar_topics = [f"/{name}/sonar" for name in self.names]
+        self._sonar_stamp = [None] * n
+        self._next_sonar = 0
 
     @classmethod
     def open(cls, path: Path, header: RunHeader) -> RunLog:
@@ -180,7 +192,12 @@ class RunLog:
             transforms.append(
                 S.frame_transform_msg(t, topic.odom_frame, topic.base_frame, o.x, o.y, o.theta)
             )
+            if record.sonar is not None:
+                self._sonar(out, k, record.sonar[k])
             if k == 0:
+                for m in record.events:
+                    if m.robot == 0:
+                        self._event(out, m.kind, name, None, None, m.reason, m.details, m.level)
                 continue
             pred = self._pred_names[k]
             det = record.detections.get(k)
@@ -219,6 +236,10 @@ class RunLog:
             scene = robots_scene(t, self.names, self._states, self._body, self.header.fov)
             w(("/robots", scene))
             self._next_robots = t + ROBOTS_PERIOD_NS
+        if record.sonar is not None and t >= self._next_sonar:
+            h = self.header
+            w(("/sonar", sonar_scene(t, self.names, record.sonar, h.sonar_mounts, h.sonar[0], 0)))
+            self._next_sonar = t + SONAR_SCENE_PERIOD_NS
         for c in record.contacts:
             self._event(
                 out,
@@ -232,6 +253,15 @@ class RunLog:
             )
         self.rec.write_many(t, out)
         self.rec.maybe_flush(t)
+
+    def _sonar(self, out, k, reading) -> None:
+        """Append robot k's sonar reading to out when it is a new ping."""
+        if reading.stamp_s == self._sonar_stamp[k]:
+            return
+        self._sonar_stamp[k] = reading.stamp_s
+        h = self.header
+        msg = sonar_msg(self.names[k], self._base_frames[k], reading, h.sonar_mounts, h.sonar)
+        out.append((self._sonar_topics[k], msg))
 
     @staticmethod
     def _event(out, kind, robot, from_state, to_state, reason, details, level="INFO"):

@@ -203,3 +203,48 @@ def _wedge_entity(name: str, fov: tuple[float, float, float]) -> dict[str, Any]:
         "indices": [],
     }
     return _entity(0, f"{name}/camera", f"{name}/fov", lines=[wedge])
+
+
+SONAR_HIT_RGBA = (1.0, 0.55, 0.1, 0.35)
+SONAR_MISS_RGBA = (0.5, 0.5, 0.5, 0.12)
+SONAR_MISS_STUB = 0.3  # m: how long a cone that heard nothing is drawn
+
+
+def sonar_scene(
+    t: int,
+    names: Sequence[str],
+    readings: Sequence,
+    mounts: Sequence[tuple[float, float, float]],
+    cone: float,
+    z: float,
+) -> dict[str, Any]:
+    """Each robot's sonar cones at time t (ns), in ``robot_K/base_link``: one triangle per
+    transducer from its mount (x, y m, bearing rad) out to its echo's range, orange for an echo
+    and a short grey stub for none. readings: per robot, a SonarReading (None: none drawn);
+    cone (rad): full width; z (m): the height drawn at, in base_link."""
+    ents = []
+    for name, r in zip(names, readings, strict=True):
+        if r is None:
+            continue
+        hits: list[dict[str, float]] = []
+        misses: list[dict[str, float]] = []
+        for (mx, my, b), rng, hit in zip(mounts, r.ranges.tolist(), r.hit.tolist(), strict=True):
+            d = rng if hit else SONAR_MISS_STUB
+            out = hits if hit else misses
+            out.append({"x": mx, "y": my, "z": z})
+            for a in (b - 0.5 * cone, b + 0.5 * cone):
+                x, y = round(mx + d * math.cos(a), 3), round(my + d * math.sin(a), 3)
+                out.append({"x": x, "y": y, "z": z})
+        tris = [
+            {
+                "pose": _pose3(0, 0, 0),
+                "points": pts,
+                "color": _colour(rgba),
+                "colors": [],
+                "indices": [],
+            }
+            for pts, rgba in ((hits, SONAR_HIT_RGBA), (misses, SONAR_MISS_RGBA))
+            if pts
+        ]
+        ents.append(_entity(t, f"{name}/base_link", f"{name}/sonar", triangles=tris))
+    return {"deletions": [], "entities": ents}

@@ -1,9 +1,10 @@
 """The one catalogue of the topics a run writes, with their schemas.
 
 Per robot K (``robot_0`` is the leader): ``/robot_K/truth``, ``/robot_K/odom``,
-``/robot_K/scan`` and ``/robot_K/cmd`` for every robot, ``/robot_K/detection`` and
-``/robot_K/controller`` for the followers only. Run-wide: ``/tf``, ``/world``, ``/robots``,
-``/events`` and ``/events/typed``. :mod:`snakeform.runlog` describes what each one holds.
+``/robot_K/scan``, ``/robot_K/cmd`` and ``/robot_K/sonar`` for every robot,
+``/robot_K/detection`` and ``/robot_K/controller`` for the followers only. Run-wide: ``/tf``,
+``/world``, ``/robots``, ``/events``, ``/events/typed`` and ``/sonar`` (the sonar cones).
+:mod:`snakeform.runlog` describes what each one holds.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ ROBOT_TOPICS: tuple[RobotTopic, ...] = (
     RobotTopic("cmd", "snakeform.Command", False),
     RobotTopic("detection", "snakeform.Detection", True),
     RobotTopic("controller", "snakeform.ControllerDebug", True),
+    RobotTopic("sonar", "snakeform.Sonar", False),
 )
 """The per-robot topics, in the order a run registers them for each robot."""
 
@@ -37,6 +39,7 @@ RUN_TOPICS: tuple[tuple[str, str], ...] = (
     ("/robots", "foxglove.SceneUpdate"),
     ("/events", "foxglove.Log"),
     ("/events/typed", "snakeform.Event"),
+    ("/sonar", "foxglove.SceneUpdate"),
 )
 """The run-wide topics (topic, schema), registered after every robot's."""
 

@@ -32,16 +32,19 @@ from snakeform.log.runlog import RunHeader, RunLog
 from snakeform.measurement import mask_radius_for
 from snakeform.physics import PYBULLET_API_VERSION, PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
+from snakeform.robots.shapes import body_footprint
 from snakeform.sensors.camera import Camera, observe_many
 from snakeform.sensors.lidar import LidarArray
 from snakeform.sensors.odometry import WheelOdometry
 from snakeform.sensors.planar import PlanarScene, check_world
+from snakeform.sensors.sonar import SONAR_MOUNTS, SonarArray
 from snakeform.sim.contacts import ContactMonitor
+from snakeform.sim.guard import SafetyLayer
 from snakeform.sim.monitors import ConstraintMonitor
 from snakeform.sim.team import Team
 from snakeform.spawn import place_followers
 from snakeform.tick import Contact, MonitorEvent, TickRecord
-from snakeform.types import Detection, LidarScan, Pose2D, RobotState, Twist
+from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
 from snakeform.world import build_world
 
 # The GUI's debug lines are redrawn every GUI_EVERY ticks (0.15 s): each redraw is a round trip
@@ -108,16 +111,18 @@ def formation_of(scenario: Scenario) -> Formation:
 def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]:
     """Independent generators per robot and per sensor, all derived from the scenario's seed.
 
-    Adding a robot never changes the streams of the robots before it."""
+    Adding a robot never changes the streams of the robots before it, nor the sonar's the
+    other sensors' (it is the fourth child, after them)."""
     root = np.random.SeedSequence(seed)
     out = []
     for k in range(n_robots):
-        lidar, camera, odom = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(3)
+        lidar, camera, odom, sonar = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(4)
         out.append(
             {
                 "lidar": np.random.default_rng(lidar),
                 "camera": np.random.default_rng(camera),
                 "odometry": np.random.default_rng(odom),
+                "sonar": np.random.default_rng(sonar),
             }
         )
     return out
@@ -168,14 +173,26 @@ class Simulation:
         geom = self.robots[0].geometry
         laser_xy = (geom.laser[0], geom.laser[1])
         mask = mask_radius_for(geom.footprint_radius)
-        self.team = Team(scenario, self.params, laser_xy, mask, options.controllers)
         sens = scenario.sensors
+        footprint = body_footprint(self.session, self.robots[0].body_id)
+        safety = SafetyLayer(scenario.safety, footprint, laser_xy, sens.sonar.cone, n)
+        self.team = Team(scenario, self.params, laser_xy, mask, options.controllers, safety)
         # The planar backend's one scene: the lidar and the cameras read it, sense() moves it.
         self.scene = (
             PlanarScene.build(self.session, self.world, self.robots, geom.laser[2])
             if planar
             else None
         )
+        # The sonar casts on a planar scene whatever the lidar's backend (its own if need be).
+        self.sonar: SonarArray | None = None
+        self.sonar_readings: list[SonarReading] | None = None
+        self._sonar_scene = self.scene
+        if options.sensors and sens.sonar.enabled:
+            if self._sonar_scene is None:
+                self._sonar_scene = PlanarScene.build(
+                    self.session, self.world, self.robots, geom.laser[2]
+                )
+            self.sonar = SonarArray(sens.sonar, self._sonar_scene, [r.body_id for r in self.robots])
         self.lidar = (
             LidarArray(self.session, sens.lidar, self.robots, self.scene)
             if options.sensors
@@ -239,10 +256,14 @@ class Simulation:
         t = self.session.time_s
         dt = self.scenario.timing.control_period_s
         scans = None
-        if self.scene is not None:
-            self.scene.update([s.pose for s in states])
+        if self._sonar_scene is not None:
+            self._sonar_scene.update([s.pose for s in states])
         if self.lidar is not None:
             scans = self.lidar.scan([s.pose for s in states], t, [g["lidar"] for g in self.rngs])
+        if self.sonar is not None:
+            self.sonar_readings = self.sonar.ping(
+                [s.pose for s in states], t, [g["sonar"] for g in self.rngs]
+            )
         detections: dict[int, Detection | None] = {}
         if self.options.sensors:
             if self._camera_list:
@@ -297,13 +318,14 @@ class Simulation:
     def step(self) -> TickRecord:
         """One tick up to the physics step: read, sense, decide, actuate, then the contacts and
         the monitors; returns the tick's record. Call :meth:`advance` next."""
+        s = self.session
         states = self.read_states()
         scans, detections, odoms = self.sense(states)
         raw, outputs, lout = self.decide(states, scans, detections, odoms)
-        sat = self.actuate(raw)
+        safe, safety_events = self.team.guard(s.time_s, raw, scans, self.sonar_readings)
+        sat = self.actuate(safe)
         contacts = self.contacts()
-        events = self.monitor(states, raw)
-        s = self.session
+        events = self.monitor(states, raw) + safety_events
         return TickRecord(
             tick=s.tick,
             t_s=s.time_s,
@@ -318,6 +340,7 @@ class Simulation:
             saturated=tuple(sat),
             contacts=tuple(contacts),
             events=tuple(events),
+            sonar=None if self.sonar_readings is None else tuple(self.sonar_readings),
         )
 
     def header(self) -> RunHeader:
@@ -344,6 +367,10 @@ class Simulation:
             params=self.params,
             spawn=self.spawn,
             formation=self.formation,
+            sonar_mounts=SONAR_MOUNTS if self.sonar is not None else None,
+            sonar=(sc.sensors.sonar.cone, sc.sensors.sonar.range_min, sc.sensors.sonar.range_max)
+            if self.sonar is not None
+            else None,
         )
 
     def close(self) -> None:

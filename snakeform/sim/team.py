@@ -15,7 +15,9 @@ from snakeform.agents.leader import LeaderMemory, LeaderOutput, leader_step
 from snakeform.agents.params import FollowerParams
 from snakeform.config import Scenario
 from snakeform.measurement import follower_measurement, leader_sight
-from snakeform.types import Detection, LidarScan, Pose2D, RobotState, Twist
+from snakeform.sim.guard import SafetyLayer
+from snakeform.tick import MonitorEvent
+from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
 
 HOLD = Twist(0.0, 0.0)  # the command of a follower whose controller is off
 
@@ -26,6 +28,7 @@ class Team:
     params: each follower's controller parameters. laser_xy: the laser's (x, y) in base_link
     (m); mask_radius (m): around the detected predecessor (see :mod:`snakeform.measurement`).
     controllers: False holds every follower still (its camera frames are still remembered).
+    safety: the collision monitor under every controller (None: none, commands pass as they are).
     """
 
     def __init__(
@@ -35,12 +38,14 @@ class Team:
         laser_xy: tuple[float, float],
         mask_radius: float,
         controllers: bool = True,
+        safety: SafetyLayer | None = None,
     ):
         self.scenario = scenario
         self.params = params
         self.laser_xy = laser_xy
         self.mask_radius = mask_radius
         self.controllers = controllers
+        self.safety = safety
         self.leader_memory = LeaderMemory()
         self.memories = {k: FollowerMemory.initial() for k in params}
         self.last_detection: dict[int, Detection | None] = {k: None for k in params}
@@ -87,3 +92,16 @@ class Team:
             outputs[k] = out
             raw.append(out.command)
         return raw, outputs, lout
+
+    def guard(
+        self,
+        t: float,
+        raw: Sequence[Twist],
+        scans: Sequence[LidarScan] | None,
+        sonar: Sequence[SonarReading] | None,
+    ) -> tuple[list[Twist], list[MonitorEvent]]:
+        """The commands the drives get at time t (s): the controllers' raw commands through the
+        collision monitor (:mod:`snakeform.sim.guard`), and its events this tick."""
+        if self.safety is None:
+            return list(raw), []
+        return self.safety.guard(t, raw, scans, sonar)

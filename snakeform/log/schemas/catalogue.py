@@ -29,6 +29,7 @@ _BUILDERS = {
     "snakeform.ControllerDebug": own.controller_debug,
     "snakeform.Command": own.command,
     "snakeform.Event": own.event,
+    "snakeform.Sonar": own.sonar,
 }
 
 SCHEMA_NAMES: tuple[str, ...] = tuple(_BUILDERS)

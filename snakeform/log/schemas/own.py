@@ -167,3 +167,24 @@ def event() -> JsonDict:
         title="snakeform.Event",
         description="A discrete event: state transition, collision, end of run, ...",
     )
+
+
+def sonar() -> JsonDict:
+    numbers = {"type": "array", "items": NUMBER}
+    return stamped(
+        "Simulated time of the ping",
+        {
+            "robot": described(STRING, "Robot name, e.g. robot_1"),
+            "frame_id": described(STRING, "robot_K/base_link: the frame of x, y and bearing"),
+            "range_min": described(NUMBER, "m; echoes nearer are misses"),
+            "range_max": described(NUMBER, "m; a miss reads this"),
+            "cone": described(NUMBER, "full width of each transducer's cone, rad"),
+            "x": described(numbers, "each transducer's position, m, in frame_id"),
+            "y": described(numbers, "each transducer's position, m, in frame_id"),
+            "bearing": described(numbers, "each transducer's axis, rad, in frame_id"),
+            "ranges": described(numbers, "each transducer's echo from the transducer, m"),
+            "hit": described({"type": "array", "items": BOOL}, "false: no echo in range"),
+        },
+        title="snakeform.Sonar",
+        description="One ping of a robot's sonar rings (ARIA p3at.p transducers 0-15)",
+    )
