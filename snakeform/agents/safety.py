@@ -4,11 +4,12 @@ In the spirit of ROS 2 Nav2's collision_monitor, on a robot's own sensing only. 
 command (v, omega) a controller chose, the robot's footprint rectangle and the points it sensed
 this tick (lidar returns and sonar echoes, in ``base_link``, m), :func:`limit_command` predicts
 the footprint's motion under the command, as the exact unicycle arc, over the horizon
-``time_before_collision`` (s) in steps of ``simulation_time_step`` (s). A point *blocks* the
-motion at the first instant its clearance from the moving footprint falls below
-``stop_distance`` (m), or, for a point already nearer than that, falls below its clearance now:
-motion that keeps or increases the clearance of what is already close stays allowed (a robot
-backs out of a tight spot; it turns in place when nothing lies in the swept footprint).
+``time_before_collision`` (s) in steps of ``simulation_time_step`` (s). The motion is
+*blocked* at the first instant the least clearance between the moving footprint and the points
+falls below ``stop_distance`` (m), or, when something is already nearer than that, below the
+least clearance now: motion that keeps or increases the clearance of what is already close
+stays allowed (a robot backs out of a tight spot, drives along a wall it is close to, and turns
+in place when nothing lies in the swept footprint).
 
 With t_c the time of the first block at the commanded speed, the command is scaled by
 s = t_c / time_before_collision when s < 1 (Nav2's "approach": the robot arrives at the stop
@@ -51,7 +52,7 @@ class SafetyParams:
     """
 
     enabled: bool = True
-    stop_distance: Annotated[float, at.Ge(0), at.Le(1.0)] = 0.08
+    stop_distance: Annotated[float, at.Ge(0), at.Le(1.0)] = 0.12
     time_before_collision: Annotated[float, at.Gt(0), at.Le(5.0)] = 0.6
     simulation_time_step: Annotated[float, at.Gt(0), at.Le(0.5)] = 0.05
     release_s: Annotated[float, at.Ge(0)] = 0.3
@@ -135,25 +136,25 @@ def limit_command(
         return _pass(cmd)
     px, py = pts[near, 0], pts[near, 1]
     d0 = clearance(px, py, footprint)
-    threshold = np.minimum(stop, d0 - CLOSING_TOLERANCE)
+    threshold = min(stop, float(d0.min()) - CLOSING_TOLERANCE)
     steps = max(1, math.ceil(horizon / dt - 1e-9))
     t = dt * np.arange(1, steps + 1)
     fx, fy, fth = arc_poses(v, w, t)
     c, s = np.cos(fth)[:, None], np.sin(fth)[:, None]
     rx, ry = px[None, :] - fx[:, None], py[None, :] - fy[:, None]
-    margin = clearance(c * rx + s * ry, -s * rx + c * ry, footprint) - threshold[None, :]
+    margin = clearance(c * rx + s * ry, -s * rx + c * ry, footprint) - threshold
     worst = margin.min(axis=1)
     blocked = np.flatnonzero(worst < 0)
     if blocked.size == 0:
         return _pass(cmd)
     j = int(blocked[0])
     cause = int(np.argmin(margin[j]))
-    prev = float(np.min(d0 - threshold)) if j == 0 else float(worst[j - 1])
+    prev = float(d0.min()) - threshold if j == 0 else float(worst[j - 1])
     t_prev = 0.0 if j == 0 else float(t[j - 1])
     # Linear between the last clear step and the first blocked one.
     t_c = t_prev + dt * prev / (prev - float(worst[j])) if prev > 0 else t_prev
     scale = min(1.0, max(0.0, t_c / horizon))
-    if j == 0 and prev <= CLOSING_TOLERANCE:
+    if d0[cause] < stop:  # already inside the stop band and closing on it: Nav2's "stop"
         scale = 0.0
     return SafetyDecision(
         Twist(v * scale, w * scale), scale, t_c, int(near[cause]), float(d0[cause])

@@ -17,9 +17,11 @@ Timing. Both rings ping together at the instants k / rate_hz of the one sensor c
 (:mod:`snakeform.sensors.clock`); between pings the last reading is held. A real ring fires
 its transducers one after another; the model fires them at once.
 
-Scene. The casts run on the :class:`~snakeform.sensors.planar.PlanarScene` the lidar uses, all
-robots' transducers in one call: the beams are horizontal at the scene's height (the laser's
-scan height), so the sonar sees what the planar lidar would see from the transducers' places.
+Scene. The casts run on a :class:`~snakeform.sensors.planar.PlanarScene` of their own, all
+robots' transducers in one call, at the rings' height (``height``, 0.18 m: the middle of the
+chassis). There a Pioneer's cross-section is its whole footprint, chassis and wheels, where the
+lidar's plane (0.33 m) cuts only the upper deck: the sonar hears the bodies the robots bump
+into, the lidar sees their decks.
 """
 
 from __future__ import annotations
@@ -69,7 +71,8 @@ class SonarConfig(CheckedConfig):
     enabled: simulate and log the rings. range_min, range_max (m): echoes outside are misses.
     cone (rad; YAML ``cone_deg``): the full width of each transducer's beam. rays: beams that
     sample a cone. sigma (m): range noise (1 sigma); noise: False turns it off. rate_hz: the
-    rings' ping rate.
+    rings' ping rate. height (m above the floor): the plane the rings cast in (the middle of
+    the Pioneer 3-AT's chassis, where the robots' cross-sections are their whole footprints).
     """
 
     enabled: bool = True
@@ -80,6 +83,7 @@ class SonarConfig(CheckedConfig):
     sigma: Annotated[float, at.Ge(0)] = 0.01
     noise: bool = True
     rate_hz: Annotated[float, at.Gt(0)] = 25.0
+    height: Annotated[float, at.Gt(0)] = 0.18
 
     ANGLE_FIELDS: ClassVar[frozenset[str]] = frozenset({"cone"})
 

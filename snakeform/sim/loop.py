@@ -183,15 +183,13 @@ class Simulation:
             if planar
             else None
         )
-        # The sonar casts on a planar scene whatever the lidar's backend (its own if need be).
+        # The sonar casts on a planar scene of its own, at the rings' height.
         self.sonar: SonarArray | None = None
         self.sonar_readings: list[SonarReading] | None = None
-        self._sonar_scene = self.scene
+        self._sonar_scene: PlanarScene | None = None
         if options.sensors and sens.sonar.enabled:
-            if self._sonar_scene is None:
-                self._sonar_scene = PlanarScene.build(
-                    self.session, self.world, self.robots, geom.laser[2]
-                )
+            z = sens.sonar.height
+            self._sonar_scene = PlanarScene.build(self.session, self.world, self.robots, z)
             self.sonar = SonarArray(sens.sonar, self._sonar_scene, [r.body_id for r in self.robots])
         self.lidar = (
             LidarArray(self.session, sens.lidar, self.robots, self.scene)
@@ -256,14 +254,14 @@ class Simulation:
         t = self.session.time_s
         dt = self.scenario.timing.control_period_s
         scans = None
-        if self._sonar_scene is not None:
-            self._sonar_scene.update([s.pose for s in states])
+        poses = [s.pose for s in states]
+        for scene in (self.scene, self._sonar_scene):
+            if scene is not None:
+                scene.update(poses)
         if self.lidar is not None:
-            scans = self.lidar.scan([s.pose for s in states], t, [g["lidar"] for g in self.rngs])
+            scans = self.lidar.scan(poses, t, [g["lidar"] for g in self.rngs])
         if self.sonar is not None:
-            self.sonar_readings = self.sonar.ping(
-                [s.pose for s in states], t, [g["sonar"] for g in self.rngs]
-            )
+            self.sonar_readings = self.sonar.ping(poses, t, [g["sonar"] for g in self.rngs])
         detections: dict[int, Detection | None] = {}
         if self.options.sensors:
             if self._camera_list:
