@@ -149,7 +149,8 @@ def test_the_readme_commands_find_their_files():
 def test_every_cited_paper_note_is_in_paper_notes():
     defined = defined_notes()
     assert set(range(1, 18)) <= defined  # the paper's corrections and the experiment's values
-    assert defined == set(range(1, max(defined) + 1)), "paper-notes.md skips a number"
+    # Notes 1-29 run without a gap; later ones come in blocks, one per piece of work (40-44, ...).
+    assert set(range(1, 30)) <= defined, "paper-notes.md skips a number"
     anchors = {int(a.split("-")[1]) for a in NOTE_ANCHOR_RE.findall(PAPER_NOTES.read_text())}
     assert anchors == defined
     missing = {}

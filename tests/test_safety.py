@@ -7,6 +7,7 @@ stop_distance 0.12 m, time_before_collision 0.6 s, simulation_time_step 0.05 s.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from snakeform.agents.safety import (
     intervention_step,
     limit_command,
 )
+from snakeform.config import load_scenario, safety_params
 from snakeform.types import Twist
 
 FOOT = (-0.254, 0.254, -0.2445, 0.2445)
@@ -125,3 +127,22 @@ def test_an_intervention_starts_once_and_ends_after_the_release_time():
     assert ev == "end" and not m.active and m.last_s - m.since_s == pytest.approx(0.03)
     m, ev = intervention_step(m, free, 1.4, 0.3)
     assert ev is None
+
+
+@pytest.mark.parametrize(
+    "value, enabled",
+    [("off", False), ("on", True), ("false", False), ("true", True), ("{enabled: false}", False)],
+)
+def test_the_safety_key_takes_a_switch_or_a_mapping(tmp_path, value, enabled):
+    """``safety: off`` is the boolean false under YAML 1.1 and the string "off" under YAML 1.2:
+    both turn the monitor off, as does ``{enabled: false}``."""
+    text = Path("scenarios/paper_two_rooms.yaml").read_text()
+    path = tmp_path / "s.yaml"
+    worlds = Path("worlds").resolve()
+    text = text.replace("world: ../worlds/", f"safety: {value}\nworld: {worlds}/")
+    path.write_text(text)
+    sc = load_scenario(path)
+    assert sc.safety.enabled is enabled
+    assert sc.raw["safety"]["enabled"] is enabled
+    assert safety_params("off", "x") == safety_params(False, "x") == SafetyParams(enabled=False)
+    assert safety_params(None, "x") == safety_params("on", "x") == SafetyParams()

@@ -14,11 +14,13 @@ from pathlib import Path
 from snakeform.agents.follower import FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams
+from snakeform.agents.safety import SafetyParams
 from snakeform.config import FormationConfig, StartPose, TimingConfig, angle_fields
 from snakeform.robots.pioneer3at import DriveParams
 from snakeform.sensors.camera import CameraConfig
 from snakeform.sensors.lidar import LidarConfig
 from snakeform.sensors.odometry import OdometryConfig
+from snakeform.sensors.sonar import SonarConfig
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
 BEGIN = "<!-- BEGIN GENERATED KEY REFERENCE (tools/gen_config_docs.py) -->"
@@ -33,7 +35,9 @@ SECTIONS = (
     ("sensors.lidar", LidarConfig),
     ("sensors.camera", CameraConfig),
     ("sensors.odometry", OdometryConfig),
+    ("sensors.sonar", SonarConfig),
     ("drive", DriveParams),
+    ("safety", SafetyParams),
 )
 
 

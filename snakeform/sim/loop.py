@@ -3,15 +3,16 @@
 One tick (control period 0.03 s by default):
 
 1. read the true state of every robot (ground truth feeds the sensors and the log only);
-2. sense, for every robot, at the same instant: lidar scans (one batched ray cast), the camera's
-   view of each follower's predecessor, wheel odometry;
+2. sense, for every robot, at the same instant: lidar scans (one batched ray cast), the sonar
+   rings, the camera's view of each follower's predecessor, wheel odometry;
 3. build each follower's :class:`~snakeform.types.Measurement`;
 4. compute every command with the pure controllers (leader and followers);
-5. saturate and hand each command to its drive;
-6. detect the contacts that began and check the constraint monitors: with all the above, the
+5. pass every command through the collision monitor (:mod:`snakeform.sim.guard`);
+6. saturate and hand each command to its drive;
+7. detect the contacts that began and check the constraint monitors: with all the above, the
    tick's :class:`~snakeform.tick.TickRecord`;
-7. log the record (:mod:`snakeform.log.runlog`);
-8. advance the physics by one control period.
+8. log the record (:mod:`snakeform.log.runlog`);
+9. advance the physics by one control period.
 
 The same :func:`run` serves the CLI, the tests and the sweeps.
 """
