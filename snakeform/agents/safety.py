@@ -109,6 +109,14 @@ def arc_poses(v: float, omega: float, t: np.ndarray) -> tuple[np.ndarray, ...]:
     return v / omega * np.sin(th), v / omega * (1.0 - np.cos(th)), th
 
 
+def reach(cmd: Twist, footprint: tuple[float, float, float, float], params: SafetyParams) -> float:
+    """How far from the robot's centre (m) a point can matter to :func:`limit_command` for cmd:
+    the footprint's farthest corner, the stop distance and the travel over the horizon."""
+    x0, x1, y0, y1 = footprint
+    corner = math.hypot(max(-x0, x1), max(-y0, y1))
+    return corner + params.stop_distance + abs(cmd.v) * params.time_before_collision + 1e-9
+
+
 def limit_command(
     cmd: Twist,
     points: np.ndarray,
@@ -128,10 +136,8 @@ def limit_command(
         return _pass(cmd)
     horizon, dt = params.time_before_collision, params.simulation_time_step
     stop = params.stop_distance
-    x0, x1, y0, y1 = footprint
-    reach = math.hypot(max(-x0, x1), max(-y0, y1)) + stop + abs(v) * horizon + 1e-9
     pts = np.asarray(points, float)
-    near = np.flatnonzero(np.hypot(pts[:, 0], pts[:, 1]) <= reach)
+    near = np.flatnonzero(np.hypot(pts[:, 0], pts[:, 1]) <= reach(cmd, footprint, params))
     if near.size == 0:
         return _pass(cmd)
     px, py = pts[near, 0], pts[near, 1]

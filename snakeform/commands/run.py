@@ -34,6 +34,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="run even if the controller parameters violate the design conditions",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--safety",
+        choices=("on", "off"),
+        help="override the collision monitor (off: the paper's controllers literally)",
+    )
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -49,6 +54,8 @@ def overrides_from(args: argparse.Namespace) -> dict:
         o["mode"] = args.mode
     if args.allow_unsafe_params:
         o["allow_unsafe_params"] = True
+    if getattr(args, "safety", None) is not None:
+        o["safety"] = args.safety
     return o
 
 

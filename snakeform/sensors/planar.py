@@ -189,18 +189,31 @@ class PlanarScene:
         return q[rep], elems
 
     @classmethod
-    def build(cls, session: PhysicsSession, world, robots: Sequence, z: float) -> PlanarScene:
+    def build(
+        cls,
+        session: PhysicsSession,
+        world,
+        robots: Sequence,
+        z: float,
+        section: np.ndarray | None = None,
+    ) -> PlanarScene:
         """The scene of a built world (:class:`~snakeform.world.build.BuiltWorld`) and its
-        robots (anything with ``body_id``) at scan height z (m above the floor)."""
+        robots (anything with ``body_id``) at scan height z (m above the floor). section: one
+        cross-section (edges in base_link, counter-clockwise) for every robot, when they share
+        a body model; None: each robot's own :func:`body_section`."""
         outlines = world.spec.geometry.outlines(CYLINDER_MESH_SEGMENTS)
         segs, seg_owner, circles, circle_owner = outlines
         body = np.asarray(world.obstacle_ids, np.int64)
+        if section is not None:
+            sections = [section] * len(robots)
+        else:
+            sections = [body_section(session, r.body_id, z) for r in robots]
         return cls(
             segs,
             body[seg_owner],
             circles,
             body[circle_owner],
-            [body_section(session, r.body_id, z) for r in robots],
+            sections,
             [r.body_id for r in robots],
         )
 
@@ -226,11 +239,14 @@ class PlanarScene:
         start: np.ndarray,
         range_max: float,
         robots: np.ndarray,
+        boxes: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """First hits of N beam fans. Fan k starts at origins[k] ((N, 2), m, ``world``); its beam
         i points along headings[k] + angles[i] (rad; angles evenly spaced, increasing) and
         sees from start[k, i] to range_max (m from the origin). robots[k]: the robot whose
-        outline fan k ignores (-1: none).
+        outline fan k ignores (-1: none). boxes: each fan's (lower, upper) corners ((N, 2)
+        each, m) of a box holding every beam's reach, for the pre-cull (None: the square of
+        half-side range_max about the origin); a narrow fan's box is far smaller.
 
         Returns (ids, ranges), shape (N, beams): the body id first met (-1: none) and its
         distance from the origin (m; inf: none)."""
@@ -243,7 +259,8 @@ class PlanarScene:
         ts, ids, flat = [], [], []
         seg = self.segments
         if len(seg):
-            fans, elems = self._near_segments(origins - range_max, origins + range_max)
+            lo, hi = boxes if boxes is not None else (origins - range_max, origins + range_max)
+            fans, elems = self._near_segments(lo, hi)
             x0, y0, x1, y1 = seg.reshape(-1, 4).T.copy()  # 1-D: cheaper to gather from
             fx, fy = origins[:, 0][fans], origins[:, 1][fans]
             ax, ay, bx, by = x0[elems] - fx, y0[elems] - fy, x1[elems] - fx, y1[elems] - fy

@@ -33,6 +33,8 @@ from typing import Annotated, ClassVar
 
 import annotated_types as at
 import numpy as np
+import shapely
+from shapely.geometry.polygon import orient
 
 from snakeform.sensors.clock import CheckedConfig, SensorClock, check_limits
 from snakeform.types import Pose2D, SonarReading
@@ -60,6 +62,8 @@ SONAR_MOUNTS: tuple[tuple[float, float, float], ...] = tuple(
     (x * _MM, y * _MM, math.radians(b)) for x, y, b in _P3AT_UNITS
 )
 """(x m, y m, bearing rad) of each transducer in ``base_link``: ARIA p3at.p SonarUnit 0-15."""
+_MOUNTS = np.asarray(SONAR_MOUNTS)
+_MOUNTS.flags.writeable = False
 FRONT = tuple(range(8))
 REAR = tuple(range(8, 16))
 
@@ -100,6 +104,27 @@ class SonarConfig(CheckedConfig):
         return np.linspace(-0.5 * self.cone, 0.5 * self.cone, self.rays)
 
 
+OUTLINE_TOLERANCE = 0.001  # m: how far the simplified outline of a robot may stray
+
+
+def body_outline(section: np.ndarray) -> np.ndarray:
+    """One robot outline for the sonar's plane: the union of a cross-section's convex polygons
+    (edges (P, 2, 2) as :func:`~snakeform.sensors.planar.body_section` gives them), simplified
+    within :data:`OUTLINE_TOLERANCE`, as counter-clockwise edges. The wheels' 128-gon prisms cut
+    into hundreds of nearly collinear edges; the outline keeps a few dozen."""
+    rings, start = [], 0
+    for i in range(len(section)):
+        if np.allclose(section[i, 1], section[start, 0]):
+            rings.append(shapely.Polygon(section[start : i + 1, 0]))
+            start = i + 1
+    merged = shapely.union_all(rings).simplify(OUTLINE_TOLERANCE)
+    edges = []
+    for poly in shapely.get_parts(merged):
+        ring = np.asarray(orient(poly).exterior.coords)
+        edges.append(np.stack([ring[:-1], ring[1:]], axis=1))
+    return np.concatenate(edges)
+
+
 def reading_points(
     reading: SonarReading, cone: float, mounts: Sequence[tuple[float, float, float]] = SONAR_MOUNTS
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -109,7 +134,7 @@ def reading_points(
     idx = np.flatnonzero(reading.hit)
     if idx.size == 0:
         return np.empty((0, 2)), np.empty(0, np.int64)
-    m = np.asarray(mounts)[idx]
+    m = (_MOUNTS if mounts is SONAR_MOUNTS else np.asarray(mounts))[idx]
     r = reading.ranges[idx]
     offs = np.array([-0.5 * cone, 0.0, 0.5 * cone])
     a = m[:, 2:3] + offs[None, :]
@@ -155,13 +180,24 @@ class SonarArray:
         ox = (px[:, None] + c * self._mx - s * self._my).ravel()
         oy = (py[:, None] + s * self._mx + c * self._my).ravel()
         headings = (th[:, None] + self._mb).ravel()
+        origins = np.stack([ox, oy], axis=1)
+        # Each cone's box: its apex and its outer beams' ends (the arc bulges by at most
+        # range_max (1 - cos(cone / 2)), added all round).
+        ends = [
+            origins + cfg.range_max * np.stack([np.cos(headings + a), np.sin(headings + a)], 1)
+            for a in (self._offsets[0], 0.0, self._offsets[-1])
+        ]
+        bulge = cfg.range_max * (1.0 - math.cos(0.5 * cfg.cone))
+        lo = np.minimum.reduce([origins, *ends]) - bulge
+        hi = np.maximum.reduce([origins, *ends]) + bulge
         _, ranges = self.scene.cast_fans(
-            np.stack([ox, oy], axis=1),
+            origins,
             headings,
             self._offsets,
             self._start,
             cfg.range_max,
             self._fan_robot,
+            boxes=(lo, hi),
         )
         r = ranges.min(axis=1).reshape(self.n, nt)
         hit = (r >= cfg.range_min) & (r <= cfg.range_max)

@@ -20,12 +20,15 @@ from snakeform.agents.safety import (
     SafetyParams,
     intervention_step,
     limit_command,
+    reach,
 )
 from snakeform.measurement import scan_points
-from snakeform.sensors.sonar import reading_points
+from snakeform.sensors.sonar import SONAR_MOUNTS, reading_points
 from snakeform.tick import MonitorEvent
 from snakeform.types import LidarScan, SonarReading, Twist
 
+# m: the farthest a sonar transducer sits from the robot's centre.
+SONAR_OFFSET = max(math.hypot(x, y) for x, y, _ in SONAR_MOUNTS)
 SAFETY_START = "safety_intervened"
 SAFETY_END = "safety_released"
 
@@ -54,22 +57,25 @@ class SafetyLayer:
         self.footprint = footprint
         self.laser_xy = laser_xy
         self.sonar_cone = sonar_cone
+        self._laser_offset = math.hypot(*laser_xy)
         self.memories = [SafetyMemory() for _ in range(n_robots)]
         self._first: list[dict] = [{} for _ in range(n_robots)]
 
     def _points(
-        self, scan: LidarScan | None, sonar: SonarReading | None
+        self, scan: LidarScan | None, sonar: SonarReading | None, within: float
     ) -> tuple[np.ndarray, int, np.ndarray]:
         """(points (P, 2) in base_link, how many of them come first from the lidar, the sonar
-        transducer of each of the rest)."""
+        transducer of each of the rest): the returns that may lie within ``within`` (m) of the
+        centre (the lidar's, measured from the laser, and the sonar's, from the transducers,
+        with the mounts' offsets added), the monitor's reach."""
         parts = []
         n_lidar = 0
-        if scan is not None:
+        if scan is not None and scan.ranges.min() <= within + self._laser_offset:
             x, y = scan_points(scan, self.laser_xy)
             parts.append(np.stack([x, y], axis=1))
             n_lidar = len(x)
         transducers = np.empty(0, np.int64)
-        if sonar is not None:
+        if sonar is not None and sonar.ranges.min() <= within + SONAR_OFFSET:
             pts, transducers = reading_points(sonar, self.sonar_cone)
             parts.append(pts)
         points = np.concatenate(parts) if parts else np.empty((0, 2))
@@ -105,7 +111,9 @@ class SafetyLayer:
                 out.append(cmd)
                 continue
             points, n_lidar, transducers = self._points(
-                None if scans is None else scans[k], None if sonar is None else sonar[k]
+                None if scans is None else scans[k],
+                None if sonar is None else sonar[k],
+                reach(cmd, self.footprint, p),
             )
             d = limit_command(cmd, points, self.footprint, p)
             out.append(d.command)

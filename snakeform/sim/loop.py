@@ -37,8 +37,8 @@ from snakeform.robots.shapes import body_footprint
 from snakeform.sensors.camera import Camera, observe_many
 from snakeform.sensors.lidar import LidarArray
 from snakeform.sensors.odometry import WheelOdometry
-from snakeform.sensors.planar import PlanarScene, check_world
-from snakeform.sensors.sonar import SONAR_MOUNTS, SonarArray
+from snakeform.sensors.planar import PlanarScene, body_section, check_world
+from snakeform.sensors.sonar import SONAR_MOUNTS, SonarArray, body_outline
 from snakeform.sim.contacts import ContactMonitor
 from snakeform.sim.guard import SafetyLayer
 from snakeform.sim.monitors import ConstraintMonitor
@@ -190,7 +190,10 @@ class Simulation:
         self._sonar_scene: PlanarScene | None = None
         if options.sensors and sens.sonar.enabled:
             z = sens.sonar.height
-            self._sonar_scene = PlanarScene.build(self.session, self.world, self.robots, z)
+            outline = body_outline(body_section(self.session, self.robots[0].body_id, z))
+            self._sonar_scene = PlanarScene.build(
+                self.session, self.world, self.robots, z, section=outline
+            )
             self.sonar = SonarArray(sens.sonar, self._sonar_scene, [r.body_id for r in self.robots])
         self.lidar = (
             LidarArray(self.session, sens.lidar, self.robots, self.scene)
