@@ -217,6 +217,7 @@ def test_schema_names_are_foxglove_names_or_snakeform_prefixed():
         "snakeform.ControllerDebug",
         "snakeform.Command",
         "snakeform.Event",
+        "snakeform.Sonar",
     }
     for name in names:
         schema = C.schema(name)
