@@ -22,7 +22,7 @@ Topics (K is the robot index; robot_0 is the leader):
   leader_reacquired, recovery start and end, gave_up, collisions, violations of the
   constraints (4) and (6), and the collision monitor's interventions (start and end, with
   their cause);
-- ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 5 Hz.
+- ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 2 Hz.
 
 A transform tree gives each frame one parent, so the truth ``world -> robot_K/base_link`` is
 published as ``world -> robot_K/odom`` (the odometry's drift, truth o odom^-1) followed by the
@@ -52,7 +52,7 @@ from snakeform.world import WorldSpec
 
 WORLD_PERIOD_NS = 5_000_000_000
 ROBOTS_PERIOD_NS = 500_000_000
-SONAR_SCENE_PERIOD_NS = 200_000_000
+SONAR_SCENE_PERIOD_NS = 500_000_000
 
 
 @dataclass(frozen=True, slots=True)
