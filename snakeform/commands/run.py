@@ -41,6 +41,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--force", action="store_true", help="overwrite the log if it exists (else refused)"
     )
     add_progress_arguments(p)
+    p.add_argument(
+        "--safety",
+        choices=("on", "off"),
+        help="override the collision monitor (off: the paper's controllers literally)",
+    )
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -56,6 +61,8 @@ def overrides_from(args: argparse.Namespace) -> dict:
         o["mode"] = args.mode
     if args.allow_unsafe_params:
         o["allow_unsafe_params"] = True
+    if getattr(args, "safety", None) is not None:
+        o["safety"] = args.safety
     return o
 
 

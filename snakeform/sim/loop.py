@@ -3,15 +3,16 @@
 One tick (control period 0.03 s by default):
 
 1. read the true state of every robot (ground truth feeds the sensors and the log only);
-2. sense, for every robot, at the same instant: lidar scans (one batched ray cast), the camera's
-   view of each follower's predecessor, wheel odometry;
+2. sense, for every robot, at the same instant: lidar scans (one batched ray cast), the sonar
+   rings, the camera's view of each follower's predecessor, wheel odometry;
 3. build each follower's :class:`~snakeform.types.Measurement`;
 4. compute every command with the pure controllers (leader and followers);
-5. saturate and hand each command to its drive;
-6. detect the contacts that began and check the constraint monitors: with all the above, the
+5. pass every command through the collision monitor (:mod:`snakeform.sim.guard`);
+6. saturate and hand each command to its drive;
+7. detect the contacts that began and check the constraint monitors: with all the above, the
    tick's :class:`~snakeform.tick.TickRecord`;
-7. log the record (:mod:`snakeform.log.runlog`);
-8. advance the physics by one control period.
+8. log the record (:mod:`snakeform.log.runlog`);
+9. advance the physics by one control period.
 
 The same :func:`run` serves the CLI, the tests and the sweeps.
 """
@@ -33,16 +34,19 @@ from snakeform.log.signals import Interrupted, StopRequest
 from snakeform.measurement import mask_radius_for
 from snakeform.physics import PYBULLET_API_VERSION, PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
+from snakeform.robots.shapes import body_footprint
 from snakeform.sensors.camera import Camera, observe_many
 from snakeform.sensors.lidar import LidarArray
 from snakeform.sensors.odometry import WheelOdometry
-from snakeform.sensors.planar import PlanarScene, check_world
+from snakeform.sensors.planar import PlanarScene, body_section, check_world
+from snakeform.sensors.sonar import SONAR_MOUNTS, SonarArray, body_outline
 from snakeform.sim.contacts import ContactMonitor
+from snakeform.sim.guard import SafetyLayer
 from snakeform.sim.monitors import ConstraintMonitor
 from snakeform.sim.team import Team
 from snakeform.spawn import place_followers
 from snakeform.tick import Contact, MonitorEvent, TickRecord
-from snakeform.types import Detection, LidarScan, Pose2D, RobotState, Twist
+from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
 from snakeform.world import build_world
 
 # The GUI's debug lines are redrawn every GUI_EVERY ticks (0.15 s): each redraw is a round trip
@@ -114,16 +118,18 @@ def formation_of(scenario: Scenario) -> Formation:
 def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]:
     """Independent generators per robot and per sensor, all derived from the scenario's seed.
 
-    Adding a robot never changes the streams of the robots before it."""
+    Adding a robot never changes the streams of the robots before it, nor the sonar's the
+    other sensors' (it is the fourth child, after them)."""
     root = np.random.SeedSequence(seed)
     out = []
     for k in range(n_robots):
-        lidar, camera, odom = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(3)
+        lidar, camera, odom, sonar = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(4)
         out.append(
             {
                 "lidar": np.random.default_rng(lidar),
                 "camera": np.random.default_rng(camera),
                 "odometry": np.random.default_rng(odom),
+                "sonar": np.random.default_rng(sonar),
             }
         )
     return out
@@ -174,14 +180,27 @@ class Simulation:
         geom = self.robots[0].geometry
         laser_xy = (geom.laser[0], geom.laser[1])
         mask = mask_radius_for(geom.footprint_radius)
-        self.team = Team(scenario, self.params, laser_xy, mask, options.controllers)
         sens = scenario.sensors
+        footprint = body_footprint(self.session, self.robots[0].body_id)
+        safety = SafetyLayer(scenario.safety, footprint, laser_xy, sens.sonar.cone, n)
+        self.team = Team(scenario, self.params, laser_xy, mask, options.controllers, safety)
         # The planar backend's one scene: the lidar and the cameras read it, sense() moves it.
         self.scene = (
             PlanarScene.build(self.session, self.world, self.robots, geom.laser[2])
             if planar
             else None
         )
+        # The sonar casts on a planar scene of its own, at the rings' height.
+        self.sonar: SonarArray | None = None
+        self.sonar_readings: list[SonarReading] | None = None
+        self._sonar_scene: PlanarScene | None = None
+        if options.sensors and sens.sonar.enabled:
+            z = sens.sonar.height
+            outline = body_outline(body_section(self.session, self.robots[0].body_id, z))
+            self._sonar_scene = PlanarScene.build(
+                self.session, self.world, self.robots, z, section=outline
+            )
+            self.sonar = SonarArray(sens.sonar, self._sonar_scene, [r.body_id for r in self.robots])
         self.lidar = (
             LidarArray(self.session, sens.lidar, self.robots, self.scene)
             if options.sensors
@@ -245,10 +264,14 @@ class Simulation:
         t = self.session.time_s
         dt = self.scenario.timing.control_period_s
         scans = None
-        if self.scene is not None:
-            self.scene.update([s.pose for s in states])
+        poses = [s.pose for s in states]
+        for scene in (self.scene, self._sonar_scene):
+            if scene is not None:
+                scene.update(poses)
         if self.lidar is not None:
-            scans = self.lidar.scan([s.pose for s in states], t, [g["lidar"] for g in self.rngs])
+            scans = self.lidar.scan(poses, t, [g["lidar"] for g in self.rngs])
+        if self.sonar is not None:
+            self.sonar_readings = self.sonar.ping(poses, t, [g["sonar"] for g in self.rngs])
         detections: dict[int, Detection | None] = {}
         if self.options.sensors:
             if self._camera_list:
@@ -303,13 +326,14 @@ class Simulation:
     def step(self) -> TickRecord:
         """One tick up to the physics step: read, sense, decide, actuate, then the contacts and
         the monitors; returns the tick's record. Call :meth:`advance` next."""
+        s = self.session
         states = self.read_states()
         scans, detections, odoms = self.sense(states)
         raw, outputs, lout = self.decide(states, scans, detections, odoms)
-        sat = self.actuate(raw)
+        safe, safety_events = self.team.guard(s.time_s, raw, scans, self.sonar_readings)
+        sat = self.actuate(safe)
         contacts = self.contacts()
-        events = self.monitor(states, raw)
-        s = self.session
+        events = self.monitor(states, raw) + safety_events
         return TickRecord(
             tick=s.tick,
             t_s=s.time_s,
@@ -324,6 +348,7 @@ class Simulation:
             saturated=tuple(sat),
             contacts=tuple(contacts),
             events=tuple(events),
+            sonar=None if self.sonar_readings is None else tuple(self.sonar_readings),
         )
 
     def header(self) -> RunHeader:
@@ -350,6 +375,10 @@ class Simulation:
             params=self.params,
             spawn=self.spawn,
             formation=self.formation,
+            sonar_mounts=SONAR_MOUNTS if self.sonar is not None else None,
+            sonar=(sc.sensors.sonar.cone, sc.sensors.sonar.range_min, sc.sensors.sonar.range_max)
+            if self.sonar is not None
+            else None,
         )
 
     def close(self) -> None:
