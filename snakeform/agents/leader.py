@@ -15,7 +15,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from snakeform.ranges import AngularSpeed, Gain, HalfTurn, NonNegativeMetres, PositiveMetres, Speed
+from snakeform.ranges import (
+    AngularSpeed,
+    HalfTurn,
+    NonNegativeGain,
+    NonNegativeMetres,
+    PositiveMetres,
+    Speed,
+)
 from snakeform.types import Pose2D, Twist, wrap_angle
 
 
@@ -40,7 +47,7 @@ class LeaderParams:
     loop: bool = False
     slow_distance: NonNegativeMetres = 0.9
     stop_distance: NonNegativeMetres = 0.5
-    steer_gain: Gain = 1.5
+    steer_gain: NonNegativeGain = 1.5
 
 
 @dataclass(frozen=True, slots=True)
