@@ -48,7 +48,7 @@ ANGLE_FIELDS: dict[type, frozenset[str]] = {
     FollowerConfig: frozenset(
         {
             n
-            for n in ("align_tolerance", "sweep_amplitude")
+            for n in ("align_tolerance", "sweep_amplitude", "hysteresis_bearing")
             if n in {f.name for f in dataclasses.fields(FollowerConfig)}
         }
     ),

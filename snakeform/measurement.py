@@ -80,6 +80,17 @@ def nearest_obstacle(
     return Obstacle(math.sqrt(float(d2[i])), math.atan2(float(py[i]), float(px[i])))
 
 
+def front_clearance(scan: LidarScan, laser_xy: tuple[float, float], half_width: float) -> float:
+    """The least distance (m) from the robot's centre to a return ahead in its lane: x > 0 and
+    |y| <= half_width (m), ``base_link``; nothing masked (a predecessor ahead is in the way
+    too). math.inf when the lane is clear. Region SB reads it (paper note 48)."""
+    px, py = scan_points(scan, laser_xy)
+    lane = (px > 0.0) & (np.abs(py) <= half_width)
+    if not lane.any():
+        return math.inf
+    return float(np.sqrt((px[lane] ** 2 + py[lane] ** 2).min()))
+
+
 def sector_minima(
     scan: LidarScan,
     laser_xy: tuple[float, float],
@@ -109,19 +120,25 @@ def follower_measurement(
     laser_xy: tuple[float, float],
     mask_radius: float,
     unmask_within: float,
+    lane_half_width: float | None = None,
 ) -> Measurement:
     """A follower's measurement at time t_s (s): this tick's camera frame (None: no new frame),
     the nearest obstacle of its scan (None: no lidar) with the returns around ``held`` masked
     (the last frame it received, this one or an earlier one; masked only when it saw the
     predecessor), and its odometry pose in ``robot_K/odom``. laser_xy, mask_radius,
-    unmask_within: as :func:`nearest_obstacle` takes them (m)."""
+    unmask_within: as :func:`nearest_obstacle` takes them (m). lane_half_width (m): the lane of
+    :func:`front_clearance`, or None to leave ``front`` at math.inf (the controller does not
+    read it)."""
     obstacle = NO_OBSTACLE
+    front = math.inf
     if scan is not None:
         mask = None
         if held is not None and held.visible:
             mask = (held.rho * math.cos(held.alpha), held.rho * math.sin(held.alpha))
         obstacle = nearest_obstacle(scan, laser_xy, mask, mask_radius, unmask_within)
-    return Measurement(t_s, detection, obstacle, odom)
+        if lane_half_width is not None:
+            front = front_clearance(scan, laser_xy, lane_half_width)
+    return Measurement(t_s, detection, obstacle, odom, front)
 
 
 def leader_sight(scan: LidarScan | None, laser_xy: tuple[float, float]) -> LeaderSight:

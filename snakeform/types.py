@@ -153,10 +153,13 @@ class Measurement:
 
     t_s: simulated time, s. detection: the camera's report of the predecessor (or None when no
     new frame arrived this tick). obstacle: the nearest lidar return after masking the detected
-    predecessor. odom: the pose in ``robot_K/odom`` from wheel odometry.
+    predecessor. odom: the pose in ``robot_K/odom`` from wheel odometry. front: the least
+    distance (m) from the centre to a return in the robot's lane ahead (x > 0, |y| within its
+    footprint radius, ``base_link``), nothing masked; math.inf when there is none or no lidar.
     """
 
     t_s: float
     detection: Detection | None
     obstacle: Obstacle
     odom: Pose2D
+    front: float = math.inf

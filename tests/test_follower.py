@@ -48,6 +48,7 @@ P = FollowerParams.paper()
 DT = 0.03
 S = FollowerState
 K = EventKind
+PAPER_LOSS = FollowerConfig(fixes=())  # the paper's loss handling and Algorithm 1 (notes 45-49 off)
 
 
 def det(rho, alpha, heading=0.0):
@@ -126,7 +127,7 @@ def run_until(sim, predicate, detection=MISS, max_ticks=5000, on_tick=None):
 
 def test_enum_values_and_initial_memory():
     assert [s.value for s in FollowerState] == [
-        "acquiring", "tracking", "lost", "path_following", "recovery", "gave_up",
+        "acquiring", "tracking", "lost", "path_following", "recovery", "gave_up", "too_close",
     ]  # fmt: skip
     m = FollowerMemory.initial()
     assert m.state is S.ACQUIRING and m.hold is None and m.loss is None and m.missed_frames == 0
@@ -220,7 +221,7 @@ def test_loss_after_debounce_counts_frames_not_ticks():
 
 
 def test_goal_in_T_by_hand():
-    sim = Sim()
+    sim = Sim(PAPER_LOSS)
     d30, d10, d20, d40 = (math.radians(a) for a in (30, 10, 20, 40))
     sim.pose = Pose2D(1.0, 2.0, d30)
     sim.tick(det(2.0, d10, d20), move=False)
@@ -269,7 +270,7 @@ def test_lost_tick_drives_then_path_following_starts():
 
 def test_path_following_reaches_the_goal_then_paper_gives_up():
     start = Pose2D(3.0, -1.0, 2.0)
-    sim = Sim(FollowerConfig(recovery="paper"), pose=start)
+    sim = Sim(FollowerConfig(recovery="paper", fixes=()), pose=start)
     rho, alpha, heading = 2.6, 0.45, -0.8
     leader = (
         start.x + rho * math.cos(start.theta + alpha),
@@ -319,7 +320,7 @@ def test_path_following_end_when_passing_the_goal():
 
 
 def test_reacquire_only_inside_constraints():
-    sim = Sim()
+    sim = Sim(PAPER_LOSS)
     lose_leader(sim)
     run_until(sim, lambda s: s.t > 1.0)
     t_loss = sim.memory.loss.t_s
@@ -381,7 +382,7 @@ def record_recovery(cfg, heading, max_ticks=5000):
 
 
 def test_align_and_sweep():
-    cfg = FollowerConfig()
+    cfg = PAPER_LOSS
     h = math.radians(100.0)
     sim, trace = record_recovery(cfg, h)
     phases = [ph for ph, _, _ in trace]
@@ -423,7 +424,7 @@ def test_sweep_cycles_and_amplitude_are_knobs():
 
 
 def test_extrapolate_drives_the_distance_along_the_heading():
-    cfg = FollowerConfig(recovery="extrapolate", extrapolate_distance=1.5)
+    cfg = FollowerConfig(recovery="extrapolate", extrapolate_distance=1.5, fixes=())
     h = math.radians(70.0)
     sim, trace = record_recovery(cfg, h)
     goal = sim.memory.loss.goal
@@ -460,7 +461,7 @@ def test_stop_never_moves_and_never_gives_up():
 
 
 def test_recovery_timeout_gives_up():
-    cfg = FollowerConfig(recovery_timeout_s=1.0)
+    cfg = FollowerConfig(recovery_timeout_s=1.0, fixes=())
     sim, trace = record_recovery(cfg, math.pi - 0.2)
     assert {ph for ph, _, _ in trace} == {"align"}  # a ~180 deg turn takes longer than 1 s
     assert len(trace) == pytest.approx(1.0 / DT, abs=2)
@@ -511,7 +512,7 @@ def test_a_recovery_turn_in_place_is_not_cancelled_by_region_tf():
     first turns left, towards the wall, where Algorithm 1's TF turn pushes right. Turning in
     place keeps rho_o, so the turn passes unchanged and the sweep completes in a few seconds,
     long before recovery_timeout_s (it stalled there when TF's turn was added)."""
-    cfg = FollowerConfig()
+    cfg = PAPER_LOSS
     sim = Sim(cfg)
     sim.tick(det(1.5, 0.0, 0.0), obstacle=wall_on_the_left(sim.pose))
     trace = []
@@ -662,9 +663,9 @@ def test_each_policy_reads_its_own_settings_from_the_config():
     assert type(extrapolate) is ExtrapolateSettings
     assert (extrapolate.extrapolate_distance, extrapolate.goal_tolerance) == (2.0, 0.1)
     assert policy_settings("paper", cfg) == NoSettings() == policy_settings("stop", cfg)
-    config_fields = {f.name for f in dataclasses.fields(FollowerConfig)}
     for cls in (SweepSettings, ExtrapolateSettings):
-        assert {f.name for f in dataclasses.fields(cls)} <= config_fields
+        assert all(hasattr(cfg, f.name) for f in dataclasses.fields(cls))
+    assert sweep.look_back and not policy_settings("align_and_sweep", PAPER_LOSS).look_back
     with pytest.raises(ValueError, match="sweep_and_pray"):
         policy_settings("sweep_and_pray", cfg)
 

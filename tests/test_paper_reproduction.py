@@ -1,5 +1,5 @@
 """The paper's experiment (Section IV) reproduced with one follower in kinematic mode, with each
-lidar backend.
+lidar backend, and with the loss-handling fixes off (paper notes 45-49).
 
 The report of the run must show what the paper reports (docs/paper-reproduction.md): no
 collision, the input bounds (6) met, every leader loss recovered, rho and alpha inside the
@@ -22,13 +22,17 @@ EMPTY_ROOM_X = 3.0
 SETTLE_S = 10.0
 
 
-@pytest.fixture(scope="module", params=["planar", "pybullet"])
+@pytest.fixture(
+    scope="module", params=[("planar", None), ("pybullet", None), ("planar", [])], ids=str
+)
 def paper_run(tmp_path_factory, request):
-    """The run once per lidar backend: both must show the same outcome."""
-    sc = load_scenario(
-        "scenarios/paper_two_rooms.yaml",
-        {"mode": "kinematic", "sensors.lidar.backend": request.param},
-    )
+    """The run once per lidar backend, and once without the loss-handling fixes (paper notes
+    45-49; ``follower.fixes: []`` is the paper's controller): all must show the same outcome."""
+    backend, fixes = request.param
+    over = {"mode": "kinematic", "sensors.lidar.backend": backend}
+    if fixes is not None:
+        over["follower.fixes"] = fixes
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", over)
     path = tmp_path_factory.mktemp("paper") / "paper.mcap"
     result = run(sc, RunOptions(out=path))
     return sc, result, path

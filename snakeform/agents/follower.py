@@ -49,14 +49,10 @@ from typing import Any
 
 from snakeform.agents.avoidance import Region, arbitrate
 from snakeform.agents.barrier import barrier, barrier_grad
+from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams, within_constraints
 from snakeform.agents.path_following import StraightPath, path_following_terms
-from snakeform.agents.recovery import (
-    get_policy,
-    path_end_reached,
-    policy_names,
-    policy_settings,
-)
+from snakeform.agents.recovery import get_policy, path_end_reached, policy_settings
 from snakeform.agents.tracking import tracking_command
 from snakeform.types import Measurement, Pose2D, Twist
 
@@ -65,7 +61,7 @@ _STOP = Twist(0.0, 0.0)
 
 class FollowerState(enum.StrEnum):
     """The follower's mode; values are the log's strings. ACQUIRING: not yet seen its
-    predecessor (the initial state)."""
+    predecessor (the initial state). TOO_CLOSE: sees it nearer than rho_min (paper note 47)."""
 
     ACQUIRING = "acquiring"
     TRACKING = "tracking"
@@ -73,6 +69,7 @@ class FollowerState(enum.StrEnum):
     PATH_FOLLOWING = "path_following"
     RECOVERY = "recovery"
     GAVE_UP = "gave_up"
+    TOO_CLOSE = "too_close"
 
 
 class EventKind(enum.StrEnum):
@@ -86,75 +83,11 @@ class EventKind(enum.StrEnum):
     RECOVERY_START = "recovery_start"
     RECOVERY_END = "recovery_end"
     GAVE_UP = "gave_up"
+    TOO_CLOSE_START = "too_close_start"
+    TOO_CLOSE_END = "too_close_end"
 
 
-@dataclass(frozen=True, slots=True)
-class FollowerConfig:
-    """Knobs of the follower that are not in the paper, with their units.
-
-    loss_debounce: consecutive missed camera frames that declare a loss (paper note 16; 1 is the
-        paper's behaviour). Frames, not ticks: a tick without a frame does not count.
-    recovery: the registered name of the recovery policy (see snakeform.agents.recovery).
-    goal_tolerance: m; the leader-loss path (and the extrapolation segment) ends within this
-        distance of its end point.
-    align_tolerance: rad; a recovery turn has reached its heading within this error.
-    sweep_amplitude: rad, in (0, pi/2]; the sweep turns the body to the leader's last heading
-        +/- this. The default, the camera's half field of view (35 deg), makes the camera cover
-        +/- one full field of view (70 deg) about the leader's last heading.
-    sweep_rate: rad/s; the largest yaw rate of a recovery turn.
-    sweep_cycles: how many left-right sweeps (>= 0; 0 only aligns).
-    extrapolate_distance: m; how far the ``extrapolate`` policy drives along the leader's last
-        heading from the goal.
-    turn_gain: 1/s; recovery turns command omega = clip(turn_gain * error, +/- sweep_rate).
-    recovery_timeout_s: s; a moving policy gives up after this long in recovery (math.inf:
-        never), so an obstacle that blocks a turn cannot hold it forever (paper note 24).
-
-    The recovery policy reads the fields its settings dataclass names (see
-    snakeform.agents.recovery.policy_settings); the rest are the state machine's.
-    """
-
-    loss_debounce: int = 1
-    recovery: str = "align_and_sweep"
-    goal_tolerance: float = 0.1
-    align_tolerance: float = math.radians(3.0)
-    sweep_amplitude: float = math.radians(35.0)
-    sweep_rate: float = 0.5
-    sweep_cycles: int = 1
-    extrapolate_distance: float = 1.5
-    turn_gain: float = 2.0
-    recovery_timeout_s: float = 60.0
-
-    def __post_init__(self) -> None:
-        def bad(field: str, reason: str) -> ValueError:
-            return ValueError(f"FollowerConfig.{field}: {reason}, got {getattr(self, field)!r}")
-
-        def is_int(x: Any) -> bool:
-            return isinstance(x, int) and not isinstance(x, bool)
-
-        def is_real(x: Any) -> bool:
-            return isinstance(x, int | float) and not isinstance(x, bool) and not math.isnan(x)
-
-        if not is_int(self.loss_debounce) or self.loss_debounce < 1:
-            raise bad("loss_debounce", "must be an integer >= 1")
-        if not is_int(self.sweep_cycles) or self.sweep_cycles < 0:
-            raise bad("sweep_cycles", "must be an integer >= 0")
-        for name in ("goal_tolerance", "align_tolerance", "sweep_rate", "turn_gain"):
-            value = getattr(self, name)
-            if not is_real(value) or not (0.0 < value < math.inf):
-                raise bad(name, "must be a finite number > 0")
-        if not is_real(self.sweep_amplitude) or not 0.0 < self.sweep_amplitude <= 0.5 * math.pi:
-            raise bad("sweep_amplitude", "must be in (0, pi/2] rad")
-        if self.align_tolerance >= self.sweep_amplitude:
-            raise bad("align_tolerance", "must be smaller than sweep_amplitude")
-        if (
-            not is_real(self.extrapolate_distance)
-            or not 0.0 <= self.extrapolate_distance < math.inf
-        ):
-            raise bad("extrapolate_distance", "must be a finite number >= 0")
-        if not is_real(self.recovery_timeout_s) or not self.recovery_timeout_s > 0.0:
-            raise bad("recovery_timeout_s", "must be > 0 (math.inf for never)")
-        if self.recovery not in policy_names():
-            raise bad("recovery", f"must be one of {', '.join(policy_names())}")
+_SEEING = (FollowerState.TRACKING, FollowerState.TOO_CLOSE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,7 +122,8 @@ class FollowerMemory:
     state: the mode. hold: the latest usable frame (None before the first). missed_frames:
     consecutive missed frames since the last usable one. loss: the loss context (None while
     TRACKING). l: the virtual target's arc length on loss.path, m. recovery: the recovery
-    policy's own state (None outside RECOVERY).
+    policy's own state (None outside RECOVERY). region: Algorithm 1's region of the last tick
+    (for the hysteresis of paper note 49).
     """
 
     state: FollowerState
@@ -198,6 +132,7 @@ class FollowerMemory:
     loss: LossContext | None
     l: float  # noqa: E741 (the paper's arc length)
     recovery: Any
+    region: Region = Region.NONE
 
     @classmethod
     def initial(cls) -> FollowerMemory:
@@ -292,6 +227,17 @@ def loss_goal(hold: DetectionHold, frame: Pose2D) -> Pose2D:
     return frame.relative(hold.odom.compose(in_body))
 
 
+def loss_path(goal: Pose2D, standoff: float) -> StraightPath:
+    """The leader-loss path in {T}: the straight segment from the origin towards the goal's
+    point, ended standoff (m) short of it (paper note 45; 0: at it, paper note 13). A goal
+    nearer than standoff gives a path of length 0."""
+    d = math.hypot(goal.x, goal.y)
+    if standoff <= 0.0 or d == 0.0:
+        return StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
+    k = max(0.0, d - standoff) / d
+    return StraightPath.between(0.0, 0.0, k * goal.x, k * goal.y, math.atan2(goal.y, goal.x))
+
+
 def follower_step(
     meas: Measurement,
     memory: FollowerMemory,
@@ -322,18 +268,19 @@ def follower_step(
         events.append(FollowerEvent(t, kind, state, to_state, reason, duration_s))
 
     det = meas.detection
+    too_close = "too_close" in cfg.fixes
+    fresh = False
     if det is not None:
-        usable = (
-            det.visible
-            and det.rho is not None
-            and det.alpha is not None
-            and (
-                state is FollowerState.TRACKING
-                or state is FollowerState.ACQUIRING
-                or within_constraints(det.rho, det.alpha, p)
-            )
+        seen = det.visible and det.rho is not None and det.alpha is not None
+        near = too_close and seen and det.rho < p.rho_min
+        usable = seen and (
+            state in _SEEING
+            or state is FollowerState.ACQUIRING
+            or near
+            or within_constraints(det.rho, det.alpha, p)
         )
         if usable:
+            fresh = True
             hold = DetectionHold(t, det.rho, det.alpha, det.heading, meas.odom)
             missed = 0
             if state is FollowerState.ACQUIRING:
@@ -344,12 +291,13 @@ def follower_step(
                     t,
                 )
                 state = FollowerState.TRACKING
-            elif state is not FollowerState.TRACKING:
+            elif state not in _SEEING:
                 lost_for = t - loss.t_s
+                where = "too close" if near else "inside (4)"
                 emit(
                     EventKind.LEADER_REACQUIRED,
                     FollowerState.TRACKING,
-                    f"leader seen inside (4) at rho={det.rho:.3f} m, "
+                    f"leader seen {where} at rho={det.rho:.3f} m, "
                     f"alpha={det.alpha:.3f} rad after {lost_for:.3f} s",
                     lost_for,
                 )
@@ -357,12 +305,23 @@ def follower_step(
         else:
             missed += 1
 
+    if too_close and fresh:
+        # Paper note 47: nearer than rho_min is too close, not lost; leaving needs a band.
+        if state is FollowerState.TRACKING and hold.rho < p.rho_min:
+            reason = f"predecessor at rho={hold.rho:.3f} m < rho_min={p.rho_min:.3f} m"
+            emit(EventKind.TOO_CLOSE_START, FollowerState.TOO_CLOSE, reason)
+            state = FollowerState.TOO_CLOSE
+        elif state is FollowerState.TOO_CLOSE and hold.rho >= p.rho_min + cfg.bands()[1]:
+            reason = f"predecessor back at rho={hold.rho:.3f} m"
+            emit(EventKind.TOO_CLOSE_END, FollowerState.TRACKING, reason)
+            state = FollowerState.TRACKING
+
     policy = None
     pose_t = None
-    if state is FollowerState.TRACKING:
+    if state in _SEEING:
         if missed >= cfg.loss_debounce:
             goal = loss_goal(hold, meas.odom)
-            path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
+            path = loss_path(goal, p.rho_d if cfg.standoff else 0.0)
             loss = LossContext(t, meas.odom, goal, path)
             l, rec = 0.0, None  # noqa: E741
             emit(
@@ -410,9 +369,11 @@ def follower_step(
     rho = alpha = b_rho = b_alpha = g_rho = g_alpha = None
     path_debug = None
     phase = None
-    if state is FollowerState.TRACKING:
+    if state in _SEEING:
         rho, alpha = hold.rho, hold.alpha
         nominal = tracking_command(rho, alpha, p)
+        if state is FollowerState.TOO_CLOSE and nominal.v < -cfg.too_close_backoff:
+            nominal = Twist(-cfg.too_close_backoff, nominal.omega)
         b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
         b_alpha = barrier(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
         g_rho = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
@@ -443,13 +404,16 @@ def follower_step(
         nominal = _STOP
 
     obstacle = meas.obstacle
-    command, region = arbitrate(nominal, obstacle.rho_o, obstacle.alpha_o, p)
+    front = meas.front if "sb_front" in cfg.fixes else None
+    command, region = arbitrate(
+        nominal, obstacle.rho_o, obstacle.alpha_o, p, memory.region, cfg.bands(), front
+    )
     if region is Region.TF and state is FollowerState.RECOVERY and nominal.v == 0.0:
         # Paper note 19. TF's added turn bends a forward motion away from the obstacle. A turn in
         # place keeps rho_o (measured from the centre) and cannot close on it; adding the avoidance
         # turn would only cancel a sweep towards the obstacle and stall it until the timeout.
         command = nominal
-    new_memory = FollowerMemory(state, hold, missed, loss, l, rec)
+    new_memory = FollowerMemory(state, hold, missed, loss, l, rec, region)
     debug = FollowerDebug(
         state,
         region,

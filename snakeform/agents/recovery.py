@@ -14,12 +14,13 @@ Built-in policies:
 
 * ``paper``: the paper's behaviour ends at the goal, so the follower gives up at once there
   (done on its first step) and holds still (state GAVE_UP, event gave_up).
-* ``align_and_sweep`` (default): turn in place to the leader's last heading, then rotate to
+* ``align_and_sweep`` (default): with ``look_back``, first turn in place to face the leader's
+  last seen position (paper note 46); turn in place to the leader's last heading, then rotate to
   heading + sweep_amplitude, heading - sweep_amplitude (sweep_cycles times), back to the
   heading, then give up and hold still.
-* ``extrapolate``: turn to the leader's last heading, follow the straight segment of
-  extrapolate_distance from the goal along that heading (with the path-following law (12)),
-  then sweep as ``align_and_sweep`` does, then give up.
+* ``extrapolate``: (look back, as above, then) turn to the leader's last heading, follow the
+  straight segment of extrapolate_distance from the goal along that heading (with the
+  path-following law (12)), then sweep as ``align_and_sweep`` does, then give up.
 * ``stop``: the baseline without any leader-loss reaction. The follower skips path following
   (its ``skips_path_following`` is True: the state machine goes LOST -> RECOVERY), holds still
   and never gives up; only a reacquisition ends it.
@@ -40,6 +41,9 @@ from snakeform.agents.path_following import StraightPath, path_following_command
 from snakeform.types import Pose2D, Twist, wrap_angle
 
 STOP = Twist(0.0, 0.0)
+LOOK_BACK_MIN_DISTANCE = 0.3
+"""m: nearer than this to the leader's last seen position the bearing to it says little (the
+predecessor's own footprint radius is 0.353 m), so the look-back turn is skipped."""
 
 
 @runtime_checkable
@@ -73,9 +77,10 @@ class RecoveryPolicy(Protocol):
 class RecoveryState:
     """The built-in policies' state.
 
-    phase: ``"hold"``, ``"align"``, ``"drive"``, ``"sweep"`` or ``"done"``. index: the
-    position in the policy's list of heading targets. elapsed_s: time spent in recovery, s.
-    l: arc length of the virtual target on the extrapolation segment, m (``drive`` only).
+    phase: ``"hold"``, ``"look_back"``, ``"align"``, ``"drive"``, ``"sweep"`` or ``"done"``.
+    index: the position in the policy's list of heading targets. elapsed_s: time spent in
+    recovery, s. l: arc length of the virtual target on the extrapolation segment, m
+    (``drive`` only).
     """
 
     phase: str
@@ -97,7 +102,11 @@ class SweepSettings:
     rad; the sweep turns to the leader's last heading +/- this. sweep_rate: rad/s; the largest
     yaw rate of a turn. sweep_cycles: how many left-right sweeps. turn_gain: 1/s; a turn
     commands omega = clip(turn_gain * error, +/- sweep_rate). recovery_timeout_s: s; give up
-    after this long in recovery.
+    after this long in recovery. look_back: first turn to face the leader's last seen position
+    (phase ``look_back``, paper note 46). standoff: the loss path ended rho_d short of that
+    position (paper note 45), so after looking back the follower drives the rest of the way
+    (phase ``approach``, path following (12)) and looks again. goal_tolerance: m; the approach
+    (and the extrapolation drive) ends within this distance of its end point.
     """
 
     align_tolerance: float
@@ -106,16 +115,17 @@ class SweepSettings:
     sweep_cycles: int
     turn_gain: float
     recovery_timeout_s: float
+    look_back: bool
+    standoff: bool
+    goal_tolerance: float
 
 
 @dataclass(frozen=True, slots=True)
 class ExtrapolateSettings(SweepSettings):
     """The settings of ``extrapolate``: those of the sweep, and extrapolate_distance (m), how
-    far to drive along the leader's last heading from the goal, and goal_tolerance (m), within
-    which that drive has reached its end."""
+    far to drive along the leader's last heading from the goal."""
 
     extrapolate_distance: float
-    goal_tolerance: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -233,8 +243,23 @@ def _turn_sequence(
     return 0.0, index
 
 
+def bearing_to(pose: Pose2D, goal: Pose2D) -> float:
+    """The bearing (rad, {T}) from the follower at pose to the goal's position."""
+    return math.atan2(goal.y - pose.y, goal.x - pose.x)
+
+
+def look_back_step(
+    pose: Pose2D, goal: Pose2D, elapsed: float, settings: SweepSettings, index: int = 0
+) -> tuple[Twist, RecoveryState] | None:
+    """Phase ``look_back``: turn in place to face the leader's last seen position (paper note
+    46). The command and state (index kept) while turning; None once faced."""
+    w, reached = turn_toward(pose.theta, bearing_to(pose, goal), settings)
+    return None if reached else (Twist(0.0, w), RecoveryState("look_back", index, elapsed))
+
+
 class _Builtin:
-    """What the built-in policies share: a RecoveryState that starts in ``first_phase`` and
+    """What the built-in policies share: a RecoveryState that starts in ``first_phase`` (in
+    ``look_back`` first when the settings ask for it and the follower is not at the goal) and
     whose phase is what the log shows."""
 
     __slots__ = ()
@@ -244,6 +269,9 @@ class _Builtin:
     def initial_state(
         self, pose: Pose2D, goal: Pose2D, p: FollowerParams, settings: Any
     ) -> RecoveryState:
+        far = math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
+        if getattr(settings, "look_back", False) and far:
+            return RecoveryState("look_back")
         return RecoveryState(self.first_phase)
 
     def phase(self, state: RecoveryState) -> str:
@@ -283,8 +311,13 @@ class AlignAndSweepPolicy(_Builtin):
         settings: SweepSettings, dt: float,
     ) -> tuple[Twist, RecoveryState, bool]:
         elapsed = state.elapsed_s + dt
+        if elapsed < settings.recovery_timeout_s:
+            moving = _look_back_and_approach(pose, goal, state, p, settings, dt, elapsed)
+            if moving is not None:
+                return (*moving, False)
         offsets = (0.0,) + _sweep_offsets(settings)
-        w, index = _turn_sequence(pose, goal.theta, offsets, state.index, settings)
+        start = state.index if state.phase in ("align", "sweep") else 0
+        w, index = _turn_sequence(pose, goal.theta, offsets, start, settings)
         if index >= len(offsets) or elapsed >= settings.recovery_timeout_s:
             return STOP, RecoveryState("done", index, elapsed), True
         return (
@@ -292,6 +325,39 @@ class AlignAndSweepPolicy(_Builtin):
             RecoveryState("align" if index == 0 else "sweep", index, elapsed),
             False,
         )
+
+
+def _look_back_and_approach(
+    pose: Pose2D,
+    goal: Pose2D,
+    state: RecoveryState,
+    p: FollowerParams,
+    settings: SweepSettings,
+    dt: float,
+    elapsed: float,
+) -> tuple[Twist, RecoveryState] | None:
+    """The phases before the align of ``align_and_sweep`` (paper notes 45, 46): look back at
+    the last seen position (index 0); with standoff, approach it along the loss path from {T}'s
+    origin and look back again (index 1). None once they are over (or were never started)."""
+    phase, l = state.phase, state.l  # noqa: E741
+    if phase == "look_back":
+        turning = look_back_step(pose, goal, elapsed, settings, state.index)
+        if turning is not None:
+            return turning
+        far = math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
+        if state.index > 0 or not (settings.standoff and far):
+            return None
+        path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
+        phase, l = "approach", path.clamp(path.progress(pose.x, pose.y))  # noqa: E741
+    if phase != "approach":
+        return None
+    path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
+    if not path_end_reached(pose, path, settings.goal_tolerance):
+        cmd, l_dot = path_following_command(pose, path.point_at(l), p)
+        return cmd, RecoveryState("approach", 0, elapsed, path.clamp(l + l_dot * dt))
+    if math.hypot(goal.x - pose.x, goal.y - pose.y) <= LOOK_BACK_MIN_DISTANCE:
+        return None
+    return look_back_step(pose, goal, elapsed, settings, 1)
 
 
 def _extrapolation_path(goal: Pose2D, settings: ExtrapolateSettings) -> StraightPath:
@@ -321,6 +387,11 @@ class ExtrapolatePolicy(_Builtin):
         if elapsed >= settings.recovery_timeout_s:
             return STOP, RecoveryState("done", state.index, elapsed), True
         phase, index, l = state.phase, state.index, state.l  # noqa: E741
+        if phase == "look_back":
+            turning = look_back_step(pose, goal, elapsed, settings)
+            if turning is not None:
+                return (*turning, False)
+            phase = "align"
         if phase == "align":
             w, reached = turn_toward(pose.theta, goal.theta, settings)
             if not reached:

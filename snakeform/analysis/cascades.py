@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from snakeform.analysis.events import LossInterval, events, loss_intervals
+from snakeform.analysis.events import SEEING_STATES, LossInterval, events, loss_intervals
 from snakeform.analysis.run import Run, as_run
 
 
@@ -96,8 +96,9 @@ class CascadeMetrics:
     """Per-run leader-loss figures (issue 7). window_s: W, s. cascades and depth_counts (depth
     -> number of cascades); max_depth: 0 without losses. all_tracking_after_s: from the start
     of the last loss until every follower is tracking again (no loss on); 0.0 without losses,
-    None when the log ends first. survived: every follower is tracking at the end of the log
-    (its last controller state; a follower without any is not) and no collision happened.
+    None when the log ends first. survived: every follower is tracking (or too_close) at the
+    end of the log (its last controller state; a follower without any is not) and no
+    collision happened.
     collisions: every collision event of the run; gave_up: gave_up events; loss_events;
     recovered; mean_reacquire_s / max_reacquire_s: over recovered losses (None without any).
     end_states: each follower's last controller state."""
@@ -163,7 +164,7 @@ def cascade_metrics(
         end_states[r] = str(ctrl["state"][-1]) if len(ctrl) else None
     evs = events(run)
     n_coll = sum(1 for e in evs if e.kind == "collision")
-    tracking_at_end = all(st == "tracking" for st in end_states.values())
+    tracking_at_end = all(st in SEEING_STATES for st in end_states.values())
     done = [iv.duration_s for iv in flat if iv.duration_s is not None]
     return CascadeMetrics(
         window_s=window_s,

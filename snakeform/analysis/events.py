@@ -26,6 +26,11 @@ class Event:
     details: Mapping[str, Any]
 
 
+SEEING_STATES = ("tracking", "too_close")
+"""The controller states in which a follower sees its predecessor: too_close (paper note 47)
+is not a loss and ends one."""
+
+
 def events(run: Run) -> tuple[Event, ...]:
     tab = run.events
     out = []

@@ -14,7 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from snakeform.agents.params import FollowerParams, ultimate_bounds, within_constraints
-from snakeform.analysis.events import LossInterval, collisions_of, events, loss_intervals
+from snakeform.analysis.events import (
+    SEEING_STATES,
+    LossInterval,
+    collisions_of,
+    events,
+    loss_intervals,
+)
 from snakeform.analysis.run import Run
 from snakeform.analysis.series import FollowerSeries, clearance, follower_series, hold_weights
 
@@ -65,7 +71,7 @@ class FollowerSummary:
     leader_reacquired; gave_up: gave_up events. reacquire_time_*: over the recovered losses
     (None without any). acquired_s: when it first saw its predecessor (the first controller
     sample out of state acquiring; None if it never did). tracking_fraction: time in state
-    tracking / duration (controller
+    tracking or too_close (SEEING_STATES) / duration (controller
     samples weighted by :func:`hold_weights`); constraint_fraction: time with the true rho and
     alpha inside (4) / duration (truth samples, likewise). duration_s: of its truth.
     """
@@ -159,7 +165,7 @@ def follower_summary(
         reacquire_time_mean_s=float(np.mean(done)) if done else None,
         reacquire_time_max_s=float(np.max(done)) if done else None,
         acquired_s=float(s.ctrl_t[acquired[0]]) if len(acquired) else None,
-        tracking_fraction=float(w_ctrl[s.state == "tracking"].sum() / w_ctrl.sum())
+        tracking_fraction=float(w_ctrl[np.isin(s.state, SEEING_STATES)].sum() / w_ctrl.sum())
         if len(w_ctrl)
         else None,
         constraint_fraction=float(w_truth[inside].sum() / w_truth.sum()) if len(w_truth) else None,

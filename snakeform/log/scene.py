@@ -27,6 +27,7 @@ STATE_RGB = {
     FollowerState.PATH_FOLLOWING.value: (0.95, 0.55, 0.1),
     FollowerState.RECOVERY.value: (0.85, 0.3, 0.1),
     FollowerState.GAVE_UP.value: (0.75, 0.05, 0.05),
+    FollowerState.TOO_CLOSE.value: (0.55, 0.2, 0.75),
 }
 STATE_COLOURS = {k: (*rgb, 0.9) for k, rgb in STATE_RGB.items()}
 

@@ -168,7 +168,9 @@ class Simulation:
         geom = self.robots[0].geometry
         laser_xy = (geom.laser[0], geom.laser[1])
         mask = mask_radius_for(geom.footprint_radius)
-        self.team = Team(scenario, self.params, laser_xy, mask, options.controllers)
+        self.team = Team(
+            scenario, self.params, laser_xy, mask, options.controllers, geom.footprint_radius
+        )
         sens = scenario.sensors
         # The planar backend's one scene: the lidar and the cameras read it, sense() moves it.
         self.scene = (

@@ -26,6 +26,8 @@ class Team:
     params: each follower's controller parameters. laser_xy: the laser's (x, y) in base_link
     (m); mask_radius (m): around the detected predecessor (see :mod:`snakeform.measurement`).
     controllers: False holds every follower still (its camera frames are still remembered).
+    lane_half_width (m): the lane ahead whose clearance region SB checks (the footprint radius;
+    used only with the follower's ``sb_front`` fix).
     """
 
     def __init__(
@@ -35,12 +37,14 @@ class Team:
         laser_xy: tuple[float, float],
         mask_radius: float,
         controllers: bool = True,
+        lane_half_width: float | None = None,
     ):
         self.scenario = scenario
         self.params = params
         self.laser_xy = laser_xy
         self.mask_radius = mask_radius
         self.controllers = controllers
+        self.lane = lane_half_width if "sb_front" in scenario.follower.fixes else None
         self.leader_memory = LeaderMemory()
         self.memories = {k: FollowerMemory.initial() for k in params}
         self.last_detection: dict[int, Detection | None] = {k: None for k in params}
@@ -81,6 +85,7 @@ class Team:
                 self.laser_xy,
                 self.mask_radius,
                 self.params[k].rho_o_safe,
+                self.lane,
             )
             out = follower_step(meas, self.memories[k], self.params[k], sc.follower, dt)
             self.memories[k] = out.memory

@@ -104,6 +104,7 @@ def controller_debug() -> JsonDict:
                     "path_following",
                     "recovery",
                     "gave_up",
+                    "too_close",
                 ],
                 "description": "State machine state at the end of the tick",
             },

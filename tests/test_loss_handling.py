@@ -1,0 +1,277 @@
+"""Issue 13's loss handling, fixed at its roots (paper notes 45-49), with plain numbers: the
+path stops rho_d short, the recovery looks back, too close is not lost, region SB checks its
+front, and the region boundaries have hysteresis. Each fix is off with ``fixes: ()``, which
+gives the paper's behaviour (the last test of each block checks that)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from snakeform.agents.avoidance import Region, arbitrate, obstacle_region
+from snakeform.agents.follower import EventKind, FollowerConfig, FollowerState, loss_path
+from snakeform.agents.params import FollowerParams
+from snakeform.agents.recovery import get_policy, policy_settings
+from snakeform.agents.tracking import tracking_command
+from snakeform.measurement import front_clearance, nearest_obstacle
+from snakeform.sensors.lidar import LidarConfig
+from snakeform.types import LidarScan, Obstacle, Pose2D, Twist, wrap_angle
+from tests.test_follower import DT, MISS, PAPER_LOSS, P, Sim, det, run_until, unicycle
+
+S = FollowerState
+K = EventKind
+ON = FollowerConfig()
+HALF_FOV = math.radians(35.0)  # the camera's half field of view (docs/sensors.md)
+
+
+# --- 1. the loss path ends rho_d short of the last seen position (note 45) ------------------
+
+
+def test_the_path_stops_rho_d_short_of_the_last_seen_position():
+    sim = Sim(ON)
+    sim.tick(det(2.6, 0.3, 1.2), move=False)
+    run_until(sim, lambda s: s.state is S.RECOVERY)
+    loss = sim.memory.loss
+    assert loss.path.length == pytest.approx(2.6 - P.rho_d, abs=1e-12)
+    assert loss.path.heading == pytest.approx(0.3, abs=1e-12)
+    # The follower stopped at the spacing it should keep, not on the predecessor's spot.
+    last_seen = (2.6 * math.cos(0.3), 2.6 * math.sin(0.3))
+    gap = math.hypot(sim.pose.x - last_seen[0], sim.pose.y - last_seen[1])
+    assert gap == pytest.approx(P.rho_d, abs=ON.goal_tolerance)
+    # The recovery still knows where the predecessor was and where it was heading.
+    assert (loss.goal.x, loss.goal.y, loss.goal.theta) == pytest.approx((*last_seen, 1.2))
+
+
+def test_a_loss_nearer_than_rho_d_has_a_path_of_length_zero():
+    assert loss_path(Pose2D(1.2, 0.0, 0.4), P.rho_d).length == 0.0
+    paper = loss_path(Pose2D(1.2, 0.5, 0.4), 0.0)
+    assert (paper.goal_x, paper.goal_y, paper.length) == (1.2, 0.5, math.hypot(1.2, 0.5))
+
+
+def test_without_standoff_the_path_ends_on_the_last_seen_position():
+    sim = Sim(PAPER_LOSS)
+    sim.tick(det(2.6, 0.3, 1.2), move=False)
+    run_until(sim, lambda s: s.state is S.RECOVERY)
+    assert sim.memory.loss.path.length == pytest.approx(2.6, abs=1e-12)
+
+
+# --- 2. the recovery turns back to the last seen position (note 46) -------------------------
+
+
+def sees_predecessor_during_recovery(cfg, pose, goal):
+    """Run the recovery policy on a follower turning in place; True when the predecessor,
+    standing at the goal, comes inside the camera's field of view before the policy gives up."""
+    policy = get_policy(cfg.recovery)
+    settings = policy_settings(cfg.recovery, cfg)
+    state = policy.initial_state(pose, goal, P, settings)
+    bearing = math.atan2(goal.y - pose.y, goal.x - pose.x)
+    for _ in range(int(cfg.recovery_timeout_s / DT) + 1):
+        if abs(wrap_angle(bearing - pose.theta)) <= HALF_FOV:
+            return True
+        cmd, state, done = policy.step(pose, goal, state, P, settings, DT)
+        if done:
+            return False
+        pose = Pose2D(pose.x, pose.y, wrap_angle(pose.theta + cmd.omega * DT))
+    return False
+
+
+def test_the_recovery_looks_back_at_a_predecessor_it_was_turned_away_from():
+    # The predecessor stopped 1.5 m ahead after turning left in place (its heading +100 deg);
+    # region SF turned the follower away, to the right (-100 deg), before the recovery began.
+    goal = Pose2D(1.5, 0.0, math.radians(100.0))
+    pose = Pose2D(0.0, 0.0, math.radians(-100.0))
+    assert sees_predecessor_during_recovery(ON, pose, goal)
+    # Aligning to the predecessor's heading and sweeping +/- 35 deg about it never faces it.
+    assert not sees_predecessor_during_recovery(PAPER_LOSS, pose, goal)
+
+
+def recovery_phases(cfg, pose, goal):
+    """(phase, pose) of every tick of the recovery policy on the unicycle, until it is done."""
+    policy = get_policy(cfg.recovery)
+    settings = policy_settings(cfg.recovery, cfg)
+    state = policy.initial_state(pose, goal, P, settings)
+    trace = []
+    for _ in range(int(cfg.recovery_timeout_s / DT)):
+        trace.append((state.phase, pose))
+        cmd, state, done = policy.step(pose, goal, state, P, settings, DT)
+        if done:
+            break
+        pose = unicycle(pose, cmd)
+    return trace
+
+
+def test_after_looking_back_it_drives_on_to_the_last_seen_position_and_looks_again():
+    # The loss path ended rho_d short (note 45); the predecessor had driven on out of sight.
+    goal = Pose2D(1.5, 0.0, math.radians(100.0))
+    trace = recovery_phases(ON, Pose2D(0.0, 0.0, math.radians(-100.0)), goal)
+    phases = list(dict.fromkeys(ph for ph, _ in trace))
+    assert phases == ["look_back", "approach", "align", "sweep"]
+    first_approach = next(pose for ph, pose in trace if ph == "approach")
+    assert abs(first_approach.theta) <= ON.align_tolerance + 0.02  # it faced the spot first
+    at_align = next(pose for ph, pose in trace if ph == "align")
+    assert math.hypot(at_align.x - goal.x, at_align.y - goal.y) <= ON.goal_tolerance
+    # Without the fixes it only turns to the heading and sweeps, 1.5 m short.
+    trace = recovery_phases(PAPER_LOSS, Pose2D(0.0, 0.0, math.radians(-100.0)), goal)
+    assert list(dict.fromkeys(ph for ph, _ in trace)) == ["align", "sweep"]
+    assert all(pose.x == 0.0 and pose.y == 0.0 for _, pose in trace)
+
+
+# --- 3. nearer than rho_min is too close, not lost (note 47) --------------------------------
+
+
+def test_a_predecessor_nearer_than_rho_min_is_too_close_and_bounds_the_reverse():
+    sim = Sim(ON)
+    sim.tick(det(1.5, 0.0))
+    out = sim.tick(det(0.8, 0.1), move=False)
+    assert sim.state is S.TOO_CLOSE
+    assert [(e.kind, e.from_state, e.to_state) for e in out.events] == [
+        (K.TOO_CLOSE_START, S.TRACKING, S.TOO_CLOSE)
+    ]
+    law = tracking_command(0.8, 0.1, P)
+    assert law.v < -0.5  # law (9) at rho_min backs off fast ...
+    assert out.command == Twist(-ON.too_close_backoff, law.omega)  # ... the state at 0.1 m/s
+    # Leaving needs rho_min + the band; then tracking resumes with an event.
+    sim.tick(det(1.02, 0.0), move=False)
+    assert sim.state is S.TOO_CLOSE
+    out = sim.tick(det(1.1, 0.0), move=False)
+    assert sim.state is S.TRACKING and out.events[0].kind is K.TOO_CLOSE_END
+
+
+def test_a_lost_follower_that_sees_its_predecessor_too_close_ends_the_loss():
+    sim = Sim(ON)
+    sim.tick(det(1.6, 0.0))
+    sim.tick(MISS)
+    assert sim.state is S.LOST
+    run_until(sim, lambda s: s.t > 1.0)
+    out = sim.tick(det(0.9, 0.05))
+    assert sim.state is S.TOO_CLOSE and sim.memory.loss is None
+    assert [e.kind for e in out.events] == [K.LEADER_REACQUIRED, K.TOO_CLOSE_START]
+    # Too close and then unseen is a loss like any other.
+    for _ in range(3):
+        sim.tick(MISS)
+    assert sim.state in (S.LOST, S.PATH_FOLLOWING, S.RECOVERY)
+
+
+def test_the_paper_rejects_a_predecessor_nearer_than_rho_min():
+    sim = Sim(PAPER_LOSS)
+    sim.tick(det(1.6, 0.0))
+    sim.tick(MISS)
+    run_until(sim, lambda s: s.t > 1.0)
+    for _ in range(20):
+        sim.tick(det(0.9, 0.05))
+        assert sim.state is S.PATH_FOLLOWING or sim.state is S.RECOVERY
+
+
+# --- 4. region SB checks its front (note 48) ------------------------------------------------
+
+
+def test_region_sb_does_not_drive_into_what_is_ahead():
+    behind = (0.4, math.radians(170.0))
+    nominal = Twist(0.0, 0.0)
+    blind, region = arbitrate(nominal, *behind, P)
+    assert region is Region.SB and blind == Twist(P.v_avoid, 0.0)  # the paper's escape
+    blocked, _ = arbitrate(nominal, *behind, P, front=0.45)
+    assert blocked == Twist(0.0, 0.0)
+    half, _ = arbitrate(nominal, *behind, P, front=0.7)
+    assert half.v == pytest.approx(0.5 * P.v_avoid) and half.omega == 0.0
+    clear, _ = arbitrate(nominal, *behind, P, front=math.inf)
+    assert clear == Twist(P.v_avoid, 0.0)
+
+
+def test_the_follower_in_sb_holds_when_its_lane_is_blocked():
+    sim = Sim(ON)
+    sim.tick(det(1.5, 0.0))
+    obstacle = Obstacle(0.4, math.pi)
+    meas_front = 0.48  # a predecessor turning in place just ahead
+    from snakeform.agents.follower import follower_step
+    from snakeform.types import Measurement
+
+    for cfg, v in ((ON, 0.0), (PAPER_LOSS, P.v_avoid)):
+        meas = Measurement(sim.t, None, obstacle, sim.pose, meas_front)
+        out = follower_step(meas, sim.memory, P, cfg, DT)
+        assert out.debug.region is Region.SB and out.command.v == pytest.approx(v)
+
+
+LIDAR = LidarConfig()
+
+
+def wall_scan(x_hit=None, y_hit=None, cfg=LIDAR, rng=None):
+    """A scan from a laser at the centre that sees a wall x = x_hit ahead or y = y_hit on the
+    left (a box beside the robot, |x| <= 0.6 m)."""
+    n = cfg.beams
+    a = -0.5 * cfg.fov + cfg.fov / (n - 1) * np.arange(n)
+    c, s = np.cos(a), np.sin(a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if x_hit is not None:
+            r = x_hit / c
+            hit = c > 1e-9
+        else:
+            r = y_hit / s
+            hit = (s > 1e-9) & (np.abs(r * c) <= 0.6)
+    if rng is not None:
+        r = r + rng.normal(0.0, cfg.sigma_near, n)
+    r = np.where(hit, r, cfg.range_max)
+    return LidarScan(0.0, a[0], a[1] - a[0], 0.1, cfg.range_max, r, hit, np.full(n, -1))
+
+
+def test_front_clearance_reads_the_lane_ahead_only():
+    assert front_clearance(wall_scan(x_hit=0.8), (0.0, 0.0), 0.353) == pytest.approx(0.8)
+    # A box beside the robot is not in its lane.
+    assert front_clearance(wall_scan(y_hit=0.7), (0.0, 0.0), 0.353) == math.inf
+
+
+# --- 5. hysteresis on the region boundaries (note 49) ---------------------------------------
+
+
+def parked_beside_a_box(cfg, seconds=20.0):
+    """Region changes and yaw-rate jumps (> 0.15 rad/s between ticks) of a follower holding
+    still beside a box 0.7 m to its left, with the lidar's range noise (sigma 0.01 m), one
+    scan per 0.03 s tick."""
+    rng = np.random.default_rng(13)
+    prev, flips, jumps, last_w = Region.NONE, 0, 0, None
+    for _ in range(int(seconds / DT)):
+        o = nearest_obstacle(wall_scan(y_hit=0.7, rng=rng), (0.0, 0.0), None, 0.5)
+        cmd, region = arbitrate(Twist(0.0, 0.0), o.rho_o, o.alpha_o, P, prev, cfg.bands())
+        flips += prev is not Region.NONE and region is not prev
+        # TF adds about -0.24 rad/s here and TB nothing: a jump that large is a region flip.
+        jumps += last_w is not None and abs(cmd.omega - last_w) > 0.15
+        prev, last_w = region, cmd.omega
+    return flips, jumps
+
+
+def test_parked_beside_a_box_the_region_no_longer_flips():
+    flips, jumps = parked_beside_a_box(PAPER_LOSS)
+    assert flips > 200 and jumps > 200  # the paper's partition: TF <-> TB every other tick
+    flips, jumps = parked_beside_a_box(ON)
+    assert flips <= 2 and jumps <= 2
+
+
+def test_the_bands_shift_each_boundary_only_when_leaving():
+    hb, hd = ON.bands()
+    at = math.pi / 2 + 0.5 * hb
+    assert obstacle_region(0.7, at, P) is Region.TB
+    assert obstacle_region(0.7, at, P, Region.TF, hb, hd) is Region.TF
+    assert obstacle_region(0.7, math.pi / 2 - 0.5 * hb, P, Region.TB, hb, hd) is Region.TB
+    assert obstacle_region(P.rho_o_safe + 0.5 * hd, 0.0, P, Region.SF, hb, hd) is Region.SF
+    assert obstacle_region(P.rho_o_safe + 0.5 * hd, 0.0, P, Region.TF, hb, hd) is Region.TF
+    assert obstacle_region(P.rho_o_sen + 0.5 * hd, 0.0, P, Region.TF, hb, hd) is Region.TF
+    assert obstacle_region(P.rho_o_sen + 0.5 * hd, 0.0, P, Region.NONE, hb, hd) is Region.NONE
+    # Without the bands the partition is the paper's, whatever the previous region.
+    for prev in Region:
+        assert obstacle_region(0.7, at, P, prev) is Region.TB
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("fixes", ("standoff", "warp")), ("fixes", ("standoff", "standoff")),
+     ("hysteresis_bearing", 1.0), ("hysteresis_distance", -0.1), ("too_close_backoff", 0.5)],
+)  # fmt: skip
+def test_the_settings_have_declared_ranges(field, value):
+    with pytest.raises(ValueError, match=field):
+        FollowerConfig(**{field: value})
+
+
+def test_fixes_on_by_default_and_params_are_the_papers():
+    assert ON.fixes == ("standoff", "look_back", "too_close", "sb_front", "hysteresis")
+    assert PAPER_LOSS.bands() == (0.0, 0.0) and not PAPER_LOSS.look_back
+    assert FollowerParams.paper() == P

@@ -1,0 +1,77 @@
+"""Run the chains that show issue 13's loss mechanisms and print one JSON line per run.
+
+    python tools/loss_cases.py [--cases corridor-3 two_rooms_door-5 ...] [--mode dynamic]
+                               [--set follower.fixes=[]] [--out DIR]
+
+Each case is a shipped scenario with N followers from its shipped start (seed 1). A line holds
+the run's sweep metrics (collisions, losses, recovered, gave up, survived), and per follower
+the give-ups, the share of time in state too_close, and the number of region changes
+(docs/chains.md, "Loss handling").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from snakeform.analysis import Run
+from snakeform.analysis.summary import run_metrics
+from snakeform.config import load_scenario
+from snakeform.sim import RunOptions, run
+
+CASES = {
+    "corridor-3": ("scenarios/corridor.yaml", 3),
+    "corridor-5": ("scenarios/corridor.yaml", 5),
+    "two_rooms_door-5": ("scenarios/two_rooms_door.yaml", 5),
+    "two_rooms_door-10": ("scenarios/two_rooms_door.yaml", 10),
+}
+
+
+def follower_figures(log: Path) -> dict[str, dict[str, float]]:
+    """Per follower: the share of ticks in each state, and the number of region changes."""
+    r = Run(log)
+    out = {}
+    for name in r.followers:
+        tab = r.table(f"/{name}/controller")
+        states = np.asarray(tab["state"]).astype(str)
+        regions = np.asarray(tab["region"]).astype(str)
+        out[name] = {
+            "too_close_pct": round(100.0 * float(np.mean(states == "too_close")), 2),
+            "gave_up_pct": round(100.0 * float(np.mean(states == "gave_up")), 2),
+            "region_changes": int(np.count_nonzero(regions[1:] != regions[:-1])),
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--mode", default="dynamic", choices=("kinematic", "dynamic"))
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--out", type=Path)
+    a = ap.parse_args()
+    over = {}
+    for item in a.set:
+        key, _, value = item.partition("=")
+        over[key] = yaml.safe_load(value)
+    out = a.out or Path(tempfile.mkdtemp(prefix="loss_cases_"))
+    out.mkdir(parents=True, exist_ok=True)
+    for case in a.cases:
+        path, n = CASES[case]
+        sc = load_scenario(path, {"formation.followers": n, "mode": a.mode, **over})
+        log = out / f"{case}-{a.mode}.mcap"
+        run(sc, RunOptions(out=log))
+        row = run_metrics(log)
+        keep = ("collisions", "loss_events", "recovered", "gave_up", "survived", "sim_s")
+        line = {"case": case, "mode": a.mode, "set": a.set, **{k: row[k] for k in keep}}
+        line["followers"] = follower_figures(log)
+        print(json.dumps(line), flush=True)
+
+
+if __name__ == "__main__":
+    main()
