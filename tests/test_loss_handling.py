@@ -275,3 +275,32 @@ def test_fixes_on_by_default_and_params_are_the_papers():
     assert ON.fixes == ("standoff", "look_back", "too_close", "sb_front", "hysteresis")
     assert PAPER_LOSS.bands() == (0.0, 0.0) and not PAPER_LOSS.look_back
     assert FollowerParams.paper() == P
+
+
+# --- the analysis: too close is seeing, not lost (note 47) ----------------------------------
+
+
+def test_the_analysis_counts_too_close_as_seeing_and_not_as_a_loss(tmp_path):
+    from logfixtures import LogBuilder
+
+    from snakeform import analysis as A
+
+    b = LogBuilder([(0, 1)], period_s=0.5)
+    b.event(10.0, "too_close_start", "robot_1", from_state="tracking", to_state="too_close")
+    b.event(14.0, "too_close_end", "robot_1", from_state="too_close", to_state="tracking")
+    b.event(20.0, "leader_lost", "robot_1", from_state="tracking", to_state="lost")
+    b.event(22.0, "leader_reacquired", "robot_1", from_state="path_following",
+            to_state="tracking")  # fmt: skip
+    b.event(22.0, "too_close_start", "robot_1", from_state="tracking", to_state="too_close")
+    for k in range(81):  # 0 .. 40 s
+        t = 0.5 * k
+        lost = 20.0 <= t < 22.0
+        near = 10.0 <= t < 14.0 or t >= 22.0
+        state = "path_following" if lost else ("too_close" if near else "tracking")
+        b.controller(t, "robot_1", "robot_0", state)
+    path = b.write(tmp_path / "too_close.mcap")
+    m = A.cascade_metrics(path, 5.0)
+    assert m.loss_events == 1 and m.recovered == 1 and m.gave_up == 0
+    assert m.end_states == {"robot_1": "too_close"} and m.survived
+    (iv,) = m.intervals["robot_1"]
+    assert (iv.start_s, iv.end_s) == (20.0, 22.0)

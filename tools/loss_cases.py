@@ -32,18 +32,28 @@ CASES = {
 }
 
 
-def follower_figures(log: Path) -> dict[str, dict[str, float]]:
-    """Per follower: the share of ticks in each state, and the number of region changes."""
+LOST_STATES = ("lost", "path_following", "recovery", "gave_up")
+
+
+def follower_figures(log: Path, rho_min: float = 1.0) -> dict[str, dict[str, float]]:
+    """Per follower: the share of ticks in too_close and in gave_up, the number of region
+    changes, and near_rejected: camera frames that saw the predecessor nearer than rho_min
+    while the follower was in a lost state (the tick's controller state after the frame)."""
     r = Run(log)
     out = {}
     for name in r.followers:
         tab = r.table(f"/{name}/controller")
+        det = r.table(f"/{name}/detection")
         states = np.asarray(tab["state"]).astype(str)
         regions = np.asarray(tab["region"]).astype(str)
+        rho = np.array([np.nan if x is None else x for x in det["rho"]], dtype=float)
+        near = np.asarray(det["visible"], dtype=bool) & (rho < rho_min)
+        at = np.searchsorted(tab["time_s"], det["time_s"][near]).clip(0, len(states) - 1)
         out[name] = {
             "too_close_pct": round(100.0 * float(np.mean(states == "too_close")), 2),
             "gave_up_pct": round(100.0 * float(np.mean(states == "gave_up")), 2),
             "region_changes": int(np.count_nonzero(regions[1:] != regions[:-1])),
+            "near_rejected": int(np.isin(states[at], LOST_STATES).sum()),
         }
     return out
 
@@ -54,6 +64,7 @@ def main() -> None:
     ap.add_argument("--mode", default="dynamic", choices=("kinematic", "dynamic"))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--reuse", action="store_true", help="read a case's log if it exists")
     a = ap.parse_args()
     over = {}
     for item in a.set:
@@ -65,11 +76,12 @@ def main() -> None:
         path, n = CASES[case]
         sc = load_scenario(path, {"formation.followers": n, "mode": a.mode, **over})
         log = out / f"{case}-{a.mode}.mcap"
-        run(sc, RunOptions(out=log))
+        if not (a.reuse and log.exists()):
+            run(sc, RunOptions(out=log))
         row = run_metrics(log)
         keep = ("collisions", "loss_events", "recovered", "gave_up", "survived", "sim_s")
         line = {"case": case, "mode": a.mode, "set": a.set, **{k: row[k] for k in keep}}
-        line["followers"] = follower_figures(log)
+        line["followers"] = follower_figures(log, sc.controller.rho_min)
         print(json.dumps(line), flush=True)
 
 
