@@ -63,7 +63,7 @@ class FollowerConfig:
     turn_gain: float = 2.0
     recovery_timeout_s: float = 60.0
     fixes: tuple[str, ...] = FIXES
-    hysteresis_bearing: float = math.radians(15.0)
+    hysteresis_bearing: float = math.radians(10.0)
     hysteresis_distance: float = 0.05
     too_close_backoff: float = 0.1
 
@@ -117,11 +117,11 @@ class FollowerConfig:
         unknown = [f for f in self.fixes if f not in FIXES]
         if unknown or len(set(self.fixes)) != len(self.fixes):
             raise bad("fixes", f"must be distinct names among {', '.join(FIXES)}")
-        for name, hi in (
-            ("hysteresis_bearing", math.pi / 6.0),
-            ("hysteresis_distance", 0.2),
-            ("too_close_backoff", 0.3),
+        for name, hi, unit in (
+            ("hysteresis_bearing", math.pi / 6.0, "rad (30 degrees)"),
+            ("hysteresis_distance", 0.2, "m"),
+            ("too_close_backoff", 0.3, "m/s"),
         ):
             value = getattr(self, name)
             if not is_real(value) or not 0.0 <= value <= hi:
-                raise bad(name, f"must be in [0, {hi:.4g}]")
+                raise bad(name, f"must be in [0, {hi:.4g}] {unit}")
