@@ -38,6 +38,7 @@ RHO_LO, RHO_HI, ALPHA_LO, ALPHA_HI = ultimate_bounds(P)
 DT = 0.03  # the scenarios' control period, s
 FRAME = 1.0 / CameraConfig().rate_hz  # camera frame period, s
 K = EventKind
+PAPER_LOSS = {"fixes": []}  # the paper's loss handling (paper notes 45-49 off)
 
 
 # --------------------------------------------------------------------------------------------
@@ -342,7 +343,7 @@ def corner_scenario(make_scenario, make_world, mode: str, duration_s: float = 35
 def test_the_obstacle_is_in_the_followers_way(make_scenario, make_world, monkeypatch):
     """Without Algorithm 1 the follower drives into the cylinder: the test below is not vacuous."""
     monkeypatch.setattr(
-        follower_module, "arbitrate", lambda nominal, rho_o, alpha_o, p: (nominal, Region.NONE)
+        follower_module, "arbitrate", lambda nominal, rho_o, alpha_o, p, *_: (nominal, Region.NONE)
     )
     tr = simulate(corner_scenario(make_scenario, make_world, "kinematic", duration_s=25.0))
     assert any(c.robot == 1 and c.other == "cylinders[0]" for c in tr.contacts)
@@ -415,6 +416,7 @@ def test_three_second_blinding(make_scenario):
         duration_s=35.0,
         leader=turned_leader([[5.0, 0.0], [5.0 + 8.0 * math.cos(0.8), 8.0 * math.sin(0.8)]]),
         sensors={"camera": {"blackouts": [[t0, t1]]}},
+        follower=PAPER_LOSS,
     )
     tr = simulate(scenario)
     i_loss, i_seen = single_loss(tr, t0)
@@ -447,6 +449,26 @@ def test_three_second_blinding(make_scenario):
     assert tr.t[back] - t1 < 10.0 and inside[back:].all()
 
 
+def test_long_blinding_with_the_standoff_stops_rho_d_short(make_scenario):
+    """The same blinding with the fixes on (paper note 45): the path ends rho_d short of the
+    leader's true position at the last detection, and the recovery then looks back and drives
+    on to that position (paper note 46) until the camera returns."""
+    t0, t1 = 10.0, 18.0
+    scenario = make_scenario(
+        duration_s=24.0,
+        leader=turned_leader([[12.0, 0.0], [12.0 + 8.0 * math.cos(0.6), 8.0 * math.sin(0.6)]]),
+        sensors={"camera": {"blackouts": [[t0, t1]]}},
+    )
+    tr = simulate(scenario)
+    i_loss, i_seen = single_loss(tr, t0)
+    (i_end,) = tr.ticks_of(K.PATH_FOLLOWING_END)
+    gap = math.dist(tr.pose[i_end, 1, :2], tr.pose[i_seen, 0, :2])
+    assert gap == pytest.approx(P.rho_d, abs=0.2)
+    assert "approach" in set(np.array(tr.phase, dtype=object)[i_end:])
+    (i_back,) = tr.ticks_of(K.LEADER_REACQUIRED)
+    assert t1 <= tr.t[i_back] < t1 + FRAME + DT
+
+
 @pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
 def test_long_blinding_reaches_the_last_seen_point(make_scenario, mode):
     """Blind for 8 s while the leader drives straight on: the follower has time to reach the end
@@ -459,6 +481,7 @@ def test_long_blinding_reaches_the_last_seen_point(make_scenario, mode):
         duration_s=24.0,
         leader=turned_leader([[12.0, 0.0], [12.0 + 8.0 * math.cos(0.6), 8.0 * math.sin(0.6)]]),
         sensors={"camera": {"blackouts": [[t0, t1]]}},
+        follower=PAPER_LOSS,
     )
     tr = simulate(scenario)
     i_loss, i_seen = single_loss(tr, t0)
@@ -497,6 +520,7 @@ def lose_for_good(make_scenario, policy: str) -> Lost:
         recovery=policy,
         leader=turned_leader(POLICY_ROUTE),
         sensors={"camera": {"noise": False, "blackouts": [[BLIND_FROM, 1000.0]]}},
+        follower=PAPER_LOSS,
     )
     tr = simulate(scenario)
     i_loss, i_seen = single_loss(tr, BLIND_FROM)
