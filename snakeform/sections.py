@@ -23,7 +23,7 @@ from typing import Annotated, Any
 import annotated_types as at
 from pydantic import AllowInfNan, ConfigDict, ValidationError, create_model
 
-from snakeform.agents.follower import FollowerConfig
+from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams
 from snakeform.errors import InputError
@@ -36,7 +36,7 @@ ANGLE_FIELDS: dict[type, frozenset[str]] = {
     FollowerConfig: frozenset(
         {
             n
-            for n in ("align_tolerance", "sweep_amplitude")
+            for n in ("align_tolerance", "sweep_amplitude", "hysteresis_bearing")
             if n in {f.name for f in dataclasses.fields(FollowerConfig)}
         }
     ),

@@ -149,8 +149,10 @@ def test_the_readme_commands_find_their_files():
 def test_every_cited_paper_note_is_in_paper_notes():
     defined = defined_notes()
     assert set(range(1, 18)) <= defined  # the paper's corrections and the experiment's values
-    # Notes 1-29 run without a gap; later ones come in blocks, one per piece of work (40-44, ...).
-    assert set(range(1, 30)) <= defined, "paper-notes.md skips a number"
+    # Notes 1-29 run without a gap; later ones come in blocks, one per piece of work (40-44,
+    # 45-49, ...): gaps between the blocks are allowed, none below them.
+    first = {n for n in defined if n < 40}
+    assert first == set(range(1, max(first) + 1)), "paper-notes.md skips a number"
     anchors = {int(a.split("-")[1]) for a in NOTE_ANCHOR_RE.findall(PAPER_NOTES.read_text())}
     assert anchors == defined
     missing = {}

@@ -183,7 +183,15 @@ class Simulation:
         sens = scenario.sensors
         footprint = body_footprint(self.session, self.robots[0].body_id)
         safety = SafetyLayer(scenario.safety, footprint, laser_xy, sens.sonar.cone, n)
-        self.team = Team(scenario, self.params, laser_xy, mask, options.controllers, safety)
+        self.team = Team(
+            scenario,
+            self.params,
+            laser_xy,
+            mask,
+            options.controllers,
+            safety=safety,
+            lane_half_width=geom.footprint_radius,
+        )
         # The planar backend's one scene: the lidar and the cameras read it, sense() moves it.
         self.scene = (
             PlanarScene.build(self.session, self.world, self.robots, geom.laser[2])

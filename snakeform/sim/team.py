@@ -29,6 +29,8 @@ class Team:
     (m); mask_radius (m): around the detected predecessor (see :mod:`snakeform.measurement`).
     controllers: False holds every follower still (its camera frames are still remembered).
     safety: the collision monitor under every controller (None: none, commands pass as they are).
+    lane_half_width (m): the lane ahead whose clearance region SB checks (the footprint radius;
+    used only with the follower's ``sb_front`` fix).
     """
 
     def __init__(
@@ -39,6 +41,7 @@ class Team:
         mask_radius: float,
         controllers: bool = True,
         safety: SafetyLayer | None = None,
+        lane_half_width: float | None = None,
     ):
         self.scenario = scenario
         self.params = params
@@ -46,6 +49,7 @@ class Team:
         self.mask_radius = mask_radius
         self.controllers = controllers
         self.safety = safety
+        self.lane = lane_half_width if "sb_front" in scenario.follower.fixes else None
         self.leader_memory = LeaderMemory()
         self.memories = {k: FollowerMemory.initial() for k in params}
         self.last_detection: dict[int, Detection | None] = {k: None for k in params}
@@ -85,6 +89,7 @@ class Team:
             self.laser_xy,
             self.mask_radius,
             [self.params[k].rho_o_safe for k in followers],
+            self.lane,
         )
         for k, meas in zip(followers, measurements, strict=True):
             out = follower_step(meas, self.memories[k], self.params[k], sc.follower, dt)
