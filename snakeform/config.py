@@ -24,7 +24,7 @@ from typing import Any
 
 from pydantic import ConfigDict, ValidationError, create_model
 
-from snakeform.agents.follower import FollowerConfig
+from snakeform.agents.follower import TRACKING_LAWS, FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
@@ -324,8 +324,16 @@ def scenario_from_mapping(
     if preset not in (None, "paper"):
         raise InputError(src, "controller.preset", f"unknown preset {preset!r} (known: paper)")
     base = FollowerParams.paper() if preset == "paper" else None
+    tracking = ctrl_raw.pop("tracking", "paper")
+    if tracking not in TRACKING_LAWS:
+        known = " | ".join(TRACKING_LAWS)
+        raise InputError(src, "controller.tracking", f"must be {known}, got {tracking!r}")
     controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base)
-    follower = build_dataclass(FollowerConfig, data.get("follower"), src, "follower")
+    follower_raw = data.get("follower")
+    if isinstance(follower_raw, Mapping) and "tracking" in follower_raw:
+        raise InputError(src, "follower.tracking", "is set as controller.tracking")
+    follower = build_dataclass(FollowerConfig, follower_raw, src, "follower")
+    follower = dataclasses.replace(follower, tracking=tracking)
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():
         raise InputError(
@@ -444,8 +452,8 @@ def resolved_mapping(s: Scenario) -> dict:
         },
         "leader": _plain(s.leader),
         "formation": _plain(s.formation),
-        "controller": _plain(s.controller),
-        "follower": _plain(s.follower),
+        "controller": {**_plain(s.controller), "tracking": s.follower.tracking},
+        "follower": {k: v for k, v in _plain(s.follower).items() if k != "tracking"},
         "recovery": s.recovery,
         "sensors": _plain(s.sensors),
         "drive": _plain(s.drive),

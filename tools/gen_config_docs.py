@@ -59,8 +59,13 @@ def reference() -> str:
         angles = angle_fields(cls)
         note = " (defaults: `preset: paper`)" if cls is FollowerParams else ""
         lines += [f"### `{prefix}`{note}", "", "| key | default |", "|---|---|"]
+        if cls is FollowerParams:
+            # Read into FollowerConfig.tracking; the scenario sets it beside the paper's gains.
+            lines.append(f"| `tracking` | {FollowerConfig().tracking} |")
         for f in dataclasses.fields(cls):
             if prefix == "leader" and f.name in ("start", "route"):
+                continue
+            if cls is FollowerConfig and f.name == "tracking":
                 continue
             angle = f.name in angles
             key = f"{f.name}_deg" if angle else f.name

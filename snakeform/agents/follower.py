@@ -58,9 +58,11 @@ from snakeform.agents.recovery import (
     policy_settings,
 )
 from snakeform.agents.tracking import tracking_command
+from snakeform.agents.trail import Trail, trail_step
 from snakeform.types import Measurement, Pose2D, Twist
 
 _STOP = Twist(0.0, 0.0)
+TRACKING_LAWS = ("paper", "trail")
 
 
 class FollowerState(enum.StrEnum):
@@ -108,6 +110,8 @@ class FollowerConfig:
     turn_gain: 1/s; recovery turns command omega = clip(turn_gain * error, +/- sweep_rate).
     recovery_timeout_s: s; a moving policy gives up after this long in recovery (math.inf:
         never), so an obstacle that blocks a turn cannot hold it forever (paper note 24).
+    tracking: TRACKING's law: ``paper`` (law (9)) or ``trail`` (snakeform.agents.trail, paper
+        note 50). A scenario sets it as ``controller.tracking``.
 
     The recovery policy reads the fields its settings dataclass names (see
     snakeform.agents.recovery.policy_settings); the rest are the state machine's.
@@ -123,6 +127,7 @@ class FollowerConfig:
     extrapolate_distance: float = 1.5
     turn_gain: float = 2.0
     recovery_timeout_s: float = 60.0
+    tracking: str = "paper"
 
     def __post_init__(self) -> None:
         def bad(field: str, reason: str) -> ValueError:
@@ -155,6 +160,8 @@ class FollowerConfig:
             raise bad("recovery_timeout_s", "must be > 0 (math.inf for never)")
         if self.recovery not in policy_names():
             raise bad("recovery", f"must be one of {', '.join(policy_names())}")
+        if self.tracking not in TRACKING_LAWS:
+            raise bad("tracking", f"must be one of {', '.join(TRACKING_LAWS)}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,7 +196,8 @@ class FollowerMemory:
     state: the mode. hold: the latest usable frame (None before the first). missed_frames:
     consecutive missed frames since the last usable one. loss: the loss context (None while
     TRACKING). l: the virtual target's arc length on loss.path, m. recovery: the recovery
-    policy's own state (None outside RECOVERY).
+    policy's own state (None outside RECOVERY). trail: the predecessor's trail in trail
+    tracking (None otherwise, and outside TRACKING).
     """
 
     state: FollowerState
@@ -198,6 +206,7 @@ class FollowerMemory:
     loss: LossContext | None
     l: float  # noqa: E741 (the paper's arc length)
     recovery: Any
+    trail: Trail | None = None
 
     @classmethod
     def initial(cls) -> FollowerMemory:
@@ -408,11 +417,17 @@ def follower_step(
             rec = policy.initial_state(pose_t, loss.goal, p, settings)
 
     rho = alpha = b_rho = b_alpha = g_rho = g_alpha = None
-    path_debug = None
+    path_debug = trail = None
     phase = None
     if state is FollowerState.TRACKING:
         rho, alpha = hold.rho, hold.alpha
-        nominal = tracking_command(rho, alpha, p)
+        if cfg.tracking == "trail":
+            new = hold.t_s == t  # a frame this tick extends the trail
+            nominal, trail = trail_step(
+                memory.trail, hold.odom, hold.rho, hold.alpha, new, meas.odom, p
+            )
+        else:
+            nominal = tracking_command(rho, alpha, p)
         b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
         b_alpha = barrier(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
         g_rho = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
@@ -449,7 +464,7 @@ def follower_step(
         # place keeps rho_o (measured from the centre) and cannot close on it; adding the avoidance
         # turn would only cancel a sweep towards the obstacle and stall it until the timeout.
         command = nominal
-    new_memory = FollowerMemory(state, hold, missed, loss, l, rec)
+    new_memory = FollowerMemory(state, hold, missed, loss, l, rec, trail)
     debug = FollowerDebug(
         state,
         region,

@@ -42,13 +42,16 @@ class PathFollowingTerms:
     l_dot: float
 
 
-def path_following_terms(pose: Pose2D, target: Pose2D, p: FollowerParams) -> PathFollowingTerms:
+def path_following_terms(
+    pose: Pose2D, target: Pose2D, p: FollowerParams, speed: float | None = None
+) -> PathFollowingTerms:
     """The path-following law (12) and the target rate (11), with all intermediate terms.
 
     pose: the follower in {T}; target: the virtual target in {T}, its theta the path heading.
-    With e = wrap(vtheta - delta):
+    speed: v, m/s; None for the paper's constant v_follow (paper note 14); the trail mode
+    (snakeform.agents.trail) gives its own. With e = wrap(vtheta - delta):
 
-        v      = v_follow
+        v      = v_follow (or speed)
         omega  = delta_dot - gamma tanh(vy)(1 - tanh^2(vy)) v ratio - k2 tanh(e)
         l_dot  = v cos(vtheta) + k1 vx                                      (paper note 10)
 
@@ -62,7 +65,7 @@ def path_following_terms(pose: Pose2D, target: Pose2D, p: FollowerParams) -> Pat
     """
     in_v = target.relative(pose)
     vx, vy, vtheta = in_v.x, in_v.y, in_v.theta
-    v = p.v_follow
+    v = p.v_follow if speed is None else speed
     tb = math.tanh(p.beta_delta * vy)
     delta = -p.theta_delta * tb
     delta_dot = -p.theta_delta * p.beta_delta * (1.0 - tb * tb) * v * math.sin(vtheta)

@@ -12,6 +12,13 @@ from snakeform.agents.params import FollowerParams
 from snakeform.types import Twist
 
 
+def distance_speed(g_rho: float, p: FollowerParams) -> float:
+    """Law (9)'s distance term k_rho gB_rho + v_L_bar tanh(v_L_bar gB_rho / delta_rho), m/s,
+    for the barrier gradient g_rho (1/m) of (7): the forward speed before the 1/cos(alpha)."""
+    vl = p.v_leader_max
+    return p.k_rho * g_rho + vl * math.tanh(vl * g_rho / p.delta_rho)
+
+
 def tracking_command(rho: float, alpha: float, p: FollowerParams) -> Twist:
     """The raw leader-tracking command (9), before saturation, in the follower's ``base_link``.
 
@@ -44,7 +51,7 @@ def tracking_command(rho: float, alpha: float, p: FollowerParams) -> Twist:
     vl = p.v_leader_max
     g_rho = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
     g_alpha = barrier_grad(alpha, p.alpha_d, p.alpha_min, p.alpha_max, p.beta_alpha)
-    v = (p.k_rho * g_rho + vl * math.tanh(vl * g_rho / p.delta_rho)) / math.cos(alpha)
+    v = distance_speed(g_rho, p) / math.cos(alpha)
     omega = (
         v * math.sin(alpha) / rho
         + vl / rho * math.tanh(vl * g_alpha / (rho * p.delta_alpha))
