@@ -29,7 +29,7 @@ from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
 from snakeform.errors import InputError
-from snakeform.formation import from_edges
+from snakeform.formation import from_edges, is_chain
 from snakeform.inputs import dotted, read_yaml, require_mapping, validation_error
 from snakeform.physics import Timing
 from snakeform.robots.pioneer3at import DriveMode, DriveParams
@@ -165,15 +165,24 @@ class LeaderConfig:
     params: LeaderParams
 
 
+SPAWN_MODES = ("behind", "along_route")
+
+
 @dataclass(frozen=True, slots=True)
 class FormationConfig:
     """A chain of ``followers`` behind robot_0, or an explicit list of (predecessor, follower)
     edges for a tree. sibling_spread (rad; YAML sibling_spread_deg): the bearing between
-    neighbouring followers that share one predecessor (see formation.setpoints)."""
+    neighbouring followers that share one predecessor (see formation.setpoints). spawn: where
+    the followers start: ``behind`` (the search around each predecessor, snakeform.spawn) or
+    ``along_route`` (a chain on a line, snakeform.spawn_route). spawn_path: along_route's line
+    behind the leader's start, waypoints in ``world`` (m); none: the route extended backwards
+    from the start."""
 
     followers: int = 1
     edges: tuple[tuple[int, int], ...] | None = None
     sibling_spread: float = math.radians(25.0)
+    spawn: str = "behind"
+    spawn_path: tuple[tuple[float, float], ...] | None = None
     ANGLE_FIELDS: typing.ClassVar[frozenset[str]] = frozenset({"sibling_spread"})
 
 
@@ -318,6 +327,7 @@ def scenario_from_mapping(
         raise InputError(src, "formation.followers", f"must be >= 0, got {formation.followers}")
     if formation.edges is not None:
         from_edges(formation.edges, src)
+    _check_spawn(formation, world, src)
 
     ctrl_raw = dict(data.get("controller") or {})
     preset = ctrl_raw.pop("preset", None)
@@ -376,6 +386,19 @@ def scenario_from_mapping(
     )
     check_scenario(scenario, src)
     return dataclasses.replace(scenario, raw=resolved_mapping(scenario))
+
+
+def _check_spawn(f: FormationConfig, world: WorldSpec, src: str) -> None:
+    if f.spawn not in SPAWN_MODES:
+        known = " | ".join(SPAWN_MODES)
+        raise InputError(src, "formation.spawn", f"must be {known}, got {f.spawn!r}")
+    if f.spawn_path is not None and f.spawn != "along_route":
+        raise InputError(src, "formation.spawn_path", "goes with spawn: along_route")
+    if f.spawn == "along_route" and f.edges is not None and not is_chain(from_edges(f.edges, src)):
+        raise InputError(src, "formation.spawn", "along_route places a chain, not a tree")
+    for i, (x, y) in enumerate(f.spawn_path or ()):
+        if not world.geometry.inside_floor(x, y):
+            raise InputError(src, f"formation.spawn_path[{i}]", f"({x}, {y}) is off the floor")
 
 
 def _route(route_raw: Any, src: str) -> tuple[tuple[float, float], ...]:

@@ -26,6 +26,7 @@ from snakeform.errors import InputError
 from snakeform.formation import Formation, Setpoint
 from snakeform.robots.pioneer3at import RobotGeometry
 from snakeform.sensors.camera import CameraConfig, los_points_local
+from snakeform.spawn_route import along_route, coils
 from snakeform.types import Pose2D, wrap_angle
 from snakeform.world import WorldGeometry, rectangle
 from snakeform.world.geometry import CLEARANCE_TOL, point_segment_distances
@@ -170,6 +171,8 @@ def _place(
             continue
         if any(math.hypot(q.x - x, q.y - y) < sp.rho_d for q in upper):
             continue
+        if coils([(q.x, q.y) for q in reversed(upper)] + [(pp.x, pp.y)], (x, y)):
+            continue  # a spiral: it would stand ahead of its predecessor along the chain
         pose = Pose2D(x, y, heading)
         if sees is not None and not _sight_kept(formation, poses, k, pose, sees):
             unseen += 1
@@ -362,6 +365,13 @@ def place_followers(
         # Near the margin the bounds do not settle it; the exact geometry does.
         return geo.is_free(x, y, clear_of) and ahead.distance(shapely.Point(x, y)) > keep_off
 
+    sees = sight_check(geo, geometry, scenario.sensors.camera, clearance)
+    if scenario.formation.spawn == "along_route":
+
+        def accept(poses: dict[int, Pose2D], k: int, pose: Pose2D) -> bool:
+            return _sight_kept(formation, poses, k, pose, sees)
+
+        return along_route(scenario, targets, free, geometry.footprint_radius, accept, src)
     return spawn_poses(
         formation,
         scenario.leader.start,
@@ -369,5 +379,5 @@ def place_followers(
         free,
         geometry.footprint_radius,
         src,
-        sees=sight_check(geo, geometry, scenario.sensors.camera, clearance),
+        sees=sees,
     )
