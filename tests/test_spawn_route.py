@@ -124,3 +124,36 @@ def test_behind_search_refuses_a_spiral():
     assert [(round(p.x, 9), round(p.y, 9)) for p in two[1:]] == spots[:2]
     with pytest.raises(InputError, match="no room to spawn robot_3"):
         spawn_poses(formation, leader, targets, free, 0.36)
+
+
+@pytest.mark.parametrize(
+    ("over", "field", "reason"),
+    [
+        ({"formation.spawn": "ahead"}, "formation.spawn", "must be behind | along_route"),
+        ({"formation.spawn_path": [[-8.0, 0.0]]}, "formation.spawn_path", "goes with spawn"),
+        (
+            {"formation.spawn": "along_route", "formation.edges": [[0, 1], [0, 2]]},
+            "formation.spawn",
+            "a chain, not a tree",
+        ),
+        (
+            {"formation.spawn": "along_route", "formation.spawn_path": [[0.0, 0.0], [0.0, 9.0]]},
+            "formation.spawn_path[1]",
+            "off the floor",
+        ),
+        ({"controller.tracking": "pursuit"}, "controller.tracking", "must be paper | trail"),
+        ({"follower.tracking": "trail"}, "follower.tracking", "is set as controller.tracking"),
+    ],
+)
+def test_bad_spawn_and_tracking_keys_name_their_field(over, field, reason):
+    with pytest.raises(InputError) as info:
+        load_scenario("scenarios/paper_two_rooms.yaml", over)
+    assert info.value.field == field
+    assert reason in info.value.reason
+
+
+def test_tracking_is_read_into_the_followers_config_and_logged_with_the_controller():
+    sc = load_scenario("scenarios/corridor.yaml", {"controller.tracking": "trail"})
+    assert sc.follower.tracking == "trail"
+    assert sc.raw["controller"]["tracking"] == "trail" and "tracking" not in sc.raw["follower"]
+    assert load_scenario("scenarios/corridor.yaml").follower.tracking == "paper"

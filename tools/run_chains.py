@@ -1,9 +1,11 @@
-"""Run chains of N followers on two_rooms and corridor and tabulate each follower's figures.
+"""Run chains of N followers in the shipped worlds and tabulate each follower's figures.
 
     python tools/run_chains.py [--mode kinematic] [--out logs/chains] [--n 2 3 5 10]
+        [--worlds two_rooms corridor forest warehouse hall] [--tracking paper trail]
+        [--spawn behind | along_route] [--seeds 1 2 3]
 
-Writes one log and one report per run under --out and prints a markdown table per run (the
-figures of docs/chains.md).
+Writes one log per run under --out and prints a markdown table per run (the figures of
+docs/chains.md), headed by the run's collisions, survival and give-ups.
 """
 
 from __future__ import annotations
@@ -15,7 +17,13 @@ from snakeform.analysis import summarize
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
-SCENARIOS = {"two_rooms": "scenarios/paper_two_rooms.yaml", "corridor": "scenarios/corridor.yaml"}
+SCENARIOS = {
+    "two_rooms": "scenarios/paper_two_rooms.yaml",
+    "corridor": "scenarios/corridor.yaml",
+    "forest": "scenarios/forest.yaml",
+    "warehouse": "scenarios/warehouse.yaml",
+    "hall": "scenarios/hall_100.yaml",
+}
 # Neither shipped start has room for ten followers (the spawn refuses). In two_rooms the
 # 10-chain runs scenarios/two_rooms_door.yaml, which starts 5.1 m before the door; in the
 # corridor it starts on the third leg, bent back around two corners.
@@ -29,6 +37,30 @@ OVERRIDES = {
 }
 
 
+# formation.spawn: along_route lays the chain on the line behind the leader: where the straight
+# line back from the start has no room for ten, these spawn paths follow the free floor.
+SPAWN_PATHS = {
+    ("two_rooms", 10): [[-8.8, 0.0], [-8.8, -3.8], [-2.8, -3.8]],  # west, south, then east
+    ("corridor", 10): [[-4.0, 0.0], [-4.0, -6.0], [-13.0, -6.0]],  # back round two corners
+    ("forest", 10): [[-14.0, 0.0], [-14.0, -12.0]],  # west, then south in the clear start area
+}
+
+
+def overrides(world: str, n: int, mode: str, tracking: str, spawn: str, seed: int | None) -> dict:
+    """The scenario keys a run of n followers sets (seed None: the scenario's own)."""
+    over = {
+        "formation.followers": n,
+        "mode": mode,
+        **({} if seed is None else {"seed": seed}),
+        "controller.tracking": tracking,
+        "formation.spawn": spawn,
+        **OVERRIDES.get((world, n), {}),
+    }
+    if spawn == "along_route" and (world, n) in SPAWN_PATHS:
+        over["formation.spawn_path"] = SPAWN_PATHS[world, n]
+    return over
+
+
 def fmt(x, spec=".2f") -> str:
     return "-" if x is None else format(x, spec)
 
@@ -38,41 +70,50 @@ def main() -> None:
     ap.add_argument("--mode", default="kinematic", choices=("kinematic", "dynamic"))
     ap.add_argument("--out", type=Path, default=Path("logs/chains"))
     ap.add_argument("--n", type=int, nargs="+", default=[2, 3, 5, 10])
-    ap.add_argument("--worlds", nargs="+", default=list(SCENARIOS))
+    ap.add_argument("--worlds", nargs="+", default=["two_rooms", "corridor"], choices=SCENARIOS)
+    ap.add_argument("--tracking", nargs="+", default=["paper"], choices=("paper", "trail"))
+    ap.add_argument("--spawn", default="behind", choices=("behind", "along_route"))
+    ap.add_argument("--seeds", type=int, nargs="+", default=[None], help="default: the scenario's")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
-    for world in a.worlds:
-        for n in a.n:
-            over = {"formation.followers": n, "mode": a.mode, **OVERRIDES.get((world, n), {})}
-            sc = load_scenario(LONG_CHAIN.get((world, n), SCENARIOS[world]), over)
-            log = a.out / f"{world}-{n}-{a.mode}.mcap"
-            res = run(sc, RunOptions(out=log))
-            s = summarize(log)
-            c = s.cascades
+    runs = [
+        (world, n, tracking, seed)
+        for world in a.worlds
+        for n in a.n
+        for tracking in a.tracking
+        for seed in a.seeds
+    ]
+    for world, n, tracking, seed in runs:
+        over = overrides(world, n, a.mode, tracking, a.spawn, seed)
+        sc = load_scenario(LONG_CHAIN.get((world, n), SCENARIOS[world]), over)
+        seed = sc.seed
+        log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{seed}.mcap"
+        res = run(sc, RunOptions(out=log))
+        s = summarize(log)
+        c = s.cascades
+        gave_up = sum(f.gave_up for f in s.followers.values())
+        print(
+            f"\n#### {world}, N = {n}, {a.mode}, tracking {tracking}, spawn {a.spawn}, "
+            f"seed {seed}: {res.sim_s:.0f} s simulated, {len(res.collisions)} collisions, "
+            f"survived {c.survived}, {gave_up} give-ups, max cascade depth {c.max_depth}\n"
+        )
+        print(
+            "| follower | collisions | min rho_o (m) | min clearance (m) | losses | "
+            "recovered | gave up | first seen (s) | tracking % | in (4) % | "
+            "tail rho (m) | tail alpha (rad) |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for name, f in s.followers.items():
+            t = f.tail
+            tail_rho = f"{fmt(t.rho_min)}..{fmt(t.rho_max)}" if t.samples else "-"
+            tail_a = f"{fmt(t.alpha_min, '.3f')}..{fmt(t.alpha_max, '.3f')}" if t.samples else "-"
             print(
-                f"\n#### {world}, N = {n}, {a.mode}: {res.sim_s:.0f} s simulated, "
-                f"{len(res.collisions)} collisions, survived {c.survived}, "
-                f"max cascade depth {c.max_depth}\n"
+                f"| {name} | {f.collisions} | {fmt(f.min_rho_o)} | "
+                f"{fmt(f.min_clearance)} | {f.loss_events} | {f.recovered} | "
+                f"{f.gave_up} | {fmt(f.acquired_s)} | {100 * f.tracking_fraction:.1f} | "
+                f"{100 * f.constraint_fraction:.1f} | {tail_rho} | {tail_a} |",
+                flush=True,
             )
-            print(
-                "| follower | collisions | min rho_o (m) | min clearance (m) | losses | "
-                "recovered | gave up | first seen (s) | tracking % | in (4) % | "
-                "tail rho (m) | tail alpha (rad) |"
-            )
-            print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-            for name, f in s.followers.items():
-                t = f.tail
-                tail_rho = f"{fmt(t.rho_min)}..{fmt(t.rho_max)}" if t.samples else "-"
-                tail_a = (
-                    f"{fmt(t.alpha_min, '.3f')}..{fmt(t.alpha_max, '.3f')}" if t.samples else "-"
-                )
-                print(
-                    f"| {name} | {f.collisions} | {fmt(f.min_rho_o)} | "
-                    f"{fmt(f.min_clearance)} | {f.loss_events} | {f.recovered} | "
-                    f"{f.gave_up} | {fmt(f.acquired_s)} | {100 * f.tracking_fraction:.1f} | "
-                    f"{100 * f.constraint_fraction:.1f} | {tail_rho} | {tail_a} |",
-                    flush=True,
-                )
 
 
 if __name__ == "__main__":
