@@ -11,6 +11,7 @@ leader's speed.
 from __future__ import annotations
 
 import pytest
+from chainclaims import assert_chain_claims
 
 from snakeform.analysis import summarize
 from snakeform.config import load_scenario
@@ -30,23 +31,13 @@ def chain_run(tmp_path_factory):
 def test_the_dynamic_three_chain_meets_the_papers_claims(chain_run):
     sc, result, summary = chain_run
     p = sc.controller
-    assert result.sim_s == pytest.approx(sc.duration_s, abs=0.05)
-    assert result.collisions == ()
-    c = summary.cascades
-    assert c.survived and c.collisions == 0 and c.gave_up == 0
-    assert set(c.end_states.values()) == {"tracking"}
-    for name in ("robot_1", "robot_2", "robot_3"):
+    names = ("robot_1", "robot_2", "robot_3")
+    assert_chain_claims(sc, result, summary, names)
+    for name in names:
         f = summary.followers[name]
-        assert f.collisions == 0, name
         assert f.max_abs_v <= p.v_max and f.max_abs_omega <= p.omega_max, name
-        assert f.loss_events > 0 and f.recovered == f.loss_events, name
+        assert f.loss_events > 0, name
         assert f.acquired_s is not None and f.acquired_s < 1.0, name
-        b = summary.bounds[name]
-        t = f.tail
-        assert t.samples > 500, name
-        assert b["rho_ultimate_lo"] < t.rho_min and t.rho_max < b["rho_ultimate_hi"], name
-        assert b["alpha_ultimate_lo"] < t.alpha_min, name
-        assert t.alpha_max < b["alpha_ultimate_hi"], name
     # The head of the chain meets the paper's obstacle bound; the followers behind it cut the
     # corners deeper and come a few centimetres inside rho_o_safe (docs/chains.md).
     assert summary.followers["robot_1"].min_rho_o >= p.rho_o_safe - 0.02

@@ -7,6 +7,7 @@ alpha inside Theorem 1's ultimate sets over the last 20 s, standing in the clear
 from __future__ import annotations
 
 import pytest
+from chainclaims import assert_chain_claims
 
 from snakeform.analysis import summarize
 from snakeform.config import load_scenario
@@ -34,23 +35,11 @@ def test_the_warehouse_ten_chain_meets_the_papers_claims(warehouse_run):
     sc, result, summary = warehouse_run
     p = sc.controller
     assert sc.formation.followers == 10 and sc.follower.tracking == "paper"
-    assert result.sim_s == pytest.approx(sc.duration_s, abs=0.05)
-    assert result.collisions == ()
-    c = summary.cascades
-    assert c.survived and c.collisions == 0 and c.gave_up == 0
-    assert set(c.end_states.values()) == {"tracking"}
-    for k in range(1, 11):
-        name = f"robot_{k}"
+    names = [f"robot_{k}" for k in range(1, 11)]
+    assert_chain_claims(sc, result, summary, names)
+    for name in names:
         f = summary.followers[name]
-        assert f.collisions == 0, name
         assert f.max_abs_v_raw <= p.v_max and f.max_abs_omega_raw <= p.omega_max, name
-        assert f.recovered == f.loss_events and f.gave_up == 0, name
         assert f.constraint_fraction == 1.0, name  # (4) held throughout
         # Clear of Algorithm 1's safe region all the way: the tail cuts the U-turns deepest.
         assert f.min_rho_o > p.rho_o_safe, name
-        b = summary.bounds[name]
-        t = f.tail
-        assert t.samples > 500, name
-        assert b["rho_ultimate_lo"] < t.rho_min and t.rho_max < b["rho_ultimate_hi"], name
-        assert b["alpha_ultimate_lo"] < t.alpha_min, name
-        assert t.alpha_max < b["alpha_ultimate_hi"], name
