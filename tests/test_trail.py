@@ -136,3 +136,33 @@ def test_trail_command_keeps_spacing_along_the_trail_not_across():
     bend = trail_command(far, (1.0, 1.0), Pose2D(0.8, 0.0, 0.0), 0.8, 0.0, P)
     # The circle through (0.3, 0), (0.8, 0) and (1, 0.3): a left turn of radius 0.458 m.
     assert bend.curvature == pytest.approx(1 / 0.4577, rel=1e-3)
+
+
+def test_the_trail_lives_in_tracking_only_and_restarts_where_the_follower_stands():
+    cfg = FollowerConfig(tracking="trail")
+    odom = Pose2D(1.0, 2.0, 0.5)
+    seen = Detection(True, DetectionReason.OK, 1.5, 0.1, 0.0, 1.5, 0.1, 0.0)
+    out = follower_step(
+        Measurement(0.0, seen, NO_OBSTACLE, odom), FollowerMemory.initial(), P, cfg, DT
+    )
+    assert out.memory.state is FollowerState.TRACKING
+    ahead = odom.compose(Pose2D(1.5 * math.cos(0.1), 1.5 * math.sin(0.1), 0.0))
+    assert out.memory.trail.points == ((1.0, 2.0), (ahead.x, ahead.y))
+    # Law (9)'s command is not what trail tracking sends.
+    assert (
+        out.command
+        != follower_step(
+            Measurement(0.0, seen, NO_OBSTACLE, odom),
+            FollowerMemory.initial(),
+            P,
+            FollowerConfig(),
+            DT,
+        ).command
+    )
+    miss = Detection(False, DetectionReason.OCCLUDED, None, None, None, 2.0, 0.0, 0.0)
+    lost = follower_step(Measurement(DT, miss, NO_OBSTACLE, odom), out.memory, P, cfg, DT)
+    assert lost.memory.state is FollowerState.LOST and lost.memory.trail is None
+    moved = Pose2D(1.3, 2.1, 0.4)
+    back = follower_step(Measurement(2 * DT, seen, NO_OBSTACLE, moved), lost.memory, P, cfg, DT)
+    assert back.memory.state is FollowerState.TRACKING
+    assert back.memory.trail.points[0] == (1.3, 2.1)
