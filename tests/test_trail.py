@@ -138,7 +138,7 @@ def test_trail_command_keeps_spacing_along_the_trail_not_across():
     assert bend.curvature == pytest.approx(1 / 0.4577, rel=1e-3)
 
 
-def test_the_trail_lives_in_tracking_only_and_restarts_where_the_follower_stands():
+def test_the_trail_outlives_a_loss_near_it_and_restarts_far_from_it():
     cfg = FollowerConfig(tracking="trail")
     odom = Pose2D(1.0, 2.0, 0.5)
     seen = Detection(True, DetectionReason.OK, 1.5, 0.1, 0.0, 1.5, 0.1, 0.0)
@@ -161,8 +161,14 @@ def test_the_trail_lives_in_tracking_only_and_restarts_where_the_follower_stands
     )
     miss = Detection(False, DetectionReason.OCCLUDED, None, None, None, 2.0, 0.0, 0.0)
     lost = follower_step(Measurement(DT, miss, NO_OBSTACLE, odom), out.memory, P, cfg, DT)
-    assert lost.memory.state is FollowerState.LOST and lost.memory.trail is None
-    moved = Pose2D(1.3, 2.1, 0.4)
-    back = follower_step(Measurement(2 * DT, seen, NO_OBSTACLE, moved), lost.memory, P, cfg, DT)
+    assert lost.memory.state is FollowerState.LOST
+    assert lost.memory.trail == out.memory.trail
+    # Seen again 0.13 m off the trail: the follower rejoins it (TRAIL_REJOIN = 0.5 m).
+    near = Pose2D(1.1, 1.9, 0.5)
+    back = follower_step(Measurement(2 * DT, seen, NO_OBSTACLE, near), lost.memory, P, cfg, DT)
     assert back.memory.state is FollowerState.TRACKING
-    assert back.memory.trail.points[0] == (1.3, 2.1)
+    assert back.memory.trail.points[0] == (1.0, 2.0)
+    # Seen again 1 m off it: a new trail from where the follower stands.
+    far = Pose2D(1.0, 3.0, 0.5)
+    anew = follower_step(Measurement(2 * DT, seen, NO_OBSTACLE, far), lost.memory, P, cfg, DT)
+    assert anew.memory.trail.points[0] == (1.0, 3.0)

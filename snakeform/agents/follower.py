@@ -197,7 +197,7 @@ class FollowerMemory:
     consecutive missed frames since the last usable one. loss: the loss context (None while
     TRACKING). l: the virtual target's arc length on loss.path, m. recovery: the recovery
     policy's own state (None outside RECOVERY). trail: the predecessor's trail in trail
-    tracking (None otherwise, and outside TRACKING).
+    tracking (None before the first frame, and with law (9)); kept through a loss.
     """
 
     state: FollowerState
@@ -417,7 +417,7 @@ def follower_step(
             rec = policy.initial_state(pose_t, loss.goal, p, settings)
 
     rho = alpha = b_rho = b_alpha = g_rho = g_alpha = None
-    path_debug = trail = None
+    path_debug, trail = None, memory.trail
     phase = None
     if state is FollowerState.TRACKING:
         rho, alpha = hold.rho, hold.alpha

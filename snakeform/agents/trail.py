@@ -37,6 +37,9 @@ KEEP_BEHIND = 0.5
 # The trail's curvature at the target is that of the circle through the points this far (m)
 # behind and ahead of it along the trail.
 CURVATURE_WINDOW = 0.5
+# A follower back in TRACKING after a loss rejoins its old trail when it stands within this
+# distance (m) of it, and starts a new one otherwise: a camera dropout does not cost the trail.
+TRAIL_REJOIN = 0.5
 # Over this fraction of the bearing bounds [alpha_min, alpha_max], the command blends linearly
 # from the trail's (at the fraction) into law (9)'s (at the bound).
 CAMERA_GUARD = 0.75
@@ -70,6 +73,15 @@ class Trail:
             return Trail(self.points, self.anchor, (sx, sy, n))
         points = (self.points + ((sx / n, sy / n),))[-TRAIL_MAX_POINTS:]
         return Trail(points, predecessor)
+
+
+    def distance(self, x: float, y: float) -> float:
+        """The distance (m) from (x, y) (odom) to the trail's polyline."""
+        if len(self.points) < 2:
+            return math.dist(self.points[0], (x, y))
+        i, u = _nearest(self.points, x, y)
+        (ax, ay), (bx, by) = self.points[i], self.points[i + 1]
+        return math.hypot(ax + u * (bx - ax) - x, ay + u * (by - ay) - y)
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,13 +209,14 @@ def trail_step(
 ) -> tuple[Twist, Trail]:
     """One TRACKING tick of trail tracking: (command, trail to remember).
 
-    trail: the remembered one, None for a follower (re)entering TRACKING, which starts one from
-    where it stands. seen_at: the odometry pose (``robot_K/odom``) of the latest frame, which
-    gave rho (m) and alpha (rad); new_frame: that frame arrived this tick, and extends the
-    trail. pose: the follower's odometry pose now.
+    trail: the remembered one (None before the first). A follower farther than TRAIL_REJOIN
+    from it (back in TRACKING after a loss) starts a new one from where it stands. seen_at:
+    the odometry pose (``robot_K/odom``) of the latest frame, which gave rho (m) and alpha
+    (rad); new_frame: that frame arrived this tick, and extends the trail. pose: the
+    follower's odometry pose now.
     """
     seen = predecessor_in_odom(seen_at, rho, alpha)
-    if trail is None:
+    if trail is None or trail.distance(pose.x, pose.y) > TRAIL_REJOIN:
         trail = Trail.start(pose, seen)
     elif new_frame:
         trail = trail.extended(seen)
