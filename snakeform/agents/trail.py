@@ -79,7 +79,7 @@ class Trail:
         """The distance (m) from (x, y) (odom) to the trail's polyline."""
         if len(self.points) < 2:
             return math.dist(self.points[0], (x, y))
-        i, u = _nearest(self.points, x, y)
+        i, u, _ = _nearest(self.points, x, y)
         (ax, ay), (bx, by) = self.points[i], self.points[i + 1]
         return math.hypot(ax + u * (bx - ax) - x, ay + u * (by - ay) - y)
 
@@ -101,20 +101,26 @@ class TrailTerms:
     blend: float
 
 
-def _nearest(points: tuple[Point, ...], x: float, y: float) -> tuple[int, float]:
-    """(i, u): the point of segment i (points[i] -> points[i + 1]) at fraction u in [0, 1]
-    nearest to (x, y); the first of equals."""
+def _nearest(points: tuple[Point, ...], x: float, y: float) -> tuple[int, float, list[float]]:
+    """(i, u, cum): the point of segment i (points[i] -> points[i + 1]) at fraction u in [0, 1]
+    nearest to (x, y), the first of equals; cum: the polyline's cumulative lengths (m)."""
     best, bi, bu = math.inf, 0, 0.0
+    cum = [0.0]
     for i in range(len(points) - 1):
         (ax, ay), (bx, by) = points[i], points[i + 1]
         dx, dy = bx - ax, by - ay
         ll = dx * dx + dy * dy
-        u = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / ll))
+        cum.append(cum[-1] + math.sqrt(ll))
+        if ll == 0.0:
+            u = 0.0
+        else:
+            u = ((x - ax) * dx + (y - ay) * dy) / ll
+            u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
         ex, ey = ax + u * dx - x, ay + u * dy - y
         d2 = ex * ex + ey * ey
         if d2 < best:
             best, bi, bu = d2, i, u
-    return bi, bu
+    return bi, bu, cum
 
 
 def _at(points: tuple[Point, ...], cum: list[float], s: float) -> Point:
@@ -164,10 +170,7 @@ def trail_command(
     predecessor out of the camera's field of view.
     """
     points = trail.points + (predecessor,)
-    i, u = _nearest(points, pose.x, pose.y)
-    cum = [0.0]
-    for j in range(len(points) - 1):
-        cum.append(cum[-1] + math.dist(points[j], points[j + 1]))
+    i, u, cum = _nearest(points, pose.x, pose.y)
     (ax, ay), (bx, by) = points[i], points[i + 1]
     seg = cum[i + 1] - cum[i]
     heading = math.atan2(by - ay, bx - ax) if seg > 0.0 else pose.theta
