@@ -129,9 +129,9 @@ def test_trail_command_keeps_spacing_along_the_trail_not_across():
     assert inside.blend == 0.0
     assert inside.command.v > 0.29
     assert tracking_command(math.sqrt(2.0), 0.0, P).v < -0.29
-    ahead = trail_command(far, (1.0, 1.0), Pose2D(0.3, 0.0, 0.0), 1.22, 0.0, P)
-    assert ahead.s == pytest.approx(1.7)
-    assert ahead.command.v > 0.15  # 0.2 m behind its spacing along the trail: it drives
+    ahead = trail_command(far, (1.0, 1.0), Pose2D(0.1, 0.0, 0.0), math.hypot(0.9, 1.0), 0.0, P)
+    assert ahead.s == pytest.approx(1.9)
+    assert ahead.command.v > 0.15  # 0.4 m behind its spacing along the trail: it drives
     assert ahead.curvature == 0.0  # the corner lies beyond the window, 0.5 m each way
     bend = trail_command(far, (1.0, 1.0), Pose2D(0.8, 0.0, 0.0), 0.8, 0.0, P)
     # The circle through (0.3, 0), (0.8, 0) and (1, 0.3): a left turn of radius 0.458 m.
@@ -172,3 +172,25 @@ def test_the_trail_outlives_a_loss_near_it_and_restarts_far_from_it():
     far = Pose2D(1.0, 3.0, 0.5)
     anew = follower_step(Measurement(2 * DT, seen, NO_OBSTACLE, far), lost.memory, P, cfg, DT)
     assert anew.memory.trail.points[0] == (1.0, 3.0)
+
+
+def test_a_predecessor_backing_up_takes_its_trail_back():
+    trail = Trail.start(Pose2D(0.0, 0.0, 0.0), (1.5, 0.0))
+    for i in range(1, 11):  # 1 m forward, a point each 0.1 m
+        trail = trail.extended((1.5 + 0.1 * i, 0.0))
+    assert max(x for x, _ in trail.points) > 2.4
+    for i in range(1, 6):  # then 0.5 m back, to x = 2.0
+        trail = trail.extended((2.5 - 0.1 * i, 0.0))
+    # Nothing of the trail is left beyond where the predecessor backed to, and it runs one way.
+    assert max(x for x, _ in trail.points) <= 2.0 + 1e-9
+    assert all(b[0] > a[0] for a, b in zip(trail.points, trail.points[1:], strict=False))
+
+
+def test_a_winding_trail_does_not_drive_into_a_close_predecessor():
+    # A U-shaped detour: 3.1 m along the trail from the follower, 1.1 m in a straight line.
+    u_trail = Trail(((0.0, 0.0), (0.0, 1.0), (1.1, 1.0), (1.1, 0.0)), (1.1, 0.0))
+    terms = trail_command(u_trail, (1.1, 0.0), Pose2D(0.0, 0.1, 1.5708), 1.1, 0.0, P)
+    assert terms.s == pytest.approx(3.0)
+    assert terms.command.v < 0.0  # law (9)'s back-off at 1.1 m, not the trail's full speed
+    far = trail_command(u_trail, (1.1, 0.0), Pose2D(0.0, 0.1, 1.5708), 1.3, 0.0, P)
+    assert far.command.v > 0.29  # at 1.3 m the trail's length rules again

@@ -40,6 +40,9 @@ CURVATURE_WINDOW = 0.5
 # A follower back in TRACKING after a loss rejoins its old trail when it stands within this
 # distance (m) of it, and starts a new one otherwise: a camera dropout does not cost the trail.
 TRAIL_REJOIN = 0.5
+# A predecessor nearer in a straight line than this fraction of the way from rho_d down to
+# rho_min (1.25 m with the paper's values) caps the speed with law (9)'s term at that distance.
+TOO_CLOSE = 0.5
 # Over this fraction of the bearing bounds [alpha_min, alpha_max], the command blends linearly
 # from the trail's (at the fraction) into law (9)'s (at the bound).
 CAMERA_GUARD = 0.75
@@ -71,9 +74,17 @@ class Trail:
         sx, sy, n = sx + predecessor[0], sy + predecessor[1], n + 1
         if math.dist(predecessor, self.anchor) < TRAIL_SPACING:
             return Trail(self.points, self.anchor, (sx, sy, n))
-        points = (self.points + ((sx / n, sy / n),))[-TRAIL_MAX_POINTS:]
-        return Trail(points, predecessor)
-
+        new = (sx / n, sy / n)
+        points = list(self.points)
+        # A predecessor that backs up takes its trail back with it: a point the new one lies
+        # behind (against the direction of the last segment) goes, so the trail never folds
+        # over itself and its length never counts the same ground twice.
+        while len(points) > 2:
+            (ax, ay), (bx, by) = points[-2], points[-1]
+            if (new[0] - bx) * (bx - ax) + (new[1] - by) * (by - ay) >= 0.0:
+                break
+            points.pop()
+        return Trail(tuple(points + [new])[-TRAIL_MAX_POINTS:], predecessor)
 
     def distance(self, x: float, y: float) -> float:
         """The distance (m) from (x, y) (odom) to the trail's polyline."""
@@ -161,9 +172,11 @@ def trail_command(
     its segment, so the follower's offset along the path is 0 and (11)'s k1 term has nothing to
     correct. The speed is law (9)'s distance term at s, the arc length from that point to the
     predecessor: v = k_rho gB_rho(s) + v_L_bar tanh(v_L_bar gB_rho(s) / delta_rho), negative
-    (backing off) when s < rho_d, as law (9) backs off (paper note 6). |v| <= k_rho G_rho +
-    v_L_bar <= v_F_bar under (10); omega is (12)'s and may exceed (13)'s bound when v >
-    v_follow, which the drive's saturation settles.
+    (backing off) when s < rho_d, as law (9) backs off (paper note 6). With rho below TOO_CLOSE
+    of the way from rho_d to rho_min, v is at most the same term at rho: a trail that winds
+    (an avoidance detour) does not drive the follower into a predecessor close by.
+    |v| <= k_rho G_rho + v_L_bar <= v_F_bar under (10); omega is (12)'s and may exceed (13)'s
+    bound when v > v_follow, which the drive's saturation settles.
 
     With |alpha| beyond CAMERA_GUARD of its bound the command is (1 - w) trail + w law (9),
     w rising linearly to 1 at the bound: the trail's corner would otherwise carry the
@@ -176,9 +189,14 @@ def trail_command(
     heading = math.atan2(by - ay, bx - ax) if seg > 0.0 else pose.theta
     here = cum[i] + u * seg
     s = cum[-1] - here
-    g_rho = barrier_grad(s, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+    speed = distance_speed(barrier_grad(s, p.rho_d, p.rho_min, p.rho_max, p.beta_rho), p)
+    if rho < TOO_CLOSE * p.rho_min + (1.0 - TOO_CLOSE) * p.rho_d:
+        # The camera masks the predecessor from Algorithm 1 (paper note 9): near it, the
+        # straight-line distance caps the speed as law (9) would, whatever the trail's length.
+        g_line = barrier_grad(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+        speed = min(speed, distance_speed(g_line, p))
     target = Pose2D(ax + u * (bx - ax), ay + u * (by - ay), heading)
-    terms = path_following_terms(pose, target, p, distance_speed(g_rho, p))
+    terms = path_following_terms(pose, target, p, speed)
     # (12) is the law for a straight path. On a curved one {V} turns at kappa l_dot: feeding it
     # forward leaves the error dynamics of the straight case, whose convergence (12) proves.
     back, ahead = min(CURVATURE_WINDOW, here), min(CURVATURE_WINDOW, s)
@@ -200,6 +218,7 @@ def trail_command(
     first = max(0, min(first, len(trail.points) - 1))
     kept = Trail(trail.points[first:], trail.anchor, trail.pending)
     return TrailTerms(command, kept, s, terms.vy, kappa, w)
+
 
 def trail_step(
     trail: Trail | None,
