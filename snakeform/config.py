@@ -23,20 +23,19 @@ from typing import Annotated, Any
 
 import annotated_types as at
 
-from snakeform.agents.follower import FollowerConfig
+from snakeform.agents.follower_config import TRACKING_LAWS, FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design
 from snakeform.agents.recovery import policy_names
 from snakeform.agents.safety import SafetyParams
 from snakeform.errors import InputError
-from snakeform.formation import Formation, from_edges
+from snakeform.formation import from_edges
 from snakeform.inputs import cut, read_yaml, require_mapping
 from snakeform.physics import Timing
 from snakeform.ranges import (
     MAX_EXTENT,
     MAX_RAYS_PER_TICK,
     MAX_ROBOTS,
-    MAX_TICKS,
     Angle,
     Followers,
     HalfTurn,
@@ -46,6 +45,7 @@ from snakeform.ranges import (
     span,
 )
 from snakeform.robots.pioneer3at import DriveMode, DriveParams
+from snakeform.scenario_checks import check_edges, check_fan, check_spawn, check_ticks
 from snakeform.sections import build_dataclass
 from snakeform.sensors.camera import CameraConfig
 from snakeform.sensors.lidar import LidarConfig
@@ -98,15 +98,23 @@ class LeaderConfig:
     params: LeaderParams
 
 
+
+
 @dataclass(frozen=True, slots=True)
 class FormationConfig:
     """A chain of ``followers`` behind robot_0, or an explicit list of (predecessor, follower)
     edges for a tree. sibling_spread (rad; YAML sibling_spread_deg): the bearing between
-    neighbouring followers that share one predecessor (see formation.setpoints)."""
+    neighbouring followers that share one predecessor (see formation.setpoints). spawn: where
+    the followers start: ``behind`` (the search around each predecessor, snakeform.spawn) or
+    ``along_route`` (a chain on a line, snakeform.spawn_route). spawn_path: along_route's line
+    behind the leader's start, waypoints in ``world`` (m); none: the route extended backwards
+    from the start."""
 
     followers: Followers = 1
     edges: tuple[tuple[RobotId, RobotId], ...] | None = None
     sibling_spread: HalfTurn = math.radians(25.0)
+    spawn: str = "behind"
+    spawn_path: tuple[tuple[Metres, Metres], ...] | None = None
     ANGLE_FIELDS: typing.ClassVar[frozenset[str]] = frozenset({"sibling_spread"})
 
 
@@ -251,7 +259,7 @@ def scenario_from_mapping(
         if n < 1:
             raise InputError(src, "timing.physics_substeps", f"must be >= 1, got {n}")
         timing = Timing.from_rates(tc.control_period_s, tc.control_period_s / n, src)
-    _check_ticks(duration, timing.control_period_s, src)
+    check_ticks(duration, timing.control_period_s, src)
 
     leader_raw = data.get("leader")
     if not isinstance(leader_raw, Mapping):
@@ -268,8 +276,9 @@ def scenario_from_mapping(
     if formation.followers < 0:
         raise InputError(src, "formation.followers", f"must be >= 0, got {formation.followers}")
     if formation.edges is not None:
-        _check_edges(formation, data.get("formation") or {}, src)
+        check_edges(formation, data.get("formation") or {}, src)
         tree = from_edges(formation.edges, src)
+    check_spawn(formation, world, src)
 
     ctrl_raw = data.get("controller")
     if ctrl_raw is not None and not isinstance(ctrl_raw, Mapping):
@@ -281,10 +290,18 @@ def scenario_from_mapping(
     if preset != "paper":
         raise InputError(src, "controller.preset", f"unknown preset {cut(preset)} (known: paper)")
     base = FollowerParams.paper()
+    tracking = ctrl_raw.pop("tracking", "paper")
+    if tracking not in TRACKING_LAWS:
+        known = " | ".join(TRACKING_LAWS)
+        raise InputError(src, "controller.tracking", f"must be {known}, got {cut(tracking)}")
     controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base)
     if formation.edges is not None:
-        _check_fan(tree, formation.sibling_spread, controller, src)
-    follower = build_dataclass(FollowerConfig, data.get("follower"), src, "follower")
+        check_fan(tree, formation.sibling_spread, controller, src)
+    follower_raw = data.get("follower")
+    if isinstance(follower_raw, Mapping) and "tracking" in follower_raw:
+        raise InputError(src, "follower.tracking", "is set as controller.tracking")
+    follower = build_dataclass(FollowerConfig, follower_raw, src, "follower")
+    follower = dataclasses.replace(follower, tracking=tracking)
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():
         raise InputError(
@@ -338,58 +355,6 @@ def scenario_from_mapping(
     )
     check_scenario(scenario, src)
     return dataclasses.replace(scenario, raw=resolved_mapping(scenario))
-
-
-def _check_ticks(duration: float, period: float, src: str) -> None:
-    """At least one control tick, and at most MAX_TICKS."""
-    if duration < period:
-        raise InputError(
-            src,
-            "duration_s",
-            f"must be at least one control period ({period:g} s), got {duration:g}",
-        )
-    ticks = duration / period
-    if ticks > MAX_TICKS:
-        raise InputError(
-            src,
-            "duration_s",
-            f"{duration:g} s at {period:g} s a tick is {ticks:.3g} ticks, more than the limit "
-            f"of {MAX_TICKS} (raise timing.control_period_s or shorten the run)",
-        )
-
-
-def _check_edges(formation: FormationConfig, given: Any, src: str) -> None:
-    """An explicit edge list is not empty and agrees with an explicit follower count."""
-    n = len(formation.edges or ())
-    if n == 0:
-        raise InputError(
-            src, "formation.edges", "must list at least one edge (for no followers: followers: 0)"
-        )
-    if isinstance(given, Mapping) and "followers" in given and given["followers"] != n:
-        raise InputError(
-            src,
-            "formation.followers",
-            f"is {cut(given['followers'])} but formation.edges gives {n} followers; "
-            "give one of the two",
-        )
-
-
-def _check_fan(tree: Formation, spread: float, params: FollowerParams, src: str) -> None:
-    """Siblings fan out sibling_spread apart (formation.setpoints): the outermost must stay
-    inside the controller's bearing bounds, or its setpoint breaks constraint (4)."""
-    limit = min(params.alpha_max, -params.alpha_min)
-    most = 1 + 2 * math.floor((limit - 1e-9) / spread)  # an odd fan: one sibling on the axis
-    for k in range(tree.size):
-        m = len(tree.followers_of(k))
-        if m > 1 and (m - 1) / 2 * spread >= limit:
-            raise InputError(
-                src,
-                "formation.edges",
-                f"robot_{k} has {m} followers: {math.degrees(spread):g} degrees apart the "
-                f"outermost stand {math.degrees((m - 1) / 2 * spread):g} degrees off its axis, "
-                f"beyond the controller's {math.degrees(limit):g} degree bearing bound; give at "
-                f"most {max(most, 1)} followers per robot or a smaller sibling_spread_deg",
-            )
 
 
 SAFETY_SWITCHES = {False: False, "off": False, True: True, "on": True}
@@ -490,8 +455,8 @@ def resolved_mapping(s: Scenario) -> dict:
         },
         "leader": _plain(s.leader),
         "formation": _plain(s.formation),
-        "controller": _plain(s.controller),
-        "follower": _plain(s.follower),
+        "controller": {**_plain(s.controller), "tracking": s.follower.tracking},
+        "follower": {k: v for k, v in _plain(s.follower).items() if k != "tracking"},
         "recovery": s.recovery,
         "sensors": _plain(s.sensors),
         "drive": _plain(s.drive),

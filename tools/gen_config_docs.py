@@ -13,6 +13,7 @@ import types
 import typing
 from pathlib import Path
 
+from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.config import SECTIONS
 from snakeform.ranges import describe
@@ -57,8 +58,13 @@ def reference() -> str:
         note = " (defaults: `preset: paper`)" if cls is FollowerParams else ""
         lines += [f"### `{prefix}`{note}", "", "| key | default | accepted |", "|---|---|---|"]
         hints = typing.get_type_hints(cls, include_extras=True)
+        if cls is FollowerParams:
+            # Read into FollowerConfig.tracking; the scenario sets it beside the paper's gains.
+            lines.append(f"| `tracking` | {FollowerConfig().tracking} | paper, trail |")
         for f in dataclasses.fields(cls):
             if prefix == "leader" and f.name in ("start", "route"):
+                continue
+            if cls is FollowerConfig and f.name == "tracking":
                 continue
             angle = f.name in angles
             key = f"{f.name}_deg" if angle else f.name

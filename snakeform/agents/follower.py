@@ -54,6 +54,7 @@ from snakeform.agents.params import FollowerParams, within_constraints
 from snakeform.agents.path_following import StraightPath, path_following_terms
 from snakeform.agents.recovery import get_policy, path_end_reached, policy_settings
 from snakeform.agents.tracking import tracking_command
+from snakeform.agents.trail import Trail, trail_step
 from snakeform.types import Measurement, Pose2D, Twist
 
 _STOP = Twist(0.0, 0.0)
@@ -124,6 +125,8 @@ class FollowerMemory:
     TRACKING). l: the virtual target's arc length on loss.path, m. recovery: the recovery
     policy's own state (None outside RECOVERY). region: Algorithm 1's region of the last tick
     (for the hysteresis of paper note 49).
+    trail: the predecessor's trail in trail tracking (None before the first frame, and with
+    law (9)); kept through a loss.
     """
 
     state: FollowerState
@@ -133,6 +136,7 @@ class FollowerMemory:
     l: float  # noqa: E741 (the paper's arc length)
     recovery: Any
     region: Region = Region.NONE
+    trail: Trail | None = None
 
     @classmethod
     def initial(cls) -> FollowerMemory:
@@ -367,11 +371,17 @@ def follower_step(
             rec = policy.initial_state(pose_t, loss.goal, p, settings)
 
     rho = alpha = b_rho = b_alpha = g_rho = g_alpha = None
-    path_debug = None
+    path_debug, trail = None, memory.trail
     phase = None
     if state in _SEEING:
         rho, alpha = hold.rho, hold.alpha
-        nominal = tracking_command(rho, alpha, p)
+        if cfg.tracking == "trail":
+            new = hold.t_s == t  # a frame this tick extends the trail
+            nominal, trail = trail_step(
+                memory.trail, hold.odom, hold.rho, hold.alpha, new, meas.odom, p
+            )
+        else:
+            nominal = tracking_command(rho, alpha, p)
         if state is FollowerState.TOO_CLOSE and nominal.v < -cfg.too_close_backoff:
             nominal = Twist(-cfg.too_close_backoff, nominal.omega)
         b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
@@ -413,7 +423,7 @@ def follower_step(
         # place keeps rho_o (measured from the centre) and cannot close on it; adding the avoidance
         # turn would only cancel a sweep towards the obstacle and stall it until the timeout.
         command = nominal
-    new_memory = FollowerMemory(state, hold, missed, loss, l, rec, region)
+    new_memory = FollowerMemory(state, hold, missed, loss, l, rec, region, trail)
     debug = FollowerDebug(
         state,
         region,

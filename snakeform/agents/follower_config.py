@@ -24,6 +24,9 @@ from snakeform.ranges import (
     Timeout,
 )
 
+TRACKING_LAWS = ("paper", "trail")
+"""TRACKING's laws: the paper's law (9), or the trail of :mod:`snakeform.agents.trail`."""
+
 FIXES = ("standoff", "look_back", "too_close", "sb_front", "hysteresis")
 """The departures from the paper's loss handling and Algorithm 1 (paper notes 45-49), each
 switchable in ``follower.fixes``; all on by default, none for the paper's controller."""
@@ -49,6 +52,8 @@ class FollowerConfig:
     turn_gain: 1/s; recovery turns command omega = clip(turn_gain * error, +/- sweep_rate).
     recovery_timeout_s: s; a moving policy gives up after this long in recovery (math.inf:
         never), so an obstacle that blocks a turn cannot hold it forever (paper note 24).
+    tracking: TRACKING's law: ``paper`` (law (9)) or ``trail`` (snakeform.agents.trail, paper
+        note 50). A scenario sets it as ``controller.tracking``.
     fixes: the departures of :data:`FIXES` that are on (``()``: the paper's behaviour):
         ``standoff`` ends the loss path rho_d short of the last seen position (note 45);
         ``look_back`` turns to that position first in recovery (note 46); ``too_close`` makes a
@@ -74,6 +79,7 @@ class FollowerConfig:
     extrapolate_distance: NonNegativeMetres = 1.5
     turn_gain: Gain = 2.0
     recovery_timeout_s: Timeout = 60.0
+    tracking: str = "paper"
     fixes: tuple[str, ...] = FIXES
     hysteresis_bearing: Annotated[float, at.Interval(ge=0, le=math.pi / 6)] = math.radians(10.0)
     hysteresis_distance: Annotated[float, at.Interval(ge=0, le=0.2)] = 0.05
@@ -126,6 +132,8 @@ class FollowerConfig:
             raise bad("recovery_timeout_s", "must be > 0 (math.inf for never)")
         if self.recovery not in policy_names():
             raise bad("recovery", f"must be one of {', '.join(policy_names())}")
+        if self.tracking not in TRACKING_LAWS:
+            raise bad("tracking", f"must be one of {', '.join(TRACKING_LAWS)}")
         unknown = [f for f in self.fixes if f not in FIXES]
         if unknown or len(set(self.fixes)) != len(self.fixes):
             raise bad("fixes", f"must be distinct names among {', '.join(FIXES)}")
