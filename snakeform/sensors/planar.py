@@ -32,10 +32,12 @@ element subtends from the laser, only where it faces the laser (a segment seen f
 obstacle is never the first thing a ray from outside meets), and only within range_max. The
 work grows with the number of (beam, facing element) pairs, not with beams x elements. Before
 that, a pre-cull by bounding boxes keeps only the segments of groups (runs of
-``GROUP_SEGMENTS`` consecutive static segments, and each robot's section) whose box meets the
-fan's square of half-side range_max, or a sight line's box: in a long world a fan's work grows
-with what lies within its reach, not with the whole world and every other robot. The pre-cull
-drops only pairs the exact tests reject, so results are the same as without it.
+``GROUP_SEGMENTS`` consecutive segments of the static world or of one robot's section) whose box
+meets the fan's square of half-side range_max, or a sight line's box: in a long world a fan's
+work grows with what lies within its reach, not with the whole world and every other robot. A
+narrow fan (a sonar cone) also drops the groups whose bounding circle lies outside its angle,
+and a robot's cones are matched to the groups together first (``cluster``), then one by one.
+The pre-cull drops only pairs the exact tests reject, so results are the same as without it.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ GROUP_SEGMENTS = 8  # consecutive static segments (adjacent edges of one outline
 # Added to each side of a pre-cull box (m): the boxes only drop pairs that the exact tests would
 # reject anyway, with this much to spare over any rounding.
 BOX_MARGIN = 0.01
+SECTOR_MARGIN = 1e-3  # rad added to each side of a group's angular interval in the sector cull
 
 
 def body_section(session: PhysicsSession, body_id: int, z: float) -> np.ndarray:
@@ -120,6 +123,30 @@ def _fan_pairs(fans, start, width, headings, angle_min, inc, beams):
     return cand[rep], beam
 
 
+def _boxes_meet(lo, hi, glo, ghi):
+    """(Q, G) bool: whether query box j (corners lo[j], hi[j]) meets group box g."""
+    meet = (glo[None, :, 0] <= hi[:, None, 0]) & (ghi[None, :, 0] >= lo[:, None, 0])
+    meet &= (glo[None, :, 1] <= hi[:, None, 1]) & (ghi[None, :, 1] >= lo[:, None, 1])
+    return meet
+
+
+def _sector_meets(q, centre, half, origins, first, width, range_max):
+    """Whether the circle about centre[j] holding the box of half-sides half[j] (m) may meet
+    query q[j]'s sector: beams from origins[q[j]] at bearings first[q[j]] to + width (rad),
+    reaching range_max (m). Margins keep every circle a beam of the sector could touch."""
+    r = np.hypot(half[:, 0], half[:, 1]) + BOX_MARGIN
+    dx, dy = centre[:, 0] - origins[q, 0], centre[:, 1] - origins[q, 1]
+    d = np.hypot(dx, dy)
+    inside = d <= r
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half_angle = np.where(inside, math.pi, np.arcsin(np.minimum(r / d, 1.0)))
+    a0 = np.arctan2(dy, dx) - half_angle - SECTOR_MARGIN
+    wb = 2 * half_angle + 2 * SECTOR_MARGIN
+    f0 = first[q]
+    overlap = (np.mod(a0 - f0, TWO_PI) <= width) | (np.mod(f0 - a0, TWO_PI) <= wb)
+    return inside | ((d - r <= range_max) & overlap)
+
+
 def _runs(first, count):
     """The members of runs of consecutive integers, run j being count[j] of them from first[j]:
     (j, member) per member, in order."""
@@ -162,10 +189,13 @@ class PlanarScene:
         )
         self.circles = np.asarray(circles, float).reshape(-1, 3)
         self.circle_ids = np.asarray(circle_ids, np.int64)
-        # The pre-cull's groups of segments: runs of GROUP_SEGMENTS static ones, one per robot.
+        # The pre-cull's groups of segments: runs of GROUP_SEGMENTS static ones, and of each
+        # robot's section's.
         static_starts = np.arange(0, self._n_static, GROUP_SEGMENTS)
-        robot_starts = self._n_static + np.cumsum([0, *counts], dtype=np.int64)
-        starts = np.unique(np.concatenate([static_starts, robot_starts]))  # empty robots: none
+        first = self._n_static + np.cumsum([0, *counts], dtype=np.int64)
+        ends = zip(first[:-1], first[1:], strict=True)
+        within = [np.arange(a, b, GROUP_SEGMENTS) for a, b in ends]
+        starts = np.unique(np.concatenate([static_starts, first, *within]))
         self._group_bounds = np.append(starts[starts < len(self.segments)], len(self.segments))
 
     def _group_boxes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -176,14 +206,33 @@ class PlanarScene:
         hi = np.maximum.reduceat(np.maximum(pts[:, 0], pts[:, 1]), starts, axis=0)
         return lo, hi
 
-    def _near_segments(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _near_segments(
+        self, lo: np.ndarray, hi: np.ndarray, sector=None, cluster: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(query, segment) pairs, sorted, of every segment in a group whose box meets query
-        box j (corners lo[j], hi[j], (Q, 2) each, m, widened by BOX_MARGIN)."""
+        box j (corners lo[j], hi[j], (Q, 2) each, m, widened by BOX_MARGIN). sector: each
+        query's (origins (Q, 2) m, first beam's bearing (Q,) rad, angular width rad, range m):
+        groups whose bounding circle lies wholly outside that sector are dropped too.
+        cluster: queries come in runs of this many close together (one robot's sonar cones):
+        the groups are first matched against each run's box, then each query's."""
         glo, ghi = self._group_boxes()
         lo, hi = lo - BOX_MARGIN, hi + BOX_MARGIN
-        meet = (glo[None, :, 0] <= hi[:, None, 0]) & (ghi[None, :, 0] >= lo[:, None, 0])
-        meet &= (glo[None, :, 1] <= hi[:, None, 1]) & (ghi[None, :, 1] >= lo[:, None, 1])
-        q, g = np.nonzero(meet)
+        if cluster > 1 and len(lo) % cluster == 0:
+            clo = lo.reshape(-1, cluster, 2).min(axis=1)
+            chi = hi.reshape(-1, cluster, 2).max(axis=1)
+            c, g = np.nonzero(_boxes_meet(clo, chi, glo, ghi))
+            q = (c[:, None] * cluster + np.arange(cluster)).ravel()
+            g = np.repeat(g, cluster)
+            meet = (glo[g, 0] <= hi[q, 0]) & (ghi[g, 0] >= lo[q, 0])
+            meet &= (glo[g, 1] <= hi[q, 1]) & (ghi[g, 1] >= lo[q, 1])
+            q, g = q[meet], g[meet]
+            order = np.lexsort((g, q))
+            q, g = q[order], g[order]
+        else:
+            q, g = np.nonzero(_boxes_meet(lo, hi, glo, ghi))
+        if sector is not None:
+            keep = _sector_meets(q, 0.5 * (glo[g] + ghi[g]), 0.5 * (ghi[g] - glo[g]), *sector)
+            q, g = q[keep], g[keep]
         bounds = self._group_bounds
         rep, elems = _runs(bounds[g], bounds[g + 1] - bounds[g])
         return q[rep], elems
@@ -250,13 +299,16 @@ class PlanarScene:
         range_max: float,
         robots: np.ndarray,
         boxes: tuple[np.ndarray, np.ndarray] | None = None,
+        cluster: int = 1,
     ) -> tuple[np.ndarray, np.ndarray]:
         """First hits of N beam fans. Fan k starts at origins[k] ((N, 2), m, ``world``); its beam
         i points along headings[k] + angles[i] (rad; angles evenly spaced, increasing) and
         sees from start[k, i] to range_max (m from the origin). robots[k]: the robot whose
         outline fan k ignores (-1: none). boxes: each fan's (lower, upper) corners ((N, 2)
         each, m) of a box holding every beam's reach, for the pre-cull (None: the square of
-        half-side range_max about the origin); a narrow fan's box is far smaller.
+        half-side range_max about the origin); a narrow fan's box is far smaller. cluster:
+        fans come in runs of this many with nearby origins (a robot's sonar cones), pre-culled
+        together first; the results do not depend on it.
 
         Returns (ids, ranges), shape (N, beams): the body id first met (-1: none) and its
         distance from the origin (m; inf: none)."""
@@ -270,7 +322,10 @@ class PlanarScene:
         seg = self.segments
         if len(seg):
             lo, hi = boxes if boxes is not None else (origins - range_max, origins + range_max)
-            fans, elems = self._near_segments(lo, hi)
+            sector = None
+            if (nb - 1) * inc < math.pi:  # a narrow fan: cull groups by its angle too
+                sector = (origins, headings + a_min, (nb - 1) * inc, range_max)
+            fans, elems = self._near_segments(lo, hi, sector, cluster)
             x0, y0, x1, y1 = seg.reshape(-1, 4).T.copy()  # 1-D: cheaper to gather from
             fx, fy = origins[:, 0][fans], origins[:, 1][fans]
             ax, ay, bx, by = x0[elems] - fx, y0[elems] - fy, x1[elems] - fx, y1[elems] - fy

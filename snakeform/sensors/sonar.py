@@ -199,6 +199,7 @@ class SonarArray:
             cfg.range_max,
             self._fan_robot,
             boxes=(lo, hi),
+            cluster=nt,
         )
         r = ranges.min(axis=1).reshape(self.n, nt)
         hit = (r >= cfg.range_min) & (r <= cfg.range_max)
