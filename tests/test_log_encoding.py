@@ -1,5 +1,6 @@
 """The log's fast paths write what the general ones would: LaserScanEncoder's bytes against
-orjson of laser_scan_msg, the batch writer's messages and sequences, the message indexes
+orjson of laser_scan_msg, RobotMessageEncoder's against orjson of the payload
+builders' dicts, the batch writer's messages and sequences, the message indexes
 against mcap's own record writer, and the default zstd settings."""
 
 from __future__ import annotations
@@ -20,11 +21,19 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from snakeform.log.format import encode_payload, zstd_compressor
 from snakeform.log.mcap_writer import McapWriter
+from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
-from snakeform.log.schemas.payloads import laser_scan_msg, stamp
+from snakeform.log.schemas.payloads import (
+    command_msg,
+    frame_transform_msg,
+    laser_scan_msg,
+    pose_msg,
+    robot_truth_msg,
+    stamp,
+)
 from snakeform.log.validate import InvalidMessageError
 from snakeform.log.writer import Recorder
-from snakeform.types import LidarScan
+from snakeform.types import LidarScan, Pose2D, RobotState, Twist
 
 MOUNT = (0.13, 0.0, 0.35)
 
@@ -181,3 +190,44 @@ def test_default_zstd_settings_round_trip_and_levels_still_apply():
     assert default != level9
     # Noisy scans compress to well under half of their JSON with the default settings.
     assert len(default) < 0.45 * len(data)
+
+
+def _dict_path(name: str, t: int, state, odom, raw, sat) -> tuple[bytes, ...]:
+    """The per-robot messages as the recorder encodes the payload builders' dicts."""
+    ts = stamp(t)
+    d = state.pose.compose(odom.inverse())
+    o_pose = pose_msg(odom.x, odom.y, odom.theta)
+    return (
+        encode_payload({"timestamp": ts, **robot_truth_msg(name, state)}),
+        encode_payload({"timestamp": ts, "frame_id": f"{name}/odom", "pose": o_pose}),
+        encode_payload({"timestamp": ts, **command_msg(name, raw, sat)}),
+        encode_payload(frame_transform_msg(t, "world", f"{name}/odom", d.x, d.y, d.theta)),
+        encode_payload(
+            frame_transform_msg(t, f"{name}/odom", f"{name}/base_link", odom.x, odom.y, odom.theta)
+        ),
+    )
+
+
+def test_robot_message_encoder_writes_the_dict_paths_bytes():
+    rng = np.random.default_rng(7)
+    names = [f"robot_{k}" for k in range(12)]
+    # Texts of every kind: exponents, integers as floats, negative zero, long mantissas.
+    specials = [0.0, -0.0, 1e-7, -3.5e-12, 123456.789, 1e16, 2.0, -1.0, math.pi]
+    values = list(rng.normal(0.0, 30.0, 200)) + specials * 8
+    it = iter(values)
+    states, odoms, raws, sats = [], [], [], []
+    for _ in names:
+        states.append(RobotState(Pose2D(next(it), next(it), next(it)), Twist(next(it), next(it))))
+        odoms.append(Pose2D(next(it), next(it), next(it)))
+        raws.append(Twist(next(it), next(it)))
+        sats.append(Twist(next(it), next(it)))
+    enc = RobotMessageEncoder(names)
+    for t in (0, 30_000_000, 12_345_678_901):
+        fast = enc.encode(t, states, odoms, raws, sats)
+        slow = [
+            _dict_path(n, t, *x) for n, *x in zip(names, states, odoms, raws, sats, strict=True)
+        ]
+        assert fast == slow
+    doc = orjson.loads(fast[3][0])
+    assert doc["robot"] == "robot_3" and doc["timestamp"] == {"sec": 12, "nsec": 345_678_901}
+    assert doc["pose"]["x"] == states[3].pose.x

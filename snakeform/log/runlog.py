@@ -41,11 +41,12 @@ from snakeform.agents.params import FollowerParams
 from snakeform.errors import OutputError
 from snakeform.formation import Formation
 from snakeform.log import metadata as M
+from snakeform.log.format import encode_payload
 from snakeform.log.messages import controller_msg, sonar_msg, static_frames
 from snakeform.log.scene import robots_scene, sonar_scene, world_scene
 from snakeform.log.schemas import payloads as S
+from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
-from snakeform.log.schemas.payloads import stamp
 from snakeform.log.topics import run_topics
 from snakeform.log.writer import Recorder
 from snakeform.tick import TickRecord
@@ -137,6 +138,7 @@ class RunLog:
         self._pred_names = [None if p is None else f"robot_{p}" for p in header.predecessor]
         self._base_frames = [topic.base_frame for topic in self._topics]
         self._scan = LaserScanEncoder(header.laser)
+        self._fixed = RobotMessageEncoder(self.names)
         self._sonar_topics = [f"/{name}/sonar" for name in self.names]
         self._sonar_stamp = [None] * n
         self._next_sonar = 0
@@ -179,43 +181,20 @@ class RunLog:
         w = out.append
         states, odoms, scans = record.states, record.odometry, record.scans
         raw, sat = record.raw, record.saturated
-        transforms = []
+        transforms: list[bytes] = []
         scan_bytes = None
         if scans is not None:
             scan_bytes = self._scan.encode_many(scans, self._base_frames, t)
-        ts = stamp(t)
-        pose_msg = S.pose_msg
+        fixed = self._fixed.encode(t, states, odoms, raw, sat)
         for k, name in enumerate(self.names):
             topic = self._topics[k]
-            st = states[k]
-            w((topic.truth, S.robot_truth_msg(name, st)))
-            o = odoms[k]
-            odom = pose_msg(o.x, o.y, o.theta)
-            w((topic.odom, {"timestamp": ts, "frame_id": topic.odom_frame, "pose": odom}))
+            truth, odom, cmd, tf_world, tf_odom = fixed[k]
+            w((topic.truth, truth))
+            w((topic.odom, odom))
             if scan_bytes is not None:
                 w((topic.scan, scan_bytes[k]))
-            w((topic.cmd, S.command_msg(name, raw[k], sat[k])))
-            d = st.pose.compose(o.inverse())
-            drift = pose_msg(d.x, d.y, d.theta)
-            # frame_transform_msg's payloads, sharing the tick's stamp and the odometry's pose.
-            transforms.append(
-                {
-                    "timestamp": ts,
-                    "parent_frame_id": "world",
-                    "child_frame_id": topic.odom_frame,
-                    "translation": drift["position"],
-                    "rotation": drift["orientation"],
-                }
-            )
-            transforms.append(
-                {
-                    "timestamp": ts,
-                    "parent_frame_id": topic.odom_frame,
-                    "child_frame_id": topic.base_frame,
-                    "translation": odom["position"],
-                    "rotation": odom["orientation"],
-                }
-            )
+            w((topic.cmd, cmd))
+            transforms += (tf_world, tf_odom)
             if record.sonar is not None:
                 self._sonar(out, k, record.sonar[k])
             if k == 0:
@@ -251,8 +230,9 @@ class RunLog:
                     self._event(out, m.kind, name, None, None, m.reason, m.details, level=m.level)
         if t >= self._next_world:
             h = self.header
-            transforms += static_frames(t, self.names, h.laser, h.camera, h.axle_height)
-        w(("/tf", {"transforms": transforms}))
+            static = static_frames(t, self.names, h.laser, h.camera, h.axle_height)
+            transforms += map(encode_payload, static)
+        w(("/tf", b'{"transforms":[' + b",".join(transforms) + b"]}"))
         if t >= self._next_world:
             w(("/world", world_scene(self.header.world, t)))
             self._next_world = t + WORLD_PERIOD_NS

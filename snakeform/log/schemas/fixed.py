@@ -1,0 +1,113 @@
+"""The JSON bytes of every robot's fixed-shape messages of a tick, built from byte templates.
+
+:class:`RobotMessageEncoder` writes, for each robot, exactly the bytes the recorder writes for
+the dict payloads of :mod:`.payloads` (the test suite checks it): ``/robot_K/truth``
+(snakeform.RobotTruth), ``/robot_K/odom`` (foxglove.PoseInFrame), ``/robot_K/cmd``
+(snakeform.Command) and the robot's two entries of ``/tf`` (foxglove.FrameTransform:
+``world -> robot_K/odom`` and ``robot_K/odom -> robot_K/base_link``). The numbers of all
+robots go through one orjson call, so each text is orjson's own; the fixed parts of each
+message (keys, names, frames, the constant zeros) are encoded once, when the encoder is made.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import orjson
+
+from snakeform.log.format import ORJSON_OPTIONS, encode_payload
+from snakeform.log.schemas.payloads import command_msg, frame_transform_msg, robot_truth_msg
+from snakeform.types import Pose2D, RobotState, Twist
+
+_NUMBERS_PER_ROBOT = 17
+_MARK = "\x00{}\x00"  # a placeholder string no name or frame holds
+
+
+def _template(payload: dict, slots: int) -> bytes:
+    """The JSON bytes of payload, whose strings _MARK.format(i) stand for number i, with each
+    placeholder (quotes included) turned into a ``%s`` of bytes formatting."""
+    data = encode_payload(payload).replace(b"%", b"%%")
+    for i in range(slots):
+        data = data.replace(orjson.dumps(_MARK.format(i)), b"%s", 1)
+    return data
+
+
+def _pose(x, y, qz, qw) -> dict:
+    """pose_msg's shape, at z = 0, with its quaternion's z and w given."""
+    return {
+        "position": {"x": x, "y": y, "z": 0.0},
+        "orientation": {"x": 0.0, "y": 0.0, "z": qz, "w": qw},
+    }
+
+
+class RobotMessageEncoder:
+    """Encodes the per-robot messages of robots ``names`` (``robot_K``), frames ``robot_K/odom``
+    and ``robot_K/base_link``."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        m = [_MARK.format(i) for i in range(_NUMBERS_PER_ROBOT)]
+        stamp = {"sec": m[0], "nsec": m[1]}  # replaced by the tick's stamp
+        self._templates = []
+        for name in names:
+            odom, base = f"{name}/odom", f"{name}/base_link"
+            still = RobotState(Pose2D(0.0, 0.0, 0.0), Twist(0.0, 0.0))
+            truth = {"timestamp": stamp, **robot_truth_msg(name, still)}
+            truth["pose"] = {"x": m[2], "y": m[3], "theta": m[4]}
+            truth["twist"] = {"v": m[5], "omega": m[6]}
+            cmd = {"timestamp": stamp, **command_msg(name, still.twist, still.twist)}
+            cmd["raw"], cmd["saturated"] = {"v": m[2], "omega": m[3]}, {"v": m[4], "omega": m[5]}
+            odom_msg = {"timestamp": stamp, "frame_id": odom, "pose": _pose(*m[2:6])}
+            tf = []
+            for parent, child in (("world", odom), (odom, base)):
+                entry = frame_transform_msg(0, parent, child, 0.0, 0.0, 0.0)
+                entry["timestamp"] = stamp
+                p = _pose(*m[2:6])
+                entry["translation"], entry["rotation"] = p["position"], p["orientation"]
+                tf.append(entry)
+            self._templates.append(
+                tuple(_template(x, 6 if x is not truth else 7) for x in (truth, odom_msg, cmd, *tf))
+            )
+
+    def encode(
+        self,
+        t_ns: int,
+        states: Sequence[RobotState],
+        odoms: Sequence[Pose2D],
+        raw: Sequence[Twist],
+        saturated: Sequence[Twist],
+    ) -> list[tuple[bytes, bytes, bytes, bytes, bytes]]:
+        """Per robot, robot_0 first, stamped t_ns (ns): the JSON bytes of its truth (true pose
+        in ``world``, body twist), odom (the odometry pose in ``robot_K/odom``) and cmd (raw
+        and saturated commands) messages and of its two /tf entries (the drift
+        truth o odom^-1, then the odometry pose)."""
+        sec, nsec = (b"%d" % v for v in divmod(int(t_ns), 1_000_000_000))
+        numbers: list = []
+        add = numbers.extend
+        sin, cos = math.sin, math.cos
+        for st, o, r, s in zip(states, odoms, raw, saturated, strict=True):
+            p, tw = st.pose, st.twist
+            d = p.compose(o.inverse())
+            ho, hd = 0.5 * o.theta, 0.5 * d.theta  # yaw_quaternion's half angles
+            # fmt: off
+            add((
+                float(p.x), float(p.y), float(p.theta), float(tw.v), float(tw.omega),
+                o.x, o.y, sin(ho), cos(ho),
+                float(r.v), float(r.omega), float(s.v), float(s.omega),
+                d.x, d.y, sin(hd), cos(hd),
+            ))
+            # fmt: on
+        texts = orjson.dumps(numbers, option=ORJSON_OPTIONS)[1:-1].split(b",")
+        out = []
+        for k, (truth, odom, cmd, tf_world, tf_odom) in enumerate(self._templates):
+            n = texts[_NUMBERS_PER_ROBOT * k : _NUMBERS_PER_ROBOT * (k + 1)]
+            out.append(
+                (
+                    truth % (sec, nsec, *n[0:5]),
+                    odom % (sec, nsec, *n[5:9]),
+                    cmd % (sec, nsec, *n[9:13]),
+                    tf_world % (sec, nsec, *n[13:17]),
+                    tf_odom % (sec, nsec, *n[5:9]),
+                )
+            )
+        return out
