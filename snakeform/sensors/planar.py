@@ -62,6 +62,8 @@ GROUP_SEGMENTS = 8  # consecutive static segments (adjacent edges of one outline
 # Added to each side of a pre-cull box (m): the boxes only drop pairs that the exact tests would
 # reject anyway, with this much to spare over any rounding.
 BOX_MARGIN = 0.01
+# Query-group box tests beyond which clustered queries are matched per cluster first.
+CLUSTER_FROM = 100_000
 SECTOR_MARGIN = 1e-3  # rad added to each side of a group's angular interval in the sector cull
 
 
@@ -130,12 +132,11 @@ def _boxes_meet(lo, hi, glo, ghi):
     return meet
 
 
-def _sector_meets(q, centre, half, origins, first, width, range_max):
-    """Whether the circle about centre[j] holding the box of half-sides half[j] (m) may meet
-    query q[j]'s sector: beams from origins[q[j]] at bearings first[q[j]] to + width (rad),
-    reaching range_max (m). Margins keep every circle a beam of the sector could touch."""
-    r = np.hypot(half[:, 0], half[:, 1]) + BOX_MARGIN
-    dx, dy = centre[:, 0] - origins[q, 0], centre[:, 1] - origins[q, 1]
+def _sector_meets(q, cx, cy, r, origins, first, width, range_max):
+    """Whether the circle j (centre cx[j], cy[j], radius r[j], m) may meet query q[j]'s sector:
+    beams from origins[q[j]] at bearings first[q[j]] to + width (rad), reaching range_max (m).
+    A margin keeps every circle a beam of the sector could touch."""
+    dx, dy = cx - origins[q, 0], cy - origins[q, 1]
     d = np.hypot(dx, dy)
     inside = d <= r
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -217,21 +218,23 @@ class PlanarScene:
         the groups are first matched against each run's box, then each query's."""
         glo, ghi = self._group_boxes()
         lo, hi = lo - BOX_MARGIN, hi + BOX_MARGIN
-        if cluster > 1 and len(lo) % cluster == 0:
+        if cluster > 1 and len(lo) % cluster == 0 and len(lo) * len(glo) > CLUSTER_FROM:
             clo = lo.reshape(-1, cluster, 2).min(axis=1)
             chi = hi.reshape(-1, cluster, 2).max(axis=1)
-            c, g = np.nonzero(_boxes_meet(clo, chi, glo, ghi))
-            q = (c[:, None] * cluster + np.arange(cluster)).ravel()
-            g = np.repeat(g, cluster)
+            c, gc = np.nonzero(_boxes_meet(clo, chi, glo, ghi))
+            # Each query of a cluster gets the cluster's groups: (query, group) in sorted order.
+            n_c = np.bincount(c, minlength=len(clo))
+            q, member = _runs(np.repeat(np.cumsum(n_c) - n_c, cluster), np.repeat(n_c, cluster))
+            g = gc[member]
             meet = (glo[g, 0] <= hi[q, 0]) & (ghi[g, 0] >= lo[q, 0])
             meet &= (glo[g, 1] <= hi[q, 1]) & (ghi[g, 1] >= lo[q, 1])
             q, g = q[meet], g[meet]
-            order = np.lexsort((g, q))
-            q, g = q[order], g[order]
         else:
             q, g = np.nonzero(_boxes_meet(lo, hi, glo, ghi))
         if sector is not None:
-            keep = _sector_meets(q, 0.5 * (glo[g] + ghi[g]), 0.5 * (ghi[g] - glo[g]), *sector)
+            centre, half = 0.5 * (glo + ghi), 0.5 * (ghi - glo)
+            radius = np.hypot(half[:, 0], half[:, 1]) + BOX_MARGIN
+            keep = _sector_meets(q, centre[g, 0], centre[g, 1], radius[g], *sector)
             q, g = q[keep], g[keep]
         bounds = self._group_bounds
         rep, elems = _runs(bounds[g], bounds[g + 1] - bounds[g])
