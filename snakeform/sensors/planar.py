@@ -152,7 +152,7 @@ def _runs(first, count):
     """The members of runs of consecutive integers, run j being count[j] of them from first[j]:
     (j, member) per member, in order."""
     rep = np.repeat(np.arange(len(count)), count)
-    return rep, first[rep] + np.arange(len(rep)) - (np.cumsum(count) - count)[rep]
+    return rep, np.arange(len(rep)) + (first - (np.cumsum(count) - count))[rep]
 
 
 class PlanarScene:
