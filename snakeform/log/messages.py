@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -80,6 +81,16 @@ def static_frames(
     return out
 
 
+@functools.lru_cache(maxsize=8)
+def _mount_columns(mounts: tuple[tuple[float, float, float], ...]) -> dict[str, list[float]]:
+    """The sonar message's x, y and bearing lists of the mounts (shared: never modify them)."""
+    return {
+        "x": [m[0] for m in mounts],
+        "y": [m[1] for m in mounts],
+        "bearing": [m[2] for m in mounts],
+    }
+
+
 def sonar_msg(
     robot: str,
     frame: str,
@@ -98,9 +109,7 @@ def sonar_msg(
         "range_min": lo,
         "range_max": hi,
         "cone": cone,
-        "x": [m[0] for m in mounts],
-        "y": [m[1] for m in mounts],
-        "bearing": [m[2] for m in mounts],
+        **_mount_columns(tuple(map(tuple, mounts))),
         "ranges": np.round(reading.ranges, 3).tolist(),
         "hit": reading.hit.tolist(),
     }

@@ -467,9 +467,12 @@ def observe_many(
                 for c, f in zip(cameras, frames, strict=True)
                 if f is not None and f.rays is not None
             ]
-            skip = np.repeat(own, [len(f.rays[0]) for f in ray_frames])
+            counts = [len(f.rays[0]) for f in ray_frames]
+            skip = np.repeat(own, counts)
+            # One camera's sight lines lie close together: the pre-cull takes them as a run.
+            run = counts[0] if len(set(counts)) == 1 else 1
             ids = scene.first_hits(
-                np.asarray(ray_from)[:, :2], np.asarray(ray_to)[:, :2], skip
+                np.asarray(ray_from)[:, :2], np.asarray(ray_to)[:, :2], skip, run
             ).tolist()
         lo = 0
         for f in ray_frames:

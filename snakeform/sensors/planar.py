@@ -382,10 +382,14 @@ class PlanarScene:
 
     # -- sight lines ------------------------------------------------------------------------
 
-    def first_hits(self, a: np.ndarray, b: np.ndarray, skip_ids: np.ndarray) -> np.ndarray:
+    def first_hits(
+        self, a: np.ndarray, b: np.ndarray, skip_ids: np.ndarray, cluster: int = 1
+    ) -> np.ndarray:
         """For each plane segment a[j] -> b[j] ((R, 2) each, m, ``world``): the body id of the
         first outline it meets (-1: none), ignoring the robot whose body id is skip_ids[j]
-        (-1: none). A segment starting inside an outline meets it at its start."""
+        (-1: none). A segment starting inside an outline meets it at its start. cluster: the
+        segments come in runs of this many close together (one camera's sight lines), for the
+        pre-cull; the results do not depend on it."""
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
         dx, dy = (b - a)[:, 0:1], (b - a)[:, 1:2]
         best = np.full(len(a), np.inf)
@@ -393,7 +397,7 @@ class PlanarScene:
         skip = np.asarray(skip_ids, np.int64)[:, None]
         seg = self.segments
         if len(seg):
-            rays, elems = self._near_segments(np.minimum(a, b), np.maximum(a, b))
+            rays, elems = self._near_segments(np.minimum(a, b), np.maximum(a, b), None, cluster)
             px, py = seg[elems, 0, 0] - a[rays, 0], seg[elems, 0, 1] - a[rays, 1]
             ex, ey = seg[elems, 1, 0] - seg[elems, 0, 0], seg[elems, 1, 1] - seg[elems, 0, 1]
             rx, ry = dx[rays, 0], dy[rays, 0]
