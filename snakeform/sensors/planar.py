@@ -32,10 +32,12 @@ element subtends from the laser, only where it faces the laser (a segment seen f
 obstacle is never the first thing a ray from outside meets), and only within range_max. The
 work grows with the number of (beam, facing element) pairs, not with beams x elements. Before
 that, a pre-cull by bounding boxes keeps only the segments of groups (runs of
-``GROUP_SEGMENTS`` consecutive static segments, and each robot's section) whose box meets the
-fan's square of half-side range_max, or a sight line's box: in a long world a fan's work grows
-with what lies within its reach, not with the whole world and every other robot. The pre-cull
-drops only pairs the exact tests reject, so results are the same as without it.
+``GROUP_SEGMENTS`` consecutive segments of the static world or of one robot's section) whose box
+meets the fan's square of half-side range_max, or a sight line's box: in a long world a fan's
+work grows with what lies within its reach, not with the whole world and every other robot. A
+narrow fan (a sonar cone) also drops the groups whose bounding circle lies outside its angle,
+and a robot's cones are matched to the groups together first (``cluster``), then one by one.
+The pre-cull drops only pairs the exact tests reject, so results are the same as without it.
 """
 
 from __future__ import annotations
@@ -60,6 +62,9 @@ GROUP_SEGMENTS = 8  # consecutive static segments (adjacent edges of one outline
 # Added to each side of a pre-cull box (m): the boxes only drop pairs that the exact tests would
 # reject anyway, with this much to spare over any rounding.
 BOX_MARGIN = 0.01
+# Query-group box tests beyond which clustered queries are matched per cluster first.
+CLUSTER_FROM = 100_000
+SECTOR_MARGIN = 1e-3  # rad added to each side of a group's angular interval in the sector cull
 
 
 def body_section(session: PhysicsSession, body_id: int, z: float) -> np.ndarray:
@@ -120,11 +125,34 @@ def _fan_pairs(fans, start, width, headings, angle_min, inc, beams):
     return cand[rep], beam
 
 
+def _boxes_meet(lo, hi, glo, ghi):
+    """(Q, G) bool: whether query box j (corners lo[j], hi[j]) meets group box g."""
+    meet = (glo[None, :, 0] <= hi[:, None, 0]) & (ghi[None, :, 0] >= lo[:, None, 0])
+    meet &= (glo[None, :, 1] <= hi[:, None, 1]) & (ghi[None, :, 1] >= lo[:, None, 1])
+    return meet
+
+
+def _sector_meets(q, cx, cy, r, origins, first, width, range_max):
+    """Whether the circle j (centre cx[j], cy[j], radius r[j], m) may meet query q[j]'s sector:
+    beams from origins[q[j]] at bearings first[q[j]] to + width (rad), reaching range_max (m).
+    A margin keeps every circle a beam of the sector could touch."""
+    dx, dy = cx - origins[q, 0], cy - origins[q, 1]
+    d = np.hypot(dx, dy)
+    inside = d <= r
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half_angle = np.where(inside, math.pi, np.arcsin(np.minimum(r / d, 1.0)))
+    a0 = np.arctan2(dy, dx) - half_angle - SECTOR_MARGIN
+    wb = 2 * half_angle + 2 * SECTOR_MARGIN
+    f0 = first[q]
+    overlap = (np.mod(a0 - f0, TWO_PI) <= width) | (np.mod(f0 - a0, TWO_PI) <= wb)
+    return inside | ((d - r <= range_max) & overlap)
+
+
 def _runs(first, count):
     """The members of runs of consecutive integers, run j being count[j] of them from first[j]:
     (j, member) per member, in order."""
     rep = np.repeat(np.arange(len(count)), count)
-    return rep, first[rep] + np.arange(len(rep)) - (np.cumsum(count) - count)[rep]
+    return rep, np.arange(len(rep)) + (first - (np.cumsum(count) - count))[rep]
 
 
 class PlanarScene:
@@ -162,10 +190,13 @@ class PlanarScene:
         )
         self.circles = np.asarray(circles, float).reshape(-1, 3)
         self.circle_ids = np.asarray(circle_ids, np.int64)
-        # The pre-cull's groups of segments: runs of GROUP_SEGMENTS static ones, one per robot.
+        # The pre-cull's groups of segments: runs of GROUP_SEGMENTS static ones, and of each
+        # robot's section's.
         static_starts = np.arange(0, self._n_static, GROUP_SEGMENTS)
-        robot_starts = self._n_static + np.cumsum([0, *counts], dtype=np.int64)
-        starts = np.unique(np.concatenate([static_starts, robot_starts]))  # empty robots: none
+        first = self._n_static + np.cumsum([0, *counts], dtype=np.int64)
+        ends = zip(first[:-1], first[1:], strict=True)
+        within = [np.arange(a, b, GROUP_SEGMENTS) for a, b in ends]
+        starts = np.unique(np.concatenate([static_starts, first, *within]))
         self._group_bounds = np.append(starts[starts < len(self.segments)], len(self.segments))
 
     def _group_boxes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -176,14 +207,35 @@ class PlanarScene:
         hi = np.maximum.reduceat(np.maximum(pts[:, 0], pts[:, 1]), starts, axis=0)
         return lo, hi
 
-    def _near_segments(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _near_segments(
+        self, lo: np.ndarray, hi: np.ndarray, sector=None, cluster: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(query, segment) pairs, sorted, of every segment in a group whose box meets query
-        box j (corners lo[j], hi[j], (Q, 2) each, m, widened by BOX_MARGIN)."""
+        box j (corners lo[j], hi[j], (Q, 2) each, m, widened by BOX_MARGIN). sector: each
+        query's (origins (Q, 2) m, first beam's bearing (Q,) rad, angular width rad, range m):
+        groups whose bounding circle lies wholly outside that sector are dropped too.
+        cluster: queries come in runs of this many close together (one robot's sonar cones):
+        the groups are first matched against each run's box, then each query's."""
         glo, ghi = self._group_boxes()
         lo, hi = lo - BOX_MARGIN, hi + BOX_MARGIN
-        meet = (glo[None, :, 0] <= hi[:, None, 0]) & (ghi[None, :, 0] >= lo[:, None, 0])
-        meet &= (glo[None, :, 1] <= hi[:, None, 1]) & (ghi[None, :, 1] >= lo[:, None, 1])
-        q, g = np.nonzero(meet)
+        if cluster > 1 and len(lo) % cluster == 0 and len(lo) * len(glo) > CLUSTER_FROM:
+            clo = lo.reshape(-1, cluster, 2).min(axis=1)
+            chi = hi.reshape(-1, cluster, 2).max(axis=1)
+            c, gc = np.nonzero(_boxes_meet(clo, chi, glo, ghi))
+            # Each query of a cluster gets the cluster's groups: (query, group) in sorted order.
+            n_c = np.bincount(c, minlength=len(clo))
+            q, member = _runs(np.repeat(np.cumsum(n_c) - n_c, cluster), np.repeat(n_c, cluster))
+            g = gc[member]
+            meet = (glo[g, 0] <= hi[q, 0]) & (ghi[g, 0] >= lo[q, 0])
+            meet &= (glo[g, 1] <= hi[q, 1]) & (ghi[g, 1] >= lo[q, 1])
+            q, g = q[meet], g[meet]
+        else:
+            q, g = np.nonzero(_boxes_meet(lo, hi, glo, ghi))
+        if sector is not None:
+            centre, half = 0.5 * (glo + ghi), 0.5 * (ghi - glo)
+            radius = np.hypot(half[:, 0], half[:, 1]) + BOX_MARGIN
+            keep = _sector_meets(q, centre[g, 0], centre[g, 1], radius[g], *sector)
+            q, g = q[keep], g[keep]
         bounds = self._group_bounds
         rep, elems = _runs(bounds[g], bounds[g + 1] - bounds[g])
         return q[rep], elems
@@ -250,13 +302,16 @@ class PlanarScene:
         range_max: float,
         robots: np.ndarray,
         boxes: tuple[np.ndarray, np.ndarray] | None = None,
+        cluster: int = 1,
     ) -> tuple[np.ndarray, np.ndarray]:
         """First hits of N beam fans. Fan k starts at origins[k] ((N, 2), m, ``world``); its beam
         i points along headings[k] + angles[i] (rad; angles evenly spaced, increasing) and
         sees from start[k, i] to range_max (m from the origin). robots[k]: the robot whose
         outline fan k ignores (-1: none). boxes: each fan's (lower, upper) corners ((N, 2)
         each, m) of a box holding every beam's reach, for the pre-cull (None: the square of
-        half-side range_max about the origin); a narrow fan's box is far smaller.
+        half-side range_max about the origin); a narrow fan's box is far smaller. cluster:
+        fans come in runs of this many with nearby origins (a robot's sonar cones), pre-culled
+        together first; the results do not depend on it.
 
         Returns (ids, ranges), shape (N, beams): the body id first met (-1: none) and its
         distance from the origin (m; inf: none)."""
@@ -270,7 +325,10 @@ class PlanarScene:
         seg = self.segments
         if len(seg):
             lo, hi = boxes if boxes is not None else (origins - range_max, origins + range_max)
-            fans, elems = self._near_segments(lo, hi)
+            sector = None
+            if (nb - 1) * inc < math.pi:  # a narrow fan: cull groups by its angle too
+                sector = (origins, headings + a_min, (nb - 1) * inc, range_max)
+            fans, elems = self._near_segments(lo, hi, sector, cluster)
             x0, y0, x1, y1 = seg.reshape(-1, 4).T.copy()  # 1-D: cheaper to gather from
             fx, fy = origins[:, 0][fans], origins[:, 1][fans]
             ax, ay, bx, by = x0[elems] - fx, y0[elems] - fy, x1[elems] - fx, y1[elems] - fy
@@ -324,10 +382,14 @@ class PlanarScene:
 
     # -- sight lines ------------------------------------------------------------------------
 
-    def first_hits(self, a: np.ndarray, b: np.ndarray, skip_ids: np.ndarray) -> np.ndarray:
+    def first_hits(
+        self, a: np.ndarray, b: np.ndarray, skip_ids: np.ndarray, cluster: int = 1
+    ) -> np.ndarray:
         """For each plane segment a[j] -> b[j] ((R, 2) each, m, ``world``): the body id of the
         first outline it meets (-1: none), ignoring the robot whose body id is skip_ids[j]
-        (-1: none). A segment starting inside an outline meets it at its start."""
+        (-1: none). A segment starting inside an outline meets it at its start. cluster: the
+        segments come in runs of this many close together (one camera's sight lines), for the
+        pre-cull; the results do not depend on it."""
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
         dx, dy = (b - a)[:, 0:1], (b - a)[:, 1:2]
         best = np.full(len(a), np.inf)
@@ -335,7 +397,7 @@ class PlanarScene:
         skip = np.asarray(skip_ids, np.int64)[:, None]
         seg = self.segments
         if len(seg):
-            rays, elems = self._near_segments(np.minimum(a, b), np.maximum(a, b))
+            rays, elems = self._near_segments(np.minimum(a, b), np.maximum(a, b), None, cluster)
             px, py = seg[elems, 0, 0] - a[rays, 0], seg[elems, 0, 1] - a[rays, 1]
             ex, ey = seg[elems, 1, 0] - seg[elems, 0, 0], seg[elems, 1, 1] - seg[elems, 0, 1]
             rx, ry = dx[rays, 0], dy[rays, 0]
