@@ -80,26 +80,39 @@ def nearest_obstacle(
     return Obstacle(math.sqrt(float(d2[i])), math.atan2(float(py[i]), float(px[i])))
 
 
+def _beam_grid(
+    scans: Sequence[LidarScan], laser_xy: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Every beam of every scan as points (px, py: (scans, beams), m, base_link) and its hit
+    flags, with the same elementwise arithmetic as :func:`scan_points`; None when the scans do
+    not share their beams."""
+    if len({(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}) != 1:
+        return None
+    first = scans[0]
+    c, s = _beam_trig(first.angle_min, first.angle_increment, len(first.ranges))
+    r = np.array([sc.ranges for sc in scans], dtype=np.float64)
+    hit = np.array([sc.hit for sc in scans], dtype=bool)
+    return laser_xy[0] + r * c, laser_xy[1] + r * s, hit
+
+
 def nearest_obstacles(
     scans: Sequence[LidarScan],
     laser_xy: tuple[float, float],
     mask_centers: Sequence[tuple[float, float] | None],
     mask_radius: float,
     unmask_within: Sequence[float],
+    grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> list[Obstacle]:
     """:func:`nearest_obstacle` of every scan (mask_centers[k] and unmask_within[k] for
-    scans[k]; m, base_link), bit for bit, in one numpy pass when the scans share their beams."""
-    if len({(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}) != 1:
+    scans[k]; m, base_link), bit for bit, in one numpy pass when the scans share their beams.
+    grid: :func:`_beam_grid` of the scans, when the caller has it already."""
+    grid = grid if grid is not None else _beam_grid(scans, laser_xy)
+    if grid is None:
         return [
             nearest_obstacle(s, laser_xy, m, mask_radius, u)
             for s, m, u in zip(scans, mask_centers, unmask_within, strict=True)
         ]
-    first = scans[0]
-    c, s = _beam_trig(first.angle_min, first.angle_increment, len(first.ranges))
-    r = np.array([sc.ranges for sc in scans], dtype=np.float64)
-    keep = np.array([sc.hit for sc in scans], dtype=bool)
-    # The same elementwise arithmetic as scan_points and nearest_obstacle, on every beam.
-    px, py = laser_xy[0] + r * c, laser_xy[1] + r * s
+    px, py, keep = grid
     d2 = px * px + py * py
     masked = np.array([m is not None for m in mask_centers])
     if masked.any():
@@ -107,7 +120,7 @@ def nearest_obstacles(
         mx, my = centers[:, :1], centers[:, 1:]
         u = np.asarray(unmask_within, dtype=np.float64)[:, None]
         inside = (px - mx) ** 2 + (py - my) ** 2 <= mask_radius * mask_radius
-        keep &= ~(inside & masked[:, None]) | (d2 < u * u)
+        keep = keep & (~(inside & masked[:, None]) | (d2 < u * u))
     best = np.argmin(np.where(keep, d2, np.inf), axis=1)
     found = keep[np.arange(len(scans)), best].tolist()
     rows = range(len(scans))
@@ -128,6 +141,23 @@ def front_clearance(scan: LidarScan, laser_xy: tuple[float, float], half_width: 
     if not lane.any():
         return math.inf
     return float(np.sqrt((px[lane] ** 2 + py[lane] ** 2).min()))
+
+
+def front_clearances(
+    scans: Sequence[LidarScan],
+    laser_xy: tuple[float, float],
+    half_width: float,
+    grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> list[float]:
+    """:func:`front_clearance` of every scan, bit for bit, in one numpy pass when the scans
+    share their beams (grid: :func:`_beam_grid` of the scans, when the caller has it)."""
+    grid = grid if grid is not None else _beam_grid(scans, laser_xy)
+    if grid is None:
+        return [front_clearance(scan, laser_xy, half_width) for scan in scans]
+    px, py, hit = grid
+    lane = hit & (px > 0.0) & (np.abs(py) <= half_width)
+    least = np.where(lane, px**2 + py**2, np.inf).min(axis=1)
+    return [float(x) for x in np.sqrt(least)]
 
 
 def sector_minima(
@@ -201,11 +231,12 @@ def follower_measurements(
         else None
         for h in held
     ]
-    obstacles = nearest_obstacles(scans, laser_xy, masks, mask_radius, unmask_within)
+    grid = _beam_grid(scans, laser_xy)
+    obstacles = nearest_obstacles(scans, laser_xy, masks, mask_radius, unmask_within, grid)
     if lane_half_width is None:
         fronts = [math.inf] * len(scans)
     else:
-        fronts = [front_clearance(scan, laser_xy, lane_half_width) for scan in scans]
+        fronts = front_clearances(scans, laser_xy, lane_half_width, grid)
     return [
         Measurement(t_s, d, ob, o, f)
         for d, ob, o, f in zip(detections, obstacles, odoms, fronts, strict=True)

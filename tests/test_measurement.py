@@ -1,4 +1,5 @@
-"""The batched obstacle summary equals the per-robot one, bit for bit."""
+"""The batched obstacle summaries (nearest obstacle, lane clearance) equal the per-robot ones,
+bit for bit."""
 
 from __future__ import annotations
 
@@ -8,7 +9,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snakeform.measurement import nearest_obstacle, nearest_obstacles
+from snakeform.measurement import (
+    front_clearance,
+    front_clearances,
+    nearest_obstacle,
+    nearest_obstacles,
+)
 from snakeform.types import NO_OBSTACLE, LidarScan
 
 BEAMS = 1081
@@ -67,3 +73,17 @@ def test_scans_of_different_beams_and_empty_scans():
     hit = np.ones(BEAMS, bool)
     ring = LidarScan(0.0, A_MIN, A_INC, 0.1, 30.0, np.full(BEAMS, 0.2), hit, np.full(BEAMS, 5))
     assert nearest_obstacles([ring], (0.0, 0.0), [(0.0, 0.0)], 0.5, [0.0]) == [NO_OBSTACLE]
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 12))
+def test_front_clearances_is_front_clearance_of_each_scan(seed, n):
+    rng = np.random.default_rng(seed)
+    scans = _scans(rng, n)
+    half_width = float(rng.choice([0.2, 0.353, 0.6]))
+    single = [front_clearance(s, LASER, half_width) for s in scans]
+    assert front_clearances(scans, LASER, half_width) == single
+    mixed = scans + _scans(rng, 1, beams=108)
+    assert front_clearances(mixed, LASER, half_width) == [
+        front_clearance(s, LASER, half_width) for s in mixed
+    ]
