@@ -110,20 +110,21 @@ Beams = Annotated[int, at.Interval(ge=2, le=MAX_BEAMS)]
 Followers = Annotated[int, at.Interval(ge=0, le=MAX_ROBOTS - 1)]
 
 
+def bounds_of(constraint: object) -> list[tuple[str, float]]:
+    """The (kind, bound) pairs, kind in gt/ge/lt/le, of one ``annotated_types`` constraint
+    (Gt, Ge, Lt, Le or Interval; anything else has none)."""
+    kinds = ("gt", "ge", "lt", "le")
+    pairs = [(k, getattr(constraint, k, None)) for k in kinds]
+    return [(k, b) for k, b in pairs if b is not None]
+
+
 def describe(metadata: tuple, scale: float = 1.0) -> str:
     """The accepted range of an ``Annotated`` field's metadata, e.g. ``in (0, 20]``; ''
     without bounds. ``scale`` multiplies the bounds (180/pi shows radians in degrees)."""
     lo = hi = None
     lo_open = hi_open = False
     for m in metadata:
-        parts = (
-            [("gt", m.gt), ("ge", m.ge), ("lt", m.lt), ("le", m.le)]
-            if isinstance(m, at.Interval)
-            else [(k, getattr(m, k)) for k in ("gt", "ge", "lt", "le") if hasattr(m, k)]
-        )
-        for kind, bound in parts:
-            if bound is None:
-                continue
+        for kind, bound in bounds_of(m):
             if kind in ("gt", "ge"):
                 lo, lo_open = bound, kind == "gt"
             else:

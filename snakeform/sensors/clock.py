@@ -12,7 +12,7 @@ import functools
 import math
 import typing
 
-import annotated_types as at
+from snakeform.ranges import bounds_of
 
 CLOCK_EPS = 1e-6  # in sensor periods: a tick that lands on a clock instant counts as reaching it
 
@@ -69,14 +69,7 @@ def check_limits(obj: object) -> None:
         if not math.isfinite(value):
             raise ValueError(f"{name}: must be a finite number, got {value}")
         for m in meta:
-            bounds = (
-                [("gt", m.gt), ("ge", m.ge), ("lt", m.lt), ("le", m.le)]
-                if isinstance(m, at.Interval)
-                else [(k, getattr(m, k)) for k in ("gt", "ge", "lt", "le") if hasattr(m, k)]
-            )
-            for kind, bound in bounds:
-                if bound is None:
-                    continue
+            for kind, bound in bounds_of(m):
                 ok = {
                     "gt": value > bound,
                     "ge": value >= bound,
