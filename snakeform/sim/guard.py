@@ -42,7 +42,8 @@ class SafetyLayer:
 
     params: the monitor's settings. footprint: a robot's rectangle (x_min, x_max, y_min, y_max)
     in ``base_link`` (m). laser_xy: the laser's (x, y) in ``base_link`` (m). sonar_cone (rad):
-    the sonar's full cone width. n_robots: robots in the run.
+    the sonar's full cone width. n_robots: robots in the run. Built only when the monitor is on
+    (``safety: off`` builds none, and commands pass untouched).
     """
 
     def __init__(
@@ -107,9 +108,6 @@ class SafetyLayer:
         out: list[Twist] = []
         events: list[MonitorEvent] = []
         for k, cmd in enumerate(commands):
-            if not p.enabled:
-                out.append(cmd)
-                continue
             points, n_lidar, transducers = self._points(
                 None if scans is None else scans[k],
                 None if sonar is None else sonar[k],

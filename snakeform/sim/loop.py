@@ -182,7 +182,11 @@ class Simulation:
         mask = mask_radius_for(geom.footprint_radius)
         sens = scenario.sensors
         footprint = body_footprint(self.session, self.robots[0].body_id)
-        safety = SafetyLayer(scenario.safety, footprint, laser_xy, sens.sonar.cone, n)
+        safety = (
+            SafetyLayer(scenario.safety, footprint, laser_xy, sens.sonar.cone, n)
+            if scenario.safety.enabled
+            else None
+        )
         self.team = Team(
             scenario,
             self.params,
