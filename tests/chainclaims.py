@@ -6,6 +6,16 @@ from __future__ import annotations
 
 import pytest
 
+from snakeform.analysis import summarize
+from snakeform.sim import RunOptions, run
+
+
+def run_and_summarize(sc, folder):
+    """Run the Scenario sc with its log in folder: (sc, its RunResult, summarize() of the log)."""
+    path = folder / f"{sc.name}.mcap"
+    result = run(sc, RunOptions(out=path))
+    return sc, result, summarize(path)
+
 
 def assert_chain_claims(sc, result, summary, names) -> None:
     """sc: the Scenario run; result: its RunResult; summary: summarize() of its log; names:

@@ -11,11 +11,9 @@ leader's speed.
 from __future__ import annotations
 
 import pytest
-from chainclaims import assert_chain_claims
+from chainclaims import assert_chain_claims, run_and_summarize
 
-from snakeform.analysis import summarize
 from snakeform.config import load_scenario
-from snakeform.sim import RunOptions, run
 
 
 @pytest.fixture(scope="module")
@@ -23,9 +21,7 @@ def chain_run(tmp_path_factory):
     sc = load_scenario(
         "scenarios/paper_two_rooms.yaml", {"mode": "dynamic", "formation.followers": 3}
     )
-    path = tmp_path_factory.mktemp("chain") / "chain3.mcap"
-    result = run(sc, RunOptions(out=path))
-    return sc, result, summarize(path)
+    return run_and_summarize(sc, tmp_path_factory.mktemp("chain"))
 
 
 def test_the_dynamic_three_chain_meets_the_papers_claims(chain_run):

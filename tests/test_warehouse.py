@@ -7,11 +7,9 @@ alpha inside Theorem 1's ultimate sets over the last 20 s, standing in the clear
 from __future__ import annotations
 
 import pytest
-from chainclaims import assert_chain_claims
+from chainclaims import assert_chain_claims, run_and_summarize
 
-from snakeform.analysis import summarize
 from snakeform.config import load_scenario
-from snakeform.sim import RunOptions, run
 from snakeform.world import load_world
 
 
@@ -26,9 +24,7 @@ def test_warehouse_aisles_are_three_metres():
 @pytest.fixture(scope="module")
 def warehouse_run(tmp_path_factory):
     sc = load_scenario("scenarios/warehouse.yaml")
-    path = tmp_path_factory.mktemp("warehouse") / "warehouse.mcap"
-    result = run(sc, RunOptions(out=path))
-    return sc, result, summarize(path)
+    return run_and_summarize(sc, tmp_path_factory.mktemp("warehouse"))
 
 
 def test_the_warehouse_ten_chain_meets_the_papers_claims(warehouse_run):
