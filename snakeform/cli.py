@@ -1,4 +1,4 @@
-"""``snakeform run | probe | report | export | salvage | sweep``.
+"""``snakeform run | probe | report | export | salvage | sweep | replay``.
 
 Every subcommand lives in its own module and exposes ``add_arguments(parser)`` and
 ``main(args) -> int``. Errors the user can fix (:class:`~snakeform.errors.SnakeformError`) print
@@ -25,6 +25,10 @@ SUBCOMMANDS = {
     "report": ("snakeform.commands.report", "plots, summary.json and a table of a run's log"),
     "export": ("snakeform.commands.export", "export a log's topics to csv, parquet or npz"),
     "salvage": ("snakeform.commands.salvage", "rewrite the complete records of a cut log"),
+    "replay": (
+        "snakeform.commands.replay",
+        "replay a log's measurements through a changed controller (open-loop)",
+    ),
 }
 
 

@@ -12,7 +12,15 @@ from typing import Any
 
 from snakeform.agents.follower import FollowerOutput
 from snakeform.agents.leader import LeaderOutput
-from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
+from snakeform.types import (
+    Detection,
+    LidarScan,
+    Measurement,
+    Pose2D,
+    RobotState,
+    SonarReading,
+    Twist,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,7 +57,8 @@ class TickRecord:
     and after the drives' limits. contacts: the contacts that began this tick. events: what the
     constraint monitors and the collision monitor reported this tick. raw is what the
     controllers commanded; saturated, what the drives got after the collision monitor and their
-    limits. sonar: each robot's last sonar reading (None: no sonar).
+    limits. sonar: each robot's last sonar reading (None: no sonar). measurements: each
+    follower's Measurement as its controller received it (none when the controllers are off).
     """
 
     tick: int
@@ -66,3 +75,4 @@ class TickRecord:
     contacts: tuple[Contact, ...]
     events: tuple[MonitorEvent, ...]
     sonar: tuple[SonarReading, ...] | None = None
+    measurements: Mapping[int, Measurement] = field(default_factory=dict)

@@ -46,6 +46,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=("on", "off"),
         help="override the collision monitor (off: the paper's controllers literally)",
     )
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="also serve the run to Foxglove over its WebSocket protocol while it runs (the "
+        "log's topics and schemas; the log is still written)",
+    )
+    p.add_argument(
+        "--port",
+        type=port_number,
+        default=8765,
+        metavar="P",
+        help="the --live server's port on 127.0.0.1 (default 8765; 0: any free port)",
+    )
+    p.add_argument("--realtime", action="store_true", help="hold the simulation to the wall clock")
+
+
+def port_number(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a port number, got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port number in [0, 65535], got {v}")
+    return v
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -80,16 +104,29 @@ def main(args: argparse.Namespace) -> int:
         if args.out is None:
             check_output_file(out, "--out", args.force, ".mcap")
         make_parent(out, "--out")
-        result = run(
-            scenario,
-            RunOptions(
-                out=out,
-                gui=args.gui,
-                progress=wants_progress(args),
-                stop=stop,
-                overwrite=args.force,
-            ),
-        )
+        live = None
+        if getattr(args, "live", False):
+            from snakeform.log.live import LiveView
+            from snakeform.sim.loop import formation_of
+
+            live = LiveView(formation_of(scenario).size, args.port)
+            print(f"live: ws://127.0.0.1:{live.port} (Foxglove: Open connection)", flush=True)
+        try:
+            result = run(
+                scenario,
+                RunOptions(
+                    out=out,
+                    gui=args.gui,
+                    progress=wants_progress(args),
+                    stop=stop,
+                    overwrite=args.force,
+                    tee=None if live is None else live.publish,
+                    realtime=getattr(args, "realtime", False),
+                ),
+            )
+        finally:
+            if live is not None:
+                live.close()
     n_f = result.robots - 1
     print(
         f"{scenario.name}: {result.robots} robots (1 leader, {n_f} follower"

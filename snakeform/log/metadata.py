@@ -1,8 +1,9 @@
 """The metadata records of a run's log, each encoder beside its decoder.
 
 :meth:`snakeform.runlog.RunLog.open` writes ``scenario``, ``run``, ``formation``,
-``controllers`` and ``spawn`` first; ``RunLog.close`` writes ``result`` last (a cut log has
-none). MCAP metadata are str -> str maps: numbers and structures are stored as JSON text or
+``controllers``, ``follower`` and ``spawn`` first; ``RunLog.close`` writes ``result`` last (a
+cut log has none). MCAP metadata are str -> str maps: numbers and structures are stored as JSON
+text or
 fixed formats, and the encoders here produce exactly the strings logs have always held, so that
 old logs stay readable. The formation's record is :meth:`snakeform.formation.Formation.to_metadata`
 / ``from_metadata``; a follower's parameters are
@@ -11,6 +12,7 @@ old logs stay readable. The formation's record is :meth:`snakeform.formation.For
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import sys
@@ -21,6 +23,9 @@ from typing import Any
 import orjson
 
 from snakeform import __version__
+from snakeform.agents.avoidance import Region
+from snakeform.agents.follower import FollowerMemory, FollowerState
+from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.errors import InputError
 from snakeform.log.signals import signal_name
@@ -32,6 +37,7 @@ RUN = "run"
 FORMATION = "formation"
 CONTROLLERS = "controllers"
 SPAWN = "spawn"
+FOLLOWER = "follower"
 RESULT = "result"
 
 Source = str | os.PathLike[str]
@@ -126,6 +132,82 @@ def controller_from_metadata(
     if params is None:
         raise InputError(source, f"metadata.{CONTROLLERS}.{robot}", "not a set of parameters")
     return params
+
+
+# --- follower: the followers' resolved settings and the memory they start from -----------------
+
+_MEMORY_PLAIN = ("hold", "loss", "recovery", "trail")
+
+
+def _inf_as_text(x: Any) -> Any:
+    # JSON has no infinity (orjson writes null): an unbounded timeout is kept as "inf".
+    return "inf" if isinstance(x, float) and x == float("inf") else x
+
+
+def follower_metadata(config: FollowerConfig, memory: FollowerMemory) -> dict[str, str]:
+    """The ``follower`` record: ``config``, every field of the followers' FollowerConfig (SI,
+    radians; the policy, the tracking law, the fixes), and ``initial_memory``, the memory each
+    follower's controller starts from, as JSON."""
+    cfg = {f.name: _inf_as_text(getattr(config, f.name)) for f in dataclasses.fields(config)}
+    mem = {
+        "state": memory.state.value,
+        "missed_frames": memory.missed_frames,
+        "l": memory.l,
+        "region": memory.region.value,
+        **{
+            k: None if getattr(memory, k) is None else repr(getattr(memory, k))
+            for k in _MEMORY_PLAIN
+        },
+    }
+    return {"config": orjson.dumps(cfg).decode(), "initial_memory": orjson.dumps(mem).decode()}
+
+
+def follower_from_metadata(
+    meta: Mapping[str, str], source: Source
+) -> tuple[FollowerConfig, FollowerMemory]:
+    """The FollowerConfig and the initial FollowerMemory back from the ``follower`` record;
+    InputError for a record that is absent, not JSON, not a FollowerConfig, or a memory that
+    carries more than a state (a hold, a loss, a trail: not restorable from text)."""
+
+    def load(key: str) -> Any:
+        try:
+            value = orjson.loads(meta[key])
+        except KeyError:
+            raise InputError(source, f"metadata.{FOLLOWER}.{key}", "missing") from None
+        except orjson.JSONDecodeError:
+            raise InputError(source, f"metadata.{FOLLOWER}.{key}", "is not JSON") from None
+        if not isinstance(value, dict):
+            raise InputError(source, f"metadata.{FOLLOWER}.{key}", "is not a JSON object")
+        return value
+
+    raw = load("config")
+    known = {f.name for f in dataclasses.fields(FollowerConfig)}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        field = f"metadata.{FOLLOWER}.config.{unknown[0]}"
+        raise InputError(source, field, "unknown to this version of the follower")
+    raw = {k: float("inf") if v == "inf" else v for k, v in raw.items()}
+    if isinstance(raw.get("fixes"), list):
+        raw["fixes"] = tuple(raw["fixes"])
+    try:
+        config = FollowerConfig(**raw)
+    except (TypeError, ValueError) as exc:
+        raise InputError(source, f"metadata.{FOLLOWER}.config", str(exc)) from None
+    mem = load("initial_memory")
+    field = f"metadata.{FOLLOWER}.initial_memory"
+    if any(mem.get(k) is not None for k in _MEMORY_PLAIN):
+        raise InputError(source, field, "holds more than a state; cannot restore it")
+    try:
+        memory = dataclasses.replace(
+            FollowerMemory.initial(),
+            state=FollowerState(mem["state"]),
+            missed_frames=int(mem["missed_frames"]),
+            l=float(mem["l"]),
+            region=Region(mem["region"]),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(source, field, f"not a follower memory ({exc})") from None
+    return config, memory
 
 
 # --- spawn: each robot's start pose -----------------------------------------------------------

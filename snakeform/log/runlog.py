@@ -22,6 +22,8 @@ Topics (K is the robot index; robot_0 is the leader):
   leader_reacquired, recovery start and end, gave_up, collisions, violations of the
   constraints (4) and (6), and the collision monitor's interventions (start and end, with
   their cause);
+- ``/robot_K/measurement`` (snakeform.Measurement): each follower's Measurement exactly as its
+  controller received it, with dt, every control tick (what ``snakeform replay`` feeds back);
 - ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 2 Hz.
 
 A transform tree gives each frame one parent, so the truth ``world -> robot_K/base_link`` is
@@ -36,7 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from snakeform.agents.follower import FollowerState
+from snakeform.agents.follower import FollowerMemory, FollowerState
+from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.errors import OutputError
 from snakeform.formation import Formation
@@ -47,6 +50,7 @@ from snakeform.log.scene import robots_scene, sonar_scene, world_scene
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
+from snakeform.log.schemas.measurement import measurement_msg
 from snakeform.log.topics import run_topics
 from snakeform.log.writer import Recorder
 from snakeform.tick import TickRecord
@@ -71,7 +75,8 @@ class RunHeader:
     the physics engine's API version. params: each
     follower's controller parameters; spawn: the start poses (``world``); formation: the graph.
     sonar_mounts: each sonar transducer's (x m, y m, bearing rad) in base_link; sonar: the
-    rings' (cone rad, range_min m, range_max m); both None without a sonar.
+    rings' (cone rad, range_min m, range_max m); both None without a sonar. follower: the
+    followers' settings (policy, tracking law, fixes), logged for replay (None: not logged).
     """
 
     names: tuple[str, ...]
@@ -95,6 +100,7 @@ class RunHeader:
     formation: Formation
     sonar_mounts: tuple[tuple[float, float, float], ...] | None = None
     sonar: tuple[float, float, float] | None = None
+    follower: FollowerConfig | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +113,7 @@ class _RobotTopics:
     cmd: str
     detection: str
     controller: str
+    measurement: str
     odom_frame: str
     base_frame: str
 
@@ -114,7 +121,10 @@ class _RobotTopics:
     def of(cls, name: str) -> _RobotTopics:
         t = f"/{name}/"
         return cls(
-            *(t + x for x in ("truth", "odom", "scan", "cmd", "detection", "controller")),
+            *(
+                t + x
+                for x in ("truth", "odom", "scan", "cmd", "detection", "controller", "measurement")
+            ),
             f"{name}/odom",
             f"{name}/base_link",
         )
@@ -142,6 +152,8 @@ class RunLog:
         self._sonar_topics = [f"/{name}/sonar" for name in self.names]
         self._sonar_stamp = [None] * n
         self._next_sonar = 0
+        self._dt = header.control_period_s
+        self.tee = None  # also given each tick's (t_ns, messages): the live view
 
     @classmethod
     def open(cls, path: Path, header: RunHeader, overwrite: bool = True) -> RunLog:
@@ -160,6 +172,8 @@ class RunLog:
             M.CONTROLLERS: M.controllers_metadata(header.params),
             M.SPAWN: M.spawn_metadata(header.spawn),
         }
+        if header.follower is not None:
+            meta[M.FOLLOWER] = M.follower_metadata(header.follower, FollowerMemory.initial())
         attachments = []
         for label, p in (
             ("scenario.yaml", header.scenario_path),
@@ -206,6 +220,9 @@ class RunLog:
             det = record.detections.get(k)
             if det is not None:
                 w((topic.detection, S.detection_msg(name, pred, det)))
+            meas = record.measurements.get(k)
+            if meas is not None:
+                w((topic.measurement, measurement_msg(name, meas, self._dt)))
             fout = record.followers.get(k)
             if fout is not None:
                 w((topic.controller, controller_msg(name, pred, fout.debug, raw[k], sat[k])))
@@ -255,6 +272,8 @@ class RunLog:
                 {"other": c.other},
                 level="ERROR",
             )
+        if self.tee is not None:
+            self.tee(t, out)
         try:
             self.rec.write_many(t, out)
             self.rec.maybe_flush(t)

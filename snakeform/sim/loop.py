@@ -69,7 +69,8 @@ class RunOptions:
     cleanly (the log is finished). stop: the CLI's signal state (log.signals.StopRequest):
     signals end the set-up at once, and are deferred to the next tick once the log is open;
     it is polled like should_stop. overwrite: replace an existing log (the CLI refuses one
-    without --force before the run starts).
+    without --force before the run starts). tee: also given every tick's logged messages
+    (the live view, :mod:`snakeform.log.live`). realtime: hold the run to the wall clock.
     """
 
     out: Path | None = None
@@ -80,6 +81,8 @@ class RunOptions:
     should_stop: Callable[[], int | None] | None = None
     stop: StopRequest | None = None
     overwrite: bool = True
+    tee: Callable[[int, list], None] | None = None
+    realtime: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -361,6 +364,7 @@ class Simulation:
             contacts=tuple(contacts),
             events=tuple(events),
             sonar=None if self.sonar_readings is None else tuple(self.sonar_readings),
+            measurements=self.team.measurements,
         )
 
     def header(self) -> RunHeader:
@@ -385,6 +389,7 @@ class Simulation:
             control_period_s=sc.timing.control_period_s,
             pybullet_version=PYBULLET_API_VERSION,
             params=self.params,
+            follower=sc.follower,
             spawn=self.spawn,
             formation=self.formation,
             sonar_mounts=SONAR_MOUNTS if self.sonar is not None else None,
@@ -417,6 +422,8 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
     except BaseException:
         sim.close()
         raise
+    if log is not None:
+        log.tee = options.tee
     bar = None
     total_s = round(n_ticks * scenario.timing.control_period_s, 2)
     if options.progress:
@@ -449,6 +456,7 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
                 log.tick(record)
             if overlay is not None and tick % GUI_EVERY == 0:  # pragma: no cover - display
                 overlay.update([s.pose for s in record.states], record.followers)
+            if (overlay is not None or options.realtime) and tick % GUI_EVERY == 0:
                 # A window is for watching: hold the run to real time.
                 ahead = sim.session.time_s - (time.perf_counter() - wall0)
                 if ahead > 0:

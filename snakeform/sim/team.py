@@ -17,7 +17,15 @@ from snakeform.config import Scenario
 from snakeform.measurement import follower_measurements, leader_sight
 from snakeform.sim.guard import SafetyLayer
 from snakeform.tick import MonitorEvent
-from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
+from snakeform.types import (
+    Detection,
+    LidarScan,
+    Measurement,
+    Pose2D,
+    RobotState,
+    SonarReading,
+    Twist,
+)
 
 HOLD = Twist(0.0, 0.0)  # the command of a follower whose controller is off
 
@@ -53,6 +61,7 @@ class Team:
         self.leader_memory = LeaderMemory()
         self.memories = {k: FollowerMemory.initial() for k in params}
         self.last_detection: dict[int, Detection | None] = {k: None for k in params}
+        self.measurements: dict[int, Measurement] = {}  # the last decide's, by follower
 
     def decide(
         self,
@@ -78,6 +87,7 @@ class Team:
         for k, det in zip(followers, dets, strict=True):
             if det is not None:
                 self.last_detection[k] = det
+        self.measurements = {}
         if not self.controllers:
             return raw + [HOLD] * len(dets), outputs, lout
         measurements = follower_measurements(
@@ -92,6 +102,7 @@ class Team:
             self.lane,
         )
         for k, meas in zip(followers, measurements, strict=True):
+            self.measurements[k] = meas
             out = follower_step(meas, self.memories[k], self.params[k], sc.follower, dt)
             self.memories[k] = out.memory
             outputs[k] = out

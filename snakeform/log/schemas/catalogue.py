@@ -10,6 +10,7 @@ from functools import cache
 import orjson
 
 import snakeform.log.schemas.foxglove as foxglove
+import snakeform.log.schemas.measurement as measurement
 import snakeform.log.schemas.own as own
 from snakeform.log.schemas.blocks import JsonDict
 
@@ -30,6 +31,7 @@ _BUILDERS = {
     "snakeform.Command": own.command,
     "snakeform.Event": own.event,
     "snakeform.Sonar": own.sonar,
+    "snakeform.Measurement": measurement.measurement,
 }
 
 SCHEMA_NAMES: tuple[str, ...] = tuple(_BUILDERS)

@@ -1,0 +1,169 @@
+"""``snakeform replay LOG``: feed a log's measurements into the current follower controller,
+with overrides, and report where its commands differ from the logged ones (open-loop).
+
+Exit 0 when every follower's every tick agrees, 1 when some differ (the report says where), 2
+on bad input. See :mod:`snakeform.analysis.replay`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+from snakeform.commands.args import add_force_argument, add_log_argument
+
+OPEN_LOOP = (
+    "open-loop: every follower is fed the measurements it logged, whatever it now commands; "
+    "the world does not react"
+)
+
+
+def _tolerance(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.0 <= v < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text}")
+    return v
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Replay a log's logged measurements through the current follower controller, with "
+        f"overrides, and compare its commands with the logged ones. It is {OPEN_LOOP}. Exit "
+        "status: 0 all ticks agree, 1 some differ, 2 bad input."
+    )
+    add_log_argument(p)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a setting: controller.<field> (every follower; angles as _deg), "
+        "controller.tracking, follower.<field>, recovery (repeatable)",
+    )
+    p.add_argument("--policy", metavar="NAME", help="the recovery policy to replay with")
+    p.add_argument("--tracking", choices=("paper", "trail"), help="TRACKING's law to replay with")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="folder of replay.csv and replay.png (default: the log's path without .mcap, "
+        "plus -replay)",
+    )
+    p.add_argument(
+        "--tol",
+        type=_tolerance,
+        default=1e-9,
+        metavar="X",
+        help="commands agree within X m/s and rad/s (default 1e-9)",
+    )
+    add_force_argument(p, "the files of an --out folder that already holds some")
+
+
+def write_csv(path: Path, results) -> None:
+    """Per follower and tick: time (s), logged and replayed v (m/s) and w (rad/s), their
+    differences, states, regions and whether the tick agrees."""
+    with path.open("w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(
+            [
+                "robot", "t_s", "v_logged", "v_replayed", "dv", "w_logged", "w_replayed",
+                "dw", "state_logged", "state_replayed", "region_logged", "region_replayed",
+                "agrees",
+            ]
+        )  # fmt: skip
+        for r in results:
+            dv, dw, bad = r.dv, r.dw, r.differs
+            for i, t in enumerate(r.t_s.tolist()):
+                out.writerow(
+                    [
+                        r.robot, repr(t), repr(r.logged_v[i]), repr(r.replayed_v[i]), repr(dv[i]),
+                        repr(r.logged_w[i]), repr(r.replayed_w[i]), repr(dw[i]),
+                        r.logged_state[i], r.replayed_state[i], r.logged_region[i],
+                        r.replayed_region[i], int(not bad[i]),
+                    ]
+                )  # fmt: skip
+
+
+def write_plot(path: Path, results, changes) -> None:
+    """Logged and replayed v and w against time, a row per follower."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = max(1, len(results))
+    fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 0.8), squeeze=False, sharex=True)
+    for row, r in zip(axes, results, strict=False):
+        for ax, logged, replayed, unit in (
+            (row[0], r.logged_v, r.replayed_v, "v (m/s)"),
+            (row[1], r.logged_w, r.replayed_w, "ω (rad/s)"),
+        ):
+            ax.plot(r.t_s, logged, lw=1.6, label="logged")
+            ax.plot(r.t_s, replayed, lw=1.0, ls="--", label="replayed")
+            first = r.first_differing
+            if first is not None:
+                ax.axvline(r.t_s[first], color="tab:red", lw=0.8, alpha=0.6)
+            ax.set_ylabel(f"{r.robot}\n{unit}")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(loc="best", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    title = "replay (open-loop)" + (": " + ", ".join(changes) if changes else ": no overrides")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report_lines(results, tol: float) -> list[str]:
+    lines = []
+    for r in results:
+        first = r.first_differing
+        n = len(r.t_s)
+        agree = f"{100 * r.agree_share:.1f} % of {n} ticks agree"
+        if first is None:
+            lines.append(f"{r.robot}: all {n} ticks agree (tol {tol:g}); {agree}")
+        else:
+            dv = float(abs(r.dv).max())
+            dw = float(abs(r.dw).max())
+            lines.append(
+                f"{r.robot}: first differing tick {first} (t = {r.t_s[first]:.3f} s); "
+                f"max |dv| {dv:.3g} m/s, max |dw| {dw:.3g} rad/s; {agree}"
+            )
+        for tr in r.transitions:
+            lines.append(f"  {tr.describe()}")
+    return lines
+
+
+def main(args: argparse.Namespace) -> int:
+    from snakeform.analysis.replay import replay, replay_setup
+    from snakeform.analysis.run import Run
+    from snakeform.commands.args import warnings_to_stderr
+    from snakeform.log.reader import open_mcap
+    from snakeform.outputs import check_output_dir
+
+    open_mcap(args.log).close()  # the input first: a bad log is named before --out
+    run = Run(args.log)
+    setup = replay_setup(run, args.set, args.policy, args.tracking)
+    out = args.out or args.log.with_name(args.log.stem + "-replay")
+    check_output_dir(out, "--out", args.force)
+    with warnings_to_stderr("replay"):
+        results = replay(run, setup, args.tol)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "replay.csv", results)
+    write_plot(out / "replay.png", results, setup.changes)
+    changes = ", ".join(setup.changes) or "no overrides"
+    print(f"replay of {args.log} ({changes}); {OPEN_LOOP}")
+    for line in report_lines(results, args.tol):
+        print(line)
+    differ = [r.robot for r in results if not r.agrees]
+    print(f"wrote {out / 'replay.csv'} and {out / 'replay.png'}")
+    if differ:
+        print(f"differ: {', '.join(differ)}")
+        return 1
+    print(f"all {len(results)} followers agree")
+    return 0

@@ -1,0 +1,166 @@
+"""``snakeform.Measurement``: a follower's :class:`~snakeform.types.Measurement` exactly as its
+controller received it, derived from the dataclasses themselves.
+
+The schema, the encoder and the decoder all walk the fields of ``Measurement`` (and of the
+``Detection``, ``Obstacle`` and ``Pose2D`` inside it), so a field added to one of them is logged
+and read back without a change here. Floats are written at full precision (orjson writes the
+shortest text that reads back to the same double), so a decoded measurement equals the one the
+controller got, bit for bit: :mod:`snakeform.replay` relies on it.
+
+Strict JSON has no infinity: a plain ``float`` field (``obstacle.rho_o``, ``front``) writes
+``null`` for +inf (nothing in range); an optional one (``detection.rho``) writes ``null`` for
+None. Any other non-finite value cannot be logged and raises ValueError.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import functools
+import math
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+from snakeform.log.schemas.blocks import BOOL, STRING, JsonDict, described, obj, stamped
+from snakeform.types import Measurement
+
+MEASUREMENT_SCHEMA = "snakeform.Measurement"
+
+# One field's plan: (name, kind, optional, payload) where kind is "float", "int", "bool", "str",
+# "enum" (payload: the enum class) or "dataclass" (payload: the class).
+_Plan = tuple[tuple[str, str, bool, Any, Any], ...]
+
+
+def _kind_of(tp: Any) -> tuple[str, bool, Any]:
+    optional = False
+    if isinstance(tp, types.UnionType) or typing.get_origin(tp) is typing.Union:
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) != 1:
+            raise TypeError(f"unsupported union {tp!r}")
+        optional, tp = True, args[0]
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return "enum", optional, tp
+    if dataclasses.is_dataclass(tp):
+        return "dataclass", optional, tp
+    for kind, py in (("bool", bool), ("int", int), ("float", float), ("str", str)):
+        if tp is py:
+            return kind, optional, None
+    raise TypeError(f"unsupported field type {tp!r}")
+
+
+@functools.cache
+def _plan(cls: type) -> _Plan:
+    hints = typing.get_type_hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        kind, optional, payload = _kind_of(hints[f.name])
+        default = f.default if f.default is not dataclasses.MISSING else dataclasses.MISSING
+        out.append((f.name, kind, optional, payload, default))
+    return tuple(out)
+
+
+def _schema_of(cls: type) -> JsonDict:
+    props: dict[str, JsonDict] = {}
+    for name, kind, optional, payload, _ in _plan(cls):
+        if kind == "dataclass":
+            sub = _schema_of(payload)
+            props[name] = {"oneOf": [{"type": "null"}, sub]} if optional else sub
+            continue
+        if kind == "float":
+            s: JsonDict = {"type": ["number", "null"]}
+            s = described(s, "null: None" if optional else "null: +inf (nothing in range)")
+        elif kind == "enum":
+            s = {"enum": [m.value for m in payload] + ([None] if optional else [])}
+        else:
+            base = {"bool": BOOL, "int": {"type": "integer"}, "str": STRING}[kind]
+            s = {"type": [base["type"], "null"]} if optional else dict(base)
+        props[name] = s
+    return obj(props, title=f"snakeform.{cls.__name__}")
+
+
+def measurement() -> JsonDict:
+    """The ``snakeform.Measurement`` schema: robot, dt and every field of Measurement."""
+    inner = _schema_of(Measurement)
+    return stamped(
+        "Simulated time of the control tick",
+        {
+            "robot": described(STRING, "The follower whose controller received it"),
+            "dt": described({"type": "number"}, "the control period it was stepped with, s"),
+            **inner["properties"],
+        },
+        title=MEASUREMENT_SCHEMA,
+        description="A follower's Measurement exactly as its controller received it",
+    )
+
+
+def _encode(value: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, kind, optional, payload, _ in _plan(type(value)):
+        x = getattr(value, name)
+        if x is None:
+            out[name] = None
+        elif kind == "dataclass":
+            out[name] = _encode(x)
+        elif kind == "float":
+            x = float(x)
+            if math.isfinite(x):
+                out[name] = x
+            elif x == math.inf and not optional:
+                out[name] = None
+            else:
+                raise ValueError(f"{type(value).__name__}.{name}: cannot log {x!r}")
+        elif kind == "enum":
+            out[name] = payload(x).value
+        else:
+            out[name] = x
+    return out
+
+
+def measurement_msg(robot: str, meas: Measurement, dt: float) -> JsonDict:
+    """snakeform.Measurement payload (without timestamp) of follower ``robot``'s measurement,
+    stepped with control period dt (s)."""
+    return {"robot": robot, "dt": float(dt), **_encode(meas)}
+
+
+def _decode(cls: type, data: Any, where: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}: not an object")
+    kwargs = {}
+    for name, kind, optional, payload, default in _plan(cls):
+        if name not in data:
+            if default is dataclasses.MISSING:
+                raise ValueError(f"{where}.{name}: missing")
+            continue
+        x = data[name]
+        if x is None:
+            if optional:
+                kwargs[name] = None
+            elif kind == "float":
+                kwargs[name] = math.inf
+            else:
+                raise ValueError(f"{where}.{name}: null")
+        elif kind == "dataclass":
+            kwargs[name] = _decode(payload, x, f"{where}.{name}")
+        elif kind == "float":
+            if isinstance(x, bool) or not isinstance(x, int | float):
+                raise ValueError(f"{where}.{name}: not a number")
+            kwargs[name] = float(x)
+        elif kind == "enum":
+            try:
+                kwargs[name] = payload(x)
+            except ValueError:
+                raise ValueError(f"{where}.{name}: unknown value {x!r}") from None
+        else:
+            kwargs[name] = x
+    return cls(**kwargs)
+
+
+def measurement_from_msg(data: Mapping[str, Any]) -> tuple[Measurement, float]:
+    """The Measurement and dt (s) of a ``snakeform.Measurement`` payload; ValueError naming
+    the field for a payload that is not one."""
+    dt = data.get("dt")
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0:
+        raise ValueError("dt: not a positive number")
+    return _decode(Measurement, data, "measurement"), float(dt)
