@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint clean replay-check
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,14 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q
+
+# Replay the reference logs (tests/data/replay/, made by tools/gen_replay_refs.py) through the
+# current controller: fails on any tick whose command differs from the logged one.
+replay-check: $(STAMP)
+	@for m in kinematic dynamic; do \
+	  $(BIN)/snakeform replay tests/data/replay/$$m.mcap --out build/replay-check/$$m --force \
+	    || exit 1; \
+	done
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

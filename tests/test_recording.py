@@ -218,6 +218,7 @@ def test_schema_names_are_foxglove_names_or_snakeform_prefixed():
         "snakeform.Command",
         "snakeform.Event",
         "snakeform.Sonar",
+        "snakeform.Measurement",
     }
     for name in names:
         schema = C.schema(name)

@@ -19,6 +19,10 @@ OPEN_LOOP = (
 )
 
 
+MAX_LISTED = 6
+"""Differing transitions printed per follower; transitions.csv has them all."""
+
+
 def _tolerance(text: str) -> float:
     try:
         v = float(text)
@@ -50,8 +54,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--out",
         type=Path,
         metavar="DIR",
-        help="folder of replay.csv and replay.png (default: the log's path without .mcap, "
-        "plus -replay)",
+        help="folder of replay.csv, transitions.csv and replay.png (default: the log's path "
+        "without .mcap, plus -replay)",
     )
     p.add_argument(
         "--tol",
@@ -76,16 +80,29 @@ def write_csv(path: Path, results) -> None:
             ]
         )  # fmt: skip
         for r in results:
-            dv, dw, bad = r.dv, r.dw, r.differs
+            cols = (r.logged_v, r.replayed_v, r.dv, r.logged_w, r.replayed_w, r.dw)
+            lv, rv, dv, lw, rw, dw = (c.tolist() for c in cols)
+            bad = r.differs.tolist()
             for i, t in enumerate(r.t_s.tolist()):
+                nums = (t, lv[i], rv[i], dv[i], lw[i], rw[i], dw[i])
                 out.writerow(
-                    [
-                        r.robot, repr(t), repr(r.logged_v[i]), repr(r.replayed_v[i]), repr(dv[i]),
-                        repr(r.logged_w[i]), repr(r.replayed_w[i]), repr(dw[i]),
-                        r.logged_state[i], r.replayed_state[i], r.logged_region[i],
-                        r.replayed_region[i], int(not bad[i]),
-                    ]
-                )  # fmt: skip
+                    [r.robot, *map(repr, nums), r.logged_state[i], r.replayed_state[i]]
+                    + [r.logged_region[i], r.replayed_region[i], int(not bad[i])]
+                )
+
+
+def write_transitions(path: Path, results) -> None:
+    """Every differing transition: robot, kind, n (the n-th of its kind), logged and replayed
+    times (s; empty when absent on that side)."""
+    with path.open("w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(["robot", "kind", "n", "logged_s", "replayed_s"])
+        for r in results:
+            for tr in r.transitions:
+                out.writerow(
+                    [r.robot, tr.kind, tr.n]
+                    + ["" if x is None else repr(x) for x in (tr.logged_s, tr.replayed_s)]
+                )
 
 
 def write_plot(path: Path, results, changes) -> None:
@@ -134,8 +151,11 @@ def report_lines(results, tol: float) -> list[str]:
                 f"{r.robot}: first differing tick {first} (t = {r.t_s[first]:.3f} s); "
                 f"max |dv| {dv:.3g} m/s, max |dw| {dw:.3g} rad/s; {agree}"
             )
-        for tr in r.transitions:
+        for tr in r.transitions[:MAX_LISTED]:
             lines.append(f"  {tr.describe()}")
+        if len(r.transitions) > MAX_LISTED:
+            more = len(r.transitions) - MAX_LISTED
+            lines.append(f"  ... and {more} more differing transitions (transitions.csv)")
     return lines
 
 
@@ -155,15 +175,16 @@ def main(args: argparse.Namespace) -> int:
         results = replay(run, setup, args.tol)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "replay.csv", results)
+    write_transitions(out / "transitions.csv", results)
     write_plot(out / "replay.png", results, setup.changes)
     changes = ", ".join(setup.changes) or "no overrides"
     print(f"replay of {args.log} ({changes}); {OPEN_LOOP}")
     for line in report_lines(results, args.tol):
         print(line)
     differ = [r.robot for r in results if not r.agrees]
-    print(f"wrote {out / 'replay.csv'} and {out / 'replay.png'}")
+    print(f"wrote replay.csv, transitions.csv and replay.png in {out}")
     if differ:
         print(f"differ: {', '.join(differ)}")
         return 1
-    print(f"all {len(results)} followers agree")
+    print(f"every follower agrees ({len(results)})")
     return 0

@@ -3,11 +3,10 @@
 :meth:`snakeform.runlog.RunLog.open` writes ``scenario``, ``run``, ``formation``,
 ``controllers``, ``follower`` and ``spawn`` first; ``RunLog.close`` writes ``result`` last (a
 cut log has none). MCAP metadata are str -> str maps: numbers and structures are stored as JSON
-text or
-fixed formats, and the encoders here produce exactly the strings logs have always held, so that
-old logs stay readable. The formation's record is :meth:`snakeform.formation.Formation.to_metadata`
-/ ``from_metadata``; a follower's parameters are
-:meth:`snakeform.agents.params.FollowerParams.to_metadata` / ``from_metadata``.
+text or fixed formats, and the encoders here produce exactly the strings logs have always
+held, so that old logs stay readable. The formation's record is
+:meth:`snakeform.formation.Formation.to_metadata` / ``from_metadata``; a follower's parameters
+are :meth:`snakeform.agents.params.FollowerParams.to_metadata` / ``from_metadata``.
 """
 
 from __future__ import annotations

@@ -1,0 +1,182 @@
+"""snakeform replay: the logged measurements, fed back into the controller, reproduce the logged
+commands exactly; a change shows where a hand-built case says it must (tests/replaycases.py)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from replaycases import DT, LOSS_TICK, RHO_STEP_TICK, TICKS, write_constructed_log
+
+from snakeform.agents.barrier import barrier_grad
+from snakeform.agents.params import FollowerParams
+from snakeform.analysis.replay import Transition, replay, replay_setup
+from snakeform.analysis.run import Run
+from snakeform.cli import main
+from snakeform.config import load_scenario
+from snakeform.log.reader import iter_messages
+from snakeform.log.schemas.catalogue import schema
+from snakeform.log.schemas.measurement import measurement_from_msg, measurement_msg
+from snakeform.sim import RunOptions, run
+from snakeform.types import NO_OBSTACLE, Detection, DetectionReason, Measurement, Pose2D
+
+REPO = Path(__file__).resolve().parents[1]
+REFERENCES = REPO / "tests" / "data" / "replay"
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("replay") / "case.mcap"
+    write_constructed_log(path)
+    return path
+
+
+@pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
+def test_reference_logs_replay_bit_for_bit(mode, tmp_path, capsys):
+    # What make replay-check does, on the shipped reference logs.
+    log = REFERENCES / f"{mode}.mcap"
+    assert main(["replay", str(log), "--out", str(tmp_path / "out"), "--tol", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "open-loop" in out and "every follower agrees (2)" in out
+    results = replay(Run(log), replay_setup(Run(log)), tol=0.0)
+    assert [r.robot for r in results] == ["robot_1", "robot_2"]
+    for r in results:
+        assert len(r.t_s) == 133 and r.first_differing is None and r.transitions == ()
+        assert np.array_equal(r.logged_v, r.replayed_v) and np.array_equal(r.logged_w, r.replayed_w)
+        assert r.logged_state == r.replayed_state and r.logged_region == r.replayed_region
+        assert r.agree_share == 1.0
+
+
+@pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
+def test_a_fresh_run_replays_bit_for_bit(mode, tmp_path):
+    sc = load_scenario(
+        REPO / "scenarios" / "paper_two_rooms.yaml",
+        {"mode": mode, "duration_s": 1.5, "formation.followers": 1, "sensors.lidar.beams": 91},
+    )
+    log = tmp_path / "fresh.mcap"
+    run(sc, RunOptions(out=log))
+    (r,) = replay(Run(log), replay_setup(Run(log)), tol=0.0)
+    assert len(r.t_s) == 50 and r.first_differing is None and r.transitions == ()
+    # Every measurement message conforms to its schema and reads back to equal values.
+    validator = jsonschema.Draft202012Validator(schema("snakeform.Measurement"))
+    for m in iter_messages(log, "/robot_1/measurement"):
+        validator.validate(m.data)
+        meas, dt = measurement_from_msg(m.data)
+        again = measurement_msg("robot_1", meas, dt)
+        assert again == {k: v for k, v in m.data.items() if k != "timestamp"}
+
+
+def test_measurement_round_trips_inf_none_and_every_field():
+    det = Detection(False, DetectionReason.OCCLUDED, None, None, None, 2.5, 0.1, -0.2)
+    meas = Measurement(1.23, det, NO_OBSTACLE, Pose2D(0.1, -0.2, 3.0), float("inf"))
+    msg = measurement_msg("robot_3", meas, 0.03)
+    assert msg["obstacle"] == {"rho_o": None, "alpha_o": 0.0} and msg["front"] is None
+    assert measurement_from_msg(msg) == (meas, 0.03)
+    assert measurement_from_msg({**msg, "detection": None})[0].detection is None
+    props = schema("snakeform.Measurement")["properties"]
+    assert set(props) == {
+        "timestamp",
+        "robot",
+        "dt",
+        "t_s",
+        "detection",
+        "obstacle",
+        "odom",
+        "front",
+    }
+    assert set(props["detection"]["oneOf"][1]["properties"]) == {
+        f for f in Detection.__dataclass_fields__
+    }
+    with pytest.raises(ValueError, match="cannot log"):
+        measurement_msg(
+            "robot_1", Measurement(0.0, None, NO_OBSTACLE, Pose2D(0, 0, 0), -1e999), 0.03
+        )
+
+
+def test_k_rho_changes_exactly_the_ticks_where_rho_leaves_rho_d(case):
+    # Ticks 0-9 see rho = rho_d: gB_rho = 0, v = 0 whatever k_rho is. Ticks 10-19 see rho = 2 m:
+    # v changes by dk_rho gB_rho(2) (alpha = 0: cos = 1, omega = 0 on both sides). From tick 20
+    # the leader is lost and path following does not read k_rho. The loss is the same tick:
+    # open-loop, the measurements do not change.
+    r0 = Run(case)
+    (r,) = replay(r0, replay_setup(r0, ["controller.k_rho=0.006"]))
+    p = FollowerParams.paper()
+    assert r.first_differing == RHO_STEP_TICK
+    assert np.flatnonzero(r.differs).tolist() == list(range(RHO_STEP_TICK, LOSS_TICK))
+    g = barrier_grad(2.0, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
+    assert float(np.abs(r.dv).max()) == pytest.approx(abs(0.006 - p.k_rho) * g, rel=1e-12)
+    assert float(np.abs(r.dw).max()) == 0.0
+    assert r.transitions == () and r.agree_share == 1 - 10 / TICKS
+
+
+def test_the_stop_policy_holds_still_from_the_loss_and_skips_path_following(case, tmp_path, capsys):
+    # Tick 20 declares the loss: align_and_sweep drives (12) from l = 0 at v_follow, stop holds
+    # still. Tick 21: path_following_start becomes recovery_start, and stop never gives up.
+    p = FollowerParams.paper()
+    code = main(["replay", str(case), "--policy", "stop", "--out", str(tmp_path / "o")])
+    assert code == 1
+    out = capsys.readouterr().out
+    assert "robot_1: first differing tick 20 (t = 0.600 s)" in out
+    assert "path_following_start #1: logged 0.630 s, replayed absent" in out
+    r0 = Run(case)
+    (r,) = replay(r0, replay_setup(r0, policy="stop"))
+    assert r.first_differing == LOSS_TICK
+    assert r.logged_v[LOSS_TICK] == p.v_follow and r.replayed_v[LOSS_TICK] == 0.0
+    t = (LOSS_TICK + 1) * DT
+    assert r.transitions == (
+        Transition("path_following_start", 1, t, None),
+        Transition("recovery_start", 1, None, t),
+    )
+    assert set(r.replayed_state[LOSS_TICK + 1 :]) == {"recovery"}
+    rows = list(csv.DictReader((tmp_path / "o" / "replay.csv").open()))
+    assert len(rows) == TICKS and rows[LOSS_TICK]["agrees"] == "0" and rows[0]["agrees"] == "1"
+    assert float(rows[LOSS_TICK]["dv"]) == -p.v_follow
+    assert (tmp_path / "o" / "replay.png").stat().st_size > 10_000
+    transitions = list(csv.DictReader((tmp_path / "o" / "transitions.csv").open()))
+    assert [row["kind"] for row in transitions] == ["path_following_start", "recovery_start"]
+
+
+def test_no_override_on_the_constructed_case_agrees(case, tmp_path):
+    assert main(["replay", str(case), "--out", str(tmp_path / "o")]) == 0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--set", "controller.k_rhoo=1"], "--set: controller.k_rhoo: unknown key"),
+        (["--set", "nowhere.k=1"], "--set: nowhere.k: unknown key"),
+        (["--set", "controller.k_rho=-1"], "--set: controller.k_rho"),
+        (["--policy", "pray"], "unknown policy 'pray'"),
+    ],
+)
+def test_bad_overrides_are_one_line_exit_2(case, tmp_path, capsys, argv, message):
+    assert main(["replay", str(case), "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and message in err
+
+
+def test_a_log_without_measurements_or_not_a_log_is_exit_2(tmp_path, capsys):
+    old = tmp_path / "old.mcap"
+    write_constructed_log(old, measurements=False)
+    assert main(["replay", str(old), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"snakeform replay: error: {old}: /robot_1/measurement: no measurements: the log was "
+        "written before replay (re-run it)"
+    )
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap at all")
+    assert main(["replay", str(junk)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and str(junk) in err
+
+
+def test_replay_refuses_a_used_out_folder_without_force(case, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["replay", str(case), "--out", str(out)]) == 0
+    assert main(["replay", str(case), "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["replay", str(case), "--out", str(out), "--force"]) == 0
