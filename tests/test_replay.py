@@ -67,6 +67,12 @@ def test_a_fresh_run_replays_bit_for_bit(mode, tmp_path):
         meas, dt = measurement_from_msg(m.data)
         again = measurement_msg("robot_1", meas, dt)
         assert again == {k: v for k, v in m.data.items() if k != "timestamp"}
+    # It tabulates (export, report): a tick without a camera frame reads NaN, not a boolean.
+    table = Run(log).table("/robot_1/measurement")
+    visible = table.columns["detection_visible"]
+    frames = [m.data["detection"] is not None for m in iter_messages(log, "/robot_1/measurement")]
+    assert len(visible) == 50 and 0 < sum(frames) < 50
+    assert np.array_equal(np.isnan(visible), ~np.array(frames))
 
 
 def test_measurement_round_trips_inf_none_and_every_field():

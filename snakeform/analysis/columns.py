@@ -4,7 +4,8 @@ Nested objects join their keys with ``_`` (``pose.x`` -> ``pose_x``, ``saturated
 ``saturated_omega``, ``path.l_dot`` -> ``path_l_dot``); every quaternion also gets a derived
 ``..._yaw`` column (rad), e.g. ``pose_yaw`` beside ``pose_orientation_{x,y,z,w}`` (``yaw`` for a
 transform's ``rotation``). Types: numbers -> float64, with NaN for null; integers -> int64;
-booleans -> bool; strings and enums -> str (None for null); free-form objects and arrays of
+booleans -> bool (integers and booleans inside an object that may be null: float64, NaN for
+null); strings and enums -> str (None for null); free-form objects and arrays of
 objects -> compact JSON text; arrays of numbers -> 2D float64 (``arrays="keep"``) or left out
 (``arrays="drop"``). Timestamps are left out: they equal the log time.
 """
@@ -87,7 +88,11 @@ def _kind(sub: Mapping[str, Any]) -> str | Mapping[str, Any]:
     return "json"
 
 
-def _flatten(obj_schema: Mapping[str, Any], prefix: tuple[str, ...]) -> list[ColumnSpec]:
+def _flatten(
+    obj_schema: Mapping[str, Any], prefix: tuple[str, ...], optional: bool = False
+) -> list[ColumnSpec]:
+    """The columns of an object's fields; optional: the object may be null (a oneOf with
+    null), so its integers and booleans become float columns (NaN where it is null)."""
     out: list[ColumnSpec] = []
     props = obj_schema.get("properties", {})
     for key, sub in props.items():
@@ -96,11 +101,13 @@ def _flatten(obj_schema: Mapping[str, Any], prefix: tuple[str, ...]) -> list[Col
             continue  # timestamps equal the log time (time_s); lifetimes are in JSON columns
         kind = _kind(sub)
         if isinstance(kind, Mapping):
-            out += _flatten(kind, path)
+            out += _flatten(kind, path, optional or kind is not sub)
             if set(kind.get("properties", {})) == {"x", "y", "z", "w"}:
                 name = "_".join((*path[:-1], "yaw")) if len(path) > 1 else "yaw"
                 out.append(ColumnSpec(name, path, "yaw"))
         else:
+            if optional and kind in ("bool", "int"):
+                kind = "float"
             out.append(ColumnSpec("_".join(path), path, kind))
     return out
 
