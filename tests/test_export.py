@@ -125,7 +125,8 @@ def test_topics_select_and_every_topic_by_default(log, tmp_path):
     every = A.export(log, tmp_path / "all", "parquet", arrays="drop")
     head = read_summary_info(log)
     assert {f.topic for f in every.files} == set(A.snakeform_topics(head))
-    assert len(every.files) == 3 * 5 + 2 * 2 + 6  # the sonar: /robot_K/sonar and /sonar
+    # the sonar: /robot_K/sonar and /sonar; a follower: detection, controller, measurement
+    assert len(every.files) == 3 * 5 + 2 * 3 + 6
     scan = pq.read_table(tmp_path / "all" / "robot_0.scan.parquet")
     assert "ranges" not in scan.column_names and "start_angle" in scan.column_names
     with pytest.raises(InputError, match="unknown topic '/robot_7/scan'") as err:
