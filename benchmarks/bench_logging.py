@@ -74,15 +74,22 @@ MB = 1e6
 MODE = "kinematic"
 CHEAPER = 10  # the cheap lidar casts every CHEAPER-th tick
 ZSTD_OPTIONS = {
-    "default (lazy2, 7-byte matches, search 1, hash 18)": lambda: zstd_compressor(None),
-    "fast, 7-byte matches (the default before)": lambda: zstandard.ZstdCompressor(
-        compression_params=zstandard.ZstdCompressionParameters(
-            strategy=zstandard.STRATEGY_FAST, min_match=7, hash_log=16, window_log=20
+    "default (dfast, 6-byte matches, hash 16)": lambda: zstd_compressor(None),
+    "lazy2, 7-byte matches, search 1, hash 18 (the default before)": lambda: (
+        zstandard.ZstdCompressor(
+            compression_params=zstandard.ZstdCompressionParameters(
+                strategy=zstandard.STRATEGY_LAZY2,
+                min_match=7,
+                hash_log=18,
+                chain_log=16,
+                search_log=1,
+                window_log=20,
+            )
         )
     ),
-    "dfast, 7-byte matches, hash 18": lambda: zstandard.ZstdCompressor(
+    "fast, 7-byte matches": lambda: zstandard.ZstdCompressor(
         compression_params=zstandard.ZstdCompressionParameters(
-            strategy=zstandard.STRATEGY_DFAST, min_match=7, hash_log=18, window_log=20
+            strategy=zstandard.STRATEGY_FAST, min_match=7, hash_log=16, window_log=20
         )
     ),
     "level 1": lambda: zstd_compressor(1),
@@ -190,7 +197,7 @@ def replay(src: Path, dst: Path, target_bytes: float) -> tuple[int, float]:
     t0 = time.perf_counter()
     reps = 0
     with Recorder(dst, metadata=meta, attachments=attachments, overwrite=True) as rec:
-        for topic, schema_name in head.json_topics().items():
+        for topic, schema_name in head.decodable_topics().items():
             rec.register(topic, schema_name)
         while rec.bytes_written < target_bytes:
             offset = reps * shift
@@ -367,7 +374,7 @@ def main() -> int:
         f"Overhead: {rounds} alternating rounds of {duration:g} s simulated, N = {ROBOTS}, "
         f"{MODE}, seed {scenario.seed}, for each lidar. Size: the logged run's "
         f"{size / MB:.1f} MB file (1081 beams, chunks compressed with the default zstd "
-        f"settings; the uncompressed JSON is {raw_total / size:.1f}x larger).",
+        f"settings; the uncompressed messages are {raw_total / size:.1f}x larger).",
         f"Memory: the {size / MB:.1f} MB log replayed {reps} times into a "
         f"{big_size / MB:.0f} MB log in {gen_s:.0f} s, then exported with the default row "
         f"budget ({A.DEFAULT_BUDGET_BYTES // 2**20} MiB of buffered rows), every topic, "
@@ -389,7 +396,7 @@ def main() -> int:
                 zstd_rows,
             ),
             table(
-                "Uncompressed JSON by topic, per robot per simulated minute",
+                "Uncompressed messages by topic, per robot per simulated minute",
                 ["topic", "MB", "share %"],
                 size_rows,
             ),

@@ -53,6 +53,47 @@ def cut_copy(src: Path, dst: Path, fraction: float = 0.5) -> Path:
     return dst
 
 
+def json_scans_copy(src: Path, dst: Path) -> Path:
+    """``src`` rewritten as the logs before protobuf scans were: each foxglove.LaserScan as JSON
+    against its JSON schema, ranges rounded to 1 mm; every other record as it is."""
+    from mcap.records import Attachment, Channel, Message, Metadata, Schema
+
+    from snakeform.log.format import LIBRARY, encode_payload
+    from snakeform.log.mcap_writer import McapWriter
+    from snakeform.log.reader import ScanStatus, decode_payload, scan_records
+    from snakeform.log.schemas.catalogue import json_schema_bytes
+
+    schemas: dict[int, tuple[int, Schema]] = {}
+    channels: dict[int, tuple[int, Channel, Schema | None]] = {}
+    with open(dst, "wb") as f:
+        w = McapWriter(f, compression="zstd", level=None, chunk_size=1 << 24)
+        w.start(profile="snakeform", library=LIBRARY)
+        for r in scan_records(src, ScanStatus()):
+            if isinstance(r, Schema):
+                scan = r.encoding == "protobuf"
+                data = json_schema_bytes(r.name) if scan else r.data
+                schemas[r.id] = (w.register_schema(r.name, "jsonschema", data), r)
+            elif isinstance(r, Channel):
+                sid, schema = schemas.get(r.schema_id, (0, None))
+                cid = w.register_channel(r.topic, "json", sid, dict(r.metadata))
+                channels[r.id] = (cid, r, schema)
+            elif isinstance(r, Message):
+                cid, channel, schema = channels[r.channel_id]
+                data = r.data
+                if channel.message_encoding == "protobuf":
+                    doc = decode_payload("protobuf", schema.name, schema.data, data)
+                    doc["ranges"] = [round(x, 3) for x in doc["ranges"]]
+                    doc["intensities"] = [int(x) for x in doc["intensities"]]
+                    data = encode_payload(doc)
+                w.add_message(cid, r.log_time, data, r.publish_time, r.sequence)
+            elif isinstance(r, Metadata):
+                w.add_metadata(r.name, dict(r.metadata))
+            elif isinstance(r, Attachment):
+                w.add_attachment(r.create_time, r.log_time, r.name, r.media_type, r.data)
+        w.finish()
+    return dst
+
+
 def _twist(v: float, w: float) -> dict[str, float]:
     return {"v": float(v), "omega": float(w)}
 

@@ -1,5 +1,6 @@
 """The log's fast paths write what the general ones would: LaserScanEncoder's bytes against
-orjson of laser_scan_msg, RobotMessageEncoder's against orjson of the payload
+the protobuf library's serialisation of laser_scan_msg (and the decoded ranges against the
+quantum), RobotMessageEncoder's against orjson of the payload
 builders' dicts, the batch writer's messages and sequences, the message indexes
 against mcap's own record writer, and the default zstd settings."""
 
@@ -21,9 +22,11 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from snakeform.log.format import encode_payload, zstd_compressor
 from snakeform.log.mcap_writer import McapWriter
+from snakeform.log.schemas import laser as L
 from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
 from snakeform.log.schemas.payloads import (
+    RANGE_QUANTUM_M,
     command_msg,
     frame_transform_msg,
     laser_scan_msg,
@@ -51,52 +54,63 @@ def _scan(seed: int, n: int = 1081, range_max: float = 30.0, noise: float = 0.01
     return LidarScan(seed * 0.03, -2.356, 4.712 / (n - 1), 0.1, range_max, ranges, hit, ids)
 
 
-def _general(scan: LidarScan, frame: str, t: int, mount=MOUNT, res: float = 0.001) -> bytes:
-    msg = laser_scan_msg(scan, frame, mount, resolution_m=res)
-    return encode_payload({"timestamp": stamp(t), **msg})
+def _serialised(scan: LidarScan, frame: str, t: int, mount=MOUNT) -> bytes:
+    """The protobuf library's bytes of the scan's message (its dict form, quantised)."""
+    msg = {"timestamp": stamp(t), **laser_scan_msg(scan, frame, mount)}
+    pb = L._message_class(L.file_descriptor_set())()
+    pb.timestamp.seconds, pb.timestamp.nanos = msg["timestamp"]["sec"], msg["timestamp"]["nsec"]
+    pb.frame_id = msg["frame_id"]
+    for part in ("position", "orientation"):
+        for axis, value in msg["pose"][part].items():
+            setattr(getattr(pb.pose, part), axis, value)
+    pb.start_angle, pb.end_angle = msg["start_angle"], msg["end_angle"]
+    pb.ranges.extend(msg["ranges"].tolist())
+    pb.intensities.extend(msg["intensities"].astype(float).tolist())
+    return pb.SerializeToString(deterministic=True)
 
 
-@pytest.mark.parametrize("res", [0.001, 0.01, 0.0005, 0.1])
-def test_scan_encoder_writes_the_general_paths_bytes(res):
-    enc = LaserScanEncoder(MOUNT, resolution_m=res)
+@pytest.mark.parametrize(("t", "mount"), [(12_345_678_901, MOUNT), (0, (0.0, 0.0, 0.0))])
+def test_scan_encoder_writes_what_protobuf_serialises(t, mount):
+    enc = LaserScanEncoder(mount)
     scans = [_scan(i) for i in range(6)]
     frames = [f"robot_{k}/base_link" for k in range(6)]
-    t = 12_345_678_901
     fast = enc.encode_many(scans, frames, t)
-    assert enc.table_rows > 0  # the table path, not the general one
-    assert fast == [_general(s, f, t, res=res) for s, f in zip(scans, frames, strict=True)]
+    assert fast == [_serialised(s, f, t, mount) for s, f in zip(scans, frames, strict=True)]
     assert enc.encode(scans[2], frames[2], t) == fast[2]
-    doc = orjson.loads(fast[0])
-    assert doc["timestamp"] == {"sec": 12, "nsec": 345_678_901}
+    pairs = zip(scans, frames, strict=True)
+    dicts = [{"timestamp": stamp(t), **laser_scan_msg(s, f, mount)} for s, f in pairs]
+    assert [L.encode_laser_scan(d) for d in dicts] == fast
+    doc = L.decode_laser_scan(fast[0])
+    assert doc["timestamp"] == stamp(t) and doc["frame_id"] == frames[0]
+    assert doc["pose"]["position"] == dict(zip("xyz", mount, strict=True))
     assert len(doc["ranges"]) == len(doc["intensities"]) == 1081
-    assert set(doc["intensities"]) == {0, 1}
+    assert set(doc["intensities"]) == {0.0, 1.0}
 
 
-def test_scan_encoder_grows_its_table_past_range_max():
+def test_decoded_ranges_lie_on_the_grid_within_half_a_quantum_and_a_quantum_of_the_json_ones():
+    q = RANGE_QUANTUM_M
+    assert math.frexp(q)[0] == 0.5  # a power of two
+    for seed in range(5):
+        scan = _scan(seed)
+        doc = L.decode_laser_scan(LaserScanEncoder(MOUNT).encode(scan, "robot_1/base_link", 0))
+        ranges = np.asarray(doc["ranges"])
+        assert np.all(np.abs(ranges - scan.ranges) <= q / 2)
+        assert np.array_equal(ranges / q, np.round(ranges / q))
+        # The old logs' JSON ranges, rounded to 1 mm: the contract is one quantum.
+        old = laser_scan_msg(scan, "robot_1/base_link", resolution_m=0.001)["ranges"]
+        assert np.all(np.abs(ranges - old) <= q) and np.abs(ranges - old).max() > 0
+        assert np.array_equal(np.asarray(doc["intensities"]) == 1.0, scan.hit)
+        # Below 32 m a range needs 5 - log2(q) significant bits; the rest of each double's
+        # 53 are zero, whole low bytes of them.
+        zero_bits = 53 - (5 - round(math.log2(q)))
+        words = np.frombuffer(ranges.astype("<f8").tobytes(), dtype="<u8")
+        low = words & np.uint64((1 << (zero_bits // 8 * 8)) - 1)
+        assert zero_bits // 8 >= 5 and not low[ranges < 32.0].any()
+
+
+@pytest.mark.parametrize("case", ["nan", "inf", "zero", "negative zero", "uint8 hits", "lengths"])
+def test_odd_scans_round_trip(case):
     enc = LaserScanEncoder(MOUNT)
-    short = _scan(1, range_max=5.0)
-    assert enc.encode(short, "robot_1/base_link", 0) == _general(short, "robot_1/base_link", 0)
-    rows = enc.table_rows
-    assert rows == 5001
-    ranges = short.ranges.copy()
-    ranges[7] = 7.25  # beyond the range_max the table was made for
-    longer = LidarScan(0.0, -1.0, 0.01, 0.1, 5.0, ranges, short.hit, short.body_ids)
-    assert enc.encode(longer, "robot_1/base_link", 0) == _general(longer, "robot_1/base_link", 0)
-    assert enc.table_rows == 7251
-
-
-def _with(scan: LidarScan, **changes) -> LidarScan:
-    fields = {f: getattr(scan, f) for f in LidarScan.__slots__}
-    return LidarScan(**{**fields, **changes})
-
-
-@pytest.mark.parametrize(
-    "case",
-    ["no rounding", "nan", "inf", "zero", "negative zero", "uint8 hits", "lengths differ"],
-)
-def test_scans_the_table_cannot_hold_take_the_general_path(case):
-    res = 0.0 if case == "no rounding" else 0.001
-    enc = LaserScanEncoder(MOUNT, resolution_m=res)
     a, b = _scan(3), _scan(4)
     r = a.ranges.copy()
     special = {"nan": math.nan, "inf": math.inf, "zero": 0.0, "negative zero": -0.0}
@@ -105,13 +119,22 @@ def test_scans_the_table_cannot_hold_take_the_general_path(case):
         a = _with(a, ranges=r)
     elif case == "uint8 hits":
         a = _with(a, hit=a.hit.astype(np.uint8))
-    elif case == "lengths differ":
+    elif case == "lengths":
         b = _scan(4, n=541)
     frames = ["robot_1/base_link", "robot_2/base_link"]
     got = enc.encode_many([a, b], frames, 90_000_000)
-    want = [_general(s, f, 90_000_000, res=res) for s, f in zip([a, b], frames, strict=True)]
-    assert got == want
+    for scan, data in zip([a, b], got, strict=True):
+        doc = L.decode_laser_scan(data)
+        want = L.quantise(scan.ranges)
+        assert np.array_equal(np.asarray(doc["ranges"]), want, equal_nan=True)
+        assert np.array_equal(np.signbit(doc["ranges"]), np.signbit(want))
+        assert doc["intensities"] == np.asarray(scan.hit, dtype=float).tolist()
     assert enc.encode_many([], [], 0) == []
+
+
+def _with(scan: LidarScan, **changes) -> LidarScan:
+    fields = {f: getattr(scan, f) for f in LidarScan.__slots__}
+    return LidarScan(**{**fields, **changes})
 
 
 def _record_log(path, batches) -> None:
@@ -183,13 +206,14 @@ def test_message_indexes_are_mcaps_records_and_point_at_their_messages():
 
 
 def test_default_zstd_settings_round_trip_and_levels_still_apply():
-    data = b"".join(_general(_scan(i), "robot_1/base_link", i) for i in range(20))
+    enc = LaserScanEncoder(MOUNT)
+    data = b"".join(enc.encode(_scan(i), "robot_1/base_link", i) for i in range(20))
     default, level9 = zstd_compressor(None).compress(data), zstd_compressor(9).compress(data)
     for frame in (default, level9):
         assert zstandard.ZstdDecompressor().decompress(frame, max_output_size=len(data)) == data
     assert default != level9
-    # Noisy scans compress to well under half of their JSON with the default settings.
-    assert len(default) < 0.45 * len(data)
+    # The doubles' five zero low bytes go: scans of random ranges compress to under a quarter.
+    assert len(default) < 0.25 * len(data)
 
 
 def _dict_path(name: str, t: int, state, odom, raw, sat) -> tuple[bytes, ...]:

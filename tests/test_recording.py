@@ -33,6 +33,7 @@ from snakeform.log.reader import (
 from snakeform.log.salvage import salvage
 from snakeform.log.schemas import catalogue as C
 from snakeform.log.schemas import payloads as S
+from snakeform.log.schemas.laser import decode_laser_scan
 from snakeform.log.signals import Interrupted, graceful_signals
 from snakeform.log.validate import (
     InvalidLogError,
@@ -197,9 +198,12 @@ def _write_log(path: Path, n_ticks: int, **kwargs) -> list[tuple[str, int, dict]
 
 
 def _expected(topic: str, t: int, payload: dict) -> dict:
-    """What a reader must decode: the payload as JSON, with the recorder's timestamp."""
+    """What a reader must decode: the payload as JSON, with the recorder's timestamp (a scan's
+    numbers as floats: protobuf doubles)."""
     if "timestamp" in C.schema(TOPICS[topic])["properties"] and "timestamp" not in payload:
         payload = {"timestamp": S.stamp(t), **payload}
+    if TOPICS[topic] == "foxglove.LaserScan":
+        payload = {**payload, "intensities": np.asarray(payload["intensities"], dtype=float)}
     return orjson.loads(orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY))
 
 
@@ -295,10 +299,13 @@ def test_stamp_and_builders():
     msg = S.laser_scan_msg(scan, "robot_1/base_link")
     assert msg["start_angle"] == pytest.approx(-2.356)
     assert msg["end_angle"] == pytest.approx(-2.356 + 4.712, abs=1e-12)
-    np.testing.assert_allclose(msg["ranges"], scan.ranges, atol=0.0005 + 1e-12)
-    decoded = orjson.loads(orjson.dumps(msg, option=orjson.OPT_SERIALIZE_NUMPY))
-    assert all(round(r, 3) == r for r in decoded["ranges"])
-    assert decoded["intensities"] == [1 if h else 0 for h in scan.hit]
+    q = S.RANGE_QUANTUM_M
+    np.testing.assert_allclose(msg["ranges"], scan.ranges, atol=q / 2)
+    assert np.array_equal(msg["ranges"] / q, np.round(msg["ranges"] / q))  # on the grid
+    millimetres = S.laser_scan_msg(scan, "robot_1/base_link", resolution_m=0.001)["ranges"]
+    decoded = orjson.loads(orjson.dumps(millimetres, option=orjson.OPT_SERIALIZE_NUMPY))
+    assert all(round(r, 3) == r for r in decoded)  # a decimal resolution stays decimal
+    assert msg["intensities"].tolist() == [1 if h else 0 for h in scan.hit]
     assert S.finite_or_none(math.inf) is None and S.finite_or_none(float("nan")) is None
     assert S.finite_or_none(2) == 2.0
     with pytest.raises(ValueError):
@@ -350,9 +357,13 @@ def test_round_trip_payloads_order_and_times(tmp_path):
         reader = make_reader(f, validate_crcs=True)
         n = 0
         for schema, channel, message in reader.iter_messages():
-            data = orjson.loads(message.data)
             assert schema.name == TOPICS[channel.topic]
-            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            if schema.name == "foxglove.LaserScan":
+                assert schema.encoding == channel.message_encoding == "protobuf"
+                data = decode_laser_scan(message.data, schema.data)
+            else:
+                assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+                data = orjson.loads(message.data)
             assert message.publish_time == message.log_time
             if "timestamp" in data:
                 ts = data["timestamp"]
@@ -409,14 +420,14 @@ def test_no_nan_or_infinity_ever_reaches_the_file(tmp_path):
     with open(path, "rb") as f:
         messages = [r for r in StreamReader(f).records if isinstance(r, Message)]
     assert len(messages) == 2
-    for m in messages:
-        for token in (b"NaN", b"Infinity", b"inf", b"nan"):
-            assert token not in m.data
-        orjson.loads(m.data)  # strict JSON
+    for token in (b"NaN", b"Infinity", b"inf", b"nan"):
+        assert token not in messages[0].data
+    orjson.loads(messages[0].data)  # strict JSON
     ctrl_read, scan_read = [m.data for m in iter_messages(path)]
     assert ctrl_read["rho_o"] is None and ctrl_read["alpha_o"] is None
-    assert scan_read["ranges"][:20] == [None] * 20
-    with pytest.raises(InvalidLogError, match="ranges"):  # a null range is not a number
+    # A protobuf scan keeps its doubles as they are, and the validation refuses them.
+    assert np.isnan(scan_read["ranges"][:10]).all() and np.isinf(scan_read["ranges"][10:20]).all()
+    with pytest.raises(InvalidLogError, match="ranges: a non-finite number"):
         validate_log(path)
 
 

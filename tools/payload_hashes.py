@@ -18,10 +18,13 @@ import sys
 import tempfile
 from pathlib import Path
 
+import orjson
 import yaml
 from mcap.reader import make_reader
 
 from snakeform.config import load_scenario
+from snakeform.log.reader import decode_payload
+from snakeform.log.schemas.catalogue import MESSAGE_ENCODING
 from snakeform.sim import RunOptions, run
 
 MODES = ("kinematic", "dynamic")
@@ -29,12 +32,21 @@ MAX_DEFAULT_FOLLOWERS = 20
 
 
 def topic_digests(path: Path) -> dict[str, str]:
-    """{topic: sha256 over (log_time, sha256(payload)) of its messages, in log order}."""
+    """{topic: sha256 over (log_time, sha256(payload)) of its messages, in log order}.
+
+    A JSON payload is hashed as its bytes; any other (the protobuf scans) as the orjson bytes
+    of its decoded form (snakeform.log.reader.decode_payload), so that its digest follows the
+    values it holds and not how an encoder lays them out."""
     digests: dict[str, hashlib._Hash] = {}
     with open(path, "rb") as f:
-        for _, channel, msg in make_reader(f).iter_messages(log_time_order=False):
+        for schema, channel, msg in make_reader(f).iter_messages(log_time_order=False):
             h = digests.setdefault(channel.topic, hashlib.sha256())
-            h.update(f"{msg.log_time}:{hashlib.sha256(msg.data).hexdigest()}\n".encode())
+            data = msg.data
+            if channel.message_encoding != MESSAGE_ENCODING:
+                name, schema_data = (schema.name, schema.data) if schema else ("", b"")
+                doc = decode_payload(channel.message_encoding, name, schema_data, data)
+                data = orjson.dumps(doc)
+            h.update(f"{msg.log_time}:{hashlib.sha256(data).hexdigest()}\n".encode())
     return {t: h.hexdigest() for t, h in sorted(digests.items())}
 
 

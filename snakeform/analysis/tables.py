@@ -284,7 +284,7 @@ class _TopicBuffer:
 def snakeform_topics(head: McapInfo) -> dict[str, str]:
     """Topic -> schema of the channels snakeform can tabulate; InputError when the log has no
     snakeform topic (no channel with a ``snakeform.*`` schema)."""
-    channels = head.json_topics()
+    channels = head.decodable_topics()
     topics = {t: s for t, s in channels.items() if s in SCHEMA_NAMES}
     if not any(s.startswith("snakeform.") for s in topics.values()):
         found = ", ".join(sorted(channels)) or "no channels"
@@ -301,7 +301,7 @@ def select_topics(head: McapInfo, topics: Iterable[str] | None) -> dict[str, str
     known = snakeform_topics(head)
     if topics is None:
         return known
-    channels = head.json_topics()
+    channels = head.decodable_topics()
     out: dict[str, str] = {}
     for t in topics:
         name = t if t.startswith("/") else "/" + t

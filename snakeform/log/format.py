@@ -2,7 +2,8 @@
 compressions and the JSON encoding of a payload.
 
 Messages are JSON (message encoding ``json``) against the JSON schemas of
-:mod:`snakeform.log.schemas` (schema encoding ``jsonschema``). Log time, publish time and a
+:mod:`snakeform.log.schemas` (schema encoding ``jsonschema``), but for the scans: protobuf
+``foxglove.LaserScan`` (:mod:`snakeform.log.schemas.laser`). Log time, publish time and a
 message's ``timestamp`` are all simulated time in integer nanoseconds.
 """
 
@@ -23,17 +24,17 @@ COMPRESSIONS = ("zstd", "lz4", "none")
 DEFAULT_LEVEL = {"lz4": 0, "none": 0}
 # Chunks end at each flush (one simulated second); this only splits a long second.
 DEFAULT_CHUNK_SIZE = 16 * 1024 * 1024
-# The scans' noisy last digits are literals whatever the level, and matches shorter than 7
-# bytes cost more than they save. zstd's lazy2 strategy with one search and 7-byte matches
-# writes ~6 % fewer bytes than its fast strategy, for ~3.7x its CPU (1.4 against 0.38 ms per
-# tick at N = 10): the chunks are compressed on the recorder's worker thread, off the
-# simulation's critical path (benchmarks/bench_logging.py).
+# The scans are protobuf doubles on a 2^-8 m grid (snakeform.log.schemas.laser): their zero
+# low bytes are matches any strategy finds, and the noisy ones stay literals at any level.
+# zstd's dfast strategy with 6-byte matches writes 4.36 MB per robot-minute at N = 10 for
+# 0.45 ms of CPU a tick, lazy2 4.14 MB for 1.49 ms, fast 5.00 MB for 0.37 ms
+# (benchmarks/bench_logging.py): dfast is the cheapest within the 5 MB budget. The chunks are
+# compressed on the recorder's worker thread, off the simulation's critical path.
 _ZSTD_DEFAULT = zstandard.ZstdCompressionParameters(
-    strategy=zstandard.STRATEGY_LAZY2,
-    min_match=7,
-    hash_log=18,
+    strategy=zstandard.STRATEGY_DFAST,
+    min_match=6,
+    hash_log=16,
     chain_log=16,
-    search_log=1,
     window_log=20,
 )
 FOOTER_RECORD_SIZE = 1 + 8 + 20

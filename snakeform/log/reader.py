@@ -39,7 +39,13 @@ from mcap.records import (
 from snakeform.errors import InputError
 from snakeform.inputs import regular_file
 from snakeform.log.format import FOOTER_RECORD_SIZE, MAGIC
-from snakeform.log.schemas.catalogue import MESSAGE_ENCODING
+from snakeform.log.schemas.catalogue import MESSAGE_ENCODING, PROTOBUF
+from snakeform.log.schemas.laser import decode_laser_scan
+
+# The protobuf schemas snakeform decodes, by name: the scans (older logs' scans are JSON).
+_PROTOBUF_DECODERS: dict[str, Callable[[bytes, bytes | None], dict[str, Any]]] = {
+    "foxglove.LaserScan": decode_laser_scan
+}
 
 
 class DamagedMcapWarning(UserWarning):
@@ -251,8 +257,30 @@ def report_damage(
     warnings.warn(text, category, stacklevel=stacklevel)
 
 
+def decodable(message_encoding: str, schema_name: str) -> bool:
+    """Whether :func:`decode_payload` reads messages of this encoding and schema."""
+    return message_encoding == MESSAGE_ENCODING or (
+        message_encoding == PROTOBUF and schema_name in _PROTOBUF_DECODERS
+    )
+
+
+def decode_payload(
+    message_encoding: str, schema_name: str, schema_data: bytes | None, data: bytes
+) -> dict[str, Any]:
+    """A message's payload in its JSON form: JSON parsed, or a protobuf scan decoded against the
+    schema record's data (``schema_data``). ValueError for a message that does not decode or an
+    encoding snakeform does not read. The one place where snakeform decodes messages."""
+    if message_encoding == MESSAGE_ENCODING:
+        return orjson.loads(data)
+    decode = _PROTOBUF_DECODERS.get(schema_name) if message_encoding == PROTOBUF else None
+    if decode is None:
+        raise ValueError(f"cannot decode {message_encoding!r} messages of schema {schema_name!r}")
+    return decode(data, schema_data)
+
+
 class LoggedMessage(NamedTuple):
-    """One decoded message: its topic, schema name, log time (ns) and JSON payload."""
+    """One decoded message: its topic, schema name, log time (ns) and payload in its JSON form
+    (:func:`decode_payload`)."""
 
     topic: str
     schema_name: str
@@ -279,8 +307,8 @@ def iter_messages(
     if not allow_truncated:
         require_footer(p, "truncated: no footer (salvage it first)")
     status = ScanStatus()
-    schema_names: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, tuple[str, str, str, bytes | None]] = {}
     count = 0
     for record in scan_records(p, status):
         if isinstance(record, Message):
@@ -288,17 +316,25 @@ def iter_messages(
             if channel is None or (wanted is not None and channel[0] not in wanted):
                 continue
             count += 1
+            topic, schema_name, encoding, schema_data = channel
             try:
-                payload = orjson.loads(record.data)
-            except orjson.JSONDecodeError as exc:
+                payload = decode_payload(encoding, schema_name, schema_data, record.data)
+            except ValueError as exc:  # orjson's JSONDecodeError is a ValueError
+                what = "JSON" if encoding == MESSAGE_ENCODING else f"a {schema_name} message"
                 raise InputError(
-                    p, channel[0], f"message at {record.log_time / 1e9:.3f} s is not JSON ({exc})"
+                    p, topic, f"message at {record.log_time / 1e9:.3f} s is not {what} ({exc})"
                 ) from None
-            yield LoggedMessage(channel[0], channel[1], record.log_time, payload)
+            yield LoggedMessage(topic, schema_name, record.log_time, payload)
         elif isinstance(record, Schema):
-            schema_names[record.id] = record.name
+            schemas[record.id] = record
         elif isinstance(record, Channel):
-            channels[record.id] = (record.topic, schema_names.get(record.schema_id, ""))
+            schema = schemas.get(record.schema_id)
+            channels[record.id] = (
+                record.topic,
+                "" if schema is None else schema.name,
+                record.message_encoding,
+                None if schema is None else bytes(schema.data),
+            )
     report_damage(p, status, allow_truncated, count)
 
 
@@ -338,6 +374,15 @@ class McapInfo:
         """Topic -> schema name of the channels whose messages are JSON."""
         return {
             c.topic: c.schema_name for c in self.channels if c.message_encoding == MESSAGE_ENCODING
+        }
+
+    def decodable_topics(self) -> dict[str, str]:
+        """Topic -> schema name of the channels :func:`iter_messages` decodes: the JSON ones and
+        the protobuf scans."""
+        return {
+            c.topic: c.schema_name
+            for c in self.channels
+            if decodable(c.message_encoding, c.schema_name)
         }
 
 

@@ -11,16 +11,25 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import orjson
 from mcap.records import Channel, Message, Schema
 
 from snakeform.log.format import encode_payload
-from snakeform.log.reader import ScanStatus, report_damage, require_footer, scan_records
+from snakeform.log.reader import (
+    ScanStatus,
+    decode_payload,
+    report_damage,
+    require_footer,
+    scan_records,
+)
 from snakeform.log.schemas.catalogue import (
     MESSAGE_ENCODING,
+    PROTOBUF,
     SCHEMA_ENCODING,
     SCHEMA_NAMES,
-    schema_bytes,
+    encodings,
+    json_schema_bytes,
 )
 
 
@@ -53,6 +62,10 @@ def _is_number(x: object) -> bool:
     return (isinstance(x, int | float)) and not isinstance(x, bool)
 
 
+def _finite(values: list) -> bool:
+    return bool(np.isfinite(np.asarray(values, dtype=np.float64)).all())
+
+
 @functools.lru_cache(maxsize=128)
 def _compile(schema_data: bytes) -> Any:
     """A validator of the JSON schema ``schema_data``, checked against its metaschema once."""
@@ -81,8 +94,9 @@ def _compile(schema_data: bytes) -> Any:
 
 
 def validator_for(schema_name: str) -> Any:
-    """The (cached) validator of the schema called ``schema_name``."""
-    return _compile(schema_bytes(schema_name))
+    """The (cached) validator of the schema called ``schema_name`` (of its JSON form: a
+    protobuf message is validated decoded)."""
+    return _compile(json_schema_bytes(schema_name))
 
 
 def validate_payload(schema_name: str, payload: Mapping[str, Any]) -> None:
@@ -107,13 +121,16 @@ def validate_log(
 ) -> int:
     """Check a whole log against snakeform's conventions and return its message count.
 
-    Every channel is JSON with a known ``jsonschema`` schema (a name of SCHEMA_NAMES); every
+    Every channel has a known schema (a name of SCHEMA_NAMES) and is JSON with a ``jsonschema``
+    schema, or has the encodings snakeform writes that schema in (protobuf scans); every JSON
     message is strict JSON that validates against the schema stored in the file for its
-    channel; log_time == publish_time; log times never decrease; a top-level timestamp is not
-    later than the log time. ``every``: check the schema of one message in ``every`` per channel
-    (the first included; the other checks cover all messages), since jsonschema takes ~0.2 ms a
-    message. Raises InvalidLogError listing the problems; InputError for a file that is not
-    MCAP, or cut (unless ``allow_truncated``). Needs jsonschema.
+    channel, and every protobuf one decodes (against the file's FileDescriptorSet) to what
+    validates against the schema's JSON form; log_time == publish_time; log times never
+    decrease; a top-level timestamp is not later than the log time. ``every``: check the
+    schema of one message in ``every`` per channel (the first included; the other checks cover
+    all messages), since jsonschema takes ~0.2 ms a message. Raises InvalidLogError listing the
+    problems; InputError for a file that is not MCAP, or cut (unless ``allow_truncated``).
+    Needs jsonschema.
     """
     if every < 1:
         raise ValueError(f"every must be >= 1, not {every}")
@@ -122,7 +139,7 @@ def validate_log(
         require_footer(p, "truncated: no footer")
     status = ScanStatus()
     schemas: dict[int, Schema] = {}
-    channels: dict[int, tuple[str, Any]] = {}
+    channels: dict[int, tuple[str, Any, tuple[str, str, bytes | None]]] = {}
     seen: dict[int, int] = {}
     problems: list[str] = []
     total = 0
@@ -141,23 +158,31 @@ def validate_log(
         elif isinstance(record, Channel):
             validator = None
             schema_record = schemas.get(record.schema_id)
-            if record.message_encoding != MESSAGE_ENCODING:
-                problem(f"{record.topic}: message encoding {record.message_encoding!r}")
+            decoding = (record.message_encoding, "", None)
             if schema_record is None:
                 problem(f"{record.topic}: no schema")
-            elif schema_record.encoding != SCHEMA_ENCODING:
-                problem(f"{record.topic}: schema encoding {schema_record.encoding!r}")
             elif schema_record.name not in SCHEMA_NAMES:
                 problem(f"{record.topic}: unknown schema name {schema_record.name!r}")
             else:
-                try:
-                    validator = _compile(bytes(schema_record.data))
-                except Exception as exc:
-                    problem(f"{record.topic}: bad schema {schema_record.name}: {short_error(exc)}")
-            channels[record.id] = (record.topic, validator)
+                name = schema_record.name
+                pair = (record.message_encoding, schema_record.encoding)
+                if pair not in ((MESSAGE_ENCODING, SCHEMA_ENCODING), encodings(name)):
+                    problem(f"{record.topic}: message and schema encodings {pair} for {name}")
+                else:
+                    decoding = (record.message_encoding, name, bytes(schema_record.data))
+                    try:
+                        json_schema = (
+                            decoding[2] if pair[1] == SCHEMA_ENCODING else json_schema_bytes(name)
+                        )
+                        validator = _compile(json_schema)
+                    except Exception as exc:
+                        problem(f"{record.topic}: bad schema {name}: {short_error(exc)}")
+            channels[record.id] = (record.topic, validator, decoding)
         elif isinstance(record, Message):
             count += 1
-            topic, validator = channels.get(record.channel_id, (f"#{record.channel_id}", None))
+            topic, validator, decoding = channels.get(
+                record.channel_id, (f"#{record.channel_id}", None, (MESSAGE_ENCODING, "", None))
+            )
             at = f"{topic} @ {record.log_time} ns"
             if record.channel_id not in channels:
                 problem(f"{at}: message on an unknown channel")
@@ -167,10 +192,18 @@ def validate_log(
                 problem(f"{at}: log time goes back (previous {last_t} ns)")
             last_t = max(last_t, record.log_time)
             try:
-                document = orjson.loads(record.data)
+                document = decode_payload(*decoding, record.data)
             except orjson.JSONDecodeError as exc:
                 problem(f"{at}: not strict JSON: {exc}")
                 continue
+            except ValueError as exc:
+                problem(f"{at}: {exc}")
+                continue
+            if decoding[0] == PROTOBUF:
+                # JSON has no NaN nor Infinity; protobuf does, and a scan is held to the same rule.
+                bad = [k for k, v in document.items() if isinstance(v, list) and not _finite(v)]
+                if bad:
+                    problem(f"{at}: {', '.join(bad)}: a non-finite number")
             n_seen = seen.get(record.channel_id, 0)
             seen[record.channel_id] = n_seen + 1
             if validator is not None and n_seen % every == 0:

@@ -67,10 +67,12 @@ from snakeform.log.format import (
     encode_payload,
 )
 from snakeform.log.mcap_writer import McapWriter
+from snakeform.log.reader import decode_payload
 from snakeform.log.schemas.catalogue import (
-    MESSAGE_ENCODING,
-    SCHEMA_ENCODING,
+    PROTOBUF,
+    encodings,
     has_top_level_timestamp,
+    payload_encoder,
     schema_bytes,
 )
 from snakeform.log.schemas.payloads import stamp
@@ -88,6 +90,20 @@ class _Channel:
     stamped: bool
     sequence: int = 0
     validate: Callable[[Any], None] | None = None
+    # A protobuf schema's payload-mapping encoder (None: JSON through orjson).
+    encode: Callable[[Mapping[str, Any]], bytes] | None = None
+
+
+def _decoded(
+    schema_name: str, schema_data: bytes, validate: Callable[[Any], None]
+) -> Callable[[bytes], None]:
+    """A validator of a protobuf message's bytes: decoded as readers decode it, then checked
+    against the schema's JSON form."""
+
+    def check(data: bytes) -> None:
+        validate(decode_payload(PROTOBUF, schema_name, schema_data, data))
+
+    return check
 
 
 class Recorder:
@@ -201,18 +217,25 @@ class Recorder:
                 )
             return existing.id
         data = schema_bytes(schema_name)  # ValueError for an unknown name
+        message_encoding, schema_encoding = encodings(schema_name)
         schema_id = self._schema_ids.get(schema_name)
         if schema_id is None:
-            schema_id = self._writer.register_schema(schema_name, SCHEMA_ENCODING, data)
+            schema_id = self._writer.register_schema(schema_name, schema_encoding, data)
             self._schema_ids[schema_name] = schema_id
         channel_id = self._writer.register_channel(
-            topic, MESSAGE_ENCODING, schema_id, dict(metadata or {})
+            topic, message_encoding, schema_id, dict(metadata or {})
         )
+        encode = payload_encoder(schema_name)
+        check = None
+        if self._validate:
+            validate = validator_for(schema_name).validate
+            check = validate if encode is None else _decoded(schema_name, data, validate)
         self._channels[topic] = _Channel(
             channel_id,
             schema_name,
             has_top_level_timestamp(schema_name),
-            validate=validator_for(schema_name).validate if self._validate else None,
+            validate=check,
+            encode=encode,
         )
         return channel_id
 
@@ -223,8 +246,9 @@ class Recorder:
 
         log_time = publish_time = t_ns. For a schema with a top-level ``timestamp``, a payload
         without one gets ``stamp(t_ns)``; a payload that has one keeps it. A payload may also
-        be its JSON bytes already (e.g. from
-        :class:`~snakeform.log.schemas.laser.LaserScanEncoder`), written as they are. Raises
+        be its encoded bytes already (JSON, or protobuf for a protobuf schema, e.g. from
+        :class:`~snakeform.log.schemas.laser.LaserScanEncoder`), written as they are; a
+        mapping on a protobuf schema's channel is encoded by the schema's encoder. Raises
         ValueError for an unregistered topic or a log time earlier than the last one written,
         TypeError for a payload orjson cannot encode.
         """
@@ -252,12 +276,17 @@ class Recorder:
                     ts = ts or stamp(t)
                     payload = {"timestamp": ts, **payload}
                 try:
-                    data = dumps(payload, option=ORJSON_OPTIONS)
+                    if channel.encode is not None:
+                        data = channel.encode(payload)
+                    else:
+                        data = dumps(payload, option=ORJSON_OPTIONS)
                 except orjson.JSONEncodeError as exc:
                     raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
             if channel.validate is not None:
                 try:
-                    channel.validate(orjson.loads(data))
+                    channel.validate(data if channel.encode is not None else orjson.loads(data))
                 except Exception as exc:
                     raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
             append((channel, data))

@@ -112,9 +112,21 @@ def plot_trajectories(run: Run, path: Path) -> Path:
 
 
 def _shade_losses(ax, intervals: Sequence[LossInterval], t_end: float) -> None:
+    """The leader losses as vertical bands over the panel's height: one collection, since an
+    ``axvspan`` per loss (hundreds in a long run) made layout and drawing most of a report."""
+    from matplotlib.collections import PolyCollection
+
+    if not intervals:
+        return
+    bands = []
     for iv in intervals:
-        end = t_end if iv.end_s is None else iv.end_s
-        ax.axvspan(iv.start_s, max(end, iv.start_s + 1e-3), color="#f2bf1a", alpha=0.25, lw=0)
+        a = iv.start_s
+        b = max(t_end if iv.end_s is None else iv.end_s, a + 1e-3)
+        bands.append(((a, 0.0), (a, 1.0), (b, 1.0), (b, 0.0)))
+    shade = PolyCollection(
+        bands, facecolors="#f2bf1a", alpha=0.25, linewidths=0, transform=ax.get_xaxis_transform()
+    )
+    ax.add_collection(shade, autolim=False)
 
 
 def _bounds(ax, lo: float, hi: float, colour: str, style: str, label: str, scale: float = 1.0):

@@ -1,20 +1,32 @@
-"""The schemas snakeform writes, by name, as the bytes stored in the MCAP Schema records.
+"""The schemas snakeform writes, by name, as the bytes stored in the MCAP Schema records, and
+each schema's encodings.
 
-Schemas are built on demand by pure functions (cached); nothing is computed at import.
+Every schema has a JSON schema (:func:`schema`, :func:`json_schema_bytes`): it describes a
+message's decoded form and validates it. Most messages are JSON (message encoding ``json``,
+schema encoding ``jsonschema``); the scans, ``foxglove.LaserScan``, are protobuf (both
+encodings ``protobuf``, the schema record holding the FileDescriptorSet; :mod:`.laser`). Logs
+written before hold JSON scans and read as before. Schemas are built on demand by pure functions
+(cached); nothing is computed at import.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from functools import cache
+from typing import Any
 
 import orjson
 
 import snakeform.log.schemas.foxglove as foxglove
+import snakeform.log.schemas.laser as laser
 import snakeform.log.schemas.own as own
 from snakeform.log.schemas.blocks import JsonDict
 
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
+PROTOBUF = "protobuf"
+# The schemas written in protobuf; every other one is JSON.
+_PROTOBUF = {"foxglove.LaserScan": (laser.file_descriptor_set, laser.encode_laser_scan)}
 
 _BUILDERS = {
     "foxglove.LaserScan": foxglove.laser_scan,
@@ -37,17 +49,38 @@ SCHEMA_NAMES: tuple[str, ...] = tuple(_BUILDERS)
 
 def schema(name: str) -> JsonDict:
     """The JSON schema called ``name`` (a fresh copy). Unknown names raise ValueError."""
-    return orjson.loads(schema_bytes(name))
+    return orjson.loads(json_schema_bytes(name))
 
 
 @cache
-def schema_bytes(name: str) -> bytes:
-    """The schema called ``name`` as the bytes stored in the MCAP Schema record."""
+def json_schema_bytes(name: str) -> bytes:
+    """The JSON schema called ``name`` as bytes: what a decoded message of it matches."""
     try:
         build = _BUILDERS[name]
     except KeyError:
         raise ValueError(f"unknown schema {name!r}; known: {', '.join(SCHEMA_NAMES)}") from None
     return orjson.dumps(build())
+
+
+def encodings(name: str) -> tuple[str, str]:
+    """(message encoding, schema encoding) of the messages snakeform writes with schema
+    ``name``."""
+    return (PROTOBUF, PROTOBUF) if name in _PROTOBUF else (MESSAGE_ENCODING, SCHEMA_ENCODING)
+
+
+@cache
+def schema_bytes(name: str) -> bytes:
+    """The schema called ``name`` as the bytes stored in the MCAP Schema record: its JSON
+    schema, or a FileDescriptorSet for a protobuf one. Unknown names raise ValueError."""
+    data = json_schema_bytes(name)
+    return _PROTOBUF[name][0]() if name in _PROTOBUF else data
+
+
+def payload_encoder(name: str) -> Callable[[Mapping[str, Any]], bytes] | None:
+    """The function writing a payload mapping of schema ``name`` as protobuf bytes; None for a
+    JSON schema (the recorder writes those with orjson)."""
+    entry = _PROTOBUF.get(name)
+    return None if entry is None else entry[1]
 
 
 def has_top_level_timestamp(name: str) -> bool:

@@ -1,145 +1,185 @@
-"""The JSON bytes of a foxglove.LaserScan message, built without a dict per beam.
+"""The scans' encoding: ``foxglove.LaserScan`` in protobuf, ranges on a binary grid.
 
-:class:`LaserScanEncoder` writes exactly the bytes that
-``encode_payload({"timestamp": stamp(t_ns), **laser_scan_msg(scan, frame_id, mount)})`` writes
-(the test suite checks it), several times faster: the ranges, rounded to whole multiples of the
-resolution, index a table of their JSON texts, and the table rows are joined with numpy. Scans
-the table cannot hold (no rounding, a range beyond it, a non-boolean hit array) take the
-general path.
+A scan is Foxglove's own protobuf ``foxglove.LaserScan`` (message and schema encoding
+``protobuf``; the schema is the FileDescriptorSet foxglove-sdk ships), which Foxglove's 3D panel
+draws natively. Ranges are packed doubles rounded to whole multiples of :data:`RANGE_QUANTUM_M`
+(2^-8 m, 3.9 mm, against the lidar's 10 mm noise: its rounding error, 1.1 mm RMS, adds 0.6 %
+to the noise in quadrature). A power of two: below 32 m a range needs 13 significant bits, so
+each double's low five bytes are zero and zstd's matches take them, where JSON's noisy
+millimetre digits stayed literals. Intensities are 1.0 for a hit and 0.0 for a miss; a miss
+keeps range_max.
+
+:class:`LaserScanEncoder` writes the bytes of many scans in one numpy pass; they equal the
+protobuf library's serialisation of the same message (the test suite checks it).
+:func:`encode_laser_scan` encodes a payload mapping (the recorder's path for a dict), and
+:func:`decode_laser_scan` turns the bytes back into the JSON form older logs hold, through the
+protobuf library and the schema stored in the file.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
+import struct
+from collections.abc import Mapping, Sequence
+from functools import cache
+from typing import Any
 
 import numpy as np
-import orjson
 
-from snakeform.log.format import encode_payload
-from snakeform.log.schemas.payloads import laser_scan_msg, pose_msg, stamp
+from snakeform.log.schemas.payloads import RANGE_QUANTUM_M, pose_msg
 from snakeform.types import LidarScan
 
-# A table of 2 million texts (2 km at 1 mm) is ~32 MB; beyond that the general path is used.
-MAX_TABLE_ROWS = 2_000_001
-_COMMA = ord(",")
-_ZERO = ord("0")
-_TAIL = b'],"intensities":[]}'
+_ZERO = b"\0" * 8
+_F64 = struct.Struct("<d")
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        low, n = n & 0x7F, n >> 7
+        if n:
+            out.append(low | 0x80)
+        else:
+            out.append(low)
+            return bytes(out)
+
+
+def _field_bytes(number: int, data: bytes) -> bytes:
+    """A length-delimited field (a string, a sub-message, a packed array)."""
+    return _varint(number << 3 | 2) + _varint(len(data)) + data
+
+
+def _doubles(values: Sequence[float], first: int = 1) -> bytes:
+    """The scalar double fields ``first``, ``first`` + 1, ... (proto3 leaves zeros out)."""
+    out = b""
+    for k, v in enumerate(values):
+        packed = _F64.pack(float(v))
+        if packed != _ZERO:
+            out += _varint((first + k) << 3 | 1) + packed
+    return out
+
+
+def _timestamp(t: Mapping[str, Any]) -> bytes:
+    """google.protobuf.Timestamp field 1 of a ``{sec, nsec}`` time."""
+    sec, nsec = int(t["sec"]), int(t["nsec"])
+    body = (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b"")
+    return b"\x0a" + _varint(len(body)) + body
+
+
+def _head(frame_id: str, pose: Mapping[str, Any], start: float, end: float) -> bytes:
+    """The fields between the timestamp and the ranges: frame_id, pose, start and end angles."""
+    p, q = pose["position"], pose["orientation"]
+    body = _field_bytes(1, _doubles((p["x"], p["y"], p["z"]))) + _field_bytes(
+        2, _doubles((q["x"], q["y"], q["z"], q["w"]))
+    )
+    text = frame_id.encode()
+    return (
+        (_field_bytes(2, text) if text else b"") + _field_bytes(3, body) + _doubles((start, end), 4)
+    )
+
+
+def _array(number: int, values: np.ndarray) -> bytes:
+    data = np.ascontiguousarray(values, dtype="<f8").tobytes()
+    return _field_bytes(number, data) if data else b""
+
+
+def encode_laser_scan(payload: Mapping[str, Any]) -> bytes:
+    """The protobuf bytes of a foxglove.LaserScan payload in its JSON form (``timestamp``
+    ``{sec, nsec}``, frame_id, pose, start_angle, end_angle, ranges, intensities), its values
+    written as they are."""
+    return b"".join(
+        (
+            _timestamp(payload["timestamp"]),
+            _head(
+                payload["frame_id"], payload["pose"], payload["start_angle"], payload["end_angle"]
+            ),
+            _array(6, np.asarray(payload["ranges"], dtype=np.float64)),
+            _array(7, np.asarray(payload["intensities"], dtype=np.float64)),
+        )
+    )
+
+
+def quantise(ranges: np.ndarray, quantum_m: float = RANGE_QUANTUM_M) -> np.ndarray:
+    """Ranges (m) rounded to whole multiples of quantum_m (exact for a power of two)."""
+    return np.round(np.asarray(ranges, dtype=np.float64) / quantum_m) * quantum_m
 
 
 class LaserScanEncoder:
-    """Encodes the scans of frames ``robot_K/base_link`` with one mount, at one resolution.
+    """Encodes the scans of frames ``robot_K/base_link`` with one lidar mount.
 
-    mount: the lidar's (x, y, z) in the frame, m; resolution_m: the rounding of the ranges
-    (:func:`~snakeform.log.schemas.payloads.laser_scan_msg`'s).
+    mount: the lidar's (x, y, z) in the frame, m. The ranges are quantised to
+    :data:`RANGE_QUANTUM_M`.
     """
 
-    def __init__(
-        self, mount: tuple[float, float, float] = (0.0, 0.0, 0.0), resolution_m: float = 0.001
-    ) -> None:
+    def __init__(self, mount: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.mount = mount
-        self.resolution_m = resolution_m
         self._pose = pose_msg(mount[0], mount[1], 0.0, mount[2])
-        self._table: np.ndarray | None = None
-        self._lengths: np.ndarray | None = None  # each table row's text length, comma included
         self._heads: dict[tuple, bytes] = {}
 
     def encode(self, scan: LidarScan, frame_id: str, t_ns: int) -> bytes:
-        """The message's JSON bytes, ``timestamp`` (t_ns, ns) first."""
+        """The message's protobuf bytes, stamped t_ns (ns)."""
         return self.encode_many((scan,), (frame_id,), t_ns)[0]
 
     def encode_many(
         self, scans: Sequence[LidarScan], frame_ids: Sequence[str], t_ns: int
     ) -> list[bytes]:
-        """The JSON bytes of each scan's message (in frame_ids[k]) at t_ns (ns), the scans of
-        equal length in one numpy pass."""
+        """The bytes of each scan's message (in frame_ids[k]) at t_ns (ns)."""
         if not scans:
             return []
-        index = None
-        if len({(np.shape(s.ranges), np.shape(s.hit)) for s in scans}) == 1:
-            ranges = np.asarray([s.ranges for s in scans], dtype=np.float64)
-            hit = np.asarray([s.hit for s in scans])
-            if ranges.ndim == 2 and hit.shape == ranges.shape and hit.dtype == np.bool_:
-                index = self._indexes(ranges, max(s.range_max for s in scans))
-        if index is None:
-            return [self._general(s, f, t_ns) for s, f in zip(scans, frame_ids, strict=True)]
-        assert self._table is not None and self._lengths is not None
-        # Rows are gathered as 8-byte words and their NUL padding deleted: texts hold no NUL.
-        words = self._table.view(np.uint64)
-        texts = words.take(index, axis=0).tobytes().translate(None, b"\0")
-        ends = np.cumsum(self._lengths.take(index).sum(axis=1)).tolist()
-        n = ranges.shape[1]
-        flags = np.empty((len(scans), n, 2), dtype=np.uint8)
-        np.add(hit, _ZERO, out=flags[:, :, 0], dtype=np.uint8, casting="unsafe")
-        flags[:, :, 1] = _COMMA
-        flag_bytes = flags.tobytes()
-        stamp_head = b'{"timestamp":' + encode_payload(stamp(t_ns)) + b","
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        stamp = _timestamp({"sec": sec, "nsec": nsec})
         out = []
-        start = 0
-        for k, (scan, frame_id) in enumerate(zip(scans, frame_ids, strict=True)):
+        for scan, frame_id in zip(scans, frame_ids, strict=True):
+            ranges = np.asarray(scan.ranges, dtype=np.float64)
+            n = ranges.shape[0]
             key = (frame_id, scan.angle_min, scan.angle_increment, n)
-            rest = self._heads.get(key)
-            if rest is None:
-                # The message's JSON after its timestamp, up to the ranges' opening bracket.
-                rest = self._heads[key] = encode_payload(
-                    {
-                        "frame_id": frame_id,
-                        "pose": self._pose,
-                        "start_angle": float(scan.angle_min),
-                        "end_angle": float(scan.angle_min + (n - 1) * scan.angle_increment),
-                        "ranges": [],
-                        "intensities": [],
-                    }
-                )[1 : -len(_TAIL)]
-            out.append(
-                b"".join(
-                    (
-                        stamp_head,
-                        rest,
-                        texts[start : ends[k] - 1],
-                        b'],"intensities":[',
-                        flag_bytes[2 * n * k : 2 * n * (k + 1) - 1],
-                        b"]}",
-                    )
-                )
-            )
-            start = ends[k]
+            head = self._heads.get(key)
+            if head is None:
+                end = scan.angle_min + (n - 1) * scan.angle_increment
+                head = self._heads[key] = _head(frame_id, self._pose, scan.angle_min, end)
+            hits = np.asarray(scan.hit, dtype=np.float64)
+            out.append(stamp + head + _array(6, quantise(ranges)) + _array(7, hits))
         return out
 
-    def _general(self, scan: LidarScan, frame_id: str, t_ns: int) -> bytes:
-        msg = laser_scan_msg(scan, frame_id, self.mount, resolution_m=self.resolution_m)
-        return encode_payload({"timestamp": stamp(t_ns), **msg})
 
-    def _indexes(self, ranges: np.ndarray, range_max: float) -> np.ndarray | None:
-        """Each range's row in the table (made to hold range_max, m, and grown if a range is
-        beyond it), or None for the general path."""
-        res = self.resolution_m
-        if res <= 0 or ranges.size == 0:
-            return None
-        # Ranges > 0 keep -0.0 (its own text) and NaN out; the top keeps infinities out.
-        if not float(ranges.min()) > 0:
-            return None
-        steps = np.round(ranges / res)
-        top = float(steps.max())
-        if not top < MAX_TABLE_ROWS:
-            return None
-        if self._table is None or top >= self._table.shape[0]:
-            full = round(range_max / res) if math.isfinite(range_max) else 0
-            self._table = _texts(res, min(max(int(top), full) + 1, MAX_TABLE_ROWS))
-            self._lengths = (self._table != 0).sum(axis=1)
-        return steps.astype(np.intp)
+@cache
+def file_descriptor_set() -> bytes:
+    """foxglove.LaserScan's schema: the FileDescriptorSet foxglove-sdk ships."""
+    from foxglove.messages import LaserScan
 
-    @property
-    def table_rows(self) -> int:
-        return 0 if self._table is None else self._table.shape[0]
+    return bytes(LaserScan.get_schema().data)
 
 
-def _texts(res: float, rows: int) -> np.ndarray:
-    """(rows, width) uint8: row k is the JSON text of range k * res as laser_scan_msg rounds
-    it, then a comma, NUL-padded to a width that is a multiple of 8 bytes."""
-    decimals = max(0, -math.floor(math.log10(res)))
-    values = np.round(np.arange(rows, dtype=np.float64) * res, decimals)
-    texts = orjson.dumps(values, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
-    width = -(-(max(map(len, texts)) + 1) // 8) * 8
-    padded = b"".join((t + b",").ljust(width, b"\0") for t in texts)
-    return np.frombuffer(padded, dtype=np.uint8).reshape(rows, width).copy()
+@cache
+def _message_class(schema_data: bytes) -> Any:
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(schema_data).file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.LaserScan"))
+
+
+def decode_laser_scan(data: bytes, schema_data: bytes | None = None) -> dict[str, Any]:
+    """A foxglove.LaserScan's protobuf bytes as its JSON form (ranges and intensities lists),
+    parsed against ``schema_data`` (a FileDescriptorSet; None: foxglove-sdk's). ValueError for
+    bytes that do not parse."""
+    from google.protobuf.message import DecodeError
+
+    msg = _message_class(schema_data or file_descriptor_set())()
+    try:
+        msg.ParseFromString(data)
+    except DecodeError as exc:
+        raise ValueError(f"not a foxglove.LaserScan: {exc}") from None
+    p, q = msg.pose.position, msg.pose.orientation
+    return {
+        "timestamp": {"sec": msg.timestamp.seconds, "nsec": msg.timestamp.nanos},
+        "frame_id": msg.frame_id,
+        "pose": {
+            "position": {"x": p.x, "y": p.y, "z": p.z},
+            "orientation": {"x": q.x, "y": q.y, "z": q.z, "w": q.w},
+        },
+        "start_angle": msg.start_angle,
+        "end_angle": msg.end_angle,
+        "ranges": list(msg.ranges),
+        "intensities": list(msg.intensities),
+    }

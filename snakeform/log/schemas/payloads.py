@@ -16,6 +16,9 @@ import numpy as np
 from snakeform.log.schemas.blocks import JsonDict
 from snakeform.types import Detection, DetectionReason, LidarScan, RobotState, Twist, yaw_quaternion
 
+RANGE_QUANTUM_M = 2.0**-8
+"""The logged scans' range grid (m): every range is a whole multiple of it."""
+
 
 def stamp(t_ns: int) -> JsonDict:
     """Foxglove time ``{sec, nsec}`` of a simulated time in ns (>= 0)."""
@@ -63,21 +66,23 @@ def laser_scan_msg(
     frame_id: str,
     mount: tuple[float, float, float] = (0.0, 0.0, 0.0),
     *,
-    resolution_m: float = 0.001,
+    resolution_m: float = RANGE_QUANTUM_M,
 ) -> JsonDict:
     """foxglove.LaserScan payload (without timestamp) of a scan.
 
     frame_id: the frame the scan is expressed in (typically ``robot_K/base_link``); mount:
-    (x, y, z) of the lidar in that frame, m. Ranges are rounded to ``resolution_m`` (1 mm by
-    default): far below lidar noise, and it halves the compressed size. Misses keep range_max.
+    (x, y, z) of the lidar in that frame, m. Ranges are rounded to whole multiples of
+    ``resolution_m`` (RANGE_QUANTUM_M, 2^-8 m, by default: far below the lidar's noise; a power
+    of two, see :mod:`.laser`); 0 keeps them as they are. Misses keep range_max.
     intensities are 1.0 for a hit and 0.0 for a miss, so Foxglove can colour misses apart.
     """
     ranges = np.asarray(scan.ranges, dtype=np.float64)
     if resolution_m > 0:
         ranges = np.round(ranges / resolution_m) * resolution_m
-        # Re-round in decimal so that the JSON holds e.g. 1.234 and not 1.2340000000000002.
-        decimals = max(0, -math.floor(math.log10(resolution_m)))
-        ranges = np.round(ranges, decimals)
+        if math.frexp(resolution_m)[0] != 0.5:
+            # Re-round in decimal so that e.g. 1.234 is not 1.2340000000000002.
+            decimals = max(0, -math.floor(math.log10(resolution_m)))
+            ranges = np.round(ranges, decimals)
     n = ranges.shape[0]
     return {
         "frame_id": frame_id,
