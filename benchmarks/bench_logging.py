@@ -15,7 +15,7 @@
    speed issue 12's planar lidar aims at, where logging is a larger share of a tick); and
    ``sensors.lidar.beams: 108``, a config-only stand-in with 10x smaller scans.
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
-   5 MB), with each topic group's share of the uncompressed JSON, and the logged run's chunks
+   5 MB), with each topic group's share of the uncompressed messages, and the logged run's chunks
    recompressed with other zstd settings (size and CPU time per tick).
 3. **Export throughput.** ``snakeform.analysis.export.export`` of that log, every topic with arrays
    kept, to csv, parquet and npz (and parquet without the scans' arrays): MB of log per second

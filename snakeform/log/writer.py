@@ -2,7 +2,9 @@
 
 Messages are JSON (message encoding ``json``) against the JSON schemas of
 :mod:`snakeform.log.schemas` (schema encoding ``jsonschema``), named as Foxglove names its own
-(``foxglove.LaserScan``, ...) or ``snakeform.*``. Log time, publish time and the message's
+(``foxglove.SceneUpdate``, ...) or ``snakeform.*``; the scans are protobuf
+``foxglove.LaserScan`` (:mod:`snakeform.log.schemas.laser`), each schema's encodings given by
+:func:`snakeform.log.schemas.catalogue.encodings`. Log time, publish time and the message's
 ``timestamp`` are all simulated time in integer nanoseconds.
 
 **Order.** A :class:`Recorder` writes messages in log-time order and refuses (ValueError) a log

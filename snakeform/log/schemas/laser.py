@@ -43,9 +43,13 @@ def _varint(n: int) -> bytes:
             return bytes(out)
 
 
+def _prefix(number: int, length: int) -> bytes:
+    """The tag and length of a length-delimited field (a string, a sub-message, an array)."""
+    return _varint(number << 3 | 2) + _varint(length)
+
+
 def _field_bytes(number: int, data: bytes) -> bytes:
-    """A length-delimited field (a string, a sub-message, a packed array)."""
-    return _varint(number << 3 | 2) + _varint(len(data)) + data
+    return _prefix(number, len(data)) + data
 
 
 def _doubles(values: Sequence[float], first: int = 1) -> bytes:
@@ -127,18 +131,44 @@ class LaserScanEncoder:
             return []
         sec, nsec = divmod(int(t_ns), 1_000_000_000)
         stamp = _timestamp({"sec": sec, "nsec": nsec})
+        shapes = {(np.shape(s.ranges), np.shape(s.hit)) for s in scans}
+        if len(shapes) == 1 and len(next(iter(shapes))[0]) == 1:
+            # Scans of one length: every range and hit array in one numpy pass.
+            n = len(scans[0].ranges)
+            # An empty packed array is left out, as proto3 leaves it.
+            fields = [_prefix(number, 8 * n) if n else b"" for number in (6, 7)]
+            ranges = quantise(np.asarray([s.ranges for s in scans], dtype=np.float64)).tobytes()
+            hits = np.asarray([s.hit for s in scans], dtype=np.float64).tobytes()
+            size = 8 * n
+            return [
+                b"".join(
+                    (
+                        stamp,
+                        self._head(scan, frame_id, n),
+                        fields[0],
+                        ranges[k * size : (k + 1) * size],
+                        fields[1],
+                        hits[k * size : (k + 1) * size],
+                    )
+                )
+                for k, (scan, frame_id) in enumerate(zip(scans, frame_ids, strict=True))
+            ]
         out = []
         for scan, frame_id in zip(scans, frame_ids, strict=True):
             ranges = np.asarray(scan.ranges, dtype=np.float64)
-            n = ranges.shape[0]
-            key = (frame_id, scan.angle_min, scan.angle_increment, n)
-            head = self._heads.get(key)
-            if head is None:
-                end = scan.angle_min + (n - 1) * scan.angle_increment
-                head = self._heads[key] = _head(frame_id, self._pose, scan.angle_min, end)
+            head = self._head(scan, frame_id, ranges.shape[0])
             hits = np.asarray(scan.hit, dtype=np.float64)
             out.append(stamp + head + _array(6, quantise(ranges)) + _array(7, hits))
         return out
+
+    def _head(self, scan: LidarScan, frame_id: str, n: int) -> bytes:
+        """The message's fields between its timestamp and its ranges (cached)."""
+        key = (frame_id, scan.angle_min, scan.angle_increment, n)
+        head = self._heads.get(key)
+        if head is None:
+            end = scan.angle_min + (n - 1) * scan.angle_increment
+            head = self._heads[key] = _head(frame_id, self._pose, scan.angle_min, end)
+        return head
 
 
 @cache
