@@ -9,8 +9,9 @@ never touches logs/. Each command is a subprocess of this interpreter
 (the finished child's user + system time, ``resource.getrusage(RUSAGE_CHILDREN)``); the demo's
 wall time is the sum of the two. Median over ROUNDS rounds (1 with --quick).
 
-Then one more report runs under cProfile, and the functions with the largest cumulative time
-(snakeform's and matplotlib's) are tabulated: what dominates the report.
+Then (not with --quick) the run, cut to its first PROFILE_RUN_S simulated seconds, and the report
+run once more under cProfile, and the functions with the largest cumulative time (snakeform's
+and matplotlib's) are tabulated: what dominates each.
 
 Prints markdown; writes benchmarks/out/demo.json. Run: python benchmarks/bench_demo.py [--quick]
 """
@@ -33,6 +34,7 @@ from common import ROOT, figure, median, parse_args, publish, table
 ROUNDS = 3
 TARGET_S = 40.0
 PROFILE_ROWS = 12
+PROFILE_RUN_S = 40.0
 
 
 def demo_commands(makefile: Path = ROOT / "Makefile") -> list[list[str]]:
@@ -52,8 +54,16 @@ def demo_commands(makefile: Path = ROOT / "Makefile") -> list[list[str]]:
 
 
 def in_dir(args: list[str], folder: Path) -> list[str]:
-    """args with every ``logs/...`` path moved into folder."""
-    return [str(folder / a.removeprefix("logs/")) if a.startswith("logs/") else a for a in args]
+    """args with every ``logs/...`` path moved into folder and the repository's files (the
+    scenario) made absolute: the commands run in folder, so that ``python -m`` imports snakeform
+    from PYTHONPATH or the installed package, not from the current directory."""
+    out = []
+    for a in args:
+        if a.startswith("logs/"):
+            out.append(str(folder / a.removeprefix("logs/")))
+        else:
+            out.append(str(ROOT / a) if (ROOT / a).is_file() else a)
+    return out
 
 
 def timed(args: list[str], cwd: Path) -> tuple[float, float]:
@@ -102,13 +112,19 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench-demo-") as tmp:
         folder = Path(tmp)
         for k in range(rounds):
-            r = timed(in_dir(run_cmd, folder), ROOT)
-            p = timed(in_dir(report_cmd, folder), ROOT)
+            r = timed(in_dir(run_cmd, folder), folder)
+            p = timed(in_dir(report_cmd, folder), folder)
             runs.append(r)
             reports.append(p)
             rows.append([k + 1, r[0], r[1], p[0], p[1], r[0] + p[0]])
         log_mb = (folder / "demo.mcap").stat().st_size / 1e6
-        prof = profile_rows(in_dir(report_cmd, folder), ROOT, folder / "report.prof")
+        profiles = {
+            name: [] if args.quick else profile_rows(in_dir(cmd, folder), folder, folder / "p")
+            for name, cmd in (
+                ("run", [*run_cmd, "--duration", f"{PROFILE_RUN_S:g}"]),
+                ("report", report_cmd),
+            )
+        }
     total = median([r[0] + p[0] for r, p in zip(runs, reports, strict=True)])
     figures = [
         figure("make demo, wall time (run + report)", total, "s", target=("<=", TARGET_S)),
@@ -127,10 +143,14 @@ def main() -> int:
                 ["round", "run wall", "run CPU", "report wall", "report CPU", "demo wall"],
                 rows,
             ),
-            table(
-                "The report profiled once (cProfile; s, inflated by the profiler)",
-                ["function", "cumulative s", "own s", "calls"],
-                prof,
+            *(
+                table(
+                    f"The {name} profiled once (cProfile; s, inflated by the profiler"
+                    + (f"; the first {PROFILE_RUN_S:g} s simulated)" if name == "run" else ")"),
+                    ["function", "cumulative s", "own s", "calls"],
+                    rows,
+                )
+                for name, rows in profiles.items()
             ),
         ],
         params={

@@ -210,6 +210,6 @@ def decode_laser_scan(data: bytes, schema_data: bytes | None = None) -> dict[str
         },
         "start_angle": msg.start_angle,
         "end_angle": msg.end_angle,
-        "ranges": list(msg.ranges),
-        "intensities": list(msg.intensities),
+        "ranges": np.array(msg.ranges, dtype=np.float64).tolist(),
+        "intensities": np.array(msg.intensities, dtype=np.float64).tolist(),
     }
