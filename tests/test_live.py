@@ -68,6 +68,8 @@ def test_live_view_serves_the_logs_topics_and_messages(tmp_path):
             assert {t: c["schemaName"] for t, c in channels.items()} == dict(run_topics(2))
             chan = channels[TOPIC]
             assert chan["encoding"] == "json" and chan["schemaEncoding"] == "jsonschema"
+            scan = channels["/robot_1/scan"]
+            assert (scan["encoding"], scan["schemaEncoding"]) == ("protobuf", "protobuf")
             ws.send(
                 json.dumps(
                     {"op": "subscribe", "subscriptions": [{"id": 7, "channelId": chan["id"]}]}

@@ -2,7 +2,8 @@
 (``foxglove.websocket.v1``) while it runs, on the same topics and schemas as the log.
 
 foxglove-sdk's server does the protocol; this module advertises one channel per topic of
-:func:`snakeform.log.topics.run_topics`, with the JSON schema the log stores, and logs each
+:func:`snakeform.log.topics.run_topics`, with the schema and encoding the log stores (JSON, or
+protobuf for the scans), and logs each
 tick's messages on them stamped with simulated time. Each view has its own SDK context, so
 two views (or a view and the SDK's global context) do not share channels.
 """
@@ -15,9 +16,9 @@ from typing import Any
 from snakeform.errors import InputError
 from snakeform.log.format import encode_payload
 from snakeform.log.schemas.catalogue import (
-    MESSAGE_ENCODING,
-    SCHEMA_ENCODING,
+    encodings,
     has_top_level_timestamp,
+    payload_encoder,
     schema_bytes,
 )
 from snakeform.log.schemas.payloads import stamp
@@ -43,16 +44,19 @@ class LiveView:
             raise InputError("--port", str(port), f"cannot serve on it ({exc})") from None
         self._channels: dict[str, Any] = {}
         self._stamped: dict[str, bool] = {}
+        self._encoders: dict[str, Any] = {}
         for topic, schema in run_topics(n_robots):
+            message_encoding, schema_encoding = encodings(schema)
             self._channels[topic] = foxglove.Channel(
                 topic,
                 schema=foxglove.Schema(
-                    name=schema, encoding=SCHEMA_ENCODING, data=schema_bytes(schema)
+                    name=schema, encoding=schema_encoding, data=schema_bytes(schema)
                 ),
-                message_encoding=MESSAGE_ENCODING,
+                message_encoding=message_encoding,
                 context=self._context,
             )
             self._stamped[topic] = has_top_level_timestamp(schema)
+            self._encoders[topic] = payload_encoder(schema) or encode_payload
 
     @property
     def port(self) -> int:
@@ -67,7 +71,7 @@ class LiveView:
                 if self._stamped[topic] and "timestamp" not in payload:
                     ts = ts or stamp(t_ns)
                     payload = {"timestamp": ts, **payload}
-                payload = encode_payload(payload)
+                payload = self._encoders[topic](payload)
             self._channels[topic].log(payload, log_time=t_ns)
 
     def close(self) -> None:
