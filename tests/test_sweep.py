@@ -58,9 +58,11 @@ grid:
 
 
 def rows_without_wall(path: Path) -> list[dict]:
+    """The journal's rows without their wall and CPU times."""
     rows = [orjson.loads(line) for line in path.read_bytes().splitlines() if line.strip()]
     for r in rows:
         r.pop("wall_s")
+        r.pop("cpu_s")
     return sorted(rows, key=lambda r: r["run_id"])
 
 
@@ -118,6 +120,78 @@ grid:
     assert sorted({s.seed for s in expand(d)}) == [10, 11]
 
 
+def test_a_named_axis_sets_several_paths_and_a_mode_axis_runs_dynamic(tmp_path):
+    text = f"""
+base: {OPEN}
+duration_s: 2
+seeds: 2
+seed_base: 5
+grid:
+  mode: [kinematic, dynamic]
+  policy:
+    stop: {{recovery: stop}}
+    trail: {{recovery: paper, controller.tracking: trail}}
+"""
+    sweep = load_sweep(write_sweep(tmp_path / "named.yaml", text))
+    specs = expand(sweep)
+    assert sweep.size == 8 and sweep.seeds == (5, 6)
+    trail = next(s for s in specs if dict(s.axes)["policy"] == "trail")
+    assert trail.axes == (("mode", "kinematic"), ("policy", "trail"))
+    assert trail.run_id.startswith("mode=kinematic_policy=trail_seed=5_")
+    ov = dict(trail.overrides)
+    assert (ov["recovery"], ov["controller.tracking"], ov["mode"]) == (
+        "paper",
+        "trail",
+        "kinematic",
+    )
+    # a variant's settings are part of the run id
+    edited = load_sweep(
+        write_sweep(tmp_path / "e.yaml", text.replace("paper, controller", "stop, controller"))
+    )
+    assert expand(edited)[1].run_id == specs[1].run_id  # mode=kinematic, policy=stop, seed 6
+    assert not {s.run_id for s in expand(edited) if "trail" in s.run_id} & {s.run_id for s in specs}
+    with pytest.raises(InputError, match=r"grid\.policy\.trail\.controller\.tracking: 'trial'"):
+        load_sweep(
+            write_sweep(tmp_path / "bad.yaml", text.replace("tracking: trail", "tracking: trial"))
+        )
+    with pytest.raises(InputError, match=r"grid\.recovery: overlaps grid\.policy"):
+        load_sweep(write_sweep(tmp_path / "o.yaml", text + "  recovery: [stop]\n"))
+    # one seed of the dynamic mode, both policies, really run: the mode reaches the log
+    one = load_sweep(
+        write_sweep(
+            tmp_path / "dyn.yaml",
+            text.replace("seeds: 2", "seeds: 1").replace("[kinematic, dynamic]", "[dynamic]"),
+        )
+    )
+    s = run_sweep(one, tmp_path / "out", workers=2, keep_logs=True, progress=False)
+    assert (s.executed, s.failed) == (2, 0)
+    from snakeform.analysis import Run
+
+    for run_id, row in read_journal(tmp_path / "out" / "results.jsonl").items():
+        scenario = Run(tmp_path / "out" / "logs" / f"{run_id}.mcap").scenario
+        assert scenario["mode"] == "dynamic"
+        assert scenario["controller"]["tracking"] == (
+            "trail" if row["policy"] == "trail" else "paper"
+        )
+    assert "| policy a | policy b |" in (tmp_path / "out" / "summary.md").read_text()
+
+
+def test_out_folder_of_another_sweep_or_other_files_needs_force(local_run, tmp_path, capsys):
+    from snakeform.cli import main
+
+    sweep, src, _ = local_run
+    other = write_sweep(tmp_path / "other.yaml", sweep.read_text() + "name: other\n")
+    out = tmp_path / "out"
+    shutil.copytree(src, out)
+    assert main(["sweep", str(other), "--out", str(out), "--no-progress"]) == 2
+    assert "holds the results of sweep 'tiny'; pass --force" in capsys.readouterr().err
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "notes.txt").write_text("x")
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "junk"), "--no-progress"]) == 2
+    assert "already holds files; pass --force" in capsys.readouterr().err
+    assert not (tmp_path / "junk" / "results.jsonl").exists()  # refused before any work
+
+
 def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
     sweep, out, code = local_run
     assert code == 0
@@ -127,7 +201,7 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
     assert len(rows) == table.num_rows == 2
     head = ["run_id", "seed", *AXES, *METRIC_NAMES]
     assert list(rows[0])[: len(head)] == head
-    assert list(rows[0])[-3:] == ["wall_s", "status", "error"]
+    assert list(rows[0])[-4:] == ["wall_s", "cpu_s", "status", "error"]
     assert table.column_names == list(rows[0])
     assert table.schema.field("survived").type == "bool"
     assert table.schema.field("max_cascade_depth").type == "int64"
@@ -136,7 +210,7 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
     losses = 0
     for run_id, row in by_id.items():
         assert row["status"] == "ok" and row["error"] is None
-        assert row["seed"] == 3 and row["wall_s"] > 0
+        assert row["seed"] == 3 and row["wall_s"] > 0 and 0 < row["cpu_s"]
         log = out / "logs" / f"{run_id}.mcap"
         m = run_metrics(log, window_s=5.0)
         for name in METRIC_NAMES:
@@ -145,7 +219,23 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
     assert losses > 0  # the lossy camera made the comparison non-trivial
     assert (out / "cascade_depth_vs_followers.png").stat().st_size > 1000
     assert (out / "survival_vs_followers.png").stat().st_size > 1000
-    assert "| all | 2 | 0 |" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "| all | 2 | 0 |" in summary and "**Statistics.**" in summary
+    # the invocation's cost: 2 runs executed, their CPU summed from the rows
+    timing = [orjson.loads(x) for x in (out / "timing.jsonl").read_bytes().splitlines()]
+    assert [(t["sweep"], t["executed"]) for t in timing] == [("tiny", 2)]
+    cpu = sum(r["cpu_s"] for r in by_id.values())
+    assert timing[0]["runs_cpu_s"] == pytest.approx(cpu, abs=1e-3)
+    assert timing[0]["process_cpu_s"] >= timing[0]["runs_cpu_s"]  # pool workers + driver
+    assert f"| local | 2 | 2 | {timing[0]['wall_s']:.1f} |" in summary
+    with (out / "cells.csv").open() as fh:
+        cells = list(csv.DictReader(fh))
+    assert [c["formation.followers"] for c in cells] == ["1", "2"]
+    for c in cells:  # one seed per cell: a mean without an interval
+        row = next(
+            r for r in by_id.values() if str(r["formation.followers"]) == c["formation.followers"]
+        )
+        assert float(c["loss_events_mean"]) == row["loss_events"] and c["loss_events_lo"] == ""
 
 
 def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):

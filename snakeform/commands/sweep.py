@@ -42,6 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--keep-logs", action="store_true", help="keep every run's MCAP log in DIR/logs/"
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write into DIR even when it holds other files or another sweep's results "
+        "(without it, only an empty DIR or this sweep's own, to resume)",
+    )
     add_progress_arguments(p)
 
 
@@ -49,12 +55,22 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.errors import InputError
     from snakeform.outputs import check_output_dir, safe_name
     from snakeform.sweep import load_sweep, run_sweep
+    from snakeform.sweep.driver import folder_owner
 
     if args.address and args.backend != "ray":
         raise InputError("--address", "", "is only used with --backend ray")
     sweep = load_sweep(args.sweep)
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
-    check_output_dir(out, "--out", force=True)  # a sweep resumes in a folder that has files
+    owner = folder_owner(out) if out.is_dir() else None
+    if owner and owner != sweep.name and not args.force:
+        raise InputError(
+            "--out",
+            "",
+            f"{out} holds the results of sweep {owner!r}; "
+            f"pass --force to write {sweep.name!r} there",
+        )
+    # a sweep resumes in its own folder, which has files
+    check_output_dir(out, "--out", force=args.force or owner is not None)
     summary = run_sweep(
         sweep,
         out,

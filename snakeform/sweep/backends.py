@@ -28,11 +28,11 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     MCAP log, compute :func:`snakeform.analysis.run_metrics` from the log, delete the log unless
     ``spec.keep_log``, and return the row. Any exception is caught and reported in the row
     (``status`` ``failed``, ``error`` one line); ``wall_s`` (s) covers the whole run, metrics
-    included."""
+    included, and ``cpu_s`` (s) is the CPU time this process spent on it."""
     from snakeform.analysis import run_metrics
     from snakeform.sim import RunOptions, run
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if spec.log_path is not None:
         log = Path(spec.log_path)
     else:
@@ -45,13 +45,14 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         run(scenario, RunOptions(out=log))
         metrics = metric_values(run_metrics(log, window_s=spec.window_s))
     except Exception as e:
-        return failed_row(spec, one_line(e), time.perf_counter() - t0)
+        return failed_row(spec, one_line(e), time.perf_counter() - t0, time.process_time() - c0)
     finally:
         if not spec.keep_log:
             log.unlink(missing_ok=True)
     row = base_row(spec)
     row.update(metrics)
-    row.update({"wall_s": time.perf_counter() - t0, "status": "ok", "error": None})
+    row.update({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0})
+    row.update({"status": "ok", "error": None})
     return row
 
 

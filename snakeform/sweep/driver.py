@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import resource
 import signal
 import threading
 import time
@@ -14,12 +15,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import orjson
+
 from snakeform.errors import InputError, SweepError
 from snakeform.sweep.backends import local_backend, ray_backend
+from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
 from snakeform.sweep.spec import Sweep, expand
-from snakeform.sweep.summary import summary_plots, summary_table
+from snakeform.sweep.summary import summary_plots
 
+TIMING = "timing.jsonl"  # one line per invocation: its wall and CPU time
 TABLE_PERIOD_S = 30.0  # the csv/parquet tables are rewritten at most this often during a sweep
 Backend = Literal["local", "ray"]
 
@@ -69,6 +74,37 @@ def _sigterm_as_interrupt() -> Callable[[], None]:
     return lambda: signal.signal(signal.SIGTERM, previous)
 
 
+def _process_cpu_s() -> float:
+    """CPU time (s) of this process and of its children that have ended (the local pool's
+    workers, once it is shut down); a Ray cluster's workers are not counted here."""
+    me, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def read_timings(path: Path) -> list[dict[str, Any]]:
+    """The timing lines of every invocation of a sweep (unreadable lines skipped)."""
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_bytes().splitlines():
+        with contextlib.suppress(orjson.JSONDecodeError):
+            out.append(orjson.loads(line))
+    return [t for t in out if isinstance(t, dict)]
+
+
+def folder_owner(out_dir: Path) -> str | None:
+    """The name of the sweep whose outputs ``out_dir`` holds (from its last timing line), ""
+    for a sweep's folder from before timing lines named the sweep (a journal, no name), and
+    None when it holds no sweep's outputs."""
+    timings = read_timings(out_dir / TIMING)
+    if timings and isinstance(timings[-1].get("sweep"), str):
+        return timings[-1]["sweep"]
+    return "" if (out_dir / JOURNAL).is_file() or timings else None
+
+
 def default_workers() -> int:
     """The cores this process may run on."""
     try:
@@ -101,7 +137,7 @@ def run_sweep(
         raise InputError("--address", "", "is only used with --backend ray")
     if workers is not None and workers < 1:
         raise InputError("--workers", "", f"must be >= 1, got {workers}")
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _process_cpu_s()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     specs = expand(sweep)
@@ -169,12 +205,21 @@ def run_sweep(
             journal.close()
         rows = current_rows()
         write_tables(rows, axis_names, out)
-        plots, notes = summary_plots(rows, sweep.axes, out)
-        table = summary_table(rows, axis_names)
-        text = f"# Sweep {sweep.name}\n\n{len(rows)} runs of {sweep.base.name}.\n\n{table}"
-        if notes:
-            text += "\n" + "".join(f"- {n}\n" for n in notes)
-        (out / "summary.md").write_text(text)
+        ran = {s.run_id for s in pending}
+        timing = {
+            "sweep": sweep.name,
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "backend": backend,
+            "workers": workers or (default_workers() if backend == "local" else None),
+            "executed": executed,
+            "wall_s": round(time.perf_counter() - t0, 3),
+            "runs_cpu_s": round(sum(r.get("cpu_s") or 0.0 for r in rows if r["run_id"] in ran), 3),
+            "process_cpu_s": round(_process_cpu_s() - cpu0, 3),
+        }
+        with (out / TIMING).open("ab") as fh:
+            fh.write(orjson.dumps(timing) + b"\n")
+        plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
+        write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
         if tmp_dir.is_dir():
             with contextlib.suppress(OSError):
                 tmp_dir.rmdir()

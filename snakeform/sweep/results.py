@@ -2,7 +2,8 @@
 
 Columns of a row: ``run_id``, ``seed``, one column per axis, the metrics of
 :func:`snakeform.analysis.run_metrics` (:data:`METRICS`, then its extra scalars sorted by name),
-``wall_s`` (s), ``status`` (``ok`` or ``failed``) and ``error`` (one line, or empty).
+``wall_s`` (s, the run's wall time), ``cpu_s`` (s, the CPU time its worker process spent on
+it), ``status`` (``ok`` or ``failed``) and ``error`` (one line, or empty).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ METRICS: tuple[tuple[str, type], ...] = (
 )
 METRIC_NAMES = tuple(name for name, _ in METRICS)
 ROW_HEAD = ("run_id", "seed")
-ROW_TAIL = ("wall_s", "status", "error")
+ROW_TAIL = ("wall_s", "cpu_s", "status", "error")
 JOURNAL = "results.jsonl"
 
 
@@ -66,11 +67,13 @@ def base_row(spec: RunSpec) -> dict[str, Any]:
     return row
 
 
-def failed_row(spec: RunSpec, error: str, wall_s: float | None = None) -> dict[str, Any]:
+def failed_row(
+    spec: RunSpec, error: str, wall_s: float | None = None, cpu_s: float | None = None
+) -> dict[str, Any]:
     """The row of a run that did not produce metrics."""
     row = base_row(spec)
     row.update({name: None for name in METRIC_NAMES})
-    row.update({"wall_s": wall_s, "status": "failed", "error": error})
+    row.update({"wall_s": wall_s, "cpu_s": cpu_s, "status": "failed", "error": error})
     return row
 
 
@@ -116,7 +119,7 @@ class Journal:
 
 def columns_of(rows: Iterable[Mapping[str, Any]], axes: Sequence[str]) -> list[str]:
     """run_id, seed, the axes, the contract metrics, any extra metrics (sorted), then wall_s,
-    status and error."""
+    cpu_s, status and error."""
     fixed = set(ROW_HEAD) | set(axes) | set(METRIC_NAMES) | set(ROW_TAIL)
     extra = sorted({k for r in rows for k in r if k not in fixed})
     return [*ROW_HEAD, *axes, *METRIC_NAMES, *extra, *ROW_TAIL]
@@ -149,7 +152,8 @@ def write_tables(rows: Sequence[Mapping[str, Any]], axes: Sequence[str], out_dir
             for line in cells:
                 w.writerow(["" if v is None else v for v in line])
 
-    types = {"run_id": pa.string(), "seed": pa.int64(), "wall_s": pa.float64()}
+    types = {"run_id": pa.string(), "seed": pa.int64()}
+    types.update({"wall_s": pa.float64(), "cpu_s": pa.float64()})
     types.update({"status": pa.string(), "error": pa.string()})
     types.update(
         {n: {int: pa.int64(), float: pa.float64(), bool: pa.bool_()}[k] for n, k in METRICS}

@@ -37,7 +37,7 @@ class _SweepFile(BaseModel):
     seed_base: Annotated[int, Field(ge=0, le=INT_MAX - MAX_SEEDS)] = 0
     window_s: Seconds = 5.0
     overrides: dict[str, Any] = {}
-    grid: dict[str, list[Any]]
+    grid: dict[str, list[Any] | dict[str, dict[str, Any]]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +61,20 @@ class Sweep:
     window_s: float
     overrides: tuple[tuple[str, Any], ...]
     axes: tuple[tuple[str, tuple[Any, ...]], ...]
+    variants: tuple[tuple[str, tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]], ...] = ()
+
+    @property
+    def seed_base(self) -> int:
+        """The first seed: it also seeds the statistics' resampling."""
+        return self.seeds[0]
+
+    def variant(self, axis: str, name: Any) -> tuple[tuple[str, Any], ...] | None:
+        """The dotted overrides of variant ``name`` of the named axis ``axis`` (None when
+        ``axis`` is a dotted path)."""
+        for a, options in self.variants:
+            if a == axis:
+                return dict(options)[name]
+        return None
 
     @property
     def axis_names(self) -> tuple[str, ...]:
@@ -111,6 +125,36 @@ def _overlap(a: str, b: str) -> bool:
     return a == b or a.startswith(b + ".") or b.startswith(a + ".")
 
 
+_DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def _variants(
+    path: Path, axis: str, values: dict[str, dict[str, Any]], fixed: dict[str, Any]
+) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
+    """A named axis: ``{variant name: {dotted path: value}}``, e.g. a ``policy`` axis whose
+    ``trail`` variant sets both ``recovery`` and ``controller.tracking``."""
+    where = f"grid.{axis}"
+    if "." in axis or not _DOTTED.fullmatch(axis):
+        raise InputError(path, where, "a named axis (a mapping of variants) needs a plain name")
+    if not values:
+        raise InputError(path, where, "has no values")
+    out = []
+    for name, sets in values.items():
+        if not isinstance(sets, dict) or not sets:
+            raise InputError(path, f"{where}.{name}", "must map dotted paths to values")
+        for dotted, value in sets.items():
+            if not _DOTTED.fullmatch(dotted):
+                raise InputError(path, f"{where}.{name}.{dotted}", "must be a dotted path")
+            if dotted in ("seed", "duration_s"):
+                raise InputError(path, f"{where}.{name}.{dotted}", "is set by the sweep")
+            try:
+                _json(value)
+            except ValueError as e:
+                raise InputError(path, f"{where}.{name}.{dotted}", str(e)) from None
+        out.append((name, tuple(sets.items())))
+    return tuple(out)
+
+
 def load_sweep(path: str | Path, check: bool = True) -> Sweep:
     """Read and validate a sweep file; with ``check``, also load every combination's scenario.
 
@@ -132,10 +176,19 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
     if not f.grid:
         raise InputError(path, "grid", "is empty: give at least one dotted path with values")
     axes: list[tuple[str, tuple[Any, ...]]] = []
+    variants: list[tuple[str, tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]]] = []
+    set_paths: list[tuple[str, str]] = []  # (dotted path a grid axis sets, its axis)
     for axis, values in f.grid.items():
         where = f"grid.{axis}"
-        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*", axis):
-            raise InputError(path, where, "must be a dotted path such as sensors.camera.noise")
+        if isinstance(values, dict):
+            options = _variants(path, axis, values, f.overrides)
+            variants.append((axis, options))
+            paths = sorted({k for _, o in options for k, _ in o})
+            values = list(values)
+        else:
+            if not _DOTTED.fullmatch(axis):
+                raise InputError(path, where, "must be a dotted path such as sensors.camera.noise")
+            paths = [axis]
         if axis == "seed":
             raise InputError(path, where, "the seeds come from `seeds` (and `seed_base`)")
         if axis == "duration_s" and f.duration_s is not None:
@@ -149,12 +202,14 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
         dup = [v for v, k in zip(values, keys, strict=True) if keys.count(k) > 1]
         if dup:
             raise InputError(path, where, f"duplicate value {dup[0]!r}")
-        for other, _ in axes:
-            if _overlap(axis, other):
-                raise InputError(path, where, f"overlaps grid.{other}")
-        for fixed in f.overrides:
-            if _overlap(axis, fixed):
-                raise InputError(path, where, f"overlaps overrides.{fixed}")
+        for p in paths:
+            for q, other in set_paths:
+                if _overlap(p, q):
+                    raise InputError(path, where, f"overlaps grid.{other}")
+            for fixed in f.overrides:
+                if _overlap(p, fixed):
+                    raise InputError(path, where, f"overlaps overrides.{fixed}")
+        set_paths.extend((p, axis) for p in paths)
         axes.append((axis, tuple(values)))
     for fixed, value in f.overrides.items():
         if fixed == "seed":
@@ -174,6 +229,7 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
         window_s=f.window_s,
         overrides=tuple(f.overrides.items()),
         axes=tuple(axes),
+        variants=tuple(variants),
     )
     if check:
         check_sweep(sweep)
@@ -187,7 +243,10 @@ def _combos(sweep: Sweep) -> Iterator[tuple[tuple[str, Any], ...]]:
 
 
 def _overrides(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int):
-    out = list(sweep.overrides) + list(combo)
+    out = list(sweep.overrides)
+    for axis, value in combo:
+        sets = sweep.variant(axis, value)
+        out.extend(sets if sets is not None else [(axis, value)])
     keys = {k for k, _ in out}
     if FOLLOWERS_AXIS in keys and "formation.edges" not in keys:
         out.append(("formation.edges", None))
@@ -213,6 +272,11 @@ def check_sweep(sweep: Sweep) -> None:
             scenario_of(str(sweep.base), sweep.base_text, _overrides(sweep, combo, sweep.seeds[0]))
         except InputError as e:
             for axis, value in combo:
+                for dotted, v in sweep.variant(axis, value) or ():
+                    if _overlap(dotted, e.field) or e.field.startswith(dotted + "["):
+                        raise InputError(
+                            sweep.path, f"grid.{axis}.{value}.{dotted}", f"{v!r}: {e.reason}"
+                        ) from None
                 if _overlap(axis, e.field) or e.field.startswith(axis + "["):
                     unknown = e.reason.startswith("unknown key")
                     reason = f"not in the scenario: {e.reason}" if unknown else e.reason
@@ -249,6 +313,9 @@ def run_id_for(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int) -> str
         "axes": [[k, v] for k, v in combo],
         "seed": seed,
     }
+    named = [[k, v, list(map(list, sets))] for k, v in combo if (sets := sweep.variant(k, v))]
+    if named:  # only then, so the ids of sweeps without named axes stay as they were
+        key["variants"] = named
     digest = hashlib.sha1(_json(key)).hexdigest()[:10]
     readable = "_".join(f"{a.rsplit('.', 1)[-1]}={_short(v)}" for a, v in combo)
     return f"{readable}_seed={seed}_{digest}"

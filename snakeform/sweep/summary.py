@@ -2,32 +2,23 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from snakeform.sweep.spec import FOLLOWERS_AXIS
+from snakeform.sweep.stats import mean_ci, rng_for
 
-POLICY_AXES = ("recovery", "follower.recovery")
+POLICY_AXES = ("policy", "recovery", "follower.recovery")
 DROPOUT_AXIS = "sensors.camera.dropout_rate"
 
 
-def _policy_axis(axes: Sequence[str]) -> str | None:
+def policy_axis(axes: Sequence[str]) -> str | None:
     return next((a for a in POLICY_AXES if a in axes), None)
 
 
 def _is_numeric(values: Iterable[Any]) -> bool:
     return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
-
-
-def _mean_se(xs: Sequence[float]) -> tuple[float, float]:
-    n = len(xs)
-    m = sum(xs) / n
-    if n < 2:
-        return m, 0.0
-    var = sum((x - m) ** 2 for x in xs) / (n - 1)
-    return m, math.sqrt(var / n)
 
 
 def _plot(
@@ -40,12 +31,13 @@ def _plot(
     path: Path,
     title: str,
     ylim: tuple[float | None, float | None],
+    seed: int,
 ) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     values = dict(axes)
-    policy = _policy_axis([a for a, _ in axes])
+    policy = policy_axis([a for a, _ in axes])
     groups = list(values[policy]) if policy else [None]
     panels = list(values[panel_axis]) if panel_axis else [None]
     xs = list(values[x_axis])
@@ -62,7 +54,7 @@ def _plot(
         ax0 = ax0 or ax
         for gi, g in enumerate(groups):
             shift = (gi - (len(groups) - 1) / 2) * span
-            px, py, pe = [], [], []
+            px, py, lo, hi = [], [], [], []
             for i, xv in enumerate(xs):
                 sel = [
                     r[metric]
@@ -73,12 +65,16 @@ def _plot(
                     and r.get(metric) is not None
                 ]
                 if sel:
-                    m, se = _mean_se([float(s) for s in sel])
+                    e = mean_ci(sel, rng_for(seed, "plot", metric, x_axis, xv, g, pv))
                     px.append((xv if numeric else i) + shift)
-                    py.append(m)
-                    pe.append(se)
+                    py.append(e.mean)
+                    # a single run has no interval: no bar
+                    lo.append(0.0 if e.n < 2 else e.mean - e.lo)
+                    hi.append(0.0 if e.n < 2 else e.hi - e.mean)
             if px:
-                ax.errorbar(px, py, yerr=pe, marker="o", ms=4, capsize=3, label=g or "all runs")
+                ax.errorbar(
+                    px, py, yerr=[lo, hi], marker="o", ms=4, capsize=3, label=g or "all runs"
+                )
         if not numeric:
             ax.set_xticks(range(len(xs)), [str(x) for x in xs])
         elif len(xs) <= 8:
@@ -100,19 +96,21 @@ def summary_plots(
     rows: Sequence[Mapping[str, Any]],
     axes: Sequence[tuple[str, Sequence[Any]]],
     out_dir: Path,
+    seed: int = 0,
 ) -> tuple[list[Path], list[str]]:
     """Plot the sweep's ok rows: the mean max cascade depth against the camera dropout rate and
     the survival rate against the chain length, one line per recovery policy (means over seeds
-    and the other axes, with standard errors). Without those axes, the same metrics are plotted
-    against the first numeric axis (or the first axis); the notes say so. Returns the plots
-    written and the notes."""
+    and the other axes, with error bars from their 95 % percentile bootstrap intervals, seeded
+    from ``seed``; see :mod:`snakeform.sweep.stats`). Without those axes, the same metrics are
+    plotted against the first numeric axis (or the first axis); the notes say so. Returns the
+    plots written and the notes."""
     names = [a for a, _ in axes]
     ok = [r for r in rows if r.get("status") == "ok"]
     notes: list[str] = []
     plots: list[Path] = []
     if not ok:
         return plots, ["no successful runs: no plots"]
-    policy = _policy_axis(names)
+    policy = policy_axis(names)
     if policy is None:
         notes.append("no recovery axis: one line for all runs")
     others = [a for a in names if a != policy]
@@ -138,8 +136,8 @@ def summary_plots(
         )
         label = x_axis.rsplit(".", 1)[-1]
         path = out_dir / f"{stem}_vs_{label}.png"
-        title = f"{title} ({len(ok)} runs; mean and standard error)"
-        _plot(ok, axes, x_axis, metric, ylabel, panel, path, title, ylims[stem])
+        title = f"{title} ({len(ok)} runs; mean and 95 % bootstrap interval)"
+        _plot(ok, axes, x_axis, metric, ylabel, panel, path, title, ylims[stem], seed)
         plots.append(path)
     return plots, notes
 
@@ -148,7 +146,7 @@ def summary_table(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> str
     """A markdown table per recovery policy (or for all runs): runs, failures, survival, mean
     and largest max cascade depth, mean loss events, give-ups and collisions, mean reacquire
     time."""
-    policy = _policy_axis(axes)
+    policy = policy_axis(axes)
     keys = sorted({r.get(policy) for r in rows}, key=str) if policy else [None]
     lines = [
         f"| {policy or 'group'} | runs | failed | survived | mean max depth | largest depth | "

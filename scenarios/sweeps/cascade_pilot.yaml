@@ -1,0 +1,21 @@
+# The cascade study's pilot (docs/cascades.md, "Cost"): one cell row of the two-room study,
+# 5 followers at dropout 0.15, the five policies, kinematic; it times runs to estimate the
+# whole study's cost. Raise seeds to extend it: only the new seeds' runs are executed.
+#   nice -n 10 snakeform sweep scenarios/sweeps/cascade_pilot.yaml --workers 2 --out sweeps/cascade_pilot
+name: cascade_pilot
+base: ../paper_two_rooms.yaml
+duration_s: 60
+seeds: 4
+overrides:
+  mode: kinematic
+  sensors.camera.burst_length: 150
+  formation.followers: 5
+  sensors.camera.dropout_rate: 0.15
+grid:
+  policy:
+    paper: {recovery: paper}
+    align_and_sweep: {recovery: align_and_sweep}
+    extrapolate: {recovery: extrapolate}
+    stop: {recovery: stop}
+    # trail tracking (snakeform/agents/trail.py) with the paper's recovery policy
+    trail: {recovery: paper, controller.tracking: trail}

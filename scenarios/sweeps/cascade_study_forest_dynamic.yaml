@@ -1,0 +1,20 @@
+# The cascade study's dynamic subset (docs/cascades.md), in the seeded forest: the short chains at the
+# higher dropout rate, the five policies, 20 seeds per cell: 200 runs.
+#   nice -n 10 snakeform sweep scenarios/sweeps/cascade_study_forest_dynamic.yaml --workers 2 --out sweeps/cascade_study_forest_dynamic
+name: cascade_study_forest_dynamic
+base: ../forest.yaml
+duration_s: 60
+seeds: 20
+overrides:
+  mode: dynamic
+  sensors.camera.burst_length: 150
+grid:
+  formation.followers: [2, 5]
+  sensors.camera.dropout_rate: [0.15]
+  policy:
+    paper: {recovery: paper}
+    align_and_sweep: {recovery: align_and_sweep}
+    extrapolate: {recovery: extrapolate}
+    stop: {recovery: stop}
+    # trail tracking (snakeform/agents/trail.py) with the paper's recovery policy
+    trail: {recovery: paper, controller.tracking: trail}
