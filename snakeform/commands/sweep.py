@@ -83,7 +83,7 @@ def main(args: argparse.Namespace) -> int:
     print(
         f"{sweep.name}: {summary.total} runs ({sweep.combinations} combinations x "
         f"{len(sweep.seeds)} seeds); {summary.skipped} already done, {summary.executed} run now "
-        f"in {summary.wall_s:.1f} s; {summary.failed} failed"
+        f"in {summary.wall_s:.1f} s ({summary.cpu_s:.1f} CPU s); {summary.failed} failed"
     )
     print(f"results: {summary.results_csv}, {summary.results_parquet.name}, summary.md")
     for plot in summary.plots:

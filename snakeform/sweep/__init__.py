@@ -15,6 +15,16 @@ A sweep file names a base scenario, the axes to vary and the number of seeds::
       sensors.camera.dropout_rate: [0.0, 0.05, 0.2]
       recovery: [paper, align_and_sweep, extrapolate, stop]
 
+An axis may instead be *named* and map variant names to dotted overrides, so that one axis
+sets several paths (its column holds the variant's name)::
+
+    grid:
+      policy:
+        paper: {recovery: paper}
+        trail: {recovery: paper, controller.tracking: trail}
+
+``mode`` is an axis like any other (``mode: [kinematic, dynamic]``), or a fixed override.
+
 The runs are the Cartesian product of the grid's values (in the file's order, the last axis
 varying fastest), each with every seed (fastest of all). Overrides are applied with
 :func:`snakeform.config.set_dotted` semantics; when ``formation.followers`` is set (by the grid
@@ -38,21 +48,29 @@ overrides, the duration, the axis values and the seed). One function, :func:`run
 run on either backend, so both give the same rows for the same seeds (except ``wall_s``).
 
 Seeds are ``seed_base .. seed_base + seeds - 1`` for every combination, set as the scenario's
-``seed``. A run's id depends on its seed, not on the number of seeds, so raising ``seeds``
-later (or adding a value to an axis) runs only the new runs.
+``seed`` (each run's seed is in its row); the scenario seeds every random stream of the run, so
+the K seeds of a cell are K independent runs, and the same seed in two cells shares its random
+streams (a paired design). A run's id depends on its seed, not on the number of seeds, so
+raising ``seeds`` later (or adding a value to an axis) runs only the new runs.
 
 Columns of the results, one row per run: ``run_id``, ``seed``, one column per axis (named by
 its dotted path), the metrics of :func:`snakeform.analysis.run_metrics` (``collisions``,
 ``loss_events``, ``max_cascade_depth``, ``mean_reacquire_s`` (s), ``survived``, ``gave_up``,
 then its extra scalars sorted by name), ``wall_s`` (s, the whole run: loading, simulating,
-writing the log and computing the metrics), ``status`` (``ok`` or ``failed``) and ``error``
+writing the log and computing the metrics), ``cpu_s`` (s, the CPU time of the worker process
+over the same span), ``status`` (``ok`` or ``failed``) and ``error``
 (one line, or empty). A failed run has empty metrics.
 
 Outputs in the out directory: ``results.jsonl`` (the journal: one line per finished run,
 appended as runs finish, so an interrupted sweep loses only the runs in flight), and, written
 from the journal at the end and at most every :data:`TABLE_PERIOD_S` seconds, ``results.csv``
-and ``results.parquet`` (one row per run of this sweep, in grid order), ``summary.md`` and the
-summary plots. Re-running a sweep skips the runs whose latest journal line has status ``ok``
+and ``results.parquet`` (one row per run of this sweep, in grid order), ``summary.md``,
+``cells.csv`` (each cell's means with 95 % bootstrap intervals), ``compare.csv`` (each policy
+pair on each metric, pooled and per cell; see :mod:`snakeform.sweep.stats` for the method) and
+the summary plots (with interval error bars); ``timing.jsonl`` gets one line per invocation
+(its wall time and CPU time), and summary.md shows them all. The CLI resumes in a folder that
+holds this sweep's outputs; a folder with other files, or another sweep's results, needs
+``--force``. Re-running a sweep skips the runs whose latest journal line has status ``ok``
 and retries the failed ones; deleting a run's line from the journal runs it again.
 """
 

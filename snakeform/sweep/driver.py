@@ -32,7 +32,9 @@ Backend = Literal["local", "ray"]
 @dataclass(frozen=True, slots=True)
 class SweepSummary:
     """What a sweep invocation did: total runs in the sweep, skipped (already done), executed
-    now, failed (among all rows of the sweep), the out directory, the tables and the plots."""
+    now, failed (among all rows of the sweep), the out directory, the tables and the plots;
+    wall_s (s) and cpu_s (s: the CPU time of this process and its ended child processes, as in
+    timing.jsonl's ``process_cpu_s``)."""
 
     total: int
     skipped: int
@@ -44,6 +46,7 @@ class SweepSummary:
     plots: tuple[Path, ...]
     notes: tuple[str, ...]
     wall_s: float
+    cpu_s: float = 0.0
 
 
 @contextlib.contextmanager
@@ -234,4 +237,5 @@ def run_sweep(
         plots=tuple(plots),
         notes=tuple(notes),
         wall_s=time.perf_counter() - t0,
+        cpu_s=_process_cpu_s() - cpu0,
     )
