@@ -390,3 +390,23 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
         )
     assert main(["sweep", str(sweep), "--address", "10.0.0.5:6379"]) == 2
     assert "--address: is only used with --backend ray" in capsys.readouterr().err
+
+
+def test_runs_execute_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, monkeypatch):
+    from snakeform.sweep import driver, failed_row
+
+    order = []
+
+    def fake_backend(specs, workers):
+        for s in specs:
+            order.append((dict(s.axes)["recovery"], s.seed))
+            yield failed_row(s, "not run"), None
+
+    monkeypatch.setattr(driver, "local_backend", fake_backend)
+    text = f"base: {OPEN}\nseeds: 3\ngrid:\n  recovery: [paper, stop]\n"
+    run_sweep(load_sweep(write_sweep(tmp_path / "o.yaml", text)), tmp_path / "out", progress=False)
+    assert order == [(p, s) for s in (0, 1, 2) for p in ("paper", "stop")]
+    # the tables keep the grid order
+    with (tmp_path / "out" / "results.csv").open() as fh:
+        rows = [(r["recovery"], int(r["seed"])) for r in csv.DictReader(fh)]
+    assert rows == [(p, s) for p in ("paper", "stop") for s in (0, 1, 2)]

@@ -26,7 +26,9 @@ sets several paths (its column holds the variant's name)::
 ``mode`` is an axis like any other (``mode: [kinematic, dynamic]``), or a fixed override.
 
 The runs are the Cartesian product of the grid's values (in the file's order, the last axis
-varying fastest), each with every seed (fastest of all). Overrides are applied with
+varying fastest), each with every seed (fastest of all): the tables keep this order. The runs
+execute seed by seed (every cell's first seed, then every cell's second, ...), so a sweep
+stopped early has the same seeds in every cell. Overrides are applied with
 :func:`snakeform.config.set_dotted` semantics; when ``formation.followers`` is set (by the grid
 or the overrides) and ``formation.edges`` is not, the edges are cleared so the chain length
 applies; and unless the sweep sets ``sensors.lidar.num_threads``, every run casts its lidar

@@ -150,6 +150,9 @@ def run_sweep(
         journal_path = out / JOURNAL
         done = read_journal(journal_path)
         pending = [s for s in specs if done.get(s.run_id, {}).get("status") != "ok"]
+        # seed by seed across the cells (stable: grid order within a seed), so that a sweep
+        # stopped early has the same seeds in every cell: a balanced, paired design
+        pending.sort(key=lambda s: sweep.seeds.index(s.seed))
         logs_dir = out / "logs"
         tmp_dir = out / ".tmp"
         if pending and keep_logs:

@@ -87,7 +87,8 @@ def _compare_md(comps: Sequence[Comparison], policy: str) -> str:
         "| p |",
         "|---|---|---|---:|---|---:|---:|",
     ]
-    for c in comps:
+    order = {m: i for i, m in enumerate(dict.fromkeys(c.metric for c in comps))}
+    for c in sorted(comps, key=lambda c: order[c.metric]):  # by metric, then pair
         lines.append(
             f"| {c.metric} | {c.a} | {c.b} | {c.n} | {'yes' if c.paired else 'no'} | "
             f"{c.diff.text()} | {_p_text(c.p)} |"
