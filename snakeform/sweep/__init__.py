@@ -47,7 +47,8 @@ world file. (Each run builds its scenario with
 Each run has a stable ``run_id``: a readable part (``followers=4_dropout_rate=0.05_..._seed=3``)
 and a hash of everything that defines it (the base scenario's file name and content, the fixed
 overrides, the duration, the axis values and the seed). One function, :func:`run_one`, executes a
-run on either backend, so both give the same rows for the same seeds (except ``wall_s``).
+run on either backend, so both give the same rows for the same seeds (except ``wall_s`` and
+``cpu_s``).
 
 Seeds are ``seed_base .. seed_base + seeds - 1`` for every combination, set as the scenario's
 ``seed`` (each run's seed is in its row); the scenario seeds every random stream of the run, so
