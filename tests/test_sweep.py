@@ -410,3 +410,14 @@ def test_runs_execute_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, m
     with (tmp_path / "out" / "results.csv").open() as fh:
         rows = [(r["recovery"], int(r["seed"])) for r in csv.DictReader(fh)]
     assert rows == [(p, s) for p in ("paper", "stop") for s in (0, 1, 2)]
+    # an interrupted invocation still records its time, marked as interrupted
+
+    def interrupted_backend(specs, workers):
+        yield failed_row(specs[0], "not run"), None
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(driver, "local_backend", interrupted_backend)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(load_sweep(tmp_path / "o.yaml"), tmp_path / "out", progress=False)
+    timing = [orjson.loads(x) for x in (tmp_path / "out" / "timing.jsonl").read_bytes().split()]
+    assert [(t["executed"], t["interrupted"]) for t in timing] == [(6, False), (1, True)]

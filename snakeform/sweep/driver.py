@@ -177,6 +177,26 @@ def run_sweep(
             return [done[s.run_id] for s in specs if s.run_id in done]
 
         journal = Journal(journal_path)
+        ran = {s.run_id for s in pending}
+
+        def record_timing(interrupted: bool) -> None:
+            rows = current_rows()
+            timing = {
+                "sweep": sweep.name,
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                "backend": backend,
+                "workers": workers or (default_workers() if backend == "local" else None),
+                "executed": executed,
+                "interrupted": interrupted,
+                "wall_s": round(time.perf_counter() - t0, 3),
+                "runs_cpu_s": round(
+                    sum(r.get("cpu_s") or 0.0 for r in rows if r["run_id"] in ran), 3
+                ),
+                "process_cpu_s": round(_process_cpu_s() - cpu0, 3),
+            }
+            with (out / TIMING).open("ab") as fh:
+                fh.write(orjson.dumps(timing) + b"\n")
+
         restore = _sigterm_as_interrupt()
         bar = tqdm(
             total=len(pending),
@@ -200,9 +220,11 @@ def run_sweep(
                 if time.monotonic() - last_tables > TABLE_PERIOD_S:
                     write_tables(current_rows(), axis_names, out)
                     last_tables = time.monotonic()
-        except BaseException:  # interrupted: the tables show what finished, then re-raise
+        except BaseException:  # interrupted: the tables and timing show what finished
+            outcomes.close()  # stops and reaps the workers, so their CPU time is counted
             with contextlib.suppress(Exception):
                 write_tables(current_rows(), axis_names, out)
+                record_timing(interrupted=True)
             raise
         finally:
             outcomes.close()
@@ -211,19 +233,7 @@ def run_sweep(
             journal.close()
         rows = current_rows()
         write_tables(rows, axis_names, out)
-        ran = {s.run_id for s in pending}
-        timing = {
-            "sweep": sweep.name,
-            "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "backend": backend,
-            "workers": workers or (default_workers() if backend == "local" else None),
-            "executed": executed,
-            "wall_s": round(time.perf_counter() - t0, 3),
-            "runs_cpu_s": round(sum(r.get("cpu_s") or 0.0 for r in rows if r["run_id"] in ran), 3),
-            "process_cpu_s": round(_process_cpu_s() - cpu0, 3),
-        }
-        with (out / TIMING).open("ab") as fh:
-            fh.write(orjson.dumps(timing) + b"\n")
+        record_timing(interrupted=False)
         plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
         write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
         if tmp_dir.is_dir():

@@ -57,7 +57,8 @@ def _cost_text(timings: Sequence[Mapping[str, Any]], rows: Sequence[Mapping[str,
     for t in timings:
         lines.append(
             f"| {t.get('finished')} | {t.get('backend')} | {t.get('workers')} | "
-            f"{t.get('executed')} | {t.get('wall_s', 0):.1f} | {t.get('runs_cpu_s', 0):.1f} | "
+            f"{t.get('executed')}{' (interrupted)' if t.get('interrupted') else ''} | "
+            f"{t.get('wall_s', 0):.1f} | {t.get('runs_cpu_s', 0):.1f} | "
             f"{t.get('process_cpu_s', 0):.1f} |"
         )
     ok = [r for r in rows if r.get("status") == "ok" and r.get("cpu_s") is not None]
