@@ -129,7 +129,7 @@ _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 
 def _variants(
-    path: Path, axis: str, values: dict[str, dict[str, Any]], fixed: dict[str, Any]
+    path: Path, axis: str, values: dict[str, dict[str, Any]]
 ) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
     """A named axis: ``{variant name: {dotted path: value}}``, e.g. a ``policy`` axis whose
     ``trail`` variant sets both ``recovery`` and ``controller.tracking``."""
@@ -181,7 +181,7 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
     for axis, values in f.grid.items():
         where = f"grid.{axis}"
         if isinstance(values, dict):
-            options = _variants(path, axis, values, f.overrides)
+            options = _variants(path, axis, values)
             variants.append((axis, options))
             paths = sorted({k for _, o in options for k, _ in o})
             values = list(values)
