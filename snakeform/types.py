@@ -91,6 +91,7 @@ class DetectionReason(enum.StrEnum):
     OCCLUDED = "occluded"
     DROPOUT = "dropout"
     BLUR = "blur"
+    LIGHT = "light"
 
 
 @dataclass(frozen=True, slots=True)

@@ -182,6 +182,24 @@ class LogBuilder:
             },
         )
 
+    def frames(
+        self,
+        robot: str,
+        t_end: float,
+        misses: list[tuple[float, float | None, str]],
+        rate_hz: float = 30.0,
+    ) -> None:
+        """Camera frames at rate_hz from 0 to t_end: the predecessor seen (rho 1.5 m) except in
+        the windows [t0, t1) of ``misses`` (t1 None: to the end), missed with their reason."""
+        pred = f"robot_{dict((b, a) for a, b in self.edges)[int(robot.split('_')[1])]}"
+        for k in range(round(t_end * rate_hz) + 1):
+            t = k / rate_hz
+            why = [r for t0, t1, r in misses if t0 - 1e-9 <= t and (t1 is None or t < t1 - 1e-9)]
+            if why:
+                self.detection(t, robot, pred, False, why[0])
+            else:
+                self.detection(t, robot, pred, True, "ok", 1.5, 0.0)
+
     def losses(self, robot: str, spans: list[tuple[float, float | None]], t_end: float) -> None:
         """leader_lost / leader_reacquired events for ``spans`` (end None: still lost), and a
         controller message every period with the state they imply (lost on the loss tick,

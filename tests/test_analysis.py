@@ -16,6 +16,7 @@ from snakeform.agents.params import FollowerParams
 from snakeform.errors import InputError
 from snakeform.log.reader import TruncatedMcapWarning, iter_messages, read_summary_info
 from snakeform.log.writer import Recorder
+from snakeform.types import DetectionReason
 from snakeform.world import load_world
 
 
@@ -218,7 +219,8 @@ def test_loss_intervals_are_exactly_the_non_tracking_controller_ticks(log):
             end = math.inf if iv.end_s is None else iv.end_s
             inside |= (ctrl["time_s"] >= iv.start_s - 1e-9) & (ctrl["time_s"] < end - 1e-9)
             assert iv.states[0] == "lost"
-            assert iv.cause in ("dropout", "blur", "occluded", "out_of_fov", "out_of_range")
+            assert iv.cause in {r.value for r in DetectionReason} - {"ok"}
+            assert iv.miss_start_s <= iv.start_s
         np.testing.assert_array_equal(inside, ctrl["state"] != "tracking")
 
 
@@ -226,9 +228,14 @@ def test_loss_intervals_are_exactly_the_non_tracking_controller_ticks(log):
 
 
 def _cascade_log(tmp_path, edges, losses, t_end=40.0, name="c.mcap", collisions=()):
+    """A constructed log of loss spans per robot: (start, end) or (start, end, cause); a span
+    with a cause also writes camera frames at 2 Hz, missed with that reason over the span."""
     b = LogBuilder(edges, period_s=0.5)
     for robot, spans in losses.items():
-        b.losses(robot, spans, t_end)
+        b.losses(robot, [sp[:2] for sp in spans], t_end)
+        misses = [(sp[0], sp[1], sp[2]) for sp in spans if len(sp) > 2]
+        if misses:
+            b.frames(robot, t_end, misses, rate_hz=2.0)
     for k in range(1, len(edges) + 1):
         if f"robot_{k}" not in losses:
             b.losses(f"robot_{k}", [], t_end)
@@ -250,9 +257,10 @@ def test_a_depth_3_cascade_down_a_chain(tmp_path):
             "robot_3": [(24.0, 26.0)],  # 4 s after robot_2 is back: within W = 5
         },
     )
+    # No camera frames, so no cause: only the coincident rule links them.
     m = A.cascade_metrics(path, 5.0)
-    assert len(m.cascades) == 1
-    c = m.cascades[0]
+    assert m.max_depth == 1 and m.coincident_max_depth == 3
+    (c,) = A.find_cascades(m.intervals, A.Run(path).predecessor, 5.0, "coincident")
     assert (c.root.robot, c.start_s, c.robots, c.depth, c.levels) == (
         "robot_1",
         10.0,
@@ -260,7 +268,7 @@ def test_a_depth_3_cascade_down_a_chain(tmp_path):
         3,
         3,
     )
-    assert m.max_depth == 3 and dict(m.depth_counts) == {3: 1}
+    assert dict(m.depth_counts) == {1: 3}
     assert m.all_tracking_after_s == pytest.approx(26.0 - 24.0)
     assert m.loss_events == 3 and m.recovered == 3
     assert m.mean_reacquire_s == pytest.approx((4.0 + 8.0 + 2.0) / 3)
@@ -269,16 +277,17 @@ def test_a_depth_3_cascade_down_a_chain(tmp_path):
     assert {k: row[k] for k in A.METRIC_COLUMNS} == {
         "collisions": 0,
         "loss_events": 3,
-        "max_cascade_depth": 3,
+        "max_cascade_depth": 1,
         "mean_reacquire_s": pytest.approx(14.0 / 3),
         "survived": True,
         "gave_up": 0,
     }
-    assert row["cascade_depth_counts"] == '{"3":1}' and row["cascades"] == 1
+    assert row["cascade_depth_counts"] == '{"1":3}' and row["cascades"] == 3
+    assert (row["coincident_max_depth"], row["coincident_cascades"]) == (3, 1)
     assert row["followers"] == 3 and row["log_complete"] is True
     # With W = 3 s the loss of robot_3 (4 s after) starts a cascade of its own.
     m3 = A.cascade_metrics(path, 3.0)
-    assert [c.depth for c in m3.cascades] == [2, 1]
+    assert m3.coincident_max_depth == 2 and m3.coincident_cascades == 2
 
 
 def test_losses_farther_apart_than_w_are_not_a_cascade(tmp_path):
@@ -291,13 +300,17 @@ def test_losses_farther_apart_than_w_are_not_a_cascade(tmp_path):
             "robot_3": [(13.0, 13.5)],  # 3.5 s after robot_2's first loss ended: joins it
         },
     )
-    m = A.cascade_metrics(path, 5.0)
-    got = sorted((c.root.robot, c.start_s, c.depth) for c in m.cascades)
+    run = A.Run(path)
+    ivs = A.loss_intervals(run)
+    got = sorted(
+        (c.root.robot, c.start_s, c.depth)
+        for c in A.find_cascades(ivs, run.predecessor, 5.0, "coincident")
+    )
     assert got == [("robot_1", 10.0, 1), ("robot_2", 9.0, 2), ("robot_2", 17.5, 1)]
-    assert m.max_depth == 2 and dict(m.depth_counts) == {1: 2, 2: 1}
+    assert A.cascade_metrics(path, 5.0).coincident_max_depth == 2
     # The boundary counts: 17.5 s is W = 5.5 s after robot_1's loss ended at 12 s.
-    wider = A.cascade_metrics(path, 5.5)
-    got = sorted((c.root.robot, c.start_s, c.robots) for c in wider.cascades)
+    wider = A.find_cascades(ivs, run.predecessor, 5.5, "coincident")
+    got = sorted((c.root.robot, c.start_s, c.robots) for c in wider)
     assert got == [
         ("robot_1", 10.0, ("robot_1", "robot_2")),
         ("robot_2", 9.0, ("robot_2", "robot_3")),
@@ -310,10 +323,10 @@ def test_a_cascade_in_a_tree_reaches_both_branches(tmp_path):
         tmp_path,
         tree,
         {
-            "robot_1": [(10.0, 15.0)],
-            "robot_2": [(11.0, 13.0)],
-            "robot_3": [(14.0, 16.0), (40.0, None)],
-            "robot_4": [(30.0, 31.0)],  # robot_3 was back 14 s before: alone
+            "robot_1": [(10.0, 15.0, "dropout")],
+            "robot_2": [(11.0, 13.0, "out_of_fov")],
+            "robot_3": [(14.0, 16.0, "occluded"), (40.0, None, "out_of_range")],
+            "robot_4": [(30.0, 31.0, "out_of_fov")],  # robot_3 was back 14 s before: alone
         },
         t_end=45.0,
     )
@@ -324,7 +337,11 @@ def test_a_cascade_in_a_tree_reaches_both_branches(tmp_path):
         ("robot_4", ("robot_4",), 1, 1),
         ("robot_3", ("robot_3",), 1, 1),
     ]
-    assert m.max_depth == 3
+    assert m.max_depth == 3 and m.coincident_max_depth == 3
+    # Both branches of robot_1 join its loss: the tree's cascade recovered at 16 s.
+    tree_c = m.cascades[0]
+    assert tree_c.recovery_s == pytest.approx(16.0 - 10.0) and tree_c.survived
+    assert (m.chain_cascades, m.chain_survived, m.chain_recovery_max_s) == (1, 1, 6.0)
     # robot_3 is still lost when the log ends: never all tracking again, not survived.
     assert m.all_tracking_after_s is None
     assert not m.survived and m.end_states["robot_3"] == "path_following"
@@ -350,9 +367,111 @@ def test_a_collision_means_not_survived(tmp_path):
     assert row["all_tracking_after_s"] == 0.0
 
 
-def test_find_cascades_refuses_a_negative_window():
+def test_find_cascades_refuses_a_negative_window_and_an_unknown_rule():
     with pytest.raises(ValueError):
         A.find_cascades({}, lambda r: None, -1.0)
+    with pytest.raises(ValueError, match="rule"):
+        A.find_cascades({}, lambda r: None, 5.0, "causalish")
+
+
+# --- blips, losses and causes; cascades by cause (issue 14) -------------------------------------
+
+
+def test_a_blip_a_loss_and_their_causes(tmp_path):
+    """30 Hz frames over 10 s: a 3-frame light miss at 2 s (a blip, declared as a loss by the
+    paper's debounce of 1), a 4-frame blur miss at 3 s that is never declared (a blip too), and
+    an out-of-view run from 5 s, declared at its third frame, that is seen again at 6.5 s,
+    after one dropout frame inside it: a loss of 1.5 s caused by out_of_fov."""
+    b = LogBuilder([(0, 1)], period_s=0.5)
+    b.frames(
+        "robot_1",
+        10.0,
+        [
+            (2.0, 2.1, "light"),
+            (3.0, 3.0 + 4 / 30, "blur"),
+            (5.0, 5.5, "out_of_fov"),
+            (5.5, 5.5 + 1 / 30, "dropout"),
+            (5.5 + 1 / 30, 6.5, "out_of_fov"),
+        ],
+    )
+    b.losses("robot_1", [(2.0, 2.1), (5.0 + 2 / 30, 6.5)], 10.0)
+    path = b.write(tmp_path / "blip.mcap")
+    run = A.Run(path)
+    (blip_iv, loss_iv) = A.loss_intervals(run)["robot_1"]
+    assert blip_iv.is_blip() and not loss_iv.is_blip()
+    assert (blip_iv.cause, blip_iv.miss_s) == ("light", pytest.approx(0.1))
+    assert loss_iv.cause == "out_of_fov" and loss_iv.geometric
+    assert loss_iv.miss_start_s == pytest.approx(5.0)
+    assert loss_iv.miss_s == pytest.approx(1.5) and loss_iv.duration_s == pytest.approx(
+        1.5 - 2 / 30
+    )
+    blips = A.blips(run)["robot_1"]
+    assert [(x.start_s, x.frames, x.cause) for x in blips] == [
+        (pytest.approx(2.0), 3, "light"),
+        (pytest.approx(3.0), 4, "blur"),
+    ]
+    m = A.cascade_metrics(run)
+    assert (m.loss_events, m.blip_count, dict(m.loss_causes)) == (1, 2, {"out_of_fov": 1})
+    assert m.mean_reacquire_s == pytest.approx(1.5 - 2 / 30)
+    f = A.summarize(path).followers["robot_1"]
+    assert (f.loss_events, f.blips, f.recovered, dict(f.loss_causes)) == (
+        1,
+        2,
+        1,
+        {"out_of_fov": 1},
+    )
+    row = A.run_metrics(path)
+    assert (row["loss_events"], row["blips"], row["loss_causes"]) == (1, 2, '{"out_of_fov":1}')
+    # blip_s is the knob: at 0.05 s the 3-frame miss is a loss, at 2 s the long one a blip.
+    assert A.cascade_metrics(run, blip_s=0.05).loss_events == 2
+    wide = A.cascade_metrics(run, blip_s=2.0)
+    assert (wide.loss_events, wide.blip_count) == (0, 3)
+
+
+def test_a_causal_cascade_of_depth_3(tmp_path):
+    """robot_1 loses the leader to a dropout; robot_2 loses robot_1 out of view while robot_1
+    is lost; robot_3 loses robot_2 occluded 3 s after robot_2's loss ended (W = 5 s)."""
+    path = _cascade_log(
+        tmp_path,
+        CHAIN3,
+        {
+            "robot_1": [(10.0, 14.0, "dropout")],
+            "robot_2": [(12.0, 20.0, "out_of_fov")],
+            "robot_3": [(23.0, 26.0, "occluded")],
+        },
+    )
+    m = A.cascade_metrics(path, 5.0)
+    (c,) = m.cascades
+    assert (c.root.robot, c.robots, c.depth, c.levels) == (
+        "robot_1",
+        ("robot_1", "robot_2", "robot_3"),
+        3,
+        3,
+    )
+    assert [iv.cause for iv in c.intervals] == ["dropout", "out_of_fov", "occluded"]
+    assert c.recovery_s == pytest.approx(26.0 - 10.0) and c.survived and c.gave_up == 0
+    assert (m.max_depth, m.coincident_max_depth, m.chain_cascades) == (3, 3, 1)
+    assert (m.chain_recovery_mean_s, m.chain_survived) == (pytest.approx(16.0), 1)
+    row = A.run_metrics(path)
+    assert (row["max_cascade_depth"], row["chain_recovery_max_s"]) == (3, pytest.approx(16.0))
+    # W = 2 s: robot_3's loss began 3 s after robot_2's ended, so it is on its own.
+    assert [x.depth for x in A.cascade_metrics(path, 2.0).cascades] == [2, 1]
+
+
+def test_two_coincident_independent_dropouts_are_not_a_cascade(tmp_path):
+    """robot_1 and robot_2 both drop out at the same time: the coincidence rule links them,
+    the causal rule does not, since robot_2's loss is no geometric consequence of robot_1's."""
+    path = _cascade_log(
+        tmp_path,
+        CHAIN3[:2],
+        {"robot_1": [(10.0, 13.0, "dropout")], "robot_2": [(10.5, 12.0, "dropout")]},
+    )
+    m = A.cascade_metrics(path, 5.0)
+    assert [c.depth for c in m.cascades] == [1, 1]
+    assert (m.max_depth, m.chain_cascades, m.coincident_max_depth) == (1, 0, 2)
+    assert m.chain_recovery_mean_s is None
+    row = A.run_metrics(path)
+    assert (row["max_cascade_depth"], row["coincident_max_depth"]) == (1, 2)
 
 
 # --- bad input and cut files --------------------------------------------------------------------

@@ -17,6 +17,8 @@ from snakeform.types import DetectionReason, Pose2D, RobotState, Twist
 
 R = DetectionReason
 QUIET = CameraConfig(noise=False)
+# Frame by frame independent light and blur misses, the light factor holding at every range.
+IID = {"failure_process": "memoryless", "light_range_exponent": 0.0}
 
 
 @pytest.fixture
@@ -133,20 +135,20 @@ def test_dropout_state_and_rate_one(session):
 
 def test_blur_from_the_followers_turn_rate(session):
     pair = Pair(session, Pose2D(0, 0, 0), Pose2D(1.5, 0.0, 0.0))
-    cfg = CameraConfig(noise=False, blur_omega_gain=1.0, blur_max=1.0)
+    cfg = CameraConfig(noise=False, blur_omega_gain=1.0, blur_max=1.0, **IID)
     cam = pair.camera(session, cfg)
     spinning = RobotState(pair.fs.pose, Twist(0.0, 5.0))
     assert all(pair.frame(cam, follower=spinning).reason is R.BLUR for _ in range(20))
     assert pair.frame(cam).reason is R.OK  # at rest
     # blur_max caps the probability: half the frames are lost.
-    half = pair.camera(session, CameraConfig(noise=False, blur_omega_gain=1.0, blur_max=0.5))
+    half = pair.camera(session, CameraConfig(noise=False, blur_omega_gain=1.0, blur_max=0.5, **IID))
     lost = sum(pair.frame(half, follower=spinning).reason is R.BLUR for _ in range(2000))
     assert abs(lost / 2000 - 0.5) < 3 * math.sqrt(0.25 / 2000)
 
 
 def test_blur_from_the_targets_relative_motion(session):
     pair = Pair(session, Pose2D(0, 0, 0), Pose2D(1.5, 0.0, 0.0))
-    cfg = CameraConfig(noise=False, blur_relative_gain=0.5, blur_max=1.0)
+    cfg = CameraConfig(noise=False, blur_relative_gain=0.5, blur_max=1.0, **IID)
     cam = pair.camera(session, cfg)
     # The target crosses at 1 m/s, heading +90 deg: d alpha/dt = v_L / rho = 2/3 rad/s.
     crossing = RobotState(Pose2D(1.5, 0.0, math.pi / 2), Twist(1.0, 0.0))
@@ -159,22 +161,22 @@ def test_blur_from_the_targets_relative_motion(session):
     assert abs(lost / n - p) < 3 * math.sqrt(p * (1 - p) / n)
 
 
-def test_light_zone_scales_detection_and_reports_dropout(session):
+def test_light_zone_scales_detection_and_reports_light(session):
     pair = Pair(session, Pose2D(0, 0, 0), Pose2D(1.5, 0.0, 0.0))
-    cam = pair.camera(session)
+    cam = pair.camera(session, CameraConfig(noise=False, **IID))
     n, f = 3000, 0.3
     reasons = [pair.frame(cam, factor=f).reason for _ in range(n)]
     ok = reasons.count(R.OK) / n
-    assert set(reasons) == {R.OK, R.DROPOUT}
+    assert set(reasons) == {R.OK, R.LIGHT}
     assert abs(ok - f) < 3 * math.sqrt(f * (1 - f) / n)
-    assert pair.frame(cam, factor=0.0).reason is R.DROPOUT
+    assert pair.frame(cam, factor=0.0).reason is R.LIGHT
     with pytest.raises(ValueError, match="detection_factor"):
         pair.frame(cam, factor=1.5)
 
 
 def test_light_and_blur_combine_as_documented(session):
     pair = Pair(session, Pose2D(0, 0, 0), Pose2D(1.5, 0.0, 0.0))
-    cfg = CameraConfig(noise=False, blur_omega_gain=0.2, blur_max=1.0)
+    cfg = CameraConfig(noise=False, blur_omega_gain=0.2, blur_max=1.0, **IID)
     cam = pair.camera(session, cfg)
     turning = RobotState(pair.fs.pose, Twist(0.0, 1.0))  # p_blur = 0.2
     n, f = 4000, 0.5

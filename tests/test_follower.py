@@ -3,6 +3,7 @@ policies, Algorithm 1 in every state, and the policy registry."""
 
 import ast
 import dataclasses
+import functools
 import inspect
 import math
 
@@ -13,12 +14,12 @@ from snakeform.agents.avoidance import Region, arbitrate, avoidance_turn
 from snakeform.agents.barrier import barrier, barrier_grad
 from snakeform.agents.follower import (
     EventKind,
-    FollowerConfig,
     FollowerEvent,
     FollowerMemory,
     FollowerState,
     follower_step,
 )
+from snakeform.agents.follower_config import FollowerConfig as _FollowerConfig
 from snakeform.agents.params import FollowerParams, ultimate_bounds, within_constraints
 from snakeform.agents.path_following import path_following_command
 from snakeform.agents.recovery import (
@@ -48,6 +49,9 @@ P = FollowerParams.paper()
 DT = 0.03
 S = FollowerState
 K = EventKind
+# These state-machine tests step frame by frame through the paper's loss, declared on the first
+# missed frame (paper note 16); the default debounce (3 frames, paper note 60) has its own test.
+FollowerConfig = functools.partial(_FollowerConfig, loss_debounce=1)
 PAPER_LOSS = FollowerConfig(fixes=())  # the paper's loss handling and Algorithm 1 (notes 45-49 off)
 
 
@@ -203,7 +207,8 @@ def test_no_frame_holds_the_previous_frame():
 
 
 def test_loss_after_debounce_counts_frames_not_ticks():
-    sim = Sim(FollowerConfig(loss_debounce=3))
+    assert _FollowerConfig().loss_debounce == 3  # the default (paper note 60)
+    sim = Sim(_FollowerConfig())
     sim.tick(det(2.0, 0.1))
     for d in (MISS, None, MISS, None, None):
         sim.tick(d)

@@ -9,14 +9,24 @@ import numpy as np
 import pytest
 
 from snakeform.agents.avoidance import Region, arbitrate, obstacle_region
-from snakeform.agents.follower import EventKind, FollowerConfig, FollowerState, loss_path
+from snakeform.agents.follower import EventKind, FollowerState, loss_path
 from snakeform.agents.params import FollowerParams
 from snakeform.agents.recovery import get_policy, policy_settings
 from snakeform.agents.tracking import tracking_command
 from snakeform.measurement import front_clearance, nearest_obstacle
 from snakeform.sensors.lidar import LidarConfig
 from snakeform.types import LidarScan, Obstacle, Pose2D, Twist, wrap_angle
-from tests.test_follower import DT, MISS, PAPER_LOSS, P, Sim, det, run_until, unicycle
+from tests.test_follower import (
+    DT,
+    MISS,
+    PAPER_LOSS,
+    FollowerConfig,
+    P,
+    Sim,
+    det,
+    run_until,
+    unicycle,
+)
 
 S = FollowerState
 K = EventKind

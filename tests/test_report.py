@@ -191,7 +191,9 @@ def test_summary_json_equals_the_figures_computed_by_hand(tmp_path):
             "start_s": 1.5,
             "end_s": 3.0,
             "duration_s": 1.5,
-            "cause": "occluded",
+            "miss_start_s": 1.5,
+            "miss_s": 1.5,
+            "cause": "occluded",  # one frame each: the first of the tie
             "reasons": {"occluded": 1, "out_of_fov": 1},
             "states": ["lost", "path_following"],
             "gave_up": False,
@@ -201,13 +203,17 @@ def test_summary_json_equals_the_figures_computed_by_hand(tmp_path):
             "start_s": 4.5,
             "end_s": None,
             "duration_s": None,
+            "miss_start_s": 4.5,
+            "miss_s": None,
             "cause": "dropout",
             "reasons": {"dropout": 2, "blur": 1},
             "states": ["lost", "recovery", "gave_up"],
             "gave_up": True,
         },
     ]
+    assert data["blips"] == {"robot_1": []}
     c = data["cascades"]
+    assert (c["blips"], c["loss_causes"]) == (0, {"dropout": 1, "occluded": 1})
     assert (c["max_depth"], c["depth_counts"], c["collisions"], c["gave_up"]) == (
         1,
         {"1": 2},

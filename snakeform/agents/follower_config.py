@@ -36,8 +36,9 @@ switchable in ``follower.fixes``; all on by default, none for the paper's contro
 class FollowerConfig:
     """Knobs of the follower that are not in the paper, with their units.
 
-    loss_debounce: consecutive missed camera frames that declare a loss (paper note 16; 1 is the
-        paper's behaviour). Frames, not ticks: a tick without a frame does not count.
+    loss_debounce: consecutive missed camera frames that declare a loss (paper notes 16, 60;
+        1 is the paper's behaviour, 3 frames, 0.1 s at 30 Hz, the default). Frames, not ticks:
+        a tick without a frame does not count.
     recovery: the registered name of the recovery policy (see snakeform.agents.recovery).
     goal_tolerance: m; the leader-loss path (and the extrapolation segment) ends within this
         distance of its end point.
@@ -69,7 +70,7 @@ class FollowerConfig:
     snakeform.agents.recovery.policy_settings); the rest are the state machine's.
     """
 
-    loss_debounce: PositiveCount = 1
+    loss_debounce: PositiveCount = 3
     recovery: str = "align_and_sweep"
     goal_tolerance: PositiveMetres = 0.1
     align_tolerance: HalfTurn = math.radians(3.0)

@@ -10,7 +10,18 @@ Bad input (not an MCAP file, no snakeform topic, an unknown topic or format) rai
 
 from snakeform.analysis.cascades import Cascade, CascadeMetrics, cascade_metrics, find_cascades
 from snakeform.analysis.columns import ArrayMode, ColumnSpec, columns_for, quaternion_yaw
-from snakeform.analysis.events import Event, LossInterval, collisions_of, events, loss_intervals
+from snakeform.analysis.events import (
+    BLIP_S,
+    GEOMETRIC_CAUSES,
+    Blip,
+    Event,
+    LossInterval,
+    blips,
+    collisions_of,
+    events,
+    loss_intervals,
+    split_losses,
+)
 from snakeform.analysis.export import FORMATS, ExportedFile, ExportResult, export, topic_filename
 from snakeform.analysis.metrics import (
     FollowerSummary,
@@ -48,6 +59,11 @@ from snakeform.analysis.tables import (
 )
 
 __all__ = [
+    "BLIP_S",
+    "GEOMETRIC_CAUSES",
+    "Blip",
+    "blips",
+    "split_losses",
     "DEFAULT_BUDGET_BYTES",
     "DEFAULT_CHUNK_ROWS",
     "DEFAULT_FOOTPRINT",

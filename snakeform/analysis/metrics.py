@@ -8,18 +8,21 @@ alpha come from another (scalar) computation, so reading them would change figur
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from snakeform.agents.params import FollowerParams, ultimate_bounds, within_constraints
 from snakeform.analysis.events import (
+    BLIP_S,
     SEEING_STATES,
     LossInterval,
+    blips,
     collisions_of,
     events,
     loss_intervals,
+    split_losses,
 )
 from snakeform.analysis.run import Run
 from snakeform.analysis.series import FollowerSeries, clearance, follower_series, hold_weights
@@ -67,10 +70,13 @@ class FollowerSummary:
     surface of a wall, an obstacle or another robot's footprint), with its two parts
     min_clearance_static and min_clearance_robots. max_abs_v, max_abs_omega: of the saturated
     command sent to the drive (``/robot_K/cmd``); *_raw: before saturation; *_measured: of
-    the true body twist. loss_events: leader_lost events; recovered: losses ended by a
-    leader_reacquired; gave_up: gave_up events. reacquire_time_*: over the recovered losses
-    (None without any). acquired_s: when it first saw its predecessor (the first controller
-    sample out of state acquiring; None if it never did). tracking_fraction: time in state
+    the true body twist. loss_events: leader_lost events that are not blips (their miss run
+    lasted blip_s or more, or is still on); recovered: those ended by a leader_reacquired;
+    gave_up: gave_up events. reacquire_time_*: over the recovered losses (None without any).
+    blips: its camera's miss runs shorter than blip_s (s), declared as losses or not
+    (:func:`~snakeform.analysis.events.blips`); loss_causes: cause -> number of losses.
+    acquired_s: when it first saw its predecessor (the first controller sample out of state
+    acquiring; None if it never did). tracking_fraction: time in state
     tracking or too_close (SEEING_STATES) / duration (controller
     samples weighted by :func:`hold_weights`); constraint_fraction: time with the true rho and
     alpha inside (4) / duration (truth samples, likewise). duration_s: of its truth.
@@ -99,6 +105,9 @@ class FollowerSummary:
     constraint_fraction: float | None
     duration_s: float
     tail: TailStats
+    blips: int = 0
+    blip_s: float = BLIP_S
+    loss_causes: Mapping[str, int] = field(default_factory=dict)
 
 
 def tail_stats(s: FollowerSeries, params: FollowerParams, window_s: float = 20.0) -> TailStats:
@@ -127,14 +136,24 @@ def tail_stats(s: FollowerSeries, params: FollowerParams, window_s: float = 20.0
 
 
 def follower_summary(
-    run: Run, robot: str, window_s: float = 20.0, intervals: Sequence[LossInterval] | None = None
+    run: Run,
+    robot: str,
+    window_s: float = 20.0,
+    intervals: Sequence[LossInterval] | None = None,
+    blip_s: float = BLIP_S,
 ) -> FollowerSummary:
-    """The summary.json figures of one follower (see :class:`FollowerSummary`)."""
+    """The summary.json figures of one follower (see :class:`FollowerSummary`). intervals:
+    its declared loss intervals (default: :func:`loss_intervals`)."""
     p = run.params_of(robot)
     s = follower_series(run, robot)
     evs = events(run)
     if intervals is None:
         intervals = loss_intervals(run)[robot]
+    n_blips = len(blips(run, {robot: tuple(intervals)}, blip_s)[robot])
+    intervals = split_losses(intervals, blip_s)[0]
+    causes: dict[str, int] = {}
+    for iv in intervals:
+        causes[iv.cause] = causes.get(iv.cause, 0) + 1
     done = [iv.duration_s for iv in intervals if iv.duration_s is not None]
     period = run.control_period_s
     w_ctrl = hold_weights(s.ctrl_t, period)
@@ -171,6 +190,9 @@ def follower_summary(
         constraint_fraction=float(w_truth[inside].sum() / w_truth.sum()) if len(w_truth) else None,
         duration_s=float(w_truth.sum()),
         tail=tail_stats(s, p, window_s),
+        blips=n_blips,
+        blip_s=blip_s,
+        loss_causes=dict(sorted(causes.items())),
     )
 
 

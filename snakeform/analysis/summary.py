@@ -14,7 +14,7 @@ import numpy as np
 import orjson
 
 from snakeform.analysis.cascades import CascadeMetrics, cascade_metrics
-from snakeform.analysis.events import loss_intervals
+from snakeform.analysis.events import BLIP_S, loss_intervals
 from snakeform.analysis.metrics import FollowerSummary, bounds, follower_summary
 from snakeform.analysis.run import Run, as_run
 
@@ -28,14 +28,21 @@ METRIC_COLUMNS = (
 )
 
 
-def run_metrics(path: str | os.PathLike[str], window_s: float = 5.0) -> dict[str, Any]:
-    """One row of a sweep's results, computed from a run's log.
+def run_metrics(
+    path: str | os.PathLike[str], window_s: float = 5.0, blip_s: float = BLIP_S
+) -> dict[str, Any]:
+    """One row of a sweep's results, computed from a run's log (see
+    :class:`~snakeform.analysis.cascades.CascadeMetrics` for the definitions).
 
     The sweep's metric columns (:data:`METRIC_COLUMNS`): collisions (int, every collision
-    event), loss_events (int), max_cascade_depth (int, with cascade window W = ``window_s``,
-    s), mean_reacquire_s (float s or None), survived (bool), gave_up (int). Extras, all scalars:
+    event), loss_events (int, losses that are not blips of less than ``blip_s``, s),
+    max_cascade_depth (int, causal cascades with window W = ``window_s``, s),
+    mean_reacquire_s (float s or None), survived (bool), gave_up (int). Extras, all scalars:
     followers (int), recovered (int), max_reacquire_s (float or None), cascades (int),
     cascade_depth_counts (JSON text, depth -> count), all_tracking_after_s (float or None),
+    blips (int), loss_causes (JSON text, cause -> count), chain_cascades, chain_survived,
+    chain_gave_up (int), chain_recovery_mean_s, chain_recovery_max_s (float s or None),
+    coincident_max_depth, coincident_cascades (int: the issue 7 rule, to compare),
     sim_s (float, s: the last log time of the topics read, i.e. the last control tick),
     log_complete (bool: the log has its footer).
     """
@@ -44,7 +51,7 @@ def run_metrics(path: str | os.PathLike[str], window_s: float = 5.0) -> dict[str
         ["/events/typed"]
         + [f"/{r}/{kind}" for r in run.followers for kind in ("controller", "detection")]
     )
-    m = cascade_metrics(run, window_s)
+    m = cascade_metrics(run, window_s, blip_s=blip_s)
     row = {
         "collisions": m.collisions,
         "loss_events": m.loss_events,
@@ -60,6 +67,15 @@ def run_metrics(path: str | os.PathLike[str], window_s: float = 5.0) -> dict[str
             {str(k): v for k, v in sorted(m.depth_counts.items())}
         ).decode(),
         "all_tracking_after_s": m.all_tracking_after_s,
+        "blips": m.blip_count,
+        "loss_causes": orjson.dumps(dict(sorted(m.loss_causes.items()))).decode(),
+        "chain_cascades": m.chain_cascades,
+        "chain_survived": m.chain_survived,
+        "chain_gave_up": m.chain_gave_up,
+        "chain_recovery_mean_s": m.chain_recovery_mean_s,
+        "chain_recovery_max_s": m.chain_recovery_max_s,
+        "coincident_max_depth": m.coincident_max_depth,
+        "coincident_cascades": m.coincident_cascades,
         "sim_s": run.tables_end_s(),
         "log_complete": run.complete,
     }
@@ -88,8 +104,8 @@ class RunSummary:
     """What summary.json holds: ``run`` (the log and the run's metadata), ``wall_s``,
     ``bounds`` (robot -> the constraints, ultimate bounds and input bounds it ran with, as
     drawn on the plots),
-    ``followers`` (robot -> :class:`FollowerSummary`), ``cascades`` (:class:`CascadeMetrics`)
-    and ``loss_intervals`` (robot -> list)."""
+    ``followers`` (robot -> :class:`FollowerSummary`), ``cascades`` (:class:`CascadeMetrics`),
+    ``loss_intervals`` (robot -> list of losses) and ``blips`` (robot -> list)."""
 
     run: Mapping[str, Any]
     wall_s: float | None
@@ -107,6 +123,7 @@ class RunSummary:
             "loss_intervals": {
                 r: [iv.to_dict() for iv in ivs] for r, ivs in self.cascades.intervals.items()
             },
+            "blips": {r: [b.to_dict() for b in bs] for r, bs in self.cascades.blips.items()},
         }
 
 
@@ -136,18 +153,22 @@ def run_info(run: Run) -> dict[str, Any]:
 
 
 def summarize(
-    run: Run | str | os.PathLike[str], window_s: float = 20.0, cascade_window_s: float = 5.0
+    run: Run | str | os.PathLike[str],
+    window_s: float = 20.0,
+    cascade_window_s: float = 5.0,
+    blip_s: float = BLIP_S,
 ) -> RunSummary:
-    """Everything summary.json reports, for every follower (see :class:`RunSummary`)."""
+    """Everything summary.json reports, for every follower (see :class:`RunSummary`); blip_s
+    (s): the blip threshold."""
     run = as_run(run)
     run.load()
     intervals = loss_intervals(run)
-    followers = {r: follower_summary(run, r, window_s, intervals[r]) for r in run.followers}
+    followers = {r: follower_summary(run, r, window_s, intervals[r], blip_s) for r in run.followers}
     info = run_info(run)
     return RunSummary(
         run=info,
         wall_s=info["wall_s"],
         bounds={r: bounds(run.params_of(r)) for r in run.followers},
         followers=followers,
-        cascades=cascade_metrics(run, cascade_window_s, intervals),
+        cascades=cascade_metrics(run, cascade_window_s, intervals, blip_s),
     )

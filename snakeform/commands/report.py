@@ -39,6 +39,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="W: a loss joins its predecessor's cascade within W s of its end (default 5)",
     )
+    p.add_argument(
+        "--blip",
+        type=positive_float,
+        default=0.2,
+        metavar="S",
+        help="a camera miss run shorter than S s is a blip, not a loss (default 0.2)",
+    )
     p.add_argument("--no-plots", action="store_true", help="write summary.json only")
     add_force_argument(p, "the files of an --out folder that already holds some")
 
@@ -57,6 +64,7 @@ def main(args: argparse.Namespace) -> int:
             out,
             window_s=args.window,
             cascade_window_s=args.cascade_window,
+            blip_s=args.blip,
             plots=not args.no_plots,
         )
     print(result.table)

@@ -43,6 +43,7 @@ REASON_COLOURS = {
     "occluded": "#377eb8",
     "dropout": "#999999",
     "blur": "#e41a1c",
+    "light": "#ffd92f",
 }
 DPI = 110
 

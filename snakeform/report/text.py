@@ -16,7 +16,7 @@ def text_table(summary: RunSummary) -> str:
     """The short table ``snakeform report`` prints: one line per follower."""
     head = (
         f"{'follower':<9} {'coll':>4} {'min_rho_o':>9} {'min_clear':>9} {'max|v|':>6} "
-        f"{'max|w|':>6} {'losses':>6} {'recov':>5} {'gaveup':>6} {'reacq_s':>7} "
+        f"{'max|w|':>6} {'losses':>6} {'blips':>5} {'recov':>5} {'gaveup':>6} {'reacq_s':>7} "
         f"{'track%':>6} {'in(4)%':>6} {'tail rho [m]':>13} {'tail alpha [deg]':>16}"
     )
     lines = [head, "-" * len(head)]
@@ -33,7 +33,7 @@ def text_table(summary: RunSummary) -> str:
         lines.append(
             f"{name:<9} {f.collisions:>4} {_f(f.min_rho_o, '.3f'):>9} "
             f"{_f(f.min_clearance, '.3f'):>9} {_f(f.max_abs_v, '.3f'):>6} "
-            f"{_f(f.max_abs_omega, '.3f'):>6} {f.loss_events:>6} {f.recovered:>5} "
+            f"{_f(f.max_abs_omega, '.3f'):>6} {f.loss_events:>6} {f.blips:>5} {f.recovered:>5} "
             f"{f.gave_up:>6} {_f(f.reacquire_time_mean_s, '.2f'):>7} {_f(track, '.1f'):>6} "
             f"{_f(inside, '.1f'):>6} {rho:>13} {alpha:>16}"
         )
@@ -48,9 +48,12 @@ def text_table(summary: RunSummary) -> str:
         f"{run.get('seed')}; log {'complete' if run.get('complete') else 'CUT'} up to "
         f"{_f(run.get('log_end_s'), '.2f')} s; wall {_f(summary.wall_s, '.1f')} s"
     )
+    causes = ", ".join(f"{k} {v}" for k, v in sorted(c.loss_causes.items())) or "none"
+    lines.append(f"losses (miss runs >= {c.blip_s:g} s) by cause: {causes}; blips {c.blip_count}")
     lines.append(
-        f"cascades (W = {c.window_s:g} s): max depth {c.max_depth}, depths "
-        f"{dict(sorted(c.depth_counts.items())) or '{}'}; all tracking again "
+        f"causal cascades (W = {c.window_s:g} s): max depth {c.max_depth}, depths "
+        f"{dict(sorted(c.depth_counts.items())) or '{}'}; coincident max depth "
+        f"{c.coincident_max_depth}; all tracking again "
         f"{_f(c.all_tracking_after_s, '.2f')} s after the last loss; collisions "
         f"{c.collisions}; gave up {c.gave_up}; survived {'yes' if c.survived else 'no'}"
     )

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import orjson
 
+from snakeform.analysis.events import BLIP_S
 from snakeform.analysis.run import Run, as_run
 from snakeform.analysis.summary import RunSummary, summarize
 from snakeform.errors import InputError
@@ -48,14 +49,16 @@ def write_report(
     *,
     window_s: float = 20.0,
     cascade_window_s: float = 5.0,
+    blip_s: float = BLIP_S,
     plots: bool = True,
 ) -> ReportResult:
     """Write summary.json (and, with ``plots``, the PNGs) of a run's log into ``out_dir``.
 
-    window_s: the tail window of the summary (s); cascade_window_s: W of the cascades (s).
+    window_s: the tail window of the summary (s); cascade_window_s: W of the cascades (s);
+    blip_s: a miss run shorter than this is a blip, not a loss (s).
     """
     run = as_run(log)
-    summary = summarize(run, window_s, cascade_window_s)  # reads the truth tables, once
+    summary = summarize(run, window_s, cascade_window_s, blip_s)  # reads the truth tables, once
     if not any(len(t) for t in run.tables([f"/{r}/truth" for r in run.robots]).values()):
         raise InputError(run.path, "", "no messages: the log records no tick, nothing to report")
     out = Path(out_dir)

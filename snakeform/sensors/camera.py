@@ -37,11 +37,11 @@ Order of the checks in one frame, and the reason reported for the first that fai
    against the world's outlines and the other robots' cross-sections at the scan height,
    every obstacle counting as tall enough to block them and the follower's own body never;
 4. ``dropout``: a Gilbert-Elliott two-state Markov chain in its bad state;
-5. ``blur``: a miss with probability
-   p_blur = min(blur_max, blur_omega_gain |omega_F| + blur_relative_gain |d alpha / dt|),
-   where d alpha / dt comes from the true states through the paper's (3);
-6. light: the light-zone factor f in [0, 1] at the follower's position passes a frame with
-   probability f; a lighting miss is reported as ``dropout``.
+5. ``blur``: the blur failure process misses (:mod:`snakeform.sensors.detection_faults`: bursts
+   at the probability p_blur set by the follower's yaw rate and the target's bearing rate,
+   d alpha / dt from the true states through the paper's (3));
+6. ``light``: the light failure process misses (bursts at a probability set by the light-zone
+   factor at the follower's position and the range to the target).
 
 Blackouts. ``CameraConfig.blackouts`` lists scheduled windows [t_start_s, t_end_s) of
 simulated time in which the camera is blinded (a fault injected by a scenario): every frame
@@ -50,16 +50,14 @@ casts no line-of-sight rays. Such frames still draw their random numbers and adv
 Markov chain, so a blackout changes no other frame. Frames taken with :meth:`Camera.frame`
 (no clock) ignore blackouts.
 
-So the probability of a miss from dropout, blur and light together is 1 - f (1 - p), where
-p = 1 - (1 - p_bad)(1 - p_blur) is the miss probability from dropout and blur. The Markov chain
-advances once per camera frame whatever the geometry (so its statistics are stationary), and
-every frame draws the same random numbers whatever its outcome, so a camera's random stream
-never depends on the geometry.
+The dropout chain, the blur process and the light process each advance once per camera
+frame whatever the geometry (so their statistics are stationary), and every frame draws the
+same random numbers whatever its outcome, so a camera's random stream never depends on the
+geometry. ``failure_process: memoryless`` makes blur and light miss each frame independently.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -71,27 +69,16 @@ import numpy as np
 from snakeform import ranges as r
 from snakeform.physics import PhysicsSession
 from snakeform.sensors.clock import CheckedConfig, SensorClock, check_limits
-from snakeform.sensors.dropout import GilbertElliott
-from snakeform.sensors.lidar import MAX_RAYS_PER_BATCH
-from snakeform.sensors.planar import PlanarScene
-from snakeform.types import Detection, DetectionReason, RobotState, wrap_angle
-
-LOS_START = 0.02  # m from the camera where line-of-sight rays start, clear of its own housing
-# Sample points on the target, in its base_link as fractions of its footprint (length, width)
-# and of its height above the floor: the centre at deck height, the chassis corners, the upper
-# corners. The first los_samples are used.
-LOS_FRACTIONS: tuple[tuple[float, float, float], ...] = (
-    (0.0, 0.0, 0.75),
-    (0.4, 0.25, 0.45),
-    (0.4, -0.25, 0.45),
-    (-0.4, 0.25, 0.45),
-    (-0.4, -0.25, 0.45),
-    (0.3, 0.25, 0.8),
-    (0.3, -0.25, 0.8),
-    (-0.3, 0.25, 0.8),
-    (-0.3, -0.25, 0.8),
+from snakeform.sensors.detection_faults import (
+    BurstProcess,
+    FailureProcess,
+    blur_probability,
+    light_miss_probability,
 )
-MAX_LOS_SAMPLES = len(LOS_FRACTIONS)
+from snakeform.sensors.dropout import GilbertElliott
+from snakeform.sensors.planar import PlanarScene
+from snakeform.sensors.sightlines import LOS_START, MAX_LOS_SAMPLES, cast_ids, los_points_local
+from snakeform.types import Detection, DetectionReason, RobotState, wrap_angle
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,7 +91,11 @@ class CameraConfig(CheckedConfig):
     stationary probability of the bad state; burst_length (frames, >= 1): its mean bad-state
     duration (independent losses: burst_length = 1 / (1 - dropout_rate)). blur_omega_gain
     (per rad/s of the follower's |omega|), blur_relative_gain (per rad/s of the target bearing's
-    |d alpha/dt|), blur_max: the blur miss probability. baseline (m), focal_px (px),
+    |d alpha/dt|), blur_max: the blur miss probability. failure_process: ``bursty`` or
+    ``memoryless`` light and blur misses; light_burst_length, blur_burst_length (frames, >= 1):
+    their mean burst lengths; light_ref_range (m): the range at which a light zone's factor is
+    the detection probability; light_range_exponent: how the light miss grows with range (0:
+    not at all; see :mod:`snakeform.sensors.detection_faults`). baseline (m), focal_px (px),
     sigma_disparity (px): the stereo depth noise. bearing_sigma, heading_sigma (rad; YAML
     ``*_deg``): bearing and relative heading noise. noise: False turns measurement noise off
     (dropout, blur and light still apply). blackouts: windows (t_start_s, t_end_s) of simulated
@@ -123,6 +114,11 @@ class CameraConfig(CheckedConfig):
     blur_omega_gain: r.NonNegativeGain = 0.0
     blur_relative_gain: r.NonNegativeGain = 0.0
     blur_max: Annotated[float, at.Interval(ge=0, le=1)] = 0.5
+    failure_process: FailureProcess = "bursty"
+    light_burst_length: Annotated[float, at.Interval(ge=1, le=1e6)] = 5.0
+    blur_burst_length: Annotated[float, at.Interval(ge=1, le=1e6)] = 5.0
+    light_ref_range: r.PositiveMetres = 3.0
+    light_range_exponent: Annotated[float, at.Interval(ge=0, le=8)] = 2.0
     baseline: r.PositiveMetres = 0.12
     focal_px: Annotated[float, at.Interval(gt=0, le=1e6)] = 700.0
     sigma_disparity: Annotated[float, at.Interval(ge=0, le=1e3)] = 0.1
@@ -163,15 +159,6 @@ class CameraConfig(CheckedConfig):
         return depth * depth * self.sigma_disparity / (self.focal_px * self.baseline)
 
 
-@functools.lru_cache(maxsize=64)
-def los_points_local(
-    length: float, width: float, height: float, k: int
-) -> tuple[tuple[float, float, float], ...]:
-    """The first k line-of-sight sample points of a robot: (x, y) in its base_link (m) and z
-    above the floor (m), for a footprint length x width and a height (m)."""
-    return tuple((fx * length, fy * width, fz * height) for fx, fy, fz in LOS_FRACTIONS[:k])
-
-
 def _target_points(geometry: Any, k: int) -> tuple[tuple[float, float, float], ...]:
     fp = geometry.footprint
     return los_points_local(float(fp[0]), float(fp[1]), float(geometry.height), k)
@@ -187,11 +174,9 @@ class _Frame:
     reason: DetectionReason | None
     r_cam: float
     b_cam: float
-    blur_p: float
-    u_blur: float
-    u_light: float
-    factor: float
     bad: bool
+    blurred: bool
+    dim: bool
     z: np.ndarray
     target_body: int
     rays: tuple[list, list] | None = None
@@ -226,6 +211,8 @@ class Camera:
         self.chain = GilbertElliott(
             cfg.dropout_rate, cfg.burst_length, bad=bool(rng.random() < cfg.dropout_rate)
         )
+        self.blur = BurstProcess(cfg.failure_process, cfg.blur_burst_length)
+        self.light = BurstProcess(cfg.failure_process, cfg.light_burst_length)
         self.clock = SensorClock(cfg.rate_hz)
 
     def due(self, t_s: float) -> bool:
@@ -275,11 +262,22 @@ class Camera:
             + follower.twist.v / rho * math.sin(true_alpha)
             + target.twist.v / rho * math.sin(true_heading - true_alpha)
         )
-        blur_p = min(
+        blur_p = blur_probability(
+            cfg.blur_omega_gain,
+            cfg.blur_relative_gain,
             cfg.blur_max,
-            cfg.blur_omega_gain * abs(follower.twist.omega)
-            + cfg.blur_relative_gain * abs(alpha_dot),
+            follower.twist.omega,
+            alpha_dot,
         )
+        light_p = light_miss_probability(
+            detection_factor, r_cam, cfg.light_ref_range, cfg.light_range_exponent
+        )
+        if chain_bad is None:
+            blurred = self.blur.step_u(float(u_blur), blur_p)
+            dim = self.light.step_u(float(u_light), light_p)
+        else:
+            blurred = BurstProcess.peek(float(u_blur), blur_p)
+            dim = BurstProcess.peek(float(u_light), light_p)
         frame = _Frame(
             true_rho,
             true_alpha,
@@ -287,11 +285,9 @@ class Camera:
             None,
             r_cam,
             b_cam,
-            blur_p,
-            float(u_blur),
-            float(u_light),
-            detection_factor,
             bad,
+            blurred,
+            dim,
             z,
             int(target_body_id),
         )
@@ -323,10 +319,10 @@ class Camera:
         if reason is None:
             if frame.bad:
                 reason = DetectionReason.DROPOUT
-            elif frame.u_blur < frame.blur_p:
+            elif frame.blurred:
                 reason = DetectionReason.BLUR
-            elif frame.u_light >= frame.factor:
-                reason = DetectionReason.DROPOUT
+            elif frame.dim:
+                reason = DetectionReason.LIGHT
             else:
                 reason = DetectionReason.OK
         if reason is not DetectionReason.OK:
@@ -368,9 +364,10 @@ class Camera:
         detection_factor: float = 1.0,
         chain_bad: bool | None = None,
     ) -> Detection:
-        """One frame now, ignoring the clock. chain_bad None: the chain advances one frame;
-        True/False: that state is used and the chain is left as it is (the probe's single
-        frame uses False)."""
+        """One frame now, ignoring the clock. chain_bad None: the chain and the blur and light
+        processes advance one frame; True/False: that dropout state is used, blur and light
+        miss at their probabilities independently, and every process is left as it is (the
+        probe's single frame uses False)."""
         return observe_many(
             [self],
             None,
@@ -460,7 +457,7 @@ def observe_many(
         ray_to = [p for f in ray_frames for p in f.rays[1]]
         scene = cameras[0].scene
         if scene is None:
-            ids = _cast_ids(cameras[0].session, ray_from, ray_to)
+            ids = cast_ids(cameras[0].session, ray_from, ray_to)
         else:
             own = [
                 c.body_id
@@ -482,17 +479,4 @@ def observe_many(
     out: list[Detection | None] = []
     for cam, f in zip(cameras, frames, strict=True):
         out.append(None if f is None else cam._finish(f, hits.get(id(f))))
-    return out
-
-
-def _cast_ids(session: PhysicsSession, ray_from: list, ray_to: list) -> list[int]:
-    """Body ids first struck by each ray (-1: none), in rayTestBatch chunks. A few dozen rays:
-    plain lists cost pybullet no more than numpy arrays and save the conversions."""
-    out: list[int] = []
-    for lo in range(0, len(ray_from), MAX_RAYS_PER_BATCH):
-        hi = lo + MAX_RAYS_PER_BATCH
-        res = session.bullet.rayTestBatch(
-            rayFromPositions=ray_from[lo:hi], rayToPositions=ray_to[lo:hi], numThreads=1
-        )
-        out.extend(r[0] for r in res)
     return out
