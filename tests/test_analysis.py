@@ -564,3 +564,35 @@ def test_geometry_and_time_helpers():
     assert rho[0] == pytest.approx(math.sqrt(2)) and alpha[0] == pytest.approx(-math.pi / 4)
     assert A.topic_filename("/robot_1/truth", "csv") == "robot_1.truth.csv"
     assert A.topic_filename("/events/typed", "npz") == "events.typed.npz"
+
+
+def test_export_writes_the_losses_and_the_blips(tmp_path):
+    b = LogBuilder([(0, 1)], period_s=0.5)
+    b.frames("robot_1", 4.0, [(1.0, 1.1, "light"), (2.0, 3.0, "occluded")])
+    b.losses("robot_1", [(2.0 + 2 / 30, 3.0)], 4.0)
+    path = b.write(tmp_path / "l.mcap")
+    for fmt in ("csv", "parquet", "npz"):
+        got = A.export(path, tmp_path / fmt, fmt, ["/events/typed"], losses=True)
+        rows = {f.topic: f.rows for f in got.files}
+        assert rows == {"/events/typed": 2, "losses": 1, "blips": 1}
+    import pyarrow.parquet as pq
+
+    loss = pq.read_table(tmp_path / "parquet" / "losses.parquet").to_pylist()
+    assert loss == [
+        {
+            "robot": "robot_1",
+            "start_s": pytest.approx(2.0 + 2 / 30),
+            "end_s": 3.0,
+            "miss_start_s": 2.0,
+            "miss_s": 1.0,
+            "duration_s": pytest.approx(1.0 - 2 / 30),
+            "cause": "occluded",
+            "recovered": True,
+            "gave_up": False,
+            "states": "path_following",  # the 0.5 s controller ticks miss the lost one
+        }
+    ]
+    blips = np.load(tmp_path / "npz" / "blips.npz")
+    assert list(blips["cause"]) == ["light"] and list(blips["frames"]) == [3]
+    assert blips["duration_s"][0] == pytest.approx(0.1)
+    assert (tmp_path / "csv" / "losses.csv").read_text().splitlines()[0].startswith('"robot"')

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from snakeform.analysis.columns import ArrayMode, ColumnSpec
+from snakeform.analysis.events import BLIP_S
+from snakeform.analysis.loss_tables import BLIP_COLUMNS, LOSS_COLUMNS, loss_rows, write_loss_table
 from snakeform.analysis.tables import (
     DEFAULT_BUDGET_BYTES,
     DEFAULT_CHUNK_ROWS,
@@ -246,6 +248,8 @@ def export(
     arrays: ArrayMode = "keep",
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     budget_bytes: int = DEFAULT_BUDGET_BYTES,
+    losses: bool = False,
+    blip_s: float = BLIP_S,
 ) -> ExportResult:
     """Write one file per topic of the log into ``out_dir``, named by :func:`topic_filename`.
 
@@ -255,7 +259,9 @@ def export(
     messages gives an empty file). Streams: memory is bounded by ``budget_bytes`` of buffered
     rows plus one chunk per format writer, whatever the log's size. InputError for an unknown
     format or topic, or a bad log; a cut log is exported up to its last complete chunk, with
-    a TruncatedMcapWarning.
+    a TruncatedMcapWarning. losses: also write ``losses.<fmt>`` and ``blips.<fmt>``, the run's
+    losses and blips (:mod:`snakeform.analysis.loss_tables`, blip threshold ``blip_s``, s),
+    listed with the topics ``losses`` and ``blips``.
     """
     if fmt not in FORMATS:
         raise InputError("--format", "", f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")
@@ -294,4 +300,12 @@ def export(
     for topic, w in writers.items():
         w.close(Table.empty(topic, wanted[topic], arrays))
         files.append(ExportedFile(topic, w.path, w.rows))
+    if losses:
+        loss_list, blip_list = loss_rows(p, blip_s)
+        for name, rows, columns in (
+            ("losses", loss_list, LOSS_COLUMNS),
+            ("blips", blip_list, BLIP_COLUMNS),
+        ):
+            target = write_loss_table(rows, columns, out / f"{name}.{fmt}", fmt)
+            files.append(ExportedFile(name, target, len(rows)))
     return ExportResult(p, out, fmt, tuple(sorted(files, key=lambda f: f.topic)), head.complete)

@@ -1,4 +1,5 @@
-"""``snakeform export LOG --format csv|parquet|npz --out DIR [--topics ...]``: one file per topic.
+"""``snakeform export LOG --format csv|parquet|npz --out DIR [--topics ...] [--losses]``: one file
+per topic, and with ``--losses`` the run's losses and blips.
 
 Files are named after their topic (``/robot_1/truth`` -> ``robot_1.truth.csv``); the columns
 are described in :mod:`snakeform.analysis`. A cut log is exported up to its last complete
@@ -10,7 +11,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from snakeform.commands.args import add_force_argument, add_log_argument, warnings_to_stderr
+from snakeform.commands.args import (
+    add_force_argument,
+    add_log_argument,
+    positive_float,
+    warnings_to_stderr,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,6 +39,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="leave out array fields (the scans' ranges and intensities)",
     )
+    p.add_argument(
+        "--losses",
+        action="store_true",
+        help="also write losses.FMT and blips.FMT: the run's leader losses and blips",
+    )
+    p.add_argument(
+        "--blip",
+        type=positive_float,
+        default=0.2,
+        metavar="S",
+        help="with --losses: a camera miss run shorter than S s is a blip (default 0.2)",
+    )
     add_force_argument(p, "the files of an --out folder that already holds some")
 
 
@@ -51,6 +69,8 @@ def main(args: argparse.Namespace) -> int:
             args.format,
             args.topics,
             arrays="drop" if args.no_arrays else "keep",
+            losses=args.losses,
+            blip_s=args.blip,
         )
     rows = sum(f.rows for f in result.files)
     width = max((len(f.path.name) for f in result.files), default=0)
