@@ -1,10 +1,12 @@
 """The paper's experiment (Section IV) reproduced with one follower in kinematic mode, with each
-lidar backend, and with the loss-handling fixes off (paper notes 45-49).
+lidar backend, and with the loss-handling fixes off (paper notes 45-49); and the paper's leader
+loss during obstacle avoidance, in both modes (paper note 61).
 
 The report of the run must show what the paper reports (docs/paper-reproduction.md): no
 collision, the input bounds (6) met, every leader loss recovered, rho and alpha inside the
-ultimate sets of Theorem 1 once in the empty room, and the nearest obstacle never inside
-rho_o_safe.
+ultimate sets of Theorem 1 once in the empty room, and the nearest obstacle at most a little
+inside rho_o_safe; in the clutter, avoidance turns the follower until its leader leaves the
+field of view for over a second, and Algorithm 2 finds it again.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snakeform.analysis import Run, follower_series, summarize
+from snakeform.analysis import Run, cascade_metrics, follower_series, loss_intervals, summarize
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
@@ -20,6 +22,10 @@ from snakeform.sim import RunOptions, run
 # 10 s after it has passed x = 3 m.
 EMPTY_ROOM_X = 3.0
 SETTLE_S = 10.0
+# Algorithm 1's regions other than NONE: avoidance is active.
+AVOIDING = ("tf", "tb", "sf", "sb")
+# The clutter is behind the follower by 78 s (the desk corner at 72-76 s, paper note 61).
+EVENT_S = 78.0
 
 
 @pytest.fixture(
@@ -48,9 +54,13 @@ def test_the_report_shows_the_papers_claims(paper_run):
     assert f.max_abs_v <= p.v_max and f.max_abs_omega <= p.omega_max
     # Theorem 1 item 3: the raw command of law (9) is inside the bounds already.
     assert f.max_abs_v_raw <= p.v_max and f.max_abs_omega_raw <= p.omega_max
-    assert f.loss_events > 10  # the dim corner makes the leader drop out, as in the paper
+    # Losses (the dim corner, and avoidance unless the fixes are off) and blips, counted apart.
+    assert f.loss_events >= 5 and f.blips >= 3
+    assert f.loss_causes.get("light", 0) >= 3
     assert f.recovered == f.loss_events and f.gave_up == 0
-    assert f.min_rho_o >= p.rho_o_safe
+    # A little inside rho_o_safe at the desk's corner, as the paper's dip at about 51 s: the
+    # follower meets the corner between two scans (0.3 m/s for 0.03 s is 9 mm).
+    assert p.rho_o_safe - 0.03 < f.min_rho_o
     b = summary.bounds["robot_1"]
     rho_lo, rho_hi = b["rho_ultimate_lo"], b["rho_ultimate_hi"]
     a_lo, a_hi = b["alpha_ultimate_lo"], b["alpha_ultimate_hi"]
@@ -73,7 +83,55 @@ def test_rho_and_alpha_stay_in_the_ultimate_sets_throughout_the_empty_room(paper
     rho, alpha = s.true_rho[settled], s.true_alpha[settled]
     assert rho.min() > 1.4527 and rho.max() < 1.9259
     assert np.abs(alpha).max() < 0.0499
-    # The constraints (4) held during the whole run, obstacles and losses included.
+    # The constraints (4) held during the whole run except while the leader was out of view
+    # (paper note 61): every moment outside (4) lies in a loss, or in the 0.1 s before it
+    # that the camera's next frame and the debounce take to declare it.
     p = sc.controller
-    assert s.true_rho.min() >= p.rho_min and s.true_rho.max() <= p.rho_max
-    assert s.true_alpha.min() >= p.alpha_min and s.true_alpha.max() <= p.alpha_max
+    outside = ~(
+        (s.true_rho >= p.rho_min)
+        & (s.true_rho <= p.rho_max)
+        & (s.true_alpha >= p.alpha_min)
+        & (s.true_alpha <= p.alpha_max)
+    )
+    lost = np.zeros(len(s.t), dtype=bool)
+    for iv in loss_intervals(Run(path))["robot_1"]:
+        end = s.t[-1] + 1.0 if iv.end_s is None else iv.end_s
+        lost |= (s.t >= iv.start_s - 0.1) & (s.t <= end)
+    assert not (outside & ~lost).any()
+
+
+@pytest.fixture(scope="module", params=["kinematic", "dynamic"])
+def event_run(tmp_path_factory, request):
+    """The first 78 s, through the clutter and the door, in each mode."""
+    over = {"mode": request.param, "duration_s": EVENT_S}
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", over)
+    path = tmp_path_factory.mktemp("event") / f"{request.param}.mcap"
+    run(sc, RunOptions(out=path))
+    return sc, path
+
+
+def test_avoidance_turns_the_leader_out_of_view_and_algorithm_2_finds_it(event_run):
+    """Paper Section IV: losses while F avoids obstacles, each recovered by the fault-tolerant
+    strategy. Here: an out_of_fov loss of >= 1 s that begins while Algorithm 1 is active,
+    reaches path following (Algorithm 2 drives to the last seen position) and ends with the
+    leader seen again, before the path's end or by the recovery policy; blips apart."""
+    sc, path = event_run
+    log = Run(path)
+    m = cascade_metrics(log)
+    ctrl = log.table("/robot_1/controller")
+    events = []
+    for iv in m.intervals["robot_1"]:
+        region = str(ctrl["region"][np.searchsorted(ctrl["time_s"], iv.start_s - 1e-9)])
+        if iv.cause == "out_of_fov" and iv.miss_s >= 1.0 and region in AVOIDING:
+            events.append(iv)
+    assert events, "no loss out of view of 1 s or more while Algorithm 1 was active"
+    for iv in events:
+        assert "path_following" in iv.states
+        assert iv.recovered and not iv.gave_up
+        assert set(iv.states) <= {"lost", "path_following", "recovery"}
+        assert 60.0 < iv.start_s < 76.0  # at the desk's corner, past the dim corner
+    # Blips are counted apart from losses: each shorter than blip_s, none among the losses.
+    assert m.blip_count >= 3
+    assert all(b.duration_s < m.blip_s for bs in m.blips.values() for b in bs)
+    assert all(not iv.is_blip(m.blip_s) for iv in m.intervals["robot_1"])
+    assert m.recovered == m.loss_events and m.collisions == 0

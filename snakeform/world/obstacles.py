@@ -76,9 +76,10 @@ class PolygonObstacle:
 class LightZone:
     """A region of dim (or bright) lighting read by the camera model.
 
-    Inside ``polygon`` (boundary included) the probability of a successful detection is
-    multiplied by ``detection_factor`` f in (0, 1]: a camera whose miss probability is p_miss
-    misses with probability 1 - f * (1 - p_miss). Overlapping zones multiply their factors.
+    Inside ``polygon`` (boundary included) the camera detects its target with probability
+    ``detection_factor`` f in (0, 1] at its reference range, and misses with a probability
+    that grows with the range (:mod:`snakeform.sensors.detection_faults`). Overlapping zones
+    multiply their factors.
     """
 
     polygon: tuple[Point2, ...]
