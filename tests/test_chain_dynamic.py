@@ -32,7 +32,9 @@ def test_the_dynamic_three_chain_meets_the_papers_claims(chain_run):
     for name in names:
         f = summary.followers[name]
         assert f.max_abs_v <= p.v_max and f.max_abs_omega <= p.omega_max, name
-        assert f.loss_events > 0, name
+        # Losses (miss runs of 0.2 s or more) are all recovered; a follower may have none now
+        # that the dim corner's misses come in short bursts (docs/sensors.md).
+        assert f.recovered == f.loss_events and f.gave_up == 0, name
         assert f.acquired_s is not None and f.acquired_s < 1.0, name
     # The head of the chain meets the paper's obstacle bound; the followers behind it cut the
     # corners deeper and come a few centimetres inside rho_o_safe (docs/chains.md).

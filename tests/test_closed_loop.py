@@ -38,7 +38,8 @@ RHO_LO, RHO_HI, ALPHA_LO, ALPHA_HI = ultimate_bounds(P)
 DT = 0.03  # the scenarios' control period, s
 FRAME = 1.0 / CameraConfig().rate_hz  # camera frame period, s
 K = EventKind
-PAPER_LOSS = {"fixes": []}  # the paper's loss handling (paper notes 45-49 off)
+# The paper's loss handling: paper notes 45-49 off, a loss on the first missed frame (note 16).
+PAPER_LOSS = {"fixes": [], "loss_debounce": 1}
 
 
 # --------------------------------------------------------------------------------------------
@@ -398,10 +399,11 @@ def world_of(loss: LossContext, pose_at_loss: np.ndarray) -> tuple[float, float]
     return g.x, g.y
 
 
-def single_loss(tr: Trace, t_start: float) -> tuple[int, int]:
-    """(tick of the loss, tick of the last frame seen before it); exactly one loss."""
+def single_loss(tr: Trace, t_start: float, frames: int = 1) -> tuple[int, int]:
+    """(tick of the loss, tick of the last frame seen before it); exactly one loss, declared by
+    the frames-th blinded frame (the debounce)."""
     (i_loss,) = tr.ticks_of(K.LEADER_LOST)
-    assert t_start <= tr.t[i_loss] < t_start + FRAME + DT  # the first blinded frame
+    assert t_start + (frames - 1) * FRAME <= tr.t[i_loss] < t_start + frames * FRAME + DT
     return i_loss, tr.last_seen_before(i_loss)
 
 
@@ -460,7 +462,7 @@ def test_long_blinding_with_the_standoff_stops_rho_d_short(make_scenario):
         sensors={"camera": {"blackouts": [[t0, t1]]}},
     )
     tr = simulate(scenario)
-    i_loss, i_seen = single_loss(tr, t0)
+    i_loss, i_seen = single_loss(tr, t0, scenario.follower.loss_debounce)
     (i_end,) = tr.ticks_of(K.PATH_FOLLOWING_END)
     gap = math.dist(tr.pose[i_end, 1, :2], tr.pose[i_seen, 0, :2])
     assert gap == pytest.approx(P.rho_d, abs=0.2)
@@ -484,7 +486,7 @@ def test_long_blinding_reaches_the_last_seen_point(make_scenario, mode):
         follower=PAPER_LOSS,
     )
     tr = simulate(scenario)
-    i_loss, i_seen = single_loss(tr, t0)
+    i_loss, i_seen = single_loss(tr, t0, scenario.follower.loss_debounce)
     (i_end,) = tr.ticks_of(K.PATH_FOLLOWING_END)
     assert tr.t[i_end] < t1
     assert math.dist(tr.pose[i_end, 1, :2], tr.pose[i_seen, 0, :2]) < 0.2

@@ -139,7 +139,7 @@ def test_trail_command_keeps_spacing_along_the_trail_not_across():
 
 
 def test_the_trail_outlives_a_loss_near_it_and_restarts_far_from_it():
-    cfg = FollowerConfig(tracking="trail")
+    cfg = FollowerConfig(tracking="trail", loss_debounce=1)  # lost on the first missed frame
     odom = Pose2D(1.0, 2.0, 0.5)
     seen = Detection(True, DetectionReason.OK, 1.5, 0.1, 0.0, 1.5, 0.1, 0.0)
     out = follower_step(
