@@ -236,6 +236,9 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
             r for r in by_id.values() if str(r["formation.followers"]) == c["formation.followers"]
         )
         assert float(c["loss_events_mean"]) == row["loss_events"] and c["loss_events_lo"] == ""
+        # the blips and the coincidence depth (issue 14's two counts) get their own columns
+        assert float(c["blips_mean"]) == row["blips"]
+        assert float(c["coincident_max_depth_mean"]) == row["coincident_max_depth"]
 
 
 def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):

@@ -24,7 +24,15 @@ if TYPE_CHECKING:
     from snakeform.sweep.spec import Sweep
 
 # The metrics shown in summary.md's cell table (all of them go to cells.csv).
-CELL_COLUMNS = ("survived", "max_cascade_depth", "loss_events", "gave_up", "mean_reacquire_s")
+CELL_COLUMNS = (
+    "survived",
+    "max_cascade_depth",
+    "coincident_max_depth",
+    "loss_events",
+    "blips",
+    "gave_up",
+    "mean_reacquire_s",
+)
 
 
 def method_text(seed: int) -> str:

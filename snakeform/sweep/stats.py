@@ -42,6 +42,10 @@ STAT_METRICS = (
     "max_reacquire_s",
     "all_tracking_after_s",
     "collisions",
+    "blips",
+    "chain_recovery_mean_s",
+    "chain_gave_up",
+    "coincident_max_depth",
 )
 
 
