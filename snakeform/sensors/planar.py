@@ -52,6 +52,7 @@ from shapely.geometry.polygon import orient
 from snakeform.errors import InputError
 from snakeform.physics import PhysicsSession
 from snakeform.robots.shapes import body_shapes
+from snakeform.sensors.kernels import kernel_module, wants_kernel
 from snakeform.types import Pose2D
 from snakeform.world.build import CYLINDER_MESH_SEGMENTS
 
@@ -188,8 +189,8 @@ class PlanarScene:
         self.segment_robot = np.concatenate(
             [np.full(self._n_static, -1, np.int64), self._robot_of_edge]
         )
-        self.circles = np.asarray(circles, float).reshape(-1, 3)
-        self.circle_ids = np.asarray(circle_ids, np.int64)
+        self.circles = np.array(circles, float).reshape(-1, 3)
+        self.circle_ids = np.array(circle_ids, np.int64)
         # The pre-cull's groups of segments: runs of GROUP_SEGMENTS static ones, and of each
         # robot's section's.
         static_starts = np.arange(0, self._n_static, GROUP_SEGMENTS)
@@ -198,6 +199,25 @@ class PlanarScene:
         within = [np.arange(a, b, GROUP_SEGMENTS) for a, b in ends]
         starts = np.unique(np.concatenate([static_starts, first, *within]))
         self._group_bounds = np.append(starts[starts < len(self.segments)], len(self.segments))
+        self._n_robots = len(sections)
+        if wants_kernel(self._n_robots):
+            kernel_module()  # loaded at set-up, not during the first tick
+
+    def _kernel(self):
+        """The compiled kernels' module when this scene casts with them (``KERNEL_ENV``), else
+        None."""
+        return kernel_module() if wants_kernel(self._n_robots) else None
+
+    def _kernel_scene(self) -> tuple:
+        """The scene's arrays as the kernels take them: segments as (S, 4) rows x0 y0 x1 y1."""
+        return (
+            self.segments.reshape(-1, 4),
+            self.segment_ids,
+            self.segment_robot,
+            self._group_bounds,
+            self.circles,
+            self.circle_ids,
+        )
 
     def _group_boxes(self) -> tuple[np.ndarray, np.ndarray]:
         """Each segment group's bounding box this tick: lower and upper corners, (G, 2) each, m."""
@@ -316,6 +336,27 @@ class PlanarScene:
         Returns (ids, ranges), shape (N, beams): the body id first met (-1: none) and its
         distance from the origin (m; inf: none)."""
         n, nb = len(origins), len(angles)
+        kernel = self._kernel()
+        if kernel is not None:
+            lo, hi = boxes if boxes is not None else (origins - range_max, origins + range_max)
+            return kernel.cast_fans(
+                *self._kernel_scene(),
+                *(kernel.arg(v, float) for v in (origins, headings, angles)),
+                kernel.arg(np.broadcast_to(start, (n, nb)), float),
+                float(range_max),
+                kernel.arg(robots, np.int64),
+                kernel.arg(lo, float),
+                kernel.arg(hi, float),
+                cluster if cluster > 0 and n % cluster == 0 else 1,
+                INDEX_MARGIN,
+                BOX_MARGIN,
+            )
+        args = (origins, headings, angles, start, range_max, robots, boxes, cluster)
+        return self._cast_fans_numpy(*args)
+
+    def _cast_fans_numpy(self, origins, headings, angles, start, range_max, robots, boxes, cluster):
+        """:meth:`cast_fans` in numpy: the reference for the compiled kernel."""
+        n, nb = len(origins), len(angles)
         a_min, inc = float(angles[0]), float(angles[1] - angles[0])
         beam_th = (headings[:, None] + angles[None, :]).ravel()
         ux, uy = np.cos(beam_th), np.sin(beam_th)  # flat: fan k's beam i at k * nb + i
@@ -391,6 +432,25 @@ class PlanarScene:
         segments come in runs of this many close together (one camera's sight lines), for the
         pre-cull; the results do not depend on it."""
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+        kernel = self._kernel()
+        if kernel is not None:
+            seg, seg_ids, _, bounds, circles, circle_ids = self._kernel_scene()
+            return kernel.first_hits(
+                seg,
+                seg_ids,
+                bounds,
+                circles,
+                circle_ids,
+                kernel.arg(a, float),
+                kernel.arg(b, float),
+                kernel.arg(np.broadcast_to(skip_ids, len(a)), np.int64),
+                cluster if cluster > 0 and len(a) % cluster == 0 else 1,
+                BOX_MARGIN,
+            )
+        return self._first_hits_numpy(a, b, skip_ids, cluster)
+
+    def _first_hits_numpy(self, a, b, skip_ids, cluster: int = 1) -> np.ndarray:
+        """:meth:`first_hits` in numpy: the reference for the compiled kernel."""
         dx, dy = (b - a)[:, 0:1], (b - a)[:, 1:2]
         best = np.full(len(a), np.inf)
         out = np.full(len(a), -1, np.int64)

@@ -1,0 +1,42 @@
+"""Which casts the planar scene runs: the compiled kernels (:mod:`~snakeform.sensors.planar_kernel`)
+or numpy's (the reference, and the fallback where numba is missing).
+
+``SNAKEFORM_PLANAR_KERNEL`` (environment): ``auto`` (default) casts with the kernels in scenes
+of at least :data:`KERNEL_FROM_ROBOTS` robots; ``numba`` always; ``numpy`` never. A scene that
+will use them loads them when it is built, so a run's set-up pays the load, not its first tick.
+Read on every cast, so a test can switch between the two.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+
+KERNEL_ENV = "SNAKEFORM_PLANAR_KERNEL"  # auto (default) | numba | numpy: which casts run
+# In auto, a scene of at least this many robots casts with the compiled kernels: loading them
+# costs about 0.5 s of set-up per process, which the casts of a few robots would not win back
+# in a short run (docs/performance.md).
+KERNEL_FROM_ROBOTS = 6
+_MODULE: list = []  # [module or None], once imported
+
+
+def kernel_module():
+    """:mod:`snakeform.sensors.planar_kernel`, imported and its cached machine code loaded, or
+    None where numba is missing."""
+    if not _MODULE:
+        try:
+            planar_kernel = importlib.import_module("snakeform.sensors.planar_kernel")
+        except ImportError:
+            planar_kernel = None
+        else:
+            planar_kernel.warm_up()
+        _MODULE.append(planar_kernel)
+    return _MODULE[0]
+
+
+def wants_kernel(robots: int) -> bool:
+    """Whether a scene of this many robots casts with the compiled kernels (``KERNEL_ENV``)."""
+    mode = os.environ.get(KERNEL_ENV, "auto")
+    if mode not in ("auto", "numba", "numpy"):
+        raise ValueError(f"{KERNEL_ENV}: expected auto, numba or numpy, got {mode!r}")
+    return mode == "numba" or (mode == "auto" and robots >= KERNEL_FROM_ROBOTS)

@@ -1,0 +1,124 @@
+"""The compiled planar casts (snakeform/sensors/planar_kernel.py) against the numpy reference:
+lidar fans, sonar cones and camera sight lines in every shipped world, with robots around."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from snakeform.physics import PhysicsSession
+from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
+from snakeform.sensors import kernels
+from snakeform.sensors.kernels import KERNEL_ENV
+from snakeform.sensors.lidar import LidarArray, LidarConfig
+from snakeform.sensors.planar import PlanarScene, body_section
+from snakeform.sensors.sonar import SonarArray, SonarConfig, body_outline
+from snakeform.types import Pose2D
+from snakeform.world import load_world, shipped_worlds
+
+ROBOTS = 8  # robots standing in each scene, each casting its scan, its sonar and sight lines
+PLACEMENTS = 25  # ROBOTS x PLACEMENTS = 200 random free poses per world
+LIDAR = LidarConfig(noise=False)
+SONAR = SonarConfig(noise=False)
+
+
+@pytest.fixture(scope="module")
+def pioneer():
+    """The Pioneer's lidar mount and its cross-sections at the lidar's and the sonar's heights."""
+    with PhysicsSession() as s:
+        robot = Pioneer3AT(s, Pose2D(0.0, 0.0, 0.0), DriveMode.KINEMATIC)
+        z = robot.geometry.laser[2]
+        mount = LidarArray(s, LIDAR, [robot]).mounts[0]
+        return (
+            mount,
+            body_section(s, robot.body_id, z),
+            body_outline(body_section(s, robot.body_id, SONAR.height)),
+        )
+
+
+def free_poses(spec, rng, n: int) -> list[Pose2D]:
+    """n random poses on free floor, at least 0.8 m apart, some of them close to each other."""
+    geo, (x0, y0, x1, y1) = spec.geometry, spec.floor_bounds
+    poses: list[Pose2D] = []
+    while len(poses) < n:
+        if poses and rng.random() < 0.5:  # near another robot, to see it at short range
+            p = poses[rng.integers(len(poses))]
+            x, y = p.x + rng.uniform(-3, 3), p.y + rng.uniform(-3, 3)
+        else:
+            x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+        if geo.is_free(x, y, 0.4) and all(math.hypot(x - p.x, y - p.y) > 0.8 for p in poses):
+            poses.append(Pose2D(x, y, rng.uniform(-math.pi, math.pi)))
+    return poses
+
+
+def both(monkeypatch, cast, *args):
+    """cast(*args) with the numpy casts, then with the compiled kernels."""
+    monkeypatch.setenv(KERNEL_ENV, "numpy")
+    ref = cast(*args)
+    monkeypatch.setenv(KERNEL_ENV, "numba")
+    return ref, cast(*args)
+
+
+def ping(scene, ids, poses):
+    """One ping of fresh sonar rings (their clock is due at once)."""
+    return SonarArray(SONAR, scene, ids).ping(poses, 0.0, [])
+
+
+@pytest.mark.parametrize("world", shipped_worlds())
+def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkeypatch):
+    mount, section, outline = pioneer
+    spec = load_world(world)
+    rng = np.random.default_rng(21)
+    lidar_scene = PlanarScene.of_world(spec.geometry, [section] * ROBOTS)
+    sonar_scene = PlanarScene.of_world(spec.geometry, [outline] * ROBOTS)
+    ids = list(lidar_scene.robot_ids)
+    mounts = [dataclasses.replace(mount, body_id=int(b)) for b in ids]
+    lidar = LidarArray(None, LIDAR, mounts, lidar_scene)
+    robot_hits = world_hits = 0
+    for _ in range(PLACEMENTS):
+        poses = free_poses(spec, rng, ROBOTS)
+        lidar_scene.update(poses)
+        sonar_scene.update(poses)
+        (id_a, r_a), (id_b, r_b) = both(monkeypatch, lidar.cast_planar, poses)
+        np.testing.assert_array_equal(id_b, id_a)
+        np.testing.assert_allclose(r_b, r_a, rtol=0, atol=1e-9)
+        robot_hits += int(np.isin(id_a, ids).sum())
+        world_hits += int(((id_a >= 0) & ~np.isin(id_a, ids)).sum())
+        pings = both(monkeypatch, ping, sonar_scene, ids, poses)
+        for a, b in zip(*pings, strict=True):
+            np.testing.assert_array_equal(b.hit, a.hit)
+            np.testing.assert_allclose(b.ranges, a.ranges, rtol=0, atol=1e-9)
+        # Sight lines from each robot to every other robot and to random points around it.
+        xy = np.array([[p.x, p.y] for p in poses])
+        i, j = np.nonzero(~np.eye(ROBOTS, dtype=bool))
+        a = np.concatenate([xy[i], xy])
+        b = np.concatenate([xy[j], xy + rng.uniform(-8, 8, xy.shape)])
+        skip = np.asarray(ids)[np.concatenate([i, np.arange(ROBOTS)])]
+        ref, got = both(monkeypatch, lidar_scene.first_hits, a, b, skip, ROBOTS - 1)
+        np.testing.assert_array_equal(got, ref)
+    assert robot_hits > 0 and (world_hits > 0 or not spec.obstacles)
+
+
+def test_auto_casts_with_the_kernels_from_six_robots_and_numpy_without_numba(monkeypatch):
+    assert kernels.KERNEL_FROM_ROBOTS == 6
+    monkeypatch.setenv(KERNEL_ENV, "auto")
+    assert [kernels.wants_kernel(n) for n in (1, 5, 6, 101)] == [False, False, True, True]
+    monkeypatch.setenv(KERNEL_ENV, "fast")
+    with pytest.raises(ValueError, match="SNAKEFORM_PLANAR_KERNEL"):
+        kernels.wants_kernel(6)
+    # Where numba cannot be imported, a scene that wants the kernels casts with numpy.
+    monkeypatch.setenv(KERNEL_ENV, "numba")
+    scene = PlanarScene(np.array([[[2.0, 1.0], [2.0, -1.0]]]), [3], [], [], [], [])
+    fan = (np.zeros((1, 2)), np.zeros(1), np.linspace(-0.3, 0.3, 7), np.full((1, 7), 0.1))
+    compiled = scene.cast_fans(*fan, 30.0, np.array([-2]))
+    monkeypatch.setattr(kernels, "_MODULE", [])
+    monkeypatch.setitem(sys.modules, "snakeform.sensors.planar_kernel", None)
+    assert kernels.kernel_module() is None
+    ids, ranges = scene.cast_fans(*fan, 30.0, np.array([-2]))
+    np.testing.assert_array_equal(ids, compiled[0])
+    np.testing.assert_array_equal(ranges, compiled[1])
+    assert (ids == 3).all() and ranges[0] == pytest.approx(2.0 / np.cos(np.linspace(-0.3, 0.3, 7)))
