@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from snakeform.agents.leader import LeaderSight
+from snakeform.sensors import kernels
 from snakeform.types import NO_OBSTACLE, Detection, LidarScan, Measurement, Obstacle, Pose2D
 
 MASK_MARGIN = 0.15
@@ -104,17 +105,26 @@ def nearest_obstacles(
     grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> list[Obstacle]:
     """:func:`nearest_obstacle` of every scan (mask_centers[k] and unmask_within[k] for
-    scans[k]; m, base_link), bit for bit, in one numpy pass when the scans share their beams.
-    grid: :func:`_beam_grid` of the scans, when the caller has it already."""
-    grid = grid if grid is not None else _beam_grid(scans, laser_xy)
-    if grid is None:
+    scans[k]; m, base_link), bit for bit, in one pass when the scans share their beams: the
+    compiled kernel's where a scene has loaded it (:func:`~snakeform.sensors.kernels.loaded`),
+    else numpy's. grid: :func:`_beam_grid` of the scans, when the caller has it already."""
+    if not len(scans):
+        return []
+    beams = {(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}
+    if len(beams) != 1:
         return [
             nearest_obstacle(s, laser_xy, m, mask_radius, u)
             for s, m, u in zip(scans, mask_centers, unmask_within, strict=True)
         ]
+    masked = np.array([m is not None for m in mask_centers])
+    kernel = kernels.loaded()
+    if kernel is not None and grid is None:
+        c, s = _beam_trig(*beams.pop())
+        return _nearest_compiled(kernel, scans, laser_xy, (c, s), mask_centers, masked,
+                                 mask_radius, unmask_within)  # fmt: skip
+    grid = grid if grid is not None else _beam_grid(scans, laser_xy)
     px, py, keep = grid
     d2 = px * px + py * py
-    masked = np.array([m is not None for m in mask_centers])
     if masked.any():
         centers = np.array([(0.0, 0.0) if m is None else m for m in mask_centers])
         mx, my = centers[:, :1], centers[:, 1:]
@@ -129,6 +139,33 @@ def nearest_obstacles(
         if ok
         else NO_OBSTACLE
         for k, i, ok in zip(rows, best.tolist(), found, strict=True)
+    ]
+
+
+def _nearest_compiled(
+    kernel, scans, laser_xy, trig, mask_centers, masked, mask_radius, unmask_within
+) -> list[Obstacle]:
+    """:func:`nearest_obstacles` with the compiled kernel (the same arithmetic, bit for bit),
+    for scans sharing their beams (trig: the beams' cosines and sines, base_link)."""
+    c, s = trig
+    centers = np.array([(0.0, 0.0) if m is None else m for m in mask_centers], float)
+    u = np.asarray(unmask_within, dtype=np.float64)
+    best, bx, by = kernel.nearest_returns(
+        np.array([sc.ranges for sc in scans], dtype=np.float64),
+        np.array([sc.hit for sc in scans], dtype=bool),
+        np.array(c),
+        np.array(s),
+        float(laser_xy[0]),
+        float(laser_xy[1]),
+        masked,
+        centers[:, 0].copy(),
+        centers[:, 1].copy(),
+        mask_radius * mask_radius,
+        u * u,
+    )
+    return [
+        Obstacle(math.sqrt(x * x + y * y), math.atan2(y, x)) if i >= 0 else NO_OBSTACLE
+        for i, x, y in zip(best.tolist(), bx.tolist(), by.tolist(), strict=True)
     ]
 
 
@@ -231,7 +268,7 @@ def follower_measurements(
         else None
         for h in held
     ]
-    grid = _beam_grid(scans, laser_xy)
+    grid = None if lane_half_width is None else _beam_grid(scans, laser_xy)
     obstacles = nearest_obstacles(scans, laser_xy, masks, mask_radius, unmask_within, grid)
     if lane_half_width is None:
         fronts = [math.inf] * len(scans)

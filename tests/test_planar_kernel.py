@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from snakeform.measurement import nearest_obstacles
 from snakeform.physics import PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
 from snakeform.sensors import kernels
@@ -23,7 +24,9 @@ from snakeform.world import load_world, shipped_worlds
 ROBOTS = 8  # robots standing in each scene, each casting its scan, its sonar and sight lines
 PLACEMENTS = 25  # ROBOTS x PLACEMENTS = 200 random free poses per world
 LIDAR = LidarConfig(noise=False)
+NOISY = LidarConfig()
 SONAR = SonarConfig(noise=False)
+LASER_XY = (0.1, 0.0)  # m, base_link: where the nearest obstacles are measured from
 
 
 @pytest.fixture(scope="module")
@@ -56,11 +59,17 @@ def free_poses(spec, rng, n: int) -> list[Pose2D]:
 
 
 def both(monkeypatch, cast, *args):
-    """cast(*args) with the numpy casts, then with the compiled kernels."""
+    """cast(*args) with the numpy casts, then with the compiled kernels (loaded)."""
+    kernels.kernel_module()
     monkeypatch.setenv(KERNEL_ENV, "numpy")
     ref = cast(*args)
     monkeypatch.setenv(KERNEL_ENV, "numba")
     return ref, cast(*args)
+
+
+def scan(lidar, poses, seed):
+    """Noisy scans, each robot's noise drawn from a generator seeded alike for both casts."""
+    return lidar.scan(poses, 0.0, [np.random.default_rng([seed, k]) for k in range(len(poses))])
 
 
 def ping(scene, ids, poses):
@@ -78,8 +87,9 @@ def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkey
     ids = list(lidar_scene.robot_ids)
     mounts = [dataclasses.replace(mount, body_id=int(b)) for b in ids]
     lidar = LidarArray(None, LIDAR, mounts, lidar_scene)
+    noisy = LidarArray(None, NOISY, mounts, lidar_scene)
     robot_hits = world_hits = 0
-    for _ in range(PLACEMENTS):
+    for placement in range(PLACEMENTS):
         poses = free_poses(spec, rng, ROBOTS)
         lidar_scene.update(poses)
         sonar_scene.update(poses)
@@ -88,6 +98,16 @@ def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkey
         np.testing.assert_allclose(r_b, r_a, rtol=0, atol=1e-9)
         robot_hits += int(np.isin(id_a, ids).sum())
         world_hits += int(((id_a >= 0) & ~np.isin(id_a, ids)).sum())
+        scans = both(monkeypatch, scan, noisy, poses, placement)
+        for a, b in zip(*scans, strict=True):
+            np.testing.assert_array_equal(b.body_ids, a.body_ids)
+            np.testing.assert_array_equal(b.hit, a.hit)
+            np.testing.assert_allclose(b.ranges, a.ranges, rtol=0, atol=1e-9)
+        # The nearest obstacles of the followers' scans, the predecessor masked where seen.
+        masks = [None if k % 3 == 0 else (rng.uniform(0.5, 3), rng.uniform(-1, 1)) for k in ids]
+        unmask = rng.uniform(0.0, 0.6, ROBOTS).tolist()
+        got = both(monkeypatch, nearest_obstacles, scans[0], LASER_XY, masks, 0.6, unmask)
+        assert got[1] == got[0]
         pings = both(monkeypatch, ping, sonar_scene, ids, poses)
         for a, b in zip(*pings, strict=True):
             np.testing.assert_array_equal(b.hit, a.hit)

@@ -40,3 +40,12 @@ def wants_kernel(robots: int) -> bool:
     if mode not in ("auto", "numba", "numpy"):
         raise ValueError(f"{KERNEL_ENV}: expected auto, numba or numpy, got {mode!r}")
     return mode == "numba" or (mode == "auto" and robots >= KERNEL_FROM_ROBOTS)
+
+
+def loaded():
+    """The kernels' module when a scene has loaded it and ``KERNEL_ENV`` is not ``numpy``, else
+    None: for the work that follows the casts (the lidar's noise, the nearest obstacles), which
+    runs compiled where the casts do."""
+    if not _MODULE or os.environ.get(KERNEL_ENV, "auto") == "numpy":
+        return None
+    return _MODULE[0]

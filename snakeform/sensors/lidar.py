@@ -194,6 +194,8 @@ class FanCaster(Protocol):
 
     def cast_fans(self, origins, headings, angles, start, range_max, robots): ...
 
+    def kernel(self): ...
+
 
 class LidarArray:
     """The lidars of all robots of a session, cast together: in one planar cast when ``scene``
@@ -243,6 +245,7 @@ class LidarArray:
         self._clock = SensorClock(cfg.rate_hz)
         self._angles = ang
         self._laser = np.array([m.laser[:2] for m in self.mounts], float).reshape(n, 2)
+        self._no_noise = np.zeros((n, nb))
         if scene is not None:
             index = {int(b): i for i, b in enumerate(scene.robot_ids)}
             self._scene_robot = np.array([index.get(m.body_id, -1) for m in self.mounts])
@@ -322,14 +325,32 @@ class LidarArray:
             ranges = self._start + frac.reshape(n, nb) * self._span
         else:
             ids, ranges = self.cast_planar(poses)
-        hit = (ids >= 0) & (ranges >= cfg.range_min)
+        z = None
         if cfg.noise:
-            sigma = np.where(ranges < cfg.sigma_switch_range, cfg.sigma_near, cfg.sigma_far)
-            z = np.stack([rngs[k].standard_normal(nb) for k in range(n)])
-            ranges = np.where(hit, ranges + sigma * z, ranges)
-            np.clip(ranges, cfg.range_min, cfg.range_max, out=ranges)
-        ranges[~hit] = cfg.range_max
-        ids[~hit] = -1
+            z = np.empty((n, nb))
+            for k in range(n):
+                rngs[k].standard_normal(out=z[k])
+        kernel = self.scene.kernel() if self.scene is not None else None
+        if kernel is not None:
+            hit = kernel.finish_scans(
+                ids,
+                ranges,
+                self._no_noise if z is None else z,
+                cfg.range_min,
+                cfg.range_max,
+                cfg.sigma_switch_range,
+                cfg.sigma_near,
+                cfg.sigma_far,
+                cfg.noise,
+            )
+        else:
+            hit = (ids >= 0) & (ranges >= cfg.range_min)
+            if cfg.noise:
+                sigma = np.where(ranges < cfg.sigma_switch_range, cfg.sigma_near, cfg.sigma_far)
+                ranges = np.where(hit, ranges + sigma * z, ranges)
+                np.clip(ranges, cfg.range_min, cfg.range_max, out=ranges)
+            ranges[~hit] = cfg.range_max
+            ids[~hit] = -1
         for a in (ranges, hit, ids):
             a.flags.writeable = False
         a_min, a_inc = cfg.angle_min, cfg.angle_increment

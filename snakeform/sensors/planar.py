@@ -203,7 +203,7 @@ class PlanarScene:
         if wants_kernel(self._n_robots):
             kernel_module()  # loaded at set-up, not during the first tick
 
-    def _kernel(self):
+    def kernel(self):
         """The compiled kernels' module when this scene casts with them (``KERNEL_ENV``), else
         None."""
         return kernel_module() if wants_kernel(self._n_robots) else None
@@ -336,7 +336,7 @@ class PlanarScene:
         Returns (ids, ranges), shape (N, beams): the body id first met (-1: none) and its
         distance from the origin (m; inf: none)."""
         n, nb = len(origins), len(angles)
-        kernel = self._kernel()
+        kernel = self.kernel()
         if kernel is not None:
             lo, hi = boxes if boxes is not None else (origins - range_max, origins + range_max)
             return kernel.cast_fans(
@@ -432,7 +432,7 @@ class PlanarScene:
         segments come in runs of this many close together (one camera's sight lines), for the
         pre-cull; the results do not depend on it."""
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
-        kernel = self._kernel()
+        kernel = self.kernel()
         if kernel is not None:
             seg, seg_ids, _, bounds, circles, circle_ids = self._kernel_scene()
             return kernel.first_hits(

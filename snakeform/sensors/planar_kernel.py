@@ -240,3 +240,58 @@ def warm_up() -> None:
     cast_fans(seg, i64, i64, bounds, circles, i64[:0], xy, f8, angles, start, 1.0, i64, xy, box,
               1, 1e-6, 0.01)  # fmt: skip
     first_hits(seg, i64, bounds, circles, i64[:0], xy, box, i64, 1, 0.01)
+    finish_scans(np.zeros((1, 2), np.int64), start.copy(), start, 0.1, 30.0, 2.0, 0.01, 0.02, True)
+    flags = np.ones((1, 2), np.bool_)
+    nearest_returns(start, flags, angles, angles, 0.1, 0.0, np.ones(1, np.bool_), f8, f8, 0.1, f8)
+
+
+@njit(**_JIT)
+def finish_scans(ids, ranges, z, range_min, range_max, switch, sigma_near, sigma_far, noise):
+    """The lidar's noise and misses, in place, as ``LidarArray.scan`` applies them in numpy:
+    a hit (an id, at range_min or beyond) gets sigma_near (under switch, m) or sigma_far times
+    z added and is clipped to [range_min, range_max]; a miss reads range_max with id -1.
+    Returns the hit flags."""
+    n, nb = ranges.shape
+    hit = np.empty((n, nb), np.bool_)
+    for k in range(n):
+        for i in range(nb):
+            r = ranges[k, i]
+            h = ids[k, i] >= 0 and r >= range_min
+            hit[k, i] = h
+            if h:
+                if noise:
+                    r = r + (sigma_near if r < switch else sigma_far) * z[k, i]
+                    r = min(max(r, range_min), range_max)
+                ranges[k, i] = r
+            else:
+                ranges[k, i] = range_max
+                ids[k, i] = -1
+    return hit
+
+
+@njit(**_JIT)
+def nearest_returns(ranges, hit, c, s, lx, ly, masked, mx, my, mask_r2, unmask2):
+    """Per scan k, the nearest kept return of ``measurement.nearest_obstacles``: its beam index
+    (-1: none) and its point (px, py, m, ``base_link``). A return is kept unless scan k is
+    masked and it lies within mask_r2 (m^2) of (mx[k], my[k]), except nearer than unmask2[k]
+    (m^2) to the centre."""
+    n, nb = ranges.shape
+    best = np.full(n, -1, np.int64)
+    bx = np.zeros(n)
+    by = np.zeros(n)
+    for k in range(n):
+        least = np.inf
+        for i in range(nb):
+            if not hit[k, i]:
+                continue
+            px = lx + ranges[k, i] * c[i]
+            py = ly + ranges[k, i] * s[i]
+            d2 = px * px + py * py
+            if masked[k]:
+                dx, dy = px - mx[k], py - my[k]
+                if dx * dx + dy * dy <= mask_r2 and not d2 < unmask2[k]:
+                    continue
+            if d2 < least:
+                least = d2
+                best[k], bx[k], by[k] = i, px, py
+    return best, bx, by
