@@ -142,3 +142,16 @@ def test_auto_casts_with_the_kernels_from_six_robots_and_numpy_without_numba(mon
     np.testing.assert_array_equal(ids, compiled[0])
     np.testing.assert_array_equal(ranges, compiled[1])
     assert (ids == 3).all() and ranges[0] == pytest.approx(2.0 / np.cos(np.linspace(-0.3, 0.3, 7)))
+
+
+def test_the_kernels_cheap_atan2_stays_within_its_stated_error():
+    from snakeform.sensors.planar_kernel import ATAN2_ERROR, ATAN2_MARGIN, _atan2_approx
+
+    rng = np.random.default_rng(5)
+    y, x = rng.normal(size=(2, 20_000)) * 10.0 ** rng.uniform(-6, 3, (2, 20_000))
+    axes = [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-2.0, -2.0)]
+    y, x = np.append(y, [a for a, _ in axes]), np.append(x, [b for _, b in axes])
+    got = np.array([_atan2_approx(a, b) for a, b in zip(y, x, strict=True)])
+    err = np.abs(got - np.arctan2(y, x))
+    assert err.max() <= ATAN2_ERROR < ATAN2_MARGIN
+    assert err.max() > 1e-7  # an approximation: the margin is needed

@@ -1,15 +1,19 @@
 """Compiled casts of the planar scene (numba, cached): the lidar's and sonar's beam fans and the
-camera's sight lines, every fan or line of a tick in one call.
+camera's sight lines, every fan or line of a tick in one call; and the work that follows the
+lidar's casts (its noise, the followers' nearest obstacles).
 
 Each kernel computes, pair by pair, what :class:`~snakeform.sensors.planar.PlanarScene`'s numpy
-casts compute array by array: the same formulas in the same order of operations (no fastmath,
-so no reassociation and no fused multiply-adds), the same facing, range and angular-interval
-culls, the same tie rules (a fan's beam keeps the last of equal hits in segment order, then
-circles; a sight line the first). Where the libm functions numpy calls (cos, sin, atan2, hypot,
-asin, sqrt) are those numba calls, the results are bit for bit the numpy ones; elsewhere they
-agree to a few ulps (``tests/test_planar_kernel.py`` holds them to 1e-9 m and the same ids).
-The pre-cull is per fan or line: every segment group's box is tested against the query's box
-(``BOX_MARGIN`` wider) and only the groups that meet it are opened.
+casts compute array by array: for every range and hit, the same formulas in the same order of
+operations (no fastmath, so no reassociation and no fused multiply-adds) and the same tie rules
+(a fan's beam keeps the last of equal hits in segment order, then circles; a sight line the
+first). The culls before the exact tests are cheaper and a little wider (a squared distance, an
+approximate atan2 widened by ``ATAN2_MARGIN``, a wedge test for narrow fans): they drop only
+pairs the exact tests reject, so the hits are the same. Where the libm functions numpy calls
+(cos, sin, atan2, hypot, asin, sqrt) are those numba calls, as with glibc, the results are bit
+for bit numpy's; elsewhere they agree to a few ulps (``tests/test_planar_kernel.py`` holds them
+to 1e-9 m and the same ids). The pre-cull is per fan or line: every segment group's box is
+tested against the query's box (``BOX_MARGIN`` wider), runs of queries (a robot's sonar cones,
+a camera's sight lines) against their joint box first.
 
 Imported lazily by :mod:`snakeform.sensors.planar` (importing numba costs about 0.4 s); compiled
 functions are cached beside this module (``__pycache__``), or under ``NUMBA_CACHE_DIR`` when set.
@@ -24,6 +28,8 @@ from numba import njit
 
 TWO_PI = 2.0 * math.pi
 WEDGE_MARGIN = 1e-9  # relative: far above the rounding of a cross product, far below a beam step
+ATAN2_ERROR = 1e-5  # rad: the bound of _atan2_approx's error (tests/test_planar_kernel.py)
+ATAN2_MARGIN = 1e-4  # rad added to each side of a segment's interval from _atan2_approx
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
@@ -73,6 +79,31 @@ def _outside_wedge(ax, ay, bx, by, u0x, u0y, u1x, u1y) -> bool:
 
 
 @njit(**_JIT)
+def _atan2_approx(y, x):
+    """atan2(y, x) (rad) to within ATAN2_ERROR: an odd polynomial for atan on [0, 1], the
+    octants by symmetry."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    if big == 0.0:
+        return 0.0
+    z = small / big
+    z2 = z * z
+    a = z * (
+        0.99997726
+        + z2
+        * (
+            -0.33262347
+            + z2 * (0.19354346 + z2 * (-0.11643287 + z2 * (0.05265332 - z2 * 0.01172120)))
+        )
+    )
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0:
+        a = math.pi - a
+    return -a if y < 0 else a
+
+
+@njit(**_JIT)
 def _interval(start, width, heading, a_min, inc, nb, margin, out):
     """The beam index runs [out[0], out[1]] and [out[2], out[3]] (empty when lo > hi) of a fan
     inside the angular interval [start, start + width] (rad): ``planar._fan_pairs`` per pair."""
@@ -110,6 +141,7 @@ def cast_fans(
     near = np.empty(len(glo), np.int64)
     n_near = 0
     narrow = (nb - 1) * inc < math.pi
+    reach2 = range_max * range_max * (1.0 + 1e-9)  # squared, a hair wide: a cull only
     for k in range(n):
         if k % cluster == 0:
             n_near = _meeting(glo, ghi, box_lo[k : k + cluster], box_hi[k : k + cluster],
@@ -139,10 +171,13 @@ def cast_fans(
                 ex, ey = bx - ax, by - ay
                 u = -(ax * ex + ay * ey) / max(ex * ex + ey * ey, 1e-300)
                 u = min(max(u, 0.0), 1.0)
-                if not math.hypot(ax + u * ex, ay + u * ey) <= range_max:
+                nx, ny = ax + u * ex, ay + u * ey
+                if not nx * nx + ny * ny <= reach2:
                     continue
-                width = math.atan2(-cr, ax * bx + ay * by)
-                _interval(math.atan2(by, bx), width, h, a_min, inc, nb, margin, iv)
+                # A cheap atan2 widened by its error bound: the interval only culls.
+                width = _atan2_approx(-cr, ax * bx + ay * by) + 2 * ATAN2_MARGIN
+                first = _atan2_approx(by, bx) - ATAN2_MARGIN
+                _interval(first, width, h, a_min, inc, nb, margin, iv)
                 num = ax * ey - ay * ex
                 for run in range(2):
                     for i in range(int(iv[2 * run]), int(iv[2 * run + 1]) + 1):
