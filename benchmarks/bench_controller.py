@@ -57,7 +57,8 @@ CALLS = 1000  # calls per timed round
 DT = 0.03
 
 P = FollowerParams.paper()
-CFG = FollowerConfig()
+# the paper's one-frame debounce, so that the path-following case is reached in one missed frame
+CFG = FollowerConfig(loss_debounce=1)
 
 
 def seen(rho: float, alpha: float) -> Detection:
@@ -159,7 +160,8 @@ def main() -> int:
 
     notes = [
         f"Controller: `follower_step` with `FollowerParams.paper()` and the default "
-        f"`FollowerConfig`, {rounds} rounds of {CALLS} calls per case on a fixed measurement "
+        f"`FollowerConfig` but the paper's one-frame loss debounce, {rounds} rounds of {CALLS} "
+        "calls per case on a fixed measurement "
         "and memory; median and 90th percentile of the time per call over rounds.",
         f"Full runs: `scenarios/paper_two_rooms.yaml`, `formation.followers` = N (10 start "
         "5.1 m before the door: the paper's start has room for 8), "
