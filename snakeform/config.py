@@ -32,6 +32,7 @@ from snakeform.errors import InputError
 from snakeform.formation import from_edges
 from snakeform.inputs import cut, read_yaml, require_mapping
 from snakeform.physics import Timing
+from snakeform.presets import apply_preset
 from snakeform.ranges import (
     MAX_EXTENT,
     MAX_RAYS_PER_TICK,
@@ -168,6 +169,7 @@ SECTIONS: tuple[tuple[str, type], ...] = (
 """Each scenario section's dotted prefix and the dataclass it builds (docs, fuzzing)."""
 
 TOP_KEYS = (
+    "preset",
     "name",
     "world",
     "seed",
@@ -220,6 +222,7 @@ def scenario_from_mapping(
     data = copy.deepcopy(dict(data))
     for field, value in (overrides or {}).items():
         set_dotted(data, field, value, src)
+    apply_preset(data, src)
     for key in data:
         if key not in TOP_KEYS:
             raise InputError(src, str(key), f"unknown key (allowed: {', '.join(TOP_KEYS)})")

@@ -16,6 +16,7 @@ from pathlib import Path
 from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.config import SECTIONS
+from snakeform.presets import PRESETS
 from snakeform.ranges import describe
 from snakeform.sections import angle_fields
 
@@ -52,7 +53,11 @@ def _accepted(hint, scale: float) -> str:
 
 
 def reference() -> str:
-    lines = [BEGIN, ""]
+    lines = [BEGIN, "", "### `preset` (top level)", "", "| preset | sets |", "|---|---|"]
+    for name, keys in PRESETS.items():
+        sets = ", ".join(f"`{k}: {v!r}`".replace("'", "") for k, v in keys.items()) or "nothing"
+        lines.append(f"| `{name}`{' (default)' if name == 'default' else ''} | {sets} |")
+    lines.append("")
     for prefix, cls in SECTIONS:
         angles = angle_fields(cls)
         note = " (defaults: `preset: paper`)" if cls is FollowerParams else ""

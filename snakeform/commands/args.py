@@ -13,6 +13,8 @@ import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from snakeform.errors import InputError
+from snakeform.inputs import parse_yaml
 from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, span
 
 
@@ -62,6 +64,18 @@ def whole_number(minimum: int, maximum: int = INT_MAX) -> Callable[[str], int]:
 
 non_negative_int = whole_number(0)
 positive_int = whole_number(1)
+
+
+def key_value(text: str) -> tuple[str, object]:
+    """An argparse type: ``KEY=VALUE``, a dotted scenario key and a value read as YAML
+    (``preset=paper``, ``follower.fixes=[]``)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"must be KEY=VALUE, got {text[:80]!r}")
+    try:
+        return key, parse_yaml(value, "--set")
+    except InputError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def add_log_argument(p: argparse.ArgumentParser) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from snakeform.commands.args import (
     add_progress_arguments,
+    key_value,
     non_negative_int,
     positive_float,
     wants_progress,
@@ -46,6 +47,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=("on", "off"),
         help="override the collision monitor (off: the paper's controllers literally)",
     )
+    p.add_argument(
+        "--set",
+        type=key_value,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key by its dotted path, VALUE read as YAML (repeatable), "
+        "e.g. --set preset=paper",
+    )
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
@@ -63,6 +73,7 @@ def overrides_from(args: argparse.Namespace) -> dict:
         o["allow_unsafe_params"] = True
     if getattr(args, "safety", None) is not None:
         o["safety"] = args.safety
+    o.update(getattr(args, "set", None) or [])
     return o
 
 

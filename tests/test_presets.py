@@ -1,0 +1,64 @@
+"""The top-level ``preset`` key (snakeform.presets): ``preset: paper`` is the paper's controller
+literally, exactly the three switches it stands for, and explicit keys still override it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from snakeform.commands.args import key_value
+from snakeform.config import load_scenario
+from snakeform.errors import InputError
+from tools.payload_hashes import record
+
+PAPER_SWITCHES = {"safety": "off", "follower.fixes": [], "controller.tracking": "paper"}
+
+
+def _switches(sc):
+    return sc.safety.enabled, sc.follower.fixes, sc.follower.tracking
+
+
+def test_paper_preset_sets_the_three_switches():
+    default = load_scenario("scenarios/corridor.yaml", {"controller.tracking": "trail"})
+    assert _switches(default)[0] is True and default.follower.fixes
+    paper = load_scenario("scenarios/corridor.yaml", {"preset": "paper"})
+    assert _switches(paper) == (False, (), "paper")
+    assert paper == load_scenario("scenarios/corridor.yaml", PAPER_SWITCHES)
+    assert load_scenario("scenarios/corridor.yaml", {"preset": "default"}) == load_scenario(
+        "scenarios/corridor.yaml"
+    )
+
+
+@pytest.mark.parametrize(
+    "explicit, expected",
+    [
+        ({"safety": "on"}, (True, (), "paper")),
+        ({"safety": {"enabled": True}}, (True, (), "paper")),
+        ({"follower.fixes": ["too_close"]}, (False, ("too_close",), "paper")),
+        ({"controller.tracking": "trail"}, (False, (), "trail")),
+    ],
+)
+def test_explicit_keys_override_the_preset(explicit, expected):
+    sc = load_scenario("scenarios/corridor.yaml", {"preset": "paper", **explicit})
+    assert _switches(sc) == expected
+
+
+def test_unknown_preset_is_one_line_naming_the_key():
+    with pytest.raises(InputError, match=r"corridor.yaml: preset: unknown preset 'papr'"):
+        load_scenario("scenarios/corridor.yaml", {"preset": "papr"})
+
+
+def test_cli_set_reads_yaml_values():
+    assert key_value("preset=paper") == ("preset", "paper")
+    assert key_value("follower.fixes=[]") == ("follower.fixes", [])
+
+
+def test_paper_preset_payloads_equal_the_three_switches():
+    # 4 s of the corridor's 3-chain in both modes: every topic's payload digest is the same.
+    scenarios = [Path("scenarios/corridor.yaml")]
+    preset = record(scenarios, 4.0, {"preset": "paper"})
+    switches = record(scenarios, 4.0, PAPER_SWITCHES)
+    assert preset == switches
+    assert set(preset["corridor.yaml"]) == {"kinematic", "dynamic"}
+    assert len(preset["corridor.yaml"]["dynamic"]) > 10
