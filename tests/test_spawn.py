@@ -52,13 +52,16 @@ PINNED = {
         (-4.366295868489006, 3.8453275975526955, 2.792526803190927),
         (-2.9567569373101437, 3.3322973825641924, 2.792526803190927),
     ],
-    ("corridor", 5): [
+    # The corridor's dead end was extended 12 m west (issue 13): its old 5-chain's bends, shifted
+    # by 12 m, are now the last links of a 13-chain, float for float.
+    ("corridor", 13): [
         (-6.0, -6.0, 0.0),
-        (-7.477211629518312, -6.260472266500395, 0.17453292519943295),
-        (-8.954423259036624, -6.52094453300079, 0.17453292519943295),
-        (-10.454423259036624, -6.52094453300079, 0.0),
-        (-11.931634888554935, -6.260472266500395, -0.17453292519943295),
-        (-13.341173819733799, -5.747442051511892, -0.3490658503988659),
+        *[(-7.5 - 1.5 * k, -6.0, 0.0) for k in range(8)],
+        (-19.47721162951831, -6.260472266500395, 0.17453292519943295),
+        (-20.954423259036624, -6.52094453300079, 0.17453292519943295),
+        (-22.454423259036624, -6.52094453300079, 0.0),
+        (-23.931634888554935, -6.260472266500395, -0.17453292519943295),
+        (-25.341173819733797, -5.747442051511892, -0.3490658503988659),
     ],
 }
 
@@ -70,9 +73,9 @@ REFUSED = {
         "floor's edge or another robot, or would coil the chain (nearer than rho_d to a robot "
         "ahead in its own line); move leader.start or use fewer followers"
     ),
-    ("corridor", 6): (
-        "scenarios/corridor.yaml: formation: no spot for robot_6 at 1.50 m from robot_5 "
-        "(-13.01, -5.55) from which its camera sees robot_5: 5 free direction(s) within 90 "
+    ("corridor", 14): (
+        "scenarios/corridor.yaml: formation: no spot for robot_14 at 1.50 m from robot_13 "
+        "(-25.01, -5.55) from which its camera sees robot_13: 5 free direction(s) within 90 "
         "degrees, each with the line of sight blocked by an obstacle or another robot; move "
         "leader.start or use fewer followers"
     ),

@@ -70,15 +70,15 @@ def test_corridor_chain_of_ten_bends_back_round_two_corners(geometry):  # noqa: 
 
 
 def test_default_line_refuses_where_the_corridor_ends(geometry):  # noqa: F811
-    # Behind the shipped start the corridor runs 7.9 m to its closed end: four followers fit.
-    assert len(_spawn("corridor", 4, geometry)) == 5
+    # Behind the shipped start the corridor runs 19.9 m to its closed end: twelve followers fit.
+    assert len(_spawn("corridor", 12, geometry)) == 13
     with pytest.raises(InputError) as info:
-        _spawn("corridor", 10, geometry)
+        _spawn("corridor", 13, geometry)
     assert info.value.field == "formation.spawn"
-    assert "no place on the chain's line for robot_5 at 1.50 m from robot_4 (-12.00, -6.00)" in (
+    assert "no place on the chain's line for robot_13 at 1.50 m from robot_12 (-24.00, -6.00)" in (
         str(info.value)
     )
-    assert "(-13.50, -6.00) is blocked" in str(info.value)
+    assert "(-25.50, -6.00) is blocked" in str(info.value)
 
 
 def test_a_short_spawn_path_is_refused_naming_it(geometry):  # noqa: F811

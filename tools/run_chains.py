@@ -2,7 +2,7 @@
 
     python tools/run_chains.py [--mode kinematic] [--out logs/chains] [--n 2 3 5 10]
         [--worlds two_rooms corridor forest warehouse hall] [--tracking paper trail]
-        [--spawn behind | along_route] [--seeds 1 2 3]
+        [--spawn behind | along_route] [--seeds 1 2 3] [--set preset=paper] [--tag before]
 
 Writes one log per run under --out and prints a markdown table per run (the figures of
 docs/chains.md), headed by the run's collisions, survival and give-ups.
@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from snakeform.analysis import summarize
+from snakeform.commands.args import key_value
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
@@ -24,37 +25,36 @@ SCENARIOS = {
     "warehouse": "scenarios/warehouse.yaml",
     "hall": "scenarios/hall_100.yaml",
 }
-# Neither shipped start has room for ten followers (the spawn refuses). In two_rooms the
-# 10-chain runs scenarios/two_rooms_door.yaml, which starts 5.1 m before the door; in the
-# corridor it starts on the third leg, bent back around two corners.
-LONG_CHAIN = {("two_rooms", 10): "scenarios/two_rooms_door.yaml"}
-OVERRIDES = {
-    ("corridor", 10): {
-        "leader.start": {"x": -1.0, "y": 0.0, "yaw_deg": 0.0},
-        "leader.route": [[4.0, 0.0], [4.0, 6.0], [12.5, 6.0]],
-        "duration_s": 80.0,
-    },
+
+# The paper's start in two_rooms has no room for five followers on a line (along_route refuses;
+# behind coils ten): there the 5- and 10-chains run scenarios/two_rooms_door.yaml, which starts
+# 5.1 m before the door. The corridor's dead end behind its shipped start holds twelve
+# (docs/worlds.md). The hall's 25-chain runs hall_100's route for 360 s.
+LONG_CHAIN = {
+    ("two_rooms", 5): "scenarios/two_rooms_door.yaml",
+    ("two_rooms", 10): "scenarios/two_rooms_door.yaml",
+    ("hall", 25): "scenarios/hall_25.yaml",
 }
 
 
 # formation.spawn: along_route lays the chain on the line behind the leader: where the straight
 # line back from the start has no room for ten, these spawn paths follow the free floor.
 SPAWN_PATHS = {
-    ("two_rooms", 10): [[-8.8, 0.0], [-8.8, -3.8], [-2.8, -3.8]],  # west, south, then east
-    ("corridor", 10): [[-4.0, 0.0], [-4.0, -6.0], [-13.0, -6.0]],  # back round two corners
+    ("two_rooms", 5): [[-8.8, 0.0], [-8.8, -3.8], [-2.8, -3.8]],  # west, south, then east
+    ("two_rooms", 10): [[-8.8, 0.0], [-8.8, -3.8], [-2.8, -3.8]],
     ("forest", 10): [[-14.0, 0.0], [-14.0, -12.0]],  # west, then south in the clear start area
 }
 
 
 def overrides(world: str, n: int, mode: str, tracking: str, spawn: str, seed: int | None) -> dict:
-    """The scenario keys a run of n followers sets (seed None: the scenario's own)."""
+    """The scenario keys a run of n followers sets (seed None: the scenario's own). A spawn
+    path is given only to along_route; tracking None leaves the scenario's (or preset's)."""
     over = {
         "formation.followers": n,
         "mode": mode,
         **({} if seed is None else {"seed": seed}),
-        "controller.tracking": tracking,
+        **({} if tracking is None else {"controller.tracking": tracking}),
         "formation.spawn": spawn,
-        **OVERRIDES.get((world, n), {}),
     }
     if spawn == "along_route" and (world, n) in SPAWN_PATHS:
         over["formation.spawn_path"] = SPAWN_PATHS[world, n]
@@ -74,7 +74,17 @@ def main() -> None:
     ap.add_argument("--tracking", nargs="+", default=["paper"], choices=("paper", "trail"))
     ap.add_argument("--spawn", default="behind", choices=("behind", "along_route"))
     ap.add_argument("--seeds", type=int, nargs="+", default=[None], help="default: the scenario's")
+    ap.add_argument(
+        "--set",
+        type=key_value,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a dotted scenario key for every run (VALUE read as YAML), e.g. preset=paper",
+    )
+    ap.add_argument("--tag", default="", help="added to each log's name (e.g. before)")
     a = ap.parse_args()
+    extra = dict(a.set)
     a.out.mkdir(parents=True, exist_ok=True)
     runs = [
         (world, n, tracking, seed)
@@ -84,10 +94,11 @@ def main() -> None:
         for seed in a.seeds
     ]
     for world, n, tracking, seed in runs:
-        over = overrides(world, n, a.mode, tracking, a.spawn, seed)
+        over = {**overrides(world, n, a.mode, tracking, a.spawn, seed), **extra}
         sc = load_scenario(LONG_CHAIN.get((world, n), SCENARIOS[world]), over)
         seed = sc.seed
-        log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{seed}.mcap"
+        tag = f"-{a.tag}" if a.tag else ""
+        log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{seed}{tag}.mcap"
         res = run(sc, RunOptions(out=log))
         s = summarize(log)
         c = s.cascades
@@ -95,7 +106,9 @@ def main() -> None:
         print(
             f"\n#### {world}, N = {n}, {a.mode}, tracking {tracking}, spawn {a.spawn}, "
             f"seed {seed}: {res.sim_s:.0f} s simulated, {len(res.collisions)} collisions, "
-            f"survived {c.survived}, {gave_up} give-ups, max cascade depth {c.max_depth}\n"
+            f"survived {c.survived}, {gave_up} give-ups, max cascade depth {c.max_depth}, "
+            f"{sum(f.loss_events for f in s.followers.values())} losses, "
+            f"monitor {'on' if sc.safety.enabled else 'off'}, fixes {list(sc.follower.fixes)}\n"
         )
         print(
             "| follower | collisions | min rho_o (m) | min clearance (m) | losses | "
