@@ -13,7 +13,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from snakeform.analysis import summarize
+from snakeform.analysis.series import true_rho_alpha
 from snakeform.commands.args import key_value
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
@@ -65,6 +68,24 @@ def fmt(x, spec=".2f") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def end_check(sc, res, world, n, mode, tracking, spawn) -> None:
+    """Print a run's collisions and its followers' true (rho, alpha) at the end against (4)."""
+    poses = [st.pose for st in res.final_states]
+    x, y, th = (np.array([getattr(q, k) for q in poses]) for k in ("x", "y", "theta"))
+    rho, alpha = true_rho_alpha(x[1:], y[1:], th[1:], x[:-1], y[:-1])
+    p = sc.controller
+    inside = (rho >= p.rho_min) & (rho <= p.rho_max) & (alpha >= p.alpha_min)
+    inside &= alpha <= p.alpha_max
+    print(
+        f"\n#### {world}, N = {n}, {mode}, tracking {tracking}, spawn {spawn}, seed {sc.seed}, "
+        f"no log: {res.sim_s:.0f} s simulated, {len(res.collisions)} collisions, "
+        f"{int(inside.sum())} of {n} followers inside (4) at the end (true rho "
+        f"{rho.min():.2f}..{rho.max():.2f} m, alpha {alpha.min():.3f}..{alpha.max():.3f} rad), "
+        f"leader at x = {x[0]:.1f} m, tail at x = {x[-1]:.1f} m",
+        flush=True,
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mode", default="kinematic", choices=("kinematic", "dynamic"))
@@ -83,6 +104,12 @@ def main() -> None:
         help="a dotted scenario key for every run (VALUE read as YAML), e.g. preset=paper",
     )
     ap.add_argument("--tag", default="", help="added to each log's name (e.g. before)")
+    ap.add_argument(
+        "--no-log",
+        action="store_true",
+        help="write no log (long chains on a busy machine): print the collisions and each "
+        "follower's true rho and alpha at the end, and whether they lie inside (4)",
+    )
     a = ap.parse_args()
     extra = dict(a.set)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -99,6 +126,9 @@ def main() -> None:
         seed = sc.seed
         tag = f"-{a.tag}" if a.tag else ""
         log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{seed}{tag}.mcap"
+        if a.no_log:
+            end_check(sc, run(sc, RunOptions()), world, n, a.mode, tracking, a.spawn)
+            continue
         res = run(sc, RunOptions(out=log))
         s = summarize(log)
         c = s.cascades
