@@ -45,8 +45,8 @@ def detection_at(tick: int, rho_d: float) -> Detection:
 
 def write_constructed_log(path: Path, measurements: bool = True) -> None:
     """The case's log at path: robot_1 following robot_0 with the paper's parameters and the
-    default follower settings but the paper's one-frame loss debounce (measurements False: without its measurement topic, as a log of
-    an older snakeform)."""
+    default follower settings but the paper's one-frame loss debounce (measurements False:
+    without its measurement topic, as a log of an older snakeform)."""
     p, cfg = FollowerParams.paper(), FollowerConfig(loss_debounce=1)
     meta = {
         md.CONTROLLERS: md.controllers_metadata({1: p}),
