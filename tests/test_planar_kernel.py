@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from snakeform.errors import InputError
 from snakeform.measurement import nearest_obstacles
 from snakeform.physics import PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
@@ -128,7 +129,7 @@ def test_auto_casts_with_the_kernels_from_six_robots_and_numpy_without_numba(mon
     monkeypatch.setenv(KERNEL_ENV, "auto")
     assert [kernels.wants_kernel(n) for n in (1, 5, 6, 101)] == [False, False, True, True]
     monkeypatch.setenv(KERNEL_ENV, "fast")
-    with pytest.raises(ValueError, match="SNAKEFORM_PLANAR_KERNEL"):
+    with pytest.raises(InputError, match="environment: SNAKEFORM_PLANAR_KERNEL: expected auto"):
         kernels.wants_kernel(6)
     # Where numba cannot be imported, a scene that wants the kernels casts with numpy.
     monkeypatch.setenv(KERNEL_ENV, "numba")

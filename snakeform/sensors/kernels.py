@@ -12,6 +12,8 @@ from __future__ import annotations
 import importlib
 import os
 
+from snakeform.errors import InputError
+
 KERNEL_ENV = "SNAKEFORM_PLANAR_KERNEL"  # auto (default) | numba | numpy: which casts run
 # In auto, a scene of at least this many robots casts with the compiled kernels: loading them
 # costs about 0.5 s of set-up per process, which the casts of a few robots would not win back
@@ -35,10 +37,11 @@ def kernel_module():
 
 
 def wants_kernel(robots: int) -> bool:
-    """Whether a scene of this many robots casts with the compiled kernels (``KERNEL_ENV``)."""
+    """Whether a scene of this many robots casts with the compiled kernels (``KERNEL_ENV``).
+    Another value of the variable raises InputError naming it."""
     mode = os.environ.get(KERNEL_ENV, "auto")
     if mode not in ("auto", "numba", "numpy"):
-        raise ValueError(f"{KERNEL_ENV}: expected auto, numba or numpy, got {mode!r}")
+        raise InputError("environment", KERNEL_ENV, f"expected auto, numba or numpy, got {mode!r}")
     return mode == "numba" or (mode == "auto" and robots >= KERNEL_FROM_ROBOTS)
 
 
