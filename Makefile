@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test bench lint clean replay-check
+.PHONY: demo test bench lint clean replay-refs replay-check
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,11 +21,16 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q
 
-# Replay the reference logs (tests/data/replay/, made by tools/gen_replay_refs.py) through the
-# current controller: fails on any tick whose command differs from the logged one.
+# Regression by replay: record reference logs with the code before a change (make replay-refs,
+# into build/replay-refs/; logs stay out of git), then replay them through the code after it:
+# replay-check fails on any tick whose command differs from the logged one.
+replay-refs: $(STAMP)
+	$(BIN)/python tools/gen_replay_refs.py --out build/replay-refs --force
+
 replay-check: $(STAMP)
+	@test -f build/replay-refs/kinematic.mcap || $(BIN)/python tools/gen_replay_refs.py --out build/replay-refs
 	@for m in kinematic dynamic; do \
-	  $(BIN)/snakeform replay tests/data/replay/$$m.mcap --out build/replay-check/$$m --force \
+	  $(BIN)/snakeform replay build/replay-refs/$$m.mcap --out build/replay-check/$$m --force \
 	    || exit 1; \
 	done
 

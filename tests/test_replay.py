@@ -22,9 +22,17 @@ from snakeform.log.schemas.catalogue import schema
 from snakeform.log.schemas.measurement import measurement_from_msg, measurement_msg
 from snakeform.sim import RunOptions, run
 from snakeform.types import NO_OBSTACLE, Detection, DetectionReason, Measurement, Pose2D
+from tools.gen_replay_refs import write_references
 
 REPO = Path(__file__).resolve().parents[1]
-REFERENCES = REPO / "tests" / "data" / "replay"
+
+
+@pytest.fixture(scope="module")
+def references(tmp_path_factory) -> Path:
+    """The reference logs of make replay-refs, written afresh by this code."""
+    out = tmp_path_factory.mktemp("replay-refs")
+    write_references(out)
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -35,9 +43,9 @@ def case(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
-def test_reference_logs_replay_bit_for_bit(mode, tmp_path, capsys):
-    # What make replay-check does, on the shipped reference logs.
-    log = REFERENCES / f"{mode}.mcap"
+def test_reference_logs_replay_bit_for_bit(mode, references, tmp_path, capsys):
+    # What make replay-check does, on the reference logs.
+    log = references / f"{mode}.mcap"
     assert main(["replay", str(log), "--out", str(tmp_path / "out"), "--tol", "0"]) == 0
     out = capsys.readouterr().out
     assert "open-loop" in out and "every follower agrees (2)" in out
