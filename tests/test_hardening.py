@@ -134,6 +134,8 @@ def test_a_large_but_honest_file_with_aliases_still_loads():
         (["run", "S", "--duration", "nan"], "--duration: must be a number of seconds in (0, "),
         (["probe", "open", "--seed", "-1"], "--seed: must be a whole number in [0, "),
         (["probe", "open", "--at", "nan", "0", "0"], "--at: must be a finite number in"),
+        (["run", "S", "--live", "--port", "65536"], "--port: must be a whole number in [0, 65535]"),
+        (["run", "S", "--live", "--port", "x"], "--port: must be a whole number, got 'x'"),
     ],
 )
 def test_cli_numbers_are_bounded_in_one_line(argv, words, tmp_path, capsys):

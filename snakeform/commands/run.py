@@ -12,6 +12,7 @@ from snakeform.commands.args import (
     non_negative_int,
     positive_float,
     wants_progress,
+    whole_number,
 )
 
 
@@ -64,22 +65,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--port",
-        type=port_number,
+        type=whole_number(0, 65535),
         default=8765,
         metavar="P",
         help="the --live server's port on 127.0.0.1 (default 8765; 0: any free port)",
     )
     p.add_argument("--realtime", action="store_true", help="hold the simulation to the wall clock")
-
-
-def port_number(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a port number, got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"must be a port number in [0, 65535], got {v}")
-    return v
 
 
 def overrides_from(args: argparse.Namespace) -> dict:
