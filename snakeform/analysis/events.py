@@ -113,18 +113,7 @@ class LossInterval:
         return miss is not None and miss < blip_s
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "robot": self.robot,
-            "start_s": self.start_s,
-            "end_s": self.end_s,
-            "duration_s": self.duration_s,
-            "miss_start_s": self.miss_start_s,
-            "miss_s": self.miss_s,
-            "cause": self.cause,
-            "reasons": dict(self.reasons),
-            "states": list(self.states),
-            "gave_up": self.gave_up,
-        }
+        return _row(self, _LOSS_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -144,14 +133,35 @@ class Blip:
         return self.end_s - self.start_s
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "robot": self.robot,
-            "start_s": self.start_s,
-            "end_s": self.end_s,
-            "duration_s": self.duration_s,
-            "frames": self.frames,
-            "cause": self.cause,
-        }
+        return _row(self, _BLIP_FIELDS)
+
+
+_LOSS_FIELDS = (
+    "robot",
+    "start_s",
+    "end_s",
+    "duration_s",
+    "miss_start_s",
+    "miss_s",
+    "cause",
+    "reasons",
+    "states",
+    "gave_up",
+)
+_BLIP_FIELDS = ("robot", "start_s", "end_s", "duration_s", "frames", "cause")
+
+
+def _row(obj: Any, columns: Sequence[str]) -> dict[str, Any]:
+    """obj's attributes named by columns, as plain JSON-ready values (pairs to a dict)."""
+    row: dict[str, Any] = {}
+    for name in columns:
+        value = getattr(obj, name)
+        if name == "reasons":
+            value = dict(value)
+        elif isinstance(value, tuple):
+            value = list(value)
+        row[name] = value
+    return row
 
 
 def _main_reason(reasons: Iterable[Any]) -> str:
