@@ -45,12 +45,12 @@ from snakeform.errors import OutputError
 from snakeform.formation import Formation
 from snakeform.log import metadata as M
 from snakeform.log.format import encode_payload
-from snakeform.log.messages import controller_msg, sonar_msg, static_frames
+from snakeform.log.messages import static_frames
 from snakeform.log.scene import robots_scene, sonar_scene, world_scene
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.fixed import RobotMessageEncoder
+from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
-from snakeform.log.schemas.measurement import measurement_msg
 from snakeform.log.topics import run_topics
 from snakeform.log.writer import Recorder
 from snakeform.tick import TickRecord
@@ -149,10 +149,17 @@ class RunLog:
         self._base_frames = [topic.base_frame for topic in self._topics]
         self._scan = LaserScanEncoder(header.laser)
         self._fixed = RobotMessageEncoder(self.names)
+        self._followers = FollowerMessageEncoder(
+            self.names, self._pred_names, header.control_period_s
+        )
+        self._sonar_enc = (
+            None
+            if header.sonar is None or header.sonar_mounts is None
+            else SonarEncoder(self.names, header.sonar_mounts, header.sonar)
+        )
         self._sonar_topics = [f"/{name}/sonar" for name in self.names]
         self._sonar_stamp = [None] * n
         self._next_sonar = 0
-        self._dt = header.control_period_s
         self.tee = None  # also given each tick's (t_ns, messages): the live view
 
     @classmethod
@@ -200,6 +207,8 @@ class RunLog:
         if scans is not None:
             scan_bytes = self._scan.encode_many(scans, self._base_frames, t)
         fixed = self._fixed.encode(t, states, odoms, raw, sat)
+        debug = {k: (f.debug, raw[k], sat[k]) for k, f in record.followers.items() if k}
+        follower_msgs = self._followers.encode(t, record.detections, record.measurements, debug)
         for k, name in enumerate(self.names):
             topic = self._topics[k]
             truth, odom, cmd, tf_world, tf_odom = fixed[k]
@@ -216,16 +225,14 @@ class RunLog:
                     if m.robot == 0:
                         self._event(out, m.kind, name, None, None, m.reason, m.details, m.level)
                 continue
-            pred = self._pred_names[k]
-            det = record.detections.get(k)
+            det, meas, ctrl = follower_msgs.get(k, (None, None, None))
             if det is not None:
-                w((topic.detection, S.detection_msg(name, pred, det)))
-            meas = record.measurements.get(k)
+                w((topic.detection, det))
             if meas is not None:
-                w((topic.measurement, measurement_msg(name, meas, self._dt)))
+                w((topic.measurement, meas))
             fout = record.followers.get(k)
             if fout is not None:
-                w((topic.controller, controller_msg(name, pred, fout.debug, raw[k], sat[k])))
+                w((topic.controller, ctrl))
                 for ev in fout.events:
                     self._event(
                         out,
@@ -286,9 +293,7 @@ class RunLog:
         if reading.stamp_s == self._sonar_stamp[k]:
             return
         self._sonar_stamp[k] = reading.stamp_s
-        h = self.header
-        msg = sonar_msg(self.names[k], self._base_frames[k], reading, h.sonar_mounts, h.sonar)
-        out.append((self._sonar_topics[k], msg))
+        out.append((self._sonar_topics[k], self._sonar_enc.encode(k, reading)))
 
     @staticmethod
     def _event(out, kind, robot, from_state, to_state, reason, details, level="INFO"):

@@ -16,21 +16,12 @@ from collections.abc import Sequence
 
 import orjson
 
-from snakeform.log.format import ORJSON_OPTIONS, encode_payload
+from snakeform.log.format import ORJSON_OPTIONS
 from snakeform.log.schemas.payloads import command_msg, frame_transform_msg, robot_truth_msg
+from snakeform.log.schemas.templates import marks, template
 from snakeform.types import Pose2D, RobotState, Twist
 
 _NUMBERS_PER_ROBOT = 17
-_MARK = "\x00{}\x00"  # a placeholder string no name or frame holds
-
-
-def _template(payload: dict, slots: int) -> bytes:
-    """The JSON bytes of payload, whose strings _MARK.format(i) stand for number i, with each
-    placeholder (quotes included) turned into a ``%s`` of bytes formatting."""
-    data = encode_payload(payload).replace(b"%", b"%%")
-    for i in range(slots):
-        data = data.replace(orjson.dumps(_MARK.format(i)), b"%s", 1)
-    return data
 
 
 def _pose(x, y, qz, qw) -> dict:
@@ -46,7 +37,7 @@ class RobotMessageEncoder:
     and ``robot_K/base_link``."""
 
     def __init__(self, names: Sequence[str]) -> None:
-        m = [_MARK.format(i) for i in range(_NUMBERS_PER_ROBOT)]
+        m = marks(_NUMBERS_PER_ROBOT)
         stamp = {"sec": m[0], "nsec": m[1]}  # replaced by the tick's stamp
         self._templates = []
         for name in names:
@@ -66,7 +57,7 @@ class RobotMessageEncoder:
                 entry["translation"], entry["rotation"] = p["position"], p["orientation"]
                 tf.append(entry)
             self._templates.append(
-                tuple(_template(x, 6 if x is not truth else 7) for x in (truth, odom_msg, cmd, *tf))
+                tuple(template(x, 6 if x is not truth else 7) for x in (truth, odom_msg, cmd, *tf))
             )
 
     def encode(

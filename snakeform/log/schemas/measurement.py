@@ -7,6 +7,11 @@ and read back without a change here. Floats are written at full precision (orjso
 shortest text that reads back to the same double), so a decoded measurement equals the one the
 controller got, bit for bit: :mod:`snakeform.replay` relies on it.
 
+:class:`MeasurementEncoder` writes the same bytes from byte templates (one per follower and
+shape: which optional sub-messages are present), its values read with one ``attrgetter`` and
+encoded with the tick's other follower messages in one orjson call
+(:mod:`snakeform.log.schemas.followers`).
+
 Strict JSON has no infinity: a plain ``float`` field (``obstacle.rho_o``, ``front``) writes
 ``null`` for +inf (nothing in range); an optional one (``detection.rho``) writes ``null`` for
 None. Any other non-finite value cannot be logged and raises ValueError.
@@ -18,12 +23,14 @@ import dataclasses
 import enum
 import functools
 import math
+import operator
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from snakeform.log.schemas.blocks import BOOL, STRING, JsonDict, described, obj, stamped
+from snakeform.log.schemas.templates import marks, template
 from snakeform.types import Measurement
 
 MEASUREMENT_SCHEMA = "snakeform.Measurement"
@@ -122,6 +129,111 @@ def measurement_msg(robot: str, meas: Measurement, dt: float) -> JsonDict:
     """snakeform.Measurement payload (without timestamp) of follower ``robot``'s measurement,
     stepped with control period dt (s)."""
     return {"robot": robot, "dt": float(dt), **_encode(meas)}
+
+
+def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
+    """The leaf's conversion as _encode makes it (None: the value as it is)."""
+    if kind == "float":
+
+        def to_float(x: Any) -> float | None:
+            if x is None:
+                return None
+            x = float(x)
+            if math.isfinite(x):
+                return x
+            if x == math.inf and not optional:
+                return None
+            raise ValueError(f"{owner}.{name}: cannot log {x!r}")
+
+        return to_float
+    if kind == "enum":
+        return lambda x: None if x is None else payload(x).value
+    return None
+
+
+@functools.cache
+def _optional_paths(cls: type, prefix: str = "") -> tuple[str, ...]:
+    """The dotted paths of cls's optional dataclass fields, depth first."""
+    out: list[str] = []
+    for name, kind, optional, payload, _ in _plan(cls):
+        if kind == "dataclass":
+            path = prefix + name
+            out += [path] if optional else []
+            out += _optional_paths(payload, path + ".")
+    return tuple(out)
+
+
+def _shape(cls: type, present: frozenset[str], it, prefix: str = ""):
+    """(payload with placeholders from ``it``, [(dotted path, converter)]) of cls's fields,
+    the optional dataclasses in ``present`` filled and the others null."""
+    doc: dict[str, Any] = {}
+    leaves: list[tuple[str, Callable[[Any], Any] | None]] = []
+    for name, kind, optional, payload, _ in _plan(cls):
+        path = prefix + name
+        if kind == "dataclass":
+            if optional and path not in present:
+                doc[name] = None
+                continue
+            doc[name], sub = _shape(payload, present, it, path + ".")
+            leaves += sub
+        else:
+            doc[name] = next(it)
+            leaves.append((path, _converter(cls.__name__, name, kind, optional, payload)))
+    return doc, leaves
+
+
+class MeasurementEncoder:
+    """The snakeform.Measurement bytes of followers' measurements, stepped with control
+    period dt (s): :meth:`values` reads a measurement's values, :meth:`template` gives the
+    follower's template for them; ``template % (sec, nsec, *texts)`` is orjson's encoding of
+    ``{"timestamp": ..., **measurement_msg(robot, meas, dt)}``."""
+
+    def __init__(self, dt: float) -> None:
+        self._dt = float(dt)
+        self._paths = _optional_paths(Measurement)
+        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple]] = {}
+        self._templates: dict[tuple[str, tuple[bool, ...]], bytes] = {}
+
+    def _present(self, meas: Measurement) -> tuple[bool, ...]:
+        out = []
+        for path in self._paths:
+            x: Any = meas
+            for part in path.split("."):
+                x = getattr(x, part, None) if x is not None else None
+            out.append(x is not None)
+        return tuple(out)
+
+    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, dict[str, Any]]:
+        present = frozenset(p for p, on in zip(self._paths, key, strict=True) if on)
+        doc, leaves = _shape(Measurement, present, iter(marks(1000)[2:]))
+        paths = [p for p, _ in leaves]
+        get = operator.attrgetter(*paths)
+        getter = get if len(paths) > 1 else (lambda m: (get(m),))
+        return getter, tuple(c for _, c in leaves), doc
+
+    def values(self, meas: Measurement) -> tuple[tuple[bool, ...], list[Any]] | None:
+        """(shape, the values in the template's order) of a measurement; None when it does not
+        fit a template (measurement_msg then raises the reason, or encodes it itself)."""
+        key = self._present(meas)
+        shape = self._shapes.get(key)
+        if shape is None:
+            shape = self._shapes[key] = self._shape(key)
+        getter, convs, _ = shape
+        try:
+            raw = getter(meas)
+            return key, [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
+        except (AttributeError, TypeError, ValueError):
+            return None
+
+    def template(self, robot: str, key: tuple[bool, ...]) -> bytes:
+        """Follower ``robot``'s template of a measurement of shape key (after :meth:`values`)."""
+        out = self._templates.get((robot, key))
+        if out is None:
+            _, convs, doc = self._shapes[key]
+            m = marks(2)
+            payload = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": robot, "dt": self._dt}
+            out = self._templates[(robot, key)] = template({**payload, **doc}, 2 + len(convs))
+        return out
 
 
 def _decode(cls: type, data: Any, where: str) -> Any:

@@ -1,0 +1,181 @@
+"""The JSON bytes of the followers' messages of a tick and of the sonar pings, from byte templates.
+
+:class:`FollowerMessageEncoder` writes, for each follower, exactly the bytes the recorder
+writes for the dict payloads of ``/robot_K/detection`` (:func:`.payloads.detection_msg`),
+``/robot_K/measurement`` (:func:`.measurement.measurement_msg`) and ``/robot_K/controller``
+(:func:`snakeform.log.messages.controller_msg`), stamped with the tick's time (the test suite
+checks it). The values of all followers go through one orjson call
+(:func:`.templates.texts`); each message is its template, made once per follower and shape
+(a controller with or without its path errors, a measurement with or without a detection),
+formatted with its values' texts. :class:`SonarEncoder` does the same for ``/robot_K/sonar``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import orjson
+
+from snakeform.agents.follower import FollowerDebug
+from snakeform.log.format import ORJSON_OPTIONS, encode_payload
+from snakeform.log.messages import sonar_msg
+from snakeform.log.schemas.measurement import MeasurementEncoder, measurement_msg
+from snakeform.log.schemas.templates import marks, template, texts
+from snakeform.types import Detection, DetectionReason, Measurement, Twist
+
+_PATH = ("vx", "vy", "vtheta", "delta", "l", "l_dot")
+_CONTROLLER_SLOTS = 20  # sec, nsec, 12 scalars, 6 twist components (and 6 path errors)
+_DETECTION_SLOTS = 10
+
+
+def _controller_payload(robot: str, leader: str | None, with_path: bool) -> dict[str, Any]:
+    """controller_msg's shape with placeholders: timestamp, state ... saturated."""
+    it = iter(marks(_CONTROLLER_SLOTS + 6))
+    doc: dict[str, Any] = {"timestamp": {"sec": next(it), "nsec": next(it)}}
+    doc.update(robot=robot, leader=leader)
+    for key in ("state", "region", "rho_o", "alpha_o", "rho", "alpha", "b_rho", "b_alpha"):
+        doc[key] = next(it)
+    doc.update(grad_b_rho=next(it), grad_b_alpha=next(it))
+    doc["path"] = {k: next(it) for k in _PATH} if with_path else None
+    doc.update(missed_frames=next(it), recovery_phase=next(it))
+    for key in ("nominal", "raw", "saturated"):
+        doc[key] = {"v": next(it), "omega": next(it)}
+    return doc
+
+
+def _f(x: Any) -> float | None:
+    """finite_or_none's text: None stays None, a non-finite float writes null as None does."""
+    return None if x is None else float(x)
+
+
+def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
+    p = d.path
+    path = [] if p is None else [p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot]
+    f = _f
+    # fmt: off
+    return [
+        d.state.value, d.region.value, f(d.rho_o),
+        f(d.alpha_o) if math.isfinite(d.rho_o) else None,
+        f(d.rho), f(d.alpha), f(d.b_rho), f(d.b_alpha), f(d.grad_b_rho), f(d.grad_b_alpha),
+        *path, d.missed_frames, d.recovery_phase,
+        d.nominal.v, d.nominal.omega, raw.v, raw.omega, sat.v, sat.omega,
+    ]
+    # fmt: on
+
+
+def _detection_values(det: Detection) -> list[Any]:
+    f = _f
+    # fmt: off
+    return [
+        bool(det.visible), DetectionReason(det.reason).value, f(det.rho), f(det.alpha),
+        f(det.heading), float(det.true_rho), float(det.true_alpha), float(det.true_heading),
+    ]
+    # fmt: on
+
+
+class FollowerMessageEncoder:
+    """Encodes the detection, measurement and controller messages of robots ``names``
+    (``robot_K``), each follower's predecessor named in ``leaders`` (None for the leader),
+    measurements stepped with control period dt (s)."""
+
+    def __init__(self, names: Sequence[str], leaders: Sequence[str | None], dt: float) -> None:
+        self._names = list(names)
+        self._dt = dt
+        self._controller = [
+            tuple(
+                template(_controller_payload(n, ld, bool(p)), _CONTROLLER_SLOTS + 6 * p)
+                for p in (0, 1)
+            )
+            for n, ld in zip(names, leaders, strict=True)
+        ]
+        self._detection = []
+        for name, leader in zip(names, leaders, strict=True):
+            m = marks(_DETECTION_SLOTS)
+            doc = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": name, "target": leader}
+            keys = ("visible", "reason", "rho", "alpha", "heading")
+            doc.update(zip(keys + ("true_rho", "true_alpha", "true_heading"), m[2:], strict=True))
+            self._detection.append(template(doc, _DETECTION_SLOTS))
+        self._measurement = MeasurementEncoder(dt)
+
+    def encode(
+        self,
+        t_ns: int,
+        detections: Mapping[int, Detection],
+        measurements: Mapping[int, Measurement],
+        debug: Mapping[int, tuple[FollowerDebug, Twist, Twist]],
+    ) -> dict[int, tuple[bytes | None, bytes | None, bytes | None]]:
+        """{robot index: (detection, measurement, controller) bytes, None where it has none}
+        of the tick at t_ns (ns). debug: each follower's controller debug with its raw and
+        saturated commands."""
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        values: list[Any] = []
+        plan: list[tuple[int, int, bytes, int, Any]] = []  # robot, slot, template, count, dict
+        meas_enc = self._measurement
+        for k in sorted({*detections, *measurements, *debug}):
+            det = detections.get(k)
+            if det is not None:
+                v = _detection_values(det)
+                plan.append((k, 0, self._detection[k], len(v), None))
+                values += v
+            meas = measurements.get(k)
+            if meas is not None:
+                got = meas_enc.values(meas)
+                if got is None:
+                    payload = {"timestamp": {"sec": sec, "nsec": nsec}}
+                    payload.update(measurement_msg(self._names[k], meas, self._dt))
+                    plan.append((k, 1, b"", 0, payload))
+                else:
+                    key, v = got
+                    plan.append((k, 1, meas_enc.template(self._names[k], key), len(v), None))
+                    values += v
+            fd = debug.get(k)
+            if fd is not None:
+                d, raw, sat = fd
+                v = _controller_values(d, raw, sat)
+                plan.append((k, 2, self._controller[k][d.path is not None], len(v), None))
+                values += v
+        text = texts(values)
+        head = (b"%d" % sec, b"%d" % nsec)
+        out: dict[int, list[bytes | None]] = {}
+        at = 0
+        for k, slot, tmpl, count, payload in plan:
+            row = out.setdefault(k, [None, None, None])
+            if payload is not None:
+                row[slot] = encode_payload(payload)
+                continue
+            row[slot] = tmpl % (*head, *text[at : at + count])
+            at += count
+        return {k: tuple(row) for k, row in out.items()}  # type: ignore[misc]
+
+
+class SonarEncoder:
+    """The snakeform.Sonar bytes of robots ``names``' pings (frames ``robot_K/base_link``):
+    mounts and limits as :func:`snakeform.log.messages.sonar_msg` takes them, fixed for the run."""
+
+    def __init__(
+        self,
+        names: Sequence[str],
+        mounts: Sequence[tuple[float, float, float]],
+        limits: tuple[float, float, float],
+    ) -> None:
+        ping = SimpleNamespace(stamp_s=0.0, ranges=np.zeros(0), hit=np.zeros(0, dtype=bool))
+        m = marks(4)
+        self._templates = []
+        for name in names:
+            doc = sonar_msg(name, f"{name}/base_link", ping, mounts, limits)
+            doc.update(timestamp={"sec": m[0], "nsec": m[1]}, ranges=m[2], hit=m[3])
+            self._templates.append(template(doc, 4))
+
+    def encode(self, k: int, reading) -> bytes:
+        """Robot k's ping (a SonarReading, stamped with its own time), ranges rounded to 1 mm."""
+        sec, nsec = divmod(round(reading.stamp_s * 1e9), 1_000_000_000)
+        ranges = np.round(reading.ranges, 3)
+        if ranges.dtype != np.float64:
+            ranges = ranges.astype(np.float64)  # tolist's doubles, not float32's texts
+        dumps, opt = orjson.dumps, ORJSON_OPTIONS
+        hit = dumps(np.ascontiguousarray(reading.hit), option=opt)
+        return self._templates[k] % (b"%d" % sec, b"%d" % nsec, dumps(ranges, option=opt), hit)

@@ -1,0 +1,126 @@
+"""The followers' byte templates write what the dict paths would: FollowerMessageEncoder's
+detection, measurement and controller bytes and SonarEncoder's pings against orjson of
+detection_msg, measurement_msg, controller_msg and sonar_msg with the recorder's timestamp,
+over values of every kind (None, +-inf, NaN, exponents, float32); a measurement that cannot be
+logged still raises measurement_msg's error."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from snakeform.agents.avoidance import Region
+from snakeform.agents.follower import FollowerDebug, FollowerState, PathDebug
+from snakeform.log.format import encode_payload
+from snakeform.log.messages import controller_msg, sonar_msg
+from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
+from snakeform.log.schemas.measurement import measurement_msg
+from snakeform.log.schemas.payloads import detection_msg, stamp
+from snakeform.log.schemas.templates import template, texts
+from snakeform.types import (
+    Detection,
+    DetectionReason,
+    Measurement,
+    Obstacle,
+    Pose2D,
+    SonarReading,
+    Twist,
+)
+
+NAMES = ["robot_0", "robot_1", "robot_2", "robot_3"]
+LEADERS = [None, "robot_0", "robot_1", "robot_2"]
+DT = 0.03
+SPECIALS = [0.0, -0.0, 1e-7, -3.5e-12, 123456.789, 1e16, 2.0, -1.0, math.pi]
+
+
+def _values(rng, n):
+    return iter(list(rng.normal(0.0, 5.0, n)) + SPECIALS * (n // len(SPECIALS) + 1))
+
+
+def _detection(it, visible):
+    if not visible:
+        return Detection(False, DetectionReason.OCCLUDED, None, None, None, 3.0, -0.25, next(it))
+    return Detection(True, DetectionReason.OK, next(it), next(it), next(it), 1.0, 0.5, next(it))
+
+
+def _debug(it, k):
+    path = PathDebug(*(next(it) for _ in range(6))) if k % 2 else None
+    rho_o = math.inf if k == 2 else next(it)
+    return FollowerDebug(
+        state=FollowerState.PATH_FOLLOWING if path else FollowerState.TRACKING,
+        region=Region.TF,
+        rho_o=rho_o,
+        alpha_o=next(it),
+        rho=None if k == 3 else next(it),
+        alpha=np.float32(0.1) if k == 1 else next(it),
+        b_rho=math.nan if k == 3 else next(it),
+        b_alpha=next(it),
+        grad_b_rho=next(it),
+        grad_b_alpha=-math.inf,
+        nominal=Twist(next(it), next(it)),
+        path=path,
+        missed_frames=k,
+        recovery_phase="look_back" if k == 3 else None,
+    )
+
+
+def test_follower_messages_are_the_dict_paths_bytes():
+    rng = np.random.default_rng(3)
+    enc = FollowerMessageEncoder(NAMES, LEADERS, DT)
+    for t in (0, 30_000_000, 12_345_678_901):
+        it = _values(rng, 120)
+        dets = {1: _detection(it, True), 2: _detection(it, False)}
+        meas = {
+            k: Measurement(
+                next(it),
+                dets.get(k),
+                Obstacle(math.inf if k == 3 else next(it), next(it)),
+                Pose2D(next(it), next(it), next(it)),
+                math.inf if k == 1 else next(it),
+            )
+            for k in (1, 2, 3)
+        }
+        debug = {k: (_debug(it, k), Twist(next(it), next(it)), Twist(0.5, -1.0)) for k in (1, 2, 3)}
+        got = enc.encode(t, dets, meas, debug)
+        ts = stamp(t)
+        for k in (1, 2, 3):
+            det = dets.get(k)
+            want = (
+                None
+                if det is None
+                else encode_payload({"timestamp": ts, **detection_msg(NAMES[k], LEADERS[k], det)}),
+                encode_payload({"timestamp": ts, **measurement_msg(NAMES[k], meas[k], DT)}),
+                encode_payload(
+                    {"timestamp": ts, **controller_msg(NAMES[k], LEADERS[k], *debug[k])}
+                ),
+            )
+            assert got[k] == want
+    assert b'"front":null' in got[1][1] and b'"path":null' in got[2][2]
+
+
+def test_a_measurement_that_cannot_be_logged_raises_what_measurement_msg_raises():
+    enc = FollowerMessageEncoder(NAMES, LEADERS, DT)
+    bad = Measurement(1.0, None, Obstacle(-math.inf, 0.0), Pose2D(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"Obstacle\.rho_o: cannot log -inf"):
+        enc.encode(0, {}, {1: bad}, {})
+
+
+def test_sonar_pings_are_the_dict_paths_bytes():
+    rng = np.random.default_rng(5)
+    mounts = [(0.1 * i, -0.05 * i, 0.3 * i - 1.0) for i in range(8)]
+    limits = (0.26, 0.1, 5.0)
+    enc = SonarEncoder(NAMES, mounts, limits)
+    for dtype in (np.float64, np.float32):
+        ranges = rng.uniform(0.1, 5.0, 8).astype(dtype)
+        ranges[2] = 5.0
+        reading = SonarReading(7.123456789, ranges, ranges < 5.0)
+        want = sonar_msg(NAMES[2], "robot_2/base_link", reading, mounts, limits)
+        assert enc.encode(2, reading) == encode_payload(want)
+
+
+def test_templates_count_their_slots_and_texts_survive_commas():
+    assert texts([1.5, None, "a,b", True]) == [b"1.5", b"null", b'"a,b"', b"true"]
+    with pytest.raises(ValueError, match="2 placeholders expected"):
+        template({"a": 1}, 2)
