@@ -9,11 +9,10 @@
    is shared: other processes stretch wall time in bursts), wall time beside it, and the
    main thread's CPU time (the recorder compresses and writes chunks on a worker thread, so
    this is what a free second core leaves on the simulation's path). Target: at most 1.15.
-   Three lidars: ``rayTestBatch`` every tick (today's cost); the same lidar with its cast
-   made ten times cheaper (:func:`cheap_lidar`: a real cast every tenth tick, the others
-   reuse it, so the scans still vary with fresh noise and the log holds the same amount: the
-   speed issue 12's planar lidar aims at, where logging is a larger share of a tick); and
-   ``sensors.lidar.beams: 108``, a config-only stand-in with 10x smaller scans.
+   Three lidars: the ``planar`` backend (the default: the headline), the ``pybullet``
+   backend's ``rayTestBatch`` (a slower tick, so the log is a smaller share of it), and the
+   planar backend with ``sensors.lidar.beams: 108`` (10x smaller scans: what the other
+   topics cost).
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB), with each topic group's share of the uncompressed messages, and the logged run's chunks
    recompressed with other zstd settings (size and CPU time per tick).
@@ -31,7 +30,6 @@ Run: python benchmarks/bench_logging.py [--quick]
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import shutil
@@ -65,14 +63,12 @@ from snakeform.log.format import zstd_compressor
 from snakeform.log.reader import iter_messages, read_summary_info
 from snakeform.log.schemas.payloads import stamp
 from snakeform.log.writer import Recorder
-from snakeform.sensors.lidar import LidarArray
 from snakeform.sim import RunOptions, run
 
 SCENARIO = DOOR_SCENARIO
 ROBOTS = 10
 MB = 1e6
 MODE = "kinematic"
-CHEAPER = 10  # the cheap lidar casts every CHEAPER-th tick
 ZSTD_OPTIONS = {
     "default (dfast, 6-byte matches, hash 16)": lambda: zstd_compressor(None),
     "lazy2, 7-byte matches, search 1, hash 18 (the default before)": lambda: (
@@ -110,34 +106,11 @@ _EXPORT = textwrap.dedent(
 )
 
 
-@contextlib.contextmanager
-def cheap_lidar(every: int = CHEAPER):
-    """LidarArray.cast made ``every`` times cheaper for the block: a real cast every
-    ``every``-th call, the others return a copy of the last one (noise is still drawn fresh
-    per scan)."""
-    real = LidarArray.cast
-    calls = [0]
-    last: list = []
-
-    def cast(self, ray_from, ray_to):
-        if calls[0] % every == 0 or not last:
-            last[:] = real(self, ray_from, ray_to)
-        calls[0] += 1
-        return tuple(a.copy() for a in last)
-
-    LidarArray.cast = cast
-    try:
-        yield
-    finally:
-        LidarArray.cast = real
-
-
-def timed_run(scenario, out: Path | None, cheap: bool = False) -> tuple[float, float, float]:
+def timed_run(scenario, out: Path | None) -> tuple[float, float, float]:
     """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run."""
-    with cheap_lidar() if cheap else contextlib.nullcontext():
-        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
-        run(scenario, RunOptions(out=out))
-        return time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
+    t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
+    run(scenario, RunOptions(out=out))
+    return time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
 
 
 def raw_chunks(log: Path) -> list[bytes]:
@@ -233,19 +206,18 @@ def main() -> int:
     export_repeats = 1 if args.quick else 2
     scenario = paper_chain(ROBOTS - 1, duration_s=duration, mode=MODE)
     small = paper_chain(ROBOTS - 1, duration_s=duration, mode=MODE, **{"sensors.lidar.beams": 108})
+    bullet = paper_chain(
+        ROBOTS - 1, duration_s=duration, mode=MODE, **{"sensors.lidar.backend": "pybullet"}
+    )
     work = Path(tempfile.mkdtemp(prefix="bench-logging-"))
     log = work / "run.mcap"
     try:
         # 1. overhead -------------------------------------------------------------------------
-        variants = {
-            "rayTestBatch": (scenario, False),
-            f"cast {CHEAPER}x cheaper": (scenario, True),
-            "108 beams": (small, False),
-        }
+        variants = {"planar": scenario, "rayTestBatch": bullet, "planar, 108 beams": small}
         measures = {}
-        for name, (sc, cheap) in variants.items():
-            measures[(name, "no_log")] = lambda sc=sc, cheap=cheap: timed_run(sc, None, cheap)
-            measures[(name, "log")] = lambda sc=sc, cheap=cheap: timed_run(sc, log, cheap)
+        for name, sc in variants.items():
+            measures[(name, "no_log")] = lambda sc=sc: timed_run(sc, None)
+            measures[(name, "log")] = lambda sc=sc: timed_run(sc, log)
         times = alternate(measures, rounds)
         ratios = {}
         overhead_rows = []
@@ -262,7 +234,7 @@ def main() -> int:
                 for i, (w, c, m) in enumerate(ts)
             ]
         # The last run written is the 108-beam one: log the full scans again for the size.
-        timed_run(scenario, log, cheap=True)
+        timed_run(scenario, log)
 
         # 2. size ------------------------------------------------------------------------------
         size = log.stat().st_size
@@ -331,7 +303,7 @@ def main() -> int:
                 "x",
                 kind="ratio",
                 baseline="the same run without a log",
-                target=("<=", 1.15),
+                target=None if "108" in name else ("<=", 1.15),
             )
         )
         figures.append(

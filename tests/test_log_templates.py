@@ -113,11 +113,18 @@ def test_sonar_pings_are_the_dict_paths_bytes():
     limits = (0.26, 0.1, 5.0)
     enc = SonarEncoder(NAMES, mounts, limits)
     for dtype in (np.float64, np.float32):
-        ranges = rng.uniform(0.1, 5.0, 8).astype(dtype)
-        ranges[2] = 5.0
-        reading = SonarReading(7.123456789, ranges, ranges < 5.0)
-        want = sonar_msg(NAMES[2], "robot_2/base_link", reading, mounts, limits)
-        assert enc.encode(2, reading) == encode_payload(want)
+        for sizes in ((8, 8, 8), (8, 3), (0, 0)):  # one pass, the per-ping path, empty rings
+            pings = []
+            for k, size in enumerate(sizes, start=1):
+                ranges = rng.uniform(0.1, 5.0, size).astype(dtype)
+                ranges[:1] = 5.0
+                pings.append((k, SonarReading(7.123456789 * k, ranges, ranges < 5.0)))
+            want = [
+                encode_payload(sonar_msg(NAMES[k], f"{NAMES[k]}/base_link", r, mounts, limits))
+                for k, r in pings
+            ]
+            assert enc.encode_many(pings) == want
+    assert enc.encode(*pings[0]) == want[0]
 
 
 def test_templates_count_their_slots_and_texts_survive_commas():

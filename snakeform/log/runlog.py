@@ -209,6 +209,7 @@ class RunLog:
         fixed = self._fixed.encode(t, states, odoms, raw, sat)
         debug = {k: (f.debug, raw[k], sat[k]) for k, f in record.followers.items() if k}
         follower_msgs = self._followers.encode(t, record.detections, record.measurements, debug)
+        pings = self._pings(record.sonar) if record.sonar is not None else {}
         for k, name in enumerate(self.names):
             topic = self._topics[k]
             truth, odom, cmd, tf_world, tf_odom = fixed[k]
@@ -218,8 +219,9 @@ class RunLog:
                 w((topic.scan, scan_bytes[k]))
             w((topic.cmd, cmd))
             transforms += (tf_world, tf_odom)
-            if record.sonar is not None:
-                self._sonar(out, k, record.sonar[k])
+            ping = pings.get(k)
+            if ping is not None:
+                w((self._sonar_topics[k], ping))
             if k == 0:
                 for m in record.events:
                     if m.robot == 0:
@@ -288,12 +290,14 @@ class RunLog:
             self.rec.abandon()
             raise OutputError(self.rec.path, exc, t / 1e9) from None
 
-    def _sonar(self, out, k, reading) -> None:
-        """Append robot k's sonar reading to out when it is a new ping."""
-        if reading.stamp_s == self._sonar_stamp[k]:
-            return
-        self._sonar_stamp[k] = reading.stamp_s
-        out.append((self._sonar_topics[k], self._sonar_enc.encode(k, reading)))
+    def _pings(self, readings) -> dict[int, bytes]:
+        """{robot index: its sonar message} of the robots whose reading is a new ping."""
+        new = []
+        for k, reading in enumerate(readings):
+            if reading.stamp_s != self._sonar_stamp[k]:
+                self._sonar_stamp[k] = reading.stamp_s
+                new.append((k, reading))
+        return dict(zip((k for k, _ in new), self._sonar_enc.encode_many(new), strict=True))
 
     @staticmethod
     def _event(out, kind, robot, from_state, to_state, reason, details, level="INFO"):

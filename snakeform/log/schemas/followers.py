@@ -172,10 +172,36 @@ class SonarEncoder:
 
     def encode(self, k: int, reading) -> bytes:
         """Robot k's ping (a SonarReading, stamped with its own time), ranges rounded to 1 mm."""
-        sec, nsec = divmod(round(reading.stamp_s * 1e9), 1_000_000_000)
-        ranges = np.round(reading.ranges, 3)
-        if ranges.dtype != np.float64:
-            ranges = ranges.astype(np.float64)  # tolist's doubles, not float32's texts
+        return self.encode_many([(k, reading)])[0]
+
+    def encode_many(self, pings: Sequence[tuple[int, Any]]) -> list[bytes]:
+        """The bytes of each (robot index, SonarReading) ping; the rings' arrays of one length
+        in one numpy pass and one orjson call each."""
+        if not pings:
+            return []
+        readings = [r for _, r in pings]
         dumps, opt = orjson.dumps, ORJSON_OPTIONS
-        hit = dumps(np.ascontiguousarray(reading.hit), option=opt)
-        return self._templates[k] % (b"%d" % sec, b"%d" % nsec, dumps(ranges, option=opt), hit)
+        shapes = {np.shape(r.ranges) for r in readings} | {np.shape(r.hit) for r in readings}
+        if len(shapes) == 1 and len(next(iter(shapes))) == 1:
+            ranges = np.round(np.array([r.ranges for r in readings]), 3)
+            hits = np.array([r.hit for r in readings])
+            if ranges.shape[1]:
+                range_texts = dumps(_doubles(ranges), option=opt)[2:-2].split(b"],[")
+                hit_texts = dumps(hits, option=opt)[2:-2].split(b"],[")
+            else:
+                range_texts = hit_texts = [b""] * len(readings)
+            range_texts = [b"[" + x + b"]" for x in range_texts]
+            hit_texts = [b"[" + x + b"]" for x in hit_texts]
+        else:
+            range_texts = [dumps(_doubles(np.round(r.ranges, 3)), option=opt) for r in readings]
+            hit_texts = [dumps(np.ascontiguousarray(r.hit), option=opt) for r in readings]
+        out = []
+        for (k, reading), rt, ht in zip(pings, range_texts, hit_texts, strict=True):
+            sec, nsec = divmod(round(reading.stamp_s * 1e9), 1_000_000_000)
+            out.append(self._templates[k] % (b"%d" % sec, b"%d" % nsec, rt, ht))
+        return out
+
+
+def _doubles(a: np.ndarray) -> np.ndarray:
+    """a as doubles: the texts tolist's floats write, not float32's shorter ones."""
+    return a if a.dtype == np.float64 else a.astype(np.float64)

@@ -137,18 +137,24 @@ class LaserScanEncoder:
             n = len(scans[0].ranges)
             # An empty packed array is left out, as proto3 leaves it.
             fields = [_prefix(number, 8 * n) if n else b"" for number in (6, 7)]
-            ranges = quantise(np.asarray([s.ranges for s in scans], dtype=np.float64)).tobytes()
-            hits = np.asarray([s.hit for s in scans], dtype=np.float64).tobytes()
+            ranges = np.array([s.ranges for s in scans], dtype="<f8")
+            np.divide(ranges, RANGE_QUANTUM_M, out=ranges)  # quantise's steps, in place
+            np.round(ranges, out=ranges)
+            np.multiply(ranges, RANGE_QUANTUM_M, out=ranges)
+            hits = np.asarray([s.hit for s in scans], dtype="<f8")
+            # Slices of memoryviews: join copies each scan's arrays once.
             size = 8 * n
+            rows = memoryview(ranges.reshape(-1)).cast("B") if n else b""
+            hit_rows = memoryview(hits.reshape(-1)).cast("B") if n else b""
             return [
                 b"".join(
                     (
                         stamp,
                         self._head(scan, frame_id, n),
                         fields[0],
-                        ranges[k * size : (k + 1) * size],
+                        rows[k * size : (k + 1) * size],
                         fields[1],
-                        hits[k * size : (k + 1) * size],
+                        hit_rows[k * size : (k + 1) * size],
                     )
                 )
                 for k, (scan, frame_id) in enumerate(zip(scans, frame_ids, strict=True))
