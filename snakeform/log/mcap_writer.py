@@ -219,7 +219,8 @@ class McapWriter:
         counts = self._channel_counts
         for channel_id, entries in self._chunk_index.items():
             counts[channel_id] = counts.get(channel_id, 0) + len(entries) // 2
-        job = (bytes(self._chunk), self._chunk_start, self._chunk_end, self._chunk_index, then)
+        # The filled buffer itself goes to the worker (a fresh one takes its place): no copy.
+        job = (self._chunk, self._chunk_start, self._chunk_end, self._chunk_index, then)
         self._chunk = bytearray()
         self._chunk_index = {}
         self.wait()
@@ -232,7 +233,7 @@ class McapWriter:
 
     def _write_chunk(
         self,
-        raw: bytes,
+        raw: bytearray,
         start: int,
         end: int,
         chunk_index: dict[int, array[int]],
@@ -243,7 +244,7 @@ class McapWriter:
         elif self._compression == "lz4":
             compressed, name = lz4.frame.compress(raw, compression_level=self._level), "lz4"
         else:
-            compressed, name = raw, ""
+            compressed, name = bytes(raw), ""
         chunk = Chunk(
             compression=name,
             data=compressed,

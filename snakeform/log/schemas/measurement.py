@@ -191,15 +191,16 @@ class MeasurementEncoder:
     def __init__(self, dt: float) -> None:
         self._dt = float(dt)
         self._paths = _optional_paths(Measurement)
+        self._parts = [path.split(".") for path in self._paths]
         self._shapes: dict[tuple[bool, ...], tuple[Any, tuple]] = {}
         self._templates: dict[tuple[str, tuple[bool, ...]], bytes] = {}
 
     def _present(self, meas: Measurement) -> tuple[bool, ...]:
         out = []
-        for path in self._paths:
+        for parts in self._parts:
             x: Any = meas
-            for part in path.split("."):
-                x = getattr(x, part, None) if x is not None else None
+            for part in parts:
+                x = getattr(x, part, None)
             out.append(x is not None)
         return tuple(out)
 
