@@ -169,7 +169,9 @@ def robots_scene(
 
 
 @functools.lru_cache(maxsize=4096)
-def _robot_entity(name: str, state: str, body: tuple[float, float, float, float]) -> dict[str, Any]:
+def _robot_entity(
+    name: str, state: str, body: tuple[float, float, float, float]
+) -> dict[str, Any]:
     """A robot's labelled box at time 0, in its state's colour (never modify it)."""
     length, width, height, axle_height = body
     cube = {
