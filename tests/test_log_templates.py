@@ -131,3 +131,69 @@ def test_templates_count_their_slots_and_texts_survive_commas():
     assert texts([1.5, None, "a,b", True]) == [b"1.5", b"null", b'"a,b"', b"true"]
     with pytest.raises(ValueError, match="2 placeholders expected"):
         template({"a": 1}, 2)
+
+
+def test_a_real_runs_follower_messages_are_the_dict_paths_bytes(tmp_path, monkeypatch):
+    from snakeform.config import load_scenario
+    from snakeform.log import runlog
+    from snakeform.sim import RunOptions, run
+
+    records, headers = [], []
+    tick, init = runlog.RunLog.tick, runlog.RunLog.__init__
+
+    def keep_header(self, rec, header):
+        headers.append(header)
+        init(self, rec, header)
+
+    def keep_record(self, record):
+        records.append(record)
+        tick(self, record)
+
+    monkeypatch.setattr(runlog.RunLog, "__init__", keep_header)
+    monkeypatch.setattr(runlog.RunLog, "tick", keep_record)
+    sc = load_scenario(
+        "scenarios/paper_two_rooms.yaml",
+        {
+            "duration_s": 3.0,
+            "mode": "kinematic",
+            "formation.followers": 2,
+            "sensors.camera.dropout_rate": 0.3,
+        },
+    )
+    run(sc, RunOptions(out=tmp_path / "run.mcap"))
+    h = headers[0]
+    leaders = [None if p is None else f"robot_{p}" for p in h.predecessor]
+    enc = FollowerMessageEncoder(h.names, leaders, h.control_period_s)
+    sonar = SonarEncoder(h.names, h.sonar_mounts, h.sonar)
+    shapes = set()
+    for r in records:
+        debug = {k: (f.debug, r.raw[k], r.saturated[k]) for k, f in r.followers.items() if k}
+        got = enc.encode(r.t_ns, r.detections, r.measurements, debug)
+        ts = stamp(r.t_ns)
+        for k in debug:
+            det, meas = r.detections.get(k), r.measurements.get(k)
+            want = (
+                None
+                if det is None
+                else encode_payload(
+                    {"timestamp": ts, **detection_msg(h.names[k], leaders[k], det)}
+                ),
+                None
+                if meas is None
+                else encode_payload(
+                    {"timestamp": ts, **measurement_msg(h.names[k], meas, h.control_period_s)}
+                ),
+                encode_payload(
+                    {"timestamp": ts, **controller_msg(h.names[k], leaders[k], *debug[k])}
+                ),
+            )
+            assert got[k] == want
+            shapes.add(
+                (det is not None and det.visible, meas is not None and meas.detection is None)
+            )
+        for k, reading in enumerate(r.sonar):
+            frame = f"{h.names[k]}/base_link"
+            want = encode_payload(sonar_msg(h.names[k], frame, reading, h.sonar_mounts, h.sonar))
+            assert sonar.encode(k, reading) == want
+    # Frames seen and lost, and control ticks with and without a new frame, all came up.
+    assert {(True, False), (False, False), (False, True)} <= shapes
