@@ -218,6 +218,10 @@ def main() -> int:
         for name, sc in variants.items():
             measures[(name, "no_log")] = lambda sc=sc: timed_run(sc, None)
             measures[(name, "log")] = lambda sc=sc: timed_run(sc, log)
+        # One untimed run first: compiling the planar casts, or loading them from numba's
+        # cache, goes into a process's first run (6 s of CPU on a fresh checkout), which would
+        # otherwise be the first round's run without a log.
+        timed_run(small, None)
         times = alternate(measures, rounds)
         ratios = {}
         overhead_rows = []
