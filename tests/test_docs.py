@@ -150,12 +150,13 @@ def test_every_cited_paper_note_is_in_paper_notes():
     defined = defined_notes()
     assert set(range(1, 18)) <= defined  # the paper's corrections and the experiment's values
     # Notes 1 to 39 run without a gap; from 40 on, each piece of work numbers its notes in blocks of
-    # five (40-44, 45-49, ...), each without a gap from its first number.
+    # five (40-44, 45-49, ...), each without a gap from its first number (a block given to a
+    # helper may start inside the five, as 76-79 does).
     core = {n for n in defined if n < 40}
     assert core == set(range(1, max(core) + 1)), "paper-notes.md skips a number"
     for start in {40 + 5 * ((n - 40) // 5) for n in defined if n >= 40}:
         block = {n for n in defined if start <= n < start + 5}
-        assert block == set(range(start, max(block) + 1)), f"notes {start}-: a number skipped"
+        assert block == set(range(min(block), max(block) + 1)), f"notes {start}-: a number skipped"
     anchors = {int(a.split("-")[1]) for a in NOTE_ANCHOR_RE.findall(PAPER_NOTES.read_text())}
     assert anchors == defined
     missing = {}

@@ -145,3 +145,36 @@ def test_odometry_config_declares_its_angles():
     assert OdometryConfig.ANGLE_FIELDS == frozenset(
         {"heading_sigma", "heading_drift", "yaw_rate_bias"}
     )
+
+
+def _weave_heading_errors(gyro: bool) -> np.ndarray:
+    """|odometry heading - true heading| (rad) per tick of a dynamic robot that weaves at
+    0.3 m/s, turning +-1 rad/s in turns of 0.6 s, as a follower on a wiggly trail did."""
+    from snakeform.world import build_world, world_from_mapping
+
+    start = Pose2D(0.0, 0.0, 0.3)
+    with PhysicsSession() as s:
+        build_world(s, world_from_mapping({"name": "flat", "floor": {"size": [60, 60]}}, "flat"))
+        p = DriveParams(gyro_odometry=gyro)
+        robot = Pioneer3AT(s, start, DriveMode.DYNAMIC, p)
+        odo = WheelOdometry(EXACT, robot.geometry.wheel_radius, p.effective_track, None)
+        out = []
+        for k in range(200):
+            state = robot.state()
+            robot.apply(Twist(0.3, 1.0 if (k // 20) % 2 == 0 else -1.0), state.twist)
+            s.step()
+            pose = odo.update(*robot.wheel_speeds(), s.timing.control_period_s)
+            truth = start.relative(robot.state().pose)
+            out.append(abs(math.remainder(pose.theta - truth.theta, math.tau)))
+    return np.array(out)
+
+
+def test_dynamic_odometry_takes_its_heading_from_the_gyro():
+    # From the wheels through B_eff the heading misreads the turns of Bullet's skid steer by up
+    # to a third of a radian within seconds; trail tracking drew its trail with it (note 76).
+    wheels_only = _weave_heading_errors(gyro=False)
+    assert wheels_only.max() > 0.15
+    # The gyro's residual is the sampling of a rate that ramps within the tick (6 rad/s^2 over
+    # 0.03 s): bounded, not growing with the turns.
+    gyro = _weave_heading_errors(gyro=True)
+    assert gyro.max() < 0.04 and gyro.max() < wheels_only.max() / 5

@@ -91,6 +91,9 @@ class DriveParams:
     the dynamic mode. Skid steering slips more in some manoeuvres than in others, so the
     firmware-style loop corrects the wheel-speed difference with the measured yaw rate, as the
     Pioneer's gyro correction does; kp = ki = 0 turns it off (open loop through B_eff only).
+    gyro_odometry: in the dynamic mode the odometry's heading rate is the gyro's (the body's
+    yaw rate) and only its distance the wheels', as the Pioneer's gyro-corrected odometry
+    reports them; False: both from the wheels through B_eff (paper note 76).
     """
 
     v_max: Speed = 0.7
@@ -103,6 +106,7 @@ class DriveParams:
     yaw_rate_kp: NonNegativeGain = 0.3
     yaw_rate_ki: NonNegativeGain = 3.0
     yaw_rate_i_max: NonNegative = 0.5
+    gyro_odometry: bool = True
 
 
 def saturate(cmd: Twist, v_max: float, omega_max: float) -> Twist:
@@ -346,15 +350,24 @@ class Pioneer3AT:
         return RobotState(Pose2D(x, y, theta), Twist(vx * c + vy * s, wz))
 
     def wheel_speeds(self) -> tuple[float, float]:
-        """Mean (left, right) wheel angular speeds in rad/s, from the joint states (dynamic) or
-        from the held command through the effective track (kinematic)."""
+        """(left, right) wheel angular speeds in rad/s as the odometry reads them: from the
+        held command through the effective track (kinematic); in dynamic mode their mean from
+        the joint states and, with ``gyro_odometry``, their difference from the gyro (the
+        body's yaw rate times B_eff), else from the joint states too."""
+        p, r = self.params, self.geometry.wheel_radius
         if self.mode is DriveMode.KINEMATIC:
             c = self._last_cmd
-            half = 0.5 * self.params.effective_track * c.omega
-            r = self.geometry.wheel_radius
+            half = 0.5 * p.effective_track * c.omega
             return (c.v - half) / r, (c.v + half) / r
         fl, fr, rl, rr = self._get_joints(self.body_id, self.wheel_ids)
-        return 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
+        left, right = 0.5 * (fl[1] + rl[1]), 0.5 * (fr[1] + rr[1])
+        if not p.gyro_odometry:
+            return left, right
+        # Bullet's skid-steer turns the body at 0.5 to 1.7 times the wheels' rate through B_eff,
+        # by heading (docs/robot.md): a heading from the wheels misreads every turn.
+        mean = 0.5 * (left + right)
+        half = 0.5 * p.effective_track * self._get_velocity(self.body_id)[1][2] / r
+        return mean - half, mean + half
 
     @property
     def last_command(self) -> Twist:

@@ -3,8 +3,9 @@
 ``robot_K/odom`` is the robot's start pose frame: the odometry starts at ``initial`` (the origin
 by default) and integrates the wheel speeds. It is the only pose the leader-loss strategy may use
 (paper note 13). In dynamic mode the wheel speeds come from the joint states, so the real
-skid-steer slip already shows; in kinematic mode they are the commanded ones and the noise here
-stands for the slip.
+skid-steer slip already shows, and by default their difference is the gyro's (the body's yaw
+rate through B_eff, ``drive.gyro_odometry``, paper note 76); in kinematic mode they are the
+commanded ones and the noise here stands for the slip.
 
 Per step of length ds = r (w_l + w_r) / 2 dt and turn dtheta = r (w_r - w_l) / B_eff dt, the
 odometry integrates
