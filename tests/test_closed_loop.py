@@ -353,7 +353,10 @@ def test_the_obstacle_is_in_the_followers_way(make_scenario, make_world, monkeyp
 
 @pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
 def test_algorithm_1_keeps_the_clearance_and_tracking_resumes(make_scenario, make_world, mode):
-    scenario = corner_scenario(make_scenario, make_world, mode)
+    # 40 s: in dynamic mode, with the gyro's heading (paper note 76), the look-back turns to the
+    # last seen position itself, where the leader no longer is, and the follower finds it in
+    # the approach at 28.8 s (at 19.2 s with the wheels' heading); inside from 30.5 s.
+    scenario = corner_scenario(make_scenario, make_world, mode, duration_s=40.0)
     tr = simulate(scenario)
     clearance = tr.clearance[:, 1]
     bound = P.rho_o_safe - stopping_distance(mode, scenario.drive)
