@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -81,19 +82,32 @@ def nearest_obstacle(
     return Obstacle(math.sqrt(float(d2[i])), math.atan2(float(py[i]), float(px[i])))
 
 
-def _beam_grid(
-    scans: Sequence[LidarScan], laser_xy: tuple[float, float]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Every beam of every scan as points (px, py: (scans, beams), m, base_link) and its hit
-    flags, with the same elementwise arithmetic as :func:`scan_points`; None when the scans do
-    not share their beams."""
-    if len({(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}) != 1:
+@dataclass(frozen=True, slots=True)
+class BeamGrid:
+    """Every beam of several scans that share their beams, as points of ``base_link`` (m): px,
+    py (scans, beams), and the hit flags; the same elementwise arithmetic as
+    :func:`scan_points`. Built once a tick (:func:`beam_grid`) for all the robots' scans, and
+    read by the followers' measurements, the leader's sectors and the collision monitor."""
+
+    px: np.ndarray
+    py: np.ndarray
+    hit: np.ndarray
+
+    def rows(self, start: int) -> BeamGrid:
+        """The grid of the scans from index start on (views)."""
+        return BeamGrid(self.px[start:], self.py[start:], self.hit[start:])
+
+
+def beam_grid(scans: Sequence[LidarScan], laser_xy: tuple[float, float]) -> BeamGrid | None:
+    """The :class:`BeamGrid` of the scans, laser at laser_xy (m, ``base_link``); None when they
+    do not share their beams (or there are none)."""
+    if not len(scans) or len({(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}) != 1:
         return None
     first = scans[0]
     c, s = _beam_trig(first.angle_min, first.angle_increment, len(first.ranges))
     r = np.array([sc.ranges for sc in scans], dtype=np.float64)
     hit = np.array([sc.hit for sc in scans], dtype=bool)
-    return laser_xy[0] + r * c, laser_xy[1] + r * s, hit
+    return BeamGrid(laser_xy[0] + r * c, laser_xy[1] + r * s, hit)
 
 
 def nearest_obstacles(
@@ -102,35 +116,39 @@ def nearest_obstacles(
     mask_centers: Sequence[tuple[float, float] | None],
     mask_radius: float,
     unmask_within: Sequence[float],
-    grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    grid: BeamGrid | None = None,
 ) -> list[Obstacle]:
     """:func:`nearest_obstacle` of every scan (mask_centers[k] and unmask_within[k] for
     scans[k]; m, base_link), bit for bit, in one pass when the scans share their beams: the
     compiled kernel's where a scene has loaded it (:func:`~snakeform.sensors.kernels.loaded`),
-    else numpy's. grid: :func:`_beam_grid` of the scans, when the caller has it already."""
+    else numpy's. grid: :func:`beam_grid` of the scans, when the caller has it already."""
     if not len(scans):
         return []
-    beams = {(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}
-    if len(beams) != 1:
+    grid = grid if grid is not None else beam_grid(scans, laser_xy)
+    if grid is None:
         return [
             nearest_obstacle(s, laser_xy, m, mask_radius, u)
             for s, m, u in zip(scans, mask_centers, unmask_within, strict=True)
         ]
     masked = np.array([m is not None for m in mask_centers])
+    centers = np.array([(0.0, 0.0) if m is None else m for m in mask_centers], float)
+    u = np.asarray(unmask_within, dtype=np.float64)
     kernel = kernels.loaded()
-    if kernel is not None and grid is None:
-        c, s = _beam_trig(*beams.pop())
-        return _nearest_compiled(kernel, scans, laser_xy, (c, s), mask_centers, masked,
-                                 mask_radius, unmask_within)  # fmt: skip
-    grid = grid if grid is not None else _beam_grid(scans, laser_xy)
-    px, py, keep = grid
+    if kernel is not None:
+        best, bx, by = kernel.nearest_points(
+            grid.px, grid.py, grid.hit, masked, centers[:, 0].copy(), centers[:, 1].copy(),
+            mask_radius * mask_radius, u * u,
+        )  # fmt: skip
+        return [
+            Obstacle(math.sqrt(x * x + y * y), math.atan2(y, x)) if i >= 0 else NO_OBSTACLE
+            for i, x, y in zip(best.tolist(), bx.tolist(), by.tolist(), strict=True)
+        ]
+    px, py, keep = grid.px, grid.py, grid.hit
     d2 = px * px + py * py
     if masked.any():
-        centers = np.array([(0.0, 0.0) if m is None else m for m in mask_centers])
         mx, my = centers[:, :1], centers[:, 1:]
-        u = np.asarray(unmask_within, dtype=np.float64)[:, None]
         inside = (px - mx) ** 2 + (py - my) ** 2 <= mask_radius * mask_radius
-        keep = keep & (~(inside & masked[:, None]) | (d2 < u * u))
+        keep = keep & (~(inside & masked[:, None]) | (d2 < (u * u)[:, None]))
     best = np.argmin(np.where(keep, d2, np.inf), axis=1)
     found = keep[np.arange(len(scans)), best].tolist()
     rows = range(len(scans))
@@ -139,33 +157,6 @@ def nearest_obstacles(
         if ok
         else NO_OBSTACLE
         for k, i, ok in zip(rows, best.tolist(), found, strict=True)
-    ]
-
-
-def _nearest_compiled(
-    kernel, scans, laser_xy, trig, mask_centers, masked, mask_radius, unmask_within
-) -> list[Obstacle]:
-    """:func:`nearest_obstacles` with the compiled kernel (the same arithmetic, bit for bit),
-    for scans sharing their beams (trig: the beams' cosines and sines, base_link)."""
-    c, s = trig
-    centers = np.array([(0.0, 0.0) if m is None else m for m in mask_centers], float)
-    u = np.asarray(unmask_within, dtype=np.float64)
-    best, bx, by = kernel.nearest_returns(
-        np.array([sc.ranges for sc in scans], dtype=np.float64),
-        np.array([sc.hit for sc in scans], dtype=bool),
-        np.array(c),
-        np.array(s),
-        float(laser_xy[0]),
-        float(laser_xy[1]),
-        masked,
-        centers[:, 0].copy(),
-        centers[:, 1].copy(),
-        mask_radius * mask_radius,
-        u * u,
-    )
-    return [
-        Obstacle(math.sqrt(x * x + y * y), math.atan2(y, x)) if i >= 0 else NO_OBSTACLE
-        for i, x, y in zip(best.tolist(), bx.tolist(), by.tolist(), strict=True)
     ]
 
 
@@ -184,16 +175,21 @@ def front_clearances(
     scans: Sequence[LidarScan],
     laser_xy: tuple[float, float],
     half_width: float,
-    grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    grid: BeamGrid | None = None,
 ) -> list[float]:
-    """:func:`front_clearance` of every scan, bit for bit, in one numpy pass when the scans
-    share their beams (grid: :func:`_beam_grid` of the scans, when the caller has it)."""
-    grid = grid if grid is not None else _beam_grid(scans, laser_xy)
+    """:func:`front_clearance` of every scan, bit for bit, in one pass when the scans share
+    their beams (compiled where a scene has loaded the kernels, else numpy; grid:
+    :func:`beam_grid` of the scans, when the caller has it)."""
+    grid = grid if grid is not None else beam_grid(scans, laser_xy)
     if grid is None:
         return [front_clearance(scan, laser_xy, half_width) for scan in scans]
-    px, py, hit = grid
-    lane = hit & (px > 0.0) & (np.abs(py) <= half_width)
-    least = np.where(lane, px**2 + py**2, np.inf).min(axis=1)
+    kernel = kernels.loaded()
+    if kernel is not None:
+        least = kernel.lane_least(grid.px, grid.py, grid.hit, float(half_width))
+    else:
+        px, py = grid.px, grid.py
+        lane = grid.hit & (px > 0.0) & (np.abs(py) <= half_width)
+        least = np.where(lane, px**2 + py**2, np.inf).min(axis=1)
     return [float(x) for x in np.sqrt(least)]
 
 
@@ -201,11 +197,13 @@ def sector_minima(
     scan: LidarScan,
     laser_xy: tuple[float, float],
     sectors: Sequence[tuple[float, float]],
+    points: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[float, ...]:
     """The least distance (m) from the robot's centre to a return whose bearing from the centre
     (rad, base_link, in (-pi, pi]) lies in each sector [lo, hi] (edges included); inf when none.
-    A sector with lo > hi wraps through pi. Nothing is masked."""
-    px, py = scan_points(scan, laser_xy)
+    A sector with lo > hi wraps through pi. Nothing is masked. points: the scan's
+    :func:`scan_points`, when the caller has them."""
+    px, py = scan_points(scan, laser_xy) if points is None else points
     if not len(px):
         return tuple(math.inf for _ in sectors)
     bearing = np.arctan2(py, px)
@@ -257,9 +255,11 @@ def follower_measurements(
     mask_radius: float,
     unmask_within: Sequence[float],
     lane_half_width: float | None = None,
+    grid: BeamGrid | None = None,
 ) -> list[Measurement]:
     """:func:`follower_measurement` of several followers at once (element k of each sequence
-    for the k-th; scans None: no lidar), the nearest obstacles in one numpy pass."""
+    for the k-th; scans None: no lidar), the nearest obstacles in one pass. grid:
+    :func:`beam_grid` of the scans, when the caller has it."""
     if scans is None or not len(scans):
         return [Measurement(t_s, d, NO_OBSTACLE, o) for d, o in zip(detections, odoms, strict=True)]
     masks = [
@@ -268,7 +268,7 @@ def follower_measurements(
         else None
         for h in held
     ]
-    grid = None if lane_half_width is None else _beam_grid(scans, laser_xy)
+    grid = grid if grid is not None else beam_grid(scans, laser_xy)
     obstacles = nearest_obstacles(scans, laser_xy, masks, mask_radius, unmask_within, grid)
     if lane_half_width is None:
         fronts = [math.inf] * len(scans)
@@ -280,8 +280,12 @@ def follower_measurements(
     ]
 
 
-def leader_sight(scan: LidarScan | None, laser_xy: tuple[float, float]) -> LeaderSight:
-    """What the leader sees of its :data:`LEADER_SECTORS` (nothing without a lidar)."""
+def leader_sight(
+    scan: LidarScan | None, laser_xy: tuple[float, float], grid: BeamGrid | None = None
+) -> LeaderSight:
+    """What the leader sees of its :data:`LEADER_SECTORS` (nothing without a lidar). grid: a
+    :func:`beam_grid` whose first row is this scan, when the caller has one."""
     if scan is None:
         return LeaderSight()
-    return LeaderSight(*sector_minima(scan, laser_xy, LEADER_SECTORS))
+    points = None if grid is None else (grid.px[0][grid.hit[0]], grid.py[0][grid.hit[0]])
+    return LeaderSight(*sector_minima(scan, laser_xy, LEADER_SECTORS, points))

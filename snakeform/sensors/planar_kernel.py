@@ -1,6 +1,6 @@
 """Compiled casts of the planar scene (numba, cached): the lidar's and sonar's beam fans and the
 camera's sight lines, every fan or line of a tick in one call; and the work that follows the
-lidar's casts (its noise, the followers' nearest obstacles).
+lidar's casts (its noise, the followers' nearest obstacles and lane clearances).
 
 Each kernel computes, pair by pair, what :class:`~snakeform.sensors.planar.PlanarScene`'s numpy
 casts compute array by array: for every range and hit, the same formulas in the same order of
@@ -277,7 +277,10 @@ def warm_up() -> None:
     first_hits(seg, i64, bounds, circles, i64[:0], xy, box, i64, 1, 0.01)
     finish_scans(np.zeros((1, 2), np.int64), start.copy(), start, 0.1, 30.0, 2.0, 0.01, 0.02, True)
     flags = np.ones((1, 2), np.bool_)
-    nearest_returns(start, flags, angles, angles, 0.1, 0.0, np.ones(1, np.bool_), f8, f8, 0.1, f8)
+    nearest_points(start, start, flags, np.ones(1, np.bool_), f8, f8, 0.1, f8)
+    lane_least(start, start, flags, 0.3)
+    trig = np.zeros((1, 3))
+    near_returns(start, start, flags, start, flags, f8, f8, trig, trig, f8)
 
 
 @njit(**_JIT)
@@ -305,12 +308,12 @@ def finish_scans(ids, ranges, z, range_min, range_max, switch, sigma_near, sigma
 
 
 @njit(**_JIT)
-def nearest_returns(ranges, hit, c, s, lx, ly, masked, mx, my, mask_r2, unmask2):
-    """Per scan k, the nearest kept return of ``measurement.nearest_obstacles``: its beam index
-    (-1: none) and its point (px, py, m, ``base_link``). A return is kept unless scan k is
-    masked and it lies within mask_r2 (m^2) of (mx[k], my[k]), except nearer than unmask2[k]
-    (m^2) to the centre."""
-    n, nb = ranges.shape
+def nearest_points(px, py, hit, masked, mx, my, mask_r2, unmask2):
+    """Per scan k, the nearest kept return of ``measurement.nearest_obstacles``, of the points
+    (px, py) ((scans, beams), m, ``base_link``, hit flags hit): its beam index (-1: none) and
+    its point. A return is kept unless scan k is masked and it lies within mask_r2 (m^2) of
+    (mx[k], my[k]), except nearer than unmask2[k] (m^2) to the centre."""
+    n, nb = px.shape
     best = np.full(n, -1, np.int64)
     bx = np.zeros(n)
     by = np.zeros(n)
@@ -319,14 +322,69 @@ def nearest_returns(ranges, hit, c, s, lx, ly, masked, mx, my, mask_r2, unmask2)
         for i in range(nb):
             if not hit[k, i]:
                 continue
-            px = lx + ranges[k, i] * c[i]
-            py = ly + ranges[k, i] * s[i]
-            d2 = px * px + py * py
+            x, y = px[k, i], py[k, i]
+            d2 = x * x + y * y
             if masked[k]:
-                dx, dy = px - mx[k], py - my[k]
+                dx, dy = x - mx[k], y - my[k]
                 if dx * dx + dy * dy <= mask_r2 and not d2 < unmask2[k]:
                     continue
             if d2 < least:
                 least = d2
-                best[k], bx[k], by[k] = i, px, py
+                best[k], bx[k], by[k] = i, x, y
     return best, bx, by
+
+
+@njit(**_JIT)
+def lane_least(px, py, hit, half_width):
+    """Per scan, the least squared distance (m^2; inf: none) from the centre of a return in the
+    lane ahead (x > 0, |y| <= half_width m) of the points (px, py) ((scans, beams), m,
+    ``base_link``, hit flags hit), as ``measurement.front_clearances``."""
+    n, nb = px.shape
+    out = np.full(n, np.inf)
+    for k in range(n):
+        least = np.inf
+        for i in range(nb):
+            x, y = px[k, i], py[k, i]
+            if hit[k, i] and x > 0.0 and abs(y) <= half_width:
+                least = min(least, x * x + y * y)
+        out[k] = least
+    return out
+
+
+@njit(**_JIT)
+def near_returns(px, py, hit, sr, shit, mx, my, ec, es, within):
+    """Per robot k, what a collision monitor of reach within[k] (m) reads (``sim.guard``): the
+    lidar's hit points (px, py, hit: (n, beams), m, ``base_link``) and the sonar's echo points
+    (transducer t's range sr[k, t] (m) where shit[k, t], spread to mx[t] + r ec[t, j],
+    my[t] + r es[t, j] for its three bearings j, as ``sonar.echo_grid``) that lie within
+    within[k] of the centre (by hypot), the lidar's first in beam order, then the echoes.
+    Returns (points (P, 2); bounds (n + 1,): robot k's at bounds[k]:bounds[k + 1]; lidar (n,):
+    how many of robot k's come from the lidar; index (P,): each point's beam or transducer)."""
+    n, nb = px.shape
+    nt, nj = ec.shape
+    pts = np.empty((n * (nb + nt * nj), 2))
+    idx = np.empty(n * (nb + nt * nj), np.int64)
+    bounds = np.empty(n + 1, np.int64)
+    lidar = np.empty(n, np.int64)
+    m = 0
+    for k in range(n):
+        w = within[k]
+        w2 = w * w * (1.0 + 1e-9)  # a cheap squared test first, a hair wide
+        bounds[k] = m
+        for i in range(nb):
+            x, y = px[k, i], py[k, i]
+            if hit[k, i] and x * x + y * y <= w2 and math.hypot(x, y) <= w:
+                pts[m, 0], pts[m, 1], idx[m] = x, y, i
+                m += 1
+        lidar[k] = m - bounds[k]
+        for t in range(sr.shape[1]):
+            if not shit[k, t]:
+                continue
+            r = sr[k, t]
+            for j in range(nj):
+                x, y = mx[t] + r * ec[t, j], my[t] + r * es[t, j]
+                if x * x + y * y <= w2 and math.hypot(x, y) <= w:
+                    pts[m, 0], pts[m, 1], idx[m] = x, y, t
+                    m += 1
+    bounds[n] = m
+    return pts[:m], bounds, lidar, idx[:m]

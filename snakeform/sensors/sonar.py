@@ -126,22 +126,44 @@ def body_outline(section: np.ndarray) -> np.ndarray:
     return np.concatenate(edges)
 
 
+def echo_grid(
+    ranges: np.ndarray,
+    hit: np.ndarray,
+    cone: float,
+    mounts: Sequence[tuple[float, float, float]] = SONAR_MOUNTS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the echoes of R readings (ranges, hit: (R, transducers)) may lie, as points of
+    ``base_link`` (m): for each transducer, three points at its range, on the cone's axis and
+    on its two edges (an echo's bearing inside the cone is unknown). Returns x, y, the points'
+    hit flags and their transducer indices, each (R, transducers * 3), transducer-major."""
+    mx, my, c, s = echo_trig(cone, mounts)
+    r = np.asarray(ranges)[:, :, None]
+    x = (mx + r * c).reshape(len(r), -1)
+    y = (my + r * s).reshape(len(r), -1)
+    flags = np.repeat(np.asarray(hit, bool), 3, axis=1)
+    transducer = np.broadcast_to(np.repeat(np.arange(len(mx)), 3), x.shape)
+    return x, y, flags, transducer
+
+
+def echo_trig(
+    cone: float, mounts: Sequence[tuple[float, float, float]] = SONAR_MOUNTS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The transducers' positions (x, y: (transducers, 1), m, ``base_link``) and the cosines
+    and sines of each one's three echo bearings ((transducers, 3): the cone's right edge, its
+    axis, its left edge), as :func:`echo_grid` spreads an echo."""
+    m = _MOUNTS if mounts is SONAR_MOUNTS else np.asarray(mounts)
+    a = m[:, 2:3] + np.array([-0.5 * cone, 0.0, 0.5 * cone])[None, :]
+    return m[:, 0:1], m[:, 1:2], np.cos(a), np.sin(a)
+
+
 def reading_points(
     reading: SonarReading, cone: float, mounts: Sequence[tuple[float, float, float]] = SONAR_MOUNTS
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Where each echo may lie, as points of ``base_link`` (m): for each hit, three points at its
-    range, on the cone's axis and on its two edges (an echo's bearing inside the cone is
-    unknown). Returns (points (P, 2), the transducer index of each point)."""
-    idx = np.flatnonzero(reading.hit)
-    if idx.size == 0:
-        return np.empty((0, 2)), np.empty(0, np.int64)
-    m = (_MOUNTS if mounts is SONAR_MOUNTS else np.asarray(mounts))[idx]
-    r = reading.ranges[idx]
-    offs = np.array([-0.5 * cone, 0.0, 0.5 * cone])
-    a = m[:, 2:3] + offs[None, :]
-    x = m[:, 0:1] + r[:, None] * np.cos(a)
-    y = m[:, 1:2] + r[:, None] * np.sin(a)
-    return np.stack([x.ravel(), y.ravel()], axis=1), np.repeat(idx, 3)
+    """Where each echo of one reading may lie, as points of ``base_link`` (m): the hits of
+    :func:`echo_grid`. Returns (points (P, 2), the transducer index of each point)."""
+    x, y, flags, transducer = echo_grid(reading.ranges[None], reading.hit[None], cone, mounts)
+    f = flags[0]
+    return np.stack([x[0][f], y[0][f]], axis=1), transducer[0][f]
 
 
 class SonarArray:
@@ -164,6 +186,18 @@ class SonarArray:
         self._start = np.zeros((self.n * len(m), len(self._offsets)))
         self._clock = SensorClock(cfg.rate_hz)
         self._last: list[SonarReading] | None = None
+        # Each cone's apex and its outer and middle beams' ends in base_link, (transducers, 4):
+        # turned with the robot, they bound the cone's box (the arc bulges by at most
+        # range_max (1 - cos(cone / 2)) beyond them, added all round).
+        a = self._mb[:, None] + np.array([self._offsets[0], 0.0, self._offsets[-1]])[None, :]
+        self._box_x = np.concatenate(
+            [self._mx[:, None], self._mx[:, None] + cfg.range_max * np.cos(a)], 1
+        )
+        self._box_y = np.concatenate(
+            [self._my[:, None], self._my[:, None] + cfg.range_max * np.sin(a)], 1
+        )
+        self._bulge = cfg.range_max * (1.0 - math.cos(0.5 * cfg.cone))
+        self._z = np.empty((self.n, len(m)))
 
     def ping(
         self, poses: Sequence[Pose2D], t_s: float, rngs: Sequence[np.random.Generator]
@@ -174,23 +208,17 @@ class SonarArray:
         if self._last is not None and not self._clock.due(t_s):
             return self._last
         cfg, nt = self.cfg, len(self._mx)
-        th = np.fromiter((p.theta for p in poses), float, self.n)
-        px = np.fromiter((p.x for p in poses), float, self.n)
-        py = np.fromiter((p.y for p in poses), float, self.n)
-        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-        ox = (px[:, None] + c * self._mx - s * self._my).ravel()
-        oy = (py[:, None] + s * self._mx + c * self._my).ravel()
-        headings = (th[:, None] + self._mb).ravel()
-        origins = np.stack([ox, oy], axis=1)
-        # Each cone's box: its apex and its outer beams' ends (the arc bulges by at most
-        # range_max (1 - cos(cone / 2)), added all round).
-        ends = [
-            origins + cfg.range_max * np.stack([np.cos(headings + a), np.sin(headings + a)], 1)
-            for a in (self._offsets[0], 0.0, self._offsets[-1])
-        ]
-        bulge = cfg.range_max * (1.0 - math.cos(0.5 * cfg.cone))
-        lo = np.minimum.reduce([origins, *ends]) - bulge
-        hi = np.maximum.reduce([origins, *ends]) + bulge
+        pose = np.array([(p.x, p.y, p.theta) for p in poses], float).reshape(self.n, 3)
+        px, py, th = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]
+        c, s = np.cos(th), np.sin(th)
+        # The apexes (column 0) are the origins the beams start from, in the same arithmetic.
+        bx = px[:, :, None] + c[:, :, None] * self._box_x - s[:, :, None] * self._box_y
+        by = py[:, :, None] + s[:, :, None] * self._box_x + c[:, :, None] * self._box_y
+        origins = np.stack([bx[:, :, 0].ravel(), by[:, :, 0].ravel()], axis=1)
+        headings = (th + self._mb).ravel()
+        corners = np.stack([bx.reshape(-1, 4), by.reshape(-1, 4)], axis=2)
+        lo = corners.min(axis=1) - self._bulge
+        hi = corners.max(axis=1) + self._bulge
         _, ranges = self.scene.cast_fans(
             origins,
             headings,
@@ -204,7 +232,9 @@ class SonarArray:
         r = ranges.min(axis=1).reshape(self.n, nt)
         hit = (r >= cfg.range_min) & (r <= cfg.range_max)
         if cfg.noise:
-            z = np.stack([rngs[k].standard_normal(nt) for k in range(self.n)])
+            z = self._z
+            for k in range(self.n):
+                rngs[k].standard_normal(out=z[k])
             r = np.where(hit, r + cfg.sigma * z, r)
         r = np.where(hit, np.clip(r, cfg.range_min, cfg.range_max), cfg.range_max)
         for a in (r, hit):

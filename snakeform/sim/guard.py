@@ -22,15 +22,42 @@ from snakeform.agents.safety import (
     limit_command,
     reach,
 )
-from snakeform.measurement import scan_points
-from snakeform.sensors.sonar import SONAR_MOUNTS, reading_points
+from snakeform.measurement import BeamGrid, scan_points
+from snakeform.sensors import kernels
+from snakeform.sensors.sonar import SONAR_MOUNTS, echo_grid, echo_trig
 from snakeform.tick import MonitorEvent
 from snakeform.types import LidarScan, SonarReading, Twist
 
 # m: the farthest a sonar transducer sits from the robot's centre.
 SONAR_OFFSET = max(math.hypot(x, y) for x, y, _ in SONAR_MOUNTS)
+_EMPTY_POINTS = np.empty((0, 2))
+_NO_TRANSDUCERS = np.empty(0, np.int64)
 SAFETY_START = "safety_intervened"
 SAFETY_END = "safety_released"
+
+
+def _split(n, rows, px, py, hit, within, tags=None):
+    """Per robot k of n, its points (P, 2) among (px[j], py[j]) (row j for robot rows[j]) that
+    hit and lie within within[k] (m) of the centre (by np.hypot, as the monitor tests them),
+    in row order; with tags (same shape as px), (points, their tags) instead."""
+    w = within[rows][:, None]
+    # A cheap squared test first, a hair wide, then the monitor's own on the few left.
+    j, i = np.nonzero(hit & (px * px + py * py <= w * w * (1.0 + 1e-9)))
+    x, y = px[j, i], py[j, i]
+    keep = np.hypot(x, y) <= within[rows[j]]
+    j, i, x, y = j[keep], i[keep], x[keep], y[keep]
+    bounds = np.searchsorted(j, np.arange(len(rows) + 1)).tolist()
+    pts = np.stack([x, y], axis=1)
+    if tags is None:
+        out: list = [_EMPTY_POINTS] * n
+        for r, k in enumerate(rows.tolist()):
+            out[k] = pts[bounds[r] : bounds[r + 1]]
+        return out
+    tag = tags[j, i]
+    out = [(_EMPTY_POINTS, _NO_TRANSDUCERS)] * n
+    for r, k in enumerate(rows.tolist()):
+        out[k] = (pts[bounds[r] : bounds[r + 1]], tag[bounds[r] : bounds[r + 1]])
+    return out
 
 
 def _twist(t: Twist) -> dict[str, float]:
@@ -59,28 +86,92 @@ class SafetyLayer:
         self.laser_xy = laser_xy
         self.sonar_cone = sonar_cone
         self._laser_offset = math.hypot(*laser_xy)
+        mx, my, c, s = echo_trig(sonar_cone)
+        self._echo_trig = (mx.ravel().copy(), my.ravel().copy(), c, s)
         self.memories = [SafetyMemory() for _ in range(n_robots)]
         self._first: list[dict] = [{} for _ in range(n_robots)]
 
     def _points(
-        self, scan: LidarScan | None, sonar: SonarReading | None, within: float
-    ) -> tuple[np.ndarray, int, np.ndarray]:
-        """(points (P, 2) in base_link, how many of them come first from the lidar, the sonar
-        transducer of each of the rest): the returns that may lie within ``within`` (m) of the
-        centre (the lidar's, measured from the laser, and the sonar's, from the transducers,
-        with the mounts' offsets added), the monitor's reach."""
-        parts = []
-        n_lidar = 0
-        if scan is not None and scan.ranges.min() <= within + self._laser_offset:
-            x, y = scan_points(scan, self.laser_xy)
-            parts.append(np.stack([x, y], axis=1))
-            n_lidar = len(x)
-        transducers = np.empty(0, np.int64)
-        if sonar is not None and sonar.ranges.min() <= within + SONAR_OFFSET:
-            pts, transducers = reading_points(sonar, self.sonar_cone)
-            parts.append(pts)
-        points = np.concatenate(parts) if parts else np.empty((0, 2))
-        return points, n_lidar, transducers
+        self,
+        scans: Sequence[LidarScan] | None,
+        sonar: Sequence[SonarReading] | None,
+        within: np.ndarray,
+        grid: BeamGrid | None,
+    ) -> list[tuple[np.ndarray, int, np.ndarray]]:
+        """Per robot k, (points (P, 2) in base_link, how many of them come first from the lidar,
+        the sonar transducer of each of the rest): its returns that lie within within[k] (m)
+        of its centre, the monitor's reach, in the order the monitor would meet them among all
+        its returns (the lidar's in beam order, then the sonar's echoes by transducer, each as
+        :func:`~snakeform.sensors.sonar.echo_grid` spreads it). The monitor drops every
+        farther point itself, by the same test, so it decides the same on these."""
+        n = len(within)
+        kernel = kernels.loaded()
+        if kernel is not None and (scans is None or grid is not None):
+            return self._points_compiled(kernel, scans, sonar, within, grid)
+        lidar = self._lidar_near(scans, within, grid) if scans is not None else None
+        echoes = self._sonar_near(sonar, within) if sonar is not None else None
+        out = []
+        for k in range(n):
+            lp = _EMPTY_POINTS if lidar is None else lidar[k]
+            if echoes is None or not len(echoes[k][0]):
+                out.append((lp, len(lp), _NO_TRANSDUCERS))
+            else:
+                sp, transducers = echoes[k]
+                pts = np.concatenate([lp, sp]) if len(lp) else sp
+                out.append((pts, len(lp), transducers))
+        return out
+
+    def _points_compiled(self, kernel, scans, sonar, within, grid):
+        """:meth:`_points` in one compiled pass (the same points, in the same order)."""
+        n = len(within)
+        if scans is None:
+            px = py = np.zeros((n, 0))
+            hit = np.zeros((n, 0), bool)
+        else:
+            px, py, hit = grid.px, grid.py, grid.hit
+        if sonar is None:
+            sr, shit = np.zeros((n, 0)), np.zeros((n, 0), bool)
+        else:
+            sr = np.array([r.ranges for r in sonar], float)
+            shit = np.array([r.hit for r in sonar], bool)
+        mx, my, c, s = self._echo_trig
+        pts, bounds, lidar, idx = kernel.near_returns(px, py, hit, sr, shit, mx, my, c, s, within)
+        bounds, lidar = bounds.tolist(), lidar.tolist()
+        return [
+            (pts[lo:hi], nl, idx[lo + nl : hi]) if hi > lo else (_EMPTY_POINTS, 0, _NO_TRANSDUCERS)
+            for lo, hi, nl in zip(bounds[:-1], bounds[1:], lidar, strict=True)
+        ]
+
+    def _lidar_near(
+        self, scans: Sequence[LidarScan], within: np.ndarray, grid: BeamGrid | None
+    ) -> list[np.ndarray]:
+        """Each scan's hit returns within within[k] (m) of the centre, base_link, beam order."""
+        gate = within + self._laser_offset  # nearer returns than this cannot lie within reach
+        if grid is None:  # scans of different beams: one by one
+            out = []
+            for scan, w, g in zip(scans, within, gate, strict=True):
+                if scan.ranges.min() > g:
+                    out.append(_EMPTY_POINTS)
+                    continue
+                x, y = scan_points(scan, self.laser_xy)
+                out.append(np.stack([x, y], axis=1)[np.hypot(x, y) <= w])
+            return out
+        rows = np.flatnonzero(np.array([s.ranges.min() for s in scans]) <= gate)
+        return _split(len(scans), rows, grid.px[rows], grid.py[rows], grid.hit[rows], within)
+
+    def _sonar_near(
+        self, sonar: Sequence[SonarReading], within: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each reading's echo points within within[k] (m) of the centre and their transducers
+        (:func:`~snakeform.sensors.sonar.echo_grid`'s points and order)."""
+        gate = within + SONAR_OFFSET
+        rows = np.flatnonzero(np.array([r.ranges.min() for r in sonar]) <= gate)
+        if not len(rows):
+            return [(_EMPTY_POINTS, _NO_TRANSDUCERS)] * len(sonar)
+        ranges = np.array([sonar[k].ranges for k in rows])
+        hit = np.array([sonar[k].hit for k in rows])
+        x, y, flags, transducer = echo_grid(ranges, hit, self.sonar_cone)
+        return _split(len(sonar), rows, x, y, flags, within, transducer)
 
     def _cause(self, points, n_lidar, transducers, d: SafetyDecision) -> dict:
         x, y = points[d.cause]
@@ -101,18 +192,18 @@ class SafetyLayer:
         commands: Sequence[Twist],
         scans: Sequence[LidarScan] | None,
         sonar: Sequence[SonarReading] | None,
+        grid: BeamGrid | None = None,
     ) -> tuple[list[Twist], list[MonitorEvent]]:
         """Every robot's command limited by its own sensing at t_s (s), and the interventions
-        that started or ended this tick. commands, scans, sonar: per robot, robot_0 first."""
+        that started or ended this tick. commands, scans, sonar: per robot, robot_0 first.
+        grid: :func:`~snakeform.measurement.beam_grid` of the scans, when the caller has it."""
         p = self.params
         out: list[Twist] = []
         events: list[MonitorEvent] = []
-        for k, cmd in enumerate(commands):
-            points, n_lidar, transducers = self._points(
-                None if scans is None else scans[k],
-                None if sonar is None else sonar[k],
-                reach(cmd, self.footprint, p),
-            )
+        within = np.array([reach(cmd, self.footprint, p) for cmd in commands])
+        sensed = self._points(scans, sonar, within, grid)
+        for k, (cmd, sense) in enumerate(zip(commands, sensed, strict=True)):
+            points, n_lidar, transducers = sense
             d = limit_command(cmd, points, self.footprint, p)
             out.append(d.command)
             self.memories[k], change = intervention_step(self.memories[k], d, t_s, p.release_s)

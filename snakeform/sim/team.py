@@ -14,7 +14,7 @@ from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_s
 from snakeform.agents.leader import LeaderMemory, LeaderOutput, leader_step
 from snakeform.agents.params import FollowerParams
 from snakeform.config import Scenario
-from snakeform.measurement import follower_measurements, leader_sight
+from snakeform.measurement import BeamGrid, beam_grid, follower_measurements, leader_sight
 from snakeform.sim.guard import SafetyLayer
 from snakeform.tick import MonitorEvent
 from snakeform.types import (
@@ -62,6 +62,17 @@ class Team:
         self.memories = {k: FollowerMemory.initial() for k in params}
         self.last_detection: dict[int, Detection | None] = {k: None for k in params}
         self.measurements: dict[int, Measurement] = {}  # the last decide's, by follower
+        # The last decide's scans and their beam grid: the guard reads the same grid.
+        self._grid: tuple[Sequence[LidarScan] | None, BeamGrid | None] = (None, None)
+
+    def grid(self, scans: Sequence[LidarScan] | None) -> BeamGrid | None:
+        """The :func:`~snakeform.measurement.beam_grid` of this tick's scans (every robot's,
+        robot_0 first), built once a tick for the measurements, the leader and the guard."""
+        if scans is None:
+            return None
+        if self._grid[0] is not scans:
+            self._grid = (scans, beam_grid(scans, self.laser_xy))
+        return self._grid[1]
 
     def decide(
         self,
@@ -75,7 +86,8 @@ class Team:
         leader's output). states: true (``world``; the leader's pose drives its route)."""
         sc = self.scenario
         dt = sc.timing.control_period_s
-        sight = leader_sight(None if scans is None else scans[0], self.laser_xy)
+        grid = self.grid(scans)
+        sight = leader_sight(None if scans is None else scans[0], self.laser_xy, grid)
         lout = leader_step(
             states[0].pose, sc.leader.route, self.leader_memory, sc.leader.params, sight
         )
@@ -100,6 +112,7 @@ class Team:
             self.mask_radius,
             [self.params[k].rho_o_safe for k in followers],
             self.lane,
+            None if grid is None else grid.rows(1),
         )
         for k, meas in zip(followers, measurements, strict=True):
             self.measurements[k] = meas
@@ -120,4 +133,4 @@ class Team:
         collision monitor (:mod:`snakeform.sim.guard`), and its events this tick."""
         if self.safety is None:
             return list(raw), []
-        return self.safety.guard(t, raw, scans, sonar)
+        return self.safety.guard(t, raw, scans, sonar, self.grid(scans))
