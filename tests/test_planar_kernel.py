@@ -27,6 +27,7 @@ PLACEMENTS = 25  # ROBOTS x PLACEMENTS = 200 random free poses per world
 LIDAR = LidarConfig(noise=False)
 NOISY = LidarConfig()
 SONAR = SonarConfig(noise=False)
+NOISY_SONAR = SonarConfig()
 LASER_XY = (0.1, 0.0)  # m, base_link: where the nearest obstacles are measured from
 
 
@@ -73,9 +74,11 @@ def scan(lidar, poses, seed):
     return lidar.scan(poses, 0.0, [np.random.default_rng([seed, k]) for k in range(len(poses))])
 
 
-def ping(scene, ids, poses):
-    """One ping of fresh sonar rings (their clock is due at once)."""
-    return SonarArray(SONAR, scene, ids).ping(poses, 0.0, [])
+def ping(scene, ids, poses, cfg=SONAR, seed=0):
+    """One ping of fresh sonar rings (their clock is due at once), each robot's noise drawn
+    from a generator seeded alike for both casts."""
+    rngs = [np.random.default_rng([seed, k]) for k in range(len(poses))]
+    return SonarArray(cfg, scene, ids).ping(poses, 0.0, rngs)
 
 
 @pytest.mark.parametrize("world", shipped_worlds())
@@ -109,10 +112,11 @@ def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkey
         unmask = rng.uniform(0.0, 0.6, ROBOTS).tolist()
         got = both(monkeypatch, nearest_obstacles, scans[0], LASER_XY, masks, 0.6, unmask)
         assert got[1] == got[0]
-        pings = both(monkeypatch, ping, sonar_scene, ids, poses)
-        for a, b in zip(*pings, strict=True):
-            np.testing.assert_array_equal(b.hit, a.hit)
-            np.testing.assert_allclose(b.ranges, a.ranges, rtol=0, atol=1e-9)
+        for cfg in (SONAR, NOISY_SONAR):
+            pings = both(monkeypatch, ping, sonar_scene, ids, poses, cfg, placement)
+            for a, b in zip(*pings, strict=True):
+                np.testing.assert_array_equal(b.hit, a.hit)
+                np.testing.assert_allclose(b.ranges, a.ranges, rtol=0, atol=1e-9)
         # Sight lines from each robot to every other robot and to random points around it.
         xy = np.array([[p.x, p.y] for p in poses])
         i, j = np.nonzero(~np.eye(ROBOTS, dtype=bool))

@@ -281,6 +281,8 @@ def warm_up() -> None:
     lane_least(start, start, flags, 0.3)
     trig = np.zeros((1, 3))
     near_returns(start, start, flags, start, flags, f8, f8, trig, trig, f8)
+    origins, headings, lo, hi = cone_fans(np.zeros((1, 3)), trig, trig, f8, 0.1)
+    finish_pings(start, start, 0.1, 5.0, 0.01, True)
 
 
 @njit(**_JIT)
@@ -388,3 +390,59 @@ def near_returns(px, py, hit, sr, shit, mx, my, ec, es, within):
                     m += 1
     bounds[n] = m
     return pts[:m], bounds, lidar, idx[:m]
+
+
+@njit(**_JIT)
+def cone_fans(pose, box_x, box_y, bearings, bulge):
+    """The sonar's fans of robots at pose ((n, 3): x, y m, theta rad, ``world``), as
+    ``SonarArray.ping`` computes them in numpy: each transducer t's cone apex (box_x[t, 0],
+    box_y[t, 0] in base_link, m) turned with the robot is its fan's origin, bearings[t] (rad)
+    added to the heading its heading; the box of the apex and the beams' ends (the other
+    columns), widened by bulge (m), its pre-cull box. Returns origins, headings, lo, hi."""
+    n, nt, nc = len(pose), box_x.shape[0], box_x.shape[1]
+    origins = np.empty((n * nt, 2))
+    headings = np.empty(n * nt)
+    lo = np.empty((n * nt, 2))
+    hi = np.empty((n * nt, 2))
+    for k in range(n):
+        px, py, th = pose[k, 0], pose[k, 1], pose[k, 2]
+        c, s = math.cos(th), math.sin(th)
+        for t in range(nt):
+            f = k * nt + t
+            x_lo, y_lo, x_hi, y_hi = np.inf, np.inf, -np.inf, -np.inf
+            for j in range(nc):
+                x = px + c * box_x[t, j] - s * box_y[t, j]
+                y = py + s * box_x[t, j] + c * box_y[t, j]
+                if j == 0:
+                    origins[f, 0], origins[f, 1] = x, y
+                x_lo, x_hi = min(x_lo, x), max(x_hi, x)
+                y_lo, y_hi = min(y_lo, y), max(y_hi, y)
+            headings[f] = th + bearings[t]
+            lo[f, 0], lo[f, 1] = x_lo - bulge, y_lo - bulge
+            hi[f, 0], hi[f, 1] = x_hi + bulge, y_hi + bulge
+    return origins, headings, lo, hi
+
+
+@njit(**_JIT)
+def finish_pings(ranges, z, range_min, range_max, sigma, noise):
+    """The sonar's readings, as ``SonarArray.ping`` makes them in numpy: each cone's nearest
+    beam (ranges (n * transducers, beams), m; inf: none) is a hit within [range_min,
+    range_max], gets sigma times z (n, transducers) added and is clipped to that range; a miss
+    reads range_max. Returns (ranges, hit flags), (n, transducers) each."""
+    n, nt = z.shape
+    r = np.empty((n, nt))
+    hit = np.empty((n, nt), np.bool_)
+    for k in range(n):
+        for t in range(nt):
+            v = np.inf
+            for b in range(ranges.shape[1]):
+                v = min(v, ranges[k * nt + t, b])
+            h = v >= range_min and v <= range_max
+            hit[k, t] = h
+            if h:
+                if noise:
+                    v = v + sigma * z[k, t]
+                r[k, t] = min(max(v, range_min), range_max)
+            else:
+                r[k, t] = range_max
+    return r, hit

@@ -180,7 +180,7 @@ class SonarArray:
         self.n = len(body_ids)
         index = {int(b): i for i, b in enumerate(scene.robot_ids)}
         m = np.asarray(SONAR_MOUNTS)
-        self._mx, self._my, self._mb = m[:, 0], m[:, 1], m[:, 2]
+        self._mx, self._my, self._mb = (m[:, i].copy() for i in range(3))
         self._fan_robot = np.repeat([index.get(int(b), -1) for b in body_ids], len(m))
         self._offsets = cfg.ray_offsets()
         self._start = np.zeros((self.n * len(m), len(self._offsets)))
@@ -199,6 +199,20 @@ class SonarArray:
         self._bulge = cfg.range_max * (1.0 - math.cos(0.5 * cfg.cone))
         self._z = np.empty((self.n, len(m)))
 
+    def _fans(self, pose: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The fans of robots at pose ((n, 3): x, y m, theta rad, ``world``): each cone's
+        origin (its apex turned with the robot) and heading, and its pre-cull box (the box of
+        the apex and the beams' ends, widened by the bulge)."""
+        px, py, th = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]
+        c, s = np.cos(th), np.sin(th)
+        bx = px[:, :, None] + c[:, :, None] * self._box_x - s[:, :, None] * self._box_y
+        by = py[:, :, None] + s[:, :, None] * self._box_x + c[:, :, None] * self._box_y
+        origins = np.stack([bx[:, :, 0].ravel(), by[:, :, 0].ravel()], axis=1)
+        corners = np.stack([bx.reshape(-1, 4), by.reshape(-1, 4)], axis=2)
+        lo = corners.min(axis=1) - self._bulge
+        hi = corners.max(axis=1) + self._bulge
+        return origins, (th + self._mb).ravel(), lo, hi
+
     def ping(
         self, poses: Sequence[Pose2D], t_s: float, rngs: Sequence[np.random.Generator]
     ) -> list[SonarReading]:
@@ -209,16 +223,13 @@ class SonarArray:
             return self._last
         cfg, nt = self.cfg, len(self._mx)
         pose = np.array([(p.x, p.y, p.theta) for p in poses], float).reshape(self.n, 3)
-        px, py, th = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]
-        c, s = np.cos(th), np.sin(th)
-        # The apexes (column 0) are the origins the beams start from, in the same arithmetic.
-        bx = px[:, :, None] + c[:, :, None] * self._box_x - s[:, :, None] * self._box_y
-        by = py[:, :, None] + s[:, :, None] * self._box_x + c[:, :, None] * self._box_y
-        origins = np.stack([bx[:, :, 0].ravel(), by[:, :, 0].ravel()], axis=1)
-        headings = (th + self._mb).ravel()
-        corners = np.stack([bx.reshape(-1, 4), by.reshape(-1, 4)], axis=2)
-        lo = corners.min(axis=1) - self._bulge
-        hi = corners.max(axis=1) + self._bulge
+        kernel = self.scene.kernel()
+        if kernel is not None:
+            origins, headings, lo, hi = kernel.cone_fans(
+                pose, self._box_x, self._box_y, self._mb, self._bulge
+            )
+        else:
+            origins, headings, lo, hi = self._fans(pose)
         _, ranges = self.scene.cast_fans(
             origins,
             headings,
@@ -229,14 +240,19 @@ class SonarArray:
             boxes=(lo, hi),
             cluster=nt,
         )
-        r = ranges.min(axis=1).reshape(self.n, nt)
-        hit = (r >= cfg.range_min) & (r <= cfg.range_max)
         if cfg.noise:
-            z = self._z
             for k in range(self.n):
-                rngs[k].standard_normal(out=z[k])
-            r = np.where(hit, r + cfg.sigma * z, r)
-        r = np.where(hit, np.clip(r, cfg.range_min, cfg.range_max), cfg.range_max)
+                rngs[k].standard_normal(out=self._z[k])
+        if kernel is not None:
+            r, hit = kernel.finish_pings(
+                ranges, self._z, cfg.range_min, cfg.range_max, cfg.sigma, cfg.noise
+            )
+        else:
+            r = ranges.min(axis=1).reshape(self.n, nt)
+            hit = (r >= cfg.range_min) & (r <= cfg.range_max)
+            if cfg.noise:
+                r = np.where(hit, r + cfg.sigma * self._z, r)
+            r = np.where(hit, np.clip(r, cfg.range_min, cfg.range_max), cfg.range_max)
         for a in (r, hit):
             a.flags.writeable = False
         self._last = [SonarReading(t_s, r[k], hit[k]) for k in range(self.n)]
