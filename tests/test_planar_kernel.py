@@ -69,6 +69,12 @@ def both(monkeypatch, cast, *args):
     return ref, cast(*args)
 
 
+def place(scene, poses):
+    """The scene's segments with its robots placed at poses."""
+    scene.update(poses)
+    return scene.segments.copy()
+
+
 def scan(lidar, poses, seed):
     """Noisy scans, each robot's noise drawn from a generator seeded alike for both casts."""
     return lidar.scan(poses, 0.0, [np.random.default_rng([seed, k]) for k in range(len(poses))])
@@ -95,8 +101,9 @@ def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkey
     robot_hits = world_hits = 0
     for placement in range(PLACEMENTS):
         poses = free_poses(spec, rng, ROBOTS)
-        lidar_scene.update(poses)
-        sonar_scene.update(poses)
+        for scene in (lidar_scene, sonar_scene):
+            placed = both(monkeypatch, place, scene, poses)
+            np.testing.assert_array_equal(placed[1], placed[0])
         (id_a, r_a), (id_b, r_b) = both(monkeypatch, lidar.cast_planar, poses)
         np.testing.assert_array_equal(id_b, id_a)
         np.testing.assert_allclose(r_b, r_a, rtol=0, atol=1e-9)
@@ -160,3 +167,24 @@ def test_the_kernels_cheap_atan2_stays_within_its_stated_error():
     err = np.abs(got - np.arctan2(y, x))
     assert err.max() <= ATAN2_ERROR < ATAN2_MARGIN
     assert err.max() > 1e-7  # an approximation: the margin is needed
+
+
+def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
+    """The cameras' line-of-sight rays (camera._sight_lines), compiled and in numpy, bit for
+    bit, for random cameras and targets and each camera's own number of sample points."""
+    from types import SimpleNamespace
+
+    from snakeform.sensors.camera import _sight_lines
+
+    rng = np.random.default_rng(3)
+    frames = []
+    for k in range(12):
+        yaw = rng.uniform(-math.pi, math.pi)
+        where = (*rng.uniform(-20, 20, 2), math.cos(yaw), math.sin(yaw), *rng.uniform(-20, 20, 2))
+        points = tuple(tuple(p) for p in rng.uniform(-0.3, 0.5, (1 + k % 9, 3)))
+        frames.append(SimpleNamespace(rays=((*where, 0.4), points)))
+    ref = _sight_lines(frames)
+    got = _sight_lines(frames, kernels.kernel_module())
+    for a, b in zip(ref, got, strict=True):
+        assert a.shape == (sum(1 + k % 9 for k in range(12)), 3)
+        np.testing.assert_array_equal(b, a)

@@ -179,7 +179,9 @@ class _Frame:
     dim: bool
     z: np.ndarray
     target_body: int
-    rays: tuple[list, list] | None = None
+    # The sight lines' set-up: (target x, y, cos and sin of its yaw, camera x, y, z), and the
+    # target's sample points (base_link, m); None when no ray is cast.
+    rays: tuple[tuple[float, ...], tuple[tuple[float, float, float], ...]] | None = None
 
 
 class Camera:
@@ -298,14 +300,10 @@ class Camera:
         else:
             cl, sl = math.cos(pl.theta), math.sin(pl.theta)
             cx, cy = pf.x + c * mx - s * my, pf.y + s * mx + c * my
-            ray_from, ray_to = [], []
-            for px, py, pz in _target_points(target_geometry, cfg.los_samples):
-                tx, ty = pl.x + cl * px - sl * py, pl.y + sl * px + cl * py
-                dx, dy, dz = tx - cx, ty - cy, pz - mz
-                k = LOS_START / math.sqrt(dx * dx + dy * dy + dz * dz)
-                ray_from.append((cx + k * dx, cy + k * dy, mz + k * dz))
-                ray_to.append((tx, ty, pz))
-            frame.rays = (ray_from, ray_to)
+            frame.rays = (
+                (pl.x, pl.y, cl, sl, cx, cy, mz),
+                _target_points(target_geometry, cfg.los_samples),
+            )
         return frame
 
     def _finish(self, frame: _Frame, hit_ids: Sequence[int] | None) -> Detection:
@@ -405,6 +403,25 @@ class Camera:
         )[0]
 
 
+def _sight_lines(frames: Sequence[_Frame], kernel=None) -> tuple[np.ndarray, np.ndarray]:
+    """The line-of-sight rays of the frames (``world``, m; (R, 3) each, frame by frame): from
+    :data:`LOS_START` along the line from each camera to each sample point of its target, to
+    the point. All frames in one pass, compiled (kernel: the planar kernels' module) or in
+    numpy, with the arithmetic of one point at a time."""
+    counts = [len(f.rays[1]) for f in frames]
+    where = np.array([f.rays[0] for f in frames], float)
+    points = np.array([p for f in frames for p in f.rays[1]], float)
+    if kernel is not None:
+        return kernel.sight_lines(where, points, np.array(counts, np.int64), LOS_START)
+    plx, ply, cl, sl, cx, cy, mz = np.repeat(where, counts, axis=0).T
+    px, py, pz = points.T
+    tx, ty = plx + cl * px - sl * py, ply + sl * px + cl * py
+    dx, dy, dz = tx - cx, ty - cy, pz - mz
+    k = LOS_START / np.sqrt(dx * dx + dy * dy + dz * dz)
+    ray_from = np.stack([cx + k * dx, cy + k * dy, mz + k * dz], axis=1)
+    return ray_from, np.stack([tx, ty, pz], axis=1)
+
+
 def observe_many(
     cameras: Sequence[Camera],
     t_s: float | None,
@@ -453,27 +470,23 @@ def observe_many(
     ray_frames = [f for f in frames if f is not None and f.rays is not None]
     hits: dict[int, list[int]] = {}
     if ray_frames:
-        ray_from = [p for f in ray_frames for p in f.rays[0]]
-        ray_to = [p for f in ray_frames for p in f.rays[1]]
         scene = cameras[0].scene
+        ray_from, ray_to = _sight_lines(ray_frames, scene.kernel() if scene is not None else None)
+        counts = [len(f.rays[1]) for f in ray_frames]
         if scene is None:
-            ids = cast_ids(cameras[0].session, ray_from, ray_to)
+            ids = cast_ids(cameras[0].session, ray_from.tolist(), ray_to.tolist())
         else:
             own = [
                 c.body_id
                 for c, f in zip(cameras, frames, strict=True)
                 if f is not None and f.rays is not None
             ]
-            counts = [len(f.rays[0]) for f in ray_frames]
             skip = np.repeat(own, counts)
             # One camera's sight lines lie close together: the pre-cull takes them as a run.
             run = counts[0] if len(set(counts)) == 1 else 1
-            ids = scene.first_hits(
-                np.asarray(ray_from)[:, :2], np.asarray(ray_to)[:, :2], skip, run
-            ).tolist()
+            ids = scene.first_hits(ray_from[:, :2], ray_to[:, :2], skip, run).tolist()
         lo = 0
-        for f in ray_frames:
-            k = len(f.rays[0])
+        for f, k in zip(ray_frames, counts, strict=True):
             hits[id(f)] = ids[lo : lo + k]
             lo += k
     out: list[Detection | None] = []

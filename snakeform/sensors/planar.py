@@ -180,6 +180,7 @@ class PlanarScene:
         self._local = np.concatenate([np.empty((0, 2, 2)), *local])
         counts = [len(s) for s in local]
         self._robot_of_edge = np.repeat(np.arange(len(sections)), counts)
+        self._placing = (self._robot_of_edge, self._local)
         self.robot_ids = np.asarray(section_ids, np.int64)
         self.segments = np.concatenate([static, self._local])
         self.segment_ids = np.concatenate(
@@ -301,6 +302,9 @@ class PlanarScene:
 
     def update(self, poses: Sequence[Pose2D]) -> None:
         """Place every robot's cross-section at its pose (``world``), robots in build order."""
+        if (kernel := self.kernel()) is not None:
+            pose = np.array([(p.x, p.y, p.theta) for p in poses], float).reshape(-1, 3)
+            return kernel.place_sections(self.segments, self._n_static, *self._placing, pose)
         k = self._robot_of_edge
         th = np.fromiter((p.theta for p in poses), float, len(poses))[k]
         x = np.fromiter((p.x for p in poses), float, len(poses))[k, None]
