@@ -28,6 +28,7 @@ LEADER_SECTORS = (
     (math.radians(-100), math.radians(-30)),
 )
 """The leader's sectors (lo, hi), rad in base_link: ahead, left, right (LeaderSight's order)."""
+_SECTORS = tuple(np.array(bounds) for bounds in zip(*LEADER_SECTORS, strict=True))  # lo, hi
 
 
 @functools.lru_cache(maxsize=16)
@@ -287,5 +288,10 @@ def leader_sight(
     :func:`beam_grid` whose first row is this scan, when the caller has one."""
     if scan is None:
         return LeaderSight()
-    points = None if grid is None else (grid.px[0][grid.hit[0]], grid.py[0][grid.hit[0]])
+    if grid is None:
+        return LeaderSight(*sector_minima(scan, laser_xy, LEADER_SECTORS))
+    kernel = kernels.loaded()
+    if kernel is not None:
+        return LeaderSight(*kernel.sector_least(grid.px[0], grid.py[0], grid.hit[0], *_SECTORS))
+    points = (grid.px[0][grid.hit[0]], grid.py[0][grid.hit[0]])
     return LeaderSight(*sector_minima(scan, laser_xy, LEADER_SECTORS, points))

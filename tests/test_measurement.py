@@ -6,15 +6,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from snakeform.measurement import (
+    beam_grid,
     front_clearance,
     front_clearances,
+    leader_sight,
     nearest_obstacle,
     nearest_obstacles,
 )
+from snakeform.sensors import kernels
+from snakeform.sensors.kernels import KERNEL_ENV
 from snakeform.types import NO_OBSTACLE, LidarScan
 
 BEAMS = 1081
@@ -87,3 +92,14 @@ def test_front_clearances_is_front_clearance_of_each_scan(seed, n):
     assert front_clearances(mixed, LASER, half_width) == [
         front_clearance(s, LASER, half_width) for s in mixed
     ]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_leaders_sectors_are_the_same_from_the_tick_grid_compiled_or_not(seed, monkeypatch):
+    kernels.kernel_module()
+    scans = _scans(np.random.default_rng(seed), 3)
+    grid = beam_grid(scans, LASER)
+    alone = leader_sight(scans[0], LASER)
+    for mode in ("numpy", "numba"):
+        monkeypatch.setenv(KERNEL_ENV, mode)
+        assert leader_sight(scans[0], LASER, grid) == alone

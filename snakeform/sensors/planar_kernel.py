@@ -34,6 +34,7 @@ from snakeform.sensors.tick_kernel import (  # noqa: F401 - the kernels' one mod
     near_returns,
     nearest_points,
     place_sections,
+    sector_least,
     sight_lines,
 )
 
@@ -296,3 +297,4 @@ def warm_up() -> None:
     finish_pings(start, start, 0.1, 5.0, 0.01, True)
     sight_lines(np.zeros((1, 7)), np.ones((1, 3)), np.ones(1, np.int64), 0.02)
     place_sections(np.zeros((1, 2, 2)), 0, i64, np.zeros((1, 2, 2)), np.zeros((1, 3)))
+    sector_least(f8, f8, np.ones(1, np.bool_), f8, f8)

@@ -224,3 +224,21 @@ def place_sections(segments, first, robot_of_edge, local, pose):
             lx, ly = local[e, j, 0], local[e, j, 1]
             segments[first + e, j, 0] = x + ck * lx - sk * ly
             segments[first + e, j, 1] = y + sk * lx + ck * ly
+
+
+@njit(**_JIT)
+def sector_least(px, py, hit, lo, hi):
+    """The least distance (m; inf: none) from the centre to a hit return (px, py, hit: (beams,),
+    m, ``base_link``) whose bearing from the centre lies in each sector [lo[j], hi[j]] (rad;
+    lo > hi wraps through pi), as ``measurement.sector_minima`` finds it in numpy."""
+    out = np.full(len(lo), np.inf)
+    for i in range(len(px)):
+        if not hit[i]:
+            continue
+        b = math.atan2(py[i], px[i])
+        d = math.hypot(px[i], py[i])
+        for j in range(len(lo)):
+            inside = (b >= lo[j] and b <= hi[j]) if lo[j] <= hi[j] else (b >= lo[j] or b <= hi[j])
+            if inside and d < out[j]:
+                out[j] = d
+    return out
