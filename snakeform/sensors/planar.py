@@ -346,11 +346,12 @@ class PlanarScene:
             return kernel.cast_fans(
                 *self._kernel_scene(),
                 *(kernel.arg(v, float) for v in (origins, headings, angles)),
-                kernel.arg(np.broadcast_to(start, (n, nb)), float),
+                kernel.arg(
+                    start if np.shape(start) == (n, nb) else np.broadcast_to(start, (n, nb)), float
+                ),
                 float(range_max),
                 kernel.arg(robots, np.int64),
-                kernel.arg(lo, float),
-                kernel.arg(hi, float),
+                *(kernel.arg(v, float) for v in (lo, hi)),
                 cluster if cluster > 0 and n % cluster == 0 else 1,
                 INDEX_MARGIN,
                 BOX_MARGIN,
