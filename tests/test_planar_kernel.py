@@ -171,8 +171,9 @@ def test_the_kernels_cheap_atan2_stays_within_its_stated_error():
 
 
 def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
-    """The cameras' line-of-sight rays (camera._sight_lines), compiled and in numpy, bit for
-    bit, for random cameras and targets and each camera's own number of sample points."""
+    """The cameras' line-of-sight rays (camera._sight_lines), compiled and point by point in
+    Python, bit for bit, for random cameras and targets and each camera's own number of sample
+    points."""
     from types import SimpleNamespace
 
     from snakeform.sensors.camera import _sight_lines
@@ -184,7 +185,7 @@ def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
         where = (*rng.uniform(-20, 20, 2), math.cos(yaw), math.sin(yaw), *rng.uniform(-20, 20, 2))
         points = tuple(tuple(p) for p in rng.uniform(-0.3, 0.5, (1 + k % 9, 3)))
         frames.append(SimpleNamespace(rays=((*where, 0.4), points)))
-    ref = _sight_lines(frames)
+    ref = [np.array(r) for r in _sight_lines(frames)]
     got = _sight_lines(frames, kernels.kernel_module())
     for a, b in zip(ref, got, strict=True):
         assert a.shape == (sum(1 + k % 9 for k in range(12)), 3)

@@ -403,23 +403,27 @@ class Camera:
         )[0]
 
 
-def _sight_lines(frames: Sequence[_Frame], kernel=None) -> tuple[np.ndarray, np.ndarray]:
+def _sight_lines(frames: Sequence[_Frame], kernel=None) -> tuple:
     """The line-of-sight rays of the frames (``world``, m; (R, 3) each, frame by frame): from
     :data:`LOS_START` along the line from each camera to each sample point of its target, to
-    the point. All frames in one pass, compiled (kernel: the planar kernels' module) or in
-    numpy, with the arithmetic of one point at a time."""
-    counts = [len(f.rays[1]) for f in frames]
-    where = np.array([f.rays[0] for f in frames], float)
-    points = np.array([p for f in frames for p in f.rays[1]], float)
+    the point. All frames in one compiled pass (kernel: the planar kernels' module), or point
+    by point in Python (a few dozen rays: cheaper than numpy's calls; lists of (x, y, z)), the
+    same arithmetic."""
     if kernel is not None:
-        return kernel.sight_lines(where, points, np.array(counts, np.int64), LOS_START)
-    plx, ply, cl, sl, cx, cy, mz = np.repeat(where, counts, axis=0).T
-    px, py, pz = points.T
-    tx, ty = plx + cl * px - sl * py, ply + sl * px + cl * py
-    dx, dy, dz = tx - cx, ty - cy, pz - mz
-    k = LOS_START / np.sqrt(dx * dx + dy * dy + dz * dz)
-    ray_from = np.stack([cx + k * dx, cy + k * dy, mz + k * dz], axis=1)
-    return ray_from, np.stack([tx, ty, pz], axis=1)
+        counts = np.array([len(f.rays[1]) for f in frames], np.int64)
+        where = np.array([f.rays[0] for f in frames], float)
+        points = np.array([p for f in frames for p in f.rays[1]], float)
+        return kernel.sight_lines(where, points, counts, LOS_START)
+    ray_from, ray_to = [], []
+    for f in frames:
+        plx, ply, cl, sl, cx, cy, mz = f.rays[0]
+        for px, py, pz in f.rays[1]:
+            tx, ty = plx + cl * px - sl * py, ply + sl * px + cl * py
+            dx, dy, dz = tx - cx, ty - cy, pz - mz
+            k = LOS_START / math.sqrt(dx * dx + dy * dy + dz * dz)
+            ray_from.append((cx + k * dx, cy + k * dy, mz + k * dz))
+            ray_to.append((tx, ty, pz))
+    return ray_from, ray_to
 
 
 def observe_many(
@@ -474,7 +478,7 @@ def observe_many(
         ray_from, ray_to = _sight_lines(ray_frames, scene.kernel() if scene is not None else None)
         counts = [len(f.rays[1]) for f in ray_frames]
         if scene is None:
-            ids = cast_ids(cameras[0].session, ray_from.tolist(), ray_to.tolist())
+            ids = cast_ids(cameras[0].session, ray_from, ray_to)
         else:
             own = [
                 c.body_id
@@ -484,7 +488,8 @@ def observe_many(
             skip = np.repeat(own, counts)
             # One camera's sight lines lie close together: the pre-cull takes them as a run.
             run = counts[0] if len(set(counts)) == 1 else 1
-            ids = scene.first_hits(ray_from[:, :2], ray_to[:, :2], skip, run).tolist()
+            a, b = (np.asarray(r).reshape(-1, 3)[:, :2] for r in (ray_from, ray_to))
+            ids = scene.first_hits(a, b, skip, run).tolist()
         lo = 0
         for f, k in zip(ray_frames, counts, strict=True):
             hits[id(f)] = ids[lo : lo + k]
