@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import sys
 
 import numpy as np
@@ -190,32 +189,3 @@ def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
     for a, b in zip(ref, got, strict=True):
         assert a.shape == (sum(1 + k % 9 for k in range(12)), 3)
         np.testing.assert_array_equal(b, a)
-
-
-@pytest.mark.parametrize("threads", [0, 1])
-def test_a_scan_cast_on_its_own_thread_is_the_same_scan(threads, pioneer, monkeypatch):
-    """LidarArray.scan_later: the compiled cast on a thread of its own (num_threads 0) while
-    the caller goes on, or at once (num_threads 1), gives scan()'s scans, noise and all."""
-    monkeypatch.setenv(KERNEL_ENV, "numba")
-    mount, section, _ = pioneer
-    spec = load_world("two_rooms")
-    scene = PlanarScene.of_world(spec.geometry, [section] * ROBOTS)
-    mounts = [dataclasses.replace(mount, body_id=int(b)) for b in scene.robot_ids]
-    lidar = LidarArray(None, dataclasses.replace(NOISY, num_threads=threads), mounts, scene)
-    rng = np.random.default_rng(4)
-    try:
-        for seed in range(3):
-            poses = free_poses(spec, rng, ROBOTS)
-            scene.update(poses)
-            ref = scan(lidar, poses, seed)
-            pending = lidar.scan_later(
-                poses, 0.0, [np.random.default_rng([seed, k]) for k in range(ROBOTS)]
-            )
-            for a, b in zip(ref, pending(), strict=True):
-                np.testing.assert_array_equal(b.ranges, a.ranges)
-                np.testing.assert_array_equal(b.body_ids, a.body_ids)
-        threaded = threads != 1 and (os.cpu_count() or 1) > 1
-        assert (lidar._pool is not None) == threaded
-    finally:
-        lidar.close()
-    assert lidar._pool is None

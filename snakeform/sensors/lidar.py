@@ -33,10 +33,8 @@ drawn whenever noise is on, so that a generator's stream never depends on the ge
 from __future__ import annotations
 
 import math
-import os
 import typing
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Sequence
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import ClassVar, Literal, Protocol
@@ -77,9 +75,7 @@ class LidarConfig(CheckedConfig):
     new scan when the clock has reached an instant k / rate_hz since the last scan, and
     otherwise returns the last scans unchanged (same ``stamp_s``). sigma_near, sigma_far (m):
     range noise sigma below and from sigma_switch_range (m) on. num_threads: rayTestBatch's
-    numThreads (0 = all cores; use 1 when one process per core is already running); with the
-    compiled planar casts, 1 casts on the loop's thread and any other value on a thread of its
-    own while the other sensors run (:meth:`LidarArray.scan_later`). noise:
+    numThreads (0 = all cores; use 1 when one process per core is already running). noise:
     False turns all noise off. backend: ``planar`` (default) casts in the scan plane against
     exact 2D outlines (:mod:`snakeform.sensors.planar`, with its assumptions); ``pybullet``
     casts every beam with rayTestBatch in the 3D scene (the reference).
@@ -246,7 +242,6 @@ class LidarArray:
         self._from[:, 2] = z
         self._to[:, 2] = z
         self._last: list[LidarScan] | None = None
-        self._pool: ThreadPoolExecutor | None = None
         self._clock = SensorClock(cfg.rate_hz)
         self._angles = ang
         self._laser = np.array([m.laser[:2] for m in self.mounts], float).reshape(n, 2)
@@ -320,46 +315,16 @@ class LidarArray:
         When the config's scan clock has not advanced (``scan_every_tick`` False), returns the
         previous scans unchanged.
         """
+        cfg = self.cfg
         if not self.due(t_s):
             return self._last
-        n, nb = len(self.mounts), self.cfg.beams
+        n, nb = len(self.mounts), cfg.beams
         if self.scene is None:
             ids, frac = self.cast(*self.rays(poses))
-            return self._finish(ids.reshape(n, nb), self._start + frac.reshape(n, nb) * self._span,
-                                t_s, rngs)  # fmt: skip
-        return self._finish(*self.cast_planar(poses), t_s, rngs)
-
-    def scan_later(
-        self, poses: Sequence[Pose2D], t_s: float, rngs: Sequence[np.random.Generator]
-    ) -> Callable[[], list[LidarScan]]:
-        """:meth:`scan`, with the planar cast running on a thread of its own (the compiled cast
-        releases the GIL) while the caller does other work; call the result for the scans,
-        before the scene moves again. The same scans: the noise is drawn on the caller's
-        thread when they are asked for. Casts at once where there is nothing to overlap
-        (``num_threads`` 1, one core, the reference backend, the numpy casts, a scan not
-        due). Call :meth:`close` when done."""
-        if self.scene is None or self.scene.kernel() is None or not self.due(t_s):
-            scans = self.scan(poses, t_s, rngs)
-            return lambda: scans
-        if self._pool is None:
-            if self.cfg.num_threads == 1 or (os.cpu_count() or 1) < 2:
-                scans = self.scan(poses, t_s, rngs)
-                return lambda: scans
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="planar-lidar")
-        cast = self._pool.submit(self.cast_planar, poses)
-        return lambda: self._finish(*cast.result(), t_s, rngs)
-
-    def close(self) -> None:
-        """End the casting thread of :meth:`scan_later`, if one was started."""
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
-
-    def _finish(self, ids, ranges, t_s, rngs) -> list[LidarScan]:
-        """The scans from the casts' first hits (ids, ranges from the laser, (N, beams)): noise,
-        misses, the scan clock."""
-        cfg = self.cfg
-        n, nb = len(self.mounts), cfg.beams
+            ids = ids.reshape(n, nb)
+            ranges = self._start + frac.reshape(n, nb) * self._span
+        else:
+            ids, ranges = self.cast_planar(poses)
         z = None
         if cfg.noise:
             z = np.empty((n, nb))

@@ -278,13 +278,13 @@ class Simulation:
     def sense(self, states: list[RobotState]) -> tuple[list[LidarScan] | None, dict, list[Pose2D]]:
         t = self.session.time_s
         dt = self.scenario.timing.control_period_s
+        scans = None
         poses = [s.pose for s in states]
         for scene in (self.scene, self._sonar_scene):
             if scene is not None:
                 scene.update(poses)
-        pending = None  # the lidar's cast overlaps the other sensors where it can
         if self.lidar is not None:
-            pending = self.lidar.scan_later(poses, t, [g["lidar"] for g in self.rngs])
+            scans = self.lidar.scan(poses, t, [g["lidar"] for g in self.rngs])
         if self.sonar is not None:
             self.sonar_readings = self.sonar.ping(poses, t, [g["sonar"] for g in self.rngs])
         detections: dict[int, Detection | None] = {}
@@ -309,7 +309,6 @@ class Simulation:
                 for k, r in enumerate(self.robots):
                     wl, wr = r.wheel_speeds()
                     self.odom_poses[k] = self.odometry[k].update(wl, wr, dt)
-        scans = None if pending is None else pending()
         return scans, detections, self.odom_poses
 
     def decide(self, states, scans, detections, odoms):
@@ -400,8 +399,6 @@ class Simulation:
         )
 
     def close(self) -> None:
-        if self.lidar is not None:
-            self.lidar.close()
         self.session.close()
 
 
