@@ -258,7 +258,7 @@ def test_goal_without_motion_is_errata_13():
 
 
 def test_lost_tick_drives_then_path_following_starts():
-    sim = Sim(PAPER_LOSS)  # (12) at v_follow on the straight segment (catch_up: note 72)
+    sim = Sim()
     sim.tick(det(2.0, 0.3), move=False)
     out = sim.tick(MISS, move=False)
     path = sim.memory.loss.path

@@ -283,7 +283,12 @@ def test_the_settings_have_declared_ranges(field, value):
 
 def test_fixes_on_by_default_and_params_are_the_papers():
     assert ON.fixes == (
-        "standoff", "look_back", "too_close", "sb_front", "hysteresis", "catch_up", "corner_trail"
+        "standoff",
+        "look_back",
+        "too_close",
+        "sb_front",
+        "hysteresis",
+        "corner_trail",
     )
     assert PAPER_LOSS.bands() == (0.0, 0.0) and not PAPER_LOSS.look_back
     assert FollowerParams.paper() == P

@@ -18,9 +18,7 @@ States and transitions (each tick, in this order):
    TRACKING -> LOST (event leader_lost). The follower's odometry pose at that tick becomes the
    loss frame {T}; the goal is the last detection, kept with the odometry pose at which it was
    seen and moved exactly into {T} (see :func:`loss_goal`, paper note 23); the path is the
-   straight segment from the {T} origin (the follower) to the goal point (paper note 13), or,
-   with the ``catch_up`` fix, the remembered sightings of the predecessor from the follower's
-   nearest point on them (:mod:`snakeform.agents.sighting_path`, paper note 72).
+   straight segment from the {T} origin (the follower) to the goal point (paper note 13).
 3. The tick after the loss: LOST -> PATH_FOLLOWING (event path_following_start), or, for a
    policy that skips path following (``stop``), LOST -> RECOVERY (event recovery_start).
 4. PATH_FOLLOWING -> RECOVERY (events path_following_end, recovery_start) when the follower is
@@ -30,8 +28,8 @@ States and transitions (each tick, in this order):
 
 Commands by state: ACQUIRING holds still; TRACKING uses law (9) on the latest hit (held across ticks
 without a frame and across misses below the debounce; with ``corner_trail``, after a tick in region
-TF or SF, the trail command along the sightings, paper note 73); LOST and PATH_FOLLOWING use (12)
-towards the virtual target (at catch_up_speed with ``catch_up``), whose arc length l is integrated
+TF or SF, the trail command along the sightings, paper note 72); LOST and PATH_FOLLOWING use (12)
+towards the virtual target, whose arc length l is integrated
 with l_dot dt and clamped to [0, length] (LOST already drives, from l = 0, so that losing the leader
 never stalls the robot for a tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP
 holds still. The follower's pose in {T} comes from odometry only. Every nominal command, whatever
@@ -52,13 +50,13 @@ from typing import Any
 
 from snakeform.agents.avoidance import Region, arbitrate
 from snakeform.agents.barrier import barrier, barrier_grad
+from snakeform.agents.corner_trail import corner_command, remember
 from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams, within_constraints
 from snakeform.agents.path_following import StraightPath, path_following_terms
 from snakeform.agents.recovery import get_policy, path_end_reached, policy_settings
-from snakeform.agents.sighting_path import PolylinePath, catch_up_speed, remember, sighting_path
 from snakeform.agents.tracking import tracking_command
-from snakeform.agents.trail import Trail, predecessor_in_odom, trail_command, trail_step
+from snakeform.agents.trail import Trail, predecessor_in_odom, trail_step
 from snakeform.types import Measurement, Pose2D, Twist
 
 _STOP = Twist(0.0, 0.0)
@@ -117,7 +115,7 @@ class LossContext:
     t_s: float
     frame: Pose2D
     goal: Pose2D
-    path: StraightPath | PolylinePath
+    path: StraightPath
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,7 +128,7 @@ class FollowerMemory:
     policy's own state (None outside RECOVERY). region: Algorithm 1's region of the last tick
     (for the hysteresis of paper note 49).
     trail: the predecessor's trail, the remembered sightings (None before the first frame, and
-    with law (9) unless ``catch_up`` or ``corner_trail`` is on); kept through a loss.
+    with law (9) unless ``corner_trail`` is on); kept through a loss.
     """
 
     state: FollowerState
@@ -277,7 +275,6 @@ def follower_step(
 
     det = meas.detection
     too_close = "too_close" in cfg.fixes
-    catch_up = "catch_up" in cfg.fixes
     corner_trail = "corner_trail" in cfg.fixes
     fresh = False
     if det is not None:
@@ -331,12 +328,7 @@ def follower_step(
     if state in _SEEING:
         if missed >= cfg.loss_debounce:
             goal = loss_goal(hold, meas.odom)
-            standoff = p.rho_d if cfg.standoff else 0.0
-            if catch_up and memory.trail is not None:
-                last = predecessor_in_odom(hold.odom, hold.rho, hold.alpha)
-                path = sighting_path(memory.trail, last, meas.odom, standoff)
-            else:
-                path = loss_path(goal, standoff)
+            path = loss_path(goal, p.rho_d if cfg.standoff else 0.0)
             loss = LossContext(t, meas.odom, goal, path)
             l, rec = 0.0, None  # noqa: E741
             emit(
@@ -393,12 +385,13 @@ def follower_step(
             )
         else:
             nominal = tracking_command(rho, alpha, p)
-            seen = predecessor_in_odom(hold.odom, rho, alpha)
-            if catch_up or corner_trail:
+            if corner_trail:
+                pred = predecessor_in_odom(hold.odom, rho, alpha)
                 rejoining = memory.state not in _SEEING
-                trail = remember(memory.trail, seen, hold.t_s == t, meas.odom, rejoining)
-            if corner_trail and memory.region in (Region.TF, Region.SF):
-                nominal = trail_command(trail, seen, meas.odom, rho, alpha, p).command
+                trail = remember(memory.trail, pred, hold.t_s == t, meas.odom, rejoining)
+                nominal = corner_command(
+                    nominal, memory.region, trail, pred, meas.odom, rho, alpha, p
+                )
         if state is FollowerState.TOO_CLOSE and nominal.v < -cfg.too_close_backoff:
             nominal = Twist(-cfg.too_close_backoff, nominal.omega)
         b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
@@ -408,12 +401,8 @@ def follower_step(
     elif state is FollowerState.PATH_FOLLOWING or (
         state is FollowerState.LOST and not policy.skips_path_following
     ):
-        speed = catch_up_speed(p) if catch_up else None
-        terms = path_following_terms(pose_t, loss.path.point_at(l), p, speed)
+        terms = path_following_terms(pose_t, loss.path.point_at(l), p)
         nominal = terms.command
-        if isinstance(loss.path, PolylinePath):
-            # Paper note 51: {V} turns with the path at kappa l_dot.
-            nominal = Twist(nominal.v, nominal.omega + loss.path.curvature(l) * terms.l_dot)
         path_debug = PathDebug(terms.vx, terms.vy, terms.vtheta, terms.delta, l, terms.l_dot)
         l = loss.path.clamp(l + terms.l_dot * dt)  # noqa: E741
     elif state is FollowerState.RECOVERY:

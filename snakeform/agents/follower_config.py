@@ -1,5 +1,5 @@
 """The follower's settings that are not in the paper: loss debounce, recovery, and the
-switchable departures from the paper's loss handling (paper notes 45-49, 72, 73).
+switchable departures from the paper's loss handling (paper notes 45-49, 72).
 
 Units are SI and angles radians, as everywhere in :mod:`snakeform.agents`.
 """
@@ -27,9 +27,9 @@ from snakeform.ranges import (
 TRACKING_LAWS = ("paper", "trail")
 """TRACKING's laws: the paper's law (9), or the trail of :mod:`snakeform.agents.trail`."""
 
-FIXES = ("standoff", "look_back", "too_close", "sb_front", "hysteresis", "catch_up", "corner_trail")
+FIXES = ("standoff", "look_back", "too_close", "sb_front", "hysteresis", "corner_trail")
 """The departures from the paper's loss handling, Algorithm 1 and law (9) at walls (paper notes
-45-49, 72, 73), each switchable in ``follower.fixes``; all on by default, none for the paper's
+45-49, 72), each switchable in ``follower.fixes``; all on by default, none for the paper's
 controller."""
 
 
@@ -61,10 +61,9 @@ class FollowerConfig:
         ``look_back`` turns to that position first in recovery (note 46); ``too_close`` makes a
         predecessor seen nearer than rho_min state TOO_CLOSE, not a miss (note 47);
         ``sb_front`` makes region SB check its lane ahead (note 48); ``hysteresis`` bands the
-        region boundaries (note 49); ``catch_up`` makes the loss path run along the remembered
-        sightings of the predecessor at the fastest speed (13) allows (note 72);
-        ``corner_trail`` makes TRACKING under law (9) steer along those sightings while the
-        last tick's region was TF or SF (note 73).
+        region boundaries (note 49); ``corner_trail`` makes TRACKING under law (9) steer along
+        the remembered sightings of the predecessor while the last tick's region was TF or SF
+        (note 72).
     hysteresis_bearing: rad, in [0, pi/6]; the band about |alpha_o| = pi/2 (note 49).
     hysteresis_distance: m, in [0, 0.2]; the band beyond rho_o_safe and rho_o_sen (note 49),
         and beyond rho_min for leaving TOO_CLOSE.

@@ -1,8 +1,7 @@
-"""The paper's law at a corridor's corner (paper notes 71-73), without the simulator: a chain of
+"""The paper's law at a corridor's corner (paper notes 71-72), without the simulator: a chain of
 unicycles behind a leader that turns a 90-degree corner of a 2.2 m corridor, each follower
 sensing the walls' nearest point and seeing its predecessor through a 35-degree, 3 m camera.
-``catch_up`` sends a lost follower round the corner along its remembered sightings at the
-fastest speed (13) allows; ``corner_trail`` keeps law (9) off the inner wall."""
+``corner_trail`` keeps law (9) off the inner wall by steering along the remembered sightings."""
 
 import math
 from dataclasses import replace
@@ -12,9 +11,6 @@ import pytest
 from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerMemory, FollowerState, follower_step
 from snakeform.agents.follower_config import FIXES, FollowerConfig
-from snakeform.agents.params import check_design
-from snakeform.agents.path_following import StraightPath
-from snakeform.agents.sighting_path import PolylinePath, catch_up_speed
 from snakeform.agents.tracking import tracking_command
 from snakeform.types import NO_OBSTACLE, Measurement, Obstacle, Pose2D, Twist, wrap_angle
 from tests.test_follower import DT, MISS, P, det, unicycle
@@ -106,63 +102,23 @@ def test_corner_trail_keeps_the_chain_off_the_inner_wall_and_in_view(chains):
     assert poses[-1].y > chains["off"][3][-1].y + 1.0
 
 
-# --- catch_up: the loss path round the corner, at the speed (13) allows ------------------------
-
-
-def see_round_a_corner(cfg, north=1.6):
-    """A follower standing at the origin facing east sees its predecessor drive east to (2, 0)
-    and turn north to (2, north) (m), then loses it. Returns the memory before the loss, and the
-    memory and output right after it."""
+def tracking_round_a_corner(cfg):
+    """The memory of a follower standing at the origin facing east that saw its predecessor
+    drive east to (2, 0), then turn north to (2, 0.9) (m)."""
     memory = FollowerMemory.initial()
     here = Pose2D(0.0, 0.0, 0.0)
-    track = [(1.5 + 0.01 * i, 0.0) for i in range(51)] + [
-        (2.0, 0.01 * i) for i in range(1, round(100 * north) + 1)
-    ]
-    t = 0.0
-    for x, y in track:
+    track = [(1.5 + 0.01 * i, 0.0) for i in range(51)] + [(2.0, 0.01 * i) for i in range(1, 91)]
+    for i, (x, y) in enumerate(track):
         seen = det(math.hypot(x, y), math.atan2(y, x), 0.0 if y == 0.0 else 0.5 * math.pi)
-        memory = follower_step(Measurement(t, seen, NO_OBSTACLE, here), memory, P, cfg, DT).memory
-        t += DT
-    tracking, out = memory, None
-    for _ in range(cfg.loss_debounce):
-        out = follower_step(Measurement(t, MISS, NO_OBSTACLE, here), memory, P, cfg, DT)
-        memory, t = out.memory, t + DT
-    return tracking, memory, out
-
-
-def test_catch_up_speed_is_the_largest_that_keeps_13():
-    v = catch_up_speed(P)
-    assert v == pytest.approx(1.0 / (0.5 * math.pi + 2.0 * math.sqrt(3.0) / 9.0), abs=1e-12)
-    assert P.v_follow < v <= P.v_max
-    assert check_design(replace(P, v_follow=v)) == []
-    assert check_design(replace(P, v_follow=v + 1e-3)) != []
-
-
-def test_the_loss_path_runs_round_the_corner_at_the_catch_up_speed():
-    _, memory, out = see_round_a_corner(FollowerConfig())
-    assert memory.state is FollowerState.LOST
-    path = memory.loss.path
-    assert isinstance(path, PolylinePath)
-    # It passes the corner (2, 0) where the predecessor turned, and ends rho_d of arc short of
-    # the last sighting (2, 1.6), on the north leg.
-    corner = min(math.dist(q, (2.0, 0.0)) for q in path.points)
-    assert corner < 0.06
-    assert (path.goal_x, path.goal_y) == pytest.approx((2.0, 0.1), abs=0.06)
-    assert out.debug.nominal.v == pytest.approx(catch_up_speed(P))
-
-
-def test_without_catch_up_the_loss_path_is_the_papers_straight_segment():
-    _, memory, out = see_round_a_corner(WITHOUT["catch_up"])
-    path = memory.loss.path
-    assert isinstance(path, StraightPath)
-    # The straight segment to the last sighting cuts the corner by most of a metre.
-    assert path.heading == pytest.approx(math.atan2(1.6, 2.0), abs=0.02)
-    assert out.debug.nominal.v == P.v_follow
+        memory = follower_step(Measurement(i * DT, seen, NO_OBSTACLE, here), memory, P, cfg, DT)
+        memory = memory.memory
+    return memory
 
 
 def test_corner_trail_steers_by_the_trail_only_near_a_wall():
     # The predecessor at (2, 0.9), inside the camera guard where trail tracking blends into (9).
-    tracking, _, _ = see_round_a_corner(FollowerConfig(), north=0.9)
+    tracking = tracking_round_a_corner(FollowerConfig())
+    assert tracking.state is FollowerState.TRACKING
     rho, alpha = math.hypot(2.0, 0.9), math.atan2(0.9, 2.0)
     seen = Measurement(10.0, det(rho, alpha), Obstacle(0.7, 0.9), Pose2D(0.0, 0.0, 0.0))
     law_9 = tracking_command(rho, alpha, P)
