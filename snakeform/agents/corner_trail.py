@@ -42,12 +42,15 @@ def corner_command(
     rho: float,
     alpha: float,
     p: FollowerParams,
-) -> Twist:
-    """TRACKING's command with the fix: law (9)'s command ``law_9`` (m/s, rad/s), or, when the
-    last tick's region is TF or SF, trail tracking's command along ``trail`` to the predecessor
-    at ``seen`` (odom, m) for the follower at odometry pose ``pose``, whose latest frame gave
-    rho (m) and alpha (rad). Trail tracking blends back into law (9) as alpha nears the camera's
-    bounds (snakeform.agents.trail.trail_command)."""
+) -> tuple[Twist, Trail]:
+    """TRACKING's command with the fix, and the sightings to remember: law (9)'s command
+    ``law_9`` (m/s, rad/s) and ``trail`` as it is, or, when the last tick's region is TF or SF,
+    trail tracking's command along ``trail`` to the predecessor at ``seen`` (odom, m) for the
+    follower at odometry pose ``pose``, whose latest frame gave rho (m) and alpha (rad), and the
+    trail without the part behind the follower, as trail tracking keeps it. Trail tracking
+    blends back into law (9) as alpha nears the camera's bounds
+    (snakeform.agents.trail.trail_command)."""
     if region not in NEAR_WALL:
-        return law_9
-    return trail_command(trail, seen, pose, rho, alpha, p).command
+        return law_9, trail
+    terms = trail_command(trail, seen, pose, rho, alpha, p)
+    return terms.command, terms.trail

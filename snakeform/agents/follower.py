@@ -389,7 +389,7 @@ def follower_step(
                 pred = predecessor_in_odom(hold.odom, rho, alpha)
                 rejoining = memory.state not in _SEEING
                 trail = remember(memory.trail, pred, hold.t_s == t, meas.odom, rejoining)
-                nominal = corner_command(
+                nominal, trail = corner_command(
                     nominal, memory.region, trail, pred, meas.odom, rho, alpha, p
                 )
         if state is FollowerState.TOO_CLOSE and nominal.v < -cfg.too_close_backoff:
