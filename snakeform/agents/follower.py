@@ -29,16 +29,16 @@ States and transitions (each tick, in this order):
 Commands by state: ACQUIRING holds still; TRACKING uses law (9) on the latest hit (held across ticks
 without a frame and across misses below the debounce; with ``corner_trail``, after a tick in region
 TF or SF, the trail command along the sightings, paper note 72); LOST and PATH_FOLLOWING use (12)
-towards the virtual target, whose arc length l is integrated
-with l_dot dt and clamped to [0, length] (LOST already drives, from l = 0, so that losing the leader
-never stalls the robot for a tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP
-holds still. The follower's pose in {T} comes from odometry only. Every nominal command, whatever
-the state, then goes through Algorithm 1 with the measured nearest obstacle, so avoidance keeps
-priority even when the follower is holding still. One exception, paper note 19: a recovery turn in
-place (v = 0) in region TF is passed unchanged. Turning about its centre the follower keeps rho_o,
-which is measured from that centre, and with rho_o > rho_o_safe its footprint cannot reach the
-obstacle; adding TF's avoidance turn would cancel a sweep towards a wall and stall it. (Algorithm 1
-also stops a follower from backing off in region TB, paper note 18: see :func:`arbitrate`.)
+towards the virtual target, whose arc length l is integrated with l_dot dt and clamped to [0,
+length] (LOST already drives, from l = 0, so that losing the leader never stalls the robot for a
+tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still. The follower's
+pose in {T} comes from odometry only. Every nominal command, whatever the state, then goes through
+Algorithm 1 with the measured nearest obstacle, so avoidance keeps priority even when the follower
+is holding still. One exception, paper note 19: a recovery turn in place (v = 0) in region TF is
+passed unchanged. Turning about its centre the follower keeps rho_o, which is measured from that
+centre, and with rho_o > rho_o_safe its footprint cannot reach the obstacle; adding TF's avoidance
+turn would cancel a sweep towards a wall and stall it. (Algorithm 1 also stops a follower from
+backing off in region TB, paper note 18: see :func:`arbitrate`.)
 """
 
 from __future__ import annotations
