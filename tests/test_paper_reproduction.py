@@ -1,6 +1,8 @@
 """The paper's experiment (Section IV) reproduced with one follower in kinematic mode, with each
 lidar backend, and with the loss-handling fixes off (paper notes 45-49); and the paper's leader
-loss during obstacle avoidance, in both modes (paper note 61).
+loss during obstacle avoidance, in both modes (paper note 61), under the paper's law (9) at the
+desk: without the ``corner_trail`` fix, which steers the follower round that corner and so
+removes the loss (paper note 72).
 
 The report of the run must show what the paper reports (docs/paper-reproduction.md): no
 collision, the input bounds (6) met, every leader loss recovered, rho and alpha inside the
@@ -14,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from snakeform.agents.follower_config import FIXES
 from snakeform.analysis import Run, cascade_metrics, follower_series, loss_intervals, summarize
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
@@ -100,10 +103,32 @@ def test_rho_and_alpha_stay_in_the_ultimate_sets_throughout_the_empty_room(paper
     assert not (outside & ~lost).any()
 
 
+def avoidance_losses(path):
+    """The out-of-view losses of 1 s or more of robot_1 that begin while Algorithm 1 is active."""
+    log = Run(path)
+    m = cascade_metrics(log)
+    ctrl = log.table("/robot_1/controller")
+    out = []
+    for iv in m.intervals["robot_1"]:
+        region = str(ctrl["region"][np.searchsorted(ctrl["time_s"], iv.start_s - 1e-9)])
+        if iv.cause == "out_of_fov" and iv.miss_s >= 1.0 and region in AVOIDING:
+            out.append(iv)
+    return m, out
+
+
+def test_no_loss_at_the_desk_with_the_defaults_nor_with_the_papers_controller(paper_run):
+    # With corner_trail (the defaults) the follower steers round the desk's corner along its
+    # sightings (note 72); with no fixes at all SF and TF alternate there (note 61): neither
+    # loses the leader out of view while avoiding.
+    assert avoidance_losses(paper_run[2])[1] == []
+
+
 @pytest.fixture(scope="module", params=["kinematic", "dynamic"])
 def event_run(tmp_path_factory, request):
-    """The first 78 s, through the clutter and the door, in each mode."""
-    over = {"mode": request.param, "duration_s": EVENT_S}
+    """The first 78 s, through the clutter and the door, in each mode, with law (9) steering at
+    the desk's corner (every fix but corner_trail)."""
+    law_9 = [f for f in FIXES if f != "corner_trail"]
+    over = {"mode": request.param, "duration_s": EVENT_S, "follower.fixes": law_9}
     sc = load_scenario("scenarios/paper_two_rooms.yaml", over)
     path = tmp_path_factory.mktemp("event") / f"{request.param}.mcap"
     run(sc, RunOptions(out=path))
@@ -116,14 +141,7 @@ def test_avoidance_turns_the_leader_out_of_view_and_algorithm_2_finds_it(event_r
     reaches path following (Algorithm 2 drives to the last seen position) and ends with the
     leader seen again, before the path's end or by the recovery policy; blips apart."""
     sc, path = event_run
-    log = Run(path)
-    m = cascade_metrics(log)
-    ctrl = log.table("/robot_1/controller")
-    events = []
-    for iv in m.intervals["robot_1"]:
-        region = str(ctrl["region"][np.searchsorted(ctrl["time_s"], iv.start_s - 1e-9)])
-        if iv.cause == "out_of_fov" and iv.miss_s >= 1.0 and region in AVOIDING:
-            events.append(iv)
+    m, events = avoidance_losses(path)
     assert events, "no loss out of view of 1 s or more while Algorithm 1 was active"
     for iv in events:
         assert "path_following" in iv.states
