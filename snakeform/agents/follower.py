@@ -27,17 +27,18 @@ States and transitions (each tick, in this order):
 5. RECOVERY -> GAVE_UP (events recovery_end, gave_up) when the policy says it is done.
 
 Commands by state: ACQUIRING holds still; TRACKING uses law (9) on the latest hit (held across ticks
-without a frame and across misses below the debounce); LOST and PATH_FOLLOWING use (12) towards the
-virtual target, whose arc length l is integrated with l_dot dt and clamped to [0, length] (LOST
-already drives, from l = 0, so that losing the leader never stalls the robot for a tick; with
-``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still. The follower's pose in {T}
-comes from odometry only. Every nominal command, whatever the state, then goes through Algorithm 1
-with the measured nearest obstacle, so avoidance keeps priority even when the follower is holding
-still. One exception, paper note 19: a recovery turn in place (v = 0) in region TF is passed
-unchanged. Turning about its centre the follower keeps rho_o, which is measured from that centre,
-and with rho_o > rho_o_safe its footprint cannot reach the obstacle; adding TF's avoidance turn
-would cancel a sweep towards a wall and stall it. (Algorithm 1 also stops a follower from backing
-off in region TB, paper note 18: see :func:`arbitrate`.)
+without a frame and across misses below the debounce; with ``corner_trail``, after a tick in region
+TF or SF, the trail command along the sightings, paper note 72); LOST and PATH_FOLLOWING use (12)
+towards the virtual target, whose arc length l is integrated with l_dot dt and clamped to [0,
+length] (LOST already drives, from l = 0, so that losing the leader never stalls the robot for a
+tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still. The follower's
+pose in {T} comes from odometry only. Every nominal command, whatever the state, then goes through
+Algorithm 1 with the measured nearest obstacle, so avoidance keeps priority even when the follower
+is holding still. One exception, paper note 19: a recovery turn in place (v = 0) in region TF is
+passed unchanged. Turning about its centre the follower keeps rho_o, which is measured from that
+centre, and with rho_o > rho_o_safe its footprint cannot reach the obstacle; adding TF's avoidance
+turn would cancel a sweep towards a wall and stall it. (Algorithm 1 also stops a follower from
+backing off in region TB, paper note 18: see :func:`arbitrate`.)
 """
 
 from __future__ import annotations
@@ -49,12 +50,13 @@ from typing import Any
 
 from snakeform.agents.avoidance import Region, arbitrate
 from snakeform.agents.barrier import barrier, barrier_grad
+from snakeform.agents.corner_trail import corner_command, remember
 from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams, within_constraints
 from snakeform.agents.path_following import StraightPath, path_following_terms
 from snakeform.agents.recovery import get_policy, path_end_reached, policy_settings
 from snakeform.agents.tracking import tracking_command
-from snakeform.agents.trail import Trail, trail_step
+from snakeform.agents.trail import Trail, predecessor_in_odom, trail_step
 from snakeform.types import Measurement, Pose2D, Twist
 
 _STOP = Twist(0.0, 0.0)
@@ -125,8 +127,8 @@ class FollowerMemory:
     TRACKING). l: the virtual target's arc length on loss.path, m. recovery: the recovery
     policy's own state (None outside RECOVERY). region: Algorithm 1's region of the last tick
     (for the hysteresis of paper note 49).
-    trail: the predecessor's trail in trail tracking (None before the first frame, and with
-    law (9)); kept through a loss.
+    trail: the predecessor's trail, the remembered sightings (None before the first frame, and
+    with law (9) unless ``corner_trail`` is on); kept through a loss.
     """
 
     state: FollowerState
@@ -273,6 +275,7 @@ def follower_step(
 
     det = meas.detection
     too_close = "too_close" in cfg.fixes
+    corner_trail = "corner_trail" in cfg.fixes
     fresh = False
     if det is not None:
         seen = det.visible and det.rho is not None and det.alpha is not None
@@ -382,6 +385,13 @@ def follower_step(
             )
         else:
             nominal = tracking_command(rho, alpha, p)
+            if corner_trail:
+                pred = predecessor_in_odom(hold.odom, rho, alpha)
+                rejoining = memory.state not in _SEEING
+                trail = remember(memory.trail, pred, hold.t_s == t, meas.odom, rejoining)
+                nominal, trail = corner_command(
+                    nominal, memory.region, trail, pred, meas.odom, rho, alpha, p
+                )
         if state is FollowerState.TOO_CLOSE and nominal.v < -cfg.too_close_backoff:
             nominal = Twist(-cfg.too_close_backoff, nominal.omega)
         b_rho = barrier(rho, p.rho_d, p.rho_min, p.rho_max, p.beta_rho)
