@@ -18,6 +18,7 @@ import orjson
 import yaml
 
 from snakeform.agents.params import FollowerParams
+from snakeform.log.schemas import payloads as S
 from snakeform.log.writer import Recorder
 
 REPO = Path(__file__).resolve().parents[1]
@@ -266,8 +267,10 @@ class LogBuilder:
                     state = "lost" if abs(t - start) < 1e-9 else "path_following"
             self.controller(t, robot, pred, state)
 
-    def write(self, path: Path, *, finish: bool = True) -> Path:
-        """Write the file; ``finish=False`` leaves it without its result metadata."""
+    def write(self, path: Path, *, finish: bool = True, nulls: bool = False) -> Path:
+        """Write the file; ``finish=False`` leaves it without its result metadata. Absent
+        fields (None) are left out of the messages, as snakeform writes them; ``nulls=True``
+        writes them null, unvalidated, as logs written before did."""
         world_yaml = yaml.safe_dump(self.world) if isinstance(self.world, dict) else self.world
         scenario = {
             "name": self.name,
@@ -325,12 +328,12 @@ class LogBuilder:
         }
         self.add(0.0, "/robots", "foxglove.SceneUpdate", robots_scene)
         with Recorder(
-            path, metadata=meta, attachments=attachments, validate=True, overwrite=True
+            path, metadata=meta, attachments=attachments, validate=not nulls, overwrite=True
         ) as rec:
             for _, _, topic, schema, _ in self.messages:
                 rec.register(topic, schema)
             for t_ns, _, topic, _, payload in sorted(self.messages, key=lambda m: (m[0], m[1])):
-                rec.write(topic, t_ns, payload)
+                rec.write(topic, t_ns, payload if nulls else S.present(payload))
             if finish:
                 end = max((m[0] for m in self.messages), default=0)
                 rec.add_metadata(

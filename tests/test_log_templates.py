@@ -97,7 +97,11 @@ def test_follower_messages_are_the_dict_paths_bytes():
                 ),
             )
             assert got[k] == want
-    assert b'"front":null' in got[1][1] and b'"path":null' in got[2][2]
+    # Absent fields are left out, never null (the open-source viewers cannot type a null).
+    assert not any(b"null" in m for row in got.values() for m in row if m is not None)
+    assert b'"front"' not in got[1][1] and b'"path"' not in got[2][2]
+    assert b'"grad_b_alpha"' not in got[1][2] and b'"rho_o"' not in got[2][2]
+    assert b'"rho"' not in got[2][0] and b'"recovery_phase":"look_back"' in got[3][2]
 
 
 def test_a_measurement_that_cannot_be_logged_raises_what_measurement_msg_raises():

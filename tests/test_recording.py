@@ -327,6 +327,9 @@ def test_validate_payload_catches_non_finite_numbers_and_detection_rules():
     with pytest.raises(InvalidMessageError):  # not visible, yet rho/alpha/heading given
         validate_payload("snakeform.Detection", {"timestamp": S.stamp(0), **hidden})
     hidden.update(rho=None, alpha=None, heading=None)
+    with pytest.raises(InvalidMessageError, match="rho"):  # absent is left out, never null
+        validate_payload("snakeform.Detection", {"timestamp": S.stamp(0), **hidden})
+    hidden = {k: v for k, v in hidden.items() if v is not None}
     validate_payload("snakeform.Detection", {"timestamp": S.stamp(0), **hidden})
     ctrl = _tick_payloads(0)["/robot_2/controller"]
     validate_payload("snakeform.ControllerDebug", {"timestamp": S.stamp(0), **ctrl})

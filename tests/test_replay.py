@@ -78,7 +78,9 @@ def test_a_fresh_run_replays_bit_for_bit(mode, tmp_path):
     # It tabulates (export, report): a tick without a camera frame reads NaN, not a boolean.
     table = Run(log).table("/robot_1/measurement")
     visible = table.columns["detection_visible"]
-    frames = [m.data["detection"] is not None for m in iter_messages(log, "/robot_1/measurement")]
+    frames = [
+        m.data.get("detection") is not None for m in iter_messages(log, "/robot_1/measurement")
+    ]
     assert len(visible) == 50 and 0 < sum(frames) < 50
     assert np.array_equal(np.isnan(visible), ~np.array(frames))
 
@@ -87,8 +89,20 @@ def test_measurement_round_trips_inf_none_and_every_field():
     det = Detection(False, DetectionReason.OCCLUDED, None, None, None, 2.5, 0.1, -0.2)
     meas = Measurement(1.23, det, NO_OBSTACLE, Pose2D(0.1, -0.2, 3.0), float("inf"))
     msg = measurement_msg("robot_3", meas, 0.03)
-    assert msg["obstacle"] == {"rho_o": None, "alpha_o": 0.0} and msg["front"] is None
+    # Absent (None, or +inf: nothing in range) is left out, never null.
+    assert msg["obstacle"] == {"alpha_o": 0.0} and "front" not in msg
+    assert set(msg["detection"]) == set(Detection.__dataclass_fields__) - {
+        "rho",
+        "alpha",
+        "heading",
+    }
     assert measurement_from_msg(msg) == (meas, 0.03)
+    no_frame = {k: v for k, v in msg.items() if k != "detection"}
+    assert measurement_from_msg(no_frame)[0].detection is None
+    # Logs written before wrote null for absent: they decode the same.
+    old = {**msg, "obstacle": {"rho_o": None, "alpha_o": 0.0}, "front": None}
+    old["detection"] = {**msg["detection"], "rho": None, "alpha": None, "heading": None}
+    assert measurement_from_msg(old) == (meas, 0.03)
     assert measurement_from_msg({**msg, "detection": None})[0].detection is None
     props = schema("snakeform.Measurement")["properties"]
     assert set(props) == {
@@ -101,9 +115,7 @@ def test_measurement_round_trips_inf_none_and_every_field():
         "odom",
         "front",
     }
-    assert set(props["detection"]["oneOf"][1]["properties"]) == {
-        f for f in Detection.__dataclass_fields__
-    }
+    assert set(props["detection"]["properties"]) == {f for f in Detection.__dataclass_fields__}
     with pytest.raises(ValueError, match="cannot log"):
         measurement_msg(
             "robot_1", Measurement(0.0, None, NO_OBSTACLE, Pose2D(0, 0, 0), -1e999), 0.03

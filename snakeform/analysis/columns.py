@@ -3,11 +3,13 @@
 Nested objects join their keys with ``_`` (``pose.x`` -> ``pose_x``, ``saturated.omega`` ->
 ``saturated_omega``, ``path.l_dot`` -> ``path_l_dot``); every quaternion also gets a derived
 ``..._yaw`` column (rad), e.g. ``pose_yaw`` beside ``pose_orientation_{x,y,z,w}`` (``yaw`` for a
-transform's ``rotation``). Types: numbers -> float64, with NaN for null; integers -> int64;
-booleans -> bool (integers and booleans inside an object that may be null: float64, NaN for
-null); strings and enums -> str (None for null); free-form objects and arrays of
-objects -> compact JSON text; arrays of numbers -> 2D float64 (``arrays="keep"``) or left out
-(``arrays="drop"``). Timestamps are left out: they equal the log time.
+transform's ``rotation``). Types: numbers -> float64, with NaN for null or absent; integers ->
+int64; booleans -> bool (integers and booleans that may be absent, or inside an object that may
+be: float64, NaN where absent); strings and enums -> str (None for null or absent); free-form
+objects and arrays of objects -> compact JSON text; arrays of numbers -> 2D float64
+(``arrays="keep"``) or left out (``arrays="drop"``). Timestamps are left out: they equal the
+log time. Logs written before wrote null where messages now leave a field out: both read as
+absent.
 """
 
 from __future__ import annotations
@@ -28,9 +30,9 @@ EXPLODED = {"foxglove.FrameTransforms": ("transforms", "foxglove.FrameTransform"
 class ColumnSpec:
     """One flat column: its name, the key path into the payload and its kind.
 
-    kind: ``float`` (float64, NaN for null), ``int`` (int64), ``bool``, ``str`` (None for
-    null), ``json`` (compact JSON text of the value), ``array`` (numbers; a 2D float64 column)
-    or ``yaw`` (the yaw, rad, of the quaternion at ``path``).
+    kind: ``float`` (float64, NaN for null or absent), ``int`` (int64), ``bool``, ``str``
+    (None for null or absent), ``json`` (compact JSON text of the value), ``array`` (numbers;
+    a 2D float64 column) or ``yaw`` (the yaw, rad, of the quaternion at ``path``).
     """
 
     name: str
@@ -91,22 +93,26 @@ def _kind(sub: Mapping[str, Any]) -> str | Mapping[str, Any]:
 def _flatten(
     obj_schema: Mapping[str, Any], prefix: tuple[str, ...], optional: bool = False
 ) -> list[ColumnSpec]:
-    """The columns of an object's fields; optional: the object may be null (a oneOf with
-    null), so its integers and booleans become float columns (NaN where it is null)."""
+    """The columns of an object's fields; optional: the object may be absent (left out of
+    its parent's ``required``, or a oneOf with null in older schemas), so its integers and
+    booleans become float columns (NaN where it is absent). A field left out of ``required``
+    is optional in the same way."""
     out: list[ColumnSpec] = []
     props = obj_schema.get("properties", {})
+    required = set(obj_schema.get("required", props))
     for key, sub in props.items():
         path = (*prefix, key)
         if _is_time(sub):
             continue  # timestamps equal the log time (time_s); lifetimes are in JSON columns
         kind = _kind(sub)
+        absent = optional or key not in required
         if isinstance(kind, Mapping):
-            out += _flatten(kind, path, optional or kind is not sub)
+            out += _flatten(kind, path, absent or kind is not sub)
             if set(kind.get("properties", {})) == {"x", "y", "z", "w"}:
                 name = "_".join((*path[:-1], "yaw")) if len(path) > 1 else "yaw"
                 out.append(ColumnSpec(name, path, "yaw"))
         else:
-            if optional and kind in ("bool", "int"):
+            if absent and kind in ("bool", "int"):
                 kind = "float"
             out.append(ColumnSpec("_".join(path), path, kind))
     return out

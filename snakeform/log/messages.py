@@ -22,7 +22,8 @@ def _twist(t: Twist) -> dict[str, float]:
 def controller_msg(
     robot: str, leader: str, d: FollowerDebug, raw: Twist, saturated: Twist
 ) -> dict[str, Any]:
-    """The snakeform.ControllerDebug payload of one follower tick (without its timestamp)."""
+    """The snakeform.ControllerDebug payload of one follower tick (without its timestamp); the
+    fields that are None (no obstacle, not tracking, no path ...) are left out."""
     f = S.finite_or_none
     path = None
     if d.path is not None:
@@ -35,26 +36,28 @@ def controller_msg(
             "l": p.l,
             "l_dot": p.l_dot,
         }
-    return {
-        "robot": robot,
-        "leader": leader,
-        "state": d.state.value,
-        "region": d.region.value,
-        "rho_o": f(d.rho_o),
-        "alpha_o": f(d.alpha_o) if math.isfinite(d.rho_o) else None,
-        "rho": f(d.rho),
-        "alpha": f(d.alpha),
-        "b_rho": f(d.b_rho),
-        "b_alpha": f(d.b_alpha),
-        "grad_b_rho": f(d.grad_b_rho),
-        "grad_b_alpha": f(d.grad_b_alpha),
-        "path": path,
-        "missed_frames": d.missed_frames,
-        "recovery_phase": d.recovery_phase,
-        "nominal": _twist(d.nominal),
-        "raw": _twist(raw),
-        "saturated": _twist(saturated),
-    }
+    return S.present(
+        {
+            "robot": robot,
+            "leader": leader,
+            "state": d.state.value,
+            "region": d.region.value,
+            "rho_o": f(d.rho_o),
+            "alpha_o": f(d.alpha_o) if math.isfinite(d.rho_o) else None,
+            "rho": f(d.rho),
+            "alpha": f(d.alpha),
+            "b_rho": f(d.b_rho),
+            "b_alpha": f(d.b_alpha),
+            "grad_b_rho": f(d.grad_b_rho),
+            "grad_b_alpha": f(d.grad_b_alpha),
+            "path": path,
+            "missed_frames": d.missed_frames,
+            "recovery_phase": d.recovery_phase,
+            "nominal": _twist(d.nominal),
+            "raw": _twist(raw),
+            "saturated": _twist(saturated),
+        }
+    )
 
 
 def static_frames(

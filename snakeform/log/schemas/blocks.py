@@ -1,6 +1,7 @@
 """The building blocks of snakeform's JSON schemas, shaped as Foxglove's: objects that list
-every field as required and refuse unknown keys, Foxglove's time, vectors, poses, colours,
-enums and arrays."""
+every field as required (but the ``optional`` ones, left out of a message when absent) and
+refuse unknown keys, Foxglove's time, vectors, poses, colours, enums and arrays. Every property
+has one string ``type`` (:mod:`.viewer`: the open-source Foxglove viewers read nothing else)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from typing import Any
 
 JsonDict = dict[str, Any]
 NUMBER: JsonDict = {"type": "number"}
-NULLABLE_NUMBER: JsonDict = {"type": ["number", "null"]}
 STRING: JsonDict = {"type": "string"}
 BOOL: JsonDict = {"type": "boolean"}
 
@@ -18,10 +18,12 @@ def obj(
     properties: Mapping[str, JsonDict],
     *,
     required: Sequence[str] | None = None,
+    optional: Sequence[str] = (),
     title: str | None = None,
     description: str | None = None,
 ) -> JsonDict:
-    """An object schema; ``required`` defaults to every property."""
+    """An object schema; ``required`` defaults to every property but the ``optional`` ones
+    (fields a message leaves out when they are absent)."""
     out: JsonDict = {}
     if title is not None:
         out["title"] = title
@@ -29,7 +31,9 @@ def obj(
         out["description"] = description
     out["type"] = "object"
     out["properties"] = dict(properties)
-    out["required"] = list(properties) if required is None else list(required)
+    if required is None:
+        required = [k for k in properties if k not in optional]
+    out["required"] = list(required)
     out["additionalProperties"] = False
     return out
 

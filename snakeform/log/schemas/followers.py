@@ -6,8 +6,9 @@ writes for the dict payloads of ``/robot_K/detection`` (:func:`.payloads.detecti
 (:func:`snakeform.log.messages.controller_msg`), stamped with the tick's time (the test suite
 checks it). The values of all followers go through one orjson call
 (:func:`.templates.texts`); each message is its template, made once per follower and shape
-(a controller with or without its path errors, a measurement with or without a detection),
-formatted with its values' texts. :class:`SonarEncoder` does the same for ``/robot_K/sonar``.
+(a controller with or without its path errors, a measurement with or without a detection, and
+which absent fields each leaves out: no message writes null, :mod:`.viewer`), formatted with
+its values' texts. :class:`SonarEncoder` does the same for ``/robot_K/sonar``.
 """
 
 from __future__ import annotations
@@ -24,51 +25,57 @@ from snakeform.agents.follower import FollowerDebug
 from snakeform.log.format import ORJSON_OPTIONS, encode_payload
 from snakeform.log.messages import sonar_msg
 from snakeform.log.schemas.measurement import MeasurementEncoder, measurement_msg
+from snakeform.log.schemas.payloads import finite_or_none
 from snakeform.log.schemas.templates import marks, template, texts
 from snakeform.types import Detection, DetectionReason, Measurement, Twist
 
 _PATH = ("vx", "vy", "vtheta", "delta", "l", "l_dot")
-_CONTROLLER_SLOTS = 20  # sec, nsec, 12 scalars, 6 twist components (and 6 path errors)
-_DETECTION_SLOTS = 10
+# The controller's values in the order they appear, path errors (when present) after
+# grad_b_alpha; the nullable ones are left out when None.
+_CONTROLLER_HEAD = ("state", "region", "rho_o", "alpha_o", "rho", "alpha", "b_rho", "b_alpha")
+_CONTROLLER_HEAD += ("grad_b_rho", "grad_b_alpha")
+_CONTROLLER_TAIL = ("missed_frames", "recovery_phase")
+_CONTROLLER_NULLABLE = (*range(2, 10), 11)  # indices in the values without path errors
+_DETECTION_KEYS = ("visible", "reason", "rho", "alpha", "heading")
+_DETECTION_KEYS += ("true_rho", "true_alpha", "true_heading")
+_DETECTION_NULLABLE = (2, 3, 4)
 
 
-def _controller_payload(robot: str, leader: str | None, with_path: bool) -> dict[str, Any]:
-    """controller_msg's shape with placeholders: timestamp, state ... saturated."""
-    it = iter(marks(_CONTROLLER_SLOTS + 6))
+def _controller_payload(robot: str, leader: str | None, with_path: bool, gone: frozenset[str]):
+    """controller_msg's shape with placeholders (timestamp, state ... saturated), the keys in
+    gone left out; and its number of placeholders."""
+    it = iter(marks(64))
     doc: dict[str, Any] = {"timestamp": {"sec": next(it), "nsec": next(it)}}
     doc.update(robot=robot, leader=leader)
-    for key in ("state", "region", "rho_o", "alpha_o", "rho", "alpha", "b_rho", "b_alpha"):
-        doc[key] = next(it)
-    doc.update(grad_b_rho=next(it), grad_b_alpha=next(it))
-    doc["path"] = {k: next(it) for k in _PATH} if with_path else None
-    doc.update(missed_frames=next(it), recovery_phase=next(it))
+    for key in _CONTROLLER_HEAD:
+        if key not in gone:
+            doc[key] = next(it)
+    if with_path:
+        doc["path"] = {k: next(it) for k in _PATH}
+    for key in _CONTROLLER_TAIL:
+        if key not in gone:
+            doc[key] = next(it)
     for key in ("nominal", "raw", "saturated"):
         doc[key] = {"v": next(it), "omega": next(it)}
-    return doc
-
-
-def _f(x: Any) -> float | None:
-    """finite_or_none's text: None stays None, a non-finite float writes null as None does."""
-    return None if x is None else float(x)
+    return doc, int(next(it)[1:-1])
 
 
 def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
-    p = d.path
-    path = [] if p is None else [p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot]
-    f = _f
+    """The values without path errors (see _CONTROLLER_NULLABLE), as controller_msg writes them."""
+    f = finite_or_none
     # fmt: off
     return [
         d.state.value, d.region.value, f(d.rho_o),
         f(d.alpha_o) if math.isfinite(d.rho_o) else None,
         f(d.rho), f(d.alpha), f(d.b_rho), f(d.b_alpha), f(d.grad_b_rho), f(d.grad_b_alpha),
-        *path, d.missed_frames, d.recovery_phase,
+        d.missed_frames, d.recovery_phase,
         d.nominal.v, d.nominal.omega, raw.v, raw.omega, sat.v, sat.omega,
     ]
     # fmt: on
 
 
 def _detection_values(det: Detection) -> list[Any]:
-    f = _f
+    f = finite_or_none
     # fmt: off
     return [
         bool(det.visible), DetectionReason(det.reason).value, f(det.rho), f(det.alpha),
@@ -77,29 +84,43 @@ def _detection_values(det: Detection) -> list[Any]:
     # fmt: on
 
 
+def _gone(values: list[Any], nullable: Sequence[int]) -> tuple[int, ...]:
+    return tuple(i for i in nullable if values[i] is None)
+
+
 class FollowerMessageEncoder:
     """Encodes the detection, measurement and controller messages of robots ``names``
     (``robot_K``), each follower's predecessor named in ``leaders`` (None for the leader),
-    measurements stepped with control period dt (s)."""
+    measurements stepped with control period dt (s). Each message's template is made once per
+    follower and presence pattern (which absent fields it leaves out), when first needed."""
 
     def __init__(self, names: Sequence[str], leaders: Sequence[str | None], dt: float) -> None:
         self._names = list(names)
+        self._leaders = list(leaders)
         self._dt = dt
-        self._controller = [
-            tuple(
-                template(_controller_payload(n, ld, bool(p)), _CONTROLLER_SLOTS + 6 * p)
-                for p in (0, 1)
-            )
-            for n, ld in zip(names, leaders, strict=True)
-        ]
-        self._detection = []
-        for name, leader in zip(names, leaders, strict=True):
-            m = marks(_DETECTION_SLOTS)
-            doc = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": name, "target": leader}
-            keys = ("visible", "reason", "rho", "alpha", "heading")
-            doc.update(zip(keys + ("true_rho", "true_alpha", "true_heading"), m[2:], strict=True))
-            self._detection.append(template(doc, _DETECTION_SLOTS))
+        self._controller: dict[tuple[int, bool, tuple[int, ...]], bytes] = {}
+        self._detection: dict[tuple[int, tuple[int, ...]], bytes] = {}
         self._measurement = MeasurementEncoder(dt)
+
+    def _controller_template(self, k: int, with_path: bool, gone: tuple[int, ...]) -> bytes:
+        key = (k, with_path, gone)
+        out = self._controller.get(key)
+        if out is None:
+            names = (*_CONTROLLER_HEAD, *_CONTROLLER_TAIL)
+            absent = frozenset(names[i] for i in gone)
+            doc, slots = _controller_payload(self._names[k], self._leaders[k], with_path, absent)
+            out = self._controller[key] = template(doc, slots)
+        return out
+
+    def _detection_template(self, k: int, gone: tuple[int, ...]) -> bytes:
+        out = self._detection.get((k, gone))
+        if out is None:
+            keys = [key for i, key in enumerate(_DETECTION_KEYS) if i not in gone]
+            m = marks(2 + len(keys))
+            doc = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": self._names[k]}
+            doc.update(target=self._leaders[k], **dict(zip(keys, m[2:], strict=True)))
+            out = self._detection[(k, gone)] = template(doc, len(m))
+        return out
 
     def encode(
         self,
@@ -119,7 +140,10 @@ class FollowerMessageEncoder:
             det = detections.get(k)
             if det is not None:
                 v = _detection_values(det)
-                plan.append((k, 0, self._detection[k], len(v), None))
+                gone = _gone(v, _DETECTION_NULLABLE)
+                if gone:
+                    v = [x for x in v if x is not None]
+                plan.append((k, 0, self._detection_template(k, gone), len(v), None))
                 values += v
             meas = measurements.get(k)
             if meas is not None:
@@ -136,7 +160,15 @@ class FollowerMessageEncoder:
             if fd is not None:
                 d, raw, sat = fd
                 v = _controller_values(d, raw, sat)
-                plan.append((k, 2, self._controller[k][d.path is not None], len(v), None))
+                gone = _gone(v, _CONTROLLER_NULLABLE)
+                if gone:
+                    v = [x for x in v if x is not None]
+                p = d.path
+                if p is not None:
+                    at = 10 - sum(i < 10 for i in gone)
+                    v[at:at] = [p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot]
+                tmpl = self._controller_template(k, p is not None, gone)
+                plan.append((k, 2, tmpl, len(v), None))
                 values += v
         text = texts(values)
         head = (b"%d" % sec, b"%d" % nsec)

@@ -12,9 +12,11 @@ shape: which optional sub-messages are present), its values read with one ``attr
 encoded with the tick's other follower messages in one orjson call
 (:mod:`snakeform.log.schemas.followers`).
 
-Strict JSON has no infinity: a plain ``float`` field (``obstacle.rho_o``, ``front``) writes
-``null`` for +inf (nothing in range); an optional one (``detection.rho``) writes ``null`` for
-None. Any other non-finite value cannot be logged and raises ValueError.
+Strict JSON has no infinity: a plain ``float`` field (``obstacle.rho_o``, ``front``) is left
+out for +inf (nothing in range); an optional field (``detection.rho``, ``detection`` itself) is
+left out for None (no field is ever ``null``: :mod:`.viewer`). Any other non-finite value cannot
+be logged and raises ValueError. Logs written before wrote ``null`` for these: they decode the
+same.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import typing
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from snakeform.log.schemas.blocks import BOOL, STRING, JsonDict, described, obj, stamped
+from snakeform.log.schemas.blocks import BOOL, NUMBER, STRING, JsonDict, described, obj, stamped
 from snakeform.log.schemas.templates import marks, template
 from snakeform.types import Measurement
 
@@ -68,23 +70,33 @@ def _plan(cls: type) -> _Plan:
     return tuple(out)
 
 
+def _enum_type(values: list[Any]) -> str:
+    if all(isinstance(v, str) for v in values):
+        return "string"
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        return "integer"
+    raise TypeError(f"enum values of mixed types: {values!r}")
+
+
 def _schema_of(cls: type) -> JsonDict:
     props: dict[str, JsonDict] = {}
+    absent: list[str] = []  # fields left out of a message for None (+inf for a plain float)
     for name, kind, optional, payload, _ in _plan(cls):
+        if optional or kind == "float":
+            absent.append(name)
         if kind == "dataclass":
             sub = _schema_of(payload)
-            props[name] = {"oneOf": [{"type": "null"}, sub]} if optional else sub
+            props[name] = described(sub, "absent: None") if optional else sub
             continue
         if kind == "float":
-            s: JsonDict = {"type": ["number", "null"]}
-            s = described(s, "null: None" if optional else "null: +inf (nothing in range)")
+            s = described(NUMBER, "absent: None" if optional else "absent: +inf (nothing in range)")
         elif kind == "enum":
-            s = {"enum": [m.value for m in payload] + ([None] if optional else [])}
+            values = [m.value for m in payload]
+            s = {"type": _enum_type(values), "enum": values}
         else:
-            base = {"bool": BOOL, "int": {"type": "integer"}, "str": STRING}[kind]
-            s = {"type": [base["type"], "null"]} if optional else dict(base)
+            s = dict({"bool": BOOL, "int": {"type": "integer"}, "str": STRING}[kind])
         props[name] = s
-    return obj(props, title=f"snakeform.{cls.__name__}")
+    return obj(props, optional=absent, title=f"snakeform.{cls.__name__}")
 
 
 def measurement() -> JsonDict:
@@ -97,6 +109,7 @@ def measurement() -> JsonDict:
             "dt": described({"type": "number"}, "the control period it was stepped with, s"),
             **inner["properties"],
         },
+        optional=[k for k in inner["properties"] if k not in inner["required"]],
         title=MEASUREMENT_SCHEMA,
         description="A follower's Measurement exactly as its controller received it",
     )
@@ -107,16 +120,14 @@ def _encode(value: Any) -> dict[str, Any]:
     for name, kind, optional, payload, _ in _plan(type(value)):
         x = getattr(value, name)
         if x is None:
-            out[name] = None
-        elif kind == "dataclass":
+            continue
+        if kind == "dataclass":
             out[name] = _encode(x)
         elif kind == "float":
             x = float(x)
             if math.isfinite(x):
                 out[name] = x
-            elif x == math.inf and not optional:
-                out[name] = None
-            else:
+            elif x != math.inf or optional:
                 raise ValueError(f"{type(value).__name__}.{name}: cannot log {x!r}")
         elif kind == "enum":
             out[name] = payload(x).value
@@ -163,37 +174,45 @@ def _optional_paths(cls: type, prefix: str = "") -> tuple[str, ...]:
     return tuple(out)
 
 
-def _shape(cls: type, present: frozenset[str], it, prefix: str = ""):
-    """(payload with placeholders from ``it``, [(dotted path, converter)]) of cls's fields,
-    the optional dataclasses in ``present`` filled and the others null."""
+def _shape(cls: type, present: frozenset[str], absent: frozenset[str], it, prefix: str = ""):
+    """(payload with placeholders from ``it``, [(dotted path, converter, may be None)]) of
+    cls's fields: the optional dataclasses in ``present`` filled and the others left out, as
+    are the leaves in ``absent``."""
     doc: dict[str, Any] = {}
-    leaves: list[tuple[str, Callable[[Any], Any] | None]] = []
+    leaves: list[tuple[str, Callable[[Any], Any] | None, bool]] = []
     for name, kind, optional, payload, _ in _plan(cls):
         path = prefix + name
         if kind == "dataclass":
             if optional and path not in present:
-                doc[name] = None
                 continue
-            doc[name], sub = _shape(payload, present, it, path + ".")
+            doc[name], sub = _shape(payload, present, absent, it, path + ".")
             leaves += sub
         else:
-            doc[name] = next(it)
-            leaves.append((path, _converter(cls.__name__, name, kind, optional, payload)))
+            if path not in absent:
+                doc[name] = next(it)
+            conv = _converter(cls.__name__, name, kind, optional, payload)
+            leaves.append((path, conv, optional or kind == "float"))
     return doc, leaves
+
+
+# A template's key: which optional dataclasses are present, and which of their leaves that may
+# be absent are (their indices among the shape's leaves).
+_Key = tuple[tuple[bool, ...], tuple[int, ...]]
 
 
 class MeasurementEncoder:
     """The snakeform.Measurement bytes of followers' measurements, stepped with control
     period dt (s): :meth:`values` reads a measurement's values, :meth:`template` gives the
     follower's template for them; ``template % (sec, nsec, *texts)`` is orjson's encoding of
-    ``{"timestamp": ..., **measurement_msg(robot, meas, dt)}``."""
+    ``{"timestamp": ..., **measurement_msg(robot, meas, dt)}``. A template is made once per
+    follower and presence pattern (absent fields are left out, not written null)."""
 
     def __init__(self, dt: float) -> None:
         self._dt = float(dt)
         self._paths = _optional_paths(Measurement)
         self._parts = [path.split(".") for path in self._paths]
-        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple]] = {}
-        self._templates: dict[tuple[str, tuple[bool, ...]], bytes] = {}
+        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple, tuple[int, ...], tuple]] = {}
+        self._templates: dict[tuple[str, _Key], bytes] = {}
 
     def _present(self, meas: Measurement) -> tuple[bool, ...]:
         out = []
@@ -204,36 +223,51 @@ class MeasurementEncoder:
             out.append(x is not None)
         return tuple(out)
 
-    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, dict[str, Any]]:
-        present = frozenset(p for p, on in zip(self._paths, key, strict=True) if on)
-        doc, leaves = _shape(Measurement, present, iter(marks(1000)[2:]))
-        paths = [p for p, _ in leaves]
+    def _present_set(self, key: tuple[bool, ...]) -> frozenset[str]:
+        return frozenset(p for p, on in zip(self._paths, key, strict=True) if on)
+
+    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, tuple[int, ...], tuple]:
+        _, leaves = _shape(Measurement, self._present_set(key), frozenset(), iter(marks(1000)))
+        paths = [p for p, _, _ in leaves]
         get = operator.attrgetter(*paths)
         getter = get if len(paths) > 1 else (lambda m: (get(m),))
-        return getter, tuple(c for _, c in leaves), doc
+        nullable = tuple(i for i, (_, _, may) in enumerate(leaves) if may)
+        return getter, tuple(c for _, c, _ in leaves), nullable, tuple(paths)
 
-    def values(self, meas: Measurement) -> tuple[tuple[bool, ...], list[Any]] | None:
-        """(shape, the values in the template's order) of a measurement; None when it does not
-        fit a template (measurement_msg then raises the reason, or encodes it itself)."""
-        key = self._present(meas)
-        shape = self._shapes.get(key)
+    def values(self, meas: Measurement) -> tuple[_Key, list[Any]] | None:
+        """(key, the present values in the template's order) of a measurement; None when it
+        does not fit a template (measurement_msg then raises the reason, or encodes it)."""
+        present = self._present(meas)
+        shape = self._shapes.get(present)
         if shape is None:
-            shape = self._shapes[key] = self._shape(key)
-        getter, convs, _ = shape
+            shape = self._shapes[present] = self._shape(present)
+        getter, convs, nullable, _ = shape
         try:
             raw = getter(meas)
-            return key, [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
+            out = [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
         except (AttributeError, TypeError, ValueError):
             return None
+        gone = tuple(i for i in nullable if out[i] is None)
+        if gone:
+            out = [x for x in out if x is not None]
+            if len(out) + len(gone) != len(raw):
+                return None  # a None where the type has none: measurement_msg's own way
+        return (present, gone), out
 
-    def template(self, robot: str, key: tuple[bool, ...]) -> bytes:
-        """Follower ``robot``'s template of a measurement of shape key (after :meth:`values`)."""
+    def template(self, robot: str, key: _Key) -> bytes:
+        """Follower ``robot``'s template of a measurement of key (after :meth:`values`)."""
         out = self._templates.get((robot, key))
         if out is None:
-            _, convs, doc = self._shapes[key]
+            present, gone = key
+            paths = self._shapes[present][3]
+            absent = frozenset(paths[i] for i in gone)
+            doc, leaves = _shape(
+                Measurement, self._present_set(present), absent, iter(marks(1000)[2:])
+            )
             m = marks(2)
             payload = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": robot, "dt": self._dt}
-            out = self._templates[(robot, key)] = template({**payload, **doc}, 2 + len(convs))
+            slots = 2 + len(leaves) - len(gone)
+            out = self._templates[(robot, key)] = template({**payload, **doc}, slots)
         return out
 
 
@@ -242,18 +276,14 @@ def _decode(cls: type, data: Any, where: str) -> Any:
         raise ValueError(f"{where}: not an object")
     kwargs = {}
     for name, kind, optional, payload, default in _plan(cls):
-        if name not in data:
-            if default is dataclasses.MISSING:
-                raise ValueError(f"{where}.{name}: missing")
-            continue
-        x = data[name]
+        x = data.get(name)  # absent, or null in logs written before: None (+inf for a float)
         if x is None:
             if optional:
                 kwargs[name] = None
             elif kind == "float":
                 kwargs[name] = math.inf
-            else:
-                raise ValueError(f"{where}.{name}: null")
+            elif default is dataclasses.MISSING:
+                raise ValueError(f"{where}.{name}: {'null' if name in data else 'missing'}")
         elif kind == "dataclass":
             kwargs[name] = _decode(payload, x, f"{where}.{name}")
         elif kind == "float":

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from snakeform.log.schemas.blocks import (
     BOOL,
-    NULLABLE_NUMBER,
     NUMBER,
     STRING,
     JsonDict,
@@ -14,6 +13,21 @@ from snakeform.log.schemas.blocks import (
     stamped,
 )
 from snakeform.types import DetectionReason
+
+# The fields a message leaves out when they are absent (no obstacle, not tracking, ...).
+CONTROLLER_OPTIONAL = (
+    "rho_o",
+    "alpha_o",
+    "rho",
+    "alpha",
+    "b_rho",
+    "b_alpha",
+    "grad_b_rho",
+    "grad_b_alpha",
+    "path",
+    "recovery_phase",
+)
+EVENT_OPTIONAL = ("robot", "from_state", "to_state")
 
 
 def _twist(description: str) -> JsonDict:
@@ -32,7 +46,7 @@ def robot_truth() -> JsonDict:
         "Simulated time of the state",
         {
             "robot": described(STRING, "Robot name, e.g. robot_1"),
-            "frame_id": {"const": "world", "description": "Frame of the pose"},
+            "frame_id": {"type": "string", "const": "world", "description": "Frame of the pose"},
             "pose": obj(
                 {
                     "x": described(NUMBER, "m"),
@@ -57,27 +71,28 @@ def detection() -> JsonDict:
                 "robot": described(STRING, "The observing follower"),
                 "target": described(STRING, "The predecessor it tracks"),
                 "visible": BOOL,
-                "reason": {"enum": [r.value for r in DetectionReason]},
-                "rho": described(NULLABLE_NUMBER, "distance, m; null when not visible"),
-                "alpha": described(NULLABLE_NUMBER, "bearing in base_link, rad"),
-                "heading": described(NULLABLE_NUMBER, "theta_L - theta_F, rad"),
+                "reason": {"type": "string", "enum": [r.value for r in DetectionReason]},
+                "rho": described(NUMBER, "distance, m; absent when not visible"),
+                "alpha": described(NUMBER, "bearing in base_link, rad; absent when not visible"),
+                "heading": described(NUMBER, "theta_L - theta_F, rad; absent when not visible"),
                 "true_rho": described(NUMBER, "noise-free rho, m"),
                 "true_alpha": described(NUMBER, "noise-free alpha, rad"),
                 "true_heading": described(NUMBER, "noise-free heading, rad"),
             },
+            optional=measured,
             title="snakeform.Detection",
             description="The follower camera's report of its predecessor (paper eq. 2)",
         ),
-        # Measured values are numbers exactly when the target is visible.
+        # Measured values are present exactly when the target is visible.
         "if": {"properties": {"visible": {"const": True}}},
-        "then": {"properties": {k: NUMBER for k in measured}},
-        "else": {"properties": {k: {"type": "null"} for k in measured}},
+        "then": {"required": list(measured)},
+        "else": {"not": {"anyOf": [{"required": [k]} for k in measured]}},
     }
 
 
 def controller_debug() -> JsonDict:
     def nn(text: str) -> JsonDict:
-        return described(NULLABLE_NUMBER, text)
+        return described(NUMBER, text)
 
     path = obj(
         {
@@ -113,24 +128,22 @@ def controller_debug() -> JsonDict:
                 "enum": ["none", "tf", "tb", "sf", "sb"],
                 "description": "Obstacle region of Algorithm 1",
             },
-            "rho_o": nn("nearest obstacle distance from the centre, m; null: no obstacle"),
-            "alpha_o": nn("nearest obstacle bearing in base_link, rad; null: no obstacle"),
-            "rho": nn("leader distance fed to law (9), m; null when not tracking"),
-            "alpha": nn("leader bearing fed to law (9), rad; null when not tracking"),
+            "rho_o": nn("nearest obstacle distance from the centre, m; absent: no obstacle"),
+            "alpha_o": nn("nearest obstacle bearing in base_link, rad; absent: no obstacle"),
+            "rho": nn("leader distance fed to law (9), m; absent when not tracking"),
+            "alpha": nn("leader bearing fed to law (9), rad; absent when not tracking"),
             "b_rho": nn("barrier B_rho (7)"),
             "b_alpha": nn("barrier B_alpha (8)"),
             "grad_b_rho": nn("gradient of B_rho, 1/m"),
             "grad_b_alpha": nn("gradient of B_alpha, 1/rad"),
-            "path": {
-                "oneOf": [{"type": "null"}, path],
-                "description": "path-following errors; null when not following a path",
-            },
+            "path": described(path, "path-following errors; absent when not following a path"),
             "missed_frames": {"type": "integer", "minimum": 0},
-            "recovery_phase": {"type": ["string", "null"]},
+            "recovery_phase": described(STRING, "absent outside recovery"),
             "nominal": _twist("Tracking or path-following command before Algorithm 1"),
             "raw": _twist("Command before saturation"),
             "saturated": _twist("Command after saturation"),
         },
+        optional=CONTROLLER_OPTIONAL,
         title="snakeform.ControllerDebug",
         description="A follower controller's internals at one control tick",
     )
@@ -150,7 +163,6 @@ def command() -> JsonDict:
 
 
 def event() -> JsonDict:
-    nullable_string = {"type": ["string", "null"]}
     return stamped(
         "Simulated time of the event",
         {
@@ -159,12 +171,17 @@ def event() -> JsonDict:
                 "minLength": 1,
                 "description": "e.g. state_change, collision, run_end",
             },
-            "robot": {**nullable_string, "description": "null for run-wide events"},
-            "from_state": nullable_string,
-            "to_state": nullable_string,
+            "robot": described(STRING, "absent for run-wide events"),
+            "from_state": STRING,
+            "to_state": STRING,
             "reason": STRING,
-            "details": {"type": "object", "description": "Free-form, strict JSON"},
+            "details": {
+                "type": "object",
+                "properties": {},
+                "description": "Free-form, strict JSON",
+            },
         },
+        optional=EVENT_OPTIONAL,
         title="snakeform.Event",
         description="A discrete event: state transition, collision, end of run, ...",
     )

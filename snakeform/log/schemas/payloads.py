@@ -1,8 +1,10 @@
 """Builders of payloads that match snakeform's schemas (:mod:`.catalogue`).
 
-Strict JSON: numbers are finite. orjson writes NaN and +-Infinity as ``null``; a field that may
-be null says so and means "absent" (no obstacle, predecessor not visible, ...). Callers encode
-"absent" as ``None`` themselves (see :func:`finite_or_none`).
+Strict JSON: numbers are finite, and no field is ever ``null`` (the open-source Foxglove
+viewers cannot type a nullable field: :mod:`.viewer`). A field that may be absent (no obstacle,
+predecessor not visible, ...) is left out of the message (:func:`present`); its schema leaves it
+out of ``required``. orjson writes NaN and +-Infinity as ``null``, which then fails validation:
+callers turn a non-finite "absent" into None themselves (see :func:`finite_or_none`).
 """
 
 from __future__ import annotations
@@ -34,6 +36,11 @@ def finite_or_none(x: float | None) -> float | None:
         return None
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def present(payload: dict[str, Any]) -> dict[str, Any]:
+    """payload without its None values: the fields a message leaves out when they are absent."""
+    return {k: v for k, v in payload.items() if v is not None}
 
 
 def yaw_quaternion_msg(theta: float) -> JsonDict:
@@ -111,19 +118,22 @@ def robot_truth_msg(robot: str, state: RobotState) -> JsonDict:
 
 
 def detection_msg(robot: str, target: str, det: Detection) -> JsonDict:
-    """snakeform.Detection payload (without timestamp)."""
-    return {
-        "robot": robot,
-        "target": target,
-        "visible": bool(det.visible),
-        "reason": DetectionReason(det.reason).value,
-        "rho": finite_or_none(det.rho),
-        "alpha": finite_or_none(det.alpha),
-        "heading": finite_or_none(det.heading),
-        "true_rho": float(det.true_rho),
-        "true_alpha": float(det.true_alpha),
-        "true_heading": float(det.true_heading),
-    }
+    """snakeform.Detection payload (without timestamp); rho, alpha and heading are left out
+    when not visible."""
+    return present(
+        {
+            "robot": robot,
+            "target": target,
+            "visible": bool(det.visible),
+            "reason": DetectionReason(det.reason).value,
+            "rho": finite_or_none(det.rho),
+            "alpha": finite_or_none(det.alpha),
+            "heading": finite_or_none(det.heading),
+            "true_rho": float(det.true_rho),
+            "true_alpha": float(det.true_alpha),
+            "true_heading": float(det.true_heading),
+        }
+    )
 
 
 def command_msg(robot: str, raw: Twist, saturated: Twist) -> JsonDict:
@@ -140,15 +150,18 @@ def event_msg(
     reason: str = "",
     details: Mapping[str, Any] | None = None,
 ) -> JsonDict:
-    """snakeform.Event payload (without timestamp)."""
-    return {
-        "kind": kind,
-        "robot": robot,
-        "from_state": from_state,
-        "to_state": to_state,
-        "reason": reason,
-        "details": dict(details or {}),
-    }
+    """snakeform.Event payload (without timestamp); robot, from_state and to_state are left
+    out when None."""
+    return present(
+        {
+            "kind": kind,
+            "robot": robot,
+            "from_state": from_state,
+            "to_state": to_state,
+            "reason": reason,
+            "details": dict(details or {}),
+        }
+    )
 
 
 LOG_LEVELS = {"UNKNOWN": 0, "DEBUG": 1, "INFO": 2, "WARNING": 3, "ERROR": 4, "FATAL": 5}
