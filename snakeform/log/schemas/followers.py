@@ -25,7 +25,6 @@ from snakeform.agents.follower import FollowerDebug
 from snakeform.log.format import ORJSON_OPTIONS, encode_payload
 from snakeform.log.messages import sonar_msg
 from snakeform.log.schemas.measurement import MeasurementEncoder, measurement_msg
-from snakeform.log.schemas.payloads import finite_or_none
 from snakeform.log.schemas.templates import marks, template, texts
 from snakeform.types import Detection, DetectionReason, Measurement, Twist
 
@@ -35,10 +34,8 @@ _PATH = ("vx", "vy", "vtheta", "delta", "l", "l_dot")
 _CONTROLLER_HEAD = ("state", "region", "rho_o", "alpha_o", "rho", "alpha", "b_rho", "b_alpha")
 _CONTROLLER_HEAD += ("grad_b_rho", "grad_b_alpha")
 _CONTROLLER_TAIL = ("missed_frames", "recovery_phase")
-_CONTROLLER_NULLABLE = (*range(2, 10), 11)  # indices in the values without path errors
 _DETECTION_KEYS = ("visible", "reason", "rho", "alpha", "heading")
 _DETECTION_KEYS += ("true_rho", "true_alpha", "true_heading")
-_DETECTION_NULLABLE = (2, 3, 4)
 
 
 def _controller_payload(robot: str, leader: str | None, with_path: bool, gone: frozenset[str]):
@@ -60,22 +57,30 @@ def _controller_payload(robot: str, leader: str | None, with_path: bool, gone: f
     return doc, int(next(it)[1:-1])
 
 
+def _f(x: Any) -> float | None:
+    """None stays None; a float's text is orjson's, null for a non-finite one as for None."""
+    return None if x is None else float(x)
+
+
 def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
-    """The values without path errors (see _CONTROLLER_NULLABLE), as controller_msg writes them."""
-    f = finite_or_none
+    """The values in the template's order (path errors after grad_b_alpha), None for absent
+    (a non-finite float writes null as None does, and is left out alike)."""
+    f = _f
+    p = d.path
+    path = () if p is None else (p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot)
     # fmt: off
     return [
         d.state.value, d.region.value, f(d.rho_o),
         f(d.alpha_o) if math.isfinite(d.rho_o) else None,
         f(d.rho), f(d.alpha), f(d.b_rho), f(d.b_alpha), f(d.grad_b_rho), f(d.grad_b_alpha),
-        d.missed_frames, d.recovery_phase,
+        *path, d.missed_frames, d.recovery_phase,
         d.nominal.v, d.nominal.omega, raw.v, raw.omega, sat.v, sat.omega,
     ]
     # fmt: on
 
 
 def _detection_values(det: Detection) -> list[Any]:
-    f = finite_or_none
+    f = _f
     # fmt: off
     return [
         bool(det.visible), DetectionReason(det.reason).value, f(det.rho), f(det.alpha),
@@ -84,8 +89,29 @@ def _detection_values(det: Detection) -> list[Any]:
     # fmt: on
 
 
-def _gone(values: list[Any], nullable: Sequence[int]) -> tuple[int, ...]:
-    return tuple(i for i in nullable if values[i] is None)
+_NULL = b"null"
+_NULLS = (_NULL,) * 8
+
+
+def _controller_texts(part: list[bytes]) -> tuple[tuple[bool, ...], list[bytes]]:
+    """(which of the nullable fields are null, the texts without them) of a controller's value
+    texts: the 8 after state and region, and recovery_phase (7th from the end)."""
+    mask = (*map(bytes.__eq__, part[2:10], _NULLS), part[-7] == _NULL)
+    if True not in mask:
+        return mask, part
+    kept = [*part[:2], *(t for t in part[2:10] if t != _NULL), *part[10:-7]]
+    if not mask[-1]:
+        kept.append(part[-7])
+    kept += part[-6:]
+    return mask, kept
+
+
+def _detection_texts(part: list[bytes]) -> tuple[tuple[bool, ...], list[bytes]]:
+    """(which of rho, alpha and heading are null, the texts without them)."""
+    mask = tuple(map(bytes.__eq__, part[2:5], _NULLS))
+    if True not in mask:
+        return mask, part
+    return mask, [*part[:2], *(t for t in part[2:5] if t != _NULL), *part[5:]]
 
 
 class FollowerMessageEncoder:
@@ -102,24 +128,25 @@ class FollowerMessageEncoder:
         self._detection: dict[tuple[int, tuple[int, ...]], bytes] = {}
         self._measurement = MeasurementEncoder(dt)
 
-    def _controller_template(self, k: int, with_path: bool, gone: tuple[int, ...]) -> bytes:
-        key = (k, with_path, gone)
+    def _controller_template(self, k: int, with_path: bool, mask: tuple[bool, ...]) -> bytes:
+        key = (k, with_path, mask)
         out = self._controller.get(key)
         if out is None:
-            names = (*_CONTROLLER_HEAD, *_CONTROLLER_TAIL)
-            absent = frozenset(names[i] for i in gone)
+            names = (*_CONTROLLER_HEAD[2:], "recovery_phase")
+            absent = frozenset(n for n, gone in zip(names, mask, strict=True) if gone)
             doc, slots = _controller_payload(self._names[k], self._leaders[k], with_path, absent)
             out = self._controller[key] = template(doc, slots)
         return out
 
-    def _detection_template(self, k: int, gone: tuple[int, ...]) -> bytes:
-        out = self._detection.get((k, gone))
+    def _detection_template(self, k: int, mask: tuple[bool, ...]) -> bytes:
+        out = self._detection.get((k, mask))
         if out is None:
-            keys = [key for i, key in enumerate(_DETECTION_KEYS) if i not in gone]
+            gone = {key for key, off in zip(_DETECTION_KEYS[2:5], mask, strict=True) if off}
+            keys = [key for key in _DETECTION_KEYS if key not in gone]
             m = marks(2 + len(keys))
             doc = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": self._names[k]}
             doc.update(target=self._leaders[k], **dict(zip(keys, m[2:], strict=True)))
-            out = self._detection[(k, gone)] = template(doc, len(m))
+            out = self._detection[(k, mask)] = template(doc, len(m))
         return out
 
     def encode(
@@ -140,10 +167,7 @@ class FollowerMessageEncoder:
             det = detections.get(k)
             if det is not None:
                 v = _detection_values(det)
-                gone = _gone(v, _DETECTION_NULLABLE)
-                if gone:
-                    v = [x for x in v if x is not None]
-                plan.append((k, 0, self._detection_template(k, gone), len(v), None))
+                plan.append((k, 0, None, len(v), None))
                 values += v
             meas = measurements.get(k)
             if meas is not None:
@@ -160,15 +184,7 @@ class FollowerMessageEncoder:
             if fd is not None:
                 d, raw, sat = fd
                 v = _controller_values(d, raw, sat)
-                gone = _gone(v, _CONTROLLER_NULLABLE)
-                if gone:
-                    v = [x for x in v if x is not None]
-                p = d.path
-                if p is not None:
-                    at = 10 - sum(i < 10 for i in gone)
-                    v[at:at] = [p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot]
-                tmpl = self._controller_template(k, p is not None, gone)
-                plan.append((k, 2, tmpl, len(v), None))
+                plan.append((k, 2, d.path is not None, len(v), None))
                 values += v
         text = texts(values)
         head = (b"%d" % sec, b"%d" % nsec)
@@ -179,8 +195,16 @@ class FollowerMessageEncoder:
             if payload is not None:
                 row[slot] = encode_payload(payload)
                 continue
-            row[slot] = tmpl % (*head, *text[at : at + count])
+            part = text[at : at + count]
             at += count
+            if slot == 0:
+                mask, part = _detection_texts(part)
+                tmpl = self._detection.get((k, mask)) or self._detection_template(k, mask)
+            elif slot == 2:
+                key = (k, tmpl, *_controller_texts(part))
+                mask, part = key[2], key[3]
+                tmpl = self._controller.get(key[:3]) or self._controller_template(k, tmpl, mask)
+            row[slot] = tmpl % (*head, *part)
         return {k: tuple(row) for k, row in out.items()}  # type: ignore[misc]
 
 

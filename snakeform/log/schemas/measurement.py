@@ -32,7 +32,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from snakeform.log.schemas.blocks import BOOL, NUMBER, STRING, JsonDict, described, obj, stamped
-from snakeform.log.schemas.templates import marks, template
+from snakeform.log.schemas.templates import absent_mask, marks, template
 from snakeform.types import Measurement
 
 MEASUREMENT_SCHEMA = "snakeform.Measurement"
@@ -195,9 +195,9 @@ def _shape(cls: type, present: frozenset[str], absent: frozenset[str], it, prefi
     return doc, leaves
 
 
-# A template's key: which optional dataclasses are present, and which of their leaves that may
-# be absent are (their indices among the shape's leaves).
-_Key = tuple[tuple[bool, ...], tuple[int, ...]]
+# A template's key: which optional dataclasses are present, and which of the shape's leaves are
+# absent (their absent_mask).
+_Key = tuple[tuple[bool, ...], bytes]
 
 
 class MeasurementEncoder:
@@ -211,7 +211,7 @@ class MeasurementEncoder:
         self._dt = float(dt)
         self._paths = _optional_paths(Measurement)
         self._parts = [path.split(".") for path in self._paths]
-        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple, tuple[int, ...], tuple]] = {}
+        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple, tuple[str, ...]]] = {}
         self._templates: dict[tuple[str, _Key], bytes] = {}
 
     def _present(self, meas: Measurement) -> tuple[bool, ...]:
@@ -226,13 +226,12 @@ class MeasurementEncoder:
     def _present_set(self, key: tuple[bool, ...]) -> frozenset[str]:
         return frozenset(p for p, on in zip(self._paths, key, strict=True) if on)
 
-    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, tuple[int, ...], tuple]:
+    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, tuple[str, ...]]:
         _, leaves = _shape(Measurement, self._present_set(key), frozenset(), iter(marks(1000)))
         paths = [p for p, _, _ in leaves]
         get = operator.attrgetter(*paths)
         getter = get if len(paths) > 1 else (lambda m: (get(m),))
-        nullable = tuple(i for i, (_, _, may) in enumerate(leaves) if may)
-        return getter, tuple(c for _, c, _ in leaves), nullable, tuple(paths)
+        return getter, tuple(c for _, c, _ in leaves), tuple(paths)
 
     def values(self, meas: Measurement) -> tuple[_Key, list[Any]] | None:
         """(key, the present values in the template's order) of a measurement; None when it
@@ -241,25 +240,24 @@ class MeasurementEncoder:
         shape = self._shapes.get(present)
         if shape is None:
             shape = self._shapes[present] = self._shape(present)
-        getter, convs, nullable, _ = shape
+        getter, convs, _ = shape
         try:
             raw = getter(meas)
             out = [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
         except (AttributeError, TypeError, ValueError):
             return None
-        gone = tuple(i for i in nullable if out[i] is None)
-        if gone:
+        mask = absent_mask(out)
+        if 1 in mask:  # measurement_msg leaves every None out
             out = [x for x in out if x is not None]
-            if len(out) + len(gone) != len(raw):
-                return None  # a None where the type has none: measurement_msg's own way
-        return (present, gone), out
+        return (present, mask), out
 
     def template(self, robot: str, key: _Key) -> bytes:
         """Follower ``robot``'s template of a measurement of key (after :meth:`values`)."""
         out = self._templates.get((robot, key))
         if out is None:
-            present, gone = key
-            paths = self._shapes[present][3]
+            present, mask = key
+            paths = self._shapes[present][2]
+            gone = [i for i, off in enumerate(mask) if off]
             absent = frozenset(paths[i] for i in gone)
             doc, leaves = _shape(
                 Measurement, self._present_set(present), absent, iter(marks(1000)[2:])
