@@ -23,23 +23,33 @@ import orjson
 
 from snakeform.agents.follower import FollowerDebug
 from snakeform.log.format import ORJSON_OPTIONS, encode_payload
-from snakeform.log.messages import sonar_msg
+from snakeform.log.messages import controller_msg, sonar_msg
 from snakeform.log.schemas.measurement import MeasurementEncoder, measurement_msg
+from snakeform.log.schemas.own import CONTROLLER_OPTIONAL
+from snakeform.log.schemas.payloads import detection_msg
 from snakeform.log.schemas.templates import marks, template, texts
 from snakeform.types import Detection, DetectionReason, Measurement, Twist
 
 _PATH = ("vx", "vy", "vtheta", "delta", "l", "l_dot")
-# The controller's values in the order they appear, path errors (when present) after
-# grad_b_alpha; the nullable ones are left out when None.
+# Each message's values in the order they appear, with the path errors (when present) after
+# grad_b_alpha; the fields a message leaves out when absent are _OPTIONAL.
 _CONTROLLER_HEAD = ("state", "region", "rho_o", "alpha_o", "rho", "alpha", "b_rho", "b_alpha")
 _CONTROLLER_HEAD += ("grad_b_rho", "grad_b_alpha")
 _CONTROLLER_TAIL = ("missed_frames", "recovery_phase")
+_TWIST = tuple(f"{t}.{c}" for t in ("nominal", "raw", "saturated") for c in ("v", "omega"))
 _DETECTION_KEYS = ("visible", "reason", "rho", "alpha", "heading")
 _DETECTION_KEYS += ("true_rho", "true_alpha", "true_heading")
+_OPTIONAL = frozenset(CONTROLLER_OPTIONAL) | {"rho", "alpha", "heading"}
+_NULL = b"null"
+
+
+def _controller_fields(with_path: bool) -> tuple[str, ...]:
+    path = tuple(f"path.{k}" for k in _PATH) if with_path else ()
+    return (*_CONTROLLER_HEAD, *path, *_CONTROLLER_TAIL, *_TWIST)
 
 
 def _controller_payload(robot: str, leader: str | None, with_path: bool, gone: frozenset[str]):
-    """controller_msg's shape with placeholders (timestamp, state ... saturated), the keys in
+    """controller_msg's shape with placeholders (timestamp, state ... saturated), the fields in
     gone left out; and its number of placeholders."""
     it = iter(marks(64))
     doc: dict[str, Any] = {"timestamp": {"sec": next(it), "nsec": next(it)}}
@@ -63,8 +73,8 @@ def _f(x: Any) -> float | None:
 
 
 def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
-    """The values in the template's order (path errors after grad_b_alpha), None for absent
-    (a non-finite float writes null as None does, and is left out alike)."""
+    """The values in _controller_fields' order; a None or non-finite float writes null, and a
+    null field is left out (finite_or_none's None in controller_msg)."""
     f = _f
     p = d.path
     path = () if p is None else (p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot)
@@ -89,65 +99,47 @@ def _detection_values(det: Detection) -> list[Any]:
     # fmt: on
 
 
-_NULL = b"null"
-_NULLS = (_NULL,) * 8
-
-
-def _controller_texts(part: list[bytes]) -> tuple[tuple[bool, ...], list[bytes]]:
-    """(which of the nullable fields are null, the texts without them) of a controller's value
-    texts: the 8 after state and region, and recovery_phase (7th from the end)."""
-    mask = (*map(bytes.__eq__, part[2:10], _NULLS), part[-7] == _NULL)
-    if True not in mask:
-        return mask, part
-    kept = [*part[:2], *(t for t in part[2:10] if t != _NULL), *part[10:-7]]
-    if not mask[-1]:
-        kept.append(part[-7])
-    kept += part[-6:]
-    return mask, kept
-
-
-def _detection_texts(part: list[bytes]) -> tuple[tuple[bool, ...], list[bytes]]:
-    """(which of rho, alpha and heading are null, the texts without them)."""
-    mask = tuple(map(bytes.__eq__, part[2:5], _NULLS))
-    if True not in mask:
-        return mask, part
-    return mask, [*part[:2], *(t for t in part[2:5] if t != _NULL), *part[5:]]
-
-
 class FollowerMessageEncoder:
     """Encodes the detection, measurement and controller messages of robots ``names``
     (``robot_K``), each follower's predecessor named in ``leaders`` (None for the leader),
-    measurements stepped with control period dt (s). Each message's template is made once per
-    follower and presence pattern (which absent fields it leaves out), when first needed."""
+    measurements stepped with control period dt (s). A message's template is made once per
+    follower, shape and set of null values (the fields it leaves out), when first needed; the
+    nulls are found in the texts of the tick's one orjson call."""
 
     def __init__(self, names: Sequence[str], leaders: Sequence[str | None], dt: float) -> None:
         self._names = list(names)
         self._leaders = list(leaders)
         self._dt = dt
-        self._controller: dict[tuple[int, bool, tuple[int, ...]], bytes] = {}
-        self._detection: dict[tuple[int, tuple[int, ...]], bytes] = {}
+        # (slot, robot, shape, nulls) -> template, or None: a null the message cannot leave out
+        self._templates: dict[tuple[int, int, Any, bytes], bytes | None] = {}
         self._measurement = MeasurementEncoder(dt)
 
-    def _controller_template(self, k: int, with_path: bool, mask: tuple[bool, ...]) -> bytes:
-        key = (k, with_path, mask)
-        out = self._controller.get(key)
-        if out is None:
-            names = (*_CONTROLLER_HEAD[2:], "recovery_phase")
-            absent = frozenset(n for n, gone in zip(names, mask, strict=True) if gone)
-            doc, slots = _controller_payload(self._names[k], self._leaders[k], with_path, absent)
-            out = self._controller[key] = template(doc, slots)
-        return out
+    def _template(self, slot: int, k: int, shape: Any, nulls: bytes) -> bytes | None:
+        if slot == 1:
+            return self._measurement.template(self._names[k], (shape, nulls))
+        fields = _controller_fields(shape) if slot == 2 else _DETECTION_KEYS
+        gone = frozenset(f for f, null in zip(fields, nulls, strict=True) if null)
+        if not gone <= _OPTIONAL:
+            return None
+        if slot == 2:
+            doc, slots = _controller_payload(self._names[k], self._leaders[k], shape, gone)
+            return template(doc, slots)
+        keys = [key for key in _DETECTION_KEYS if key not in gone]
+        m = marks(2 + len(keys))
+        doc = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": self._names[k]}
+        doc.update(target=self._leaders[k], **dict(zip(keys, m[2:], strict=True)))
+        return template(doc, len(m))
 
-    def _detection_template(self, k: int, mask: tuple[bool, ...]) -> bytes:
-        out = self._detection.get((k, mask))
-        if out is None:
-            gone = {key for key, off in zip(_DETECTION_KEYS[2:5], mask, strict=True) if off}
-            keys = [key for key in _DETECTION_KEYS if key not in gone]
-            m = marks(2 + len(keys))
-            doc = {"timestamp": {"sec": m[0], "nsec": m[1]}, "robot": self._names[k]}
-            doc.update(target=self._leaders[k], **dict(zip(keys, m[2:], strict=True)))
-            out = self._detection[(k, mask)] = template(doc, len(m))
-        return out
+    def _dict_bytes(self, slot: int, k: int, sec: int, nsec: int, source: Any) -> bytes:
+        payload: dict[str, Any] = {"timestamp": {"sec": sec, "nsec": nsec}}
+        name, leader = self._names[k], self._leaders[k]
+        if slot == 0:
+            payload.update(detection_msg(name, leader, source))
+        elif slot == 1:
+            payload.update(measurement_msg(name, source, self._dt))
+        else:
+            payload.update(controller_msg(name, leader, *source))
+        return encode_payload(payload)
 
     def encode(
         self,
@@ -161,49 +153,51 @@ class FollowerMessageEncoder:
         saturated commands."""
         sec, nsec = divmod(int(t_ns), 1_000_000_000)
         values: list[Any] = []
-        plan: list[tuple[int, int, bytes, int, Any]] = []  # robot, slot, template, count, dict
+        plan: list[tuple[int, int, Any, int, Any]] = []  # robot, slot, shape, count, source
         meas_enc = self._measurement
         for k in sorted({*detections, *measurements, *debug}):
             det = detections.get(k)
             if det is not None:
                 v = _detection_values(det)
-                plan.append((k, 0, None, len(v), None))
+                plan.append((k, 0, None, len(v), det))
                 values += v
             meas = measurements.get(k)
             if meas is not None:
                 got = meas_enc.values(meas)
                 if got is None:
-                    payload = {"timestamp": {"sec": sec, "nsec": nsec}}
-                    payload.update(measurement_msg(self._names[k], meas, self._dt))
-                    plan.append((k, 1, b"", 0, payload))
+                    plan.append((k, 1, None, -1, meas))
                 else:
-                    key, v = got
-                    plan.append((k, 1, meas_enc.template(self._names[k], key), len(v), None))
+                    shape, v = got
+                    plan.append((k, 1, shape, len(v), meas))
                     values += v
             fd = debug.get(k)
             if fd is not None:
-                d, raw, sat = fd
-                v = _controller_values(d, raw, sat)
-                plan.append((k, 2, d.path is not None, len(v), None))
+                v = _controller_values(*fd)
+                plan.append((k, 2, fd[0].path is not None, len(v), fd))
                 values += v
         text = texts(values)
+        nulls = bytes(map(_NULL.__eq__, text))  # 1 where a value writes null
         head = (b"%d" % sec, b"%d" % nsec)
         out: dict[int, list[bytes | None]] = {}
+        templates = self._templates
         at = 0
-        for k, slot, tmpl, count, payload in plan:
+        for k, slot, shape, count, source in plan:
             row = out.setdefault(k, [None, None, None])
-            if payload is not None:
-                row[slot] = encode_payload(payload)
+            if count < 0:
+                row[slot] = self._dict_bytes(slot, k, sec, nsec, source)
                 continue
             part = text[at : at + count]
+            mask = nulls[at : at + count]
             at += count
-            if slot == 0:
-                mask, part = _detection_texts(part)
-                tmpl = self._detection.get((k, mask)) or self._detection_template(k, mask)
-            elif slot == 2:
-                key = (k, tmpl, *_controller_texts(part))
-                mask, part = key[2], key[3]
-                tmpl = self._controller.get(key[:3]) or self._controller_template(k, tmpl, mask)
+            key = (slot, k, shape, mask)
+            tmpl = templates.get(key, b"")
+            if tmpl == b"":
+                tmpl = templates[key] = self._template(slot, k, shape, mask)
+            if tmpl is None:
+                row[slot] = self._dict_bytes(slot, k, sec, nsec, source)
+                continue
+            if 1 in mask:
+                part = [t for t in part if t != _NULL]
             row[slot] = tmpl % (*head, *part)
         return {k: tuple(row) for k, row in out.items()}  # type: ignore[misc]
 

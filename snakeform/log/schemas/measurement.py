@@ -32,7 +32,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from snakeform.log.schemas.blocks import BOOL, NUMBER, STRING, JsonDict, described, obj, stamped
-from snakeform.log.schemas.templates import absent_mask, marks, template
+from snakeform.log.schemas.templates import marks, template
 from snakeform.types import Measurement
 
 MEASUREMENT_SCHEMA = "snakeform.Measurement"
@@ -233,26 +233,25 @@ class MeasurementEncoder:
         getter = get if len(paths) > 1 else (lambda m: (get(m),))
         return getter, tuple(c for _, c, _ in leaves), tuple(paths)
 
-    def values(self, meas: Measurement) -> tuple[_Key, list[Any]] | None:
-        """(key, the present values in the template's order) of a measurement; None when it
-        does not fit a template (measurement_msg then raises the reason, or encodes it)."""
-        present = self._present(meas)
-        shape = self._shapes.get(present)
+    def values(self, meas: Measurement) -> tuple[tuple[bool, ...], list[Any]] | None:
+        """(shape, the values in the template's order: None for absent) of a measurement; None
+        when it does not fit a template (measurement_msg then raises the reason, or encodes it
+        itself)."""
+        key = self._present(meas)
+        shape = self._shapes.get(key)
         if shape is None:
-            shape = self._shapes[present] = self._shape(present)
+            shape = self._shapes[key] = self._shape(key)
         getter, convs, _ = shape
         try:
             raw = getter(meas)
-            out = [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
+            return key, [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
         except (AttributeError, TypeError, ValueError):
             return None
-        mask = absent_mask(out)
-        if 1 in mask:  # measurement_msg leaves every None out
-            out = [x for x in out if x is not None]
-        return (present, mask), out
 
     def template(self, robot: str, key: _Key) -> bytes:
-        """Follower ``robot``'s template of a measurement of key (after :meth:`values`)."""
+        """Follower ``robot``'s template of a measurement of key: its shape (after
+        :meth:`values`) and which of its values write null (1 a value; those fields are left
+        out, as measurement_msg leaves every None out)."""
         out = self._templates.get((robot, key))
         if out is None:
             present, mask = key

@@ -9,7 +9,6 @@ payload itself; the fixed parts (keys, names, frames, constants) are encoded onc
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Sequence
 from typing import Any
 
@@ -18,7 +17,6 @@ import orjson
 from snakeform.log.format import ORJSON_OPTIONS, encode_payload
 
 _MARK = "\x00{}\x00"  # a placeholder string no name or frame holds
-_NONES = (None,) * 256
 
 
 def marks(n: int) -> list[str]:
@@ -45,9 +43,3 @@ def texts(values: Sequence[Any]) -> list[bytes]:
     if len(out) != len(values):
         out = [orjson.dumps(v, option=ORJSON_OPTIONS) for v in values]
     return out
-
-
-def absent_mask(values: Sequence[Any]) -> bytes:
-    """Which values are None (absent: the message leaves their fields out), a byte (1 or 0)
-    each, in one C-level pass; a template's key beside the message's shape (bytes hash fast)."""
-    return bytes(map(operator.is_, values, _NONES))
