@@ -104,6 +104,24 @@ def test_follower_messages_are_the_dict_paths_bytes():
     assert b'"rho"' not in got[2][0] and b'"recovery_phase":"look_back"' in got[3][2]
 
 
+def test_a_null_that_cannot_be_left_out_writes_the_dict_paths_bytes():
+    # A non-finite command or truth is no absent field: both paths write it null (validation
+    # then refuses it), and the optional fields of the same message are still left out.
+    rng = np.random.default_rng(5)
+    enc = FollowerMessageEncoder(NAMES, LEADERS, DT)
+    it = _values(rng, 60)
+    det = Detection(False, DetectionReason.OCCLUDED, None, None, None, math.nan, 0.1, 0.2)
+    d, raw = _debug(it, 2), Twist(math.nan, 0.0)
+    got = enc.encode(0, {1: det}, {}, {1: (d, raw, raw)})[1]
+    ts = stamp(0)
+    assert got[0] == encode_payload({"timestamp": ts, **detection_msg(NAMES[1], "robot_0", det)})
+    assert got[2] == encode_payload(
+        {"timestamp": ts, **controller_msg(NAMES[1], "robot_0", d, raw, raw)}
+    )
+    assert b'"true_rho":null' in got[0] and b'"rho"' not in got[0]
+    assert b'"v":null' in got[2] and b'"rho_o"' not in got[2]
+
+
 def test_a_measurement_that_cannot_be_logged_raises_what_measurement_msg_raises():
     enc = FollowerMessageEncoder(NAMES, LEADERS, DT)
     bad = Measurement(1.0, None, Obstacle(-math.inf, 0.0), Pose2D(0.0, 0.0, 0.0))
