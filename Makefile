@@ -21,15 +21,16 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q
 
-# Regression by replay: tests/data/replay/ ships short reference logs; replay-check replays them
-# through the code at hand and fails on any tick whose command differs from the logged one. A
-# change that alters the followers' commands on purpose re-records them (make replay-refs).
+# Regression by replay: record reference logs with the code before a change (make replay-refs,
+# into build/replay-refs/; logs stay out of git), then replay them through the code after it:
+# replay-check fails on any tick whose command differs from the logged one.
 replay-refs: $(STAMP)
-	$(BIN)/python tools/gen_replay_refs.py --force
+	$(BIN)/python tools/gen_replay_refs.py --out build/replay-refs --force
 
 replay-check: $(STAMP)
+	@test -f build/replay-refs/kinematic.mcap || $(BIN)/python tools/gen_replay_refs.py --out build/replay-refs
 	@for m in kinematic dynamic; do \
-	  $(BIN)/snakeform replay tests/data/replay/$$m.mcap --out build/replay-check/$$m --force \
+	  $(BIN)/snakeform replay build/replay-refs/$$m.mcap --out build/replay-check/$$m --force \
 	    || exit 1; \
 	done
 

@@ -1,12 +1,12 @@
-"""Write the reference logs that ``make replay-check`` and tests/test_replay.py replay.
+"""Write the reference logs ``make replay-check`` replays (build/replay-refs/ by default).
 
     python tools/gen_replay_refs.py [--out DIR] [--force]
 
 Each is a short run of scenarios/paper_two_rooms.yaml (2 followers, 4 s, a 91-beam lidar to
-keep the file small) in one fidelity mode, shipped in tests/data/replay/ (the default folder).
-``make replay-check`` (and the test) replays them through the code at hand and fails on any
-differing tick: a change that alters the followers' commands on purpose re-records them with
-``make replay-refs`` and commits the new logs beside the change, so the diff shows it.
+keep the file small) in one fidelity mode. Logs are not kept in git: record them with the code
+before a change (``make replay-refs``), and ``make replay-check`` replays them through the code
+after it; ``snakeform replay`` must reproduce them with no overrides unless the change alters the
+followers' commands on purpose. tests/test_replay.py writes them afresh in a temporary folder.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "tests" / "data" / "replay"
+OUT = ROOT / "build" / "replay-refs"
 MODES = ("kinematic", "dynamic")
 OVERRIDES = {
     "formation.followers": 2,
@@ -50,7 +50,7 @@ def write_references(out: Path) -> list[tuple[Path, int]]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=OUT, help="folder of the logs (tests/data/replay)")
+    ap.add_argument("--out", type=Path, default=OUT, help="folder of the logs (build/replay-refs)")
     ap.add_argument("--force", action="store_true", help="overwrite existing reference logs")
     args = ap.parse_args(argv)
     existing = [p for p in (reference_path(m, args.out) for m in MODES) if p.exists()]
