@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from snakeform.agents.avoidance import Region
 from snakeform.agents.params import FollowerParams
-from snakeform.agents.trail import TRAIL_REJOIN, Point, Trail, trail_command
+from snakeform.agents.trail import Point, Trail, remembered, trail_command
 from snakeform.types import Pose2D, Twist
 
 NEAR_WALL = (Region.TF, Region.SF)
@@ -28,9 +28,7 @@ def remember(
     new_frame: that frame arrived this tick; pose: the follower's odometry pose now; rejoining:
     the follower has just (re)gained sight of its predecessor, and starts a new trail unless it
     stands within TRAIL_REJOIN of the old one."""
-    if trail is None or (rejoining and trail.distance(pose.x, pose.y) > TRAIL_REJOIN):
-        return Trail.start(pose, seen)
-    return trail.extended(seen) if new_frame else trail
+    return remembered(trail, seen, new_frame, pose, may_restart=rejoining)
 
 
 def corner_command(

@@ -238,9 +238,17 @@ def trail_step(
     follower's odometry pose now.
     """
     seen = predecessor_in_odom(seen_at, rho, alpha)
-    if trail is None or trail.distance(pose.x, pose.y) > TRAIL_REJOIN:
-        trail = Trail.start(pose, seen)
-    elif new_frame:
-        trail = trail.extended(seen)
-    terms = trail_command(trail, seen, pose, rho, alpha, p)
+    terms = trail_command(remembered(trail, seen, new_frame, pose), seen, pose, rho, alpha, p)
     return terms.command, terms.trail
+
+
+def remembered(
+    trail: Trail | None, seen: Point, new_frame: bool, pose: Pose2D, may_restart: bool = True
+) -> Trail:
+    """The trail after one tick of seeing the predecessor at ``seen`` (odom, m): a new one from
+    the follower's odometry pose ``pose`` when there is none, or when ``may_restart`` and the
+    follower stands farther than TRAIL_REJOIN from it; else ``trail``, extended by ``seen``
+    when that frame arrived this tick (``new_frame``)."""
+    if trail is None or (may_restart and trail.distance(pose.x, pose.y) > TRAIL_REJOIN):
+        return Trail.start(pose, seen)
+    return trail.extended(seen) if new_frame else trail
