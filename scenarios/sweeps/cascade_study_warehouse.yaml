@@ -1,5 +1,5 @@
 # The cascade study (docs/cascades.md), kinematic, in the warehouse: chain length x camera dropout x
-# the five policies (four recovery policies, and trail tracking), 20 seeds per cell: 800 runs.
+# the five policies (four recovery policies, and trail tracking), 20 seeds per cell: 400 runs.
 #   nice -n 10 snakeform sweep scenarios/sweeps/cascade_study_warehouse.yaml --workers 2 --out sweeps/cascade_study_warehouse
 name: cascade_study_warehouse
 base: ../warehouse.yaml
@@ -16,7 +16,7 @@ overrides:
   formation.spawn_path: [[-17.0, -8.4], [-17.0, 12.0]]
 grid:
   formation.followers: [2, 5, 10, 25]
-  sensors.camera.dropout_rate: [0.05, 0.15]
+  sensors.camera.dropout_rate: [0.15]
   policy:
     paper: {recovery: paper}
     align_and_sweep: {recovery: align_and_sweep}
