@@ -1,6 +1,7 @@
 # The cascade study (docs/cascades.md) in the paper's two rooms, kinematic: the room at the start
 # holds at most 8 followers (a 10-chain does not spawn), so only the chains of 2 and 5; x camera
-# dropout x the five policies, 20 seeds per cell: 400 runs. Its dynamic subset is the dropout
+# dropout (0: the dim corner's light failures alone; 0.15: with dropout bursts) x the five
+# policies, 20 seeds per cell: 400 runs. Its dynamic subset is the dropout
 # 0.15 rows with `mode: dynamic` (cascade_study_paper_dynamic.yaml).
 #   nice -n 10 snakeform sweep scenarios/sweeps/cascade_study_paper.yaml --workers 2 --out sweeps/cascade_study_paper
 name: cascade_study_paper
@@ -14,7 +15,7 @@ overrides:
   sensors.camera.burst_length: 150
 grid:
   formation.followers: [2, 5]
-  sensors.camera.dropout_rate: [0.05, 0.15]
+  sensors.camera.dropout_rate: [0.0, 0.15]
   policy:
     paper: {recovery: paper}
     align_and_sweep: {recovery: align_and_sweep}
