@@ -16,12 +16,13 @@ import orjson
 import pyarrow.parquet as pq
 import pytest
 
-from snakeform.analysis import run_metrics
+from snakeform.analysis import GEOMETRIC_CAUSES, run_metrics
 from snakeform.errors import InputError
 from snakeform.sweep import (
     METRIC_NAMES,
     expand,
     load_sweep,
+    derived_metrics,
     read_journal,
     run_sweep,
     summary_plots,
@@ -215,6 +216,10 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
         m = run_metrics(log, window_s=5.0)
         for name in METRIC_NAMES:
             assert row[name] == pytest.approx(m[name], rel=1e-12), name
+        causes = orjson.loads(m["loss_causes"])
+        geometric = sum(n for c, n in causes.items() if c in GEOMETRIC_CAUSES)
+        assert row["geometric_losses"] == geometric
+        assert row["open_losses"] == m["loss_events"] - m["recovered"]
         losses += row["loss_events"]
     assert losses > 0  # the lossy camera made the comparison non-trivial
     assert (out / "cascade_depth_vs_followers.png").stat().st_size > 1000
@@ -239,6 +244,25 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
         # the blips and the coincidence depth (issue 14's two counts) get their own columns
         assert float(c["blips_mean"]) == row["blips"]
         assert float(c["coincident_max_depth_mean"]) == row["coincident_max_depth"]
+
+
+def test_derived_metrics_come_from_a_rows_own_columns_old_rows_included(tmp_path):
+    row = {"loss_events": 6, "recovered": 4}
+    causes = {"dropout": 3, "out_of_fov": 1, "occluded": 2, "light": 1}
+    got = derived_metrics({**row, "loss_causes": orjson.dumps(causes).decode()})
+    assert got == {"geometric_losses": 3, "open_losses": 2}  # 1 + 2 geometric; 6 - 4 open
+    assert derived_metrics({**row, "loss_causes": causes}) == got
+    assert derived_metrics({"loss_events": None, "recovered": None}) == {
+        "geometric_losses": None,
+        "open_losses": None,
+    }
+    # a row journaled before the two metrics existed gets them when the journal is read
+    old = {"run_id": "a", "status": "ok", **row, "loss_causes": orjson.dumps(causes).decode()}
+    failed = {"run_id": "b", "status": "failed", "loss_events": None, "recovered": None}
+    (tmp_path / "results.jsonl").write_bytes(orjson.dumps(old) + b"\n" + orjson.dumps(failed))
+    rows = read_journal(tmp_path / "results.jsonl")
+    assert (rows["a"]["geometric_losses"], rows["a"]["open_losses"]) == (3, 2)
+    assert "open_losses" not in rows["b"]
 
 
 def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):

@@ -29,6 +29,8 @@ CELL_COLUMNS = (
     "max_cascade_depth",
     "coincident_max_depth",
     "loss_events",
+    "geometric_losses",
+    "open_losses",
     "blips",
     "gave_up",
     "mean_reacquire_s",

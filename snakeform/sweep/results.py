@@ -4,6 +4,9 @@ Columns of a row: ``run_id``, ``seed``, one column per axis, the metrics of
 :func:`snakeform.analysis.run_metrics` (:data:`METRICS`, then its extra scalars sorted by name),
 ``wall_s`` (s, the run's wall time), ``cpu_s`` (s, the CPU time its worker process spent on
 it), ``status`` (``ok`` or ``failed``) and ``error`` (one line, or empty).
+
+Two metrics are derived from a row's own columns (:func:`derived_metrics`), so that rows
+journaled before they existed get them too when a sweep resumes or re-summarises.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from typing import Any
 
 import orjson
 
+from snakeform.analysis.events import GEOMETRIC_CAUSES
 from snakeform.sweep.spec import RunSpec
 
 METRICS: tuple[tuple[str, type], ...] = (
@@ -58,7 +62,26 @@ def metric_values(m: Mapping[str, Any]) -> dict[str, Any]:
     for name in sorted(m):
         if name not in out and name not in ROW_HEAD + ROW_TAIL and "." not in name:
             out[name] = _plain_scalar(m[name])
+    out.update(derived_metrics(out))
     return out
+
+
+def derived_metrics(row: Mapping[str, Any]) -> dict[str, int | None]:
+    """``geometric_losses``: the losses whose cause is geometric (out of view, out of range,
+    occluded: the ones a predecessor's own reaction can cause); ``open_losses``: the losses no
+    reacquisition ended before the run's end (``loss_events - recovered``: followers given up
+    for good or still looking at the end). None for a row without the columns they need."""
+    causes = row.get("loss_causes")
+    if isinstance(causes, str):
+        causes = orjson.loads(causes)
+    geometric = (
+        sum(int(n) for c, n in causes.items() if c in GEOMETRIC_CAUSES)
+        if isinstance(causes, Mapping)
+        else None
+    )
+    losses, recovered = row.get("loss_events"), row.get("recovered")
+    is_open = None if losses is None or recovered is None else int(losses) - int(recovered)
+    return {"geometric_losses": geometric, "open_losses": is_open}
 
 
 def base_row(spec: RunSpec) -> dict[str, Any]:
@@ -90,6 +113,8 @@ def read_journal(path: str | Path) -> dict[str, dict[str, Any]]:
             except orjson.JSONDecodeError:
                 continue
             if isinstance(row, dict) and isinstance(row.get("run_id"), str):
+                if row.get("status") == "ok":
+                    row.update(derived_metrics(row))
                 out[row["run_id"]] = row
     return out
 

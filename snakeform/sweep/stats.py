@@ -46,6 +46,8 @@ STAT_METRICS = (
     "chain_recovery_mean_s",
     "chain_gave_up",
     "coincident_max_depth",
+    "geometric_losses",
+    "open_losses",
 )
 
 
