@@ -20,9 +20,9 @@ from snakeform.analysis import GEOMETRIC_CAUSES, run_metrics
 from snakeform.errors import InputError
 from snakeform.sweep import (
     METRIC_NAMES,
+    derived_metrics,
     expand,
     load_sweep,
-    derived_metrics,
     read_journal,
     run_sweep,
     summary_plots,
