@@ -40,6 +40,12 @@ def _beam_trig(angle_min: float, angle_increment: float, n: int) -> tuple[np.nda
     return c, s
 
 
+@functools.lru_cache(maxsize=16)
+def _kernel_trig(angle_min: float, angle_increment: float, n: int) -> tuple[np.ndarray, ...]:
+    """Writeable copies of :func:`_beam_trig`'s arrays: the array type the kernels take."""
+    return tuple(a.copy() for a in _beam_trig(angle_min, angle_increment, n))
+
+
 def scan_points(scan: LidarScan, laser_xy: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """The hit returns of a scan as points (x, y) in ``base_link`` (m), laser at laser_xy."""
     c, s = _beam_trig(scan.angle_min, scan.angle_increment, len(scan.ranges))
@@ -105,9 +111,13 @@ def beam_grid(scans: Sequence[LidarScan], laser_xy: tuple[float, float]) -> Beam
     if not len(scans) or len({(s.angle_min, s.angle_increment, len(s.ranges)) for s in scans}) != 1:
         return None
     first = scans[0]
-    c, s = _beam_trig(first.angle_min, first.angle_increment, len(first.ranges))
+    beams = (first.angle_min, first.angle_increment, len(first.ranges))
     r = np.array([sc.ranges for sc in scans], dtype=np.float64)
     hit = np.array([sc.hit for sc in scans], dtype=bool)
+    kernel = kernels.loaded()
+    if kernel is not None:
+        return BeamGrid(*kernel.beam_points(r, *_kernel_trig(*beams), *laser_xy), hit)
+    c, s = _beam_trig(*beams)
     return BeamGrid(laser_xy[0] + r * c, laser_xy[1] + r * s, hit)
 
 

@@ -17,6 +17,7 @@ from snakeform.measurement import (
     leader_sight,
     nearest_obstacle,
     nearest_obstacles,
+    sector_minima,
 )
 from snakeform.sensors import kernels
 from snakeform.sensors.kernels import KERNEL_ENV
@@ -100,6 +101,30 @@ def test_the_leaders_sectors_are_the_same_from_the_tick_grid_compiled_or_not(see
     scans = _scans(np.random.default_rng(seed), 3)
     grid = beam_grid(scans, LASER)
     alone = leader_sight(scans[0], LASER)
+    grids = {}
     for mode in ("numpy", "numba"):
         monkeypatch.setenv(KERNEL_ENV, mode)
         assert leader_sight(scans[0], LASER, grid) == alone
+        grids[mode] = beam_grid(scans, LASER)
+    ref, got = grids["numpy"], grids["numba"]
+    for a, b in ((ref.px, got.px), (ref.py, got.py), (ref.hit, got.hit)):
+        np.testing.assert_array_equal(b, a)  # the grid's points, compiled and numpy, bit for bit
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_compiled_sectors_culls_keep_the_numpy_minima(seed):
+    """sector_least's cheap bearing and distance culls drop nothing the exact tests keep: random
+    returns at 1 mm to 30 m, sectors of every width, wrapping ones and ones ending at +-pi,
+    some returns exactly on a sector's edge."""
+    kernel = kernels.kernel_module()
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(-math.pi, math.pi, 12)
+    hi = np.concatenate([lo[:6] + rng.uniform(0, 0.5, 6), rng.uniform(-math.pi, math.pi, 6)])
+    lo, hi = np.append(lo, [-math.pi, 3.0]), np.append(np.minimum(hi, math.pi), [-3.0, math.pi])
+    d = 10.0 ** rng.uniform(-3, math.log10(30.0), 4000)
+    b = np.concatenate([rng.uniform(-math.pi, math.pi, 3000), np.resize(np.append(lo, hi), 1000)])
+    px, py = d * np.cos(b), d * np.sin(b)
+    hit = rng.random(len(d)) < 0.9
+    sectors = list(zip(lo, hi, strict=True))
+    ref = sector_minima(_scans(rng, 1)[0], (0.0, 0.0), sectors, (px[hit], py[hit]))
+    assert kernel.sector_least(px, py, hit, lo, hi).tolist() == list(ref)

@@ -18,6 +18,7 @@ from snakeform.sensors import kernels
 from snakeform.sensors.kernels import KERNEL_ENV
 from snakeform.sensors.lidar import LidarArray, LidarConfig
 from snakeform.sensors.planar import PlanarScene, body_section
+from snakeform.sensors.sightlines import los_points_local, planar_clear
 from snakeform.sensors.sonar import SonarArray, SonarConfig, body_outline
 from snakeform.types import Pose2D
 from snakeform.world import load_world, shipped_worlds
@@ -132,6 +133,15 @@ def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkey
         skip = np.asarray(ids)[np.concatenate([i, np.arange(ROBOTS)])]
         ref, got = both(monkeypatch, lidar_scene.first_hits, a, b, skip, ROBOTS - 1)
         np.testing.assert_array_equal(got, ref)
+        # The cameras' sight lines, each robot's to the next, set up, cast and counted clear.
+        rays = []
+        for k, p in enumerate(poses):
+            q = poses[(k + 1) % ROBOTS]
+            samples = 5 if placement % 2 else 1 + k % 9  # alike: the pre-cull takes runs
+            where = (q.x, q.y, math.cos(q.theta), math.sin(q.theta), p.x, p.y, 0.4)
+            rays.append((where, los_points_local(0.5, 0.5, 0.3, samples)))
+        clear = both(monkeypatch, planar_clear, lidar_scene, rays, ids, ids[1:] + ids[:1])
+        assert clear[1] == clear[0]
     assert robot_hits > 0 and (world_hits > 0 or not spec.obstacles)
 
 
@@ -170,12 +180,12 @@ def test_the_kernels_cheap_atan2_stays_within_its_stated_error():
 
 
 def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
-    """The cameras' line-of-sight rays (camera._sight_lines), compiled and point by point in
+    """The cameras' line-of-sight rays (sightlines.sight_lines), compiled and point by point in
     Python, bit for bit, for random cameras and targets and each camera's own number of sample
     points."""
     from types import SimpleNamespace
 
-    from snakeform.sensors.camera import _sight_lines
+    from snakeform.sensors.sightlines import sight_lines
 
     rng = np.random.default_rng(3)
     frames = []
@@ -184,8 +194,8 @@ def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
         where = (*rng.uniform(-20, 20, 2), math.cos(yaw), math.sin(yaw), *rng.uniform(-20, 20, 2))
         points = tuple(tuple(p) for p in rng.uniform(-0.3, 0.5, (1 + k % 9, 3)))
         frames.append(SimpleNamespace(rays=((*where, 0.4), points)))
-    ref = [np.array(r) for r in _sight_lines(frames)]
-    got = _sight_lines(frames, kernels.kernel_module())
+    ref = [np.array(r) for r in sight_lines([f.rays for f in frames])]
+    got = sight_lines([f.rays for f in frames], kernels.kernel_module())
     for a, b in zip(ref, got, strict=True):
         assert a.shape == (sum(1 + k % 9 for k in range(12)), 3)
         np.testing.assert_array_equal(b, a)

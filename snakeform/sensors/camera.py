@@ -77,7 +77,14 @@ from snakeform.sensors.detection_faults import (
 )
 from snakeform.sensors.dropout import GilbertElliott
 from snakeform.sensors.planar import PlanarScene
-from snakeform.sensors.sightlines import LOS_START, MAX_LOS_SAMPLES, cast_ids, los_points_local
+from snakeform.sensors.sightlines import (
+    MAX_LOS_SAMPLES,
+    cast_ids,
+    clear_counts,
+    los_points_local,
+    planar_clear,
+    sight_lines,
+)
 from snakeform.types import Detection, DetectionReason, RobotState, wrap_angle
 
 
@@ -306,13 +313,13 @@ class Camera:
             )
         return frame
 
-    def _finish(self, frame: _Frame, hit_ids: Sequence[int] | None) -> Detection:
+    def _finish(self, frame: _Frame, sight: tuple[int, int] | None) -> Detection:
+        """The frame's detection; sight: (clear, cast) counts of its sight lines (None: none)."""
         cfg = self.cfg
         reason = frame.reason
-        if reason is None and hit_ids is not None:
-            tb = frame.target_body
-            clear = sum(1 for i in hit_ids if i == tb or i < 0)
-            if clear < cfg.los_min_fraction * len(hit_ids) - 1e-12:
+        if reason is None and sight is not None:
+            clear, cast = sight
+            if clear < cfg.los_min_fraction * cast - 1e-12:
                 reason = DetectionReason.OCCLUDED
         if reason is None:
             if frame.bad:
@@ -403,29 +410,6 @@ class Camera:
         )[0]
 
 
-def _sight_lines(frames: Sequence[_Frame], kernel=None) -> tuple:
-    """The line-of-sight rays of the frames (``world``, m; (R, 3) each, frame by frame): from
-    :data:`LOS_START` along the line from each camera to each sample point of its target, to
-    the point. All frames in one compiled pass (kernel: the planar kernels' module), or point
-    by point in Python (a few dozen rays: cheaper than numpy's calls; lists of (x, y, z)), the
-    same arithmetic."""
-    if kernel is not None:
-        counts = np.array([len(f.rays[1]) for f in frames], np.int64)
-        where = np.array([f.rays[0] for f in frames], float)
-        points = np.array([p for f in frames for p in f.rays[1]], float)
-        return kernel.sight_lines(where, points, counts, LOS_START)
-    ray_from, ray_to = [], []
-    for f in frames:
-        plx, ply, cl, sl, cx, cy, mz = f.rays[0]
-        for px, py, pz in f.rays[1]:
-            tx, ty = plx + cl * px - sl * py, ply + sl * px + cl * py
-            dx, dy, dz = tx - cx, ty - cy, pz - mz
-            k = LOS_START / math.sqrt(dx * dx + dy * dy + dz * dz)
-            ray_from.append((cx + k * dx, cy + k * dy, mz + k * dz))
-            ray_to.append((tx, ty, pz))
-    return ray_from, ray_to
-
-
 def observe_many(
     cameras: Sequence[Camera],
     t_s: float | None,
@@ -472,29 +456,25 @@ def observe_many(
             frame.rays = None
         frames.append(frame)
     ray_frames = [f for f in frames if f is not None and f.rays is not None]
-    hits: dict[int, list[int]] = {}
+    clear: dict[int, tuple[int, int]] = {}
     if ray_frames:
         scene = cameras[0].scene
-        ray_from, ray_to = _sight_lines(ray_frames, scene.kernel() if scene is not None else None)
-        counts = [len(f.rays[1]) for f in ray_frames]
+        rays = [f.rays for f in ray_frames]
+        counts = [len(r[1]) for r in rays]
+        targets = [f.target_body for f in ray_frames]
         if scene is None:
-            ids = cast_ids(cameras[0].session, ray_from, ray_to)
+            ids = cast_ids(cameras[0].session, *sight_lines(rays))
+            n_clear = clear_counts(ids, counts, targets)
         else:
             own = [
                 c.body_id
                 for c, f in zip(cameras, frames, strict=True)
                 if f is not None and f.rays is not None
             ]
-            skip = np.repeat(own, counts)
-            # One camera's sight lines lie close together: the pre-cull takes them as a run.
-            run = counts[0] if len(set(counts)) == 1 else 1
-            a, b = (np.asarray(r).reshape(-1, 3)[:, :2] for r in (ray_from, ray_to))
-            ids = scene.first_hits(a, b, skip, run).tolist()
-        lo = 0
-        for f, k in zip(ray_frames, counts, strict=True):
-            hits[id(f)] = ids[lo : lo + k]
-            lo += k
+            n_clear = planar_clear(scene, rays, own, targets)
+        for f, c, k in zip(ray_frames, n_clear, counts, strict=True):
+            clear[id(f)] = (c, k)
     out: list[Detection | None] = []
     for cam, f in zip(cameras, frames, strict=True):
-        out.append(None if f is None else cam._finish(f, hits.get(id(f))))
+        out.append(None if f is None else cam._finish(f, clear.get(id(f))))
     return out

@@ -209,7 +209,7 @@ class PlanarScene:
         None."""
         return kernel_module() if wants_kernel(self._n_robots) else None
 
-    def _kernel_scene(self) -> tuple:
+    def kernel_scene(self) -> tuple:
         """The scene's arrays as the kernels take them: segments as (S, 4) rows x0 y0 x1 y1."""
         return (
             self.segments.reshape(-1, 4),
@@ -344,7 +344,7 @@ class PlanarScene:
         if kernel is not None:
             lo, hi = boxes if boxes is not None else (origins - range_max, origins + range_max)
             return kernel.cast_fans(
-                *self._kernel_scene(),
+                *self.kernel_scene(),
                 *(kernel.arg(v, float) for v in (origins, headings, angles)),
                 kernel.arg(
                     start if np.shape(start) == (n, nb) else np.broadcast_to(start, (n, nb)), float
@@ -439,7 +439,7 @@ class PlanarScene:
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
         kernel = self.kernel()
         if kernel is not None:
-            seg, seg_ids, _, bounds, circles, circle_ids = self._kernel_scene()
+            seg, seg_ids, _, bounds, circles, circle_ids = self.kernel_scene()
             return kernel.first_hits(
                 seg,
                 seg_ids,

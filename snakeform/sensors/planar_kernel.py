@@ -27,6 +27,10 @@ import numpy as np
 from numba import njit
 
 from snakeform.sensors.tick_kernel import (  # noqa: F401 - the kernels' one module to load
+    ATAN2_ERROR,
+    ATAN2_MARGIN,
+    _atan2_approx,
+    beam_points,
     cone_fans,
     finish_pings,
     finish_scans,
@@ -40,8 +44,6 @@ from snakeform.sensors.tick_kernel import (  # noqa: F401 - the kernels' one mod
 
 TWO_PI = 2.0 * math.pi
 WEDGE_MARGIN = 1e-9  # relative: far above the rounding of a cross product, far below a beam step
-ATAN2_ERROR = 1e-5  # rad: the bound of _atan2_approx's error (tests/test_planar_kernel.py)
-ATAN2_MARGIN = 1e-4  # rad added to each side of a segment's interval from _atan2_approx
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
@@ -88,31 +90,6 @@ def _outside_wedge(ax, ay, bx, by, u0x, u0y, u1x, u1y) -> bool:
     if u0x * ay - u0y * ax < -tol_a and u0x * by - u0y * bx < -tol_b:
         return True
     return u1x * ay - u1y * ax > tol_a and u1x * by - u1y * bx > tol_b
-
-
-@njit(**_JIT)
-def _atan2_approx(y, x):
-    """atan2(y, x) (rad) to within ATAN2_ERROR: an odd polynomial for atan on [0, 1], the
-    octants by symmetry."""
-    ax, ay = abs(x), abs(y)
-    big, small = max(ax, ay), min(ax, ay)
-    if big == 0.0:
-        return 0.0
-    z = small / big
-    z2 = z * z
-    a = z * (
-        0.99997726
-        + z2
-        * (
-            -0.33262347
-            + z2 * (0.19354346 + z2 * (-0.11643287 + z2 * (0.05265332 - z2 * 0.01172120)))
-        )
-    )
-    if ay > ax:
-        a = 0.5 * math.pi - a
-    if x < 0:
-        a = math.pi - a
-    return -a if y < 0 else a
 
 
 @njit(**_JIT)
@@ -269,6 +246,35 @@ def first_hits(seg, seg_ids, bounds, circles, circle_ids, a, b, skip, cluster, b
     return out
 
 
+@njit(**_JIT)
+def sight_clear(
+    seg, seg_ids, bounds, circles, circle_ids, where, points, counts, own, target, start, cluster,
+    box_margin,
+):  # fmt: skip
+    """Per camera frame f, how many of its counts[f] sight lines (``sight_lines`` of where,
+    points, counts and start) are clear: :func:`first_hits` of their floor-plane projections,
+    skipping body own[f], meets target[f] or nothing. One call for the rays' set-up, the cast
+    and the count."""
+    ray_from, ray_to = sight_lines(where, points, counts, start)
+    skip = np.empty(len(points), np.int64)
+    j = 0
+    for f in range(len(counts)):
+        for _ in range(counts[f]):
+            skip[j] = own[f]
+            j += 1
+    a = np.ascontiguousarray(ray_from[:, :2])
+    b = np.ascontiguousarray(ray_to[:, :2])
+    ids = first_hits(seg, seg_ids, bounds, circles, circle_ids, a, b, skip, cluster, box_margin)
+    clear = np.zeros(len(counts), np.int64)
+    j = 0
+    for f in range(len(counts)):
+        for _ in range(counts[f]):
+            if ids[j] == target[f] or ids[j] < 0:
+                clear[f] += 1
+            j += 1
+    return clear
+
+
 def arg(x, dtype) -> np.ndarray:
     """x as a writeable C-contiguous array of dtype: the one array type each kernel is compiled
     (and cached) for. Copies only when x is not that already."""
@@ -296,5 +302,8 @@ def warm_up() -> None:
     origins, headings, lo, hi = cone_fans(np.zeros((1, 3)), trig, trig, f8, 0.1)
     finish_pings(start, start, 0.1, 5.0, 0.01, True)
     sight_lines(np.zeros((1, 7)), np.ones((1, 3)), np.ones(1, np.int64), 0.02)
+    sight_clear(seg, i64, bounds, circles, i64[:0], np.zeros((1, 7)), np.ones((1, 3)),
+                np.ones(1, np.int64), i64, i64, 0.02, 1, 0.01)  # fmt: skip
     place_sections(np.zeros((1, 2, 2)), 0, i64, np.zeros((1, 2, 2)), np.zeros((1, 3)))
     sector_least(f8, f8, np.ones(1, np.bool_), f8, f8)
+    beam_points(start, f8, f8, 0.1, 0.0)

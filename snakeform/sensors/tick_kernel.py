@@ -18,6 +18,34 @@ import numpy as np
 from numba import njit
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+ATAN2_ERROR = 1e-5  # rad: the bound of _atan2_approx's error (tests/test_planar_kernel.py)
+ATAN2_MARGIN = 1e-4  # rad added to each side of an interval from _atan2_approx
+DIST2_MARGIN = 1e-9  # relative, on a squared distance: far above its rounding and hypot's
+
+
+@njit(**_JIT)
+def _atan2_approx(y, x):
+    """atan2(y, x) (rad) to within ATAN2_ERROR: an odd polynomial for atan on [0, 1], the
+    octants by symmetry."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    if big == 0.0:
+        return 0.0
+    z = small / big
+    z2 = z * z
+    a = z * (
+        0.99997726
+        + z2
+        * (
+            -0.33262347
+            + z2 * (0.19354346 + z2 * (-0.11643287 + z2 * (0.05265332 - z2 * 0.01172120)))
+        )
+    )
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0:
+        a = math.pi - a
+    return -a if y < 0 else a
 
 
 @njit(**_JIT)
@@ -42,6 +70,21 @@ def finish_scans(ids, ranges, z, range_min, range_max, switch, sigma_near, sigma
                 ranges[k, i] = range_max
                 ids[k, i] = -1
     return hit
+
+
+@njit(**_JIT)
+def beam_points(r, c, s, lx, ly):
+    """The points (px, py; (N, beams) each, m, ``base_link``) of ranges r ((N, beams), m) along
+    beams of cosines c and sines s ((beams,)) from a laser at (lx, ly), as
+    ``measurement.beam_grid`` computes them in numpy."""
+    n, nb = r.shape
+    px = np.empty((n, nb))
+    py = np.empty((n, nb))
+    for k in range(n):
+        for i in range(nb):
+            px[k, i] = lx + r[k, i] * c[i]
+            py[k, i] = ly + r[k, i] * s[i]
+    return px, py
 
 
 @njit(**_JIT)
@@ -230,13 +273,31 @@ def place_sections(segments, first, robot_of_edge, local, pose):
 def sector_least(px, py, hit, lo, hi):
     """The least distance (m; inf: none) from the centre to a hit return (px, py, hit: (beams,),
     m, ``base_link``) whose bearing from the centre lies in each sector [lo[j], hi[j]] (rad;
-    lo > hi wraps through pi), as ``measurement.sector_minima`` finds it in numpy."""
+    lo > hi wraps through pi), as ``measurement.sector_minima`` finds it in numpy. The exact
+    bearing and distance are taken only for a return that a cheap bearing (widened by
+    ATAN2_MARGIN) puts in a sector whose least so far its squared distance (widened by
+    DIST2_MARGIN) does not exceed: the culls drop only returns the exact tests reject."""
     out = np.full(len(lo), np.inf)
+    edge = math.pi - ATAN2_MARGIN
     for i in range(len(px)):
         if not hit[i]:
             continue
-        b = math.atan2(py[i], px[i])
-        d = math.hypot(px[i], py[i])
+        x, y = px[i], py[i]
+        d2 = (x * x + y * y) * (1.0 - DIST2_MARGIN)
+        a = _atan2_approx(y, x)
+        wanted = False
+        for j in range(len(lo)):
+            if d2 > out[j] * out[j]:
+                continue
+            l, h = lo[j] - ATAN2_MARGIN, hi[j] + ATAN2_MARGIN  # noqa: E741
+            near = (a >= l and a <= h) if lo[j] <= hi[j] else (a >= l or a <= h)
+            if near or abs(a) >= edge or d2 == 0.0:
+                wanted = True
+                break
+        if not wanted:
+            continue
+        b = math.atan2(y, x)
+        d = math.hypot(x, y)
         for j in range(len(lo)):
             inside = (b >= lo[j] and b <= hi[j]) if lo[j] <= hi[j] else (b >= lo[j] or b <= hi[j])
             if inside and d < out[j]:
