@@ -13,7 +13,8 @@ pairs the exact tests reject, so the hits are the same. Where the libm functions
 for bit numpy's; elsewhere they agree to a few ulps (``tests/test_planar_kernel.py`` holds them
 to 1e-9 m and the same ids). The pre-cull is per fan or line: every segment group's box is
 tested against the query's box (``BOX_MARGIN`` wider), runs of queries (a robot's sonar cones,
-a camera's sight lines) against their joint box first.
+a camera's sight lines) against their joint box first. A fan of at most ``FEW_BEAMS`` beams
+(a sonar cone) skips the angular interval and tests each of its beams exactly.
 
 Imported lazily by :mod:`snakeform.sensors.planar` (importing numba costs about 0.4 s); compiled
 functions are cached beside this module (``__pycache__``), or under ``NUMBA_CACHE_DIR`` when set.
@@ -44,6 +45,7 @@ from snakeform.sensors.tick_kernel import (  # noqa: F401 - the kernels' one mod
 
 TWO_PI = 2.0 * math.pi
 WEDGE_MARGIN = 1e-9  # relative: far above the rounding of a cross product, far below a beam step
+FEW_BEAMS = 16  # a fan of at most this many beams (a sonar cone's) tests each beam exactly
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
@@ -130,6 +132,7 @@ def cast_fans(
     near = np.empty(len(glo), np.int64)
     n_near = 0
     narrow = (nb - 1) * inc < math.pi
+    few = nb <= FEW_BEAMS
     reach2 = range_max * range_max * (1.0 + 1e-9)  # squared, a hair wide: a cull only
     for k in range(n):
         if k % cluster == 0:
@@ -163,10 +166,12 @@ def cast_fans(
                 nx, ny = ax + u * ex, ay + u * ey
                 if not nx * nx + ny * ny <= reach2:
                     continue
-                # A cheap atan2 widened by its error bound: the interval only culls.
-                width = _atan2_approx(-cr, ax * bx + ay * by) + 2 * ATAN2_MARGIN
-                first = _atan2_approx(by, bx) - ATAN2_MARGIN
-                _interval(first, width, h, a_min, inc, nb, margin, iv)
+                if few:  # every beam: cheaper than finding the few the segment spans
+                    iv[0], iv[1], iv[2], iv[3] = 0.0, nb - 1.0, 0.0, -1.0
+                else:  # a cheap atan2 widened by its error bound: the interval only culls
+                    width = _atan2_approx(-cr, ax * bx + ay * by) + 2 * ATAN2_MARGIN
+                    first = _atan2_approx(by, bx) - ATAN2_MARGIN
+                    _interval(first, width, h, a_min, inc, nb, margin, iv)
                 num = ax * ey - ay * ex
                 for run in range(2):
                     for i in range(int(iv[2 * run]), int(iv[2 * run + 1]) + 1):
