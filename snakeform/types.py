@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from snakeform.fastinit import fast_init
+
 
 def wrap_angle(a: float) -> float:
     """Wrap an angle in radians to (-pi, pi]."""
@@ -29,6 +31,7 @@ def yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(half), math.cos(half))
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Twist:
     """A planar velocity command or measurement in the body frame ``robot_K/base_link``.
@@ -40,6 +43,7 @@ class Twist:
     omega: float
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Pose2D:
     """A planar pose: position (x, y) in metres and heading theta in radians, in a frame the
@@ -70,6 +74,7 @@ class Pose2D:
         return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap_angle(other.theta - self.theta))
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class RobotState:
     """Ground truth of one robot at one instant, read from the physics session.
@@ -94,6 +99,7 @@ class DetectionReason(enum.StrEnum):
     LIGHT = "light"
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Detection:
     """What the follower's camera reports about its predecessor at one frame.
@@ -115,6 +121,7 @@ class Detection:
     true_heading: float
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class LidarScan:
     """One planar lidar scan in the lidar's frame (``robot_K/laser``, parallel to base_link).
@@ -134,6 +141,7 @@ class LidarScan:
     body_ids: np.ndarray = field(repr=False)
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class SonarReading:
     """One ping of a robot's sonar rings (:mod:`snakeform.sensors.sonar`), per transducer.
@@ -148,6 +156,7 @@ class SonarReading:
     hit: np.ndarray
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Obstacle:
     """The nearest obstacle return in the robot's ``base_link``, measured from its centre.
@@ -162,6 +171,7 @@ class Obstacle:
 NO_OBSTACLE = Obstacle(math.inf, 0.0)
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Measurement:
     """Everything a follower's controller may know at one control tick, in its own frames.

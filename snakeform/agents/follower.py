@@ -57,6 +57,7 @@ from snakeform.agents.path_following import StraightPath, path_following_terms
 from snakeform.agents.recovery import get_policy, path_end_reached, policy_settings
 from snakeform.agents.tracking import tracking_command
 from snakeform.agents.trail import Trail, predecessor_in_odom, trail_step
+from snakeform.fastinit import fast_init
 from snakeform.types import Measurement, Pose2D, Twist
 
 _STOP = Twist(0.0, 0.0)
@@ -93,6 +94,7 @@ class EventKind(enum.StrEnum):
 _SEEING = (FollowerState.TRACKING, FollowerState.TOO_CLOSE)
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class DetectionHold:
     """The latest usable camera frame: t_s (s), rho (m), alpha (rad), heading (rad, the leader's
@@ -118,6 +120,7 @@ class LossContext:
     path: StraightPath
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class FollowerMemory:
     """What the follower carries between ticks (frozen; each step returns a new one).
@@ -159,6 +162,7 @@ class PathDebug:
     l_dot: float
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class FollowerDebug:
     """Values of one tick for the log.
@@ -201,6 +205,7 @@ class FollowerEvent:
     duration_s: float | None = None
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class FollowerOutput:
     """One tick's result. command: raw Twist in ``base_link`` (m/s, rad/s), after Algorithm 1

@@ -31,6 +31,7 @@ from typing import Annotated
 import annotated_types as at
 import numpy as np
 
+from snakeform.fastinit import fast_init
 from snakeform.ranges import NonNegativeSeconds
 from snakeform.types import Twist
 
@@ -66,6 +67,7 @@ class SafetyParams:
             )
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class SafetyDecision:
     """What the monitor made of one command.

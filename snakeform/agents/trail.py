@@ -23,6 +23,7 @@ from snakeform.agents.barrier import barrier_grad
 from snakeform.agents.params import FollowerParams
 from snakeform.agents.path_following import path_following_terms
 from snakeform.agents.tracking import distance_speed, tracking_command
+from snakeform.fastinit import fast_init
 from snakeform.types import Pose2D, Twist
 
 # The trail keeps a point, the mean of the frames since the last, each time the predecessor has
@@ -50,6 +51,7 @@ CAMERA_GUARD = 0.75
 Point = tuple[float, float]
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Trail:
     """Where the follower saw its predecessor, oldest first: points (x, y) in ``robot_K/odom``,
@@ -95,6 +97,7 @@ class Trail:
         return math.hypot(ax + u * (bx - ax) - x, ay + u * (by - ay) - y)
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class TrailTerms:
     """One tick of trail tracking. command: Twist in ``base_link`` (m/s, rad/s) before
