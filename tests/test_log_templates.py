@@ -15,6 +15,7 @@ from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerDebug, FollowerState, PathDebug
 from snakeform.log.format import encode_payload
 from snakeform.log.messages import controller_msg, sonar_msg
+from snakeform.log.scene import SonarSceneEncoder, round_as_python, sonar_scene
 from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
 from snakeform.log.schemas.measurement import measurement_msg
 from snakeform.log.schemas.payloads import detection_msg, stamp
@@ -149,6 +150,35 @@ def test_sonar_pings_are_the_dict_paths_bytes():
     assert enc.encode(*pings[0]) == want[0]
 
 
+def test_sonar_scene_bytes_are_the_dict_paths_and_round_as_python_is_round():
+    rng = np.random.default_rng(7)
+    x = np.concatenate(
+        [
+            rng.uniform(-10.0, 10.0, 2000),
+            rng.integers(-20000, 20000, 2000) / 1000 + 0.0005,  # ties in decimal, nearly
+            [0.0, -0.0, -0.0004, 0.0005, 0.0015, 2.675, 1e300, -1e300, 1e-320],
+        ]
+    )
+    want = [round(v, 3) for v in x.tolist()]
+    got = round_as_python(x, 3).tolist()
+    assert [repr(v) for v in got] == [repr(v) for v in want]
+    mounts = [(0.1 * i, -0.05 * i, 0.4 * i - 1.0) for i in range(6)]
+    enc = SonarSceneEncoder(NAMES, mounts, 0.26, 0)
+    readings = []
+    for k in range(len(NAMES)):
+        ranges = rng.uniform(0.1, 5.0, 6)
+        hit = ranges < (5.0, 4.0, 0.0, 5.0)[k]  # some echoes, some, none, all
+        readings.append(SonarReading(0.1 * k, ranges, hit))
+    for rs in (readings, [None, *readings[1:]], [None] * len(NAMES)):
+        assert enc.encode(1_500_000_001, rs) == encode_payload(
+            sonar_scene(1_500_000_001, NAMES, rs, mounts, 0.26, 0)
+        )
+    int_mounts = [(0, 0, 0.5)] * 6  # ints write as ints: the dict path's bytes still
+    rs = [SonarReading(0.0, np.ones(6), np.ones(6, dtype=bool))] * len(NAMES)
+    got = SonarSceneEncoder(NAMES, int_mounts, 0.26, 0).encode(0, rs)
+    assert got == encode_payload(sonar_scene(0, NAMES, rs, int_mounts, 0.26, 0))
+
+
 def test_templates_count_their_slots_and_texts_survive_commas():
     assert texts([1.5, None, "a,b", True]) == [b"1.5", b"null", b'"a,b"', b"true"]
     with pytest.raises(ValueError, match="2 placeholders expected"):
@@ -187,7 +217,8 @@ def test_a_real_runs_follower_messages_are_the_dict_paths_bytes(tmp_path, monkey
     leaders = [None if p is None else f"robot_{p}" for p in h.predecessor]
     enc = FollowerMessageEncoder(h.names, leaders, h.control_period_s)
     sonar = SonarEncoder(h.names, h.sonar_mounts, h.sonar)
-    shapes = set()
+    cones = SonarSceneEncoder(h.names, h.sonar_mounts, h.sonar[0], 0)
+    shapes, echoes = set(), set()
     for r in records:
         debug = {k: (f.debug, r.raw[k], r.saturated[k]) for k, f in r.followers.items() if k}
         got = enc.encode(r.t_ns, r.detections, r.measurements, debug)
@@ -217,5 +248,10 @@ def test_a_real_runs_follower_messages_are_the_dict_paths_bytes(tmp_path, monkey
             frame = f"{h.names[k]}/base_link"
             want = encode_payload(sonar_msg(h.names[k], frame, reading, h.sonar_mounts, h.sonar))
             assert sonar.encode(k, reading) == want
+        want = encode_payload(sonar_scene(r.t_ns, h.names, r.sonar, h.sonar_mounts, h.sonar[0], 0))
+        assert cones.encode(r.t_ns, r.sonar) == want
+        echoes.update(reading.hit.sum() for reading in r.sonar)
     # Frames seen and lost, and control ticks with and without a new frame, all came up.
     assert {(True, False), (False, False), (False, True)} <= shapes
+    # Rings with some echoes and some silent transducers came up.
+    assert any(0 < e < len(h.sonar_mounts) for e in echoes)

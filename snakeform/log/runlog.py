@@ -46,7 +46,7 @@ from snakeform.formation import Formation
 from snakeform.log import metadata as M
 from snakeform.log.format import encode_payload
 from snakeform.log.messages import static_frames
-from snakeform.log.scene import robots_scene, sonar_scene, world_scene
+from snakeform.log.scene import SonarSceneEncoder, robots_scene, world_scene
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
@@ -152,11 +152,12 @@ class RunLog:
         self._followers = FollowerMessageEncoder(
             self.names, self._pred_names, header.control_period_s
         )
-        self._sonar_enc = (
-            None
-            if header.sonar is None or header.sonar_mounts is None
-            else SonarEncoder(self.names, header.sonar_mounts, header.sonar)
-        )
+        self._sonar_enc = self._sonar_scene = None
+        if header.sonar is not None and header.sonar_mounts is not None:
+            self._sonar_enc = SonarEncoder(self.names, header.sonar_mounts, header.sonar)
+            self._sonar_scene = SonarSceneEncoder(
+                self.names, header.sonar_mounts, header.sonar[0], 0
+            )
         self._sonar_topics = [f"/{name}/sonar" for name in self.names]
         self._sonar_stamp = [None] * n
         self._next_sonar = 0
@@ -267,8 +268,7 @@ class RunLog:
             w(("/robots", scene))
             self._next_robots = t + ROBOTS_PERIOD_NS
         if record.sonar is not None and t >= self._next_sonar:
-            h = self.header
-            w(("/sonar", sonar_scene(t, self.names, record.sonar, h.sonar_mounts, h.sonar[0], 0)))
+            w(("/sonar", self._sonar_scene.encode(t, record.sonar)))
             self._next_sonar = t + SONAR_SCENE_PERIOD_NS
         for c in record.contacts:
             self._event(

@@ -12,10 +12,14 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+import orjson
 import shapely
 
 from snakeform.agents.follower import FollowerState
+from snakeform.log.format import encode_payload
 from snakeform.log.schemas import payloads as S
+from snakeform.log.schemas.templates import marks, template
 from snakeform.world import WorldSpec
 
 # The one palette of robot states: the GUI, the log's scene markers and the report use it.
@@ -169,9 +173,7 @@ def robots_scene(
 
 
 @functools.lru_cache(maxsize=4096)
-def _robot_entity(
-    name: str, state: str, body: tuple[float, float, float, float]
-) -> dict[str, Any]:
+def _robot_entity(name: str, state: str, body: tuple[float, float, float, float]) -> dict[str, Any]:
     """A robot's labelled box at time 0, in its state's colour (never modify it)."""
     length, width, height, axle_height = body
     cube = {
@@ -249,3 +251,110 @@ def sonar_scene(
         ]
         ents.append(_entity(t, f"{name}/base_link", f"{name}/sonar", triangles=tris))
     return {"deletions": [], "entities": ents}
+
+
+class SonarSceneEncoder:
+    """The JSON bytes of :func:`sonar_scene` (exactly what the recorder writes for its dict),
+    from byte templates: the entities, the cones' colours and poses, each transducer's mount
+    point and its grey stub are encoded once; a tick computes every echo's cone in one numpy
+    pass (rounded as Python's ``round``, :func:`round_as_python`) and writes each robot's
+    points with one orjson call. Arguments as :func:`sonar_scene`'s."""
+
+    def __init__(
+        self,
+        names: Sequence[str],
+        mounts: Sequence[tuple[float, float, float]],
+        cone: float,
+        z: float,
+    ) -> None:
+        self._names = list(names)
+        self._args = (list(mounts), cone, z)
+        edges = [(b - 0.5 * cone, b + 0.5 * cone) for _, _, b in mounts]
+        self._xy = np.array([(mx, my) for mx, my, _ in mounts], dtype=np.float64).reshape(-1, 2)
+        self._cos = np.array([[math.cos(a) for a in e] for e in edges]).reshape(-1, 2)
+        self._sin = np.array([[math.sin(a) for a in e] for e in edges]).reshape(-1, 2)
+        # A point's text between its x and y, and after its y (the points are {"x","y","z"}).
+        self._mid, self._end = encode_payload({"x": 0, "y": 0, "z": z})[6:-1].split(b"0", 1)
+        stubs = self._cones(np.full((1, len(mounts)), SONAR_MISS_STUB))[0]
+        self._stubs = [self._text(points) for points in stubs]
+        # The mounts' numbers must be floats for an array of them to write as they do.
+        self._exact = all(isinstance(v, float) for m in mounts for v in m[:2])
+        m = marks(3)
+        self._tris = [
+            template(
+                {
+                    "pose": _pose3(0, 0, 0),
+                    "points": [m[0]],
+                    "color": _colour(rgba),
+                    "colors": [],
+                    "indices": [],
+                },
+                1,
+            )
+            for rgba in (SONAR_HIT_RGBA, SONAR_MISS_RGBA)
+        ]
+        self._entities = []
+        for name in names:
+            ent = _entity(0, f"{name}/base_link", f"{name}/sonar", triangles=[m[2]])
+            ent["timestamp"] = {"sec": m[0], "nsec": m[1]}
+            self._entities.append(template(ent, 3))
+
+    def _cones(self, ranges: np.ndarray) -> np.ndarray:
+        """Per robot (a row of ranges, m), per transducer: its cone's mount and two far corners
+        (x, y), rounded to 1 mm as sonar_scene rounds them."""
+        pts = np.empty((len(ranges), len(self._xy), 3, 2))
+        pts[:, :, 0] = self._xy
+        far = ranges[:, :, None]
+        pts[:, :, 1:, 0] = round_as_python(self._xy[:, :1] + far * self._cos, 3)
+        pts[:, :, 1:, 1] = round_as_python(self._xy[:, 1:] + far * self._sin, 3)
+        return pts
+
+    def _text(self, pairs: np.ndarray) -> bytes:
+        """The JSON text of points (x, y) at the scene's z, comma-separated: one orjson call,
+        its pairs' brackets and commas turned into the points' keys by bytes replaces."""
+        raw = orjson.dumps(pairs.tolist())[2:-2]
+        sep = self._end + b'},{"x":'
+        raw = raw.replace(b"],[", b"\0").replace(b",", self._mid).replace(b"\0", sep)
+        return b'{"x":' + raw + self._end + b"}"
+
+    def encode(self, t: int, readings: Sequence) -> bytes:
+        """The scene's bytes at time t (ns); readings: per robot, a SonarReading or None."""
+        present = [(k, r) for k, r in enumerate(readings) if r is not None]
+        n = len(self._xy)
+        shapes = {(n,)} | {r.ranges.shape for _, r in present} | {r.hit.shape for _, r in present}
+        if not self._exact or len(shapes) > 1:
+            return encode_payload(sonar_scene(t, self._names, readings, *self._args))
+        sec, nsec = (b"%d" % v for v in divmod(int(t), 1_000_000_000))
+        ents = []
+        if present:
+            ranges = np.array([r.ranges for _, r in present], dtype=np.float64)
+            hits = np.array([r.hit for _, r in present], dtype=bool)
+            stubs, (hit_tri, miss_tri) = self._stubs, self._tris
+            for (k, _), row, hit in zip(present, self._cones(ranges), hits, strict=True):
+                tris = []
+                flags = hit.tolist()
+                if True in flags:
+                    tris.append(hit_tri % (self._text(row[hit].reshape(-1, 2)),))
+                if False in flags:
+                    points = b",".join(s for s, h in zip(stubs, flags, strict=True) if not h)
+                    tris.append(miss_tri % (points,))
+                ents.append(self._entities[k] % (sec, nsec, b",".join(tris)))
+        return b'{"deletions":[],"entities":[' + b",".join(ents) + b"]}"
+
+
+def round_as_python(a: np.ndarray, ndigits: int) -> np.ndarray:
+    """Each element as Python's ``round(x, ndigits)`` rounds it (the double nearest the exact
+    value rounded half to even in decimal), in numpy where the scaled value is clear of a
+    tie, and by ``round`` itself where it is within a few ulps of one."""
+    scale = 10.0**ndigits
+    y = a * scale
+    n = np.rint(y)
+    out = n / scale
+    with np.errstate(invalid="ignore"):
+        near = np.abs(np.abs(y - np.floor(y)) - 0.5) <= 1e-12 * np.maximum(np.abs(y), 1.0)
+    near |= ~np.isfinite(out)
+    if near.any():
+        flat, src = out.reshape(-1), np.broadcast_to(a, out.shape).reshape(-1)
+        for i in np.flatnonzero(near.reshape(-1)).tolist():
+            flat[i] = round(float(src[i]), ndigits)
+    return out
