@@ -15,6 +15,7 @@ import jsonschema
 import numpy as np
 import orjson
 import pytest
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
@@ -735,6 +736,33 @@ def test_a_corrupt_chunk_is_skipped_and_reported(tmp_path):
     assert report.was_complete and len(report.damaged_chunks) == 1
     assert report.messages_recovered == n
     assert validate_log(tmp_path / "fixed.mcap") == n
+
+
+def test_a_chunk_changed_where_zstd_still_decodes_is_caught_by_its_checksum(tmp_path):
+    # Incompressible payloads go into zstd's raw blocks, where a flipped byte still decodes:
+    # the chunk's CRC is 0 (not computed), so the frame's XXH64 is what catches it.
+    src = tmp_path / "noise.mcap"
+    rng = np.random.default_rng(4)
+    with Recorder(src) as rec:
+        rec.register("/noise", "foxglove.Log")
+        for i in range(60):
+            rec.write("/noise", i * DT_NS, rng.bytes(4000))
+            rec.maybe_flush(i * DT_NS)
+    chunks = _chunk_message_counts(src)
+    start, length, lost = chunks[1]
+    with open(src, "rb") as f:
+        f.seek(start + 9)
+        assert Chunk.read(ReadDataStream(f)).uncompressed_crc == 0
+    data = bytearray(src.read_bytes())
+    data[start + length // 2] ^= 0x01
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    report = salvage(bad, tmp_path / "fixed.mcap")
+    assert len(report.damaged_chunks) == 1 and "checksum" in report.damaged_chunks[0].lower()
+    assert report.messages_recovered == 60 - lost
+    with open(bad, "rb") as f, pytest.raises(zstandard.ZstdError, match="checksum"):
+        for _ in make_reader(f).iter_messages():
+            pass
 
 
 def test_not_mcap_or_empty_input_raises_input_error(tmp_path):

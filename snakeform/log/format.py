@@ -36,6 +36,7 @@ _ZSTD_DEFAULT = zstandard.ZstdCompressionParameters(
     hash_log=16,
     chain_log=16,
     window_log=20,
+    write_checksum=1,
 )
 FOOTER_RECORD_SIZE = 1 + 8 + 20
 ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
@@ -47,10 +48,12 @@ def encode_payload(payload: Mapping[str, Any]) -> bytes:
 
 
 def zstd_compressor(level: int | None = None) -> zstandard.ZstdCompressor:
-    """The chunk compressor: zstd at ``level``, or with snakeform's default parameters (None)."""
+    """The chunk compressor: zstd at ``level``, or with snakeform's default parameters (None).
+    Its frames carry zstd's content checksum (XXH64), which every zstd decoder checks: it
+    stands in for the chunk's CRC-32 (see :class:`~snakeform.log.mcap_writer.McapWriter`)."""
     if level is None:
         return zstandard.ZstdCompressor(compression_params=_ZSTD_DEFAULT)
-    return zstandard.ZstdCompressor(level=int(level))
+    return zstandard.ZstdCompressor(level=int(level), write_checksum=True)
 
 
 def check_chunking(compression: str, chunk_size: int) -> None:

@@ -85,6 +85,7 @@ class McapWriter:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._channel_counts: dict[int, int] = {}
+        self._sequences: dict[int, int] = {}  # channel id -> add_numbered's next number
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
@@ -146,11 +147,30 @@ class McapWriter:
         """Add (channel id, sequence, data) messages, all at log_time = publish_time (ns)."""
         self._add(log_time, messages, log_time)
 
-    def _add(
-        self, log_time: int, messages: Sequence[tuple[int, int, bytes]], publish_time: int
-    ) -> None:
+    def add_numbered(self, log_time: int, messages: Sequence[tuple[int, bytes]]) -> None:
+        """Add (channel id, data) messages, all at log_time = publish_time (ns), each numbered
+        by its channel's count of messages added this way (from 0, modulo 2^32)."""
         if not messages:
             return
+        self._times(log_time)
+        chunk, index, counts = self._chunk, self._chunk_index, self._sequences
+        pack, opcode, get, count = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get, counts.get
+        for channel_id, data in messages:
+            entries = get(channel_id)
+            if entries is None:
+                entries = index[channel_id] = array("Q")
+            entries.append(log_time)
+            entries.append(len(chunk))
+            sequence = count(channel_id, 0)
+            counts[channel_id] = (sequence + 1) & 0xFFFFFFFF
+            chunk += pack(opcode, 22 + len(data), channel_id, sequence, log_time, log_time)
+            chunk += data
+        self._message_count += len(messages)
+        if len(chunk) >= self._chunk_size:
+            self.finish_chunk()
+
+    def _times(self, log_time: int) -> None:
+        """Widen the open chunk's and the file's time ranges to log_time."""
         if not self._chunk:
             self._chunk_start = self._chunk_end = log_time
         else:
@@ -161,6 +181,13 @@ class McapWriter:
         else:
             self._start_time = min(self._start_time, log_time)
             self._end_time = max(self._end_time, log_time)
+
+    def _add(
+        self, log_time: int, messages: Sequence[tuple[int, int, bytes]], publish_time: int
+    ) -> None:
+        if not messages:
+            return
+        self._times(log_time)
         chunk, index = self._chunk, self._chunk_index
         pack, opcode, get = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get
         for channel_id, sequence, data in messages:
@@ -239,18 +266,23 @@ class McapWriter:
         chunk_index: dict[int, array[int]],
         then: Callable[[], None] | None,
     ) -> None:
+        # A zstd frame's own checksum covers the records, so its chunk's CRC-32 is 0 ("not
+        # computed", as MCAP allows): XXH64 costs a third of CRC-32 (0.016 against 0.053 ms a
+        # tick at N = 10), and a damaged chunk still fails to decompress, in any reader.
+        crc = 0
         if self._zstd is not None:
             compressed, name = self._zstd.compress(raw), "zstd"
         elif self._compression == "lz4":
             compressed, name = lz4.frame.compress(raw, compression_level=self._level), "lz4"
+            crc = zlib.crc32(raw)
         else:
-            compressed, name = bytes(raw), ""
+            compressed, name, crc = bytes(raw), "", zlib.crc32(raw)
         chunk = Chunk(
             compression=name,
             data=compressed,
             message_start_time=start,
             message_end_time=end,
-            uncompressed_crc=zlib.crc32(raw),
+            uncompressed_crc=crc,
             uncompressed_size=len(raw),
         )
         chunk_offset = self._offset

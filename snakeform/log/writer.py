@@ -90,7 +90,6 @@ class _Channel:
     id: int
     schema_name: str
     stamped: bool
-    sequence: int = 0
     validate: Callable[[Any], None] | None = None
     # A protobuf schema's payload-mapping encoder (None: JSON through orjson).
     encode: Callable[[Mapping[str, Any]], bytes] | None = None
@@ -263,50 +262,51 @@ class Recorder:
         :meth:`write` each). All are encoded and checked before any is written."""
         self._check_open()
         t = self._check_time(t_ns)
-        ts = None
-        channels, dumps = self._channels, orjson.dumps
-        encoded: list[tuple[_Channel, bytes]] = []
-        append = encoded.append
+        channels = self._channels
+        batch: list[tuple[int, bytes]] = []
+        append = batch.append
         for topic, payload in messages:
             channel = channels.get(topic)
             if channel is None:
                 raise ValueError(f"topic {topic!r} is not registered")
-            if isinstance(payload, bytes):
-                data = payload
-            else:
-                if channel.stamped and "timestamp" not in payload:
-                    ts = ts or stamp(t)
-                    payload = {"timestamp": ts, **payload}
-                try:
-                    if channel.encode is not None:
-                        data = channel.encode(payload)
-                    else:
-                        data = dumps(payload, option=ORJSON_OPTIONS)
-                except orjson.JSONEncodeError as exc:
-                    raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
-            if channel.validate is not None:
-                try:
-                    channel.validate(data if channel.encode is not None else orjson.loads(data))
-                except Exception as exc:
-                    raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
-            append((channel, data))
-        if not encoded:
+            if payload.__class__ is not bytes or channel.validate is not None:
+                payload = self._encoded(topic, channel, t, payload)
+            append((channel.id, payload))
+        if not batch:
             return
-        batch = []
-        for channel, data in encoded:
-            sequence = channel.sequence
-            batch.append((channel.id, sequence, data))
-            channel.sequence = (sequence + 1) & 0xFFFFFFFF
         with self._writing():
             if self._last_flush_t is None:
                 self._last_flush_t = t
             elif t - self._last_flush_t >= self._flush_period_ns:
                 self._flush(t)
-            self._writer.add_messages(t, batch)
+            self._writer.add_numbered(t, batch)
         self._last_t = t
         self._messages += len(batch)
+
+    @staticmethod
+    def _encoded(topic: str, channel: _Channel, t: int, payload: Mapping[str, Any] | bytes):
+        """A message's bytes: payload encoded (stamped t if its schema has a timestamp and it
+        has none) unless it is bytes already, then checked if the channel validates."""
+        if isinstance(payload, bytes):
+            data = payload
+        else:
+            if channel.stamped and "timestamp" not in payload:
+                payload = {"timestamp": stamp(t), **payload}
+            try:
+                if channel.encode is not None:
+                    data = channel.encode(payload)
+                else:
+                    data = orjson.dumps(payload, option=ORJSON_OPTIONS)
+            except orjson.JSONEncodeError as exc:
+                raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
+            except (KeyError, TypeError, ValueError) as exc:
+                raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
+        if channel.validate is not None:
+            try:
+                channel.validate(data if channel.encode is not None else orjson.loads(data))
+            except Exception as exc:
+                raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
+        return data
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record (string keys and values). A repeated name raises ValueError."""
