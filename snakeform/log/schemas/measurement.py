@@ -156,6 +156,7 @@ def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
                 return None
             raise ValueError(f"{owner}.{name}: cannot log {x!r}")
 
+        to_float.keeps_finite_floats = True  # type: ignore[attr-defined]
         return to_float
     if kind == "enum":
         return lambda x: None if x is None else payload(x).value
@@ -211,7 +212,8 @@ class MeasurementEncoder:
         self._dt = float(dt)
         self._paths = _optional_paths(Measurement)
         self._parts = [path.split(".") for path in self._paths]
-        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple, tuple[str, ...]]] = {}
+        # presence key -> (getter, converters, paths, float leaves, other converted leaves)
+        self._shapes: dict[tuple[bool, ...], tuple[Any, tuple, tuple[str, ...], tuple, tuple]] = {}
         self._templates: dict[tuple[str, _Key], bytes] = {}
 
     def _present(self, meas: Measurement) -> tuple[bool, ...]:
@@ -226,12 +228,15 @@ class MeasurementEncoder:
     def _present_set(self, key: tuple[bool, ...]) -> frozenset[str]:
         return frozenset(p for p, on in zip(self._paths, key, strict=True) if on)
 
-    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, tuple[str, ...]]:
+    def _shape(self, key: tuple[bool, ...]) -> tuple[Any, tuple, tuple[str, ...], tuple, tuple]:
         _, leaves = _shape(Measurement, self._present_set(key), frozenset(), iter(marks(1000)))
         paths = [p for p, _, _ in leaves]
         get = operator.attrgetter(*paths)
         getter = get if len(paths) > 1 else (lambda m: (get(m),))
-        return getter, tuple(c for _, c, _ in leaves), tuple(paths)
+        convs = tuple(c for _, c, _ in leaves)
+        floats = tuple(i for i, c in enumerate(convs) if getattr(c, "keeps_finite_floats", False))
+        others = tuple(i for i, c in enumerate(convs) if c is not None and i not in floats)
+        return getter, convs, tuple(paths), floats, others
 
     def values(self, meas: Measurement) -> tuple[tuple[bool, ...], list[Any]] | None:
         """(shape, the values in the template's order: None for absent) of a measurement; None
@@ -241,10 +246,17 @@ class MeasurementEncoder:
         shape = self._shapes.get(key)
         if shape is None:
             shape = self._shapes[key] = self._shape(key)
-        getter, convs, _ = shape
+        getter, convs, _, floats, others = shape
         try:
-            raw = getter(meas)
-            return key, [x if c is None else c(x) for c, x in zip(convs, raw, strict=True)]
+            out = list(getter(meas))
+            isfinite = math.isfinite
+            for i in floats:  # a finite float is its own conversion
+                x = out[i]
+                if x.__class__ is not float or not isfinite(x):
+                    out[i] = convs[i](x)
+            for i in others:
+                out[i] = convs[i](out[i])
+            return key, out
         except (AttributeError, TypeError, ValueError):
             return None
 
