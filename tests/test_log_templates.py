@@ -15,7 +15,13 @@ from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerDebug, FollowerState, PathDebug
 from snakeform.log.format import encode_payload
 from snakeform.log.messages import controller_msg, sonar_msg
-from snakeform.log.scene import SonarSceneEncoder, round_as_python, sonar_scene
+from snakeform.log.scene import (
+    SonarSceneEncoder,
+    round_as_python,
+    sonar_scene,
+    world_scene,
+    world_scene_encoder,
+)
 from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
 from snakeform.log.schemas.measurement import measurement_msg
 from snakeform.log.schemas.payloads import detection_msg, stamp
@@ -177,6 +183,17 @@ def test_sonar_scene_bytes_are_the_dict_paths_and_round_as_python_is_round():
     rs = [SonarReading(0.0, np.ones(6), np.ones(6, dtype=bool))] * len(NAMES)
     got = SonarSceneEncoder(NAMES, int_mounts, 0.26, 0).encode(0, rs)
     assert got == encode_payload(sonar_scene(0, NAMES, rs, int_mounts, 0.26, 0))
+
+
+def test_the_world_scene_template_writes_the_dict_paths_bytes():
+    from snakeform.world import load_world, resolve_world
+    from snakeform.world.load import shipped_worlds
+
+    for name in shipped_worlds():  # two_rooms has polygons and a light zone
+        w = load_world(resolve_world(name))
+        encode = world_scene_encoder(w)
+        for t in (0, 5_000_000_000, 123_456_789_012):
+            assert encode(t) == encode_payload(world_scene(w, t)), name
 
 
 def test_templates_count_their_slots_and_texts_survive_commas():

@@ -147,15 +147,15 @@ class McapWriter:
         """Add (channel id, sequence, data) messages, all at log_time = publish_time (ns)."""
         self._add(log_time, messages, log_time)
 
-    def add_numbered(self, log_time: int, messages: Sequence[tuple[int, bytes]]) -> None:
-        """Add (channel id, data) messages, all at log_time = publish_time (ns), each numbered
-        by its channel's count of messages added this way (from 0, modulo 2^32)."""
-        if not messages:
+    def add_numbered(self, log_time: int, ids: Sequence[int], datas: Sequence[bytes]) -> None:
+        """Add messages (their channel ids and data), all at log_time = publish_time (ns), each
+        numbered by its channel's count of messages added this way (from 0, modulo 2^32)."""
+        if not datas:
             return
         self._times(log_time)
         chunk, index, counts = self._chunk, self._chunk_index, self._sequences
         pack, opcode, get, count = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get, counts.get
-        for channel_id, data in messages:
+        for channel_id, data in zip(ids, datas, strict=True):
             entries = get(channel_id)
             if entries is None:
                 entries = index[channel_id] = array("Q")
@@ -165,7 +165,7 @@ class McapWriter:
             counts[channel_id] = (sequence + 1) & 0xFFFFFFFF
             chunk += pack(opcode, 22 + len(data), channel_id, sequence, log_time, log_time)
             chunk += data
-        self._message_count += len(messages)
+        self._message_count += len(datas)
         if len(chunk) >= self._chunk_size:
             self.finish_chunk()
 

@@ -46,7 +46,7 @@ from snakeform.formation import Formation
 from snakeform.log import metadata as M
 from snakeform.log.format import encode_payload
 from snakeform.log.messages import static_frames
-from snakeform.log.scene import SonarSceneEncoder, robots_scene, world_scene
+from snakeform.log.scene import SonarSceneEncoder, robots_scene, world_scene_encoder
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
@@ -147,6 +147,7 @@ class RunLog:
         self._topics = [_RobotTopics.of(name) for name in self.names]
         self._pred_names = [None if p is None else f"robot_{p}" for p in header.predecessor]
         self._base_frames = [topic.base_frame for topic in self._topics]
+        self._world = world_scene_encoder(header.world)
         self._scan = LaserScanEncoder(header.laser)
         self._fixed = RobotMessageEncoder(self.names)
         self._followers = FollowerMessageEncoder(
@@ -261,7 +262,7 @@ class RunLog:
             transforms += map(encode_payload, static)
         w(("/tf", b'{"transforms":[' + b",".join(transforms) + b"]}"))
         if t >= self._next_world:
-            w(("/world", world_scene(self.header.world, t)))
+            w(("/world", self._world(t)))
             self._next_world = t + WORLD_PERIOD_NS
         if t >= self._next_robots:
             scene = robots_scene(t, self.names, self._states, self._body, self.header.fov)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -134,6 +134,20 @@ def world_scene(w: WorldSpec, t_ns: int) -> dict[str, Any]:
     ent = _entity(t_ns, "world", "world", cubes=cubes, cylinders=cylinders, triangles=triangles)
     ent["frame_locked"] = False
     return {"deletions": [], "entities": [ent]}
+
+
+def world_scene_encoder(w: WorldSpec) -> Callable[[int], bytes]:
+    """The bytes of :func:`world_scene` (w, t) as a function of t (ns), from a byte template
+    made once: the geometry does not change, only its timestamp."""
+    m = marks(2)
+    doc = world_scene(w, 0)
+    doc["entities"][0]["timestamp"] = {"sec": m[0], "nsec": m[1]}
+    tmpl = template(doc, 2)
+
+    def encode(t_ns: int) -> bytes:
+        return tmpl % tuple(b"%d" % v for v in divmod(int(t_ns), 1_000_000_000))
+
+    return encode
 
 
 @functools.lru_cache(maxsize=8)

@@ -50,9 +50,11 @@ from __future__ import annotations
 
 import contextlib
 import math
+import operator
 import os
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +85,7 @@ from snakeform.log.validate import InvalidMessageError, short_error, validator_f
 __all__ = ["Recorder", "encode_payload"]
 
 FLUSHES_PER_PERIOD = 3
+_TOPIC, _PAYLOAD = operator.itemgetter(0), operator.itemgetter(1)
 
 
 @dataclass(slots=True)
@@ -146,6 +149,7 @@ class Recorder:
         self._fsync = fsync
         self._validate = validate
         self._channels: dict[str, _Channel] = {}
+        self._plain_ids: dict[str, int] = {}  # topic -> id of the channels that do not validate
         self._schema_ids: dict[str, int] = {}
         self._metadata_names: set[str] = set()
         self._last_t: int = 0
@@ -238,6 +242,8 @@ class Recorder:
             validate=check,
             encode=encode,
         )
+        if check is None:
+            self._plain_ids[topic] = channel_id
         return channel_id
 
     # writing
@@ -262,26 +268,29 @@ class Recorder:
         :meth:`write` each). All are encoded and checked before any is written."""
         self._check_open()
         t = self._check_time(t_ns)
-        channels = self._channels
-        batch: list[tuple[int, bytes]] = []
-        append = batch.append
-        for topic, payload in messages:
-            channel = channels.get(topic)
-            if channel is None:
-                raise ValueError(f"topic {topic!r} is not registered")
-            if payload.__class__ is not bytes or channel.validate is not None:
-                payload = self._encoded(topic, channel, t, payload)
-            append((channel.id, payload))
-        if not batch:
+        if not isinstance(messages, list | tuple):
+            messages = list(messages)
+        if not messages:
             return
+        # Bytes on channels that do not validate (what the loop writes) take C-level maps.
+        topics, datas = list(map(_TOPIC, messages)), list(map(_PAYLOAD, messages))
+        ids = list(map(self._plain_ids.get, topics))
+        if None in ids or not all(map(isinstance, datas, repeat(bytes))):
+            ids, datas = [], []
+            for topic, payload in messages:
+                channel = self._channels.get(topic)
+                if channel is None:
+                    raise ValueError(f"topic {topic!r} is not registered")
+                ids.append(channel.id)
+                datas.append(self._encoded(topic, channel, t, payload))
         with self._writing():
             if self._last_flush_t is None:
                 self._last_flush_t = t
             elif t - self._last_flush_t >= self._flush_period_ns:
                 self._flush(t)
-            self._writer.add_numbered(t, batch)
+            self._writer.add_numbered(t, ids, datas)
         self._last_t = t
-        self._messages += len(batch)
+        self._messages += len(datas)
 
     @staticmethod
     def _encoded(topic: str, channel: _Channel, t: int, payload: Mapping[str, Any] | bytes):

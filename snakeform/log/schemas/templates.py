@@ -19,9 +19,12 @@ from snakeform.log.format import ORJSON_OPTIONS, encode_payload
 _MARK = "\x00{}\x00"  # a placeholder string no name or frame holds
 
 
-def marks(n: int) -> list[str]:
+_MARKS = tuple(_MARK.format(i) for i in range(1000))
+
+
+def marks(n: int) -> tuple[str, ...]:
     """n placeholder strings, the values of a template's payload in the order they appear."""
-    return [_MARK.format(i) for i in range(n)]
+    return _MARKS[:n] if n <= len(_MARKS) else tuple(_MARK.format(i) for i in range(n))
 
 
 def template(payload: Any, slots: int) -> bytes:
