@@ -19,7 +19,7 @@ import orjson
 from snakeform.log.format import ORJSON_OPTIONS
 from snakeform.log.schemas.payloads import command_msg, frame_transform_msg, robot_truth_msg
 from snakeform.log.schemas.templates import marks, template
-from snakeform.types import Pose2D, RobotState, Twist
+from snakeform.types import Pose2D, RobotState, Twist, wrap_angle
 
 _NUMBERS_PER_ROBOT = 17
 
@@ -78,14 +78,20 @@ class RobotMessageEncoder:
         sin, cos = math.sin, math.cos
         for st, o, r, s in zip(states, odoms, raw, saturated, strict=True):
             p, tw = st.pose, st.twist
-            d = p.compose(o.inverse())
-            ho, hd = 0.5 * o.theta, 0.5 * d.theta  # yaw_quaternion's half angles
+            # p.compose(o.inverse()), its arithmetic inlined (the same doubles)
+            ox, oy, ot = o.x, o.y, o.theta
+            c, s_ = cos(ot), sin(ot)
+            ix, iy = -c * ox - s_ * oy, s_ * ox - c * oy
+            px, py, pt = p.x, p.y, p.theta
+            c, s_ = cos(pt), sin(pt)
+            dx, dy = px + c * ix - s_ * iy, py + s_ * ix + c * iy
+            ho, hd = 0.5 * ot, 0.5 * wrap_angle(pt + wrap_angle(-ot))  # the half angles
             # fmt: off
             add((
-                float(p.x), float(p.y), float(p.theta), float(tw.v), float(tw.omega),
-                o.x, o.y, sin(ho), cos(ho),
+                float(px), float(py), float(pt), float(tw.v), float(tw.omega),
+                ox, oy, sin(ho), cos(ho),
                 float(r.v), float(r.omega), float(s.v), float(s.omega),
-                d.x, d.y, sin(hd), cos(hd),
+                dx, dy, sin(hd), cos(hd),
             ))
             # fmt: on
         texts = orjson.dumps(numbers, option=ORJSON_OPTIONS)[1:-1].split(b",")
