@@ -131,7 +131,10 @@ class LaserScanEncoder:
             return []
         sec, nsec = divmod(int(t_ns), 1_000_000_000)
         stamp = _timestamp({"sec": sec, "nsec": nsec})
-        shapes = {(np.shape(s.ranges), np.shape(s.hit)) for s in scans}
+        try:  # arrays, as LidarScan types them (np.shape takes anything, ten times slower)
+            shapes = {(s.ranges.shape, s.hit.shape) for s in scans}
+        except AttributeError:
+            shapes = {(np.shape(s.ranges), np.shape(s.hit)) for s in scans}
         if len(shapes) == 1 and len(next(iter(shapes))[0]) == 1:
             # Scans of one length: every range and hit array in one numpy pass.
             n = len(scans[0].ranges)
