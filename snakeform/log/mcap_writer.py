@@ -85,7 +85,6 @@ class McapWriter:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._channel_counts: dict[int, int] = {}
-        self._sequences: dict[int, int] = {}  # channel id -> add_numbered's next number
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
@@ -147,30 +146,11 @@ class McapWriter:
         """Add (channel id, sequence, data) messages, all at log_time = publish_time (ns)."""
         self._add(log_time, messages, log_time)
 
-    def add_numbered(self, log_time: int, ids: Sequence[int], datas: Sequence[bytes]) -> None:
-        """Add messages (their channel ids and data), all at log_time = publish_time (ns), each
-        numbered by its channel's count of messages added this way (from 0, modulo 2^32)."""
-        if not datas:
+    def _add(
+        self, log_time: int, messages: Sequence[tuple[int, int, bytes]], publish_time: int
+    ) -> None:
+        if not messages:
             return
-        self._times(log_time)
-        chunk, index, counts = self._chunk, self._chunk_index, self._sequences
-        pack, opcode, get, count = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get, counts.get
-        for channel_id, data in zip(ids, datas, strict=True):
-            entries = get(channel_id)
-            if entries is None:
-                entries = index[channel_id] = array("Q")
-            entries.append(log_time)
-            entries.append(len(chunk))
-            sequence = count(channel_id, 0)
-            counts[channel_id] = (sequence + 1) & 0xFFFFFFFF
-            chunk += pack(opcode, 22 + len(data), channel_id, sequence, log_time, log_time)
-            chunk += data
-        self._message_count += len(datas)
-        if len(chunk) >= self._chunk_size:
-            self.finish_chunk()
-
-    def _times(self, log_time: int) -> None:
-        """Widen the open chunk's and the file's time ranges to log_time."""
         if not self._chunk:
             self._chunk_start = self._chunk_end = log_time
         else:
@@ -181,13 +161,6 @@ class McapWriter:
         else:
             self._start_time = min(self._start_time, log_time)
             self._end_time = max(self._end_time, log_time)
-
-    def _add(
-        self, log_time: int, messages: Sequence[tuple[int, int, bytes]], publish_time: int
-    ) -> None:
-        if not messages:
-            return
-        self._times(log_time)
         chunk, index = self._chunk, self._chunk_index
         pack, opcode, get = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get
         for channel_id, sequence, data in messages:

@@ -50,11 +50,9 @@ from __future__ import annotations
 
 import contextlib
 import math
-import operator
 import os
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -85,7 +83,6 @@ from snakeform.log.validate import InvalidMessageError, short_error, validator_f
 __all__ = ["Recorder", "encode_payload"]
 
 FLUSHES_PER_PERIOD = 3
-_TOPIC, _PAYLOAD = operator.itemgetter(0), operator.itemgetter(1)
 
 
 @dataclass(slots=True)
@@ -93,6 +90,7 @@ class _Channel:
     id: int
     schema_name: str
     stamped: bool
+    sequence: int = 0
     validate: Callable[[Any], None] | None = None
     # A protobuf schema's payload-mapping encoder (None: JSON through orjson).
     encode: Callable[[Mapping[str, Any]], bytes] | None = None
@@ -149,7 +147,6 @@ class Recorder:
         self._fsync = fsync
         self._validate = validate
         self._channels: dict[str, _Channel] = {}
-        self._plain_ids: dict[str, int] = {}  # topic -> id of the channels that do not validate
         self._schema_ids: dict[str, int] = {}
         self._metadata_names: set[str] = set()
         self._last_t: int = 0
@@ -242,8 +239,6 @@ class Recorder:
             validate=check,
             encode=encode,
         )
-        if check is None:
-            self._plain_ids[topic] = channel_id
         return channel_id
 
     # writing
@@ -268,54 +263,50 @@ class Recorder:
         :meth:`write` each). All are encoded and checked before any is written."""
         self._check_open()
         t = self._check_time(t_ns)
-        if not isinstance(messages, list | tuple):
-            messages = list(messages)
-        if not messages:
+        ts = None
+        channels, dumps = self._channels, orjson.dumps
+        encoded: list[tuple[_Channel, bytes]] = []
+        append = encoded.append
+        for topic, payload in messages:
+            channel = channels.get(topic)
+            if channel is None:
+                raise ValueError(f"topic {topic!r} is not registered")
+            if isinstance(payload, bytes):
+                data = payload
+            else:
+                if channel.stamped and "timestamp" not in payload:
+                    ts = ts or stamp(t)
+                    payload = {"timestamp": ts, **payload}
+                try:
+                    if channel.encode is not None:
+                        data = channel.encode(payload)
+                    else:
+                        data = dumps(payload, option=ORJSON_OPTIONS)
+                except orjson.JSONEncodeError as exc:
+                    raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
+            if channel.validate is not None:
+                try:
+                    channel.validate(data if channel.encode is not None else orjson.loads(data))
+                except Exception as exc:
+                    raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
+            append((channel, data))
+        if not encoded:
             return
-        # Bytes on channels that do not validate (what the loop writes) take C-level maps.
-        topics, datas = list(map(_TOPIC, messages)), list(map(_PAYLOAD, messages))
-        ids = list(map(self._plain_ids.get, topics))
-        if None in ids or not all(map(isinstance, datas, repeat(bytes))):
-            ids, datas = [], []
-            for topic, payload in messages:
-                channel = self._channels.get(topic)
-                if channel is None:
-                    raise ValueError(f"topic {topic!r} is not registered")
-                ids.append(channel.id)
-                datas.append(self._encoded(topic, channel, t, payload))
+        batch = []
+        for channel, data in encoded:
+            sequence = channel.sequence
+            batch.append((channel.id, sequence, data))
+            channel.sequence = (sequence + 1) & 0xFFFFFFFF
         with self._writing():
             if self._last_flush_t is None:
                 self._last_flush_t = t
             elif t - self._last_flush_t >= self._flush_period_ns:
                 self._flush(t)
-            self._writer.add_numbered(t, ids, datas)
+            self._writer.add_messages(t, batch)
         self._last_t = t
-        self._messages += len(datas)
-
-    @staticmethod
-    def _encoded(topic: str, channel: _Channel, t: int, payload: Mapping[str, Any] | bytes):
-        """A message's bytes: payload encoded (stamped t if its schema has a timestamp and it
-        has none) unless it is bytes already, then checked if the channel validates."""
-        if isinstance(payload, bytes):
-            data = payload
-        else:
-            if channel.stamped and "timestamp" not in payload:
-                payload = {"timestamp": stamp(t), **payload}
-            try:
-                if channel.encode is not None:
-                    data = channel.encode(payload)
-                else:
-                    data = orjson.dumps(payload, option=ORJSON_OPTIONS)
-            except orjson.JSONEncodeError as exc:
-                raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
-            except (KeyError, TypeError, ValueError) as exc:
-                raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
-        if channel.validate is not None:
-            try:
-                channel.validate(data if channel.encode is not None else orjson.loads(data))
-            except Exception as exc:
-                raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
-        return data
+        self._messages += len(batch)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record (string keys and values). A repeated name raises ValueError."""
