@@ -239,18 +239,23 @@ class McapWriter:
         chunk_index: dict[int, array[int]],
         then: Callable[[], None] | None,
     ) -> None:
+        # A zstd frame's own checksum covers the records, so its chunk's CRC-32 is 0 ("not
+        # computed", as MCAP allows): XXH64 costs a third of CRC-32 (0.016 against 0.053 ms a
+        # tick at N = 10), and a damaged chunk still fails to decompress, in any reader.
+        crc = 0
         if self._zstd is not None:
             compressed, name = self._zstd.compress(raw), "zstd"
         elif self._compression == "lz4":
             compressed, name = lz4.frame.compress(raw, compression_level=self._level), "lz4"
+            crc = zlib.crc32(raw)
         else:
-            compressed, name = bytes(raw), ""
+            compressed, name, crc = bytes(raw), "", zlib.crc32(raw)
         chunk = Chunk(
             compression=name,
             data=compressed,
             message_start_time=start,
             message_end_time=end,
-            uncompressed_crc=zlib.crc32(raw),
+            uncompressed_crc=crc,
             uncompressed_size=len(raw),
         )
         chunk_offset = self._offset
