@@ -34,6 +34,7 @@ def _num(text: str) -> float:
 
 
 def _interval(mean: float, lo: float, hi: float, digits: int) -> str:
+    mean, lo, hi = mean + 0.0, lo + 0.0, hi + 0.0  # no "-0.00" for a flipped zero
     if math.isnan(mean):
         return "-"
     if math.isnan(lo):
