@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 
+import pytest
+
 from tools.cascade_tables import SHOWN, cell_tables, compare_table
 
 
@@ -40,3 +42,16 @@ def test_tables_show_each_policys_interval_and_its_difference_to_the_reference(t
     diff = compare_table(tmp_path, "paper")
     assert "| 5 | stop | 1.50 [1.00, 2.00], p 0.001 |" in diff
     assert "| 9" not in diff and "all" not in diff  # pooled rows are summary.md's, not these
+
+
+def test_a_missing_file_or_column_is_one_line_and_exit_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cell_tables(tmp_path)
+    assert exc.value.code == 2
+    assert "cells.csv: not found" in capsys.readouterr().err
+    _write(tmp_path / "cells.csv", ["seed", "runs"], [[0, 1]])
+    with pytest.raises(SystemExit) as exc:
+        cell_tables(tmp_path)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "no column formation.followers, policy" in err
+    assert len(err.strip().splitlines()) == 1

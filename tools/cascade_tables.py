@@ -14,6 +14,7 @@ import argparse
 import csv
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 FOLLOWERS = "formation.followers"
@@ -42,16 +43,26 @@ def _interval(mean: float, lo: float, hi: float, digits: int) -> str:
     return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def _read(path: Path) -> list[dict[str, str]]:
+def _fail(message: str) -> None:
+    print(f"cascade_tables: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _read(path: Path, needed: Sequence[str]) -> list[dict[str, str]]:
+    """The rows of a sweep's csv file; a missing file or column is a one-line error (exit 2)."""
     if not path.is_file():
-        sys.exit(f"cascade_tables: {path}: not found (run the sweep first)")
+        _fail(f"{path}: not found (run the sweep first)")
     with path.open(newline="") as fh:
-        return list(csv.DictReader(fh))
+        reader = csv.DictReader(fh)
+        missing = [c for c in needed if c not in (reader.fieldnames or ())]
+        if missing:
+            _fail(f"{path}: no column {', '.join(missing)} (a sweep over {FOLLOWERS} and {POLICY})")
+        return list(reader)
 
 
 def cell_tables(folder: Path) -> str:
     """Per chain length, each policy's mean [interval] of the SHOWN metrics."""
-    cells = _read(folder / "cells.csv")
+    cells = _read(folder / "cells.csv", [FOLLOWERS, POLICY, "runs"])
     out = []
     for n in sorted({c[FOLLOWERS] for c in cells}, key=int):
         sel = [c for c in cells if c[FOLLOWERS] == n]
@@ -72,7 +83,7 @@ def cell_tables(folder: Path) -> str:
 def compare_table(folder: Path, against: str) -> str:
     """Each policy minus ``against`` on the SHOWN metrics, per chain length (paired by seed),
     as difference [interval] and the permutation test's p-value."""
-    rows = _read(folder / "compare.csv")
+    rows = _read(folder / "compare.csv", ["cell", "metric", "a", "b", "diff", "lo", "hi", "p"])
 
     # compare.csv names a cell by its short axis names: "followers=10, dropout_rate=0.15"
     def followers(cell: str) -> int:
