@@ -9,6 +9,7 @@ payload itself; the fixed parts (keys, names, frames, constants) are encoded onc
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -19,12 +20,11 @@ from snakeform.log.format import ORJSON_OPTIONS, encode_payload
 _MARK = "\x00{}\x00"  # a placeholder string no name or frame holds
 
 
-_MARKS = tuple(_MARK.format(i) for i in range(1000))
-
-
+@functools.cache
 def marks(n: int) -> tuple[str, ...]:
-    """n placeholder strings, the values of a template's payload in the order they appear."""
-    return _MARKS[:n] if n <= len(_MARKS) else tuple(_MARK.format(i) for i in range(n))
+    """n placeholder strings, the values of a template's payload in the order they appear
+    (made once per n: a run's encoders ask for the same few counts)."""
+    return tuple(_MARK.format(i) for i in range(n))
 
 
 def template(payload: Any, slots: int) -> bytes:
