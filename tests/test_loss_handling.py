@@ -24,6 +24,7 @@ from tests.test_follower import (
     P,
     Sim,
     det,
+    lose_leader,
     run_until,
     unicycle,
 )
@@ -124,6 +125,68 @@ def test_after_looking_back_it_drives_on_to_the_last_seen_position_and_looks_aga
     trace = recovery_phases(PAPER_LOSS, Pose2D(0.0, 0.0, math.radians(-100.0)), goal)
     assert list(dict.fromkeys(ph for ph, _ in trace)) == ["align", "sweep"]
     assert all(pose.x == 0.0 and pose.y == 0.0 for _, pose in trace)
+
+
+def give_up_off_axis(cfg, alpha=0.5):
+    """A follower (perfect odometry) that loses a predecessor seen at rho_d and bearing alpha
+    (rad) and gives up at once (policy 'paper'): the commands of its first 200 ticks given up,
+    and its pose then."""
+    sim = Sim(cfg)
+    lose_leader(sim, rho=P.rho_d, alpha=alpha)
+    run_until(sim, lambda s: s.state is S.GAVE_UP)
+    commands = [sim.tick(MISS).command for _ in range(200)]
+    assert sim.state is S.GAVE_UP
+    return commands, sim.pose
+
+
+def test_a_trail_follower_that_gave_up_turns_to_face_the_last_sighting():
+    # Trail tracking holds a predecessor on a curve off axis (paper note 80): given up, it turns
+    # in place until it faces where the predecessor was last seen, then holds.
+    trail = FollowerConfig(recovery="paper", tracking="trail")
+    commands, pose = give_up_off_axis(trail)
+    assert all(c.v == 0.0 for c in commands)
+    assert commands[0].omega > 0.0 and commands[-1] == Twist(0.0, 0.0)
+    sighting = (P.rho_d * math.cos(0.5), P.rho_d * math.sin(0.5))
+    bearing = math.atan2(sighting[1] - pose.y, sighting[0] - pose.x)
+    assert abs(wrap_angle(bearing - pose.theta)) <= trail.align_tolerance
+    # Law (9), and trail tracking without look_back, hold still where they gave up.
+    for cfg in (
+        FollowerConfig(recovery="paper"),
+        FollowerConfig(recovery="paper", tracking="trail", fixes=()),
+    ):
+        commands, _ = give_up_off_axis(cfg)
+        assert all(c == Twist(0.0, 0.0) for c in commands)
+
+
+def test_a_trail_follower_finds_its_predecessor_again_after_a_light_loss(tmp_path):
+    # The two rooms' dim corner, a 1 s bad-light burst on seed 19 (docs/cascades.md, the light
+    # leg): robot_1 loses robot_0 at 13.9 s on the circle, where trail tracking holds it at a
+    # bearing of 0.51 rad, and gives up at once (policy 'paper'). Held still, it kept facing
+    # along the trail while robot_0 drove on out of its field of view, and never saw it again;
+    # turned to the last sighting it sees robot_0 inside (4) 1.8 s after the loss.
+    from snakeform.analysis.events import events
+    from snakeform.analysis.run import as_run
+    from snakeform.config import load_scenario
+    from snakeform.sim import RunOptions, run
+
+    over = {
+        "formation.followers": 1,
+        "mode": "kinematic",
+        "seed": 19,
+        "duration_s": 20.0,
+        "sensors.camera.light_burst_length": 30,
+        "recovery": "paper",
+        "controller.tracking": "trail",
+    }
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", over)
+    res = run(sc, RunOptions(out=tmp_path / "light.mcap"))
+    assert res.collisions == ()
+    evs = [e for e in events(as_run(res.log_path)) if e.robot == "robot_1"]
+    kinds = [e.kind for e in evs]
+    assert "gave_up" in kinds, kinds
+    back = [e for e in evs if e.kind == "leader_reacquired" and e.from_state == "gave_up"]
+    assert back, kinds
+    assert back[0].details["duration_s"] < 3.0
 
 
 # --- 3. nearer than rho_min is too close, not lost (note 47) --------------------------------

@@ -26,19 +26,21 @@ States and transitions (each tick, in this order):
    paper note 26).
 5. RECOVERY -> GAVE_UP (events recovery_end, gave_up) when the policy says it is done.
 
-Commands by state: ACQUIRING holds still; TRACKING uses law (9) on the latest hit (held across ticks
-without a frame and across misses below the debounce; with ``corner_trail``, after a tick in region
-TF or SF, the trail command along the sightings, paper note 72); LOST and PATH_FOLLOWING use (12)
-towards the virtual target, whose arc length l is integrated with l_dot dt and clamped to [0,
+Commands by state: ACQUIRING holds still; TRACKING uses law (9) on the latest hit (held across
+ticks without a frame and across misses below the debounce; with ``corner_trail``, after a tick in
+region TF or SF, the trail command along the sightings, paper note 72); LOST and PATH_FOLLOWING use
+(12) towards the virtual target, whose arc length l is integrated with l_dot dt and clamped to [0,
 length] (LOST already drives, from l = 0, so that losing the leader never stalls the robot for a
-tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still. The follower's
-pose in {T} comes from odometry only. Every nominal command, whatever the state, then goes through
+tick; with ``stop`` it holds still); RECOVERY uses the policy; GAVE_UP holds still (under trail
+tracking it first turns in place to face the last sighting, paper note 80). The follower's pose in
+{T} comes from odometry only. Every nominal command, whatever the state, then goes through
 Algorithm 1 with the measured nearest obstacle, so avoidance keeps priority even when the follower
-is holding still. One exception, paper note 19: a recovery turn in place (v = 0) in region TF is
-passed unchanged. Turning about its centre the follower keeps rho_o, which is measured from that
-centre, and with rho_o > rho_o_safe its footprint cannot reach the obstacle; adding TF's avoidance
-turn would cancel a sweep towards a wall and stall it. (Algorithm 1 also stops a follower from
-backing off in region TB, paper note 18: see :func:`arbitrate`.)
+is holding still. One exception, paper note 19: a turn in place (v = 0) in region TF, in recovery
+or by a trail follower that gave up, is passed unchanged. Turning about its centre the follower
+keeps rho_o, which is measured from that centre, and with rho_o > rho_o_safe its footprint cannot
+reach the obstacle; adding TF's avoidance turn would cancel a sweep towards a wall and stall it.
+(Algorithm 1 also stops a follower from backing off in region TB, paper note 18: see
+:func:`arbitrate`.)
 """
 
 from __future__ import annotations
@@ -54,7 +56,13 @@ from snakeform.agents.corner_trail import corner_command, remember
 from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams, within_constraints
 from snakeform.agents.path_following import StraightPath, path_following_terms
-from snakeform.agents.recovery import get_policy, path_end_reached, policy_settings
+from snakeform.agents.recovery import (
+    LOOK_BACK_MIN_DISTANCE,
+    get_policy,
+    look_back_step,
+    path_end_reached,
+    policy_settings,
+)
 from snakeform.agents.tracking import tracking_command
 from snakeform.agents.trail import Trail, predecessor_in_odom, trail_step
 from snakeform.fastinit import fast_init
@@ -216,6 +224,23 @@ class FollowerOutput:
     memory: FollowerMemory
     debug: FollowerDebug
     events: tuple[FollowerEvent, ...]
+
+
+def _face_sighting(pose_t: Pose2D, goal: Pose2D, cfg: FollowerConfig) -> Twist | None:
+    """The turn in place (base_link, m/s and rad/s) that a follower which gave up makes, in
+    place of holding still, to face its predecessor's last seen position (pose and goal in the
+    loss frame {T}, m, rad); None for no turn. Only under trail tracking with ``look_back``
+    (paper note 80): law (9) drives the bearing to zero, so its follower already faces the last
+    sighting when it stops, but a trail follower on a curve holds its predecessor off axis,
+    near the camera's field-of-view edge, and a still follower loses sight of a predecessor
+    that moves on along the curve. None too when it already faces it (within align_tolerance)
+    or is nearer than LOOK_BACK_MIN_DISTANCE."""
+    if cfg.tracking != "trail" or not cfg.look_back:
+        return None
+    if math.hypot(goal.x - pose_t.x, goal.y - pose_t.y) <= LOOK_BACK_MIN_DISTANCE:
+        return None
+    turning = look_back_step(pose_t, goal, 0.0, cfg)
+    return None if turning is None else turning[0]
 
 
 def loss_goal(hold: DetectionHold, frame: Pose2D) -> Pose2D:
@@ -427,13 +452,18 @@ def follower_step(
             nominal = _STOP
     else:
         nominal = _STOP
+    facing = False
+    if state is FollowerState.GAVE_UP:
+        turn = _face_sighting(pose_t, loss.goal, cfg)
+        if turn is not None:
+            nominal, phase, facing = turn, "look_back", True
 
     obstacle = meas.obstacle
     front = meas.front if "sb_front" in cfg.fixes else None
     command, region = arbitrate(
         nominal, obstacle.rho_o, obstacle.alpha_o, p, memory.region, cfg.bands(), front
     )
-    if region is Region.TF and state is FollowerState.RECOVERY and nominal.v == 0.0:
+    if region is Region.TF and (state is FollowerState.RECOVERY or facing) and nominal.v == 0.0:
         # Paper note 19. TF's added turn bends a forward motion away from the obstacle. A turn in
         # place keeps rho_o (measured from the centre) and cannot close on it; adding the avoidance
         # turn would only cancel a sweep towards the obstacle and stall it until the timeout.

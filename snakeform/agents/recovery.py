@@ -211,7 +211,16 @@ def policy_names() -> tuple[str, ...]:
     return _REGISTRY.names()
 
 
-def turn_toward(theta: float, target: float, settings: SweepSettings) -> tuple[float, bool]:
+class TurnSettings(Protocol):
+    """What a turn in place reads (SweepSettings, or the follower's own FollowerConfig):
+    align_tolerance (rad), turn_gain (1/s), sweep_rate (rad/s)."""
+
+    align_tolerance: float
+    turn_gain: float
+    sweep_rate: float
+
+
+def turn_toward(theta: float, target: float, settings: TurnSettings) -> tuple[float, bool]:
     """Turn in place from heading theta to target (rad, {T}): (omega [rad/s], reached).
 
     omega = clip(turn_gain * wrap(target - theta), -sweep_rate, sweep_rate); reached when the
@@ -249,7 +258,7 @@ def bearing_to(pose: Pose2D, goal: Pose2D) -> float:
 
 
 def look_back_step(
-    pose: Pose2D, goal: Pose2D, elapsed: float, settings: SweepSettings, index: int = 0
+    pose: Pose2D, goal: Pose2D, elapsed: float, settings: TurnSettings, index: int = 0
 ) -> tuple[Twist, RecoveryState] | None:
     """Phase ``look_back``: turn in place to face the leader's last seen position (paper note
     46). The command and state (index kept) while turning; None once faced."""

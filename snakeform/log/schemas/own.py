@@ -138,7 +138,11 @@ def controller_debug() -> JsonDict:
             "grad_b_alpha": nn("gradient of B_alpha, 1/rad"),
             "path": described(path, "path-following errors; absent when not following a path"),
             "missed_frames": {"type": "integer", "minimum": 0},
-            "recovery_phase": described(STRING, "absent outside recovery"),
+            "recovery_phase": described(
+                STRING,
+                "absent outside recovery; look_back while a trail follower that gave up turns "
+                "to its predecessor's last sighting (paper note 80)",
+            ),
             "nominal": _twist("Tracking or path-following command before Algorithm 1"),
             "raw": _twist("Command before saturation"),
             "saturated": _twist("Command after saturation"),
