@@ -1,0 +1,13 @@
+# issue 13's chain matrix (docs/chains.md): ten followers in the two rooms, from 5.1 m before the door, both modes, both tracking laws, seeds 1-6, the defaults, spawned along_route on a path west, south, then east.
+#   nice -n 5 snakeform sweep scenarios/sweeps/chains_two_rooms_door.yaml --workers 2 --out sweeps/chains_two_rooms_door
+name: chains_two_rooms_door
+base: ../two_rooms_door.yaml
+seeds: 6
+seed_base: 1
+overrides:
+  formation.followers: 10
+  formation.spawn: along_route
+  formation.spawn_path: [[-8.8, 0.0], [-8.8, -3.8], [-2.8, -3.8]]
+grid:
+  mode: [kinematic, dynamic]
+  controller.tracking: [paper, trail]
