@@ -1,5 +1,6 @@
 """Logs for the reading-side tests: a real short run, and hand-built logs.
 
+``logged_records(sc, path)`` runs a scenario tick by tick into a log and keeps its records.
 ``real_log(tmp_path_factory)`` simulates 12 s of the paper's scenario (kinematic, 2 followers,
 camera dropouts so that losses and small cascades happen, full-rate 1081-beam scans) once per
 test process and returns its path. :class:`LogBuilder` writes a small MCAP with chosen messages
@@ -45,6 +46,27 @@ def real_log(tmp_path_factory) -> Path:
         run(sc, RunOptions(out=tmp))
         tmp.rename(path)
     return path
+
+
+def logged_records(sc, path: Path, options=None) -> list:
+    """Run scenario ``sc`` tick by tick (``options``: a RunOptions, default RunOptions()), each
+    TickRecord written to a log at ``path`` as ``run`` writes it; the records, in order."""
+    from snakeform.log.runlog import RunLog
+    from snakeform.sim import RunOptions, Simulation
+
+    sim = Simulation(sc, options or RunOptions())
+    log = RunLog.open(path, sim.header())
+    records = []
+    try:
+        for _ in range(round(sc.duration_s / sc.timing.control_period_s)):
+            record = sim.step()
+            log.tick(record)
+            records.append(record)
+            sim.advance()
+    finally:
+        log.close(wall_s=1.0, interrupted=None, sim_s=sim.session.time_s)
+        sim.close()
+    return records
 
 
 def cut_copy(src: Path, dst: Path, fraction: float = 0.5) -> Path:

@@ -125,8 +125,11 @@ def test_topics_select_and_every_topic_by_default(log, tmp_path):
     every = A.export(log, tmp_path / "all", "parquet", arrays="drop")
     head = read_summary_info(log)
     assert {f.topic for f in every.files} == set(A.snakeform_topics(head))
-    # the sonar: /robot_K/sonar and /sonar; a follower: detection, controller, measurement
-    assert len(every.files) == 3 * 5 + 2 * 3 + 6
+    # the sonar: /robot_K/sonar and /sonar; a follower: detection, controller, measurement,
+    # trail (the run's default fixes keep corner_trail's sightings: its rows are the messages)
+    assert len(every.files) == 3 * 5 + 2 * 4 + 6
+    trails = {f.topic: f.rows for f in every.files if f.topic.endswith("/trail")}
+    assert set(trails) == {"/robot_1/trail", "/robot_2/trail"} and min(trails.values()) > 0
     scan = pq.read_table(tmp_path / "all" / "robot_0.scan.parquet")
     assert "ranges" not in scan.column_names and "start_angle" in scan.column_names
     with pytest.raises(InputError, match="unknown topic '/robot_7/scan'") as err:

@@ -72,9 +72,11 @@ def test_layout_names_only_topics_and_fields_a_real_log_has(channels):
         _field(schema(channels[topic]), fields)  # KeyError if the field does not exist
     for topic in topics:
         assert topic in channels, topic
-    # The 3D panel shows every scan, the fields of view (on /robots) and the sonar.
+    # The 3D panel shows every scan, the fields of view (on /robots), the sonar and the
+    # followers' trails.
     shown = set(config["3D!world"]["topics"])
     assert {f"/robot_{k}/scan" for k in range(4)} | {"/robots", "/sonar", "/world"} <= shown
+    assert {f"/robot_{k}/trail" for k in range(1, 4)} <= shown
     assert channels["/events"] == "foxglove.Log"
     plotted = {v.split("/")[1] for v in paths}
     assert plotted == {"robot_1", "robot_2", "robot_3"}

@@ -46,13 +46,15 @@ def test_run_topics_give_a_real_logs_channels_in_order(log):
     assert schema_of("/robot_12/scan") == "foxglove.LaserScan"
     assert schema_of("/robot_1/nothing") is None and schema_of("/elsewhere") is None
     assert len(run_topics(1)) == 5 + len(RUN_TOPICS)
-    assert len(run_topics(4)) == 4 * 5 + 3 * 3 + len(RUN_TOPICS)
+    assert len(run_topics(4)) == 4 * 5 + 3 * 4 + len(RUN_TOPICS)
     assert schema_of("/robot_3/sonar") == "snakeform.Sonar" and schema_of("/sonar")
     assert [t.suffix for t in ROBOT_TOPICS if t.followers_only] == [
         "detection",
         "controller",
         "measurement",
+        "trail",
     ]
+    assert schema_of("/robot_2/trail") == "foxglove.SceneUpdate"
     assert robot_of_topic("/robot_3/cmd") == "robot_3" and robot_of_topic("/tf") is None
     assert robot_index("robot_11") == 11
     with pytest.raises(ValueError, match="not a robot name"):

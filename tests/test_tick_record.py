@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import pytest
+from logfixtures import logged_records
 
 from snakeform.agents.leader import LeaderMemory, LeaderOutput
 from snakeform.agents.params import FollowerParams
@@ -16,7 +17,7 @@ from snakeform.log.reader import iter_messages, read_summary_info
 from snakeform.log.runlog import RunHeader, RunLog
 from snakeform.log.validate import validate_log
 from snakeform.physics import CONTACT_BODY_A, CONTACT_BODY_B, CONTACT_DISTANCE, PhysicsSession
-from snakeform.sim import RunOptions, Simulation
+from snakeform.sim import RunOptions
 from snakeform.sim.contacts import touching_pairs
 from snakeform.tick import Contact, MonitorEvent, TickRecord
 from snakeform.types import Detection, DetectionReason, Pose2D, RobotState, Twist
@@ -42,19 +43,8 @@ def test_a_short_run_records_its_contacts_and_monitor_events_and_the_log_shows_t
             "leader.route": [[4.0, -4.0]],
         },
     )
-    sim = Simulation(sc, RunOptions(sensors=False))
     out = tmp_path / "run.mcap"
-    log = RunLog.open(out, sim.header())
-    records = []
-    try:
-        for _ in range(round(sc.duration_s / sc.timing.control_period_s)):
-            record = sim.step()
-            log.tick(record)
-            records.append(record)
-            sim.advance()
-    finally:
-        log.close(wall_s=1.0, interrupted=None, sim_s=sim.session.time_s)
-        sim.close()
+    records = logged_records(sc, out, RunOptions(sensors=False))
     assert [r.tick for r in records] == list(range(len(records)))
     assert all(isinstance(r, TickRecord) and len(r.states) == 2 for r in records)
     contacts = [(r.t_ns, c) for r in records for c in r.contacts]

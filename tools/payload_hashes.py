@@ -1,12 +1,14 @@
 """Fingerprint the shipped scenarios' logs: the SHA-256 of their message payloads, per topic.
 
     python tools/payload_hashes.py --out hashes.json [--duration 20] [--scenarios a.yaml ...]
-    python tools/payload_hashes.py --compare before.json after.json
+    python tools/payload_hashes.py --compare before.json after.json [--new-topics REGEX]
 
 A refactor that must not change behaviour records the fingerprints before it moves anything and
 compares them after: each scenario runs in both modes, and each topic's digest covers its
 messages' log times and payload hashes in order (the determinism test's hash). The comparison
-prints every (scenario, mode, topic) whose digest changed and exits 1 if any did.
+prints every (scenario, mode, topic) whose digest changed and exits 1 if any did. A change that
+adds a topic on purpose names it with ``--new-topics``: a topic AFTER has and BEFORE lacks
+whose name matches the regular expression in full is listed as new, not as a difference.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -75,16 +78,26 @@ def record(scenarios: list[Path], duration_s: float, overrides: dict | None = No
     return out
 
 
-def compare(before: dict, after: dict) -> list[str]:
-    diffs = []
+def compare(
+    before: dict, after: dict, new_topics: str | None = None
+) -> tuple[list[str], list[str]]:
+    """(differences, new topics): every (scenario, mode, topic) whose digest changed, and those
+    only AFTER has whose topic matches ``new_topics`` in full (None: no topic may be new)."""
+    diffs, new = [], []
+    allowed = re.compile(new_topics) if new_topics is not None else None
     for sc in sorted(set(before) | set(after)):
         for mode in MODES:
             a = before.get(sc, {}).get(mode, {})
             b = after.get(sc, {}).get(mode, {})
             for topic in sorted(set(a) | set(b)):
-                if a.get(topic) != b.get(topic):
-                    diffs.append(f"{sc} {mode} {topic}: {a.get(topic)} -> {b.get(topic)}")
-    return diffs
+                if a.get(topic) == b.get(topic):
+                    continue
+                line = f"{sc} {mode} {topic}: {a.get(topic)} -> {b.get(topic)}"
+                if topic not in a and allowed is not None and allowed.fullmatch(topic):
+                    new.append(line)
+                else:
+                    diffs.append(line)
+    return diffs, new
 
 
 def main() -> int:
@@ -93,6 +106,11 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--scenarios", type=Path, nargs="+")
     ap.add_argument("--compare", type=Path, nargs=2, metavar=("BEFORE", "AFTER"))
+    ap.add_argument(
+        "--new-topics",
+        metavar="REGEX",
+        help="with --compare: topics only AFTER has that match REGEX in full are new, not changed",
+    )
     ap.add_argument(
         "--set",
         action="append",
@@ -103,8 +121,10 @@ def main() -> int:
     args = ap.parse_args()
     if args.compare:
         before, after = (json.loads(p.read_text()) for p in args.compare)
-        diffs = compare(before, after)
-        print("\n".join(diffs) if diffs else "identical")
+        diffs, new = compare(before, after, args.new_topics)
+        for line in new:
+            print(f"new: {line}")
+        print("\n".join(diffs) if diffs else "identical" + (" (but the new topics)" if new else ""))
         return 1 if diffs else 0
     if args.out is None:
         ap.error("--out is required to record")

@@ -40,15 +40,16 @@ def corner_command(
     rho: float,
     alpha: float,
     p: FollowerParams,
-) -> tuple[Twist, Trail]:
-    """TRACKING's command with the fix, and the sightings to remember: law (9)'s command
-    ``law_9`` (m/s, rad/s) and ``trail`` as it is, or, when the last tick's region is TF or SF,
-    trail tracking's command along ``trail`` to the predecessor at ``seen`` (odom, m) for the
-    follower at odometry pose ``pose``, whose latest frame gave rho (m) and alpha (rad), and the
-    trail without the part behind the follower, as trail tracking keeps it. Trail tracking
-    blends back into law (9) as alpha nears the camera's bounds
+) -> tuple[Twist, Trail, Point | None]:
+    """TRACKING's command with the fix, the sightings to remember and the trail's target:
+    law (9)'s command ``law_9`` (m/s, rad/s), ``trail`` as it is and no target, or, when the
+    last tick's region is TF or SF, trail tracking's command along ``trail`` to the predecessor
+    at ``seen`` (odom, m) for the follower at odometry pose ``pose``, whose latest frame gave
+    rho (m) and alpha (rad), the trail without the part behind the follower, as trail tracking
+    keeps it, and the virtual target on it (odom, m; :class:`~snakeform.agents.trail.TrailTerms`).
+    Trail tracking blends back into law (9) as alpha nears the camera's bounds
     (snakeform.agents.trail.trail_command)."""
     if region not in NEAR_WALL:
-        return law_9, trail
+        return law_9, trail, None
     terms = trail_command(trail, seen, pose, rho, alpha, p)
-    return terms.command, terms.trail
+    return terms.command, terms.trail, terms.target

@@ -172,7 +172,10 @@ class FollowerDebug:
     unless tracking with a detection), with b_rho, b_alpha (dimensionless) and grad_b_rho
     (1/m), grad_b_alpha (1/rad) at it. nominal: the command before Algorithm 1 (m/s, rad/s).
     path: path-following errors (None unless LOST or PATH_FOLLOWING). missed_frames: see
-    FollowerMemory. recovery_phase: the policy's phase (None outside RECOVERY).
+    FollowerMemory. recovery_phase: the policy's phase (None outside RECOVERY). trail_target:
+    the virtual target on the trail (``robot_K/odom``, m) when this tick's command followed the
+    trail (trail tracking, or ``corner_trail`` near a wall), else None; the trail itself is the
+    memory's.
     """
 
     state: FollowerState
@@ -189,6 +192,7 @@ class FollowerDebug:
     path: PathDebug | None
     missed_frames: int
     recovery_phase: str | None
+    trail_target: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -379,22 +383,21 @@ def follower_step(
             rec = policy.initial_state(pose_t, loss.goal, p, settings)
 
     rho = alpha = b_rho = b_alpha = g_rho = g_alpha = None
-    path_debug, trail = None, memory.trail
+    path_debug, trail, target = None, memory.trail, None
     phase = None
     if state in _SEEING:
         rho, alpha = hold.rho, hold.alpha
         if cfg.tracking == "trail":
             new = hold.t_s == t  # a frame this tick extends the trail
-            nominal, trail = trail_step(
-                memory.trail, hold.odom, hold.rho, hold.alpha, new, meas.odom, p
-            )
+            terms = trail_step(memory.trail, hold.odom, hold.rho, hold.alpha, new, meas.odom, p)
+            nominal, trail, target = terms.command, terms.trail, terms.target
         else:
             nominal = tracking_command(rho, alpha, p)
             if corner_trail:
                 pred = predecessor_in_odom(hold.odom, rho, alpha)
                 rejoining = memory.state not in _SEEING
                 trail = remember(memory.trail, pred, hold.t_s == t, meas.odom, rejoining)
-                nominal, trail = corner_command(
+                nominal, trail, target = corner_command(
                     nominal, memory.region, trail, pred, meas.odom, rho, alpha, p
                 )
         if state is FollowerState.TOO_CLOSE and nominal.v < -cfg.too_close_backoff:
@@ -454,5 +457,6 @@ def follower_step(
         path_debug,
         missed,
         phase,
+        target,
     )
     return FollowerOutput(command, new_memory, debug, tuple(events))

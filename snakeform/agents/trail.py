@@ -105,7 +105,9 @@ class TrailTerms:
     behind the follower dropped). s: the distance along the trail from the follower's nearest
     point to its predecessor, m. offset: the follower's signed distance from the trail, m (left
     positive). curvature: the trail's at that point, 1/m (left turns positive). blend: the
-    weight of law (9)'s command, 0 inside the camera guard, 1 at the bearing bound."""
+    weight of law (9)'s command, 0 inside the camera guard, 1 at the bearing bound. target:
+    the virtual target of (12), the trail's point nearest the follower (``robot_K/odom``, m).
+    """
 
     command: Twist
     trail: Trail
@@ -113,6 +115,7 @@ class TrailTerms:
     offset: float
     curvature: float
     blend: float
+    target: Point
 
 
 def _nearest(points: tuple[Point, ...], x: float, y: float) -> tuple[int, float, list[float]]:
@@ -220,7 +223,7 @@ def trail_command(
     first = bisect.bisect_right(cum, here - KEEP_BEHIND) - 1
     first = max(0, min(first, len(trail.points) - 1))
     kept = Trail(trail.points[first:], trail.anchor, trail.pending)
-    return TrailTerms(command, kept, s, terms.vy, kappa, w)
+    return TrailTerms(command, kept, s, terms.vy, kappa, w, (target.x, target.y))
 
 
 def trail_step(
@@ -231,8 +234,9 @@ def trail_step(
     new_frame: bool,
     pose: Pose2D,
     p: FollowerParams,
-) -> tuple[Twist, Trail]:
-    """One TRACKING tick of trail tracking: (command, trail to remember).
+) -> TrailTerms:
+    """One TRACKING tick of trail tracking: its :class:`TrailTerms` (the command, the trail to
+    remember, the target).
 
     trail: the remembered one (None before the first). A follower farther than TRAIL_REJOIN
     from it (back in TRACKING after a loss) starts a new one from where it stands. seen_at:
@@ -241,8 +245,7 @@ def trail_step(
     follower's odometry pose now.
     """
     seen = predecessor_in_odom(seen_at, rho, alpha)
-    terms = trail_command(remembered(trail, seen, new_frame, pose), seen, pose, rho, alpha, p)
-    return terms.command, terms.trail
+    return trail_command(remembered(trail, seen, new_frame, pose), seen, pose, rho, alpha, p)
 
 
 def remembered(

@@ -24,7 +24,10 @@ Topics (K is the robot index; robot_0 is the leader):
   their cause);
 - ``/robot_K/measurement`` (snakeform.Measurement): each follower's Measurement exactly as its
   controller received it, with dt, every control tick (what ``snakeform replay`` feeds back);
-- ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 2 Hz.
+- ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 2 Hz;
+- ``/robot_K/trail`` (foxglove.SceneUpdate): a follower's remembered trail of its predecessor
+  in ``robot_K/odom`` (and the trail law's target on it), when the trail changes
+  (:mod:`snakeform.log.trails`).
 
 A transform tree gives each frame one parent, so the truth ``world -> robot_K/base_link`` is
 published as ``world -> robot_K/odom`` (the odometry's drift, truth o odom^-1) followed by the
@@ -52,6 +55,7 @@ from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
 from snakeform.log.topics import run_topics
+from snakeform.log.trails import TrailPublisher
 from snakeform.log.writer import Recorder
 from snakeform.tick import TickRecord
 from snakeform.types import Pose2D
@@ -114,17 +118,16 @@ class _RobotTopics:
     detection: str
     controller: str
     measurement: str
+    trail: str
     odom_frame: str
     base_frame: str
 
     @classmethod
     def of(cls, name: str) -> _RobotTopics:
         t = f"/{name}/"
+        suffixes = ("truth", "odom", "scan", "cmd", "detection", "controller", "measurement")
         return cls(
-            *(
-                t + x
-                for x in ("truth", "odom", "scan", "cmd", "detection", "controller", "measurement")
-            ),
+            *(t + x for x in (*suffixes, "trail")),
             f"{name}/odom",
             f"{name}/base_link",
         )
@@ -159,6 +162,7 @@ class RunLog:
             self._sonar_scene = SonarSceneEncoder(
                 self.names, header.sonar_mounts, header.sonar[0], 0
             )
+        self._trails = TrailPublisher(self.names)
         self._sonar_topics = [f"/{name}/sonar" for name in self.names]
         self._sonar_stamp = [None] * n
         self._next_sonar = 0
@@ -237,6 +241,9 @@ class RunLog:
             fout = record.followers.get(k)
             if fout is not None:
                 w((topic.controller, ctrl))
+                trail = self._trails.update(t, k, fout.memory.trail, fout.debug.trail_target)
+                if trail is not None:
+                    w((topic.trail, trail))
                 for ev in fout.events:
                     self._event(
                         out,

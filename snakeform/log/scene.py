@@ -35,6 +35,25 @@ STATE_RGB = {
 }
 STATE_COLOURS = {k: (*rgb, 0.9) for k, rgb in STATE_RGB.items()}
 
+# The one palette of robots: the report's lines and the log's trails (snakeform.log.trails).
+LEADER_COLOUR = "#2ca02c"
+FOLLOWER_COLOURS = (
+    "#d62728",
+    "#1f77b4",
+    "#ff7f0e",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#7f7f7f",
+    "#bcbd22",
+)
+
+
+def follower_colour(index: int) -> str:
+    """Colour of follower robot_<index> (index >= 1), as hex RGB: red first, as in the paper."""
+    return FOLLOWER_COLOURS[(index - 1) % len(FOLLOWER_COLOURS)]
+
 
 def _colour(rgba) -> dict[str, float]:
     r, g, b, a = rgba

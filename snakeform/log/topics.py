@@ -2,8 +2,8 @@
 
 Per robot K (``robot_0`` is the leader): ``/robot_K/truth``, ``/robot_K/odom``,
 ``/robot_K/scan``, ``/robot_K/cmd`` and ``/robot_K/sonar`` for every robot,
-``/robot_K/detection``, ``/robot_K/controller`` and ``/robot_K/measurement`` for the followers
-only. Run-wide: ``/tf``,
+``/robot_K/detection``, ``/robot_K/controller``, ``/robot_K/measurement`` and
+``/robot_K/trail`` for the followers only. Run-wide: ``/tf``,
 ``/world``, ``/robots``, ``/events``, ``/events/typed`` and ``/sonar`` (the sonar cones).
 :mod:`snakeform.runlog` describes what each one holds.
 """
@@ -32,6 +32,7 @@ ROBOT_TOPICS: tuple[RobotTopic, ...] = (
     RobotTopic("controller", "snakeform.ControllerDebug", True),
     RobotTopic("sonar", "snakeform.Sonar", False),
     RobotTopic("measurement", "snakeform.Measurement", True),
+    RobotTopic("trail", "foxglove.SceneUpdate", True),
 )
 """The per-robot topics, in the order a run registers them for each robot."""
 

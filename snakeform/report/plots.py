@@ -16,21 +16,9 @@ import numpy as np
 from snakeform.analysis.events import LossInterval, collisions_of, events
 from snakeform.analysis.run import Run
 from snakeform.analysis.series import clearance, follower_series, segments
-from snakeform.log.scene import STATE_RGB
+from snakeform.log.scene import LEADER_COLOUR, STATE_RGB, follower_colour
 from snakeform.log.topics import robot_index
 
-LEADER_COLOUR = "#2ca02c"
-FOLLOWER_COLOURS = (
-    "#d62728",
-    "#1f77b4",
-    "#ff7f0e",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#7f7f7f",
-    "#bcbd22",
-)
 STATE_COLOURS = {
     k: "#" + "".join(f"{round(255 * c):02x}" for c in rgb)
     for k, rgb in STATE_RGB.items()
@@ -46,11 +34,6 @@ REASON_COLOURS = {
     "light": "#ffd92f",
 }
 DPI = 110
-
-
-def follower_colour(index: int) -> str:
-    """Colour of follower robot_<index> (index >= 1): red first, as in the paper."""
-    return FOLLOWER_COLOURS[(index - 1) % len(FOLLOWER_COLOURS)]
 
 
 def _figure(width: float, height: float):
