@@ -5,6 +5,7 @@ foxglove-sdk defines it, and through ``snakeform export``."""
 from __future__ import annotations
 
 import csv
+import math
 
 import foxglove.messages as fm
 import numpy as np
@@ -14,13 +15,19 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from logfixtures import logged_records
 
 from snakeform import analysis as A
-from snakeform.agents.follower_config import FIXES
-from snakeform.agents.trail import Trail
+from snakeform.agents.avoidance import Region
+from snakeform.agents.corner_trail import NEAR_WALL, corner_command
+from snakeform.agents.follower import FollowerMemory, FollowerState, follower_step
+from snakeform.agents.follower_config import FIXES, FollowerConfig
+from snakeform.agents.params import FollowerParams
+from snakeform.agents.tracking import tracking_command
+from snakeform.agents.trail import Trail, trail_command, trail_step
 from snakeform.log.format import encode_payload
 from snakeform.log.reader import iter_messages, read_summary_info
 from snakeform.log.scene import follower_colour
 from snakeform.log.trails import TrailPublisher, trail_deletion, trail_scene
 from snakeform.log.validate import validate_log, validate_payload
+from snakeform.types import NO_OBSTACLE, Detection, DetectionReason, Measurement, Pose2D
 
 FOLLOWERS = 2
 # A right-angle turn, so that the trail bends and its oldest points are dropped behind.
@@ -145,6 +152,35 @@ def test_law_9_with_corner_trail_logs_its_sightings(make_scenario, tmp_path):
         logged = _logged(path, k)
         assert len(logged) > 10
         assert all(m["entities"][0]["spheres"] == [] for _, m in logged)
+
+
+def test_the_target_drawn_is_the_one_the_trail_law_steered_by():
+    p = FollowerParams.paper()
+    trail = Trail(((0.0, 0.0), (0.5, 0.0), (1.0, 0.2)), (1.0, 0.2))
+    pose, seen = Pose2D(0.1, 0.05, 0.0), (1.5, 0.3)
+    rho, alpha = math.hypot(1.4, 0.25), math.atan2(0.25, 1.4)
+    terms = trail_command(trail, seen, pose, rho, alpha, p)
+    assert terms.target == pytest.approx((0.1, 0.0))  # the trail's point nearest the follower
+    law_9 = tracking_command(rho, alpha, p)
+    assert corner_command(law_9, Region.NONE, trail, seen, pose, rho, alpha, p) == (
+        law_9,
+        trail,
+        None,
+    )
+    for region in NEAR_WALL:
+        got = corner_command(law_9, region, trail, seen, pose, rho, alpha, p)
+        assert got == (terms.command, terms.trail, terms.target)
+    # Through the follower's step in trail tracking: the debug's target is trail_command's.
+    hold = FollowerMemory(FollowerState.TRACKING, None, 0, None, 0.0, None, Region.NONE, trail)
+    seen_now = Detection(True, DetectionReason.OK, rho, alpha, 0.0, rho, alpha, 0.0)
+    cfg = FollowerConfig(tracking="trail")
+    out = follower_step(Measurement(0.0, seen_now, NO_OBSTACLE, pose), hold, p, cfg, 0.03)
+    step = trail_step(trail, pose, rho, alpha, True, pose, p)
+    assert out.debug.trail_target == step.target and out.memory.trail == step.trail
+    paper = follower_step(
+        Measurement(0.0, seen_now, NO_OBSTACLE, pose), hold, p, FollowerConfig(), 0.03
+    )
+    assert paper.debug.trail_target is None  # law (9) steered: no region TF or SF last tick
 
 
 def test_the_publisher_writes_on_change_and_deletes_a_cleared_trail():
