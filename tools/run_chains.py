@@ -11,11 +11,14 @@ docs/chains.md), headed by the run's collisions, survival and give-ups.
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
+from snakeform.agents.follower import EventKind
 from snakeform.analysis import summarize
+from snakeform.analysis.events import SEEING_STATES
 from snakeform.analysis.series import true_rho_alpha
 from snakeform.commands.args import key_value
 from snakeform.config import load_scenario
@@ -68,8 +71,39 @@ def fmt(x, spec=".2f") -> str:
     return "-" if x is None else format(x, spec)
 
 
-def end_check(sc, res, world, n, mode, tracking, spawn) -> None:
-    """Print a run's collisions and its followers' true (rho, alpha) at the end against (4)."""
+class EndTally:
+    """A run's chain figures from its tick records (RunOptions.observe), for a run without a
+    log: each follower's declared losses, recoveries and give-ups, and its state at the end.
+    Its losses count every declared loss; the log's figure sets the blips apart (a miss run
+    under 0.2 s), so it can be a little larger than a logged run's."""
+
+    def __init__(self) -> None:
+        self.counts: Counter[EventKind] = Counter()
+        self.lost_by: Counter[int] = Counter()
+        self.end: dict[int, str] = {}
+
+    def __call__(self, record) -> None:
+        for k, out in record.followers.items():
+            for e in out.events:
+                self.counts[e.kind] += 1
+                if e.kind is EventKind.LEADER_LOST:
+                    self.lost_by[k] += 1
+            self.end[k] = out.memory.state.value
+
+    def line(self, collisions: int) -> str:
+        seeing = sum(st in SEEING_STATES for st in self.end.values())
+        c = self.counts
+        return (
+            f"survived {seeing == len(self.end) and collisions == 0} ({seeing} of "
+            f"{len(self.end)} followers seeing their predecessor at the end), "
+            f"{c[EventKind.GAVE_UP]} give-ups, {c[EventKind.LEADER_LOST]} declared losses "
+            f"({c[EventKind.LEADER_REACQUIRED]} recovered) by {len(self.lost_by)} followers"
+        )
+
+
+def end_check(sc, res, tally, world, n, mode, tracking, spawn) -> None:
+    """Print a run's collisions, its chain figures (an EndTally) and its followers' true
+    (rho, alpha) at the end against (4)."""
     poses = [st.pose for st in res.final_states]
     x, y, th = (np.array([getattr(q, k) for q in poses]) for k in ("x", "y", "theta"))
     rho, alpha = true_rho_alpha(x[1:], y[1:], th[1:], x[:-1], y[:-1])
@@ -79,6 +113,7 @@ def end_check(sc, res, world, n, mode, tracking, spawn) -> None:
     print(
         f"\n#### {world}, N = {n}, {mode}, tracking {tracking}, spawn {spawn}, seed {sc.seed}, "
         f"no log: {res.sim_s:.0f} s simulated, {len(res.collisions)} collisions, "
+        f"{tally.line(len(res.collisions))}, "
         f"{int(inside.sum())} of {n} followers inside (4) at the end (true rho "
         f"{rho.min():.2f}..{rho.max():.2f} m, alpha {alpha.min():.3f}..{alpha.max():.3f} rad), "
         f"leader at x = {x[0]:.1f} m, tail at x = {x[-1]:.1f} m",
@@ -107,8 +142,9 @@ def main() -> None:
     ap.add_argument(
         "--no-log",
         action="store_true",
-        help="write no log (long chains on a busy machine): print the collisions and each "
-        "follower's true rho and alpha at the end, and whether they lie inside (4)",
+        help="write no log (long chains): print the collisions, survival, give-ups and "
+        "declared losses from the tick records, and each follower's true rho and alpha at "
+        "the end, and whether they lie inside (4)",
     )
     a = ap.parse_args()
     extra = dict(a.set)
@@ -127,7 +163,9 @@ def main() -> None:
         tag = f"-{a.tag}" if a.tag else ""
         log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{seed}{tag}.mcap"
         if a.no_log:
-            end_check(sc, run(sc, RunOptions()), world, n, a.mode, tracking, a.spawn)
+            tally = EndTally()
+            res = run(sc, RunOptions(observe=tally))
+            end_check(sc, res, tally, world, n, a.mode, tracking, a.spawn)
             continue
         res = run(sc, RunOptions(out=log))
         s = summarize(log)

@@ -71,6 +71,8 @@ class RunOptions:
     it is polled like should_stop. overwrite: replace an existing log (the CLI refuses one
     without --force before the run starts). tee: also given every tick's logged messages
     (the live view, :mod:`snakeform.log.live`). realtime: hold the run to the wall clock.
+    observe: called with every tick's TickRecord, log or no log (a figure of a run too long
+    to log, e.g. the give-ups of a 100-chain: tools/run_chains.py --no-log).
     """
 
     out: Path | None = None
@@ -83,6 +85,7 @@ class RunOptions:
     overwrite: bool = True
     tee: Callable[[int, list], None] | None = None
     realtime: bool = False
+    observe: Callable[[TickRecord], None] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -454,6 +457,8 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
             record = sim.step()
             if log is not None:
                 log.tick(record)
+            if options.observe is not None:
+                options.observe(record)
             if overlay is not None and tick % GUI_EVERY == 0:  # pragma: no cover - display
                 overlay.update([s.pose for s in record.states], record.followers)
             if (overlay is not None or options.realtime) and tick % GUI_EVERY == 0:
