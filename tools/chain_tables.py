@@ -4,12 +4,14 @@ A sweep folder holds one row per run; the runs of a cell (one value of every gri
 seeds apart) are counted, not averaged: the chain matrix asks whether *every* run of a cell
 holds together. One table per sweep folder, a row per cell:
 
-    runs | collisions | survived | give-ups | losses | max depth | seeds that did not survive
+    runs | collisions | survived | give-ups | losses | max depth | causes | seeds not survived
 
 collisions and give-ups are totals over the cell's runs (with the number of runs that had any),
 survived is "k of n", losses the median and range over the runs, max depth the deepest causal
-cascade. ``--by AXIS`` puts one axis across the columns instead (e.g. controller.tracking), a
-cell then reading "collisions / survived / give-ups".
+cascade, causes the losses' causes summed over the runs (the camera's reason for most of each
+loss's missed frames: light, out_of_fov, occluded, ...; "-" where results.csv has no
+loss_causes column). ``--by AXIS`` puts one axis across the columns instead (e.g.
+controller.tracking), a cell then reading "collisions / survived / give-ups".
 
 Run: python tools/chain_tables.py sweeps/chains_warehouse [more sweep folders] [--by AXIS]
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import statistics
 import sys
 from collections.abc import Sequence
@@ -63,6 +66,12 @@ def cell_figures(rows: Sequence[dict[str, str]]) -> dict[str, object]:
     """The counts of one cell's runs (failed runs counted apart, never as survivors)."""
     ok = [r for r in rows if r["status"] == "ok"]
     losses = [_int(r["loss_events"]) for r in ok]
+    causes: dict[str, int] | None = None
+    if all("loss_causes" in r for r in ok):
+        causes = {}
+        for r in ok:
+            for cause, n in json.loads(r["loss_causes"] or "{}").items():
+                causes[cause] = causes.get(cause, 0) + int(n)
     return {
         "runs": len(rows),
         "failed": len(rows) - len(ok),
@@ -73,6 +82,7 @@ def cell_figures(rows: Sequence[dict[str, str]]) -> dict[str, object]:
         "gave_up_runs": sum(_int(r["gave_up"]) > 0 for r in ok),
         "losses": (statistics.median(losses), min(losses), max(losses)) if losses else None,
         "max_depth": max((_int(r["max_cascade_depth"]) for r in ok), default=0),
+        "causes": causes,
         "not_survived": sorted(
             (_int(r["seed"]) for r in ok if not _true(r["survived"])),
         ),
@@ -93,6 +103,13 @@ def _losses(f: dict) -> str:
     return f"{med:g} ({lo}-{hi})" if lo != hi else f"{med:g}"
 
 
+def _causes(f: dict) -> str:
+    if f["causes"] is None:
+        return "-"
+    ranked = sorted(f["causes"].items(), key=lambda kv: (-kv[1], kv[0]))
+    return ", ".join(f"{cause} {n}" for cause, n in ranked) or "none"
+
+
 def _short(f: dict) -> str:
     failed = f", {f['failed']} failed" if f["failed"] else ""
     return f"{f['collisions']} / {f['survived']} of {f['runs']} / {f['gave_up']}{failed}"
@@ -105,7 +122,7 @@ def table(folder: Path, by: str | None = None) -> str:
         _fail(f"{folder / 'results.csv'}: no grid axis {by} (axes: {', '.join(axes) or 'none'})")
     if by is None:
         head = [*axes, "runs", "collisions (runs)", "survived", "give-ups (runs)", "losses",
-                "max depth", "not survived (seeds)"]  # fmt: skip
+                "max depth", "causes", "not survived (seeds)"]  # fmt: skip
         out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for key, sel in _cells(axes, rows).items():
             f = cell_figures(sel)
@@ -118,6 +135,7 @@ def table(folder: Path, by: str | None = None) -> str:
                 f"{f['gave_up']} ({f['gave_up_runs']})",
                 _losses(f),
                 str(f["max_depth"]),
+                _causes(f),
                 ", ".join(map(str, f["not_survived"])) or "-",
             ]
             out.append("| " + " | ".join(vals) + " |")
