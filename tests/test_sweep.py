@@ -448,3 +448,14 @@ def test_runs_execute_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, m
         run_sweep(load_sweep(tmp_path / "o.yaml"), tmp_path / "out", progress=False)
     timing = [orjson.loads(x) for x in (tmp_path / "out" / "timing.jsonl").read_bytes().split()]
     assert [(t["executed"], t["interrupted"]) for t in timing] == [(6, False), (1, True)]
+
+
+@pytest.mark.parametrize(
+    "path", sorted(Path("scenarios/sweeps").glob("*.yaml")), ids=lambda p: p.stem
+)
+def test_every_shipped_sweep_file_loads_and_each_of_its_combinations_is_a_valid_scenario(path):
+    # load_sweep checks every combination's scenario (check_sweep); the docs' commands write
+    # to sweeps/<name>, so the name is the file's.
+    sweep = load_sweep(path)
+    assert sweep.name == path.stem
+    assert sweep.size == sweep.combinations * len(sweep.seeds) > 0
