@@ -57,7 +57,7 @@ from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams, within_constraints
 from snakeform.agents.path_following import StraightPath, path_following_terms
 from snakeform.agents.recovery import (
-    LOOK_BACK_MIN_DISTANCE,
+    far_enough_to_look_back,
     get_policy,
     look_back_step,
     path_end_reached,
@@ -238,10 +238,10 @@ def _face_sighting(pose_t: Pose2D, goal: Pose2D, cfg: FollowerConfig) -> Twist |
     sighting when it stops, but a trail follower on a curve holds its predecessor off axis,
     near the camera's field-of-view edge, and a still follower loses sight of a predecessor
     that moves on along the curve. None too when it already faces it (within align_tolerance)
-    or is nearer than LOOK_BACK_MIN_DISTANCE."""
+    or is no farther than recovery.LOOK_BACK_MIN_DISTANCE."""
     if cfg.tracking != "trail" or not cfg.look_back:
         return None
-    if math.hypot(goal.x - pose_t.x, goal.y - pose_t.y) <= LOOK_BACK_MIN_DISTANCE:
+    if not far_enough_to_look_back(pose_t, goal):
         return None
     turning = look_back_step(pose_t, goal, 0.0, cfg)
     return None if turning is None else turning[0]

@@ -46,6 +46,11 @@ LOOK_BACK_MIN_DISTANCE = 0.3
 predecessor's own footprint radius is 0.353 m), so the look-back turn is skipped."""
 
 
+def far_enough_to_look_back(pose: Pose2D, goal: Pose2D) -> bool:
+    """Whether pose is farther than LOOK_BACK_MIN_DISTANCE from goal (both in {T}, m)."""
+    return math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
+
+
 @runtime_checkable
 class RecoveryPolicy(Protocol):
     """The interface of a recovery policy (see the module docstring). ``settings`` is an
@@ -278,7 +283,7 @@ class _Builtin:
     def initial_state(
         self, pose: Pose2D, goal: Pose2D, p: FollowerParams, settings: Any
     ) -> RecoveryState:
-        far = math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
+        far = far_enough_to_look_back(pose, goal)
         if getattr(settings, "look_back", False) and far:
             return RecoveryState("look_back")
         return RecoveryState(self.first_phase)
@@ -353,7 +358,7 @@ def _look_back_and_approach(
         turning = look_back_step(pose, goal, elapsed, settings, state.index)
         if turning is not None:
             return turning
-        far = math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
+        far = far_enough_to_look_back(pose, goal)
         if state.index > 0 or not (settings.standoff and far):
             return None
         path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
@@ -364,7 +369,7 @@ def _look_back_and_approach(
     if not path_end_reached(pose, path, settings.goal_tolerance):
         cmd, l_dot = path_following_command(pose, path.point_at(l), p)
         return cmd, RecoveryState("approach", 0, elapsed, path.clamp(l + l_dot * dt))
-    if math.hypot(goal.x - pose.x, goal.y - pose.y) <= LOOK_BACK_MIN_DISTANCE:
+    if not far_enough_to_look_back(pose, goal):
         return None
     return look_back_step(pose, goal, elapsed, settings, 1)
 

@@ -125,9 +125,11 @@ class _RobotTopics:
     @classmethod
     def of(cls, name: str) -> _RobotTopics:
         t = f"/{name}/"
-        suffixes = ("truth", "odom", "scan", "cmd", "detection", "controller", "measurement")
+        suffixes = (
+            "truth", "odom", "scan", "cmd", "detection", "controller", "measurement", "trail"
+        )  # fmt: skip
         return cls(
-            *(t + x for x in (*suffixes, "trail")),
+            *(t + x for x in suffixes),
             f"{name}/odom",
             f"{name}/base_link",
         )
