@@ -11,6 +11,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
+	@# The planar casts' numba kernels compile once (about 11 s) into their cache here, not in
+	@# the first run that uses them.
+	$(BIN)/python -c 'from snakeform.sensors.kernels import kernel_module; kernel_module()'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -145,10 +145,17 @@ def test_the_kernel_casts_as_numpy_in_every_shipped_world(world, pioneer, monkey
     assert robot_hits > 0 and (world_hits > 0 or not spec.obstacles)
 
 
-def test_auto_casts_with_the_kernels_from_six_robots_and_numpy_without_numba(monkeypatch):
-    assert kernels.KERNEL_FROM_ROBOTS == 6
+def test_auto_casts_compiled_from_6_robots_or_2000_robot_ticks_and_numpy_without_numba(monkeypatch):
+    assert (kernels.KERNEL_FROM_ROBOT_TICKS, kernels.KERNEL_FROM_ROBOTS) == (2000, 6)
     monkeypatch.setenv(KERNEL_ENV, "auto")
+    assert [kernels.wants_kernel(n, 1000) for n in (1, 2, 101)] == [False, True, True]
+    assert [kernels.wants_kernel(n, 100) for n in (2, 5, 6, 19, 20)] == [False] * 2 + [True] * 3
+    # A scene that does not know its run's length (the spawn's) goes by its robots.
     assert [kernels.wants_kernel(n) for n in (1, 5, 6, 101)] == [False, False, True, True]
+    monkeypatch.setenv(KERNEL_ENV, "numpy")
+    assert not kernels.wants_kernel(101, 10**6)
+    monkeypatch.setenv(KERNEL_ENV, "numba")
+    assert kernels.wants_kernel(1, 1)
     monkeypatch.setenv(KERNEL_ENV, "fast")
     with pytest.raises(InputError, match="environment: SNAKEFORM_PLANAR_KERNEL: expected auto"):
         kernels.wants_kernel(6)
@@ -164,6 +171,22 @@ def test_auto_casts_with_the_kernels_from_six_robots_and_numpy_without_numba(mon
     np.testing.assert_array_equal(ids, compiled[0])
     np.testing.assert_array_equal(ranges, compiled[1])
     assert (ids == 3).all() and ranges[0] == pytest.approx(2.0 / np.cos(np.linspace(-0.3, 0.3, 7)))
+
+
+def test_a_runs_scenes_cast_compiled_from_2000_robot_ticks(monkeypatch, make_scenario):
+    """A leader and one follower: 30 s (1000 ticks of 0.03 s) casts compiled, 10 s with numpy,
+    the lidar's scene and the sonar's alike."""
+    from snakeform.sim import Simulation
+
+    monkeypatch.setenv(KERNEL_ENV, "auto")
+    for duration, compiled in ((10.0, False), (30.0, True)):
+        sim = Simulation(make_scenario(duration_s=duration))
+        try:
+            assert sim.ticks == round(duration / 0.03)
+            scenes = (sim.scene, sim._sonar_scene)
+            assert [s.kernel() is not None for s in scenes] == [compiled, compiled]
+        finally:
+            sim.close()
 
 
 def test_the_kernels_cheap_atan2_stays_within_its_stated_error():

@@ -2,9 +2,11 @@
 or numpy's (the reference, and the fallback where numba is missing).
 
 ``SNAKEFORM_PLANAR_KERNEL`` (environment): ``auto`` (default) casts with the kernels in scenes
-of at least :data:`KERNEL_FROM_ROBOTS` robots; ``numba`` always; ``numpy`` never. A scene that
-will use them loads them when it is built, so a run's set-up pays the load, not its first tick.
-Read on every cast, so a test can switch between the two.
+of at least :data:`KERNEL_FROM_ROBOTS` robots and in runs of at least
+:data:`KERNEL_FROM_ROBOT_TICKS` robot-ticks (robots times control ticks); ``numba`` always;
+``numpy`` never. A scene that will use them loads them when it is built, so a
+run's set-up pays the load, not its first tick. Read on every cast, so a test can switch between
+the two.
 """
 
 from __future__ import annotations
@@ -15,10 +17,13 @@ import os
 from snakeform.errors import InputError
 
 KERNEL_ENV = "SNAKEFORM_PLANAR_KERNEL"  # auto (default) | numba | numpy: which casts run
-# In auto, a scene of at least this many robots casts with the compiled kernels: loading them
-# costs about 0.5 s of set-up per process, which the casts of a few robots would not win back
-# in a short run (docs/performance.md).
+# In auto, a scene of this many robots, or a run of this many robot-ticks, casts with the compiled
+# kernels: loading them costs about 0.65 s of set-up per process (numba's import and the cached
+# machine code), and they save 0.4 to 0.5 ms of CPU per robot per tick, so they pay back from
+# about 1500 robot-ticks (docs/performance.md). From 6 robots a tick's casts are worth compiling
+# however short the run, so that its ticks run at their speed.
 KERNEL_FROM_ROBOTS = 6
+KERNEL_FROM_ROBOT_TICKS = 2000
 _MODULE: list = []  # [module or None], once imported
 
 
@@ -36,13 +41,17 @@ def kernel_module():
     return _MODULE[0]
 
 
-def wants_kernel(robots: int) -> bool:
-    """Whether a scene of this many robots casts with the compiled kernels (``KERNEL_ENV``).
-    Another value of the variable raises InputError naming it."""
+def wants_kernel(robots: int, ticks: int | None = None) -> bool:
+    """Whether a scene of this many robots, in a run of this many control ticks (None: not
+    known), casts with the compiled kernels (``KERNEL_ENV``). Another value of the variable
+    raises InputError naming it."""
     mode = os.environ.get(KERNEL_ENV, "auto")
     if mode not in ("auto", "numba", "numpy"):
         raise InputError("environment", KERNEL_ENV, f"expected auto, numba or numpy, got {mode!r}")
-    return mode == "numba" or (mode == "auto" and robots >= KERNEL_FROM_ROBOTS)
+    if mode != "auto":
+        return mode == "numba"
+    long_run = ticks is not None and robots * ticks >= KERNEL_FROM_ROBOT_TICKS
+    return robots >= KERNEL_FROM_ROBOTS or long_run
 
 
 def loaded():

@@ -162,7 +162,8 @@ class PlanarScene:
     segments (S, 2, 2) and circles (M, 3: x, y, radius): the static outlines, segments
     counter-clockwise around their obstacle; segment_ids, circle_ids: the body id each reports.
     sections: per robot, its cross-section's edges in its base_link (:func:`body_section`);
-    section_ids: each robot's body id. Robots stand at the origin until :meth:`update`.
+    section_ids: each robot's body id. Robots stand at the origin until :meth:`update`. ticks:
+    its run's control ticks (None: not known), for :func:`~snakeform.sensors.kernels.wants_kernel`.
     """
 
     def __init__(
@@ -173,6 +174,7 @@ class PlanarScene:
         circle_ids: Sequence[int],
         sections: Sequence[np.ndarray],
         section_ids: Sequence[int],
+        ticks: int | None = None,
     ):
         static = np.asarray(segments, float).reshape(-1, 2, 2)
         self._n_static = len(static)
@@ -200,14 +202,14 @@ class PlanarScene:
         within = [np.arange(a, b, GROUP_SEGMENTS) for a, b in ends]
         starts = np.unique(np.concatenate([static_starts, first, *within]))
         self._group_bounds = np.append(starts[starts < len(self.segments)], len(self.segments))
-        self._n_robots = len(sections)
-        if wants_kernel(self._n_robots):
+        self._n_robots, self._ticks = len(sections), ticks
+        if wants_kernel(self._n_robots, ticks):
             kernel_module()  # loaded at set-up, not during the first tick
 
     def kernel(self):
         """The compiled kernels' module when this scene casts with them (``KERNEL_ENV``), else
         None."""
-        return kernel_module() if wants_kernel(self._n_robots) else None
+        return kernel_module() if wants_kernel(self._n_robots, self._ticks) else None
 
     def kernel_scene(self) -> tuple:
         """The scene's arrays as the kernels take them: segments as (S, 4) rows x0 y0 x1 y1."""
@@ -269,11 +271,13 @@ class PlanarScene:
         robots: Sequence,
         z: float,
         section: np.ndarray | None = None,
+        ticks: int | None = None,
     ) -> PlanarScene:
         """The scene of a built world (:class:`~snakeform.world.build.BuiltWorld`) and its
         robots (anything with ``body_id``) at scan height z (m above the floor). section: one
         cross-section (edges in base_link, counter-clockwise) for every robot, when they share
-        a body model; None: each robot's own :func:`body_section`."""
+        a body model; None: each robot's own :func:`body_section`. ticks: the run's control
+        ticks (None: not known)."""
         outlines = world.spec.geometry.outlines(CYLINDER_MESH_SEGMENTS)
         segs, seg_owner, circles, circle_owner = outlines
         body = np.asarray(world.obstacle_ids, np.int64)
@@ -281,14 +285,8 @@ class PlanarScene:
             sections = [section] * len(robots)
         else:
             sections = [body_section(session, r.body_id, z) for r in robots]
-        return cls(
-            segs,
-            body[seg_owner],
-            circles,
-            body[circle_owner],
-            sections,
-            [r.body_id for r in robots],
-        )
+        ids = [r.body_id for r in robots]
+        return cls(segs, body[seg_owner], circles, body[circle_owner], sections, ids, ticks)
 
     @classmethod
     def of_world(cls, geometry, robots: Sequence[np.ndarray] = ()) -> PlanarScene:

@@ -148,7 +148,8 @@ class Simulation:
     Construct, then call :meth:`step` and :meth:`advance` repeatedly, or use :func:`run`; the
     phases (:meth:`read_states`, :meth:`sense`, :meth:`decide`, :meth:`actuate`,
     :meth:`contacts`, :meth:`monitor`) may also be called one by one, in that order. A log
-    receives each tick's record (:mod:`snakeform.log.runlog`).
+    receives each tick's record (:mod:`snakeform.log.runlog`). ``ticks`` is the run's length in
+    control ticks (its duration over the control period), which :func:`run` steps through.
     """
 
     def __init__(self, scenario: Scenario, options: RunOptions = RunOptions()):
@@ -163,6 +164,7 @@ class Simulation:
 
     def _build(self) -> None:
         scenario, options = self.scenario, self.options
+        self.ticks = ticks = round(scenario.duration_s / scenario.timing.control_period_s)
         self.world = build_world(self.session, scenario.world)
         self.formation = formation_of(scenario)
         n = self.formation.size
@@ -204,7 +206,7 @@ class Simulation:
         )
         # The planar backend's one scene: the lidar and the cameras read it, sense() moves it.
         self.scene = (
-            PlanarScene.build(self.session, self.world, self.robots, geom.laser[2])
+            PlanarScene.build(self.session, self.world, self.robots, geom.laser[2], ticks=ticks)
             if planar
             else None
         )
@@ -216,7 +218,7 @@ class Simulation:
             z = sens.sonar.height
             outline = body_outline(body_section(self.session, self.robots[0].body_id, z))
             self._sonar_scene = PlanarScene.build(
-                self.session, self.world, self.robots, z, section=outline
+                self.session, self.world, self.robots, z, section=outline, ticks=ticks
             )
             self.sonar = SonarArray(sens.sonar, self._sonar_scene, [r.body_id for r in self.robots])
         self.lidar = (
@@ -412,7 +414,7 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
     exception, so that what was recorded stays readable.
     """
     sim = Simulation(scenario, options)
-    n_ticks = round(scenario.duration_s / scenario.timing.control_period_s)
+    n_ticks = sim.ticks
     should_stop = options.should_stop or options.stop
     if options.stop is not None:
         options.stop.defer = True  # from here on a first signal finishes the log cleanly
