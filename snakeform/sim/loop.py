@@ -19,6 +19,7 @@ The same :func:`run` serves the CLI, the tests and the sweeps.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -52,6 +53,7 @@ from snakeform.world import build_world
 # The GUI's debug lines are redrawn every GUI_EVERY ticks (0.15 s): each redraw is a round trip
 # to PyBullet's render thread.
 GUI_EVERY = 5
+SENSOR_STREAMS = ("lidar", "camera", "odometry", "sonar")  # each robot's generators, in order
 ROBOT_COLOURS = (
     (0.1, 0.6, 0.1, 1.0),
     (0.8, 0.15, 0.1, 1.0),
@@ -126,18 +128,11 @@ def robot_rngs(seed: int, n_robots: int) -> list[dict[str, np.random.Generator]]
 
     Adding a robot never changes the streams of the robots before it, nor the sonar's the
     other sensors' (it is the fourth child, after them)."""
-    root = np.random.SeedSequence(seed)
-    out = []
+    root, out = np.random.SeedSequence(seed), []
     for k in range(n_robots):
-        lidar, camera, odom, sonar = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(4)
-        out.append(
-            {
-                "lidar": np.random.default_rng(lidar),
-                "camera": np.random.default_rng(camera),
-                "odometry": np.random.default_rng(odom),
-                "sonar": np.random.default_rng(sonar),
-            }
-        )
+        streams = np.random.SeedSequence(root.entropy, spawn_key=(k,)).spawn(len(SENSOR_STREAMS))
+        rngs = map(np.random.default_rng, streams)
+        out.append(dict(zip(SENSOR_STREAMS, rngs, strict=True)))
     return out
 
 
@@ -449,6 +444,9 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
         )
     interrupted = None
     tick = 0
+    # The set-up's objects live as long as the run: frozen, the collector's full passes (90 ms at
+    # N = 10) skip them; unfrozen at the end, so that a sweep's worker frees its past runs.
+    gc.freeze()
     wall0 = time.perf_counter()
     try:
         for tick in range(n_ticks):
@@ -478,6 +476,7 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
         raise
     finally:
         wall = time.perf_counter() - wall0
+        gc.unfreeze()
         final = tuple(sim.read_states())
         if bar is not None:
             bar.close()
