@@ -9,6 +9,9 @@
    is shared: other processes stretch wall time in bursts), wall time beside it, and the
    main thread's CPU time (the recorder compresses and writes chunks on a worker thread, so
    this is what a free second core leaves on the simulation's path). Target: at most 1.15.
+   Beside them, the ratio of CPU per tick of the loop alone (``TickClock``: set-up, the log's
+   opening and closing excluded), which is what the log costs a long run: the whole run's
+   ratio is diluted by the set-up's CPU, which a short run's is mostly.
    Three lidars: the ``planar`` backend (the default: the headline), the ``pybullet``
    backend's ``rayTestBatch`` (a slower tick, so the log is a smaller share of it), and the
    planar backend with ``sensors.lidar.beams: 108`` (10x smaller scans: what the other
@@ -42,6 +45,7 @@ import warnings
 from pathlib import Path
 
 import zstandard
+from bench_loop import TickClock
 from common import (
     DOOR_SCENARIO,
     ROOT,
@@ -106,11 +110,14 @@ _EXPORT = textwrap.dedent(
 )
 
 
-def timed_run(scenario, out: Path | None) -> tuple[float, float, float]:
-    """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run."""
+def timed_run(scenario, out: Path | None) -> tuple[float, float, float, float]:
+    """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run, and the
+    CPU s of all threads per tick of its loop alone (set-up and closing excluded)."""
+    clock = TickClock()
     t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
-    run(scenario, RunOptions(out=out))
-    return time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
+    run(scenario, RunOptions(out=out, should_stop=clock))
+    whole = time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
+    return (*whole, clock.cost().cpu_s)
 
 
 def raw_chunks(log: Path) -> list[bytes]:
@@ -227,15 +234,13 @@ def main() -> int:
         overhead_rows = []
         for name in variants:
             logged, bare = times[(name, "log")], times[(name, "no_log")]
-            ratios[name] = (
-                paired_ratio([c for _, c, _ in logged], [c for _, c, _ in bare]),
-                paired_ratio([w for w, _, _ in logged], [w for w, _, _ in bare]),
-                paired_ratio([m for _, _, m in logged], [m for _, _, m in bare]),
+            ratios[name] = tuple(
+                paired_ratio([t[i] for t in logged], [t[i] for t in bare]) for i in (1, 0, 2, 3)
             )
             overhead_rows += [
-                [name, k, i + 1, w, c, m, duration / w]
+                [name, k, i + 1, w, c, m, 1e3 * tick, duration / w]
                 for k, ts in (("no_log", bare), ("log", logged))
-                for i, (w, c, m) in enumerate(ts)
+                for i, (w, c, m, tick) in enumerate(ts)
             ]
         # The last run written is the 108-beam one: log the full scans again for the size.
         timed_run(scenario, log)
@@ -299,7 +304,7 @@ def main() -> int:
         else f"peak RSS exporting a {big_size / MB:.0f} MB log"
     )
     figures = []
-    for name, (cpu_ratio, wall_ratio, main_ratio) in ratios.items():
+    for name, (cpu_ratio, wall_ratio, main_ratio, loop_ratio) in ratios.items():
         figures.append(
             figure(
                 f"logging overhead, N = 10 kinematic, lidar {name} (CPU time)",
@@ -317,6 +322,15 @@ def main() -> int:
                 "x",
                 kind="ratio",
                 baseline="the same run without a log",
+            )
+        )
+        figures.append(
+            figure(
+                f"logging overhead, N = 10 kinematic, lidar {name} (CPU per tick of the loop)",
+                loop_ratio,
+                "x",
+                kind="ratio",
+                baseline="the same run without a log, set-up and closing excluded",
             )
         )
         figures.append(
@@ -363,7 +377,8 @@ def main() -> int:
         tables=[
             table(
                 "Runs (s; RTF = simulated / wall)",
-                ["lidar", "log", "round", "wall s", "CPU s", "main thread CPU s", "RTF"],
+                ["lidar", "log", "round", "wall s", "CPU s", "main thread CPU s"]
+                + ["loop CPU ms/tick", "RTF"],
                 overhead_rows,
             ),
             table(

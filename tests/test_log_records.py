@@ -152,3 +152,34 @@ def test_bad_records_are_input_errors():
     assert FollowerParams.from_fields({"rho_d": True}) is None
     assert md.run_from_metadata({}) == md.RunRecord(None, None, None, {}, {})
     assert md.result_from_metadata({}) == md.ResultRecord(None, None, None)
+
+
+def _digests(path) -> dict[str, str]:
+    """{topic: SHA-256 over its messages' log times and payloads, in log order}."""
+    import hashlib
+
+    from mcap.reader import make_reader
+
+    out: dict[str, hashlib._Hash] = {}
+    with open(path, "rb") as fh:
+        for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
+            h = out.setdefault(channel.topic, hashlib.sha256())
+            h.update(message.log_time.to_bytes(8, "little") + message.data)
+    return {t: h.hexdigest() for t, h in out.items()}
+
+
+def test_a_log_without_scans_has_every_other_topic_message_for_message(log, tmp_path):
+    """RunOptions.log_scans False (a sweep's log that is not kept) drops /robot_K/scan, its
+    channel included, and changes nothing else: the same run's other topics are identical."""
+    from snakeform.sim import RunOptions, run
+
+    sc = load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml", OVERRIDES)
+    bare = tmp_path / "bare.mcap"
+    run(sc, RunOptions(out=bare, log_scans=False))
+    full_d, bare_d = _digests(log), _digests(bare)
+    scans = {f"/robot_{k}/scan" for k in range(3)}
+    assert scans <= set(full_d) and not scans & set(bare_d)
+    assert bare_d == {t: d for t, d in full_d.items() if t not in scans}
+    channels = [(c.topic, c.schema_name) for c in read_summary_info(bare).channels]
+    assert channels == run_topics(3, scans=False)
+    assert channels == [c for c in run_topics(3) if c[0] not in scans]

@@ -210,9 +210,9 @@ def test_a_real_runs_follower_messages_are_the_dict_paths_bytes(tmp_path, monkey
     records, headers = [], []
     tick, init = runlog.RunLog.tick, runlog.RunLog.__init__
 
-    def keep_header(self, rec, header):
+    def keep_header(self, rec, header, *rest):
         headers.append(header)
-        init(self, rec, header)
+        init(self, rec, header, *rest)
 
     def keep_record(self, record):
         records.append(record)

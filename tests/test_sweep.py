@@ -246,6 +246,36 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
         assert float(c["coincident_max_depth_mean"]) == row["coincident_max_depth"]
 
 
+def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_with_the_same_metrics(
+    tmp_path, monkeypatch
+):
+    """A sweep's log that is only read for its metrics is written without /robot_K/scan (most
+    of its bytes to compress); a kept log has them, and both give the same row."""
+    import dataclasses
+
+    import snakeform.analysis
+    from snakeform.log.reader import read_summary_info
+    from snakeform.sweep.backends import run_one
+
+    read = snakeform.analysis.run_metrics
+    topics: list[set[str]] = []
+
+    def metrics_of(log, **kw):
+        topics.append({c.topic for c in read_summary_info(log).channels})
+        return read(log, **kw)
+
+    monkeypatch.setattr(snakeform.analysis, "run_metrics", metrics_of)
+    spec = expand(load_sweep(tiny_sweep(tmp_path)))[1]  # the 2-follower run
+    kept = dataclasses.replace(spec, log_path=str(tmp_path / "kept.mcap"), keep_log=True)
+    rows = [run_one(spec), run_one(kept)]
+    for r in rows:
+        assert r.pop("status") == "ok" and r.pop("wall_s") > 0 and r.pop("cpu_s") > 0
+    assert rows[0] == rows[1] and rows[0]["loss_events"] > 0
+    scans = {"/robot_0/scan", "/robot_1/scan", "/robot_2/scan"}
+    assert not scans & topics[0] and scans <= topics[1]
+    assert topics[0] == topics[1] - scans
+
+
 def test_derived_metrics_come_from_a_rows_own_columns_old_rows_included(tmp_path):
     row = {"loss_events": 6, "recovered": 4}
     causes = {"dropout": 3, "out_of_fov": 1, "occluded": 2, "light": 1}

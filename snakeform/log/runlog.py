@@ -136,14 +136,17 @@ class _RobotTopics:
 
 
 class RunLog:
-    """Writes one run's ticks into an MCAP file through a :class:`Recorder`."""
+    """Writes one run's ticks into an MCAP file through a :class:`Recorder`; without the lidar
+    scans (``/robot_K/scan``) when not ``scans``: a log read for its metrics only (a sweep's
+    that is not kept), where the scans are most of the bytes to compress."""
 
-    def __init__(self, rec: Recorder, header: RunHeader):
+    def __init__(self, rec: Recorder, header: RunHeader, scans: bool = True):
         self.rec = rec
         self.header = header
         n = len(header.names)
         self.names = list(header.names)
-        for topic, schema in run_topics(n):
+        self.scans = scans
+        for topic, schema in run_topics(n, scans):
             rec.register(topic, schema)
         self._next_world = 0
         self._next_robots = 0
@@ -171,9 +174,11 @@ class RunLog:
         self.tee = None  # also given each tick's (t_ns, messages): the live view
 
     @classmethod
-    def open(cls, path: Path, header: RunHeader, overwrite: bool = True) -> RunLog:
+    def open(
+        cls, path: Path, header: RunHeader, overwrite: bool = True, scans: bool = True
+    ) -> RunLog:
         """Create the log (``overwrite``: replace an existing file, else refuse it) and write
-        the header's metadata and attachments."""
+        the header's metadata and attachments; ``scans``: as for the class."""
         meta = {
             M.SCENARIO: M.scenario_metadata(header.scenario_raw),
             M.RUN: M.run_metadata(
@@ -200,7 +205,7 @@ class RunLog:
             rec = Recorder(path, metadata=meta, attachments=attachments, overwrite=overwrite)
         except OSError as exc:
             raise OutputError(path, exc, 0.0) from None
-        return cls(rec, header)
+        return cls(rec, header, scans)
 
     # -- per tick ---------------------------------------------------------------------------
     def tick(self, record: TickRecord) -> None:
@@ -212,7 +217,7 @@ class RunLog:
         raw, sat = record.raw, record.saturated
         transforms: list[bytes] = []
         scan_bytes = None
-        if scans is not None:
+        if scans is not None and self.scans:
             scan_bytes = self._scan.encode_many(scans, self._base_frames, t)
         fixed = self._fixed.encode(t, states, odoms, raw, sat)
         debug = {k: (f.debug, raw[k], sat[k]) for k, f in record.followers.items() if k}

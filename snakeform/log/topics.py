@@ -77,16 +77,17 @@ def robot_of_topic(topic: str) -> str | None:
     return m.group(1) if m else None
 
 
-def run_topics(n_robots: int) -> list[tuple[str, str]]:
+def run_topics(n_robots: int, scans: bool = True) -> list[tuple[str, str]]:
     """Every (topic, schema) of a run of ``n_robots`` robots, in the order it registers them:
-    each robot's topics in turn, then the run-wide ones."""
+    each robot's topics in turn, then the run-wide ones; without ``/robot_K/scan`` when not
+    ``scans``."""
     out = []
     for k in range(n_robots):
         name = robot_name(k)
         out += [
             (robot_topic(name, t.suffix), t.schema)
             for t in ROBOT_TOPICS
-            if k > 0 or not t.followers_only
+            if (k > 0 or not t.followers_only) and (scans or t.suffix != "scan")
         ]
     return out + list(RUN_TOPICS)
 

@@ -25,7 +25,8 @@ Outcome = tuple[dict[str, Any], bytes | None]
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one sweep run: load the scenario with the run's overrides, simulate it writing its
-    MCAP log, compute :func:`snakeform.analysis.run_metrics` from the log, delete the log unless
+    MCAP log (without the lidar scans unless ``spec.keep_log``), compute
+    :func:`snakeform.analysis.run_metrics` from the log, delete the log unless
     ``spec.keep_log``, and return the row. Any exception is caught and reported in the row
     (``status`` ``failed``, ``error`` one line); ``wall_s`` (s) covers the whole run, metrics
     included, and ``cpu_s`` (s) is the CPU time this process spent on it."""
@@ -42,7 +43,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     try:
         scenario = scenario_of(spec.scenario, spec.scenario_text, spec.overrides)
         log.parent.mkdir(parents=True, exist_ok=True)
-        run(scenario, RunOptions(out=log))
+        # A log only read for its metrics leaves the scans out, most of its bytes to compress.
+        run(scenario, RunOptions(out=log, log_scans=spec.keep_log))
         metrics = metric_values(run_metrics(log, window_s=spec.window_s))
     except Exception as e:
         return failed_row(spec, one_line(e), time.perf_counter() - t0, time.process_time() - c0)
