@@ -4,9 +4,8 @@ or numpy's (the reference, and the fallback where numba is missing).
 ``SNAKEFORM_PLANAR_KERNEL`` (environment): ``auto`` (default) casts with the kernels in scenes
 of at least :data:`KERNEL_FROM_ROBOTS` robots and in runs of at least
 :data:`KERNEL_FROM_ROBOT_TICKS` robot-ticks (robots times control ticks); ``numba`` always;
-``numpy`` never. A scene that will use them loads them when it is built, so a
-run's set-up pays the load, not its first tick. Read on every cast, so a test can switch between
-the two.
+``numpy`` never. A scene that will use them loads them when it is built, so a run's set-up pays
+the load, not its first tick. Read on every cast, so a test can switch between the two.
 """
 
 from __future__ import annotations
