@@ -7,6 +7,7 @@ import gc
 
 import pytest
 
+from snakeform.log.reader import read_summary_info
 from snakeform.sim import RunOptions, run
 
 
@@ -30,4 +31,6 @@ def test_a_run_that_raises_releases_the_frozen_set_up(make_scenario, tmp_path):
     with pytest.raises(RuntimeError, match="an observer failed"):
         run(make_scenario(duration_s=0.3), RunOptions(out=tmp_path / "b.mcap", observe=fail))
     assert gc.get_freeze_count() == 0
-    assert (tmp_path / "b.mcap").stat().st_size > 0
+    # The log was still closed: complete, with the ticks before the failure.
+    info = read_summary_info(tmp_path / "b.mcap")
+    assert info.complete and info.end_time_ns == 3 * 30_000_000
