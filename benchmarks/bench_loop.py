@@ -146,7 +146,7 @@ def bare_cost(scenario: Scenario) -> Cost:
     """Per-tick cost of bare PyBullet work for the scenario's ticks, in the same set-up."""
     sim = Simulation(scenario, LOOP_OPTIONS)
     try:
-        n_ticks = round(scenario.duration_s / scenario.timing.control_period_s)
+        n_ticks = sim.ticks
         b = sim.session.bullet
         if scenario.mode is DriveMode.KINEMATIC:
             reset = b.resetBasePositionAndOrientation

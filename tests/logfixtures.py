@@ -58,7 +58,7 @@ def logged_records(sc, path: Path, options=None) -> list:
     log = RunLog.open(path, sim.header())
     records = []
     try:
-        for _ in range(round(sc.duration_s / sc.timing.control_period_s)):
+        for _ in range(sim.ticks):
             record = sim.step()
             log.tick(record)
             records.append(record)

@@ -94,7 +94,7 @@ def simulate(scenario: Scenario, hold_until_s: float = 0.0) -> Trace:
     controller still runs, sees and remembers."""
     sim = Simulation(scenario, RunOptions())
     geo = scenario.world.geometry
-    n = round(scenario.duration_s / scenario.timing.control_period_s)
+    n = sim.ticks
     per_tick = ("t", "pose", "raw", "rho", "alpha", "state", "phase", "region", "seen")
     cols: dict[str, list] = {k: [] for k in (*per_tick, "clearance")}
     events: list[tuple[int, FollowerEvent]] = []
