@@ -8,9 +8,10 @@ given from the fastest repeats (the least disturbed by other processes):
 
 - local, 1 worker and 2 workers: the wall time of the whole sweep (pool start-up included) and
   the speed-up wall(1) / wall(2) (target: at least 1.8 on 2 free cores);
-- ray, 2 workers, on a local Ray instance started beforehand (its start-up is timed on its
-  own): the sweep's wall time and the overhead per run against local with 2 workers,
-  (wall_ray - wall_local) / runs.
+- ray, 2 workers, on a local Ray instance started for it after the local sweeps of the repeat
+  and shut down after it (its start-up is timed on its own; the local sweeps never share the
+  cores with Ray's daemons): the sweep's wall time and the overhead per run against local with
+  2 workers, (wall_ray - wall_local) / runs.
 
 The machine's load average is recorded: other processes on the cores lower the speed-up.
 Prints a markdown table; writes benchmarks/out/sweep.json. Run: python benchmarks/bench_sweep.py
@@ -69,24 +70,31 @@ def main() -> None:
     sweep = load_sweep(path)
     load0 = os.getloadavg()
     results: dict[str, list[dict]] = {"local1": [], "local2": [], "ray2": []}
+    ray_starts: list[float] = []
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    t0 = time.perf_counter()
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        _node_ip_address="127.0.0.1",
-        log_to_driver=False,
-        logging_level="ERROR",
-    )
-    ray_start = time.perf_counter() - t0
     try:
         for i in range(REPEATS):
+            # Ray's idle daemons take about 5 % of a core: the local sweeps run without them.
             results["local1"].append(timed_sweep(sweep, root, f"l1-{i}", workers=1))
             results["local2"].append(timed_sweep(sweep, root, f"l2-{i}", workers=2))
-            results["ray2"].append(timed_sweep(sweep, root, f"r2-{i}", backend="ray", workers=2))
+            t0 = time.perf_counter()
+            ray.init(
+                num_cpus=2,
+                include_dashboard=False,
+                _node_ip_address="127.0.0.1",
+                log_to_driver=False,
+                logging_level="ERROR",
+            )
+            ray_starts.append(time.perf_counter() - t0)
+            try:
+                results["ray2"].append(
+                    timed_sweep(sweep, root, f"r2-{i}", backend="ray", workers=2)
+                )
+            finally:
+                ray.shutdown()
     finally:
-        ray.shutdown()
         shutil.rmtree(root, ignore_errors=True)
+    ray_start = statistics.median(ray_starts)
     load1 = os.getloadavg()
     med = {k: statistics.median(r["wall_s"] for r in v) for k, v in results.items()}
     run_med = {k: statistics.median(r["run_wall_s"] / RUNS for r in v) for k, v in results.items()}
@@ -107,7 +115,7 @@ def main() -> None:
         f"{speedup_best:.2f}x from the fastest repeats (target >= 1.8x)"
     )
     print(f"Ray overhead per run against local (2 workers): {overhead * 1000:.0f} ms")
-    print(f"Ray local start-up (ray.init): {ray_start:.1f} s, not included above")
+    print(f"Ray local start-up (ray.init, median): {ray_start:.1f} s, not included above")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(
         json.dumps(

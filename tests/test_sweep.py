@@ -489,3 +489,23 @@ def test_every_shipped_sweep_file_loads_and_each_of_its_combinations_is_a_valid_
     sweep = load_sweep(path)
     assert sweep.name == path.stem
     assert sweep.size == sweep.combinations * len(sweep.seeds) > 0
+
+
+def test_the_summary_modules_are_imported_on_a_thread_while_the_runs_go():
+    # A fresh interpreter, where none of them is imported yet; a name that cannot be imported
+    # is left for the import where it is used to report.
+    code = (
+        "import sys\n"
+        "from snakeform.sweep.driver import SUMMARY_MODULES, _preload\n"
+        "assert not any(m in sys.modules for m in SUMMARY_MODULES), sys.modules.keys()\n"
+        "t = _preload(('snakeform_no_such_module',) + SUMMARY_MODULES)\n"
+        "assert t.daemon\n"
+        "t.join(60)\n"
+        "print(sorted(m for m in SUMMARY_MODULES if m in sys.modules))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    from snakeform.sweep.driver import SUMMARY_MODULES
+
+    assert out.stdout.strip() == str(sorted(SUMMARY_MODULES))

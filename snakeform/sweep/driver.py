@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib
 import os
 import resource
 import signal
@@ -27,6 +28,14 @@ from snakeform.sweep.summary import summary_plots
 TIMING = "timing.jsonl"  # one line per invocation: its wall and CPU time
 TABLE_PERIOD_S = 30.0  # the csv/parquet tables are rewritten at most this often during a sweep
 Backend = Literal["local", "ray"]
+# What the tables, the summary and the plots import, about 1.5 s of a fresh process (scipy.stats
+# alone 1 s): imported on a thread while the runs go, the driver's time otherwise spent waiting.
+SUMMARY_MODULES = (
+    "pyarrow.parquet",
+    "scipy.stats",
+    "matplotlib.backends.backend_agg",
+    "matplotlib.figure",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +56,20 @@ class SweepSummary:
     notes: tuple[str, ...]
     wall_s: float
     cpu_s: float = 0.0
+
+
+def _preload(modules: tuple[str, ...] = SUMMARY_MODULES) -> threading.Thread:
+    """Start importing ``modules`` on a daemon thread; join it before importing any of them
+    here (two threads importing the same packages could each wait on the other's lock)."""
+
+    def load() -> None:
+        for name in modules:
+            with contextlib.suppress(Exception):  # the import where it is used reports it
+                importlib.import_module(name)
+
+    thread = threading.Thread(target=load, name="snakeform-sweep-preload", daemon=True)
+    thread.start()
+    return thread
 
 
 @contextlib.contextmanager
@@ -207,6 +230,7 @@ def run_sweep(
         )
         executed = failed_now = 0
         last_tables = time.monotonic()
+        preload = _preload()
         try:
             for row, log_bytes in outcomes:
                 if log_bytes is not None:
@@ -218,11 +242,13 @@ def run_sweep(
                 bar.update(1)
                 bar.set_postfix(failed=failed_now, refresh=False)
                 if time.monotonic() - last_tables > TABLE_PERIOD_S:
+                    preload.join()
                     write_tables(current_rows(), axis_names, out)
                     last_tables = time.monotonic()
         except BaseException:  # interrupted: the tables and timing show what finished
             outcomes.close()  # stops and reaps the workers, so their CPU time is counted
             with contextlib.suppress(Exception):
+                preload.join()
                 write_tables(current_rows(), axis_names, out)
                 record_timing(interrupted=True)
             raise
@@ -231,6 +257,7 @@ def run_sweep(
             restore()
             bar.close()
             journal.close()
+        preload.join()
         rows = current_rows()
         write_tables(rows, axis_names, out)
         record_timing(interrupted=False)
