@@ -9,9 +9,10 @@ given from the fastest repeats (the least disturbed by other processes):
 - local, 1 worker and 2 workers: the wall time of the whole sweep (pool start-up included) and
   the speed-up wall(1) / wall(2) (target: at least 1.8 on 2 free cores);
 - ray, 2 workers, on a local Ray instance started for it after the local sweeps of the repeat
-  and shut down after it (its start-up is timed on its own; the local sweeps never share the
-  cores with Ray's daemons): the sweep's wall time and the overhead per run against local with
-  2 workers, (wall_ray - wall_local) / runs.
+  and shut down after it (ray.init is timed on its own; the sweep's wall time includes Ray
+  starting its worker processes, as a local pool's includes spawning its own; the local sweeps
+  never share the cores with Ray's daemons): the sweep's wall time and the overhead per run
+  against local with 2 workers, (wall_ray - wall_local) / runs.
 
 The machine's load average is recorded: other processes on the cores lower the speed-up.
 Prints a markdown table; writes benchmarks/out/sweep.json. Run: python benchmarks/bench_sweep.py
