@@ -28,8 +28,8 @@ from snakeform.sweep.summary import summary_plots
 TIMING = "timing.jsonl"  # one line per invocation: its wall and CPU time
 TABLE_PERIOD_S = 30.0  # the csv/parquet tables are rewritten at most this often during a sweep
 Backend = Literal["local", "ray"]
-# What the tables, the summary and the plots import, about 1.5 s of a fresh process (scipy.stats
-# alone 1 s): imported on a thread while the runs go, the driver's time otherwise spent waiting.
+# What the tables, the summary and the plots import, about 1.2 s of a fresh process (scipy.stats
+# 0.8 s): imported on a thread while the runs go, where the driver only waits for them.
 SUMMARY_MODULES = (
     "pyarrow.parquet",
     "scipy.stats",
@@ -59,8 +59,9 @@ class SweepSummary:
 
 
 def _preload(modules: tuple[str, ...] = SUMMARY_MODULES) -> threading.Thread:
-    """Start importing ``modules`` on a daemon thread; join it before importing any of them
-    here (two threads importing the same packages could each wait on the other's lock)."""
+    """Start importing ``modules`` on a daemon thread. Start it only once this thread imports
+    nothing more until it joins it: two threads importing at once can deadlock on a circular
+    import, which importlib then raises."""
 
     def load() -> None:
         for name in modules:
@@ -230,7 +231,7 @@ def run_sweep(
         )
         executed = failed_now = 0
         last_tables = time.monotonic()
-        preload = _preload()
+        preload: threading.Thread | None = None
         try:
             for row, log_bytes in outcomes:
                 if log_bytes is not None:
@@ -241,14 +242,17 @@ def run_sweep(
                 failed_now += row["status"] != "ok"
                 bar.update(1)
                 bar.set_postfix(failed=failed_now, refresh=False)
+                if preload is None:  # the backend has set up (its imports, ray.init, ...)
+                    preload = _preload()
                 if time.monotonic() - last_tables > TABLE_PERIOD_S:
-                    preload.join()
+                    preload.join()  # started at the first row, before any table
                     write_tables(current_rows(), axis_names, out)
                     last_tables = time.monotonic()
         except BaseException:  # interrupted: the tables and timing show what finished
             outcomes.close()  # stops and reaps the workers, so their CPU time is counted
             with contextlib.suppress(Exception):
-                preload.join()
+                if preload is not None:
+                    preload.join()
                 write_tables(current_rows(), axis_names, out)
                 record_timing(interrupted=True)
             raise
@@ -257,7 +261,8 @@ def run_sweep(
             restore()
             bar.close()
             journal.close()
-        preload.join()
+        if preload is not None:
+            preload.join()
         rows = current_rows()
         write_tables(rows, axis_names, out)
         record_timing(interrupted=False)
