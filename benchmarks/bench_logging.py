@@ -15,9 +15,13 @@
    Three lidars: the ``planar`` backend (the default: the headline), the ``pybullet``
    backend's ``rayTestBatch`` (a slower tick, so the log is a smaller share of it), and the
    planar backend with ``sensors.lidar.beams: 108`` (10x smaller scans: what the other
-   topics cost).
+   topics cost); and the planar backend's full scans logged at SLOW_SCANS_HZ
+   (``RunOptions.scan_rate_hz``, ``snakeform run --scan-rate``) and not logged at all, the
+   lidar still scanning every tick: what the scans' rate in the log costs. No target for
+   these three.
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
-   5 MB), with each topic group's share of the uncompressed messages, and the logged run's chunks
+   5 MB; beside it, the same with the scans at SLOW_SCANS_HZ), with each topic group's share
+   of the uncompressed messages, and the logged run's chunks
    recompressed with other zstd settings (size and CPU time per tick).
 3. **Export throughput.** ``snakeform.analysis.export.export`` of that log, every topic with arrays
    kept, to csv, parquet and npz (and parquet without the scans' arrays): MB of log per second
@@ -73,6 +77,7 @@ SCENARIO = DOOR_SCENARIO
 ROBOTS = 10
 MB = 1e6
 MODE = "kinematic"
+SLOW_SCANS_HZ = 10.0  # the scans' rate in the lower-rate variant's log (run --scan-rate)
 ZSTD_OPTIONS = {
     "default (dfast, 6-byte matches, hash 16)": lambda: zstd_compressor(None),
     "lazy2, 7-byte matches, search 1, hash 18 (the default before)": lambda: (
@@ -110,12 +115,14 @@ _EXPORT = textwrap.dedent(
 )
 
 
-def timed_run(scenario, out: Path | None) -> tuple[float, float, float, float]:
+def timed_run(
+    scenario, out: Path | None, scan_rate_hz: float | None = None
+) -> tuple[float, float, float, float]:
     """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run, and the
     CPU s of all threads per tick of its loop alone (set-up and closing excluded)."""
     clock = TickClock()
     t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
-    run(scenario, RunOptions(out=out, should_stop=clock))
+    run(scenario, RunOptions(out=out, should_stop=clock, scan_rate_hz=scan_rate_hz))
     whole = time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
     return (*whole, clock.cost().cpu_s)
 
@@ -220,11 +227,17 @@ def main() -> int:
     log = work / "run.mcap"
     try:
         # 1. overhead -------------------------------------------------------------------------
-        variants = {"planar": scenario, "rayTestBatch": bullet, "planar, 108 beams": small}
+        variants = {
+            "planar": (scenario, None),
+            "rayTestBatch": (bullet, None),
+            "planar, 108 beams": (small, None),
+            f"planar, scans logged at {SLOW_SCANS_HZ:g} Hz": (scenario, SLOW_SCANS_HZ),
+            "planar, no scans logged": (scenario, 0.0),
+        }
         measures = {}
-        for name, sc in variants.items():
+        for name, (sc, rate) in variants.items():
             measures[(name, "no_log")] = lambda sc=sc: timed_run(sc, None)
-            measures[(name, "log")] = lambda sc=sc: timed_run(sc, log)
+            measures[(name, "log")] = lambda sc=sc, rate=rate: timed_run(sc, log, rate)
         # One untimed run first: compiling the planar casts, or loading them from numba's
         # cache, goes into a process's first run (6 s of CPU on a fresh checkout), which would
         # otherwise be the first round's run without a log.
@@ -242,12 +255,13 @@ def main() -> int:
                 for k, ts in (("no_log", bare), ("log", logged))
                 for i, (w, c, m, tick) in enumerate(ts)
             ]
-        # The last run written is the 108-beam one: log the full scans again for the size.
-        timed_run(scenario, log)
-
         # 2. size ------------------------------------------------------------------------------
-        size = log.stat().st_size
         minutes = duration / 60.0
+        timed_run(scenario, log, SLOW_SCANS_HZ)
+        slow_per_robot_minute = log.stat().st_size / ROBOTS / minutes / MB
+        # The last run written was a variant's: log the full scans again for the size.
+        timed_run(scenario, log)
+        size = log.stat().st_size
         per_robot_minute = size / ROBOTS / minutes / MB
         groups = raw_bytes_by_group(log)
         raw_total = sum(groups.values())
@@ -312,7 +326,7 @@ def main() -> int:
                 "x",
                 kind="ratio",
                 baseline="the same run without a log",
-                target=None if "108" in name else ("<=", 1.15),
+                target=None if "," in name else ("<=", 1.15),
             )
         )
         figures.append(
@@ -348,6 +362,11 @@ def main() -> int:
             per_robot_minute,
             "MB",
             target=("<=", 5.0),
+        ),
+        figure(
+            f"log size per robot per simulated minute (scans at {SLOW_SCANS_HZ:g} Hz)",
+            slow_per_robot_minute,
+            "MB",
         ),
         figure("export throughput, parquet", throughput["parquet"], "MB/s of log"),
         figure("export throughput, csv", throughput["csv"], "MB/s of log"),

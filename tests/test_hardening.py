@@ -136,6 +136,9 @@ def test_a_large_but_honest_file_with_aliases_still_loads():
         (["probe", "open", "--at", "nan", "0", "0"], "--at: must be a finite number in"),
         (["run", "S", "--live", "--port", "65536"], "--port: must be a whole number in [0, 65535]"),
         (["run", "S", "--live", "--port", "x"], "--port: must be a whole number, got 'x'"),
+        (["run", "S", "--scan-rate", "-1"], "--scan-rate: must be a rate in Hz in [0, "),
+        (["run", "S", "--scan-rate", "nan"], "--scan-rate: must be a rate in Hz in [0, "),
+        (["run", "S", "--scan-rate", "10x"], "--scan-rate: must be a rate in Hz, got '10x'"),
     ],
 )
 def test_cli_numbers_are_bounded_in_one_line(argv, words, tmp_path, capsys):

@@ -169,13 +169,14 @@ def _digests(path) -> dict[str, str]:
 
 
 def test_a_log_without_scans_has_every_other_topic_message_for_message(log, tmp_path):
-    """RunOptions.log_scans False (a sweep's log that is not kept) drops /robot_K/scan, its
+    """RunOptions.scan_rate_hz 0 (a sweep's log that is not kept) drops /robot_K/scan, its
     channel included, and changes nothing else: the same run's other topics are identical."""
     from snakeform.sim import RunOptions, run
 
     sc = load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml", OVERRIDES)
     bare = tmp_path / "bare.mcap"
-    run(sc, RunOptions(out=bare, log_scans=False))
+    run(sc, RunOptions(out=bare, scan_rate_hz=0.0))
+    assert md.run_from_metadata(read_summary_info(bare).metadata[md.RUN]).scan_rate_hz == 0.0
     full_d, bare_d = _digests(log), _digests(bare)
     scans = {f"/robot_{k}/scan" for k in range(3)}
     assert scans <= set(full_d) and not scans & set(bare_d)
@@ -183,3 +184,64 @@ def test_a_log_without_scans_has_every_other_topic_message_for_message(log, tmp_
     channels = [(c.topic, c.schema_name) for c in read_summary_info(bare).channels]
     assert channels == run_topics(3, scans=False)
     assert channels == [c for c in run_topics(3) if c[0] not in scans]
+
+
+def _scan_times(path):
+    from mcap.reader import make_reader
+
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with open(path, "rb") as fh:
+        for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
+            if channel.topic.endswith("/scan"):
+                out.setdefault(channel.topic, []).append((message.log_time, message.data))
+    return out
+
+
+def test_scans_logged_at_a_lower_rate_are_the_full_logs_at_the_clocks_instants(log, tmp_path):
+    """RunOptions.scan_rate_hz 10 at a 0.03 s control period: each robot's scans are the full
+    log's scans, byte for byte, at the first tick at or after each instant k / 10 s (the
+    sensors' clock); every other topic is the same message for message."""
+    from snakeform.sensors.clock import clock_index
+    from snakeform.sim import RunOptions, run
+
+    sc = load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml", OVERRIDES)
+    slow = tmp_path / "slow.mcap"
+    run(sc, RunOptions(out=slow, scan_rate_hz=10.0))
+    full_d, slow_d = _digests(log), _digests(slow)
+    scans = {f"/robot_{k}/scan" for k in range(3)}
+    assert {t: d for t, d in slow_d.items() if t not in scans} == {
+        t: d for t, d in full_d.items() if t not in scans
+    }
+    full, part = _scan_times(log), _scan_times(slow)
+    assert set(full) == set(part) == scans
+    for topic in scans:
+        ticks = [t for t, _ in full[topic]]
+        keep = [
+            i
+            for i, t in enumerate(ticks)
+            if i == 0 or clock_index(t / 1e9, 10.0) > clock_index(ticks[i - 1] / 1e9, 10.0)
+        ]
+        assert part[topic] == [full[topic][i] for i in keep]
+        # 12 s at 10 Hz: the instants 0, 0.1, ..., 11.9 s, and 12.0 s if a tick lands on it
+        assert 120 <= len(part[topic]) <= 121 and len(full[topic]) >= 3 * len(part[topic])
+        gaps = {b - a for (a, _), (b, _) in zip(part[topic], part[topic][1:], strict=False)}
+        assert gaps <= {90_000_000, 120_000_000}  # 3 or 4 ticks of 30 ms
+    rec = md.run_from_metadata(read_summary_info(slow).metadata[md.RUN])
+    assert rec.scan_rate_hz == 10.0
+    assert md.run_from_metadata(read_summary_info(log).metadata[md.RUN]).scan_rate_hz is None
+
+
+@pytest.mark.parametrize(
+    ("text", "rate"),
+    [("every", None), ("10.0", 10.0), ("0.0", 0.0), ("nan", None), ("-1", None), ("x", None)],
+)
+def test_the_run_records_scan_rate_decodes_to_a_rate_or_every_scan(text, rate):
+    assert md.run_from_metadata({"scan_rate_hz": text}).scan_rate_hz == rate
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
+def test_runlog_refuses_a_scan_rate_that_is_not_a_finite_number_of_hz(bad):
+    from snakeform.log.runlog import check_scan_rate
+
+    with pytest.raises(ValueError, match="scan_rate_hz must be a finite number >= 0"):
+        check_scan_rate(bad)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from snakeform.errors import InputError
 from snakeform.inputs import parse_yaml
-from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, span
+from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, MAX_HZ, span
 
 
 def positive_float(text: str) -> float:
@@ -41,6 +41,17 @@ def finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"must be a finite number {span(-MAX_EXTENT, MAX_EXTENT)}, got {text}"
         )
+    return v
+
+
+def rate_hz(text: str) -> float:
+    """An argparse type: a rate in Hz in [0, MAX_HZ] (0: never)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a rate in Hz, got {text!r}") from None
+    if not 0 <= v <= MAX_HZ:
+        raise argparse.ArgumentTypeError(f"must be a rate in Hz {span(0, MAX_HZ)}, got {text}")
     return v
 
 

@@ -11,6 +11,7 @@ from snakeform.commands.args import (
     key_value,
     non_negative_int,
     positive_float,
+    rate_hz,
     wants_progress,
     whole_number,
 )
@@ -41,6 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--force", action="store_true", help="overwrite the log if it exists (else refused)"
+    )
+    p.add_argument(
+        "--scan-rate",
+        type=rate_hz,
+        metavar="HZ",
+        help="log the lidar scans at HZ on the simulated clock (default: every scan; 0: none)",
     )
     add_progress_arguments(p)
     p.add_argument(
@@ -124,6 +131,7 @@ def main(args: argparse.Namespace) -> int:
                     overwrite=args.force,
                     tee=None if live is None else live.publish,
                     realtime=getattr(args, "realtime", False),
+                    scan_rate_hz=getattr(args, "scan_rate", None),
                 ),
             )
         finally:

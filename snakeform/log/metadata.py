@@ -12,6 +12,7 @@ are :meth:`snakeform.agents.params.FollowerParams.to_metadata` / ``from_metadata
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import platform
 import sys
@@ -69,20 +70,30 @@ def scenario_from_metadata(meta: Mapping[str, str], source: Source) -> dict[str,
 class RunRecord:
     """The ``run`` record decoded. seed: None when absent or not a non-negative integer; mode
     and control_period_s (s): None when absent (or, for the period, not a number); versions:
-    those of snakeform, PyBullet and Python the log names; raw: the record as written."""
+    those of snakeform, PyBullet and Python the log names; raw: the record as written;
+    scan_rate_hz: the scans' rate in the log (Hz; 0: no scans), None for every scan (``every``,
+    or a log from before the key)."""
 
     seed: int | None
     mode: str | None
     control_period_s: float | None
     versions: Mapping[str, str]
     raw: Mapping[str, str]
+    scan_rate_hz: float | None = None
 
 
 def run_metadata(
-    *, seed: int, pybullet_version: str, mode: str, robots: int, control_period_s: float
+    *,
+    seed: int,
+    pybullet_version: str,
+    mode: str,
+    robots: int,
+    control_period_s: float,
+    scan_rate_hz: float | None = None,
 ) -> dict[str, str]:
     """The ``run`` record; the snakeform and Python versions and the platform are this
-    process's."""
+    process's. ``scan_rate_hz``: the scans' rate in the log (``RunLog``), written ``every``
+    for every scan (logs before it have no such key, and every scan)."""
     return {
         "seed": str(seed),
         "snakeform_version": __version__,
@@ -92,6 +103,7 @@ def run_metadata(
         "mode": mode,
         "robots": str(robots),
         "control_period_s": repr(control_period_s),
+        "scan_rate_hz": "every" if scan_rate_hz is None else repr(float(scan_rate_hz)),
     }
 
 
@@ -102,7 +114,14 @@ def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
         period: float | None = float(meta["control_period_s"])
     except (KeyError, ValueError):
         period = None
+    try:
+        scan_rate: float | None = float(meta.get("scan_rate_hz", "every"))
+    except ValueError:  # "every", or not a number
+        scan_rate = None
+    if scan_rate is not None and not (math.isfinite(scan_rate) and scan_rate >= 0.0):
+        scan_rate = None
     return RunRecord(
+        scan_rate_hz=scan_rate,
         seed=int(seed) if seed.isdigit() else None,
         mode=meta.get("mode"),
         control_period_s=period,

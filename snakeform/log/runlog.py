@@ -36,6 +36,7 @@ odometry ``robot_K/odom -> robot_K/base_link``: composing the two gives the true
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +58,7 @@ from snakeform.log.schemas.laser import LaserScanEncoder
 from snakeform.log.topics import run_topics
 from snakeform.log.trails import TrailPublisher
 from snakeform.log.writer import Recorder
+from snakeform.sensors.clock import SensorClock
 from snakeform.tick import TickRecord
 from snakeform.types import Pose2D
 from snakeform.world import WorldSpec
@@ -135,18 +137,35 @@ class _RobotTopics:
         )
 
 
-class RunLog:
-    """Writes one run's ticks into an MCAP file through a :class:`Recorder`; without the lidar
-    scans (``/robot_K/scan``) when not ``scans``: a log read for its metrics only (a sweep's
-    that is not kept), where the scans are most of the bytes to compress."""
+def check_scan_rate(scan_rate_hz: float | None) -> float | None:
+    """A scans' rate for the log: None (every scan) or a finite number of Hz, at least 0;
+    ValueError otherwise."""
+    if scan_rate_hz is None:
+        return None
+    rate = float(scan_rate_hz)
+    if not (math.isfinite(rate) and rate >= 0.0):
+        raise ValueError(f"scan_rate_hz must be a finite number >= 0 (Hz), got {scan_rate_hz!r}")
+    return rate
 
-    def __init__(self, rec: Recorder, header: RunHeader, scans: bool = True):
+
+class RunLog:
+    """Writes one run's ticks into an MCAP file through a :class:`Recorder`.
+
+    scan_rate_hz: the lidar scans (``/robot_K/scan``, most of a log's bytes to compress) are
+    logged at every scan (None), at the scans that reach the instants k / scan_rate_hz of
+    simulated time (the sensors' clock, :mod:`snakeform.sensors.clock`; every scan when the
+    rate is the lidar's or more), or not at all (0: a log read for its metrics only, a sweep's
+    that is not kept; the channels are left out too).
+    """
+
+    def __init__(self, rec: Recorder, header: RunHeader, scan_rate_hz: float | None = None):
         self.rec = rec
         self.header = header
         n = len(header.names)
         self.names = list(header.names)
-        self.scans = scans
-        for topic, schema in run_topics(n, scans):
+        self.scans = check_scan_rate(scan_rate_hz) != 0.0
+        self._scan_clock = SensorClock(scan_rate_hz) if scan_rate_hz else None
+        for topic, schema in run_topics(n, self.scans):
             rec.register(topic, schema)
         self._next_world = 0
         self._next_robots = 0
@@ -175,10 +194,15 @@ class RunLog:
 
     @classmethod
     def open(
-        cls, path: Path, header: RunHeader, overwrite: bool = True, scans: bool = True
+        cls,
+        path: Path,
+        header: RunHeader,
+        overwrite: bool = True,
+        scan_rate_hz: float | None = None,
     ) -> RunLog:
         """Create the log (``overwrite``: replace an existing file, else refuse it) and write
-        the header's metadata and attachments; ``scans``: as for the class."""
+        the header's metadata and attachments; ``scan_rate_hz``: as for the class."""
+        check_scan_rate(scan_rate_hz)
         meta = {
             M.SCENARIO: M.scenario_metadata(header.scenario_raw),
             M.RUN: M.run_metadata(
@@ -187,6 +211,7 @@ class RunLog:
                 mode=header.mode,
                 robots=len(header.names),
                 control_period_s=header.control_period_s,
+                scan_rate_hz=scan_rate_hz,
             ),
             M.FORMATION: header.formation.to_metadata(),
             M.CONTROLLERS: M.controllers_metadata(header.params),
@@ -205,7 +230,7 @@ class RunLog:
             rec = Recorder(path, metadata=meta, attachments=attachments, overwrite=overwrite)
         except OSError as exc:
             raise OutputError(path, exc, 0.0) from None
-        return cls(rec, header, scans)
+        return cls(rec, header, scan_rate_hz)
 
     # -- per tick ---------------------------------------------------------------------------
     def tick(self, record: TickRecord) -> None:
@@ -218,7 +243,9 @@ class RunLog:
         transforms: list[bytes] = []
         scan_bytes = None
         if scans is not None and self.scans:
-            scan_bytes = self._scan.encode_many(scans, self._base_frames, t)
+            clock = self._scan_clock
+            if clock is None or clock.advance(t / 1e9):
+                scan_bytes = self._scan.encode_many(scans, self._base_frames, t)
         fixed = self._fixed.encode(t, states, odoms, raw, sat)
         debug = {k: (f.debug, raw[k], sat[k]) for k, f in record.followers.items() if k}
         follower_msgs = self._followers.encode(t, record.detections, record.measurements, debug)

@@ -74,8 +74,8 @@ class RunOptions:
     without --force before the run starts). tee: also given every tick's logged messages
     (the live view, :mod:`snakeform.log.live`). realtime: hold the run to the wall clock.
     observe: called with every tick's TickRecord, log or no log (a figure of a run too long
-    to log, e.g. the give-ups of a 100-chain: tools/run_chains.py --no-log). log_scans: write
-    the lidar scans into the log (False: a log read for its metrics only, e.g. a sweep's).
+    to log, e.g. the give-ups of a 100-chain: tools/run_chains.py --no-log). scan_rate_hz: the
+    scans' rate in the log, Hz (None: every scan; 0: none, e.g. a sweep's log read for metrics).
     """
 
     out: Path | None = None
@@ -89,7 +89,7 @@ class RunOptions:
     tee: Callable[[int, list], None] | None = None
     realtime: bool = False
     observe: Callable[[TickRecord], None] | None = None
-    log_scans: bool = True
+    scan_rate_hz: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -417,7 +417,7 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
         options.stop.defer = True  # from here on a first signal finishes the log cleanly
     try:
         log = (
-            RunLog.open(options.out, sim.header(), options.overwrite, options.log_scans)
+            RunLog.open(options.out, sim.header(), options.overwrite, options.scan_rate_hz)
             if options.out is not None
             else None
         )

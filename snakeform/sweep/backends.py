@@ -44,7 +44,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         scenario = scenario_of(spec.scenario, spec.scenario_text, spec.overrides)
         log.parent.mkdir(parents=True, exist_ok=True)
         # A log only read for its metrics leaves the scans out, most of its bytes to compress.
-        run(scenario, RunOptions(out=log, log_scans=spec.keep_log))
+        run(scenario, RunOptions(out=log, scan_rate_hz=None if spec.keep_log else 0.0))
         metrics = metric_values(run_metrics(log, window_s=spec.window_s))
     except Exception as e:
         return failed_row(spec, one_line(e), time.perf_counter() - t0, time.process_time() - c0)
