@@ -353,19 +353,57 @@ controller: {preset: paper}
     )
 
 
+def _scans_and_rate(log: Path) -> tuple[dict[str, int | None], float | None]:
+    """Each /robot_K/scan channel's message count, and the scans' rate the run record names."""
+    from snakeform.log import metadata as md
+    from snakeform.log.reader import read_summary_info
+
+    info = read_summary_info(log)
+    counts = {c.topic: c.message_count for c in info.channels if c.topic.endswith("/scan")}
+    return counts, md.run_from_metadata(info.metadata[md.RUN]).scan_rate_hz
+
+
 def test_ray_gives_the_same_rows_as_local(local_run, tmp_path):
     sweep_path, local_out, _ = local_run
     out = tmp_path / "ray"
     s = run_sweep(
-        load_sweep(sweep_path), out, backend="ray", workers=2, keep_logs=True, progress=False
+        load_sweep(sweep_path),
+        out,
+        backend="ray",
+        workers=2,
+        keep_logs=True,
+        progress=False,
+        scan_rate_hz=2.0,
     )
     assert (s.executed, s.failed) == (2, 0)
     assert rows_without_wall(out / "results.jsonl") == rows_without_wall(
         local_out / "results.jsonl"
     )
-    # --keep-logs on Ray sends the logs back to the driver
+    # --keep-logs on Ray sends the logs back to the driver, with the scans at the rate asked
+    for run_id, row in read_journal(out / "results.jsonl").items():
+        log = out / "logs" / f"{run_id}.mcap"
+        assert log.stat().st_size > 10_000
+        robots = row["formation.followers"] + 1
+        # 6 s at 2 Hz: the instants 0, 0.5, ..., 5.5 s (the last tick is at 5.97 s)
+        assert _scans_and_rate(log) == ({f"/robot_{k}/scan": 12 for k in range(robots)}, 2.0)
+        full, rate = _scans_and_rate(local_out / "logs" / f"{run_id}.mcap")
+        assert rate is None and set(full.values()) == {200}
+
+
+def test_scan_rate_applies_to_kept_logs_only(local_run, tmp_path, capsys):
+    from snakeform.cli import main
+
+    sweep, _, _ = local_run
+    out = tmp_path / "none"
+    argv = ["sweep", str(sweep), "--out", str(out), "--no-progress", "--scan-rate", "0"]
+    assert main(argv) == 2
+    assert "--scan-rate: is only used with --keep-logs" in capsys.readouterr().err
+    assert not out.exists()  # refused before any work
+    assert main([*argv, "--keep-logs", "--workers", "1"]) == 0
     for run_id in read_journal(out / "results.jsonl"):
-        assert (out / "logs" / f"{run_id}.mcap").stat().st_size > 10_000
+        assert _scans_and_rate(out / "logs" / f"{run_id}.mcap") == ({}, 0.0)
+    with pytest.raises(InputError, match="--scan-rate: is only used with --keep-logs"):
+        run_sweep(load_sweep(sweep), tmp_path / "x", scan_rate_hz=1.0, progress=False)
 
 
 def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path):

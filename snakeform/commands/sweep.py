@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from snakeform.commands.args import add_progress_arguments, positive_int, wants_progress
+from snakeform.commands.args import add_progress_arguments, positive_int, rate_hz, wants_progress
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,6 +43,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--keep-logs", action="store_true", help="keep every run's MCAP log in DIR/logs/"
     )
     p.add_argument(
+        "--scan-rate",
+        type=rate_hz,
+        metavar="HZ",
+        help="with --keep-logs: log the lidar scans at HZ (default: every scan; 0: none)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="write into DIR even when it holds other files or another sweep's results "
@@ -59,6 +65,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.address and args.backend != "ray":
         raise InputError("--address", "", "is only used with --backend ray")
+    if args.scan_rate is not None and not args.keep_logs:
+        raise InputError("--scan-rate", "", "is only used with --keep-logs")
     sweep = load_sweep(args.sweep)
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
     owner = folder_owner(out) if out.is_dir() else None
@@ -79,6 +87,7 @@ def main(args: argparse.Namespace) -> int:
         address=args.address,
         keep_logs=args.keep_logs,
         progress=wants_progress(args),
+        scan_rate_hz=args.scan_rate,
     )
     print(
         f"{sweep.name}: {summary.total} runs ({sweep.combinations} combinations x "

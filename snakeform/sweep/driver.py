@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib
+import math
 import os
 import resource
 import signal
@@ -148,6 +149,7 @@ def run_sweep(
     address: str | None = None,
     keep_logs: bool = False,
     progress: bool = True,
+    scan_rate_hz: float | None = None,
 ) -> SweepSummary:
     """Run the sweep's runs that are not done yet, journal each as it finishes, then write the
     tables, the summary and the plots. See the module docstring for the outputs.
@@ -155,6 +157,8 @@ def run_sweep(
     workers: processes (local; default: the cores available) or tasks in flight (ray; default:
     the cores available locally, the cluster's CPUs with an address). keep_logs: keep every
     run's MCAP as out_dir/logs/<run_id>.mcap (on Ray the log bytes are sent back to the driver).
+    scan_rate_hz: the scans' rate in the kept logs (Hz; None: every scan; 0: none), only with
+    keep_logs (the logs that are not kept have no scans).
     """
     from tqdm import tqdm
 
@@ -164,6 +168,10 @@ def run_sweep(
         raise InputError("--address", "", "is only used with --backend ray")
     if workers is not None and workers < 1:
         raise InputError("--workers", "", f"must be >= 1, got {workers}")
+    if scan_rate_hz is not None and not keep_logs:
+        raise InputError("--scan-rate", "", "is only used with --keep-logs")
+    if scan_rate_hz is not None and not (math.isfinite(scan_rate_hz) and scan_rate_hz >= 0):
+        raise InputError("--scan-rate", "", f"must be a rate in Hz >= 0, got {scan_rate_hz}")
     t0, cpu0 = time.perf_counter(), _process_cpu_s()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -177,6 +185,7 @@ def run_sweep(
         # seed by seed across the cells (stable: grid order within a seed), so that a sweep
         # stopped early has the same seeds in every cell: a balanced, paired design
         pending.sort(key=lambda s: sweep.seeds.index(s.seed))
+        pending = [dataclasses.replace(s, scan_rate_hz=scan_rate_hz) for s in pending]
         logs_dir = out / "logs"
         tmp_dir = out / ".tmp"
         if pending and keep_logs:

@@ -99,7 +99,8 @@ class RunSpec:
     ones, the axis values, the seed and the duration), in application order; axes: the axis
     values, for the row; seed; duration_s (s) or None for the scenario's; window_s (s): the
     cascade window; log_path: where to write the MCAP log (None: a temporary file);
-    keep_log: keep the log after computing the metrics (otherwise it is deleted).
+    keep_log: keep the log after computing the metrics (otherwise it is deleted, and written
+    without the scans); scan_rate_hz: the scans' rate in a kept log (Hz; None: every scan).
     """
 
     run_id: str
@@ -112,6 +113,7 @@ class RunSpec:
     window_s: float = 5.0
     log_path: str | None = None
     keep_log: bool = False
+    scan_rate_hz: float | None = None
 
 
 def _json(value: Any) -> bytes:
