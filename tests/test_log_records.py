@@ -240,8 +240,12 @@ def test_the_run_records_scan_rate_decodes_to_a_rate_or_every_scan(text, rate):
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
-def test_runlog_refuses_a_scan_rate_that_is_not_a_finite_number_of_hz(bad):
-    from snakeform.log.runlog import check_scan_rate
+def test_runlog_refuses_a_scan_rate_that_is_not_a_finite_number_of_hz(bad, tmp_path):
+    from snakeform.log.runlog import RunLog
 
     with pytest.raises(ValueError, match="scan_rate_hz must be a finite number >= 0"):
-        check_scan_rate(bad)
+        md.check_scan_rate(bad)
+    out = tmp_path / "never-written.mcap"
+    with pytest.raises(ValueError, match="scan_rate_hz must be a finite number >= 0"):
+        RunLog.open(out, None, scan_rate_hz=bad)  # refused before the header is read
+    assert not out.exists()

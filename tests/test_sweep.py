@@ -404,6 +404,9 @@ def test_scan_rate_applies_to_kept_logs_only(local_run, tmp_path, capsys):
         assert _scans_and_rate(out / "logs" / f"{run_id}.mcap") == ({}, 0.0)
     with pytest.raises(InputError, match="--scan-rate: is only used with --keep-logs"):
         run_sweep(load_sweep(sweep), tmp_path / "x", scan_rate_hz=1.0, progress=False)
+    with pytest.raises(InputError, match="--scan-rate: scan_rate_hz must be a finite number"):
+        run_sweep(load_sweep(sweep), tmp_path / "x", keep_logs=True, scan_rate_hz=-1.0)
+    assert not (tmp_path / "x").exists()
 
 
 def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path):

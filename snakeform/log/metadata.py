@@ -82,6 +82,17 @@ class RunRecord:
     scan_rate_hz: float | None = None
 
 
+def check_scan_rate(scan_rate_hz: float | None) -> float | None:
+    """A scans' rate for the log (the run record's ``scan_rate_hz``): None (every scan) or a
+    finite number of Hz, at least 0; ValueError otherwise."""
+    if scan_rate_hz is None:
+        return None
+    rate = float(scan_rate_hz)
+    if not (math.isfinite(rate) and rate >= 0.0):
+        raise ValueError(f"scan_rate_hz must be a finite number >= 0 (Hz), got {scan_rate_hz!r}")
+    return rate
+
+
 def run_metadata(
     *,
     seed: int,
@@ -115,10 +126,8 @@ def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
     except (KeyError, ValueError):
         period = None
     try:
-        scan_rate: float | None = float(meta.get("scan_rate_hz", "every"))
-    except ValueError:  # "every", or not a number
-        scan_rate = None
-    if scan_rate is not None and not (math.isfinite(scan_rate) and scan_rate >= 0.0):
+        scan_rate = check_scan_rate(float(meta.get("scan_rate_hz", "every")))
+    except ValueError:  # "every", not a number, or not a rate
         scan_rate = None
     return RunRecord(
         scan_rate_hz=scan_rate,

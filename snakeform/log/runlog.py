@@ -36,7 +36,6 @@ odometry ``robot_K/odom -> robot_K/base_link``: composing the two gives the true
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -137,17 +136,6 @@ class _RobotTopics:
         )
 
 
-def check_scan_rate(scan_rate_hz: float | None) -> float | None:
-    """A scans' rate for the log: None (every scan) or a finite number of Hz, at least 0;
-    ValueError otherwise."""
-    if scan_rate_hz is None:
-        return None
-    rate = float(scan_rate_hz)
-    if not (math.isfinite(rate) and rate >= 0.0):
-        raise ValueError(f"scan_rate_hz must be a finite number >= 0 (Hz), got {scan_rate_hz!r}")
-    return rate
-
-
 class RunLog:
     """Writes one run's ticks into an MCAP file through a :class:`Recorder`.
 
@@ -163,7 +151,7 @@ class RunLog:
         self.header = header
         n = len(header.names)
         self.names = list(header.names)
-        self.scans = check_scan_rate(scan_rate_hz) != 0.0
+        self.scans = M.check_scan_rate(scan_rate_hz) != 0.0
         self._scan_clock = SensorClock(scan_rate_hz) if scan_rate_hz else None
         for topic, schema in run_topics(n, self.scans):
             rec.register(topic, schema)
@@ -202,7 +190,7 @@ class RunLog:
     ) -> RunLog:
         """Create the log (``overwrite``: replace an existing file, else refuse it) and write
         the header's metadata and attachments; ``scan_rate_hz``: as for the class."""
-        check_scan_rate(scan_rate_hz)
+        M.check_scan_rate(scan_rate_hz)
         meta = {
             M.SCENARIO: M.scenario_metadata(header.scenario_raw),
             M.RUN: M.run_metadata(

@@ -6,7 +6,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib
-import math
 import os
 import resource
 import signal
@@ -20,6 +19,7 @@ from typing import Any, Literal
 import orjson
 
 from snakeform.errors import InputError, SweepError
+from snakeform.log.metadata import check_scan_rate
 from snakeform.sweep.backends import local_backend, ray_backend
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
@@ -170,8 +170,10 @@ def run_sweep(
         raise InputError("--workers", "", f"must be >= 1, got {workers}")
     if scan_rate_hz is not None and not keep_logs:
         raise InputError("--scan-rate", "", "is only used with --keep-logs")
-    if scan_rate_hz is not None and not (math.isfinite(scan_rate_hz) and scan_rate_hz >= 0):
-        raise InputError("--scan-rate", "", f"must be a rate in Hz >= 0, got {scan_rate_hz}")
+    try:
+        check_scan_rate(scan_rate_hz)
+    except ValueError as e:
+        raise InputError("--scan-rate", "", str(e)) from None
     t0, cpu0 = time.perf_counter(), _process_cpu_s()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
