@@ -217,7 +217,8 @@ class SonarEncoder:
         self._templates = []
         for name in names:
             doc = sonar_msg(name, f"{name}/base_link", ping, mounts, limits)
-            doc.update(timestamp={"sec": m[0], "nsec": m[1]}, ranges=m[2], hit=m[3])
+            # The arrays' brackets are the template's: each ping fills in their items.
+            doc.update(timestamp={"sec": m[0], "nsec": m[1]}, ranges=[m[2]], hit=[m[3]])
             self._templates.append(template(doc, 4))
 
     def encode(self, k: int, reading) -> bytes:
@@ -231,7 +232,10 @@ class SonarEncoder:
             return []
         readings = [r for _, r in pings]
         dumps, opt = orjson.dumps, ORJSON_OPTIONS
-        shapes = {np.shape(r.ranges) for r in readings} | {np.shape(r.hit) for r in readings}
+        try:  # arrays, as SonarReading types them (np.shape takes anything, ten times slower)
+            shapes = {r.ranges.shape for r in readings} | {r.hit.shape for r in readings}
+        except AttributeError:
+            shapes = {np.shape(r.ranges) for r in readings} | {np.shape(r.hit) for r in readings}
         if len(shapes) == 1 and len(next(iter(shapes))) == 1:
             ranges = np.round(np.array([r.ranges for r in readings]), 3)
             hits = np.array([r.hit for r in readings])
@@ -240,11 +244,11 @@ class SonarEncoder:
                 hit_texts = dumps(hits, option=opt)[2:-2].split(b"],[")
             else:
                 range_texts = hit_texts = [b""] * len(readings)
-            range_texts = [b"[" + x + b"]" for x in range_texts]
-            hit_texts = [b"[" + x + b"]" for x in hit_texts]
         else:
-            range_texts = [dumps(_doubles(np.round(r.ranges, 3)), option=opt) for r in readings]
-            hit_texts = [dumps(np.ascontiguousarray(r.hit), option=opt) for r in readings]
+            range_texts = [
+                dumps(_doubles(np.round(r.ranges, 3)), option=opt)[1:-1] for r in readings
+            ]
+            hit_texts = [dumps(np.ascontiguousarray(r.hit), option=opt)[1:-1] for r in readings]
         out = []
         for (k, reading), rt, ht in zip(pings, range_texts, hit_texts, strict=True):
             sec, nsec = divmod(round(reading.stamp_s * 1e9), 1_000_000_000)
