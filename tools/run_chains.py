@@ -3,6 +3,7 @@
     python tools/run_chains.py [--mode kinematic] [--out logs/chains] [--n 2 3 5 10]
         [--worlds two_rooms corridor forest warehouse hall] [--tracking paper trail]
         [--spawn behind | along_route] [--seeds 1 2 3] [--set preset=paper] [--tag before]
+        [--scan-rate HZ | --no-log]
 
 Writes one log per run under --out and prints a markdown table per run (the figures of
 docs/chains.md), headed by the run's collisions, survival and give-ups.
@@ -20,7 +21,7 @@ from snakeform.agents.follower import EventKind
 from snakeform.analysis import summarize
 from snakeform.analysis.events import SEEING_STATES
 from snakeform.analysis.series import true_rho_alpha
-from snakeform.commands.args import key_value
+from snakeform.commands.args import key_value, rate_hz
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
@@ -146,7 +147,17 @@ def main() -> None:
         "declared losses from the tick records, and each follower's true rho and alpha at "
         "the end, and whether they lie inside (4)",
     )
+    ap.add_argument(
+        "--scan-rate",
+        type=rate_hz,
+        default=None,
+        metavar="HZ",
+        help="log the lidar scans at HZ (0: none; default: every scan), as snakeform run "
+        "--scan-rate: a long chain's log without most of its bytes",
+    )
     a = ap.parse_args()
+    if a.no_log and a.scan_rate is not None:
+        ap.error("--scan-rate sets the log's scan rate: it cannot go with --no-log")
     extra = dict(a.set)
     a.out.mkdir(parents=True, exist_ok=True)
     runs = [
@@ -167,7 +178,7 @@ def main() -> None:
             res = run(sc, RunOptions(observe=tally))
             end_check(sc, res, tally, world, n, a.mode, tracking, a.spawn)
             continue
-        res = run(sc, RunOptions(out=log))
+        res = run(sc, RunOptions(out=log, scan_rate_hz=a.scan_rate))
         s = summarize(log)
         c = s.cascades
         gave_up = sum(f.gave_up for f in s.followers.values())
