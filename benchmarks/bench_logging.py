@@ -18,7 +18,15 @@
    topics cost); and the planar backend's full scans logged at SLOW_SCANS_HZ
    (``RunOptions.scan_rate_hz``, ``snakeform run --scan-rate``) and not logged at all, the
    lidar still scanning every tick: what the scans' rate in the log costs. No target for
-   these three.
+   these three. And the same two planar runs (full scans, scans at SLOW_SCANS_HZ) in
+   ``dynamic`` mode, the scenarios' default and the mode in which the issue measured the log's
+   1.12x before the speed-ups (this benchmark at its first version): the target applies to
+   its full-scan run too.
+   **The log alone.** The headline run's ticks, recorded without a log
+   (``RunOptions.observe``), are written through :class:`~snakeform.log.runlog.RunLog` on
+   their own at each scan rate, alternating: the log's CPU per tick without the simulation's
+   noise around it, and the overhead it implies against the headline's bare tick (a lower
+   bound: run beside the simulation, the writer's thread also slows the main one down).
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB; beside it, the same with the scans at SLOW_SCANS_HZ), with each topic group's share
    of the uncompressed messages, and the logged run's chunks
@@ -69,9 +77,11 @@ from mcap.stream_reader import StreamReader
 from snakeform import analysis as A
 from snakeform.log.format import zstd_compressor
 from snakeform.log.reader import iter_messages, read_summary_info
+from snakeform.log.runlog import RunLog
 from snakeform.log.schemas.payloads import stamp
 from snakeform.log.writer import Recorder
 from snakeform.sim import RunOptions, run
+from snakeform.sim.loop import Simulation
 
 SCENARIO = DOOR_SCENARIO
 ROBOTS = 10
@@ -125,6 +135,32 @@ def timed_run(
     run(scenario, RunOptions(out=out, should_stop=clock, scan_rate_hz=scan_rate_hz))
     whole = time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
     return (*whole, clock.cost().cpu_s)
+
+
+def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) -> list[list]:
+    """The log's own CPU per tick: the ticks of one run without a log, recorded (TickRecords,
+    ``RunOptions.observe``), then written through :class:`RunLog` alone, once per scan rate
+    per round, alternating. Rows: (scans logged, round, ms per tick of all threads, of the
+    main thread); the log's opening is excluded, its closing (last chunk, summary) included."""
+    records = []
+    run(scenario, RunOptions(observe=records.append))
+    sim = Simulation(scenario, RunOptions())
+    try:
+        header = sim.header()
+    finally:
+        sim.close()
+    rows = []
+    for round_ in range(rounds):
+        for name, rate in rates.items():
+            log = RunLog.open(out, header, overwrite=True, scan_rate_hz=rate)
+            c0, m0 = time.process_time(), time.thread_time()
+            for record in records:
+                log.tick(record)
+            log.close(wall_s=0.0, interrupted=None, sim_s=records[-1].t_ns / 1e9)
+            cpu, main = time.process_time() - c0, time.thread_time() - m0
+            rows.append([name, round_ + 1, 1e3 * cpu / len(records), 1e3 * main / len(records)])
+    out.unlink()
+    return rows
 
 
 def raw_chunks(log: Path) -> list[bytes]:
@@ -223,16 +259,19 @@ def main() -> int:
     bullet = paper_chain(
         ROBOTS - 1, duration_s=duration, mode=MODE, **{"sensors.lidar.backend": "pybullet"}
     )
+    dynamic = paper_chain(ROBOTS - 1, duration_s=duration, mode="dynamic")
     work = Path(tempfile.mkdtemp(prefix="bench-logging-"))
     log = work / "run.mcap"
     try:
         # 1. overhead -------------------------------------------------------------------------
         variants = {
-            "planar": (scenario, None),
-            "rayTestBatch": (bullet, None),
-            "planar, 108 beams": (small, None),
-            f"planar, scans logged at {SLOW_SCANS_HZ:g} Hz": (scenario, SLOW_SCANS_HZ),
-            "planar, no scans logged": (scenario, 0.0),
+            (MODE, "planar"): (scenario, None),
+            (MODE, "rayTestBatch"): (bullet, None),
+            (MODE, "planar, 108 beams"): (small, None),
+            (MODE, f"planar, scans logged at {SLOW_SCANS_HZ:g} Hz"): (scenario, SLOW_SCANS_HZ),
+            (MODE, "planar, no scans logged"): (scenario, 0.0),
+            ("dynamic", "planar"): (dynamic, None),
+            ("dynamic", f"planar, scans logged at {SLOW_SCANS_HZ:g} Hz"): (dynamic, SLOW_SCANS_HZ),
         }
         measures = {}
         for name, (sc, rate) in variants.items():
@@ -242,6 +281,7 @@ def main() -> int:
         # cache, goes into a process's first run (6 s of CPU on a fresh checkout), which would
         # otherwise be the first round's run without a log.
         timed_run(small, None)
+        timed_run(paper_chain(ROBOTS - 1, duration_s=1.0, mode="dynamic"), None)
         times = alternate(measures, rounds)
         ratios = {}
         overhead_rows = []
@@ -251,10 +291,23 @@ def main() -> int:
                 paired_ratio([t[i] for t in logged], [t[i] for t in bare]) for i in (1, 0, 2, 3)
             )
             overhead_rows += [
-                [name, k, i + 1, w, c, m, 1e3 * tick, duration / w]
+                [*name, k, i + 1, w, c, m, 1e3 * tick, duration / w]
                 for k, ts in (("no_log", bare), ("log", logged))
                 for i, (w, c, m, tick) in enumerate(ts)
             ]
+        # The log alone, on the recorded ticks of the headline run: what an encoder change
+        # moves, without the simulation's noise around it.
+        rates = {"every scan": None, f"at {SLOW_SCANS_HZ:g} Hz": SLOW_SCANS_HZ, "none": 0.0}
+        alone_rows = log_alone(scenario, log, rates, rounds + 1)
+        bare_tick = median([1e3 * t[3] for t in times[((MODE, "planar"), "no_log")]])
+        alone = {
+            name: (
+                median([r[2] for r in alone_rows if r[0] == name]),
+                median([r[3] for r in alone_rows if r[0] == name]),
+            )
+            for name in rates
+        }
+
         # 2. size ------------------------------------------------------------------------------
         minutes = duration / 60.0
         timed_run(scenario, log, SLOW_SCANS_HZ)
@@ -318,10 +371,10 @@ def main() -> int:
         else f"peak RSS exporting a {big_size / MB:.0f} MB log"
     )
     figures = []
-    for name, (cpu_ratio, wall_ratio, main_ratio, loop_ratio) in ratios.items():
+    for (mode, name), (cpu_ratio, wall_ratio, main_ratio, loop_ratio) in ratios.items():
         figures.append(
             figure(
-                f"logging overhead, N = 10 kinematic, lidar {name} (CPU time)",
+                f"logging overhead, N = 10 {mode}, lidar {name} (CPU time)",
                 cpu_ratio,
                 "x",
                 kind="ratio",
@@ -331,7 +384,7 @@ def main() -> int:
         )
         figures.append(
             figure(
-                f"logging overhead, N = 10 kinematic, lidar {name} (main thread's CPU time)",
+                f"logging overhead, N = 10 {mode}, lidar {name} (main thread's CPU time)",
                 main_ratio,
                 "x",
                 kind="ratio",
@@ -340,7 +393,7 @@ def main() -> int:
         )
         figures.append(
             figure(
-                f"logging overhead, N = 10 kinematic, lidar {name} (CPU per tick of the loop)",
+                f"logging overhead, N = 10 {mode}, lidar {name} (CPU per tick of the loop)",
                 loop_ratio,
                 "x",
                 kind="ratio",
@@ -349,11 +402,35 @@ def main() -> int:
         )
         figures.append(
             figure(
-                f"logging overhead, N = 10 kinematic, lidar {name} (wall time)",
+                f"logging overhead, N = 10 {mode}, lidar {name} (wall time)",
                 wall_ratio,
                 "x",
                 kind="ratio",
                 baseline="the same run without a log",
+            )
+        )
+    for name, (cpu_ms, main_ms) in alone.items():
+        figures.append(
+            figure(
+                f"the log alone, N = 10 {MODE}, scans logged: {name} (CPU of all threads)",
+                cpu_ms,
+                "ms per tick",
+            )
+        )
+        figures.append(
+            figure(
+                f"the log alone, N = 10 {MODE}, scans logged: {name} (implied overhead)",
+                1.0 + cpu_ms / bare_tick,
+                "x",
+                kind="ratio",
+                baseline=f"the headline's CPU per tick without a log ({bare_tick:.2f} ms)",
+            )
+        )
+        figures.append(
+            figure(
+                f"the log alone, N = 10 {MODE}, scans logged: {name} (main thread's CPU)",
+                main_ms,
+                "ms per tick",
             )
         )
     figures += [
@@ -381,9 +458,10 @@ def main() -> int:
     ]
     notes = [
         f"Overhead: {rounds} alternating rounds of {duration:g} s simulated, N = {ROBOTS}, "
-        f"{MODE}, seed {scenario.seed}, for each lidar. Size: the logged run's "
-        f"{size / MB:.1f} MB file (1081 beams, chunks compressed with the default zstd "
-        f"settings; the uncompressed messages are {raw_total / size:.1f}x larger).",
+        f"{MODE} (and dynamic for the planar lidar), seed {scenario.seed}, for each lidar. "
+        f"The log alone: {rounds + 1} alternating rounds on the recorded ticks. Size: the "
+        f"logged run's {size / MB:.1f} MB file (1081 beams, chunks compressed with the "
+        f"default zstd settings; the uncompressed messages are {raw_total / size:.1f}x larger).",
         f"Memory: the {size / MB:.1f} MB log replayed {reps} times into a "
         f"{big_size / MB:.0f} MB log in {gen_s:.0f} s, then exported with the default row "
         f"budget ({A.DEFAULT_BUDGET_BYTES // 2**20} MiB of buffered rows), every topic, "
@@ -396,9 +474,15 @@ def main() -> int:
         tables=[
             table(
                 "Runs (s; RTF = simulated / wall)",
-                ["lidar", "log", "round", "wall s", "CPU s", "main thread CPU s"]
+                ["mode", "lidar", "log", "round", "wall s", "CPU s", "main thread CPU s"]
                 + ["loop CPU ms/tick", "RTF"],
                 overhead_rows,
+            ),
+            table(
+                "The log alone: the headline run's recorded ticks written through RunLog "
+                "(CPU ms per tick)",
+                ["scans logged", "round", "all threads", "main thread"],
+                alone_rows,
             ),
             table(
                 "The run's chunks recompressed (file MB per robot-minute; CPU per tick)",
