@@ -88,7 +88,10 @@ class McapWriter:
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
-        self._chunk = bytearray()
+        # The open chunk's records, joined when it is finished (on the worker, in the
+        # background), and their length so far.
+        self._chunk: list[bytes] = []
+        self._chunk_length = 0
         self._chunk_index: dict[int, array[int]] = {}  # channel -> log time, offset, ...
         self._chunk_start = 0
         self._chunk_end = 0
@@ -161,18 +164,22 @@ class McapWriter:
         else:
             self._start_time = min(self._start_time, log_time)
             self._end_time = max(self._end_time, log_time)
-        chunk, index = self._chunk, self._chunk_index
+        parts, index, at = self._chunk, self._chunk_index, self._chunk_length
         pack, opcode, get = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get
+        add = parts.append
         for channel_id, sequence, data in messages:
             entries = get(channel_id)
             if entries is None:
                 entries = index[channel_id] = array("Q")
             entries.append(log_time)
-            entries.append(len(chunk))
-            chunk += pack(opcode, 22 + len(data), channel_id, sequence, log_time, publish_time)
-            chunk += data
+            entries.append(at)
+            n = len(data)
+            add(pack(opcode, 22 + n, channel_id, sequence, log_time, publish_time))
+            add(data)
+            at += _MESSAGE_HEAD.size + n
+        self._chunk_length = at
         self._message_count += len(messages)
-        if len(chunk) >= self._chunk_size:
+        if at >= self._chunk_size:
             self.finish_chunk()
 
     def add_metadata(self, name: str, metadata: dict[str, str]) -> None:
@@ -219,9 +226,10 @@ class McapWriter:
         counts = self._channel_counts
         for channel_id, entries in self._chunk_index.items():
             counts[channel_id] = counts.get(channel_id, 0) + len(entries) // 2
-        # The filled buffer itself goes to the worker (a fresh one takes its place): no copy.
+        # The records go to the worker, which joins them into the chunk (one copy, there).
         job = (self._chunk, self._chunk_start, self._chunk_end, self._chunk_index, then)
-        self._chunk = bytearray()
+        self._chunk = []
+        self._chunk_length = 0
         self._chunk_index = {}
         self.wait()
         if not background:
@@ -233,12 +241,13 @@ class McapWriter:
 
     def _write_chunk(
         self,
-        raw: bytearray,
+        records: list[bytes],
         start: int,
         end: int,
         chunk_index: dict[int, array[int]],
         then: Callable[[], None] | None,
     ) -> None:
+        raw = b"".join(records)
         # A zstd frame's own checksum covers the records, so its chunk's CRC-32 is 0 ("not
         # computed", as MCAP allows): XXH64 costs a third of CRC-32 (0.016 against 0.053 ms a
         # tick at N = 10), and a damaged chunk still fails to decompress, in any reader.
