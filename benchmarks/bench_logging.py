@@ -26,8 +26,8 @@
    (``RunOptions.observe``), are written through :class:`~snakeform.log.runlog.RunLog` on
    their own at each scan rate, alternating: the log's CPU per tick without the simulation's
    noise around it, and the overhead it implies against the headline's bare tick. That is a
-   floor rather than the run's figure: beside the simulation, which shares the cores and their
-   caches with it, the log has cost more than alone.
+   floor, not a run's figure: beside the kinematic simulation the log has cost about as much
+   as alone, beside the dynamic one more (docs/performance.md).
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB; beside it, the same with the scans at SLOW_SCANS_HZ), with each topic group's share
    of the uncompressed messages, and the logged run's chunks
