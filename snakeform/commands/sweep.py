@@ -61,12 +61,9 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.errors import InputError
     from snakeform.outputs import check_output_dir, safe_name
     from snakeform.sweep import load_sweep, run_sweep
-    from snakeform.sweep.driver import folder_owner
+    from snakeform.sweep.driver import check_options, folder_owner
 
-    if args.address and args.backend != "ray":
-        raise InputError("--address", "", "is only used with --backend ray")
-    if args.scan_rate is not None and not args.keep_logs:
-        raise InputError("--scan-rate", "", "is only used with --keep-logs")
+    check_options(args.backend, args.workers, args.address, args.keep_logs, args.scan_rate)
     sweep = load_sweep(args.sweep)
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
     owner = folder_owner(out) if out.is_dir() else None

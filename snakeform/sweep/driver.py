@@ -74,6 +74,29 @@ def _preload(modules: tuple[str, ...] = SUMMARY_MODULES) -> threading.Thread:
     return thread
 
 
+def check_options(
+    backend: str,
+    workers: int | None,
+    address: str | None,
+    keep_logs: bool,
+    scan_rate_hz: float | None,
+) -> None:
+    """InputError, named by its CLI option, for a combination of :func:`run_sweep`'s options
+    that cannot run (the CLI checks them before it reads the sweep file)."""
+    if backend not in ("local", "ray"):
+        raise InputError("--backend", "", f"must be local or ray, got {backend!r}")
+    if address and backend != "ray":
+        raise InputError("--address", "", "is only used with --backend ray")
+    if workers is not None and workers < 1:
+        raise InputError("--workers", "", f"must be >= 1, got {workers}")
+    if scan_rate_hz is not None and not keep_logs:
+        raise InputError("--scan-rate", "", "is only used with --keep-logs")
+    try:
+        check_scan_rate(scan_rate_hz)
+    except ValueError as e:
+        raise InputError("--scan-rate", "", str(e)) from None
+
+
 @contextlib.contextmanager
 def _lock(out_dir: Path) -> Iterator[None]:
     import fcntl
@@ -162,18 +185,7 @@ def run_sweep(
     """
     from tqdm import tqdm
 
-    if backend not in ("local", "ray"):
-        raise InputError("--backend", "", f"must be local or ray, got {backend!r}")
-    if address and backend != "ray":
-        raise InputError("--address", "", "is only used with --backend ray")
-    if workers is not None and workers < 1:
-        raise InputError("--workers", "", f"must be >= 1, got {workers}")
-    if scan_rate_hz is not None and not keep_logs:
-        raise InputError("--scan-rate", "", "is only used with --keep-logs")
-    try:
-        check_scan_rate(scan_rate_hz)
-    except ValueError as e:
-        raise InputError("--scan-rate", "", str(e)) from None
+    check_options(backend, workers, address, keep_logs, scan_rate_hz)
     t0, cpu0 = time.perf_counter(), _process_cpu_s()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
