@@ -11,12 +11,14 @@ written, for tests that compare against values computed by hand.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from pathlib import Path
 from typing import Any
 
 import orjson
 import yaml
+from mcap.reader import make_reader
 
 from snakeform.agents.params import FollowerParams
 from snakeform.log.schemas import payloads as S
@@ -67,6 +69,17 @@ def logged_records(sc, path: Path, options=None) -> list:
         log.close(wall_s=1.0, interrupted=None, sim_s=sim.session.time_s)
         sim.close()
     return records
+
+
+def topic_digests(path: Path) -> dict[str, str]:
+    """{topic: SHA-256 over its messages' log times and payload bytes, in the file's order}:
+    two logs agree on a topic exactly when their digests of it are equal."""
+    out: dict[str, hashlib._Hash] = {}
+    with open(path, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages(log_time_order=False):
+            h = out.setdefault(channel.topic, hashlib.sha256())
+            h.update(f"{msg.log_time}:{hashlib.sha256(msg.data).hexdigest()}\n".encode())
+    return {t: h.hexdigest() for t, h in out.items()}
 
 
 def cut_copy(src: Path, dst: Path, fraction: float = 0.5) -> Path:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pybullet
 import pytest
-from logfixtures import REPO, real_log
+from logfixtures import REPO, real_log, topic_digests
 
 import snakeform.log.metadata as md
 from snakeform.agents.params import FollowerParams
@@ -154,20 +154,6 @@ def test_bad_records_are_input_errors():
     assert md.result_from_metadata({}) == md.ResultRecord(None, None, None)
 
 
-def _digests(path) -> dict[str, str]:
-    """{topic: SHA-256 over its messages' log times and payloads, in log order}."""
-    import hashlib
-
-    from mcap.reader import make_reader
-
-    out: dict[str, hashlib._Hash] = {}
-    with open(path, "rb") as fh:
-        for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
-            h = out.setdefault(channel.topic, hashlib.sha256())
-            h.update(message.log_time.to_bytes(8, "little") + message.data)
-    return {t: h.hexdigest() for t, h in out.items()}
-
-
 def test_a_log_without_scans_has_every_other_topic_message_for_message(log, tmp_path):
     """RunOptions.scan_rate_hz 0 (a sweep's log that is not kept) drops /robot_K/scan, its
     channel included, and changes nothing else: the same run's other topics are identical."""
@@ -177,7 +163,7 @@ def test_a_log_without_scans_has_every_other_topic_message_for_message(log, tmp_
     bare = tmp_path / "bare.mcap"
     run(sc, RunOptions(out=bare, scan_rate_hz=0.0))
     assert md.run_from_metadata(read_summary_info(bare).metadata[md.RUN]).scan_rate_hz == 0.0
-    full_d, bare_d = _digests(log), _digests(bare)
+    full_d, bare_d = topic_digests(log), topic_digests(bare)
     scans = {f"/robot_{k}/scan" for k in range(3)}
     assert scans <= set(full_d) and not scans & set(bare_d)
     assert bare_d == {t: d for t, d in full_d.items() if t not in scans}
@@ -207,7 +193,7 @@ def test_scans_logged_at_a_lower_rate_are_the_full_logs_at_the_clocks_instants(l
     sc = load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml", OVERRIDES)
     slow = tmp_path / "slow.mcap"
     run(sc, RunOptions(out=slow, scan_rate_hz=10.0))
-    full_d, slow_d = _digests(log), _digests(slow)
+    full_d, slow_d = topic_digests(log), topic_digests(slow)
     scans = {f"/robot_{k}/scan" for k in range(3)}
     assert {t: d for t, d in slow_d.items() if t not in scans} == {
         t: d for t, d in full_d.items() if t not in scans

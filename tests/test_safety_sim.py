@@ -12,11 +12,11 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 
 import pytest
+from logfixtures import topic_digests
 from mcap.reader import make_reader
 
 from snakeform.config import load_scenario
@@ -173,15 +173,6 @@ def test_the_monitor_stops_a_forward_drive_short_of_a_wall(make_world, make_scen
     assert d["time_to_collision_s"] < 0.6
 
 
-def _digests(path) -> dict[str, str]:
-    out: dict[str, hashlib._Hash] = {}
-    with open(path, "rb") as f:
-        for _, channel, msg in make_reader(f).iter_messages(log_time_order=False):
-            h = out.setdefault(channel.topic, hashlib.sha256())
-            h.update(f"{msg.log_time}:{hashlib.sha256(msg.data).hexdigest()}\n".encode())
-    return {t: h.hexdigest() for t, h in out.items()}
-
-
 def test_safety_off_leaves_the_paper_scenario_as_it_was(tmp_path):
     runs = {}
     for tag, over in (
@@ -193,7 +184,7 @@ def test_safety_off_leaves_the_paper_scenario_as_it_was(tmp_path):
             "scenarios/paper_two_rooms.yaml", {"mode": "kinematic", "duration_s": 25.0, **over}
         )
         run(sc, RunOptions(out=tmp_path / f"{tag}.mcap"))
-        runs[tag] = _digests(tmp_path / f"{tag}.mcap")
+        runs[tag] = topic_digests(tmp_path / f"{tag}.mcap")
     sonar = {t for t in runs["off"] if t.endswith("sonar")}
     assert sonar == {"/robot_0/sonar", "/robot_1/sonar", "/sonar"}
     assert not sonar & set(runs["bare"])
