@@ -11,7 +11,11 @@
    this is what a free second core leaves on the simulation's path). Target: at most 1.15.
    Beside them, the ratio of CPU per tick of the loop alone (``TickClock``: set-up, the log's
    opening and closing excluded), which is what the log costs a long run: the whole run's
-   ratio is diluted by the set-up's CPU, which a short run's is mostly.
+   ratio is diluted by the set-up's CPU, which a short run's is mostly. And where a logged
+   run's extra CPU goes: the log's ticks on the main thread (``RunLog.tick``, timed), the
+   other threads (the worker's compression), and the simulation's own main-thread work against
+   the bare run's (what the log's work beside it costs the simulation's own: on the shared
+   machine, this difference of two runs is no finer than their noise, about 1 ms a tick).
    Three lidars: the ``planar`` backend (the default: the headline), the ``pybullet``
    backend's ``rayTestBatch`` (a slower tick, so the log is a smaller share of it), and the
    planar backend with ``sensors.lidar.beams: 108`` (10x smaller scans: what the other
@@ -126,16 +130,61 @@ _EXPORT = textwrap.dedent(
 )
 
 
+class _TimedTicks:
+    """Wraps RunLog.tick for one run: the main thread's CPU s spent in it (the log's encoding
+    and write path; the worker thread's compression is not in it)."""
+
+    def __init__(self) -> None:
+        self.cpu_s = 0.0
+        self._tick = RunLog.tick
+
+    def __enter__(self) -> _TimedTicks:
+        tick, clock = self._tick, time.thread_time
+
+        def timed(log, record):
+            t = clock()
+            try:
+                tick(log, record)
+            finally:
+                self.cpu_s += clock() - t
+
+        RunLog.tick = timed
+        return self
+
+    def __exit__(self, *exc) -> None:
+        RunLog.tick = self._tick
+
+
 def timed_run(
     scenario, out: Path | None, scan_rate_hz: float | None = None
-) -> tuple[float, float, float, float]:
-    """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run, and the
-    CPU s of all threads per tick of its loop alone (set-up and closing excluded)."""
+) -> tuple[float, float, float, float, float]:
+    """(wall s, CPU s of the process's threads, CPU s of the main thread) of one run, the
+    CPU s of all threads per tick of its loop alone (set-up and closing excluded), and the
+    main thread's CPU s in the log's ticks (0 without a log)."""
     clock = TickClock()
-    t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
-    run(scenario, RunOptions(out=out, should_stop=clock, scan_rate_hz=scan_rate_hz))
-    whole = time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
-    return (*whole, clock.cost().cpu_s)
+    with _TimedTicks() as ticks:
+        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
+        run(scenario, RunOptions(out=out, should_stop=clock, scan_rate_hz=scan_rate_hz))
+        whole = time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
+    return (*whole, clock.cost().cpu_s, ticks.cpu_s)
+
+
+def extra_cpu(logged, bare, ticks: int) -> list[float]:
+    """Where a logged run's extra CPU goes, ms per tick (medians of the rounds' paired
+    differences, timed_run's tuples): all threads, log minus bare; the log's ticks on the main
+    thread; the other threads (the worker's compression and writing); and the simulation's own
+    main-thread work, log minus bare (what the log's work beside it slows it by)."""
+
+    def per_tick(values) -> float:
+        return 1e3 * median(list(values)) / ticks
+
+    pairs = list(zip(logged, bare, strict=True))
+    return [
+        per_tick(lg[1] - b[1] for lg, b in pairs),
+        per_tick(lg[4] for lg, _ in pairs),
+        per_tick((lg[1] - lg[2]) - (b[1] - b[2]) for lg, b in pairs),
+        per_tick((lg[2] - lg[4]) - b[2] for lg, b in pairs),
+    ]
 
 
 def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) -> list[list]:
@@ -252,7 +301,8 @@ def export_in_subprocess(log: Path, out: Path, fmt: str) -> tuple[float, float, 
 def main() -> int:
     args = parse_args(__doc__.splitlines()[0])
     duration = 8.0 if args.quick else 15.0
-    rounds = 2 if args.quick else 3
+    # The reference lidar's runs take ten times longer, and its ratio has room to spare.
+    rounds, bullet_rounds = (4, 2) if args.quick else (6, 3)
     big_target = (256 if args.quick else 1024) * MB
     export_repeats = 1 if args.quick else 2
     scenario = paper_chain(ROBOTS - 1, duration_s=duration, mode=MODE)
@@ -283,9 +333,15 @@ def main() -> int:
         # otherwise be the first round's run without a log.
         timed_run(small, None)
         timed_run(paper_chain(ROBOTS - 1, duration_s=1.0, mode="dynamic"), None)
-        times = alternate(measures, rounds)
+        slow = {k: m for k, m in measures.items() if k[0][1] == "rayTestBatch"}
+        times = alternate({k: m for k, m in measures.items() if k not in slow}, rounds)
+        times.update(alternate(slow, bullet_rounds))
         ratios = {}
-        overhead_rows = []
+        overhead_rows, split_rows = [], []
+        sc_ticks = {
+            name: round(sc.duration_s / sc.timing.control_period_s)
+            for name, (sc, _) in variants.items()
+        }
         for name in variants:
             logged, bare = times[(name, "log")], times[(name, "no_log")]
             ratios[name] = tuple(
@@ -294,8 +350,9 @@ def main() -> int:
             overhead_rows += [
                 [*name, k, i + 1, w, c, m, 1e3 * tick, duration / w]
                 for k, ts in (("no_log", bare), ("log", logged))
-                for i, (w, c, m, tick) in enumerate(ts)
+                for i, (w, c, m, tick, _) in enumerate(ts)
             ]
+            split_rows.append([*name, *extra_cpu(logged, bare, sc_ticks[name])])
         # The log alone, on the recorded ticks of the headline run: what an encoder change
         # moves, without the simulation's noise around it.
         rates = {"every scan": None, f"at {SLOW_SCANS_HZ:g} Hz": SLOW_SCANS_HZ, "none": 0.0}
@@ -458,7 +515,8 @@ def main() -> int:
         figure(f"{rss_name} to npz", peak["npz"], "MB", target=("<", 500.0) if gb else None),
     ]
     notes = [
-        f"Overhead: {rounds} alternating rounds of {duration:g} s simulated, N = {ROBOTS}, "
+        f"Overhead: {rounds} alternating rounds ({bullet_rounds} for rayTestBatch) of "
+        f"{duration:g} s simulated, N = {ROBOTS}, "
         f"{MODE} (and dynamic for the planar lidar), seed {scenario.seed}, for each lidar. "
         f"The log alone: {rounds + 1} alternating rounds on the recorded ticks. Size: the "
         f"logged run's {size / MB:.1f} MB file (1081 beams, chunks compressed with the "
@@ -478,6 +536,13 @@ def main() -> int:
                 ["mode", "lidar", "log", "round", "wall s", "CPU s", "main thread CPU s"]
                 + ["loop CPU ms/tick", "RTF"],
                 overhead_rows,
+            ),
+            table(
+                "Where the logged run's extra CPU goes (ms per tick; medians of the rounds' "
+                "paired differences, set-up included)",
+                ["mode", "lidar", "all threads, log - bare", "the log's ticks (main thread)"]
+                + ["other threads (compression)", "the simulation's own work, log - bare"],
+                split_rows,
             ),
             table(
                 "The log alone: the headline run's recorded ticks written through RunLog "
@@ -512,6 +577,7 @@ def main() -> int:
             "mode": MODE,
             "duration_s": duration,
             "rounds": rounds,
+            "rayTestBatch_rounds": bullet_rounds,
             "quick": args.quick,
             "big_log_bytes": big_size,
         },
