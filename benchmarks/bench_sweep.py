@@ -23,7 +23,7 @@ rays on one thread as sweeps do by default. Each repeat measures, in this order:
 
 The machine's load average is recorded: other processes on the cores lower the speed-up and the
 ceiling alike. Prints markdown; writes benchmarks/out/sweep.json.
-Run: python benchmarks/bench_sweep.py
+Run: python benchmarks/bench_sweep.py [--quick]
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import ROOT, figure, median, publish, table
+from common import ROOT, figure, median, parse_args, publish, table
 
 from snakeform.sweep import load_sweep, read_journal, run_sweep
 from snakeform.sweep.backends import run_one
@@ -46,7 +46,7 @@ RUNS = 8
 # Long enough that a run costs what a cascade sweep's run does (2 to 8 s of wall time): since
 # the planar lidar a 30 s run took about 1 s, and the pool's start-up dominated the speed-up.
 RUN_S = 120.0
-REPEATS = 3
+REPEATS = 3  # --quick (make bench): 2
 WARM_UP_S = 5.0  # the simulated seconds of each ceiling process's untimed first run
 
 SWEEP = f"""
@@ -102,6 +102,7 @@ def runs_at_once(spec, n: int) -> list[float]:
 def main() -> None:
     import ray
 
+    repeats = 2 if parse_args(__doc__.splitlines()[0]).quick else REPEATS
     root = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     path = root / "bench.yaml"
     path.write_text(SWEEP)
@@ -113,7 +114,7 @@ def main() -> None:
     ray_starts: list[float] = []
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     try:
-        for i in range(REPEATS):
+        for i in range(repeats):
             # Ray's idle daemons take about 5 % of a core: the local sweeps run without them.
             results["local1"].append(timed_sweep(sweep, root, f"l1-{i}", workers=1))
             results["local2"].append(timed_sweep(sweep, root, f"l2-{i}", workers=2))
@@ -174,7 +175,7 @@ def main() -> None:
         ["repeat", "local, 1 worker", "local, 2 workers", "speed-up", "ray, 2 workers"],
         [
             [i + 1, walls["local1"][i], walls["local2"][i], speedups[i], walls["ray2"][i]]
-            for i in range(REPEATS)
+            for i in range(repeats)
         ],
     )
     twins = table(
@@ -187,10 +188,10 @@ def main() -> None:
         "Sweep: 1 worker against 2, and Ray",
         figures,
         [sweeps, twins],
-        params={"runs": RUNS, "run_sim_s": RUN_S, "repeats": REPEATS},
+        params={"runs": RUNS, "run_sim_s": RUN_S, "repeats": repeats},
         notes=[
             f"{RUNS} runs of open_square, kinematic, 2 followers, {RUN_S:g} s simulated each; "
-            f"{REPEATS} repeats; load average before {load0[0]:.2f}, after {load1[0]:.2f}. "
+            f"{repeats} repeats; load average before {load0[0]:.2f}, after {load1[0]:.2f}. "
             "The ceiling runs one of those runs (seed 0) alone and twice at once in two "
             "processes: 2 x wall(alone) / wall(the slower twin)."
         ],
