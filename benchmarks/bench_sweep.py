@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import os
+import queue
 import shutil
 import tempfile
 import time
@@ -74,9 +75,10 @@ def timed_sweep(sweep, root: Path, tag: str, **kw) -> dict:
 
 def _ceiling_process(spec, warm, barrier, results) -> None:
     run_one(warm)
-    barrier.wait()
+    barrier.wait(timeout=600)
     row = run_one(spec)
-    assert row["status"] == "ok", row["error"]
+    if row["status"] != "ok":
+        raise SystemExit(f"ceiling run failed: {row['error']}")
     results.put(row["wall_s"])
 
 
@@ -92,10 +94,18 @@ def runs_at_once(spec, n: int) -> list[float]:
     ]
     for p in procs:
         p.start()
-    walls = [results.get(timeout=600) for _ in procs]
+    walls: list[float] = []
+    while len(walls) < n:
+        try:
+            walls.append(results.get(timeout=1.0))
+        except queue.Empty:
+            failed = [p.exitcode for p in procs if p.exitcode not in (None, 0)]
+            if failed:
+                for p in procs:
+                    p.terminate()
+                raise RuntimeError(f"a ceiling process exited with {failed}") from None
     for p in procs:
         p.join()
-        assert p.exitcode == 0, p.exitcode
     return walls
 
 
@@ -170,11 +180,14 @@ def main() -> None:
         figure("Ray overhead per run against the local pool, 2 workers", 1e3 * overhead, "ms"),
         figure("Ray local start-up (ray.init)", median(ray_starts), "s"),
     ]
+    runs = {k: [r["run_wall_s"] / RUNS for r in v] for k, v in results.items()}
     sweeps = table(
-        "Sweeps (wall s of the whole sweep, pool start-up included)",
-        ["repeat", "local, 1 worker", "local, 2 workers", "speed-up", "ray, 2 workers"],
+        "Sweeps: wall s of the whole sweep (pool start-up included), and of its mean run",
+        ["repeat", "local, 1 worker", "local, 2 workers", "speed-up", "ray, 2 workers"]
+        + ["mean run: local 1", "local 2", "ray 2"],
         [
             [i + 1, walls["local1"][i], walls["local2"][i], speedups[i], walls["ray2"][i]]
+            + [runs[k][i] for k in ("local1", "local2", "ray2")]
             for i in range(repeats)
         ],
     )
