@@ -47,7 +47,7 @@ from snakeform.agents.params import FollowerParams
 from snakeform.errors import OutputError
 from snakeform.formation import Formation
 from snakeform.log import metadata as M
-from snakeform.log.format import encode_payload
+from snakeform.log.format import Compression, encode_payload
 from snakeform.log.messages import static_frames
 from snakeform.log.scene import SonarSceneEncoder, robots_scene, world_scene_encoder
 from snakeform.log.schemas import payloads as S
@@ -187,9 +187,11 @@ class RunLog:
         header: RunHeader,
         overwrite: bool = True,
         scan_rate_hz: float | None = None,
+        compression: Compression = "zstd",
     ) -> RunLog:
         """Create the log (``overwrite``: replace an existing file, else refuse it) and write
-        the header's metadata and attachments; ``scan_rate_hz``: as for the class."""
+        the header's metadata and attachments; ``scan_rate_hz``: as for the class;
+        ``compression``: the chunks' (:class:`Recorder`'s)."""
         M.check_scan_rate(scan_rate_hz)
         meta = {
             M.SCENARIO: M.scenario_metadata(header.scenario_raw),
@@ -215,7 +217,13 @@ class RunLog:
             if p is not None and Path(p).is_file():
                 attachments.append((label, "application/yaml", Path(p).read_bytes()))
         try:
-            rec = Recorder(path, metadata=meta, attachments=attachments, overwrite=overwrite)
+            rec = Recorder(
+                path,
+                metadata=meta,
+                attachments=attachments,
+                overwrite=overwrite,
+                compression=compression,
+            )
         except OSError as exc:
             raise OutputError(path, exc, 0.0) from None
         return cls(rec, header, scan_rate_hz)

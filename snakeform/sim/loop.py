@@ -20,18 +20,15 @@ The same :func:`run` serves the CLI, the tests and the sweeps.
 from __future__ import annotations
 
 import gc
-import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
 
 from snakeform.config import Scenario
 from snakeform.formation import Formation, chain, follower_params, from_edges, setpoints
 from snakeform.log.runlog import RunHeader, RunLog
-from snakeform.log.signals import Interrupted, StopRequest
+from snakeform.log.signals import Interrupted
 from snakeform.measurement import mask_radius_for
 from snakeform.physics import PYBULLET_API_VERSION, PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
@@ -44,6 +41,7 @@ from snakeform.sensors.sonar import SONAR_MOUNTS, SonarArray, body_outline
 from snakeform.sim.contacts import ContactMonitor
 from snakeform.sim.guard import SafetyLayer
 from snakeform.sim.monitors import ConstraintMonitor
+from snakeform.sim.options import RunOptions, RunResult
 from snakeform.sim.team import Team
 from snakeform.spawn import place_followers
 from snakeform.tick import Contact, MonitorEvent, TickRecord
@@ -58,64 +56,6 @@ ROBOT_COLOURS = (
     (0.1, 0.6, 0.1, 1.0),
     (0.8, 0.15, 0.1, 1.0),
 )
-
-
-@dataclass(frozen=True, slots=True)
-class RunOptions:
-    """How to run a scenario (not what to simulate).
-
-    out: the MCAP log to write (None: no log). gui: open PyBullet's window. progress: show a
-    progress bar on stderr. sensors: simulate lidar, camera and odometry (off only for bare
-    benchmarks of the drive). controllers: run the followers' controllers (off: followers hold
-    still). should_stop: polled every tick; returning a signal number ends the run early and
-    cleanly (the log is finished). stop: the CLI's signal state (log.signals.StopRequest):
-    signals end the set-up at once, and are deferred to the next tick once the log is open;
-    it is polled like should_stop. overwrite: replace an existing log (the CLI refuses one
-    without --force before the run starts). tee: also given every tick's logged messages
-    (the live view, :mod:`snakeform.log.live`). realtime: hold the run to the wall clock.
-    observe: called with every tick's TickRecord, log or no log (a figure of a run too long
-    to log, e.g. the give-ups of a 100-chain: tools/run_chains.py --no-log). scan_rate_hz: the
-    scans' rate in the log, Hz (None: every scan; 0: none, e.g. a sweep's log read for metrics).
-    """
-
-    out: Path | None = None
-    gui: bool = False
-    progress: bool = False
-    sensors: bool = True
-    controllers: bool = True
-    should_stop: Callable[[], int | None] | None = None
-    stop: StopRequest | None = None
-    overwrite: bool = True
-    tee: Callable[[int, list], None] | None = None
-    realtime: bool = False
-    observe: Callable[[TickRecord], None] | None = None
-    scan_rate_hz: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class RunResult:
-    """The outcome of one run.
-
-    sim_s, wall_s: simulated and wall-clock seconds; rtf = sim_s / wall_s. collisions: contacts
-    that began during the run (a contact persisting over ticks counts once). interrupted: the
-    signal number that stopped the run early, or None.
-    """
-
-    scenario: str
-    seed: int
-    mode: str
-    robots: int
-    ticks: int
-    sim_s: float
-    wall_s: float
-    log_path: Path | None
-    interrupted: int | None
-    collisions: tuple[Contact, ...] = field(default=())
-    final_states: tuple[RobotState, ...] = field(default=())
-
-    @property
-    def rtf(self) -> float:
-        return self.sim_s / self.wall_s if self.wall_s > 0 else math.inf
 
 
 def formation_of(scenario: Scenario) -> Formation:
@@ -417,7 +357,13 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
         options.stop.defer = True  # from here on a first signal finishes the log cleanly
     try:
         log = (
-            RunLog.open(options.out, sim.header(), options.overwrite, options.scan_rate_hz)
+            RunLog.open(
+                options.out,
+                sim.header(),
+                options.overwrite,
+                options.scan_rate_hz,
+                options.log_compression,
+            )
             if options.out is not None
             else None
         )
