@@ -246,12 +246,15 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
         assert float(c["coincident_max_depth_mean"]) == row["coincident_max_depth"]
 
 
-def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_with_the_same_metrics(
+def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_in_lz4_with_the_same_metrics(
     tmp_path, monkeypatch
 ):
     """A sweep's log that is only read for its metrics is written without /robot_K/scan (most
-    of its bytes to compress); a kept log has them, and both give the same row."""
+    of its bytes to compress) and in lz4 chunks; a kept log has them, in zstd chunks, and both
+    give the same row."""
     import dataclasses
+
+    from mcap.reader import make_reader
 
     import snakeform.analysis
     from snakeform.log.reader import read_summary_info
@@ -259,9 +262,13 @@ def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_with_the_same_metrics(
 
     read = snakeform.analysis.run_metrics
     topics: list[set[str]] = []
+    chunks: list[set[str]] = []
 
     def metrics_of(log, **kw):
         topics.append({c.topic for c in read_summary_info(log).channels})
+        with open(log, "rb") as f:
+            summary = make_reader(f).get_summary()
+        chunks.append({c.compression for c in summary.chunk_indexes})
         return read(log, **kw)
 
     monkeypatch.setattr(snakeform.analysis, "run_metrics", metrics_of)
@@ -274,6 +281,7 @@ def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_with_the_same_metrics(
     scans = {"/robot_0/scan", "/robot_1/scan", "/robot_2/scan"}
     assert not scans & topics[0] and scans <= topics[1]
     assert topics[0] == topics[1] - scans
+    assert chunks == [{"lz4"}, {"zstd"}]
 
 
 def test_derived_metrics_come_from_a_rows_own_columns_old_rows_included(tmp_path):
