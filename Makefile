@@ -37,7 +37,12 @@ replay-check: $(STAMP)
 	    || exit 1; \
 	done
 
-bench: $(STAMP)
+# The benchmarks also measure the peer simulator (benchmarks/bench_peers.py): its extra first.
+$(VENV)/.peers-stamp: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[dev,ray,peers]'
+	touch $@
+
+bench: $(VENV)/.peers-stamp
 	$(BIN)/python benchmarks/run_all.py
 
 lint: $(STAMP)

@@ -14,7 +14,8 @@ PAPER_NOTES = ROOT / "docs" / "paper-notes.md"
 
 # Top-level folders whose paths a doc may name; a named path under one of them must exist.
 SHIPPED = ("snakeform", "scenarios", "worlds", "docs", "benchmarks", "tools", "tests", "urdf")
-# What the commands write: named in the docs as examples of output, never shipped.
+# What the benchmarks write, named in the docs also by pattern (`benchmarks/out/<name>.json`):
+# their results are committed, but each is rewritten by its benchmark, so none is checked here.
 OUTPUT = ("benchmarks/out/",)
 # The placeholder file names of the error-message examples (docs/scenarios.md, docs/worlds.md).
 PLACEHOLDERS = frozenset({"scenarios/x.yaml", "worlds/x.yaml"})
