@@ -45,7 +45,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         scenario = scenario_of(spec.scenario, spec.scenario_text, spec.overrides)
         log.parent.mkdir(parents=True, exist_ok=True)
         # A log only read for its metrics leaves the scans out, most of its bytes to compress,
-        # and is compressed with lz4: its writer thread then costs about 4 % less of a run's
+        # and is compressed with lz4: its writer thread then costs about 5 % less of a run's
         # CPU, which two workers on two cores wait for (docs/performance.md).
         if spec.keep_log:
             options = RunOptions(out=log, scan_rate_hz=spec.scan_rate_hz)
