@@ -1,44 +1,48 @@
-"""Sensor model costs: lidar scans against bare rayTestBatch, camera frames, odometry updates.
+"""Sensor model costs: the lidar with each backend, camera frames, odometry updates, and the
+sensing share of a control tick.
 
 For each world (two_rooms, forest), ten Pioneer 3-AT robots stand in a line 1.5 m apart (a
-chain formation, each one seeing its predecessor). Measured, as medians over repeats:
+chain formation, each one seeing its predecessor), with the planar scene of the world and the
+robots built as a run builds it. Measured, as medians over alternating rounds (wall time):
 
-- the lidar scan of all robots at once (1081 beams each) through :class:`LidarArray`, per
-  robot, against bare ``rayTestBatch`` on the very same ray arrays in the same run; the ratio
-  is the wrapper's overhead (target: at most 1.2);
-- one camera frame per follower through :func:`observe_many` (one ray batch for all) and
-  through :meth:`Camera.frame` one by one (target: at most 0.1 ms per follower);
+- the lidar scan of the first robot and of all ten at once (1081 beams each):
+  - with the ``planar`` backend (the default): ``PlanarScene.update`` and ``LidarArray.scan``
+    with the scene, per robot;
+  - with the ``pybullet`` backend (the reference): ``LidarArray.scan`` against bare
+    ``rayTestBatch`` on the very same ray arrays, with one thread and with all; the ratio is
+    the wrapper's overhead (target: at most 1.2, worst of the 8 cases);
+- one camera frame per follower, with the planar scene's sight lines (the default) and with
+  rayTestBatch's, through :func:`observe_many` (one cast for all) and through
+  :meth:`Camera.frame` one by one (target: at most 0.1 ms per follower, worst of the worlds);
 - one odometry update;
-- the sensing share of a control tick for the ten robots, against the 30 ms period.
+- the sensing of a control tick for the ten robots (lidar, camera, odometry) against the 30 ms
+  period, with each backend.
 
-Prints a markdown table; writes benchmarks/out/sensors.json. Run: python benchmarks/bench_sensors.py
+Prints markdown; writes benchmarks/out/sensors.json.
+Run: python benchmarks/bench_sensors.py [--quick]
 """
 
 from __future__ import annotations
 
-import json
 import math
-import platform
 import statistics
 import sys
-from pathlib import Path
 
 import numpy as np
-from common import time_call
+from common import alternate, figure, parse_args, publish, table, time_call
 
 from snakeform.physics import PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
 from snakeform.sensors.camera import Camera, CameraConfig, observe_many
 from snakeform.sensors.lidar import MAX_RAYS_PER_BATCH, LidarArray, LidarConfig
 from snakeform.sensors.odometry import OdometryConfig, WheelOdometry
+from snakeform.sensors.planar import PlanarScene
 from snakeform.types import Pose2D
 
-OUT = Path(__file__).resolve().parent / "out" / "sensors.json"
 WORLDS = ("two_rooms", "forest")
 N_ROBOTS = 10
 SPACING = 1.5  # m, the paper's rho_d
-LIDAR_ROUNDS = 7  # alternating rounds of bare and wrapped scans
-LIDAR_REPEATS = 5  # per round
+LIDAR_REPEATS = 5  # timed calls per round, of which the median
 CAMERA_REPEATS = 300
 CONTROL_PERIOD = 0.03
 
@@ -67,22 +71,43 @@ def find_lane(spec, n: int, spacing: float, seed: int = 0) -> list[Pose2D]:
     raise RuntimeError(f"{spec.name}: no free lane of {n} robots found")
 
 
-def bench_world(name: str) -> list[dict]:
+def _ms(fn, repeats: int) -> float:
+    """The median wall ms of repeats calls of fn (after one untimed call)."""
+    return 1e3 * median_s(fn, repeats, warmup=1)
+
+
+def bench_world(name: str, rounds: int) -> dict[str, list]:
+    """Rows of the world's lidar, camera and tick tables (see the module's docstring)."""
     from snakeform.world import build_world, load_world
 
     spec = load_world(name)
     poses = find_lane(spec, N_ROBOTS, SPACING)
-    rows = []
+    out: dict[str, list] = {"lidar": [], "camera": [], "tick": []}
     with PhysicsSession() as session:
-        build_world(session, spec)
+        built = build_world(session, spec)
         robots = [Pioneer3AT(session, p, DriveMode.KINEMATIC) for p in poses]
         session.bullet.performCollisionDetection()
+        scene = PlanarScene.build(session, built, robots, robots[0].geometry.laser[2])
+        scene.update(poses)
         rngs = [np.random.default_rng(k) for k in range(N_ROBOTS)]
+        per_tick: dict[str, float] = {}
 
-        for threads in (1, 0):
-            for n in (1, N_ROBOTS):
+        for n in (1, N_ROBOTS):
+            sub, sub_rngs = poses[:n], rngs[:n]
+            planar = LidarArray(session, LidarConfig(), robots[:n], scene)
+
+            def planar_scan(lidar=planar, sub=sub, sub_rngs=sub_rngs):
+                scene.update(poses)
+                lidar.scan(sub, 0.0, sub_rngs)
+
+            t = alternate({"planar": lambda f=planar_scan: _ms(f, LIDAR_REPEATS)}, rounds)
+            ms = statistics.median(t["planar"])
+            hits = sum(int(s.hit.sum()) for s in planar.scan(sub, 0.0, sub_rngs))
+            out["lidar"].append([name, "planar", n, "-", hits / n, "-", ms / n, "-"])
+            if n == N_ROBOTS:
+                per_tick["planar"] = ms
+            for threads in (1, 0):
                 lidar = LidarArray(session, LidarConfig(num_threads=threads), robots[:n])
-                sub = poses[:n]
                 ray_from, ray_to = (a.copy() for a in lidar.rays(sub))
 
                 def bare(
@@ -98,135 +123,165 @@ def bench_world(name: str) -> list[dict]:
                             numThreads=threads,
                         )
 
-                def wrapped(lidar=lidar, sub=sub, n=n):
-                    lidar.scan(sub, 0.0, rngs[:n])
+                def wrapped(lidar=lidar, sub=sub, sub_rngs=sub_rngs):
+                    lidar.scan(sub, 0.0, sub_rngs)
 
-                # Alternate the two so that machine load affects both alike.
-                t_bare, t_wrap = [], []
-                for _ in range(LIDAR_ROUNDS):
-                    t_bare.append(median_s(bare, LIDAR_REPEATS, warmup=1))
-                    t_wrap.append(median_s(wrapped, LIDAR_REPEATS, warmup=1))
-                tb, tw = statistics.median(t_bare), statistics.median(t_wrap)
-                hits = int(sum(s.hit.sum() for s in lidar.scan(sub, 0.0, rngs[:n])))
-                rows.append(
+                # Alternated, so that the machine's load affects both alike.
+                t = alternate(
                     {
-                        "world": name,
-                        "what": "lidar",
-                        "robots": n,
-                        "threads": threads,
-                        "hits_per_robot": hits / n,
-                        "bare_ms_per_robot": 1e3 * tb / n,
-                        "scan_ms_per_robot": 1e3 * tw / n,
-                        "ratio": tw / tb,
-                    }
+                        "bare": lambda f=bare: _ms(f, LIDAR_REPEATS),
+                        "wrapped": lambda f=wrapped: _ms(f, LIDAR_REPEATS),
+                    },
+                    rounds,
                 )
+                tb, tw = statistics.median(t["bare"]), statistics.median(t["wrapped"])
+                hits = sum(int(s.hit.sum()) for s in lidar.scan(sub, 0.0, sub_rngs))
+                label = "all" if threads == 0 else str(threads)
+                out["lidar"].append([name, "pybullet", n, label, hits / n, tb / n, tw / n, tw / tb])
+                if n == N_ROBOTS and threads == 0:
+                    per_tick["pybullet"] = tw
 
         states = [r.state() for r in robots]
-        cams = [
-            Camera(session, CameraConfig(), robots[k].geometry.camera, np.random.default_rng(k))
-            for k in range(1, N_ROBOTS)
-        ]
-        followers = states[1:]
-        targets = states[:-1]
+        followers, targets = states[1:], states[:-1]
         ids = [r.body_id for r in robots[:-1]]
         geoms = [r.geometry for r in robots[:-1]]
-        factors = [1.0] * len(cams)
-        dets = observe_many(cams, None, followers, targets, ids, geoms, factors)
-        visible = sum(d.visible for d in dets)
-        t_many = median_s(
-            lambda: observe_many(cams, None, followers, targets, ids, geoms, factors),
-            CAMERA_REPEATS,
-        )
-        cam0 = cams[0]
-        t_one = median_s(
-            lambda: cam0.frame(followers[0], targets[0], ids[0], geoms[0], 1.0), CAMERA_REPEATS
-        )
-        rows.append(
-            {
-                "world": name,
-                "what": "camera",
-                "followers": len(cams),
-                "visible": visible,
-                "many_ms_per_follower": 1e3 * t_many / len(cams),
-                "single_ms_per_follower": 1e3 * t_one,
-            }
-        )
-
+        factors = [1.0] * (N_ROBOTS - 1)
         odos = [
             WheelOdometry(OdometryConfig(), 0.11, 0.675, np.random.default_rng(k))
             for k in range(N_ROBOTS)
         ]
-        t_odo = median_s(lambda: [o.update(4.0, 4.5, CONTROL_PERIOD) for o in odos], 200)
-        lid = next(
-            r
-            for r in rows
-            if r["what"] == "lidar" and r["robots"] == N_ROBOTS and r["threads"] == 0
-        )
-        tick = lid["scan_ms_per_robot"] * N_ROBOTS + 1e3 * t_many + 1e3 * t_odo
-        rows.append(
-            {
-                "world": name,
-                "what": "tick",
-                "robots": N_ROBOTS,
-                "odometry_ms_per_robot": 1e3 * t_odo / N_ROBOTS,
-                "sensing_ms_per_tick": tick,
-                "sensing_share_of_period": tick / (1e3 * CONTROL_PERIOD),
-            }
-        )
-    return rows
+        odo_ms = _ms(lambda: [o.update(4.0, 4.5, CONTROL_PERIOD) for o in odos], 200)
+        for backend, cam_scene in (("planar", scene), ("pybullet", None)):
+            cams = [
+                Camera(
+                    session,
+                    CameraConfig(),
+                    robots[k].geometry.camera,
+                    np.random.default_rng(k),
+                    cam_scene,
+                    robots[k].body_id,
+                )
+                for k in range(1, N_ROBOTS)
+            ]
+            dets = observe_many(cams, None, followers, targets, ids, geoms, factors)
+            cam0 = cams[0]
+            t = alternate(
+                {
+                    "many": lambda cams=cams: _ms(
+                        lambda: observe_many(cams, None, followers, targets, ids, geoms, factors),
+                        CAMERA_REPEATS // rounds,
+                    ),
+                    "one": lambda cam0=cam0: _ms(
+                        lambda: cam0.frame(followers[0], targets[0], ids[0], geoms[0], 1.0),
+                        CAMERA_REPEATS // rounds,
+                    ),
+                },
+                rounds,
+            )
+            many, one = statistics.median(t["many"]), statistics.median(t["one"])
+            visible = sum(d.visible for d in dets)
+            out["camera"].append([name, backend, len(cams), visible, many / len(cams), one])
+            tick = per_tick[backend] + many + odo_ms
+            out["tick"].append(
+                [name, backend, N_ROBOTS, odo_ms / N_ROBOTS, tick, tick / (1e3 * CONTROL_PERIOD)]
+            )
+    return out
 
 
-def main() -> int:
-    rows: list[dict] = []
-    skipped: dict[str, str] = {}
+def main(argv=None) -> int:
+    args = parse_args(__doc__.splitlines()[0], argv)
+    rounds = 3 if args.quick else 7
+    rows: dict[str, list] = {"lidar": [], "camera": [], "tick": []}
+    notes = []
     for name in WORLDS:
         try:
-            rows += bench_world(name)
+            for key, got in bench_world(name, rounds).items():
+                rows[key] += got
         except Exception as e:  # a world that is not available is reported, not fatal
-            skipped[name] = f"{type(e).__name__}: {e}"
-            print(f"skipping world {name}: {skipped[name]}", file=sys.stderr)
-
-    print("## Sensors\n")
-    print("| world | robots | threads | hits/robot | bare ms/robot | scan ms/robot | ratio |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        if r["what"] == "lidar":
-            print(
-                f"| {r['world']} | {r['robots']} | {r['threads'] or 'all'} | "
-                f"{r['hits_per_robot']:.0f} | {r['bare_ms_per_robot']:.3f} | "
-                f"{r['scan_ms_per_robot']:.3f} | {r['ratio']:.3f} |"
+            notes.append(f"World {name} skipped: {type(e).__name__}: {e}")
+            print(f"skipping world {name}: {notes[-1]}", file=sys.stderr)
+    if not rows["lidar"]:
+        print("no world could be measured", file=sys.stderr)
+        return 1
+    ratios = [r[7] for r in rows["lidar"] if r[1] == "pybullet"]
+    cameras = {b: [r for r in rows["camera"] if r[1] == b] for b in ("planar", "pybullet")}
+    figures = [
+        figure(
+            f"pybullet backend: LidarArray.scan / bare rayTestBatch (worst of {len(ratios)})",
+            max(ratios),
+            "",
+            kind="ratio",
+            target=("<=", 1.2),
+            baseline="bare rayTestBatch on the same rays, same run",
+        ),
+        figure(
+            "planar backend: lidar scan, N = 10, ms per robot (two_rooms)",
+            next(r[6] for r in rows["lidar"] if r[1] == "planar" and r[2] == N_ROBOTS),
+            "ms",
+        ),
+    ]
+    for backend, got in cameras.items():
+        for col, what in ((4, "observe_many"), (5, "Camera.frame one by one")):
+            figures.append(
+                figure(
+                    f"camera, {backend} sight lines, {what}, ms per follower (worst of "
+                    f"{len(got)} worlds)",
+                    max(r[col] for r in got),
+                    "ms",
+                    target=("<=", 0.1),
+                )
             )
-    print("\n| world | followers | visible | observe_many ms/follower | frame ms/follower |")
-    print("|---|---:|---:|---:|---:|")
-    for r in rows:
-        if r["what"] == "camera":
-            print(
-                f"| {r['world']} | {r['followers']} | {r['visible']} | "
-                f"{r['many_ms_per_follower']:.4f} | {r['single_ms_per_follower']:.4f} |"
+    for r in rows["tick"]:
+        if r[0] == "two_rooms":
+            figures.append(
+                figure(f"sensing share of the 30 ms period, N = 10, {r[1]} backend", r[5], "")
             )
-    print("\n| world | robots | odometry ms/robot | sensing ms/tick | share of 30 ms |")
-    print("|---|---:|---:|---:|---:|")
-    for r in rows:
-        if r["what"] == "tick":
-            print(
-                f"| {r['world']} | {r['robots']} | {r['odometry_ms_per_robot']:.4f} | "
-                f"{r['sensing_ms_per_tick']:.2f} | {r['sensing_share_of_period']:.2f} |"
-            )
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(
-        json.dumps(
-            {
-                "benchmark": "sensors",
-                "python": platform.python_version(),
-                "machine": platform.machine(),
-                "rows": rows,
-                "skipped": skipped,
-                "targets": {"lidar_ratio_max": 1.2, "camera_ms_per_follower_max": 0.1},
-            },
-            indent=2,
-        )
+    tables = [
+        table(
+            "Lidar scans (wall ms; per robot; the ratio: the wrapper's overhead)",
+            [
+                "world",
+                "backend",
+                "robots",
+                "threads",
+                "hits per robot",
+                "bare rayTestBatch ms",
+                "scan ms",
+                "ratio",
+            ],
+            rows["lidar"],
+        ),
+        table(
+            "Camera frames (wall ms per follower)",
+            ["world", "sight lines", "followers", "visible", "observe_many", "frame one by one"],
+            rows["camera"],
+        ),
+        table(
+            "Sensing per control tick, ten robots (lidar + camera + odometry, wall ms)",
+            [
+                "world",
+                "backend",
+                "robots",
+                "odometry ms per robot",
+                "sensing ms per tick",
+                "share of the 30 ms period",
+            ],
+            rows["tick"],
+        ),
+    ]
+    publish(
+        "sensors",
+        "Sensors",
+        figures,
+        tables,
+        params={"worlds": list(WORLDS), "robots": N_ROBOTS, "rounds": rounds},
+        notes=[
+            f"Ten robots in a lane {SPACING} m apart in each world, kinematic; {rounds} "
+            "alternating rounds, medians of wall time. The planar backend is the default "
+            "(`sensors.lidar.backend`); the camera's sight lines use its scene when it is on.",
+            *notes,
+        ],
     )
-    print(f"\nwrote {OUT}")
     return 0
 
 

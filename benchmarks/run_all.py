@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from common import OUT_DIR, ROOT, figure_rows, fmt, machine_facts, markdown, now_iso
+from common import OUT_DIR, ROOT, figure_rows, machine_facts, markdown, now_iso
 
 BENCH_DIR = Path(__file__).resolve().parent
 DOC = ROOT / "docs" / "performance.md"
@@ -71,62 +71,6 @@ def run_script(script: Path, quick: bool, timeout_s: float) -> dict[str, Any]:
 # -- rendering --------------------------------------------------------------------------------
 
 
-def legacy_markdown(name: str, result: Mapping[str, Any]) -> tuple[str, list[dict[str, Any]]]:
-    """A result without ``figures`` (an older format: ``rows`` of dicts grouped by ``what``,
-    and a ``targets`` mapping like ``lidar_ratio_max``): its rows as tables, and the targets
-    checked against the worst row value whose field name matches."""
-    lines = [f"## {result.get('title', name.capitalize())}", ""]
-    date = result.get("date")
-    lines.append(
-        f"Results file `benchmarks/out/{name}.json`"
-        + (f", measured {date}" if date else "")
-        + f"; machine {result.get('machine', '?')}, Python {result.get('python', '?')}."
-    )
-    lines.append("")
-    rows = result.get("rows", [])
-    groups: dict[str, list[Mapping[str, Any]]] = {}
-    for r in rows:
-        groups.setdefault(str(r.get("what", "results")), []).append(r)
-    figures: list[dict[str, Any]] = []
-    for target, limit in (result.get("targets") or {}).items():
-        what, _, rest = target.partition("_")
-        field, _, bound = rest.rpartition("_")
-        if bound not in ("max", "min") or not field:
-            continue
-        op = "<=" if bound == "max" else ">="
-        for r_field in sorted({k for r in groups.get(what, []) for k in r if k.endswith(field)}):
-            vals = [r[r_field] for r in groups[what] if isinstance(r.get(r_field), int | float)]
-            if not vals:
-                continue
-            worst = max(vals) if bound == "max" else min(vals)
-            met = worst <= limit if bound == "max" else worst >= limit
-            figures.append(
-                {
-                    "name": f"{name}: {what} {r_field} (worst of {len(vals)})",
-                    "value": worst,
-                    "unit": "",
-                    "kind": "median",
-                    "baseline": None,
-                    "target": {"op": op, "value": limit},
-                    "met": met,
-                }
-            )
-    if figures:
-        lines += figure_rows(figures) + [""]
-    for what, grp in groups.items():
-        cols = [k for k in grp[0] if k != "what"]
-        for r in grp[1:]:
-            cols += [k for k in r if k != "what" and k not in cols]
-        lines += [f"**{what}**", "", "| " + " | ".join(cols) + " |"]
-        lines.append("|" + "|".join("---" for _ in cols) + "|")
-        for r in grp:
-            lines.append("| " + " | ".join(fmt(r.get(c)) for c in cols) + " |")
-        lines.append("")
-    if result.get("skipped"):
-        lines += [f"Skipped: {json.dumps(result['skipped'])}", ""]
-    return "\n".join(lines).rstrip() + "\n", figures
-
-
 def render(
     scripts: Sequence[Path], runs: Mapping[str, Mapping[str, Any]], started_iso: str | None
 ) -> str:
@@ -155,11 +99,12 @@ def render(
             continue
         date = result.get("date", "?")
         status_lines.append(f"| `{script.name}` | `{path.relative_to(ROOT)}` | {date} | {ran} |")
-        if "figures" in result:
-            text = markdown(result, level=2)
-            figs = [dict(f, name=f"{name}: {f['name']}") for f in result["figures"]]
-        else:
-            text, figs = legacy_markdown(name, result)
+        if "figures" not in result:
+            status_lines.append(f"| `{script.name}` | not in the result format | - | {ran} |")
+            sections.append(f"## {name}\n\n`{path.relative_to(ROOT)}` has no figures.\n")
+            continue
+        text = markdown(result, level=2)
+        figs = [dict(f, name=f"{name}: {f['name']}") for f in result["figures"]]
         if run is not None and run["status"] != "ok":
             text += f"\n*This run: {run['status']}; the figures above are from {date}.*\n"
         sections.append(text)
