@@ -34,12 +34,16 @@ REASON_COLOURS = {
     "light": "#ffd92f",
 }
 DPI = 110
+# The follower figure's margins and gaps (fractions of its 12 x 10 in).
+FOLLOWER_GRID = dict(left=0.065, right=0.99, bottom=0.055, top=0.97, wspace=0.17, hspace=0.16)
 
 
-def _figure(width: float, height: float):
+def _figure(width: float, height: float, constrained: bool = True):
+    """A figure of width x height inches; constrained: laid out by matplotlib's constrained
+    layout (else the caller places its axes)."""
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    return Figure(figsize=(width, height), dpi=DPI, layout="constrained" if constrained else None)
 
 
 def _save(fig, path: Path) -> Path:
@@ -130,8 +134,11 @@ def plot_follower(
     cl = clearance(run, robot)
     deg = 180.0 / math.pi
     t_end = float(s.t[-1]) if len(s.t) else 0.0
-    fig = _figure(12.0, 10.0)
+    # A fixed grid: the constrained layout was 40 % of drawing each follower's figure, which a
+    # report draws once per follower.
+    fig = _figure(12.0, 10.0, constrained=False)
     axes = fig.subplots(3, 2, sharex=True)
+    fig.subplots_adjust(**FOLLOWER_GRID)
     (a_rho, a_alpha), (a_rho_o, a_alpha_o), (a_v, a_w) = axes
     seen = s.visible.astype(bool)
     colour = follower_colour(robot_index(robot))
