@@ -121,6 +121,25 @@ def test_tf_has_one_row_per_transform_and_its_yaw(log):
     np.testing.assert_array_equal(rows["translation_x"], odom["pose_position_x"])
 
 
+def test_a_read_of_some_topics_gives_exactly_an_unfiltered_reads_messages_of_them(log, tmp_path):
+    """The reader leaves the other channels' messages in their chunks (never copied out);
+    what it yields must still be the same messages, in the same order, whole file or cut."""
+    topics = ["/robot_1/truth", "/robot_2/scan", "/events/typed"]
+    cut = cut_copy(log, tmp_path / "cut.mcap", 0.6)
+    for path in (log, cut):
+        with warnings.catch_warnings(record=True) as filtered_warnings:
+            warnings.simplefilter("always")
+            filtered = [(m.topic, m.log_time_ns, m.data) for m in iter_messages(path, topics)]
+        with warnings.catch_warnings(record=True) as all_warnings:
+            warnings.simplefilter("always")
+            every = [
+                (m.topic, m.log_time_ns, m.data) for m in iter_messages(path) if m.topic in topics
+            ]
+        assert filtered == every
+        assert {t for t, _, _ in filtered} == set(topics)
+        assert len(filtered_warnings) == len(all_warnings) == (path == cut)
+
+
 def test_scan_arrays_are_kept_as_fixed_width_columns_or_dropped(log):
     scan = A.read_tables(log, ["/robot_1/scan"], arrays="keep")["/robot_1/scan"]
     msgs = list(iter_messages(log, "/robot_1/scan"))

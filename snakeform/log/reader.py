@@ -13,7 +13,7 @@ import os
 import struct
 import warnings
 import zlib
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Container, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -131,8 +131,9 @@ def _decompress(chunk: Chunk) -> bytes:
     return data
 
 
-def _chunk_records(data: bytes) -> Iterator[McapRecord]:
-    """The records inside a decompressed chunk, messages parsed in place for speed."""
+def _chunk_records(data: bytes, skip: Container[int] = ()) -> Iterator[McapRecord]:
+    """The records inside a decompressed chunk, messages parsed in place for speed; the
+    messages of the channel ids in skip are left out, their bytes never copied."""
     view = memoryview(data)
     offset, end = 0, len(data)
     while offset < end:
@@ -144,6 +145,9 @@ def _chunk_records(data: bytes) -> Iterator[McapRecord]:
             raise ValueError("chunk ends inside a record")
         if opcode == Opcode.MESSAGE:
             channel_id, sequence, log_time, publish_time = struct.unpack_from("<HIQQ", data, offset)
+            if channel_id in skip:
+                offset += length
+                continue
             yield Message(
                 channel_id,
                 log_time,
@@ -156,10 +160,12 @@ def _chunk_records(data: bytes) -> Iterator[McapRecord]:
         offset += length
 
 
-def scan_records(path: Path, status: ScanStatus) -> Iterator[McapRecord]:
+def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> Iterator[McapRecord]:
     """Stream the content records of an MCAP in file order, chunks opened, until its footer or
     the first incomplete record. Yields Header, Schema, Channel, Message, Metadata and
-    Attachment records; the summary section is skipped. Memory: one record at a time."""
+    Attachment records; the summary section is skipped. Memory: one record at a time.
+    skip: channel ids whose messages inside chunks are left out (the caller may add to it as
+    it reads their Channel records: a chunk is parsed when it is reached)."""
     f = open_mcap(path)
     with f:
         size = os.fstat(f.fileno()).st_size
@@ -206,7 +212,7 @@ def scan_records(path: Path, status: ScanStatus) -> Iterator[McapRecord]:
             if isinstance(record, Chunk):
                 try:
                     data = _decompress(record)
-                    inner = list(_chunk_records(data))
+                    inner = list(_chunk_records(data, skip))
                 except Exception as exc:  # a damaged chunk is skipped; its framing held
                     status.damaged_chunks.append(f"chunk at byte {record_offset}: {exc}")
                     continue
@@ -309,8 +315,11 @@ def iter_messages(
     status = ScanStatus()
     schemas: dict[int, Schema] = {}
     channels: dict[int, tuple[str, str, str, bytes | None]] = {}
+    # The channels of the topics not wanted: their messages are not even copied out of chunks
+    # (a log's scans are most of its bytes, and most reads want other topics).
+    unwanted: set[int] = set()
     count = 0
-    for record in scan_records(p, status):
+    for record in scan_records(p, status, unwanted):
         if isinstance(record, Message):
             channel = channels.get(record.channel_id)
             if channel is None or (wanted is not None and channel[0] not in wanted):
@@ -328,6 +337,8 @@ def iter_messages(
         elif isinstance(record, Schema):
             schemas[record.id] = record
         elif isinstance(record, Channel):
+            if wanted is not None and record.topic not in wanted:
+                unwanted.add(record.id)
             schema = schemas.get(record.schema_id)
             channels[record.id] = (
                 record.topic,
@@ -480,15 +491,5 @@ def _scan_info(p: Path, whole: bool) -> McapInfo:
         )
         for c in channels.values()
     )
-    return McapInfo(
-        p,
-        status.complete,
-        profile,
-        infos,
-        sum(counts.values()) if whole else None,
-        start,
-        end,
-        metadata,
-        tuple(attachments),
-        data,
-    )
+    n, attached = (sum(counts.values()) if whole else None), tuple(attachments)
+    return McapInfo(p, status.complete, profile, infos, n, start, end, metadata, attached, data)
