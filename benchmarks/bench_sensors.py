@@ -100,14 +100,11 @@ def bench_world(name: str, rounds: int) -> dict[str, list]:
                 scene.update(poses)
                 lidar.scan(sub, 0.0, sub_rngs)
 
-            t = alternate({"planar": lambda f=planar_scan: _ms(f, LIDAR_REPEATS)}, rounds)
-            ms = statistics.median(t["planar"])
-            hits = sum(int(s.hit.sum()) for s in planar.scan(sub, 0.0, sub_rngs))
-            out["lidar"].append([name, "planar", n, "-", hits / n, "-", ms / n, "-"])
-            if n == N_ROBOTS:
-                per_tick["planar"] = ms
+            measures = {"planar": lambda f=planar_scan: _ms(f, LIDAR_REPEATS)}
+            bullet = {}
             for threads in (1, 0):
                 lidar = LidarArray(session, LidarConfig(num_threads=threads), robots[:n])
+                bullet[threads] = lidar
                 ray_from, ray_to = (a.copy() for a in lidar.rays(sub))
 
                 def bare(
@@ -126,20 +123,19 @@ def bench_world(name: str, rounds: int) -> dict[str, list]:
                 def wrapped(lidar=lidar, sub=sub, sub_rngs=sub_rngs):
                     lidar.scan(sub, 0.0, sub_rngs)
 
-                # Alternated, so that the machine's load affects both alike.
-                t = alternate(
-                    {
-                        "bare": lambda f=bare: _ms(f, LIDAR_REPEATS),
-                        "wrapped": lambda f=wrapped: _ms(f, LIDAR_REPEATS),
-                    },
-                    rounds,
-                )
-                tb, tw = statistics.median(t["bare"]), statistics.median(t["wrapped"])
+                measures[("bare", threads)] = lambda f=bare: _ms(f, LIDAR_REPEATS)
+                measures[("wrapped", threads)] = lambda f=wrapped: _ms(f, LIDAR_REPEATS)
+            # Alternated, so that the machine's load affects every measure alike.
+            t = {k: statistics.median(v) for k, v in alternate(measures, rounds).items()}
+            hits = sum(int(s.hit.sum()) for s in planar.scan(sub, 0.0, sub_rngs))
+            out["lidar"].append([name, "planar", n, "-", hits / n, "-", t["planar"] / n, "-"])
+            for threads, lidar in bullet.items():
+                tb, tw = t[("bare", threads)], t[("wrapped", threads)]
                 hits = sum(int(s.hit.sum()) for s in lidar.scan(sub, 0.0, sub_rngs))
                 label = "all" if threads == 0 else str(threads)
                 out["lidar"].append([name, "pybullet", n, label, hits / n, tb / n, tw / n, tw / tb])
-                if n == N_ROBOTS and threads == 0:
-                    per_tick["pybullet"] = tw
+            if n == N_ROBOTS:
+                per_tick = {"planar": t["planar"], "pybullet": t[("wrapped", 0)]}
 
         states = [r.state() for r in robots]
         followers, targets = states[1:], states[:-1]
@@ -190,7 +186,7 @@ def bench_world(name: str, rounds: int) -> dict[str, list]:
 
 def main(argv=None) -> int:
     args = parse_args(__doc__.splitlines()[0], argv)
-    rounds = 3 if args.quick else 7
+    rounds = 7 if args.quick else 11
     rows: dict[str, list] = {"lidar": [], "camera": [], "tick": []}
     notes = []
     for name in WORLDS:
