@@ -97,12 +97,12 @@ def render(
             status_lines.append(f"| `{script.name}` | unreadable | - | {ran} |")
             sections.append(f"## {name}\n\nUnreadable results: {e}\n")
             continue
-        date = result.get("date", "?")
-        status_lines.append(f"| `{script.name}` | `{path.relative_to(ROOT)}` | {date} | {ran} |")
         if "figures" not in result:
             status_lines.append(f"| `{script.name}` | not in the result format | - | {ran} |")
             sections.append(f"## {name}\n\n`{path.relative_to(ROOT)}` has no figures.\n")
             continue
+        date = result.get("date", "?")
+        status_lines.append(f"| `{script.name}` | `{path.relative_to(ROOT)}` | {date} | {ran} |")
         text = markdown(result, level=2)
         figs = [dict(f, name=f"{name}: {f['name']}") for f in result["figures"]]
         if run is not None and run["status"] != "ok":
