@@ -25,11 +25,10 @@ Run: python benchmarks/bench_sensors.py [--quick]
 from __future__ import annotations
 
 import math
-import statistics
 import sys
 
 import numpy as np
-from common import alternate, figure, parse_args, publish, table, time_call
+from common import alternate, figure, median, parse_args, publish, table, time_call
 
 from snakeform.physics import PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
@@ -45,10 +44,6 @@ SPACING = 1.5  # m, the paper's rho_d
 LIDAR_REPEATS = 5  # timed calls per round, of which the median
 CAMERA_REPEATS = 300
 CONTROL_PERIOD = 0.03
-
-
-def median_s(fn, repeats: int, warmup: int = 3) -> float:
-    return statistics.median(time_call(fn, repeats, warmup))
 
 
 def find_lane(spec, n: int, spacing: float, seed: int = 0) -> list[Pose2D]:
@@ -73,7 +68,7 @@ def find_lane(spec, n: int, spacing: float, seed: int = 0) -> list[Pose2D]:
 
 def _ms(fn, repeats: int) -> float:
     """The median wall ms of repeats calls of fn (after one untimed call)."""
-    return 1e3 * median_s(fn, repeats, warmup=1)
+    return 1e3 * median(time_call(fn, repeats, warmup=1))
 
 
 def bench_world(name: str, rounds: int) -> dict[str, list]:
@@ -90,7 +85,6 @@ def bench_world(name: str, rounds: int) -> dict[str, list]:
         scene = PlanarScene.build(session, built, robots, robots[0].geometry.laser[2])
         scene.update(poses)
         rngs = [np.random.default_rng(k) for k in range(N_ROBOTS)]
-        per_tick: dict[str, float] = {}
 
         for n in (1, N_ROBOTS):
             sub, sub_rngs = poses[:n], rngs[:n]
@@ -126,7 +120,7 @@ def bench_world(name: str, rounds: int) -> dict[str, list]:
                 measures[("bare", threads)] = lambda f=bare: _ms(f, LIDAR_REPEATS)
                 measures[("wrapped", threads)] = lambda f=wrapped: _ms(f, LIDAR_REPEATS)
             # Alternated, so that the machine's load affects every measure alike.
-            t = {k: statistics.median(v) for k, v in alternate(measures, rounds).items()}
+            t = {k: median(v) for k, v in alternate(measures, rounds).items()}
             hits = sum(int(s.hit.sum()) for s in planar.scan(sub, 0.0, sub_rngs))
             out["lidar"].append([name, "planar", n, "-", hits / n, "-", t["planar"] / n, "-"])
             for threads, lidar in bullet.items():
@@ -174,7 +168,7 @@ def bench_world(name: str, rounds: int) -> dict[str, list]:
                 },
                 rounds,
             )
-            many, one = statistics.median(t["many"]), statistics.median(t["one"])
+            many, one = median(t["many"]), median(t["one"])
             visible = sum(d.visible for d in dets)
             out["camera"].append([name, backend, len(cams), visible, many / len(cams), one])
             tick = per_tick[backend] + many + odo_ms
