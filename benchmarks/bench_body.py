@@ -9,7 +9,11 @@ through B_eff).
 - **stepping**: one control tick of physics (``session.step()``: 8 substeps), CPU time per tick;
 - **lidar**: one ``rayTestBatch`` of 10 x 1081 beams over 270 degrees at the scan height
   (0.33 m), from each laser 0.3 m out to 30 m, cast while the robots stand in the row (so the
-  two bodies are cast at the same poses), many beams crossing other robots' bodies.
+  two bodies are cast at the same poses), many beams crossing other robots' bodies;
+- **solver iterations**: the one-base body's stepping with the session's
+  ``SOLVER_ITERATIONS`` (Bullet's default, 10) against PyBullet's default of 50, the other
+  settings the same. The two bodies are compared at PyBullet's 50, the setting the issue's
+  expected gain was measured with (the ten-link body gains more from fewer iterations).
 
 The two bodies alternate round by round in one process; the figures are medians, and the
 gains are medians of per-round ratios old / new. Target (issue 12): about 1.8x on stepping and
@@ -29,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from common import ROOT, alternate, figure, median, paired_ratio, parse_args, publish
 
-from snakeform.physics import PhysicsSession
+from snakeform.physics import SOLVER_ITERATIONS, PhysicsSession
 from snakeform.robots.pioneer3at import WHEEL_JOINTS, DriveParams, Pioneer3AT
 from snakeform.types import Pose2D, yaw_quaternion
 from snakeform.world import build_world, world_from_mapping
@@ -38,6 +42,7 @@ OLD_COMMIT = "e745547"
 N_ROBOTS, BEAMS, FOV, RANGE = 10, 1081, math.radians(270), 30.0
 LASER = (0.19, 0.0, 0.33)
 V, OMEGA = 0.3, 0.3
+PYBULLET_SOLVER_ITERATIONS = 50
 
 
 def old_urdf(directory: Path) -> Path:
@@ -56,8 +61,10 @@ def old_urdf(directory: Path) -> Path:
 class Bench:
     """A session with N robots of one kind driving an arc, and their lidar rays."""
 
-    def __init__(self, kind: str, urdf: Path):
+    def __init__(self, kind: str, urdf: Path, solver_iterations: int | None = None):
         self.session = s = PhysicsSession()
+        if solver_iterations is not None:
+            s.bullet.setPhysicsEngineParameter(numSolverIterations=solver_iterations)
         build_world(s, world_from_mapping({"name": "flat", "floor": {"size": [60, 60]}}, "flat"))
         b, pb = s.bullet, s.pb
         poses = [Pose2D(1.0 * k, 0.0, 0.0) for k in range(N_ROBOTS)]
@@ -79,7 +86,10 @@ class Bench:
                 }
                 for name in WHEEL_JOINTS:
                     b.changeDynamics(
-                        body, joints[name], lateralFriction=1.0, rollingFriction=0.0,
+                        body,
+                        joints[name],
+                        lateralFriction=1.0,
+                        rollingFriction=0.0,
                         spinningFriction=0.0,
                     )
             self.drive.append((body, [joints[n] for n in WHEEL_JOINTS]))
@@ -124,12 +134,18 @@ def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     rounds, ticks, scans = (5, 40, 5) if args.quick else (11, 120, 15)
     with tempfile.TemporaryDirectory() as tmp:
-        benches = {"old": Bench("old", old_urdf(Path(tmp))), "new": Bench("new", Path())}
+        pybullet = PYBULLET_SOLVER_ITERATIONS
+        benches = {
+            "old": Bench("old", old_urdf(Path(tmp)), pybullet),
+            "new": Bench("new", Path(), pybullet),
+            "new, session's iterations": Bench("new", Path()),
+        }
         # The scans first, while the robots stand where the rays were laid out.
-        rays = alternate({k: (lambda b=b: b.scan(scans)) for k, b in benches.items()}, rounds)
+        casts = {k: b for k, b in benches.items() if k in ("old", "new")}
+        rays = alternate({k: (lambda b=b: b.scan(scans)) for k, b in casts.items()}, rounds)
         hits = {
             k: sum(r[0] >= 0 for r in b.session.bullet.rayTestBatch(b.ray_from, b.ray_to))
-            for k, b in benches.items()
+            for k, b in casts.items()
         }
         for b in benches.values():
             b.start_driving()
@@ -138,18 +154,44 @@ def main() -> None:
             b.session.close()
     step_gain = paired_ratio(steps["old"], steps["new"])
     ray_gain = paired_ratio(rays["old"], rays["new"])
+    solver_gain = paired_ratio(steps["new"], steps["new, session's iterations"])
+    at = f"{PYBULLET_SOLVER_ITERATIONS} solver iterations"
     figures = [
-        figure("stepping, ten-link body, N = 10", median(steps["old"]) * 1e3, "ms CPU / tick"),
-        figure("stepping, one-base body, N = 10", median(steps["new"]) * 1e3, "ms CPU / tick"),
         figure(
-            "stepping gain", step_gain, "x", kind="ratio", baseline="ten-link body",
+            f"stepping, ten-link body, N = 10, {at}", median(steps["old"]) * 1e3, "ms CPU / tick"
+        ),
+        figure(
+            f"stepping, one-base body, N = 10, {at}", median(steps["new"]) * 1e3, "ms CPU / tick"
+        ),
+        figure(
+            "stepping gain",
+            step_gain,
+            "x",
+            kind="ratio",
+            baseline="ten-link body",
             target=(">=", 1.8),
         ),
         figure("lidar, ten-link body, 10 x 1081 beams", median(rays["old"]) * 1e3, "ms CPU"),
         figure("lidar, one-base body, 10 x 1081 beams", median(rays["new"]) * 1e3, "ms CPU"),
         figure(
-            "lidar gain", ray_gain, "x", kind="ratio", baseline="ten-link body",
+            "lidar gain",
+            ray_gain,
+            "x",
+            kind="ratio",
+            baseline="ten-link body",
             target=(">=", 1.25),
+        ),
+        figure(
+            f"stepping, one-base body, N = 10, {SOLVER_ITERATIONS} solver iterations",
+            median(steps["new, session's iterations"]) * 1e3,
+            "ms CPU / tick",
+        ),
+        figure(
+            f"stepping gain of {SOLVER_ITERATIONS} solver iterations",
+            solver_gain,
+            "x",
+            kind="ratio",
+            baseline=f"{PYBULLET_SOLVER_ITERATIONS} iterations",
         ),
     ]
     publish(

@@ -2,6 +2,7 @@
 
 Everything that touches PyBullet goes through a :class:`PhysicsSession`. It fixes the control
 period and the physics substep, both in seconds, and refuses a ratio that is not a whole number.
+Its constraint solver runs :data:`SOLVER_ITERATIONS` iterations a substep.
 """
 
 from __future__ import annotations
@@ -18,6 +19,9 @@ from pathlib import Path
 from snakeform.errors import InputError, SnakeformError
 
 _libc = ctypes.CDLL(None)
+# Bullet's own default; PyBullet raises it to 50. The drive's calibration figures agree to
+# 1e-3 (tools/calibrate_drive.py) and a dynamic tick costs 15 % less (benchmarks/bench_body.py).
+SOLVER_ITERATIONS = 10
 
 
 @contextlib.contextmanager
@@ -157,7 +161,10 @@ class PhysicsSession:
         self.tick = 0
         self.bullet.setGravity(0, 0, -GRAVITY)
         self.bullet.setPhysicsEngineParameter(
-            fixedTimeStep=timing.physics_dt_s, numSubSteps=1, deterministicOverlappingPairs=1
+            fixedTimeStep=timing.physics_dt_s,
+            numSubSteps=1,
+            deterministicOverlappingPairs=1,
+            numSolverIterations=SOLVER_ITERATIONS,
         )
         if gui:  # pragma: no cover - needs a display
             self.bullet.configureDebugVisualizer(_pb.COV_ENABLE_GUI, 0)
