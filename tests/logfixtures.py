@@ -96,7 +96,8 @@ def json_scans_copy(src: Path, dst: Path) -> Path:
 
     from snakeform.log.format import LIBRARY, encode_payload
     from snakeform.log.mcap_writer import McapWriter
-    from snakeform.log.reader import ScanStatus, decode_payload, scan_records
+    from snakeform.log.reader import decode_payload
+    from snakeform.log.scanner import ScanStatus, scan_records
     from snakeform.log.schemas.catalogue import json_schema_bytes
 
     schemas: dict[int, tuple[int, Schema]] = {}

@@ -32,6 +32,7 @@ from snakeform.log.reader import (
     read_summary_info,
 )
 from snakeform.log.salvage import salvage
+from snakeform.log.scanner import ScanStatus, scan_records
 from snakeform.log.schemas import catalogue as C
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.laser import decode_laser_scan
@@ -763,6 +764,42 @@ def test_a_chunk_changed_where_zstd_still_decodes_is_caught_by_its_checksum(tmp_
     with open(bad, "rb") as f, pytest.raises(zstandard.ZstdError, match="checksum"):
         for _ in make_reader(f).iter_messages():
             pass
+
+
+def test_the_scanner_reads_ahead_in_file_order_and_skips_what_the_caller_drops(tmp_path):
+    # A channel registered mid-run writes its record between two chunks: it must come after
+    # the messages of the chunk before it (decompressed ahead) and before those of the next.
+    src = tmp_path / "late.mcap"
+    with Recorder(src) as rec:
+        rec.register("/a", "foxglove.Log")
+        for i in range(90):
+            if i == 40:
+                rec.register("/b", "foxglove.Log")
+            topics = ("/a", "/b") if i >= 40 else ("/a",)
+            for topic in topics:
+                rec.write(topic, i * DT_NS, {"level": 2, "message": f"{topic} {i}"})
+            rec.maybe_flush(i * DT_NS)
+    assert len(_chunk_message_counts(src)) >= 4
+
+    def kind(r):
+        return (type(r).__name__, getattr(r, "channel_id", None), getattr(r, "log_time", None))
+
+    with open(src, "rb") as f:
+        records = [kind(r) for r in StreamReader(f, emit_chunks=False).records]
+    data = records[: records.index(("DataEnd", None, None))]  # the summary repeats some
+    status = ScanStatus()
+    got = [kind(r) for r in scan_records(src, status)]
+    assert got == [k for k in data if k[0] in ("Header", "Schema", "Channel", "Message")]
+    assert [k[0] for k in got].count("Channel") == 2
+    assert status.complete and not status.damaged_chunks
+    skip: set[int] = set()
+    kept = []
+    for r in scan_records(src, ScanStatus(), skip):
+        if type(r).__name__ == "Channel" and r.topic == "/b":
+            skip.add(r.id)
+        elif isinstance(r, Message):
+            kept.append(r.channel_id)
+    assert len(kept) == 90 and len(set(kept)) == 1
 
 
 def test_not_mcap_or_empty_input_raises_input_error(tmp_path):

@@ -56,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.export import export
-    from snakeform.log.reader import open_mcap
+    from snakeform.log.scanner import open_mcap
     from snakeform.outputs import check_output_dir
 
     open_mcap(args.log).close()

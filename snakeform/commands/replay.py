@@ -163,7 +163,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
     from snakeform.commands.args import warnings_to_stderr
-    from snakeform.log.reader import open_mcap
+    from snakeform.log.scanner import open_mcap
     from snakeform.outputs import check_output_dir
 
     open_mcap(args.log).close()  # the input first: a bad log is named before --out

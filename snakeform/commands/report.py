@@ -51,7 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from snakeform.log.reader import open_mcap
+    from snakeform.log.scanner import open_mcap
     from snakeform.outputs import check_output_dir
     from snakeform.report.write import write_report
 

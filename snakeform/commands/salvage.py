@@ -19,8 +19,8 @@ def _t(ns: int | None) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    from snakeform.log.reader import open_mcap
     from snakeform.log.salvage import salvage
+    from snakeform.log.scanner import open_mcap
     from snakeform.outputs import check_output_file
 
     open_mcap(args.cut).close()

@@ -1,44 +1,25 @@
-"""Reading snakeform's MCAP files: the record scanner, the streaming reader
-:func:`iter_messages`, the file's head :func:`read_summary_info` and the damage warnings.
+"""Reading snakeform's MCAP files: the streaming reader :func:`iter_messages`, the file's head
+:func:`read_summary_info`, the one decoder of payloads and the damage warnings.
 
-The scanner reads a file in file order, one record at a time, and works on complete and cut
-files alike: it stops at the footer or at the first incomplete record, and skips a corrupt
-chunk. Salvage and validation are built on it.
+Both read through the record scanner of :mod:`snakeform.log.scanner`, which works on complete
+and cut files alike.
 """
 
 from __future__ import annotations
 
-import io
 import os
-import struct
 import warnings
-import zlib
-from collections.abc import Callable, Container, Iterable, Iterator, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import lz4.frame
 import orjson
-import zstandard
-from mcap.data_stream import ReadDataStream
-from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import (
-    Attachment,
-    Channel,
-    Chunk,
-    Footer,
-    Header,
-    McapRecord,
-    Message,
-    Metadata,
-    Schema,
-)
+from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
 from snakeform.errors import InputError
-from snakeform.inputs import regular_file
-from snakeform.log.format import FOOTER_RECORD_SIZE, MAGIC
+from snakeform.log.scanner import ScanStatus, has_footer, open_mcap, require_footer, scan_records
 from snakeform.log.schemas.catalogue import MESSAGE_ENCODING, PROTOBUF
 from snakeform.log.schemas.laser import decode_laser_scan
 
@@ -54,198 +35,6 @@ class DamagedMcapWarning(UserWarning):
 
 class TruncatedMcapWarning(DamagedMcapWarning):
     """An MCAP file ends before its footer: a crash or a kill cut it."""
-
-
-@dataclass
-class ScanStatus:
-    complete: bool = False
-    stopped_at: int | None = None
-    reason: str = ""
-    damaged_chunks: list[str] = field(default_factory=list)
-
-    def stop(self, offset: int, reason: str) -> None:
-        self.stopped_at = offset
-        self.reason = reason
-
-
-_SKIPPED = {
-    Opcode.MESSAGE_INDEX,
-    Opcode.CHUNK_INDEX,
-    Opcode.ATTACHMENT_INDEX,
-    Opcode.METADATA_INDEX,
-    Opcode.STATISTICS,
-    Opcode.SUMMARY_OFFSET,
-}
-
-
-def open_mcap(path: Path) -> io.BufferedReader:
-    """Open an MCAP for reading, past its magic; InputError if it is missing, empty or not MCAP."""
-    regular_file(path, "MCAP file", missing="no such file")  # a FIFO would block the open
-    try:
-        f = open(path, "rb", buffering=1 << 20)
-    except FileNotFoundError:
-        raise InputError(path, "", "no such file") from None
-    except IsADirectoryError:
-        raise InputError(path, "", "is a directory, not an MCAP file") from None
-    except OSError as exc:
-        raise InputError(path, "", f"cannot read: {exc.strerror or exc}") from None
-    magic = f.read(len(MAGIC))
-    if magic != MAGIC:
-        f.close()
-        reason = "empty file, not an MCAP file" if not magic else "not an MCAP file (bad magic)"
-        raise InputError(path, "", reason)
-    return f
-
-
-def _read_body(opcode: int, body: bytes) -> McapRecord:
-    stream = ReadDataStream(io.BytesIO(body))
-    if opcode == Opcode.MESSAGE:
-        return Message.read(stream, len(body))
-    readers: dict[int, Callable[[ReadDataStream], McapRecord]] = {
-        Opcode.SCHEMA: Schema.read,
-        Opcode.CHANNEL: Channel.read,
-        Opcode.HEADER: Header.read,
-        Opcode.METADATA: Metadata.read,
-        Opcode.ATTACHMENT: Attachment.read,
-        Opcode.CHUNK: Chunk.read,
-        Opcode.FOOTER: Footer.read,
-    }
-    return readers[opcode](stream)
-
-
-def _decompress(chunk: Chunk) -> bytes:
-    if chunk.compression == "zstd":
-        data = zstandard.ZstdDecompressor().decompress(
-            chunk.data, max_output_size=chunk.uncompressed_size
-        )
-    elif chunk.compression == "lz4":
-        data = lz4.frame.decompress(chunk.data)
-    elif chunk.compression == "":
-        data = chunk.data
-    else:
-        raise ValueError(f"unsupported compression {chunk.compression!r}")
-    if len(data) != chunk.uncompressed_size:
-        raise ValueError("uncompressed size mismatch")
-    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise ValueError("CRC mismatch")
-    return data
-
-
-def _chunk_records(data: bytes, skip: Container[int] = ()) -> Iterator[McapRecord]:
-    """The records inside a decompressed chunk, messages parsed in place for speed; the
-    messages of the channel ids in skip are left out, their bytes never copied."""
-    view = memoryview(data)
-    offset, end = 0, len(data)
-    while offset < end:
-        if offset + 9 > end:
-            raise ValueError("chunk ends inside a record header")
-        opcode, length = struct.unpack_from("<BQ", data, offset)
-        offset += 9
-        if offset + length > end:
-            raise ValueError("chunk ends inside a record")
-        if opcode == Opcode.MESSAGE:
-            channel_id, sequence, log_time, publish_time = struct.unpack_from("<HIQQ", data, offset)
-            if channel_id in skip:
-                offset += length
-                continue
-            yield Message(
-                channel_id,
-                log_time,
-                bytes(view[offset + 22 : offset + length]),
-                publish_time,
-                sequence,
-            )
-        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-            yield _read_body(opcode, bytes(view[offset : offset + length]))
-        offset += length
-
-
-def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> Iterator[McapRecord]:
-    """Stream the content records of an MCAP in file order, chunks opened, until its footer or
-    the first incomplete record. Yields Header, Schema, Channel, Message, Metadata and
-    Attachment records; the summary section is skipped. Memory: one record at a time.
-    skip: channel ids whose messages inside chunks are left out (the caller may add to it as
-    it reads their Channel records: a chunk is parsed when it is reached)."""
-    f = open_mcap(path)
-    with f:
-        size = os.fstat(f.fileno()).st_size
-        offset = len(MAGIC)
-        in_summary = False
-        while True:
-            head = f.read(9)
-            if len(head) < 9:
-                status.stop(offset, "cut inside a record header" if head else "no footer")
-                return
-            opcode, length = struct.unpack("<BQ", head)
-            if length > size - offset - 9:
-                status.stop(offset, f"cut inside a {_opcode_name(opcode)} record")
-                return
-            record_offset, offset = offset, offset + 9 + length
-            if opcode == Opcode.FOOTER:
-                f.read(length)
-                if f.read(len(MAGIC)) == MAGIC:
-                    status.complete = True
-                else:
-                    status.stop(offset, "cut inside the closing magic")
-                return
-            if opcode == Opcode.DATA_END:
-                in_summary = True
-            if in_summary or opcode in _SKIPPED or opcode == Opcode.DATA_END:
-                f.seek(length, io.SEEK_CUR)
-                continue
-            if opcode not in (
-                Opcode.HEADER,
-                Opcode.SCHEMA,
-                Opcode.CHANNEL,
-                Opcode.MESSAGE,
-                Opcode.CHUNK,
-                Opcode.METADATA,
-                Opcode.ATTACHMENT,
-            ):
-                f.seek(length, io.SEEK_CUR)  # unknown or private record
-                continue
-            try:
-                record = _read_body(opcode, f.read(length))
-            except Exception:  # a complete record that does not parse: stop as at a cut
-                status.stop(record_offset, f"unreadable {_opcode_name(opcode)} record")
-                return
-            if isinstance(record, Chunk):
-                try:
-                    data = _decompress(record)
-                    inner = list(_chunk_records(data, skip))
-                except Exception as exc:  # a damaged chunk is skipped; its framing held
-                    status.damaged_chunks.append(f"chunk at byte {record_offset}: {exc}")
-                    continue
-                yield from inner
-            else:
-                yield record
-
-
-def _opcode_name(opcode: int) -> str:
-    try:
-        return Opcode(opcode).name
-    except ValueError:
-        return f"opcode {opcode:#x}"
-
-
-def has_footer(path: Path) -> bool:
-    """Cheap check that a file ends with a footer record and the closing magic."""
-    with open(path, "rb") as f:
-        size = os.fstat(f.fileno()).st_size
-        if size < 2 * len(MAGIC) + FOOTER_RECORD_SIZE:
-            return False
-        f.seek(size - len(MAGIC) - FOOTER_RECORD_SIZE)
-        tail = f.read()
-    opcode, length = struct.unpack_from("<BQ", tail)
-    return opcode == Opcode.FOOTER and length == 20 and tail.endswith(MAGIC)
-
-
-def require_footer(path: Path, reason: str) -> None:
-    """InputError(reason) unless ``path`` is an MCAP file with its footer (InputError too for a
-    missing, empty or non-MCAP file)."""
-    open_mcap(path).close()
-    if not has_footer(path):
-        raise InputError(path, "", reason)
 
 
 def report_damage(

@@ -11,7 +11,7 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from snakeform.errors import InputError
 from snakeform.log.format import DEFAULT_CHUNK_SIZE, LIBRARY, Compression
 from snakeform.log.mcap_writer import McapWriter
-from snakeform.log.reader import ScanStatus, open_mcap, scan_records
+from snakeform.log.scanner import ScanStatus, open_mcap, scan_records
 
 
 @dataclass(frozen=True, slots=True)

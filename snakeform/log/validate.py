@@ -16,13 +16,8 @@ import orjson
 from mcap.records import Channel, Message, Schema
 
 from snakeform.log.format import encode_payload
-from snakeform.log.reader import (
-    ScanStatus,
-    decode_payload,
-    report_damage,
-    require_footer,
-    scan_records,
-)
+from snakeform.log.reader import decode_payload, report_damage
+from snakeform.log.scanner import ScanStatus, require_footer, scan_records
 from snakeform.log.schemas.catalogue import (
     MESSAGE_ENCODING,
     PROTOBUF,
