@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import time
 import warnings
 
 import pytest
@@ -14,6 +16,7 @@ from snakeform import analysis as A
 from snakeform.agents.params import FollowerParams, ultimate_bounds
 from snakeform.log.reader import TruncatedMcapWarning
 from snakeform.report import text_table, write_report
+from snakeform.report.write import draw_figures
 
 P = FollowerParams.paper()
 PERIOD = 0.5
@@ -279,3 +282,28 @@ def test_report_of_a_cut_log_uses_what_is_complete(real, tmp_path):
         warnings.simplefilter("ignore", TruncatedMcapWarning)
         full = A.summarize(real)
     assert s.followers["robot_1"].duration_s < full.followers["robot_1"].duration_s
+
+
+def test_figures_drawn_in_parallel_are_the_files_drawn_in_turn(real, tmp_path):
+    alone = write_report(real, tmp_path / "alone", workers=1)
+    parallel = write_report(real, tmp_path / "parallel", workers=2)
+    assert [p.name for p in parallel.files] == [p.name for p in alone.files]
+    for a, b in zip(alone.files, parallel.files, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def _mark_pid(directory, k):
+    time.sleep(0.2)  # long enough that both workers take jobs
+    path = directory / f"{k}-{os.getpid()}"
+    path.touch()
+    return path
+
+
+def test_draw_figures_runs_the_jobs_in_forked_workers_and_keeps_their_order(tmp_path):
+    jobs = [(_mark_pid, (tmp_path, k)) for k in range(6)]
+    files = draw_figures(jobs, workers=2)
+    assert [int(p.name.split("-")[0]) for p in files] == list(range(6))
+    pids = {int(p.name.split("-")[1]) for p in files}
+    assert os.getpid() not in pids and len(pids) == 2
+    here = draw_figures(jobs[:2], workers=1)
+    assert {int(p.name.split("-")[1]) for p in here} == {os.getpid()}

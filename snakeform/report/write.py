@@ -16,13 +16,20 @@ Files written into the output folder:
 - ``summary.json``: :meth:`snakeform.analysis.summary.RunSummary.to_dict`.
 
 The figures are drawn by :mod:`snakeform.report.plots`, the table by :mod:`snakeform.report.text`.
+They are drawn in parallel, one forked process per core up to one per figure, after the log is
+read: each figure is the same file as drawn alone (the test suite checks it).
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import orjson
 
@@ -51,11 +58,13 @@ def write_report(
     cascade_window_s: float = 5.0,
     blip_s: float = BLIP_S,
     plots: bool = True,
+    workers: int | None = None,
 ) -> ReportResult:
     """Write summary.json (and, with ``plots``, the PNGs) of a run's log into ``out_dir``.
 
     window_s: the tail window of the summary (s); cascade_window_s: W of the cascades (s);
-    blip_s: a miss run shorter than this is a blip, not a loss (s).
+    blip_s: a miss run shorter than this is a blip, not a loss (s). workers: the processes
+    that draw the figures (None: as :func:`draw_figures` picks; 1: this one, in turn).
     """
     run = as_run(log)
     summary = summarize(run, window_s, cascade_window_s, blip_s)  # reads the truth tables, once
@@ -68,17 +77,55 @@ def write_report(
     path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
     files.append(path)
     if plots:
-        files.append(plot_trajectories(run, out / "trajectories.png"))
+        jobs: list[_Job] = [(plot_trajectories, (run, out / "trajectories.png"))]
         for robot in run.followers:
-            files.append(
-                plot_follower(
-                    run,
-                    robot,
-                    out / f"{robot}_fig3.png",
-                    summary.cascades.intervals[robot],
-                    summary.bounds[robot],
-                )
-            )
+            path = out / f"{robot}_fig3.png"
+            intervals, bounds = summary.cascades.intervals[robot], summary.bounds[robot]
+            jobs.append((plot_follower, (run, robot, path, intervals, bounds)))
         if run.followers:
-            files.append(plot_timeline(run, out / "timeline.png"))
+            jobs.append((plot_timeline, (run, out / "timeline.png")))
+        files += draw_figures(jobs, workers)
     return ReportResult(summary, tuple(files), text_table(summary))
+
+
+_Job = tuple[Callable[..., Path], tuple[Any, ...]]
+# The jobs of the pool being run: set before it forks its workers, which inherit them (a Run's
+# tables are not sent through a pipe).
+_JOBS: Sequence[_Job] = ()
+
+
+def _draw(index: int) -> Path:
+    function, args = _JOBS[index]
+    return function(*args)
+
+
+def _ignore_interrupt() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+
+
+def draw_figures(jobs: Sequence[_Job], workers: int | None = None) -> list[Path]:
+    """Run each (plot function, its arguments) job; their files in the jobs' order.
+
+    workers: the processes that draw them, forked from this one once the log is read (None:
+    one per core this process may use, up to one per job). One process draws them here, in
+    turn: when asked, on one core, in a daemonic process (a multiprocessing pool's worker)
+    and where fork is not available.
+    """
+    n = len(jobs) if workers is None else workers
+    if workers is None and hasattr(os, "sched_getaffinity"):
+        n = min(n, len(os.sched_getaffinity(0)))
+    can_fork = "fork" in multiprocessing.get_all_start_methods()
+    if n <= 1 or len(jobs) <= 1 or not can_fork or multiprocessing.current_process().daemon:
+        return [function(*args) for function, args in jobs]
+    import matplotlib.figure  # noqa: F401  (imported once here, inherited by every worker)
+
+    global _JOBS
+    _JOBS = jobs
+    try:
+        context = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(
+            min(n, len(jobs)), mp_context=context, initializer=_ignore_interrupt
+        ) as pool:
+            return list(pool.map(_draw, range(len(jobs))))
+    finally:
+        _JOBS = ()
