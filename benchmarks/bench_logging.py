@@ -9,6 +9,8 @@
    is shared: other processes stretch wall time in bursts), wall time beside it, and the
    main thread's CPU time (the recorder compresses and writes chunks on a worker thread, so
    this is what a free second core leaves on the simulation's path). Target: at most 1.15.
+   Its two runs (kinematic and dynamic, every scan logged) alternate for more rounds than
+   the other variants (8 with ``--quick``, else 11): its rounds ranged over 0.89-1.62.
    Beside them, the ratio of CPU per tick of the loop alone (``TickClock``: set-up, the log's
    opening and closing excluded), which is what the log costs a long run: the whole run's
    ratio is diluted by the set-up's CPU, which a short run's is mostly. And where a logged
@@ -93,6 +95,7 @@ ROBOTS = 10
 MB = 1e6
 MODE = "kinematic"
 SLOW_SCANS_HZ = 10.0  # the scans' rate in the lower-rate variant's log (run --scan-rate)
+TARGETED = ((MODE, "planar"), ("dynamic", "planar"))  # the variants the 1.15x target is for
 ZSTD_OPTIONS = {
     "default (dfast, 6-byte matches, hash 16)": lambda: zstd_compressor(None),
     "lazy2, 7-byte matches, search 1, hash 18 (the default before)": lambda: (
@@ -303,6 +306,8 @@ def main() -> int:
     duration = 8.0 if args.quick else 15.0
     # The reference lidar's runs take ten times longer, and its ratio has room to spare.
     rounds, bullet_rounds = (4, 2) if args.quick else (6, 3)
+    # The two runs with the target: more rounds, for a ratio whose rounds ranged 0.89-1.62.
+    target_rounds = 8 if args.quick else 11
     big_target = (256 if args.quick else 1024) * MB
     export_repeats = 1 if args.quick else 2
     scenario = paper_chain(ROBOTS - 1, duration_s=duration, mode=MODE)
@@ -336,6 +341,9 @@ def main() -> int:
         slow = {k: m for k, m in measures.items() if k[0][1] == "rayTestBatch"}
         times = alternate({k: m for k, m in measures.items() if k not in slow}, rounds)
         times.update(alternate(slow, bullet_rounds))
+        targeted = {k: m for k, m in measures.items() if k[0] in TARGETED}
+        for k, extra in alternate(targeted, target_rounds - rounds).items():
+            times[k] += extra
         ratios = {}
         overhead_rows, split_rows = [], []
         sc_ticks = {
@@ -515,7 +523,8 @@ def main() -> int:
         figure(f"{rss_name} to npz", peak["npz"], "MB", target=("<", 500.0) if gb else None),
     ]
     notes = [
-        f"Overhead: {rounds} alternating rounds ({bullet_rounds} for rayTestBatch) of "
+        f"Overhead: {rounds} alternating rounds ({bullet_rounds} for rayTestBatch, "
+        f"{target_rounds} for the two planar runs with every scan, the target's) of "
         f"{duration:g} s simulated, N = {ROBOTS}, "
         f"{MODE} (and dynamic for the planar lidar), seed {scenario.seed}, for each lidar. "
         f"The log alone: {rounds + 1} alternating rounds on the recorded ticks. Size: the "
@@ -577,6 +586,7 @@ def main() -> int:
             "mode": MODE,
             "duration_s": duration,
             "rounds": rounds,
+            "target_rounds": target_rounds,
             "rayTestBatch_rounds": bullet_rounds,
             "quick": args.quick,
             "big_log_bytes": big_size,
