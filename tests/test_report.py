@@ -307,3 +307,19 @@ def test_draw_figures_runs_the_jobs_in_forked_workers_and_keeps_their_order(tmp_
     assert os.getpid() not in pids and len(pids) == 2
     here = draw_figures(jobs[:2], workers=1)
     assert {int(p.name.split("-")[1]) for p in here} == {os.getpid()}
+
+
+def _fail():
+    raise RuntimeError("this figure cannot be drawn")
+
+
+def test_a_failed_figure_stops_the_figures_not_started_and_is_raised(tmp_path):
+    def slow(k):
+        time.sleep(0.5)
+        return _mark_pid(tmp_path, k)
+
+    jobs = [(_fail, ())] + [(slow, (k,)) for k in range(1, 8)]
+    with pytest.raises(RuntimeError, match="cannot be drawn"):
+        draw_figures(jobs, workers=2)
+    drawn = list(tmp_path.iterdir())
+    assert len(drawn) < 7  # those not started when the failure came back were dropped

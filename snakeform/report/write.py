@@ -121,11 +121,12 @@ def draw_figures(jobs: Sequence[_Job], workers: int | None = None) -> list[Path]
 
     global _JOBS
     _JOBS = jobs
+    context = multiprocessing.get_context("fork")
+    pool = ProcessPoolExecutor(min(n, len(jobs)), mp_context=context, initializer=_ignore_interrupt)
     try:
-        context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(
-            min(n, len(jobs)), mp_context=context, initializer=_ignore_interrupt
-        ) as pool:
-            return list(pool.map(_draw, range(len(jobs))))
+        return list(pool.map(_draw, range(len(jobs))))
     finally:
+        # After a failure or Ctrl-C, the figures not started are dropped; those being drawn
+        # are finished, so that no file is left half written.
+        pool.shutdown(cancel_futures=True)
         _JOBS = ()
