@@ -91,7 +91,7 @@ def iter_messages(
 ) -> Iterator[LoggedMessage]:
     """Stream the messages of an MCAP in file order (log-time order for snakeform's files).
 
-    Works on complete and cut files alike, reading one record at a time. A cut file yields the
+    Works on complete and cut files alike, reading a chunk or two at a time. A cut file yields the
     messages of its complete chunks, then warns TruncatedMcapWarning; a corrupt chunk is skipped
     with DamagedMcapWarning. With ``allow_truncated=False`` a file without footer raises
     InputError before anything is yielded (and a corrupt chunk raises when met).
