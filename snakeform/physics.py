@@ -20,7 +20,7 @@ from snakeform.errors import InputError, SnakeformError
 
 _libc = ctypes.CDLL(None)
 # Bullet's own default; PyBullet raises it to 50. The drive's calibration figures agree to
-# 1e-3 (tools/calibrate_drive.py) and a dynamic tick costs 15 % less (benchmarks/bench_body.py).
+# 1e-3 (tools/calibrate_drive.py) and stepping costs 1.2x less (benchmarks/bench_body.py).
 SOLVER_ITERATIONS = 10
 
 
