@@ -18,7 +18,7 @@ import pytest
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
-from mcap.records import Chunk, Message
+from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from snakeform.agents.avoidance import Region
@@ -795,7 +795,7 @@ def test_the_scanner_reads_ahead_in_file_order_and_skips_what_the_caller_drops(t
     skip: set[int] = set()
     kept = []
     for r in scan_records(src, ScanStatus(), skip):
-        if type(r).__name__ == "Channel" and r.topic == "/b":
+        if isinstance(r, Channel) and r.topic == "/b":
             skip.add(r.id)
         elif isinstance(r, Message):
             kept.append(r.channel_id)
