@@ -33,7 +33,9 @@
    their own at each scan rate, alternating: the log's CPU per tick without the simulation's
    noise around it, and the overhead it implies against the headline's bare tick. That is a
    floor, not a run's figure: beside the kinematic simulation the log has cost about as much
-   as alone, beside the dynamic one more (docs/performance.md).
+   as alone, beside the dynamic one more (docs/performance.md). With them, every scan
+   written as before the lanes (every channel in one lane, zstd's dfast setting): the ratio
+   of its CPU to the lanes', per round, and its file's size.
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB; beside it, the same with the scans at SLOW_SCANS_HZ), with each topic group's share
    of the uncompressed messages, and the logged run's chunks
@@ -52,6 +54,7 @@ Run: python benchmarks/bench_logging.py [--quick]
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import shutil
@@ -61,6 +64,7 @@ import tempfile
 import textwrap
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import zstandard
@@ -81,6 +85,8 @@ from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
+import snakeform.log.mcap_writer as mcap_writer_module
+import snakeform.log.writer as writer_module
 from snakeform import analysis as A
 from snakeform.log.format import zstd_compressor
 from snakeform.log.reader import iter_messages, read_summary_info
@@ -96,26 +102,25 @@ MB = 1e6
 MODE = "kinematic"
 SLOW_SCANS_HZ = 10.0  # the scans' rate in the lower-rate variant's log (run --scan-rate)
 TARGETED = ((MODE, "planar"), ("dynamic", "planar"))  # the variants the 1.15x target is for
+
+
+def _zstd(**params) -> Callable[[], zstandard.ZstdCompressor]:
+    """A maker of zstd compressors with the given parameters, a 1 MiB window."""
+    return lambda: zstandard.ZstdCompressor(
+        compression_params=zstandard.ZstdCompressionParameters(window_log=20, **params)
+    )
+
+
+BEFORE_THE_LANES = "dfast, 6-byte matches, hash 16 (the default before the lanes)"
 ZSTD_OPTIONS = {
-    "default (dfast, 6-byte matches, hash 16)": lambda: zstd_compressor(None),
-    "lazy2, 7-byte matches, search 1, hash 18 (the default before)": lambda: (
-        zstandard.ZstdCompressor(
-            compression_params=zstandard.ZstdCompressionParameters(
-                strategy=zstandard.STRATEGY_LAZY2,
-                min_match=7,
-                hash_log=18,
-                chain_log=16,
-                search_log=1,
-                window_log=20,
-            )
-        )
+    "default (level 1)": lambda: zstd_compressor(None),
+    BEFORE_THE_LANES: _zstd(
+        strategy=zstandard.STRATEGY_DFAST, min_match=6, hash_log=16, chain_log=16, write_checksum=1
     ),
-    "fast, 7-byte matches": lambda: zstandard.ZstdCompressor(
-        compression_params=zstandard.ZstdCompressionParameters(
-            strategy=zstandard.STRATEGY_FAST, min_match=7, hash_log=16, window_log=20
-        )
+    "lazy2, 7-byte matches, search 1, hash 18 (the default with JSON scans)": _zstd(
+        strategy=zstandard.STRATEGY_LAZY2, min_match=7, hash_log=18, chain_log=16, search_log=1
     ),
-    "level 1": lambda: zstd_compressor(1),
+    "fast, 7-byte matches": _zstd(strategy=zstandard.STRATEGY_FAST, min_match=7, hash_log=16),
     "level 3": lambda: zstd_compressor(3),
     "level 9": lambda: zstd_compressor(9),
 }
@@ -190,11 +195,30 @@ def extra_cpu(logged, bare, ticks: int) -> list[float]:
     ]
 
 
+ONE_LANE = "every scan, one lane (before the lanes)"
+
+
+@contextlib.contextmanager
+def _one_lane():
+    """The writer as it was before the lanes, for an A/B in one process: every channel in one
+    lane, zstd at the dfast setting that was its default (the lane lookup stays, ~0.01 ms a
+    tick at N = 10)."""
+    dfast = ZSTD_OPTIONS[BEFORE_THE_LANES]
+    lane, compressor = writer_module.chunk_lane, mcap_writer_module.zstd_compressor
+    writer_module.chunk_lane = lambda name: 0
+    mcap_writer_module.zstd_compressor = lambda level: dfast()
+    try:
+        yield
+    finally:
+        writer_module.chunk_lane, mcap_writer_module.zstd_compressor = lane, compressor
+
+
 def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) -> list[list]:
     """The log's own CPU per tick: the ticks of one run without a log, recorded (TickRecords,
     ``RunOptions.observe``), then written through :class:`RunLog` alone, once per scan rate
-    per round, alternating. Rows: (scans logged, round, ms per tick of all threads, of the
-    main thread); the log's opening is excluded, its closing (last chunk, summary) included."""
+    (and once as ONE_LANE, every scan) per round, alternating. Rows: (scans logged, round, ms
+    per tick of all threads, of the main thread, file MB per robot-minute); the log's opening
+    is excluded, its closing (last chunk, summary) included."""
     records = []
     run(scenario, RunOptions(observe=records.append))
     sim = Simulation(scenario, RunOptions())
@@ -202,16 +226,22 @@ def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) 
         header = sim.header()
     finally:
         sim.close()
+    minutes = records[-1].t_ns / 1e9 / 60.0
+    variants = [(name, rate, contextlib.nullcontext) for name, rate in rates.items()]
+    variants.append((ONE_LANE, None, _one_lane))
     rows = []
     for round_ in range(rounds):
-        for name, rate in rates.items():
-            log = RunLog.open(out, header, overwrite=True, scan_rate_hz=rate)
-            c0, m0 = time.process_time(), time.thread_time()
-            for record in records:
-                log.tick(record)
-            log.close(wall_s=0.0, interrupted=None, sim_s=records[-1].t_ns / 1e9)
-            cpu, main = time.process_time() - c0, time.thread_time() - m0
-            rows.append([name, round_ + 1, 1e3 * cpu / len(records), 1e3 * main / len(records)])
+        for name, rate, layout in variants:
+            with layout():
+                log = RunLog.open(out, header, overwrite=True, scan_rate_hz=rate)
+                c0, m0 = time.process_time(), time.thread_time()
+                for record in records:
+                    log.tick(record)
+                log.close(wall_s=0.0, interrupted=None, sim_s=records[-1].t_ns / 1e9)
+                cpu, main = time.process_time() - c0, time.thread_time() - m0
+            n = len(records)
+            size = out.stat().st_size / ROBOTS / minutes / MB
+            rows.append([name, round_ + 1, 1e3 * cpu / n, 1e3 * main / n, size])
     out.unlink()
     return rows
 
@@ -371,8 +401,13 @@ def main() -> int:
                 median([r[2] for r in alone_rows if r[0] == name]),
                 median([r[3] for r in alone_rows if r[0] == name]),
             )
-            for name in rates
+            for name in (*rates, ONE_LANE)
         }
+        one_lane_size = median([r[4] for r in alone_rows if r[0] == ONE_LANE])
+        lanes_gain = paired_ratio(
+            [r[2] for r in alone_rows if r[0] == ONE_LANE],
+            [r[2] for r in alone_rows if r[0] == "every scan"],
+        )
 
         # 2. size ------------------------------------------------------------------------------
         minutes = duration / 60.0
@@ -511,6 +546,18 @@ def main() -> int:
             slow_per_robot_minute,
             "MB",
         ),
+        figure(
+            "log size per robot per simulated minute, the log alone: one lane, as before the lanes",
+            one_lane_size,
+            "MB",
+        ),
+        figure(
+            "the log alone, N = 10 kinematic, every scan: CPU of one lane (before) over two",
+            lanes_gain,
+            "x",
+            kind="ratio",
+            baseline="the same ticks written with the scans' chunks apart, alternating",
+        ),
         figure("export throughput, parquet", throughput["parquet"], "MB/s of log"),
         figure("export throughput, csv", throughput["csv"], "MB/s of log"),
         figure("export throughput, npz", throughput["npz"], "MB/s of log"),
@@ -556,7 +603,7 @@ def main() -> int:
             table(
                 "The log alone: the headline run's recorded ticks written through RunLog "
                 "(CPU ms per tick)",
-                ["scans logged", "round", "all threads", "main thread"],
+                ["scans logged", "round", "all threads", "main thread", "MB per robot-minute"],
                 alone_rows,
             ),
             table(

@@ -158,7 +158,7 @@ def test_write_many_writes_bytes_as_they_are_in_order_with_sequences(tmp_path):
     assert got == [(0, 0, stamped[0]), (30_000_000, 1, stamped[1]), (30_000_000, 2, stamped[1])]
     with open(path2, "rb") as f:
         msgs = [(c.topic, m.data) for _, c, m in make_reader(f).iter_messages()]
-    assert msgs[0] == ("/robot_1/scan", scan)
+    assert len(msgs) == 2 and dict(msgs)["/robot_1/scan"] == scan  # the scans' own chunk
 
 
 def test_write_many_checks_every_message_before_writing_any(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -352,6 +353,8 @@ def test_round_trip_payloads_order_and_times(tmp_path):
     path = tmp_path / "run.mcap"
     written = _write_log(path, 40)
     read = list(iter_messages(path))
+    # Log-time order; at one time, the scans' lane after the other messages, each in write order.
+    written = sorted(written, key=lambda w: (w[1], TOPICS[w[0]] == "foxglove.LaserScan"))
     assert [(m.topic, m.log_time_ns) for m in read] == [(tp, t) for tp, t, _ in written]
     for m, (topic, t, payload) in zip(read, written, strict=True):
         assert m.schema_name == TOPICS[topic]
@@ -678,24 +681,34 @@ def test_graceful_signals_in_process():
     assert signal.getsignal(signal.SIGINT) is previous
 
 
-def _chunk_message_counts(path: Path) -> list[tuple[int, int, int]]:
-    """(start, end, messages) of every chunk, read with mcap's own code."""
+def _chunk_messages(path: Path) -> list[tuple[int, int, set[tuple[str, int]]]]:
+    """(start, length, {(topic, log time) of its messages}) of every chunk, read with mcap's
+    own code."""
     out = []
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
         for index in summary.chunk_indexes:
             f.seek(index.chunk_start_offset + 9)
             chunk = Chunk.read(ReadDataStream(f))
-            n = sum(isinstance(r, Message) for r in breakup_chunk(chunk, validate_crc=True))
-            out.append((index.chunk_start_offset, index.chunk_length, n))
+            keys = {
+                (summary.channels[r.channel_id].topic, r.log_time)
+                for r in breakup_chunk(chunk, validate_crc=True)
+                if isinstance(r, Message)
+            }
+            out.append((index.chunk_start_offset, index.chunk_length, keys))
     return out
+
+
+def _chunk_message_counts(path: Path) -> list[tuple[int, int, int]]:
+    """(start, length, messages) of every chunk, read with mcap's own code."""
+    return [(start, length, len(keys)) for start, length, keys in _chunk_messages(path)]
 
 
 def test_salvage_keeps_exactly_the_complete_chunks(tmp_path):
     src = tmp_path / "full.mcap"
     written = _write_log(src, 120, metadata={"scenario": {"name": "s"}})  # 3.6 s: 4 chunks
-    chunks = _chunk_message_counts(src)
-    assert len(chunks) >= 4
+    chunks = _chunk_messages(src)
+    assert len(chunks) >= 8  # both lanes' chunks of each span
     data = src.read_bytes()
     cuts = {20, len(data) - 1, len(data) - 30, len(data) - 200}
     for start, length, _ in chunks:
@@ -704,18 +717,19 @@ def test_salvage_keeps_exactly_the_complete_chunks(tmp_path):
     for cut in sorted(cuts):
         cut_path = tmp_path / f"cut_{cut}.mcap"
         cut_path.write_bytes(data[:cut])
-        expected = sum(n for start, length, n in chunks if start + length <= cut)
+        kept = set().union(*(keys for start, length, keys in chunks if start + length <= cut))
+        expected = [m for m in all_messages if (m.topic, m.log_time_ns) in kept]
         out = tmp_path / f"salvaged_{cut}.mcap"
         report = salvage(cut_path, out)
         assert not report.was_complete
-        assert report.messages_recovered == expected, cut
-        assert validate_log(out, every=50) == expected
+        assert report.messages_recovered == len(expected), cut
+        assert validate_log(out, every=50) == len(expected)
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             recovered = [m.data for m in iter_messages(out, allow_truncated=False)]
-        assert recovered == [m.data for m in all_messages[:expected]]
+        assert recovered == [m.data for m in expected]
         if expected:
-            assert report.last_log_time_ns == all_messages[expected - 1].log_time_ns
+            assert report.last_log_time_ns == expected[-1].log_time_ns
             assert read_summary_info(out).metadata == {"scenario": {"name": "s"}}
     report = salvage(src, tmp_path / "again.mcap")
     assert report.was_complete and report.messages_recovered == len(written)
@@ -800,6 +814,72 @@ def test_the_scanner_reads_ahead_in_file_order_and_skips_what_the_caller_drops(t
         elif isinstance(r, Message):
             kept.append(r.channel_id)
     assert len(kept) == 90 and len(set(kept)) == 1
+
+
+def test_scans_have_chunks_of_their_own_and_reads_merge_the_lanes_by_log_time(tmp_path):
+    path = tmp_path / "lanes.mcap"
+    written = _write_log(path, 120)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    scan_ids = {c.id for c in summary.channels.values() if c.topic == "/robot_1/scan"}
+    lanes = [set(index.message_index_offsets) <= scan_ids for index in summary.chunk_indexes]
+    assert lanes.count(True) == lanes.count(False) >= 4
+    # Each span's chunk of the other messages, then its scans' over the same span.
+    for a, b in zip(summary.chunk_indexes[::2], summary.chunk_indexes[1::2], strict=True):
+        assert not set(a.message_index_offsets) & scan_ids
+        assert set(b.message_index_offsets) == scan_ids
+        assert (a.message_start_time, a.message_end_time) == (
+            b.message_start_time,
+            b.message_end_time,
+        )
+    read = list(iter_messages(path))
+    times = [m.log_time_ns for m in read]
+    assert times == sorted(times)
+    for topic in TOPICS:
+        assert [m.log_time_ns for m in read if m.topic == topic] == [
+            t for tp, t, _ in written if tp == topic
+        ]
+    validate_log(path, every=40)  # log times never go back, in the scanner's order
+
+
+def test_a_read_without_scans_leaves_their_chunks_compressed(tmp_path, monkeypatch):
+    from snakeform.log import scanner
+
+    path = tmp_path / "lanes.mcap"
+    _write_log(path, 120)
+    chunks = _chunk_messages(path)
+    opened: list[int] = []
+    decompress = scanner._decompress
+
+    def counted(chunk):
+        opened.append(chunk.uncompressed_size)
+        return decompress(chunk)
+
+    monkeypatch.setattr(scanner, "_decompress", counted)
+    others = [t for t in TOPICS if t != "/robot_1/scan"]
+    assert len(list(iter_messages(path, others))) == 120 * len(others)
+    n_scan_chunks = sum(all(k[0] == "/robot_1/scan" for k in keys) for _, _, keys in chunks)
+    assert len(opened) == len(chunks) - n_scan_chunks
+    opened.clear()
+    assert len(list(iter_messages(path))) == 120 * len(TOPICS)
+    assert len(opened) == len(chunks)
+    # Cut after the first message index of the last span's chunk of the other messages: the
+    # channels of the indexes cut off are not known, so that chunk is opened, though the one
+    # index read names only a channel not wanted.
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    last = summary.chunk_indexes[-2]
+    first = min(last.message_index_offsets.values())
+    data = path.read_bytes()
+    assert data[first] == 0x07  # a message index record
+    end = first + 9 + struct.unpack_from("<Q", data, first + 1)[0]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: end + 2])
+    opened.clear()
+    with pytest.warns(TruncatedMcapWarning):
+        truth = list(iter_messages(cut, "/robot_1/truth"))
+    assert [m.log_time_ns for m in truth] == [i * DT_NS for i in range(120)]
+    assert len(opened) == len(chunks) - n_scan_chunks
 
 
 def test_not_mcap_or_empty_input_raises_input_error(tmp_path):

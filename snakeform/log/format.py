@@ -24,20 +24,15 @@ COMPRESSIONS = ("zstd", "lz4", "none")
 DEFAULT_LEVEL = {"lz4": 0, "none": 0}
 # Chunks end at each flush (one simulated second); this only splits a long second.
 DEFAULT_CHUNK_SIZE = 16 * 1024 * 1024
-# The scans are protobuf doubles on a 2^-8 m grid (snakeform.log.schemas.laser): their zero
-# low bytes are matches any strategy finds, and the noisy ones stay literals at any level.
-# zstd's dfast strategy with 6-byte matches writes 4.36 MB per robot-minute at N = 10 for
-# 0.45 ms of CPU a tick, lazy2 4.14 MB for 1.49 ms, fast 5.00 MB for 0.37 ms
-# (benchmarks/bench_logging.py): dfast is the cheapest within the 5 MB budget. The chunks are
-# compressed on the recorder's worker thread, off the simulation's critical path.
-_ZSTD_DEFAULT = zstandard.ZstdCompressionParameters(
-    strategy=zstandard.STRATEGY_DFAST,
-    min_match=6,
-    hash_log=16,
-    chain_log=16,
-    window_log=20,
-    write_checksum=1,
-)
+# Each channel writes to one lane, and each lane fills chunks of its own: the scans (protobuf
+# doubles, snakeform.log.schemas.laser) in LANE_SCANS, every other message in LANE_RECORDS.
+LANES = 2
+LANE_RECORDS, LANE_SCANS = 0, 1
+# Apart, both lanes compress best for their cost at zstd's level 1: on a 30 s kinematic run at
+# N = 10, 21.7 MB for 0.39 s of CPU, against 23.6 MB for 0.58 s with the scans and the JSON in
+# the same chunks at the dfast setting that was the cheapest within the 5 MB budget there
+# (benchmarks/bench_logging.py). The chunks are compressed on the recorder's worker thread.
+DEFAULT_ZSTD_LEVEL = 1
 FOOTER_RECORD_SIZE = 1 + 8 + 20
 ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
@@ -48,12 +43,11 @@ def encode_payload(payload: Mapping[str, Any]) -> bytes:
 
 
 def zstd_compressor(level: int | None = None) -> zstandard.ZstdCompressor:
-    """The chunk compressor: zstd at ``level``, or with snakeform's default parameters (None).
-    Its frames carry zstd's content checksum (XXH64), which every zstd decoder checks: it
-    stands in for the chunk's CRC-32 (see :class:`~snakeform.log.mcap_writer.McapWriter`)."""
-    if level is None:
-        return zstandard.ZstdCompressor(compression_params=_ZSTD_DEFAULT)
-    return zstandard.ZstdCompressor(level=int(level), write_checksum=True)
+    """The chunk compressor: zstd at ``level`` (None: :data:`DEFAULT_ZSTD_LEVEL`). Its frames
+    carry zstd's content checksum (XXH64), which every zstd decoder checks: it stands in for
+    the chunk's CRC-32 (see :class:`~snakeform.log.mcap_writer.McapWriter`)."""
+    level = DEFAULT_ZSTD_LEVEL if level is None else int(level)
+    return zstandard.ZstdCompressor(level=level, write_checksum=True)
 
 
 def check_chunking(compression: str, chunk_size: int) -> None:

@@ -35,6 +35,7 @@ from mcap.records import (
 
 from snakeform.log.format import (
     DEFAULT_LEVEL,
+    LANES,
     MAGIC,
     Compression,
     check_chunking,
@@ -61,9 +62,14 @@ class McapWriter:
     and both matter here: the first bounds what a crash loses, the second the cost and size of
     the scans. level: zstd's level, or None for :func:`~snakeform.log.format.zstd_compressor`'s
     default parameters; lz4's level (0 by default).
+    Each channel writes to one of :data:`LANES` lanes (:meth:`register_channel`), and each lane
+    fills a chunk of its own: the scans' packed doubles and the JSON messages compress better,
+    and cheaper, apart, and a reader that wants no scans skips their chunks undecompressed.
+    Chunks of different lanes overlap in time; a finish writes every lane's open chunk in lane
+    order, each followed by its message indexes (readers merge them by log time).
     A chunk may be finished in the background (:meth:`finish_chunk` with ``background``): a
     worker thread compresses it (zstandard and lz4 release the GIL), writes it and calls
-    ``then``, while the caller goes on filling the next chunk. One chunk at a time is in
+    ``then``, while the caller goes on filling the next chunk. One finish at a time is in
     flight: the next finish, and every other write, waits for it first.
     Records are serialised by mcap's record classes. Schema and Channel records go to the data
     section outside chunks, at once, so that they precede every chunk that uses them; the
@@ -81,6 +87,7 @@ class McapWriter:
         self._chunk_size = chunk_size
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
+        self._lane_of = [0]  # channel id -> lane (ids start at 1)
         self._chunk_indexes: list[ChunkIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -88,13 +95,13 @@ class McapWriter:
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
-        # The open chunk's records, joined when it is finished (on the worker, in the
-        # background), and their length so far.
-        self._chunk: list[bytes] = []
-        self._chunk_length = 0
+        # Each lane's open chunk: its records, joined when it is finished (on the worker, in
+        # the background), their length so far, and its first and last log times.
+        self._chunks: list[list[bytes]] = [[] for _ in range(LANES)]
+        self._lengths = [0] * LANES
+        self._starts = [0] * LANES
+        self._ends = [0] * LANES
         self._chunk_index: dict[int, array[int]] = {}  # channel -> log time, offset, ...
-        self._chunk_start = 0
-        self._chunk_end = 0
         self._offset = 0
         self._pool: ThreadPoolExecutor | None = None
         self._pending: Future | None = None
@@ -127,8 +134,16 @@ class McapWriter:
         return schema.id
 
     def register_channel(
-        self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str]
+        self,
+        topic: str,
+        message_encoding: str,
+        schema_id: int,
+        metadata: dict[str, str],
+        lane: int = 0,
     ) -> int:
+        """Write a Channel record and return its id; its messages go to ``lane``'s chunks."""
+        if not 0 <= lane < LANES:
+            raise ValueError(f"lane must be in [0, {LANES}), not {lane!r}")
         channel = Channel(
             id=len(self._channels) + 1,
             topic=topic,
@@ -137,6 +152,7 @@ class McapWriter:
             metadata=metadata,
         )
         self._channels.append(channel)
+        self._lane_of.append(lane)
         self._write(_record_bytes(channel))
         return channel.id
 
@@ -154,32 +170,40 @@ class McapWriter:
     ) -> None:
         if not messages:
             return
-        if not self._chunk:
-            self._chunk_start = self._chunk_end = log_time
-        else:
-            self._chunk_start = min(self._chunk_start, log_time)
-            self._chunk_end = max(self._chunk_end, log_time)
         if self._message_count == 0:
             self._start_time = self._end_time = log_time
         else:
             self._start_time = min(self._start_time, log_time)
             self._end_time = max(self._end_time, log_time)
-        parts, index, at = self._chunk, self._chunk_index, self._chunk_length
+        chunks, lengths, index = self._chunks, self._lengths, self._chunk_index
+        before = lengths.copy()
+        lane_of = self._lane_of
         pack, opcode, get = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get
-        add = parts.append
         for channel_id, sequence, data in messages:
+            lane = lane_of[channel_id]
+            at = lengths[lane]
             entries = get(channel_id)
             if entries is None:
                 entries = index[channel_id] = array("Q")
             entries.append(log_time)
             entries.append(at)
             n = len(data)
-            add(pack(opcode, 22 + n, channel_id, sequence, log_time, publish_time))
-            add(data)
-            at += _MESSAGE_HEAD.size + n
-        self._chunk_length = at
+            parts = chunks[lane]
+            parts.append(pack(opcode, 22 + n, channel_id, sequence, log_time, publish_time))
+            parts.append(data)
+            lengths[lane] = at + _MESSAGE_HEAD.size + n
+        full = False
+        for lane, at in enumerate(lengths):
+            if at == before[lane]:
+                continue
+            if before[lane] == 0:
+                self._starts[lane] = self._ends[lane] = log_time
+            else:
+                self._starts[lane] = min(self._starts[lane], log_time)
+                self._ends[lane] = max(self._ends[lane], log_time)
+            full = full or at >= self._chunk_size
         self._message_count += len(messages)
-        if at >= self._chunk_size:
+        if full:
             self.finish_chunk()
 
     def add_metadata(self, name: str, metadata: dict[str, str]) -> None:
@@ -215,37 +239,45 @@ class McapWriter:
         self._write(record)
 
     def finish_chunk(self, background: bool = False, then: Callable[[], None] | None = None):
-        """Write the open chunk (if it holds a message) and its message indexes, then call
-        ``then`` (e.g. flush the file). background: compress and write it on the worker
-        thread and return at once (the chunk finished before is written first)."""
-        if not self._chunk:
+        """Write each lane's open chunk (if it holds a message), in lane order, each with its
+        message indexes, then call ``then`` (e.g. flush the file). background: compress and
+        write them on the worker thread and return at once (the chunks finished before are
+        written first)."""
+        if not any(self._chunks):
             if then is not None:
                 self.wait()
                 then()
             return
-        counts = self._channel_counts
+        counts, lane_of = self._channel_counts, self._lane_of
+        indexes: list[dict[int, array[int]]] = [{} for _ in range(LANES)]
         for channel_id, entries in self._chunk_index.items():
             counts[channel_id] = counts.get(channel_id, 0) + len(entries) // 2
-        # The records go to the worker, which joins them into the chunk (one copy, there).
-        job = (self._chunk, self._chunk_start, self._chunk_end, self._chunk_index, then)
-        self._chunk = []
-        self._chunk_length = 0
+            indexes[lane_of[channel_id]][channel_id] = entries
+        # The records go to the worker, which joins them into the chunks (one copy, there).
+        jobs = [
+            (records, self._starts[lane], self._ends[lane], indexes[lane])
+            for lane, records in enumerate(self._chunks)
+            if records
+        ]
+        self._chunks = [[] for _ in range(LANES)]
+        self._lengths = [0] * LANES
         self._chunk_index = {}
         self.wait()
         if not background:
-            self._write_chunk(*job)
+            self._write_chunks(jobs, then)
             return
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="mcap-chunk")
-        self._pending = self._pool.submit(self._write_chunk, *job)
+        self._pending = self._pool.submit(self._write_chunks, jobs, then)
+
+    def _write_chunks(self, jobs: list, then: Callable[[], None] | None) -> None:
+        for job in jobs:
+            self._write_chunk(*job)
+        if then is not None:
+            then()
 
     def _write_chunk(
-        self,
-        records: list[bytes],
-        start: int,
-        end: int,
-        chunk_index: dict[int, array[int]],
-        then: Callable[[], None] | None,
+        self, records: list[bytes], start: int, end: int, chunk_index: dict[int, array[int]]
     ) -> None:
         raw = b"".join(records)
         # A zstd frame's own checksum covers the records, so its chunk's CRC-32 is 0 ("not
@@ -297,8 +329,6 @@ class McapWriter:
                 uncompressed_size=len(raw),
             )
         )
-        if then is not None:
-            then()
 
     def finish(self) -> None:
         """Write the last chunk, the data end, the summary, the footer and the closing magic."""

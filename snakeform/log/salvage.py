@@ -12,6 +12,7 @@ from snakeform.errors import InputError
 from snakeform.log.format import DEFAULT_CHUNK_SIZE, LIBRARY, Compression
 from snakeform.log.mcap_writer import McapWriter
 from snakeform.log.scanner import ScanStatus, open_mcap, scan_records
+from snakeform.log.schemas.catalogue import chunk_lane
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +63,7 @@ def salvage(
     status = ScanStatus()
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
+    schema_names: dict[int, str] = {}
     n_messages = n_metadata = n_attachments = orphans = 0
     first = last = None
     dst.parent.mkdir(parents=True, exist_ok=True)
@@ -98,12 +100,14 @@ def salvage(
                     schema_map[record.id] = writer.register_schema(
                         record.name, record.encoding, record.data
                     )
+                    schema_names[record.id] = record.name
                 elif isinstance(record, Channel) and record.id not in channel_map:
                     channel_map[record.id] = writer.register_channel(
                         record.topic,
                         record.message_encoding,
                         schema_map.get(record.schema_id, 0),
                         dict(record.metadata),
+                        chunk_lane(schema_names.get(record.schema_id, "")),
                     )
                 elif isinstance(record, Metadata):
                     writer.add_metadata(record.name, dict(record.metadata))

@@ -6,6 +6,7 @@ stops at the footer or at the first incomplete record, and skips a corrupt chunk
 
 from __future__ import annotations
 
+import heapq
 import io
 import os
 import struct
@@ -143,9 +144,12 @@ def _chunk_records(data: bytes, skip: Container[int] = ()) -> Iterator[McapRecor
         offset += length
 
 
-def _top_records(f: io.BufferedReader, status: ScanStatus) -> Iterator[tuple[int, McapRecord]]:
+def _top_records(
+    f: io.BufferedReader, status: ScanStatus
+) -> Iterator[tuple[int, McapRecord | int]]:
     """(byte offset, record) of the content records of the data section in file order, chunks
-    still compressed, until the footer or the first incomplete record (noted in status)."""
+    still compressed, until the footer or the first incomplete record (noted in status). A
+    message index of the data section comes as the channel id it indexes (an int)."""
     size = os.fstat(f.fileno()).st_size
     offset = len(MAGIC)
     in_summary = False
@@ -168,8 +172,13 @@ def _top_records(f: io.BufferedReader, status: ScanStatus) -> Iterator[tuple[int
             return
         if opcode == Opcode.DATA_END:
             in_summary = True
+        if opcode == Opcode.MESSAGE_INDEX and not in_summary and length >= 2:
+            (channel_id,) = struct.unpack("<H", f.read(2))
+            f.seek(length - 2, io.SEEK_CUR)
+            yield record_offset, channel_id
+            continue
         if in_summary or opcode not in _CONTENT:
-            f.seek(length, io.SEEK_CUR)  # an index, the summary, an unknown or private record
+            f.seek(length, io.SEEK_CUR)  # the summary, an unknown or private record
             continue
         try:
             record = _read_body(opcode, f.read(length))
@@ -179,16 +188,46 @@ def _top_records(f: io.BufferedReader, status: ScanStatus) -> Iterator[tuple[int
         yield record_offset, record
 
 
-def _opened(
-    offset: int, data: Future, skip: Container[int], status: ScanStatus
-) -> list[McapRecord]:
-    """The records of the chunk at offset whose decompression is ``data``; none for a damaged
-    chunk (noted in status: its framing held, so the scan goes on)."""
-    try:
-        return list(_chunk_records(data.result(), skip))
-    except Exception as exc:
-        status.damaged_chunks.append(f"chunk at byte {offset}: {exc}")
+# The most chunks merged in one run: a file whose every chunk overlaps the one before reads a
+# run at a time, in bounded memory, each run merged.
+_MAX_RUN = 16
+
+
+@dataclass
+class _Pending:
+    """A chunk read but not yet opened: its offset, its record, and the channels its message
+    indexes name (empty: not known); then its decompression, unless every channel is skipped."""
+
+    offset: int
+    chunk: Chunk
+    channels: set[int] = field(default_factory=set)
+    data: Future | None = None
+
+
+def _opened(pending: _Pending, skip: Container[int], status: ScanStatus) -> list[McapRecord]:
+    """The records of a chunk whose decompression was started; none for a damaged chunk
+    (noted in status: its framing held, so the scan goes on)."""
+    if pending.data is None:
         return []
+    try:
+        return list(_chunk_records(pending.data.result(), skip))
+    except Exception as exc:
+        status.damaged_chunks.append(f"chunk at byte {pending.offset}: {exc}")
+        return []
+
+
+def _message_time(record: McapRecord) -> int:
+    # A Schema or Channel inside a chunk keeps its place before the chunk's next message.
+    return record.log_time if isinstance(record, Message) else -1
+
+
+def _run_records(run: list[_Pending], skip: Container[int], status: ScanStatus):
+    """The records of a run of chunks that overlap in time, their messages merged by log time
+    (a chunk's own order kept, and at equal times the earlier chunk's first)."""
+    parts = [records for records in (_opened(p, skip, status) for p in run) if records]
+    if len(parts) <= 1:
+        return parts[0] if parts else []
+    return heapq.merge(*parts, key=_message_time)
 
 
 def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> Iterator[McapRecord]:
@@ -196,32 +235,69 @@ def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> I
     the first incomplete record. Yields Header, Schema, Channel, Message, Metadata and
     Attachment records; the summary section is skipped. skip: channel ids whose messages inside
     chunks are left out (the caller may add to it as it reads their Channel records: a chunk is
-    parsed when it is reached).
+    parsed when it is reached). A chunk whose message indexes name only channels in skip is
+    not even decompressed.
 
-    Each chunk is decompressed on a worker thread while the caller takes the records before it
-    (zstandard, lz4 and zlib release the GIL): a read takes the longer of the two, not their
-    sum. Memory: two chunks, the one read and the next.
+    Chunks that follow one another and overlap in time (the lanes of
+    :class:`~snakeform.log.mcap_writer.McapWriter`: the scans' chunk beside the others' of the
+    same span) are opened together, up to 16, and their messages merged by log time, so that a
+    file whose messages were written in log-time order reads in that order.
+
+    The chunks are decompressed on a worker thread while the caller takes the records before
+    them (zstandard, lz4 and zlib release the GIL): a read takes the longer of the two, not
+    their sum. Memory: two runs of chunks, the one read and the next.
     """
     f = open_mcap(path)
     pool = ThreadPoolExecutor(1, thread_name_prefix="mcap-read")
+
+    def start(run: list[_Pending], last_indexed: bool) -> list[_Pending]:
+        for k, pending in enumerate(run):
+            known = pending.channels and (last_indexed or k < len(run) - 1)
+            if not (known and all(c in skip for c in pending.channels)):
+                pending.data = pool.submit(_decompress, pending.chunk)
+            pending.chunk = None  # type: ignore[assignment]  # its bytes are in the future
+        return run
+
     try:
         with f:
-            ahead: tuple[int, Future] | None = None  # the chunk being decompressed
+            run: list[_Pending] = []  # the chunks read, their message indexes still coming
+            run_end = 0
+            ahead: list[_Pending] | None = None  # the run being decompressed
             held: list[McapRecord] = []  # the records after it, in file order
             for offset, record in _top_records(f, status):
-                if not isinstance(record, Chunk):
-                    if ahead is None:
-                        yield record
-                    else:
-                        held.append(record)
+                if isinstance(record, int):
+                    if run:
+                        run[-1].channels.add(record)
                     continue
-                previous, ahead = ahead, (offset, pool.submit(_decompress, record))
+                if (
+                    isinstance(record, Chunk)
+                    and 0 < len(run) < _MAX_RUN
+                    and record.message_start_time <= run_end
+                ):
+                    run.append(_Pending(offset, record))
+                    run_end = max(run_end, record.message_end_time)
+                    continue
+                if run:  # the run is complete, with the message indexes of its last chunk
+                    previous, ahead = ahead, start(run, True)
+                    run = []
+                    if previous is not None:
+                        yield from _run_records(previous, skip, status)
+                        yield from held
+                        held = []
+                if isinstance(record, Chunk):
+                    run, run_end = [_Pending(offset, record)], record.message_end_time
+                elif ahead is None:
+                    yield record
+                else:
+                    held.append(record)
+            if run:  # a cut may have left the last chunk's message indexes incomplete
+                previous, ahead = ahead, start(run, status.complete)
                 if previous is not None:
-                    yield from _opened(*previous, skip, status)
+                    yield from _run_records(previous, skip, status)
                     yield from held
                     held = []
             if ahead is not None:
-                yield from _opened(*ahead, skip, status)
+                yield from _run_records(ahead, skip, status)
                 yield from held
     finally:
         pool.shutdown(cancel_futures=True)

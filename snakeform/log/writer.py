@@ -72,6 +72,7 @@ from snakeform.log.mcap_writer import McapWriter
 from snakeform.log.reader import decode_payload
 from snakeform.log.schemas.catalogue import (
     PROTOBUF,
+    chunk_lane,
     encodings,
     has_top_level_timestamp,
     payload_encoder,
@@ -225,7 +226,7 @@ class Recorder:
             schema_id = self._writer.register_schema(schema_name, schema_encoding, data)
             self._schema_ids[schema_name] = schema_id
         channel_id = self._writer.register_channel(
-            topic, message_encoding, schema_id, dict(metadata or {})
+            topic, message_encoding, schema_id, dict(metadata or {}), chunk_lane(schema_name)
         )
         encode = payload_encoder(schema_name)
         check = None

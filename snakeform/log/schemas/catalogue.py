@@ -21,6 +21,7 @@ import snakeform.log.schemas.foxglove as foxglove
 import snakeform.log.schemas.laser as laser
 import snakeform.log.schemas.measurement as measurement
 import snakeform.log.schemas.own as own
+from snakeform.log.format import LANE_RECORDS, LANE_SCANS
 from snakeform.log.schemas.blocks import JsonDict
 
 MESSAGE_ENCODING = "json"
@@ -76,6 +77,12 @@ def schema_bytes(name: str) -> bytes:
     schema, or a FileDescriptorSet for a protobuf one. Unknown names raise ValueError."""
     data = json_schema_bytes(name)
     return _PROTOBUF[name][0]() if name in _PROTOBUF else data
+
+
+def chunk_lane(name: str) -> int:
+    """The lane of :class:`~snakeform.log.mcap_writer.McapWriter` whose chunks hold the
+    messages of schema ``name``: the scans' own, or the one of every other message."""
+    return LANE_SCANS if name == "foxglove.LaserScan" else LANE_RECORDS
 
 
 def payload_encoder(name: str) -> Callable[[Mapping[str, Any]], bytes] | None:
