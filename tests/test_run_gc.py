@@ -7,6 +7,7 @@ import gc
 
 import pytest
 
+from snakeform.errors import InputError
 from snakeform.log.reader import read_summary_info
 from snakeform.sim import RunOptions, run
 
@@ -34,3 +35,47 @@ def test_a_run_that_raises_releases_the_frozen_set_up(make_scenario, tmp_path):
     # The log was still closed: complete, with the ticks before the failure.
     info = read_summary_info(tmp_path / "b.mcap")
     assert info.complete and info.end_time_ns == 3 * 30_000_000
+
+
+def test_the_collector_waits_out_the_set_up_and_collects_while_the_run_ticks(make_scenario):
+    passes: list[tuple[int, bool]] = []  # (generation, whether the loop had started)
+    ticking: list[bool] = []
+
+    def count(phase, info):
+        if phase == "start":
+            passes.append((info["generation"], bool(ticking)))
+
+    def observe(record):
+        ticking.append(gc.isenabled())
+        for _ in range(2000):  # cycles, so that the loop's own passes come
+            a: list = []
+            a.append(a)
+
+    gc.callbacks.append(count)
+    try:
+        run(make_scenario(duration_s=0.3), RunOptions(observe=observe))
+    finally:
+        gc.callbacks.remove(count)
+    assert ticking == [True] * 10
+    assert passes and all(during_the_loop for _, during_the_loop in passes)
+    assert gc.isenabled()
+
+
+def test_a_collector_the_caller_turned_off_stays_off_and_a_failed_set_up_restores_it(
+    make_scenario, tmp_path
+):
+    gc.disable()
+    try:
+        seen: list[bool] = []
+        run(
+            make_scenario(duration_s=0.1), RunOptions(observe=lambda _: seen.append(gc.isenabled()))
+        )
+        assert seen and not any(seen) and not gc.isenabled()
+    finally:
+        gc.enable()
+    taken = tmp_path / "taken.mcap"
+    taken.write_bytes(b"not a log")
+    with pytest.raises(InputError, match="already exists"):
+        run(make_scenario(duration_s=0.1), RunOptions(out=taken, overwrite=False))
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert taken.read_bytes() == b"not a log"

@@ -350,6 +350,19 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
     With ``options.out``, the MCAP log is finished cleanly however the run ends, including on an
     exception, so that what was recorded stays readable.
     """
+    # The set-up builds some 150 000 objects that live as long as the run; the collector's
+    # passes over them while it builds them are wasted (0.1-0.2 s of CPU at N = 10), so it
+    # waits until they are frozen below.
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _run(scenario, options, collecting)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult:
     sim = Simulation(scenario, options)
     n_ticks = sim.ticks
     should_stop = options.should_stop or options.stop
@@ -395,6 +408,8 @@ def run(scenario: Scenario, options: RunOptions = RunOptions()) -> RunResult:
     # The set-up's objects live as long as the run: frozen, the collector's full passes (90 ms at
     # N = 10) skip them; unfrozen at the end, so that a sweep's worker frees its past runs.
     gc.freeze()
+    if collecting:
+        gc.enable()
     wall0 = time.perf_counter()
     try:
         for tick in range(n_ticks):
