@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import math
 import struct
+import threading
 
 import numpy as np
 import orjson
@@ -175,6 +176,30 @@ def test_write_many_checks_every_message_before_writing_any(tmp_path):
         rec.write_many(0, [("/events", line)])
     with open(tmp_path / "a.mcap", "rb") as f:
         assert [m.sequence for _, _, m in make_reader(f).iter_messages()] == [0]
+
+
+def test_a_chunk_that_outgrows_its_size_is_compressed_off_the_callers_thread(monkeypatch):
+    threads: list[str] = []
+    write_chunk = McapWriter._write_chunk
+
+    def noted(self, *args):
+        threads.append(threading.current_thread().name)
+        write_chunk(self, *args)
+
+    monkeypatch.setattr(McapWriter, "_write_chunk", noted)
+    out = io.BytesIO()
+    w = McapWriter(out, compression="zstd", level=None, chunk_size=4000)
+    w.start(profile="test", library="test")
+    channel = w.register_channel("/c", "json", w.register_schema("s", "jsonschema", b"{}"), {})
+    for t in range(100):
+        w.add_messages(t, [(channel, t, b'{"n":%d,"pad":"%s"}' % (t, b"x" * 200))])
+    w.finish()
+    assert len(threads) >= 5
+    # Every chunk the size finished went to the worker; the last one, finish()'s own, is here.
+    assert all(name.startswith("mcap-chunk") for name in threads[:-1])
+    assert threads[-1] == threading.current_thread().name
+    out.seek(0)
+    assert [m.log_time for _, _, m in make_reader(out).iter_messages()] == list(range(100))
 
 
 def test_message_indexes_are_mcaps_records_and_point_at_their_messages():

@@ -70,7 +70,8 @@ class McapWriter:
     A chunk may be finished in the background (:meth:`finish_chunk` with ``background``): a
     worker thread compresses it (zstandard and lz4 release the GIL), writes it and calls
     ``then``, while the caller goes on filling the next chunk. One finish at a time is in
-    flight: the next finish, and every other write, waits for it first.
+    flight: the next finish, and every other write, waits for it first. A lane whose chunk
+    reaches ``chunk_size`` bytes of records finishes every lane's chunk, in the background.
     Records are serialised by mcap's record classes. Schema and Channel records go to the data
     section outside chunks, at once, so that they precede every chunk that uses them; the
     summary repeats them, with statistics, chunk, attachment and metadata indexes.
@@ -204,7 +205,9 @@ class McapWriter:
             full = full or at >= self._chunk_size
         self._message_count += len(messages)
         if full:
-            self.finish_chunk()
+            # In the background too: at N = 101 the scans fill a chunk every 9 ticks, and
+            # compressing it here cost the simulation's thread 7 ms a tick.
+            self.finish_chunk(background=True)
 
     def add_metadata(self, name: str, metadata: dict[str, str]) -> None:
         record = _record_bytes(Metadata(name=name, metadata=metadata))
