@@ -22,7 +22,8 @@ LIBRARY = f"snakeform/{__version__}"
 Compression = Literal["zstd", "lz4", "none"]
 COMPRESSIONS = ("zstd", "lz4", "none")
 DEFAULT_LEVEL = {"lz4": 0, "none": 0}
-# Chunks end at each flush (one simulated second); this only splits a long second.
+# Chunks end at each flush (a third of a simulated second); this splits a longer span (at
+# N = 101 the scans reach it every 9 ticks).
 DEFAULT_CHUNK_SIZE = 16 * 1024 * 1024
 # Each channel writes to one lane, and each lane fills chunks of its own: the scans (protobuf
 # doubles, snakeform.log.schemas.laser) in LANE_SCANS, every other message in LANE_RECORDS.

@@ -60,8 +60,8 @@ class McapWriter:
 
     mcap's own Writer (before 1.6) cannot finish a chunk on demand nor set zstd's parameters,
     and both matter here: the first bounds what a crash loses, the second the cost and size of
-    the scans. level: zstd's level, or None for :func:`~snakeform.log.format.zstd_compressor`'s
-    default parameters; lz4's level (0 by default).
+    the scans. level: zstd's level, or None for
+    :data:`~snakeform.log.format.DEFAULT_ZSTD_LEVEL`; lz4's level (0 by default).
     Each channel writes to one of :data:`LANES` lanes (:meth:`register_channel`), and each lane
     fills a chunk of its own: the scans' packed doubles and the JSON messages compress better,
     and cheaper, apart, and a reader that wants no scans skips their chunks undecompressed.

@@ -116,9 +116,11 @@ class Recorder:
     ``overwrite``. profile: the MCAP header profile. metadata: name -> {key: value} records
     written first. attachments: (name, media_type, data) written first, at log time 0.
     flush_period_s: the crash-loss bound, simulated s (a chunk ends every third of it).
-    compression, compression_level: chunk compression (zstd with the parameters of
-    :func:`~snakeform.log.format.zstd_compressor` by default; a level picks zstd's level).
-    chunk_size: bytes of uncompressed records after which a chunk is finished early. fsync:
+    compression, compression_level: chunk compression (zstd at
+    :data:`~snakeform.log.format.DEFAULT_ZSTD_LEVEL` by default; a level picks zstd's level).
+    The scans' messages and the others fill chunks of their own (the lanes of
+    :class:`~snakeform.log.mcap_writer.McapWriter`). chunk_size: bytes of uncompressed records
+    after which a chunk is finished early (in the background). fsync:
     also fsync at each flush. validate: check every message against its schema with jsonschema
     (slow: tests and debugging only). overwrite: replace an existing file.
     """
