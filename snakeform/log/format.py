@@ -21,7 +21,6 @@ MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = f"snakeform/{__version__}"
 Compression = Literal["zstd", "lz4", "none"]
 COMPRESSIONS = ("zstd", "lz4", "none")
-DEFAULT_LEVEL = {"lz4": 0, "none": 0}
 # Chunks end at each flush (a third of a simulated second); this splits a longer span (at
 # N = 101 the scans reach it every 9 ticks).
 DEFAULT_CHUNK_SIZE = 16 * 1024 * 1024
@@ -33,7 +32,7 @@ LANE_RECORDS, LANE_SCANS = 0, 1
 # N = 10, 21.7 MB for 0.39 s of CPU, against 23.6 MB for 0.58 s with the scans and the JSON in
 # the same chunks at the dfast setting that was the cheapest within the 5 MB budget there
 # (benchmarks/bench_logging.py). The chunks are compressed on the recorder's worker thread.
-DEFAULT_ZSTD_LEVEL = 1
+DEFAULT_LEVEL = {"zstd": 1, "lz4": 0, "none": 0}
 FOOTER_RECORD_SIZE = 1 + 8 + 20
 ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
@@ -44,10 +43,10 @@ def encode_payload(payload: Mapping[str, Any]) -> bytes:
 
 
 def zstd_compressor(level: int | None = None) -> zstandard.ZstdCompressor:
-    """The chunk compressor: zstd at ``level`` (None: :data:`DEFAULT_ZSTD_LEVEL`). Its frames
+    """The chunk compressor: zstd at ``level`` (None: :data:`DEFAULT_LEVEL`'s). Its frames
     carry zstd's content checksum (XXH64), which every zstd decoder checks: it stands in for
     the chunk's CRC-32 (see :class:`~snakeform.log.mcap_writer.McapWriter`)."""
-    level = DEFAULT_ZSTD_LEVEL if level is None else int(level)
+    level = DEFAULT_LEVEL["zstd"] if level is None else int(level)
     return zstandard.ZstdCompressor(level=level, write_checksum=True)
 
 

@@ -60,8 +60,8 @@ class McapWriter:
 
     mcap's own Writer (before 1.6) cannot finish a chunk on demand nor set zstd's parameters,
     and both matter here: the first bounds what a crash loses, the second the cost and size of
-    the scans. level: zstd's level, or None for
-    :data:`~snakeform.log.format.DEFAULT_ZSTD_LEVEL`; lz4's level (0 by default).
+    the scans. level: zstd's or lz4's level, or None for its
+    :data:`~snakeform.log.format.DEFAULT_LEVEL` (zstd 1, lz4 0).
     Each channel writes to one of :data:`LANES` lanes (:meth:`register_channel`), and each lane
     fills a chunk of its own: the scans' packed doubles and the JSON messages compress better,
     and cheaper, apart, and a reader that wants no scans skips their chunks undecompressed.
@@ -83,8 +83,8 @@ class McapWriter:
         check_chunking(compression, chunk_size)
         self._out = out
         self._compression = compression
-        self._level = DEFAULT_LEVEL.get(compression, 0) if level is None else int(level)
-        self._zstd = zstd_compressor(level) if compression == "zstd" else None
+        self._level = DEFAULT_LEVEL[compression] if level is None else int(level)
+        self._zstd = zstd_compressor(self._level) if compression == "zstd" else None
         self._chunk_size = chunk_size
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []

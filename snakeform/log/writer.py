@@ -116,8 +116,8 @@ class Recorder:
     ``overwrite``. profile: the MCAP header profile. metadata: name -> {key: value} records
     written first. attachments: (name, media_type, data) written first, at log time 0.
     flush_period_s: the crash-loss bound, simulated s (a chunk ends every third of it).
-    compression, compression_level: chunk compression (zstd at
-    :data:`~snakeform.log.format.DEFAULT_ZSTD_LEVEL` by default; a level picks zstd's level).
+    compression, compression_level: chunk compression (by default zstd at its level of
+    :data:`~snakeform.log.format.DEFAULT_LEVEL`, 1; a level picks zstd's level).
     The scans' messages and the others fill chunks of their own (the lanes of
     :class:`~snakeform.log.mcap_writer.McapWriter`). chunk_size: bytes of uncompressed records
     after which a chunk is finished early (in the background). fsync:
