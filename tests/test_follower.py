@@ -675,12 +675,14 @@ def test_each_policy_reads_its_own_settings_from_the_config():
         policy_settings("sweep_and_pray", cfg)
 
 
-def test_a_policy_is_registered_with_its_settings():
-    registry = PolicyRegistry()
+@dataclasses.dataclass(frozen=True)
+class HoverSettings:
+    sweep_rate: float
 
-    @dataclasses.dataclass(frozen=True)
-    class HoverSettings:
-        sweep_rate: float
+
+def hover_registry() -> PolicyRegistry:
+    """A registry holding one policy, ``hover``, that turns at its settings' sweep_rate."""
+    registry = PolicyRegistry()
 
     @registry.register("hover", HoverSettings)
     class Hover:
@@ -695,9 +697,36 @@ def test_a_policy_is_registered_with_its_settings():
         def phase(self, state):
             return state.phase
 
+    return registry
+
+
+def test_a_policy_is_registered_with_its_settings():
+    registry = hover_registry()
     assert registry.settings("hover", FollowerConfig(sweep_rate=0.25)) == HoverSettings(0.25)
     with pytest.raises(ValueError, match="already registered"):
         registry.register("hover", HoverSettings)
+
+
+def test_settings_are_built_once_per_config_value_and_still_follow_it():
+    registry = hover_registry()
+    built = []
+    real = registry._build_settings
+    registry._build_settings = lambda name, source: built.append(name) or real(name, source)
+    slow, fast = FollowerConfig(sweep_rate=0.25), FollowerConfig(sweep_rate=0.4)
+    first = registry.settings("hover", slow)
+    assert registry.settings("hover", FollowerConfig(sweep_rate=0.25)) is first
+    assert registry.settings("hover", fast) == HoverSettings(0.4)
+    assert built == ["hover", "hover"]
+
+    class Mutable:  # unhashable: read again on every call
+        __hash__ = None
+        sweep_rate = 0.1
+
+    source = Mutable()
+    assert registry.settings("hover", source) == HoverSettings(0.1)
+    source.sweep_rate = 0.2
+    assert registry.settings("hover", source) == HoverSettings(0.2)
+    assert len(built) == 4
 
 
 def test_recovery_does_not_import_the_follower():

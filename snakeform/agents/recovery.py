@@ -50,6 +50,8 @@ def far_enough_to_look_back(pose: Pose2D, goal: Pose2D) -> bool:
     """Whether pose is farther than LOOK_BACK_MIN_DISTANCE from goal (both in {T}, m)."""
     return math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
 
+SETTINGS_CACHE_SIZE = 256  # the (policy, config) pairs whose settings a registry keeps
+
 
 @runtime_checkable
 class RecoveryPolicy(Protocol):
@@ -145,6 +147,8 @@ class PolicyRegistry:
 
     def __init__(self) -> None:
         self._entries: dict[str, _Entry] = {}
+        # (name, source) -> settings: a follower asks every tick of a loss, with the same config.
+        self._settings: dict[tuple[str, Any], Any] = {}
 
     def register(self, name: str, settings: type = NoSettings) -> Callable[[Any], Any]:
         """A decorator that registers a policy class (instantiated without arguments) or a
@@ -182,7 +186,21 @@ class PolicyRegistry:
 
     def settings(self, name: str, source: Any) -> Any:
         """The settings of the policy registered as name, each field read from the attribute
-        of the same name of source (the follower's FollowerConfig)."""
+        of the same name of source (the follower's FollowerConfig). Built once per name and
+        source value when source is hashable (a frozen config)."""
+        try:
+            return self._settings[name, source]
+        except KeyError:
+            pass
+        except TypeError:  # an unhashable source: built each time
+            return self._build_settings(name, source)
+        built = self._build_settings(name, source)
+        if len(self._settings) >= SETTINGS_CACHE_SIZE:
+            self._settings.clear()
+        self._settings[name, source] = built
+        return built
+
+    def _build_settings(self, name: str, source: Any) -> Any:
         cls = self._entry(name).settings
         return cls(**{f.name: getattr(source, f.name) for f in fields(cls)})
 
@@ -354,6 +372,9 @@ def _look_back_and_approach(
     the last seen position (index 0); with standoff, approach it along the loss path from {T}'s
     origin and look back again (index 1). None once they are over (or were never started)."""
     phase, l = state.phase, state.l  # noqa: E741
+    if phase not in ("look_back", "approach"):
+        return None
+    path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
     if phase == "look_back":
         turning = look_back_step(pose, goal, elapsed, settings, state.index)
         if turning is not None:
@@ -361,11 +382,7 @@ def _look_back_and_approach(
         far = far_enough_to_look_back(pose, goal)
         if state.index > 0 or not (settings.standoff and far):
             return None
-        path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
-        phase, l = "approach", path.clamp(path.progress(pose.x, pose.y))  # noqa: E741
-    if phase != "approach":
-        return None
-    path = StraightPath.between(0.0, 0.0, goal.x, goal.y, goal.theta)
+        l = path.clamp(path.progress(pose.x, pose.y))  # noqa: E741
     if not path_end_reached(pose, path, settings.goal_tolerance):
         cmd, l_dot = path_following_command(pose, path.point_at(l), p)
         return cmd, RecoveryState("approach", 0, elapsed, path.clamp(l + l_dot * dt))
