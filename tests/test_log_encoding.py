@@ -178,6 +178,46 @@ def test_write_many_checks_every_message_before_writing_any(tmp_path):
         assert [m.sequence for _, _, m in make_reader(f).iter_messages()] == [0]
 
 
+def test_encoded_messages_by_channel_id_are_what_write_many_writes(tmp_path):
+    line = {"level": 2, "message": "hi", "name": "x", "file": "", "line": 0}
+    typed = {"kind": "leader_lost", "robot": "robot_1", "reason": "r", "details": {}}
+    topics = (("/events", "foxglove.Log"), ("/events/typed", "snakeform.Event"))
+    ticks = [(t, [("/events", line), ("/events/typed", typed), ("/events", line)]) for t in (0, 30)]
+    by_topic, by_id = tmp_path / "topic.mcap", tmp_path / "id.mcap"
+    with Recorder(by_topic) as rec:
+        for topic, schema in topics:
+            rec.register(topic, schema)
+        for t, batch in ticks:
+            rec.write_many(t, batch)
+    with Recorder(by_id) as rec:
+        ids = {topic: rec.register(topic, schema) for topic, schema in topics}
+        for t, batch in ticks:
+            rec.write_encoded(t, [(ids[topic], rec.encode(topic, t, p)) for topic, p in batch])
+        with pytest.raises(ValueError, match="channel id 99 is not registered"):
+            rec.write_encoded(60, [(ids["/events"], b"{}"), (99, b"{}")])
+        with pytest.raises(ValueError, match="channel id 0 is not registered"):
+            rec.write_encoded(60, [(0, b"{}")])
+        assert rec.messages_written == 6
+
+    def messages(path):
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            return [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in reader.iter_messages()]
+
+    got = messages(by_id)
+    assert got == messages(by_topic)
+    assert [s for topic, _, s, _ in got if topic == "/events"] == [0, 1, 2, 3]
+    assert [s for topic, _, s, _ in got if topic == "/events/typed"] == [0, 1]
+
+
+def test_encoded_messages_are_checked_when_validating(tmp_path):
+    with Recorder(tmp_path / "a.mcap", validate=True) as rec:
+        cid = rec.register("/events", "foxglove.Log")
+        with pytest.raises(InvalidMessageError, match="/events"):
+            rec.write_encoded(0, [(cid, b'{"level": "loud"}')])
+        assert rec.messages_written == 0
+
+
 def test_a_chunk_that_outgrows_its_size_is_compressed_off_the_callers_thread(monkeypatch):
     threads: list[str] = []
     write_chunk = McapWriter._write_chunk
@@ -192,7 +232,7 @@ def test_a_chunk_that_outgrows_its_size_is_compressed_off_the_callers_thread(mon
     w.start(profile="test", library="test")
     channel = w.register_channel("/c", "json", w.register_schema("s", "jsonschema", b"{}"), {})
     for t in range(100):
-        w.add_messages(t, [(channel, t, b'{"n":%d,"pad":"%s"}' % (t, b"x" * 200))])
+        w.add_messages(t, [(channel, b'{"n":%d,"pad":"%s"}' % (t, b"x" * 200))])
     w.finish()
     assert len(threads) >= 5
     # Every chunk the size finished went to the worker; the last one, finish()'s own, is here.
@@ -209,7 +249,7 @@ def test_message_indexes_are_mcaps_records_and_point_at_their_messages():
     schema = w.register_schema("s", "jsonschema", b"{}")
     channels = [w.register_channel(f"/c{i}", "json", schema, {}) for i in range(3)]
     for t in range(50):
-        w.add_messages(t * 1000, [(c, t, b'{"n":%d}' % (t * c)) for c in channels[: 1 + t % 3]])
+        w.add_messages(t * 1000, [(c, b'{"n":%d}' % (t * c)) for c in channels[: 1 + t % 3]])
     w.finish()
     out.seek(0)
     records = list(StreamReader(out, emit_chunks=True).records)

@@ -89,6 +89,7 @@ class McapWriter:
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._lane_of = [0]  # channel id -> lane (ids start at 1)
+        self._sequences = [0]  # channel id -> its next message's sequence
         self._chunk_indexes: list[ChunkIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -154,21 +155,24 @@ class McapWriter:
         )
         self._channels.append(channel)
         self._lane_of.append(lane)
+        self._sequences.append(0)
         self._write(_record_bytes(channel))
         return channel.id
 
     def add_message(
         self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int
     ) -> None:
-        self._add(log_time, ((channel_id, sequence, data),), publish_time)
+        """Add one message with its own publish time and sequence (salvage keeps them); the
+        channel's next message from :meth:`add_messages` is numbered sequence + 1."""
+        self._sequences[channel_id] = sequence & 0xFFFFFFFF
+        self._add(log_time, ((channel_id, data),), publish_time)
 
-    def add_messages(self, log_time: int, messages: Sequence[tuple[int, int, bytes]]) -> None:
-        """Add (channel id, sequence, data) messages, all at log_time = publish_time (ns)."""
+    def add_messages(self, log_time: int, messages: Sequence[tuple[int, bytes]]) -> None:
+        """Add (channel id, data) messages, all at log_time = publish_time (ns), each numbered
+        by its channel's sequence (0, 1, ... modulo 2^32)."""
         self._add(log_time, messages, log_time)
 
-    def _add(
-        self, log_time: int, messages: Sequence[tuple[int, int, bytes]], publish_time: int
-    ) -> None:
+    def _add(self, log_time: int, messages: Sequence[tuple[int, bytes]], publish_time: int) -> None:
         if not messages:
             return
         if self._message_count == 0:
@@ -178,9 +182,10 @@ class McapWriter:
             self._end_time = max(self._end_time, log_time)
         chunks, lengths, index = self._chunks, self._lengths, self._chunk_index
         before = lengths.copy()
-        lane_of = self._lane_of
+        lane_of, sequences = self._lane_of, self._sequences
         pack, opcode, get = _MESSAGE_HEAD.pack, int(Opcode.MESSAGE), index.get
-        for channel_id, sequence, data in messages:
+        head = _MESSAGE_HEAD.size
+        for channel_id, data in messages:
             lane = lane_of[channel_id]
             at = lengths[lane]
             entries = get(channel_id)
@@ -188,11 +193,13 @@ class McapWriter:
                 entries = index[channel_id] = array("Q")
             entries.append(log_time)
             entries.append(at)
+            sequence = sequences[channel_id]
+            sequences[channel_id] = (sequence + 1) & 0xFFFFFFFF
             n = len(data)
             parts = chunks[lane]
             parts.append(pack(opcode, 22 + n, channel_id, sequence, log_time, publish_time))
             parts.append(data)
-            lengths[lane] = at + _MESSAGE_HEAD.size + n
+            lengths[lane] = at + head + n
         full = False
         for lane, at in enumerate(lengths):
             if at == before[lane]:

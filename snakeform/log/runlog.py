@@ -109,31 +109,30 @@ class RunHeader:
 
 
 @dataclass(frozen=True, slots=True)
-class _RobotTopics:
-    """One robot's topic and frame names, made once."""
+class _RobotChannels:
+    """One robot's channel ids (0: not registered: a leader's follower topics, or the scans of
+    a log without them) and frame names, made once."""
 
-    truth: str
-    odom: str
-    scan: str
-    cmd: str
-    detection: str
-    controller: str
-    measurement: str
-    trail: str
+    truth: int
+    odom: int
+    scan: int
+    cmd: int
+    detection: int
+    controller: int
+    measurement: int
+    trail: int
+    sonar: int
     odom_frame: str
     base_frame: str
 
     @classmethod
-    def of(cls, name: str) -> _RobotTopics:
+    def of(cls, name: str, ids: Mapping[str, int]) -> _RobotChannels:
         t = f"/{name}/"
         suffixes = (
-            "truth", "odom", "scan", "cmd", "detection", "controller", "measurement", "trail"
+            "truth", "odom", "scan", "cmd", "detection", "controller", "measurement", "trail",
+            "sonar",
         )  # fmt: skip
-        return cls(
-            *(t + x for x in suffixes),
-            f"{name}/odom",
-            f"{name}/base_link",
-        )
+        return cls(*(ids.get(t + x, 0) for x in suffixes), f"{name}/odom", f"{name}/base_link")
 
 
 class RunLog:
@@ -153,15 +152,18 @@ class RunLog:
         self.names = list(header.names)
         self.scans = M.check_scan_rate(scan_rate_hz) != 0.0
         self._scan_clock = SensorClock(scan_rate_hz) if scan_rate_hz else None
-        for topic, schema in run_topics(n, self.scans):
-            rec.register(topic, schema)
+        ids = {topic: rec.register(topic, schema) for topic, schema in run_topics(n, self.scans)}
+        self._topic_of = {cid: topic for topic, cid in ids.items()}
+        self._tf, self._world_id, self._robots_id = ids["/tf"], ids["/world"], ids["/robots"]
+        self._events_id, self._typed_id = ids["/events"], ids["/events/typed"]
+        self._sonar_id = ids["/sonar"]
         self._next_world = 0
         self._next_robots = 0
         self._states = ["leader"] + [FollowerState.ACQUIRING.value] * (n - 1)
         self._body = (*header.footprint, header.height, header.axle_height)
-        self._topics = [_RobotTopics.of(name) for name in self.names]
+        self._channels = [_RobotChannels.of(name, ids) for name in self.names]
         self._pred_names = [None if p is None else f"robot_{p}" for p in header.predecessor]
-        self._base_frames = [topic.base_frame for topic in self._topics]
+        self._base_frames = [c.base_frame for c in self._channels]
         self._world = world_scene_encoder(header.world)
         self._scan = LaserScanEncoder(header.laser)
         self._fixed = RobotMessageEncoder(self.names)
@@ -175,7 +177,6 @@ class RunLog:
                 self.names, header.sonar_mounts, header.sonar[0], 0
             )
         self._trails = TrailPublisher(self.names)
-        self._sonar_topics = [f"/{name}/sonar" for name in self.names]
         self._sonar_stamp = [None] * n
         self._next_sonar = 0
         self.tee = None  # also given each tick's (t_ns, messages): the live view
@@ -232,7 +233,7 @@ class RunLog:
     def tick(self, record: TickRecord) -> None:
         """Write one tick's messages, stamped with its time, in one batch."""
         t = record.t_ns
-        out: list[tuple[str, Any]] = []
+        out: list[tuple[int, bytes]] = []
         w = out.append
         states, odoms, scans = record.states, record.odometry, record.scans
         raw, sat = record.raw, record.saturated
@@ -246,37 +247,35 @@ class RunLog:
         debug = {k: (f.debug, raw[k], sat[k]) for k, f in record.followers.items() if k}
         follower_msgs = self._followers.encode(t, record.detections, record.measurements, debug)
         pings = self._pings(record.sonar) if record.sonar is not None else {}
+        events = record.events
         for k, name in enumerate(self.names):
-            topic = self._topics[k]
+            ch = self._channels[k]
             truth, odom, cmd, tf_world, tf_odom = fixed[k]
-            w((topic.truth, truth))
-            w((topic.odom, odom))
+            w((ch.truth, truth))
+            w((ch.odom, odom))
             if scan_bytes is not None:
-                w((topic.scan, scan_bytes[k]))
-            w((topic.cmd, cmd))
+                w((ch.scan, scan_bytes[k]))
+            w((ch.cmd, cmd))
             transforms += (tf_world, tf_odom)
             ping = pings.get(k)
             if ping is not None:
-                w((self._sonar_topics[k], ping))
-            if k == 0:
-                for m in record.events:
-                    if m.robot == 0:
-                        self._event(out, m.kind, name, None, None, m.reason, m.details, m.level)
-                continue
-            det, meas, ctrl = follower_msgs.get(k, (None, None, None))
-            if det is not None:
-                w((topic.detection, det))
-            if meas is not None:
-                w((topic.measurement, meas))
-            fout = record.followers.get(k)
+                w((ch.sonar, ping))
+            fout = record.followers.get(k) if k else None
+            if k:
+                det, meas, ctrl = follower_msgs.get(k, (None, None, None))
+                if det is not None:
+                    w((ch.detection, det))
+                if meas is not None:
+                    w((ch.measurement, meas))
             if fout is not None:
-                w((topic.controller, ctrl))
+                w((ch.controller, ctrl))
                 trail = self._trails.update(t, k, fout.memory.trail, fout.debug.trail_target)
                 if trail is not None:
-                    w((topic.trail, trail))
+                    w((ch.trail, trail))
                 for ev in fout.events:
                     self._event(
                         out,
+                        t,
                         ev.kind.value,
                         name,
                         ev.from_state.value,
@@ -290,39 +289,35 @@ class RunLog:
                 if state != self._states[k]:
                     self._states[k] = state
                     self._next_robots = t
-            for m in record.events:
+            for m in events:
                 if m.robot == k:
-                    self._event(out, m.kind, name, None, None, m.reason, m.details, level=m.level)
-        if t >= self._next_world:
+                    self._event(out, t, m.kind, name, None, None, m.reason, m.details, m.level)
+        world_due = t >= self._next_world
+        if world_due:
             h = self.header
             static = static_frames(t, self.names, h.laser, h.camera, h.axle_height)
             transforms += map(encode_payload, static)
-        w(("/tf", b'{"transforms":[' + b",".join(transforms) + b"]}"))
-        if t >= self._next_world:
-            w(("/world", self._world(t)))
+        w((self._tf, b'{"transforms":[' + b",".join(transforms) + b"]}"))
+        if world_due:
+            w((self._world_id, self._world(t)))
             self._next_world = t + WORLD_PERIOD_NS
         if t >= self._next_robots:
             scene = robots_scene(t, self.names, self._states, self._body, self.header.fov)
-            w(("/robots", scene))
+            w((self._robots_id, self.rec.encode("/robots", t, scene)))
             self._next_robots = t + ROBOTS_PERIOD_NS
         if record.sonar is not None and t >= self._next_sonar:
-            w(("/sonar", self._sonar_scene.encode(t, record.sonar)))
+            w((self._sonar_id, self._sonar_scene.encode(t, record.sonar)))
             self._next_sonar = t + SONAR_SCENE_PERIOD_NS
         for c in record.contacts:
-            self._event(
-                out,
-                "collision",
-                self.names[c.robot],
-                None,
-                None,
-                f"{self.names[c.robot]} touched {c.other}",
-                {"other": c.other},
-                level="ERROR",
-            )
+            robot = self.names[c.robot]
+            reason = f"{robot} touched {c.other}"
+            details = {"other": c.other}
+            self._event(out, t, "collision", robot, None, None, reason, details, level="ERROR")
         if self.tee is not None:
-            self.tee(t, out)
+            topic_of = self._topic_of
+            self.tee(t, [(topic_of[cid], data) for cid, data in out])
         try:
-            self.rec.write_many(t, out)
+            self.rec.write_encoded(t, out)
             self.rec.maybe_flush(t)
         except OSError as exc:  # a full disk: one line, and the file stays salvageable
             self.rec.abandon()
@@ -337,9 +332,8 @@ class RunLog:
                 new.append((k, reading))
         return dict(zip((k for k, _ in new), self._sonar_enc.encode_many(new), strict=True))
 
-    @staticmethod
-    def _event(out, kind, robot, from_state, to_state, reason, details, level="INFO"):
-        """Append an event on ``/events/typed`` and its line on ``/events`` to out."""
+    def _event(self, out, t, kind, robot, from_state, to_state, reason, details, level="INFO"):
+        """Append an event on ``/events/typed`` and its line on ``/events``, at t (ns), to out."""
         typed = S.event_msg(
             kind,
             robot=robot,
@@ -348,9 +342,11 @@ class RunLog:
             reason=reason,
             details=details,
         )
-        out.append(("/events/typed", typed))
         text = f"{robot}: {kind}" + (f" ({reason})" if reason else "")
-        out.append(("/events", S.log_msg(level, text, "snakeform.sim")))
+        line = S.log_msg(level, text, "snakeform.sim")
+        encode = self.rec.encode
+        out.append((self._typed_id, encode("/events/typed", t, typed)))
+        out.append((self._events_id, encode("/events", t, line)))
 
     def close(self, wall_s: float, interrupted: int | None, sim_s: float) -> None:
         """Finish the file: the run's wall-clock and simulated seconds (s) and the signal that

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import operator
 import os
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -84,14 +85,15 @@ from snakeform.log.validate import InvalidMessageError, short_error, validator_f
 __all__ = ["Recorder", "encode_payload"]
 
 FLUSHES_PER_PERIOD = 3
+_first = operator.itemgetter(0)
 
 
 @dataclass(slots=True)
 class _Channel:
     id: int
+    topic: str
     schema_name: str
     stamped: bool
-    sequence: int = 0
     validate: Callable[[Any], None] | None = None
     # A protobuf schema's payload-mapping encoder (None: JSON through orjson).
     encode: Callable[[Mapping[str, Any]], bytes] | None = None
@@ -150,6 +152,7 @@ class Recorder:
         self._fsync = fsync
         self._validate = validate
         self._channels: dict[str, _Channel] = {}
+        self._by_id: list[_Channel | None] = [None]  # channel ids start at 1
         self._schema_ids: dict[str, int] = {}
         self._metadata_names: set[str] = set()
         self._last_t: int = 0
@@ -235,13 +238,10 @@ class Recorder:
         if self._validate:
             validate = validator_for(schema_name).validate
             check = validate if encode is None else _decoded(schema_name, data, validate)
-        self._channels[topic] = _Channel(
-            channel_id,
-            schema_name,
-            has_top_level_timestamp(schema_name),
-            validate=check,
-            encode=encode,
-        )
+        stamped = has_top_level_timestamp(schema_name)
+        channel = _Channel(channel_id, topic, schema_name, stamped, check, encode)
+        self._channels[topic] = channel
+        self._by_id.append(channel)
         return channel_id
 
     # writing
@@ -266,50 +266,80 @@ class Recorder:
         :meth:`write` each). All are encoded and checked before any is written."""
         self._check_open()
         t = self._check_time(t_ns)
-        ts = None
-        channels, dumps = self._channels, orjson.dumps
-        encoded: list[tuple[_Channel, bytes]] = []
-        append = encoded.append
+        channels = self._channels
+        encoded: list[tuple[int, bytes]] = []
         for topic, payload in messages:
             channel = channels.get(topic)
             if channel is None:
                 raise ValueError(f"topic {topic!r} is not registered")
-            if isinstance(payload, bytes):
-                data = payload
-            else:
-                if channel.stamped and "timestamp" not in payload:
-                    ts = ts or stamp(t)
-                    payload = {"timestamp": ts, **payload}
-                try:
-                    if channel.encode is not None:
-                        data = channel.encode(payload)
-                    else:
-                        data = dumps(payload, option=ORJSON_OPTIONS)
-                except orjson.JSONEncodeError as exc:
-                    raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
-            if channel.validate is not None:
-                try:
-                    channel.validate(data if channel.encode is not None else orjson.loads(data))
-                except Exception as exc:
-                    raise InvalidMessageError(f"{topic}: {short_error(exc)}") from None
-            append((channel, data))
-        if not encoded:
+            encoded.append((channel.id, self._encoded(channel, t, payload)))
+        self._write_encoded(t, encoded)
+
+    def encode(self, topic: str, t_ns: int, payload: Mapping[str, Any] | bytes) -> bytes:
+        """The bytes :meth:`write` would write for payload on a registered topic at t_ns (ns)
+        (stamped, encoded and checked the same way), for :meth:`write_encoded`."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            raise ValueError(f"topic {topic!r} is not registered")
+        return self._encoded(channel, int(t_ns), payload)
+
+    def write_encoded(self, t_ns: int, messages: Sequence[tuple[int, bytes]]) -> None:
+        """Write (channel id, bytes) messages at simulated time t_ns (ns), in order: ids from
+        :meth:`register`, bytes as :meth:`encode` makes them (or the schema's encoder). The
+        per-tick path of a run's log, which encodes its messages itself. With ``validate``,
+        each is checked against its schema first. ValueError for an unknown channel id."""
+        self._check_open()
+        t = self._check_time(t_ns)
+        if not messages:
             return
-        batch = []
-        for channel, data in encoded:
-            sequence = channel.sequence
-            batch.append((channel.id, sequence, data))
-            channel.sequence = (sequence + 1) & 0xFFFFFFFF
+        by_id = self._by_id
+        ids = list(map(_first, messages))
+        if self._validate or not (0 < min(ids) and max(ids) < len(by_id)):
+            for cid, data in messages:
+                channel = by_id[cid] if 0 < cid < len(by_id) else None
+                if channel is None:
+                    raise ValueError(f"channel id {cid!r} is not registered")
+                self._check(channel, data)
+        self._write_encoded(t, messages)
+
+    def _encoded(self, channel: _Channel, t: int, payload: Mapping[str, Any] | bytes) -> bytes:
+        topic = channel.topic
+        if isinstance(payload, bytes):
+            data = payload
+        else:
+            if channel.stamped and "timestamp" not in payload:
+                payload = {"timestamp": stamp(t), **payload}
+            try:
+                if channel.encode is not None:
+                    data = channel.encode(payload)
+                else:
+                    data = orjson.dumps(payload, option=ORJSON_OPTIONS)
+            except orjson.JSONEncodeError as exc:
+                raise TypeError(f"{topic}: cannot encode payload as JSON: {exc}") from None
+            except (KeyError, TypeError, ValueError) as exc:
+                raise TypeError(f"{topic}: cannot encode payload: {exc!r}") from None
+        self._check(channel, data)
+        return data
+
+    @staticmethod
+    def _check(channel: _Channel, data: bytes) -> None:
+        if channel.validate is not None:
+            try:
+                channel.validate(data if channel.encode is not None else orjson.loads(data))
+            except Exception as exc:
+                raise InvalidMessageError(f"{channel.topic}: {short_error(exc)}") from None
+
+    def _write_encoded(self, t: int, messages: Sequence[tuple[int, bytes]]) -> None:
+        if not messages:
+            return
         with self._writing():
             if self._last_flush_t is None:
                 self._last_flush_t = t
             elif t - self._last_flush_t >= self._flush_period_ns:
                 self._flush(t)
-            self._writer.add_messages(t, batch)
+            self._writer.add_messages(t, messages)
         self._last_t = t
-        self._messages += len(batch)
+        self._messages += len(messages)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record (string keys and values). A repeated name raises ValueError."""
