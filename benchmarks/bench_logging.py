@@ -94,7 +94,7 @@ from snakeform.log.runlog import RunLog
 from snakeform.log.schemas.payloads import stamp
 from snakeform.log.writer import Recorder
 from snakeform.sim import RunOptions, run
-from snakeform.sim.loop import Simulation
+from snakeform.sim.loop import recorded
 
 SCENARIO = DOOR_SCENARIO
 ROBOTS = 10
@@ -219,13 +219,7 @@ def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) 
     (and once as ONE_LANE, every scan) per round, alternating. Rows: (scans logged, round, ms
     per tick of all threads, of the main thread, file MB per robot-minute); the log's opening
     is excluded, its closing (last chunk, summary) included."""
-    records = []
-    run(scenario, RunOptions(observe=records.append))
-    sim = Simulation(scenario, RunOptions())
-    try:
-        header = sim.header()
-    finally:
-        sim.close()
+    header, records = recorded(scenario)
     minutes = records[-1].t_ns / 1e9 / 60.0
     variants = [(name, rate, contextlib.nullcontext) for name, rate in rates.items()]
     variants.append((ONE_LANE, None, _one_lane))

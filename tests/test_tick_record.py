@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 import pytest
-from logfixtures import logged_records
+from logfixtures import logged_records, topic_digests
 
 from snakeform.agents.leader import LeaderMemory, LeaderOutput
 from snakeform.agents.params import FollowerParams
@@ -17,8 +17,9 @@ from snakeform.log.reader import iter_messages, read_summary_info
 from snakeform.log.runlog import RunHeader, RunLog
 from snakeform.log.validate import validate_log
 from snakeform.physics import CONTACT_BODY_A, CONTACT_BODY_B, CONTACT_DISTANCE, PhysicsSession
-from snakeform.sim import RunOptions
+from snakeform.sim import RunOptions, run
 from snakeform.sim.contacts import touching_pairs
+from snakeform.sim.loop import recorded
 from snakeform.tick import Contact, MonitorEvent, TickRecord
 from snakeform.types import Detection, DetectionReason, Pose2D, RobotState, Twist
 from snakeform.world import load_world
@@ -123,6 +124,23 @@ def test_the_log_is_written_from_a_header_and_hand_built_records_alone(tmp_path)
     assert meta["run"]["robots"] == "2" and meta["run"]["mode"] == "kinematic"
     assert meta["spawn"]["robot_1"] == "[-1.5,0.0,0.0]"
     assert meta["result"]["sim_s"] == "0.030000"
+
+
+def test_a_recorded_run_writes_the_log_the_run_writes(tmp_path):
+    sc = load_scenario(
+        REPO / "scenarios" / "two_rooms_door.yaml",
+        {"mode": "kinematic", "duration_s": 1.5, "formation.followers": 2},
+    )
+    header, records = recorded(sc)
+    assert header.names == ("robot_0", "robot_1", "robot_2") and len(records) == 50
+    assert [r.tick for r in records] == list(range(50))
+    offline, online = tmp_path / "offline.mcap", tmp_path / "online.mcap"
+    log = RunLog.open(offline, header)
+    for record in records:
+        log.tick(record)
+    log.close(wall_s=0.0, interrupted=None, sim_s=1.5)
+    run(sc, RunOptions(out=online))
+    assert topic_digests(offline) == topic_digests(online)
 
 
 def test_the_contact_reader_on_a_real_pybullet_contact():

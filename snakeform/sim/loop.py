@@ -459,3 +459,16 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
         collisions=tuple(sim.collisions),
         final_states=final,
     )
+
+
+def recorded(scenario: Scenario) -> tuple[RunHeader, list[TickRecord]]:
+    """A run of scenario without a log, and what its log would be written from: the run's
+    header and every tick's record (``RunOptions.observe``), for offline work on the log (its
+    benchmarks, counting its instructions)."""
+    records: list[TickRecord] = []
+    run(scenario, RunOptions(observe=records.append))
+    sim = Simulation(scenario, RunOptions())
+    try:
+        return sim.header(), records
+    finally:
+        sim.close()

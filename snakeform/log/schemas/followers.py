@@ -176,7 +176,6 @@ class FollowerMessageEncoder:
                 plan.append((k, 2, fd[0].path is not None, len(v), fd))
                 values += v
         text = texts(values)
-        nulls = bytes(map(_NULL.__eq__, text))  # 1 where a value writes null
         head = (b"%d" % sec, b"%d" % nsec)
         out: dict[int, list[bytes | None]] = {}
         templates = self._templates
@@ -187,8 +186,9 @@ class FollowerMessageEncoder:
                 row[slot] = self._dict_bytes(slot, k, sec, nsec, source)
                 continue
             part = text[at : at + count]
-            mask = nulls[at : at + count]
             at += count
+            # 1 where a value writes null: most messages have none
+            mask = bytes(map(_NULL.__eq__, part)) if _NULL in part else bytes(count)
             key = (slot, k, shape, mask)
             tmpl = templates.get(key, b"")
             if tmpl == b"":
