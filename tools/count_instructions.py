@@ -93,7 +93,8 @@ def count(checkout: Path, ticks_file: Path, reps: int, work: Path) -> tuple[int,
     """(all instructions, zstandard's) of writing the ticks reps times, in checkout."""
     tag = f"{abs(hash((str(checkout), reps)))}"
     out_file = work / f"callgrind.{tag}"
-    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    # One hash seed: str hashes, and so dict probes, would otherwise differ from run to run.
+    env = {**os.environ, "PYTHONPATH": str(checkout), "PYTHONHASHSEED": "0"}
     cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}", sys.executable]
     cmd += ["-c", _CHILD, str(ticks_file), str(reps), str(work / f"log.{tag}.mcap")]
     subprocess.run(cmd, env=env, cwd=checkout, check=True, capture_output=True)
