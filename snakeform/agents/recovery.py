@@ -44,13 +44,12 @@ STOP = Twist(0.0, 0.0)
 LOOK_BACK_MIN_DISTANCE = 0.3
 """m: nearer than this to the leader's last seen position the bearing to it says little (the
 predecessor's own footprint radius is 0.353 m), so the look-back turn is skipped."""
+SETTINGS_CACHE_SIZE = 256  # the (policy, config) pairs whose settings a registry keeps
 
 
 def far_enough_to_look_back(pose: Pose2D, goal: Pose2D) -> bool:
     """Whether pose is farther than LOOK_BACK_MIN_DISTANCE from goal (both in {T}, m)."""
     return math.hypot(goal.x - pose.x, goal.y - pose.y) > LOOK_BACK_MIN_DISTANCE
-
-SETTINGS_CACHE_SIZE = 256  # the (policy, config) pairs whose settings a registry keeps
 
 
 @runtime_checkable
