@@ -42,3 +42,21 @@ def test_it_refuses_a_missing_valgrind_and_a_folder_that_is_no_checkout(
     assert "not a checkout of snakeform" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         C.main(["--reps", "1"])
+
+
+def test_a_checkout_that_cannot_write_the_ticks_is_one_line_not_a_traceback(
+    tmp_path, monkeypatch, capsys
+):
+    (tmp_path / "snakeform").mkdir()
+    (tmp_path / "snakeform" / "__init__.py").write_text("")
+    monkeypatch.setattr(C.shutil, "which", lambda tool: f"/usr/bin/{tool}")
+    monkeypatch.setattr(C, "record", lambda followers, seconds, out: 100)
+
+    def fails(checkout, ticks_file, reps, work):
+        stderr = b"Traceback (most recent call last):\nAttributeError: no field 'hit'\n"
+        raise C.subprocess.CalledProcessError(1, ["valgrind"], stderr=stderr)
+
+    monkeypatch.setattr(C, "count", fails)
+    assert C.main(["--checkout", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == f"count_instructions: {tmp_path}: AttributeError: no field 'hit'"

@@ -132,10 +132,15 @@ def main(argv: list[str] | None = None) -> int:
         print("|---|---|---:|---:|---:|")
         first = None
         for checkout in checkouts:
-            with ThreadPoolExecutor(2) as pool:
-                once, more = pool.map(
-                    lambda reps, c=checkout: count(c, ticks_file, reps, work), (1, args.reps)
-                )
+            try:
+                with ThreadPoolExecutor(2) as pool:
+                    once, more = pool.map(
+                        lambda reps, c=checkout: count(c, ticks_file, reps, work), (1, args.reps)
+                    )
+            except subprocess.CalledProcessError as exc:  # e.g. a checkout whose types differ
+                last = (exc.stderr or b"").decode(errors="replace").strip().splitlines()[-1:]
+                print(f"count_instructions: {checkout}: {' '.join(last)}", file=sys.stderr)
+                return 2
             total, zstd = per_tick(once, more, (args.reps - 1) * ticks)
             first = first or total
             commit = subprocess.run(
