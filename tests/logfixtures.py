@@ -54,20 +54,17 @@ def logged_records(sc, path: Path, options=None) -> list:
     """Run scenario ``sc`` tick by tick (``options``: a RunOptions, default RunOptions()), each
     TickRecord written to a log at ``path`` as ``run`` writes it; the records, in order."""
     from snakeform.log.runlog import RunLog
-    from snakeform.sim import RunOptions, Simulation
+    from snakeform.sim import RunOptions
+    from snakeform.sim.loop import recorded
 
-    sim = Simulation(sc, options or RunOptions())
-    log = RunLog.open(path, sim.header())
-    records = []
+    header, records = recorded(sc, options or RunOptions())
+    log = RunLog.open(path, header)
     try:
-        for _ in range(sim.ticks):
-            record = sim.step()
+        for record in records:
             log.tick(record)
-            records.append(record)
-            sim.advance()
     finally:
-        log.close(wall_s=1.0, interrupted=None, sim_s=sim.session.time_s)
-        sim.close()
+        sim_s = len(records) * sc.timing.control_period_s  # the session's time after them
+        log.close(wall_s=1.0, interrupted=None, sim_s=sim_s)
     return records
 
 

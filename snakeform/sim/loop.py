@@ -461,14 +461,19 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
     )
 
 
-def recorded(scenario: Scenario) -> tuple[RunHeader, list[TickRecord]]:
+def recorded(
+    scenario: Scenario, options: RunOptions = RunOptions()
+) -> tuple[RunHeader, list[TickRecord]]:
     """A run of scenario without a log, and what its log would be written from: the run's
-    header and every tick's record (``RunOptions.observe``), for offline work on the log (its
-    benchmarks, counting its instructions)."""
-    records: list[TickRecord] = []
-    run(scenario, RunOptions(observe=records.append))
-    sim = Simulation(scenario, RunOptions())
+    header and every tick's record, stepped as :func:`run` steps them (options: the run's;
+    its output and callbacks are not used), for offline work on the log (its benchmarks,
+    counting its instructions)."""
+    sim = Simulation(scenario, options)
     try:
-        return sim.header(), records
+        header, records = sim.header(), []
+        for _ in range(sim.ticks):
+            records.append(sim.step())
+            sim.advance()
+        return header, records
     finally:
         sim.close()
