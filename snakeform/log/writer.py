@@ -266,22 +266,16 @@ class Recorder:
         :meth:`write` each). All are encoded and checked before any is written."""
         self._check_open()
         t = self._check_time(t_ns)
-        channels = self._channels
         encoded: list[tuple[int, bytes]] = []
         for topic, payload in messages:
-            channel = channels.get(topic)
-            if channel is None:
-                raise ValueError(f"topic {topic!r} is not registered")
+            channel = self._channel(topic)
             encoded.append((channel.id, self._encoded(channel, t, payload)))
         self._write_encoded(t, encoded)
 
     def encode(self, topic: str, t_ns: int, payload: Mapping[str, Any] | bytes) -> bytes:
         """The bytes :meth:`write` would write for payload on a registered topic at t_ns (ns)
         (stamped, encoded and checked the same way), for :meth:`write_encoded`."""
-        channel = self._channels.get(topic)
-        if channel is None:
-            raise ValueError(f"topic {topic!r} is not registered")
-        return self._encoded(channel, int(t_ns), payload)
+        return self._encoded(self._channel(topic), int(t_ns), payload)
 
     def write_encoded(self, t_ns: int, messages: Sequence[tuple[int, bytes]]) -> None:
         """Write (channel id, bytes) messages at simulated time t_ns (ns), in order: ids from
@@ -301,6 +295,12 @@ class Recorder:
                     raise ValueError(f"channel id {cid!r} is not registered")
                 self._check(channel, data)
         self._write_encoded(t, messages)
+
+    def _channel(self, topic: str) -> _Channel:
+        channel = self._channels.get(topic)
+        if channel is None:
+            raise ValueError(f"topic {topic!r} is not registered")
+        return channel
 
     def _encoded(self, channel: _Channel, t: int, payload: Mapping[str, Any] | bytes) -> bytes:
         topic = channel.topic
