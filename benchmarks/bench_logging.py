@@ -29,13 +29,13 @@
    1.12x before the speed-ups (this benchmark at its first version): the target applies to
    its full-scan run too.
    **The log alone.** The headline run's ticks, recorded without a log
-   (``RunOptions.observe``), are written through :class:`~snakeform.log.runlog.RunLog` on
-   their own at each scan rate, alternating: the log's CPU per tick without the simulation's
-   noise around it, and the overhead it implies against the headline's bare tick. That is a
-   floor, not a run's figure: beside the kinematic simulation the log has cost about as much
-   as alone, beside the dynamic one more (docs/performance.md). With them, every scan
-   written as before the lanes (every channel in one lane, zstd's dfast setting): the ratio
-   of its CPU to the lanes', per round, and its file's size.
+   (:func:`snakeform.sim.loop.recorded`), are written through :class:`~snakeform.log.runlog.RunLog`
+   on their own at each scan rate, alternating: the log's CPU per tick without the simulation's
+   noise around it, and the overhead it implies against the headline's bare tick. That is a floor,
+   not a run's figure: beside the kinematic simulation the log has cost about as much as alone,
+   beside the dynamic one more (docs/performance.md). With them, every scan written as before the
+   lanes (every channel in one lane, zstd's dfast setting): the ratio of its CPU to the lanes', per
+   round, and its file's size.
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB; beside it, the same with the scans at SLOW_SCANS_HZ), with each topic group's share
    of the uncompressed messages, and the logged run's chunks
@@ -215,10 +215,10 @@ def _one_lane():
 
 def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) -> list[list]:
     """The log's own CPU per tick: the ticks of one run without a log, recorded (TickRecords,
-    ``RunOptions.observe``), then written through :class:`RunLog` alone, once per scan rate
-    (and once as ONE_LANE, every scan) per round, alternating. Rows: (scans logged, round, ms
-    per tick of all threads, of the main thread, file MB per robot-minute); the log's opening
-    is excluded, its closing (last chunk, summary) included."""
+    :func:`snakeform.sim.loop.recorded`), then written through :class:`RunLog` alone, once per scan
+    rate (and once as ONE_LANE, every scan) per round, alternating. Rows: (scans logged, round, ms
+    per tick of all threads, of the main thread, file MB per robot-minute); the log's opening is
+    excluded, its closing (last chunk, summary) included."""
     header, records = recorded(scenario)
     minutes = records[-1].t_ns / 1e9 / 60.0
     variants = [(name, rate, contextlib.nullcontext) for name, rate in rates.items()]

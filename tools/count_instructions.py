@@ -3,11 +3,12 @@ machine's load does not move.
 
 On the shared 2-core machine, wall and CPU time move by 2x from one hour to the next, so an
 A/B of a change of a few per cent in the log's cost needs many alternating rounds, and often
-cannot tell. Valgrind's callgrind counts the instructions a process executes instead, the same
-from run to run for the same code and input. This script records the ticks of one run once,
-with this checkout (``RunOptions.observe``'s TickRecords), then, for each checkout given, writes
-them through :class:`~snakeform.log.runlog.RunLog` under callgrind in fresh processes: once,
-and ``--reps`` times over. The difference of the two counts, divided by the extra ticks, is the
+cannot tell. Valgrind's callgrind counts the instructions a process executes instead, which
+for the same code and input agree to about 0.6 % from run to run (the worker thread's timing
+moves a few waits). This script records the ticks of one run once, with this checkout
+(:func:`snakeform.sim.loop.recorded`), then, for each checkout given, writes them through
+:class:`~snakeform.log.runlog.RunLog` under callgrind in fresh processes: once, and ``--reps``
+times over. The difference of the two counts, divided by the extra ticks, is the
 log's instructions per tick, imports and set-up excluded, on every thread (the main thread's
 encoding and the worker's zstd); zstd's share is read from the counts of the zstandard
 module's functions.
