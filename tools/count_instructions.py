@@ -4,7 +4,7 @@ machine's load does not move.
 On the shared 2-core machine, wall and CPU time move by 2x from one hour to the next, so an
 A/B of a change of a few per cent in the log's cost needs many alternating rounds, and often
 cannot tell. Valgrind's callgrind counts the instructions a process executes instead, which
-for the same code and input agree to about 0.6 % from run to run (the worker thread's timing
+for the same code and input agree to within 1 % from run to run (the worker thread's timing
 moves a few waits). This script records the ticks of one run once, with this checkout
 (:func:`snakeform.sim.loop.recorded`), then, for each checkout given, writes them through
 :class:`~snakeform.log.runlog.RunLog` under callgrind in fresh processes: once, and ``--reps``
