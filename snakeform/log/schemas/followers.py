@@ -6,9 +6,12 @@ writes for the dict payloads of ``/robot_K/detection`` (:func:`.payloads.detecti
 (:func:`snakeform.log.messages.controller_msg`), stamped with the tick's time (the test suite
 checks it). The values of all followers go through one orjson call
 (:func:`.templates.texts`); each message is its template, made once per follower and shape
-(a controller with or without its path errors, a measurement with or without a detection, and
-which absent fields each leaves out: no message writes null, :mod:`.viewer`), formatted with
-its values' texts. :class:`SonarEncoder` does the same for ``/robot_K/sonar``.
+(a controller with or without its path errors and its recovery phase, a measurement with or
+without a detection, and which other absent fields each leaves out: no message writes null,
+:mod:`.viewer`), formatted with its values' texts. A shape's absent fields are not among its
+values: a null found in the texts costs a pass over the message's values, and the recovery
+phase, None outside a recovery, would cost it in every message. :class:`SonarEncoder` does the
+same for ``/robot_K/sonar``.
 """
 
 from __future__ import annotations
@@ -43,14 +46,20 @@ _OPTIONAL = frozenset(CONTROLLER_OPTIONAL) | {"rho", "alpha", "heading"}
 _NULL = b"null"
 
 
-def _controller_fields(with_path: bool) -> tuple[str, ...]:
+def _controller_fields(shape: tuple[bool, bool]) -> tuple[str, ...]:
+    """The fields of a controller message of shape (with path errors, with a recovery phase)
+    whose values _controller_values gives, in its order."""
+    with_path, with_phase = shape
     path = tuple(f"path.{k}" for k in _PATH) if with_path else ()
-    return (*_CONTROLLER_HEAD, *path, *_CONTROLLER_TAIL, *_TWIST)
+    tail = _CONTROLLER_TAIL if with_phase else _CONTROLLER_TAIL[:-1]
+    return (*_CONTROLLER_HEAD, *path, *tail, *_TWIST)
 
 
-def _controller_payload(robot: str, leader: str | None, with_path: bool, gone: frozenset[str]):
+def _controller_payload(robot: str, leader: str | None, shape: tuple[bool, bool], gone):
     """controller_msg's shape with placeholders (timestamp, state ... saturated), the fields in
-    gone left out; and its number of placeholders."""
+    gone left out (and the recovery phase, when the shape has none); and its number of
+    placeholders."""
+    with_path, with_phase = shape
     it = iter(marks(64))
     doc: dict[str, Any] = {"timestamp": {"sec": next(it), "nsec": next(it)}}
     doc.update(robot=robot, leader=leader)
@@ -59,7 +68,7 @@ def _controller_payload(robot: str, leader: str | None, with_path: bool, gone: f
             doc[key] = next(it)
     if with_path:
         doc["path"] = {k: next(it) for k in _PATH}
-    for key in _CONTROLLER_TAIL:
+    for key in _CONTROLLER_TAIL if with_phase else _CONTROLLER_TAIL[:-1]:
         if key not in gone:
             doc[key] = next(it)
     for key in ("nominal", "raw", "saturated"):
@@ -73,17 +82,20 @@ def _f(x: Any) -> float | None:
 
 
 def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
-    """The values in _controller_fields' order; a None or non-finite float writes null, and a
-    null field is left out (finite_or_none's None in controller_msg)."""
+    """The values in _controller_fields' order for the shape (d.path is not None,
+    d.recovery_phase is not None); a None or non-finite float writes null, and a null field is
+    left out (finite_or_none's None in controller_msg). The enums are orjson's to write: it
+    writes their values."""
     f = _f
     p = d.path
     path = () if p is None else (p.vx, p.vy, p.vtheta, p.delta, p.l, p.l_dot)
+    # Outside a recovery its phase is None: a shape of its own, not a null to find each tick.
+    phase = () if d.recovery_phase is None else (d.recovery_phase,)
     # fmt: off
     return [
-        d.state.value, d.region.value, f(d.rho_o),
-        f(d.alpha_o) if math.isfinite(d.rho_o) else None,
+        d.state, d.region, f(d.rho_o), f(d.alpha_o) if math.isfinite(d.rho_o) else None,
         f(d.rho), f(d.alpha), f(d.b_rho), f(d.b_alpha), f(d.grad_b_rho), f(d.grad_b_alpha),
-        *path, d.missed_frames, d.recovery_phase,
+        *path, d.missed_frames, *phase,
         d.nominal.v, d.nominal.omega, raw.v, raw.omega, sat.v, sat.omega,
     ]
     # fmt: on
@@ -91,9 +103,12 @@ def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
 
 def _detection_values(det: Detection) -> list[Any]:
     f = _f
+    reason = det.reason
+    if reason.__class__ is not DetectionReason:
+        reason = DetectionReason(reason)
     # fmt: off
     return [
-        bool(det.visible), DetectionReason(det.reason).value, f(det.rho), f(det.alpha),
+        bool(det.visible), reason, f(det.rho), f(det.alpha),
         f(det.heading), float(det.true_rho), float(det.true_alpha), float(det.true_heading),
     ]
     # fmt: on
@@ -110,8 +125,9 @@ class FollowerMessageEncoder:
         self._names = list(names)
         self._leaders = list(leaders)
         self._dt = dt
-        # (slot, robot, shape, nulls) -> template, or None: a null the message cannot leave out
-        self._templates: dict[tuple[int, int, Any, bytes], bytes | None] = {}
+        # (slot, robot, shape[, nulls]) -> template, or None: a null the message cannot leave
+        # out; the key of a message without nulls has no mask
+        self._templates: dict[tuple, bytes | None] = {}
         self._measurement = MeasurementEncoder(dt)
 
     def _template(self, slot: int, k: int, shape: Any, nulls: bytes) -> bytes | None:
@@ -153,53 +169,56 @@ class FollowerMessageEncoder:
         saturated commands."""
         sec, nsec = divmod(int(t_ns), 1_000_000_000)
         values: list[Any] = []
-        plan: list[tuple[int, int, Any, int, Any]] = []  # robot, slot, shape, count, source
+        # (robot, its row of messages, slot, shape, value count (-1: no template), source)
+        plan: list[tuple[int, list[bytes | None], int, Any, int, Any]] = []
+        rows: dict[int, list[bytes | None]] = {}
         meas_enc = self._measurement
         for k in sorted({*detections, *measurements, *debug}):
+            row = rows[k] = [None, None, None]
             det = detections.get(k)
             if det is not None:
                 v = _detection_values(det)
-                plan.append((k, 0, None, len(v), det))
+                plan.append((k, row, 0, None, len(v), det))
                 values += v
             meas = measurements.get(k)
             if meas is not None:
                 got = meas_enc.values(meas)
                 if got is None:
-                    plan.append((k, 1, None, -1, meas))
+                    plan.append((k, row, 1, None, -1, meas))
                 else:
                     shape, v = got
-                    plan.append((k, 1, shape, len(v), meas))
+                    plan.append((k, row, 1, shape, len(v), meas))
                     values += v
             fd = debug.get(k)
             if fd is not None:
                 v = _controller_values(*fd)
-                plan.append((k, 2, fd[0].path is not None, len(v), fd))
+                d = fd[0]
+                shape = (d.path is not None, d.recovery_phase is not None)
+                plan.append((k, row, 2, shape, len(v), fd))
                 values += v
         text = texts(values)
         head = (b"%d" % sec, b"%d" % nsec)
-        out: dict[int, list[bytes | None]] = {}
         templates = self._templates
         at = 0
-        for k, slot, shape, count, source in plan:
-            row = out.setdefault(k, [None, None, None])
+        for k, row, slot, shape, count, source in plan:
             if count < 0:
                 row[slot] = self._dict_bytes(slot, k, sec, nsec, source)
                 continue
             part = text[at : at + count]
             at += count
-            # 1 where a value writes null: most messages have none
-            mask = bytes(map(_NULL.__eq__, part)) if _NULL in part else bytes(count)
-            key = (slot, k, shape, mask)
+            # Most messages write no null: their key needs no mask (1 where a value is null).
+            mask = bytes(map(_NULL.__eq__, part)) if _NULL in part else None
+            key = (slot, k, shape) if mask is None else (slot, k, shape, mask)
             tmpl = templates.get(key, b"")
             if tmpl == b"":
-                tmpl = templates[key] = self._template(slot, k, shape, mask)
+                tmpl = templates[key] = self._template(slot, k, shape, mask or bytes(count))
             if tmpl is None:
                 row[slot] = self._dict_bytes(slot, k, sec, nsec, source)
                 continue
-            if 1 in mask:
+            if mask is not None:
                 part = [t for t in part if t != _NULL]
             row[slot] = tmpl % (*head, *part)
-        return {k: tuple(row) for k, row in out.items()}  # type: ignore[misc]
+        return {k: tuple(row) for k, row in rows.items()}  # type: ignore[misc]
 
 
 class SonarEncoder:

@@ -143,7 +143,8 @@ def measurement_msg(robot: str, meas: Measurement, dt: float) -> JsonDict:
 
 
 def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
-    """The leaf's conversion as _encode makes it (None: the value as it is)."""
+    """The leaf's conversion as _encode makes it, for orjson to write (None: the value as it
+    is; an enum's member stays a member, which orjson writes as its value)."""
     if kind == "float":
 
         def to_float(x: Any) -> float | None:
@@ -159,7 +160,7 @@ def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
         to_float.keeps_finite_floats = True  # type: ignore[attr-defined]
         return to_float
     if kind == "enum":
-        return lambda x: None if x is None else payload(x).value
+        return lambda x: x if x.__class__ is payload or x is None else payload(x)
     return None
 
 
