@@ -81,9 +81,11 @@ def _f(x: Any) -> float | None:
     return None if x is None else float(x)
 
 
-def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
-    """The values in _controller_fields' order for the shape (d.path is not None,
-    d.recovery_phase is not None); a None or non-finite float writes null, and a null field is
+def _controller_values(
+    d: FollowerDebug, raw: Twist, sat: Twist
+) -> tuple[tuple[bool, bool], list[Any]]:
+    """The message's shape (with path errors, with a recovery phase) and its values in
+    _controller_fields' order; a None or non-finite float writes null, and a null field is
     left out (finite_or_none's None in controller_msg). The enums are orjson's to write: it
     writes their values."""
     f = _f
@@ -92,7 +94,7 @@ def _controller_values(d: FollowerDebug, raw: Twist, sat: Twist) -> list[Any]:
     # Outside a recovery its phase is None: a shape of its own, not a null to find each tick.
     phase = () if d.recovery_phase is None else (d.recovery_phase,)
     # fmt: off
-    return [
+    return (p is not None, bool(phase)), [
         d.state, d.region, f(d.rho_o), f(d.alpha_o) if math.isfinite(d.rho_o) else None,
         f(d.rho), f(d.alpha), f(d.b_rho), f(d.b_alpha), f(d.grad_b_rho), f(d.grad_b_alpha),
         *path, d.missed_frames, *phase,
@@ -191,9 +193,7 @@ class FollowerMessageEncoder:
                     values += v
             fd = debug.get(k)
             if fd is not None:
-                v = _controller_values(*fd)
-                d = fd[0]
-                shape = (d.path is not None, d.recovery_phase is not None)
+                shape, v = _controller_values(*fd)
                 plan.append((k, row, 2, shape, len(v), fd))
                 values += v
         text = texts(values)
