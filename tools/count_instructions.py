@@ -144,8 +144,9 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             total, zstd = per_tick(once, more, (args.reps - 1) * ticks)
             first = first or total
+            # "-dirty": the checkout's counted code is not its commit's alone.
             commit = subprocess.run(
-                ["git", "rev-parse", "--short", "HEAD"],
+                ["git", "describe", "--always", "--dirty", "--abbrev=7"],
                 cwd=checkout,
                 capture_output=True,
                 text=True,
