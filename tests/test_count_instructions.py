@@ -42,6 +42,10 @@ def test_it_refuses_a_missing_valgrind_and_a_folder_that_is_no_checkout(
     assert "not a checkout of snakeform" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         C.main(["--reps", "1"])
+    for bad, reason in (("{", "not JSON"), ("[1]", "not a JSON object")):
+        with pytest.raises(SystemExit) as exit_:
+            C.main(["--log-options", bad])
+        assert exit_.value.code == 2 and f"--log-options: {reason}" in capsys.readouterr().err
 
 
 def test_a_checkout_that_cannot_write_the_ticks_is_one_line_not_a_traceback(
@@ -52,7 +56,7 @@ def test_a_checkout_that_cannot_write_the_ticks_is_one_line_not_a_traceback(
     monkeypatch.setattr(C.shutil, "which", lambda tool: f"/usr/bin/{tool}")
     monkeypatch.setattr(C, "record", lambda followers, seconds, out: 100)
 
-    def fails(checkout, ticks_file, reps, work):
+    def fails(checkout, ticks_file, reps, work, log_options):
         stderr = b"Traceback (most recent call last):\nAttributeError: no field 'hit'\n"
         raise C.subprocess.CalledProcessError(1, ["valgrind"], stderr=stderr)
 

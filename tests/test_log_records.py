@@ -235,3 +235,122 @@ def test_runlog_refuses_a_scan_rate_that_is_not_a_finite_number_of_hz(bad, tmp_p
     with pytest.raises(ValueError, match="scan_rate_hz must be a finite number >= 0"):
         RunLog.open(out, None, scan_rate_hz=bad)  # refused before the header is read
     assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def full_and_metrics_logs(tmp_path_factory):
+    """One run's ticks written twice, as a full log and as a metrics log: 15 s of the paper's
+    two rooms, kinematic, 3 followers with camera dropouts (losses, blips and recoveries), and
+    a collision and a monitor's event put into one tick, so that every kind of event is in."""
+    import dataclasses
+
+    from snakeform.log.runlog import RunLog
+    from snakeform.sim.loop import recorded
+    from snakeform.tick import Contact, MonitorEvent
+
+    overrides = {
+        **OVERRIDES,
+        "duration_s": 15.0,
+        "formation.followers": 3,
+        "sensors.camera.light_burst_length": 30,
+    }
+    header, records = recorded(
+        load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml", overrides)
+    )
+    k = len(records) // 2
+    extra = MonitorEvent(2, "monitor_start", "obstacle ahead", {"range_m": 0.3}, "WARNING")
+    records[k] = dataclasses.replace(
+        records[k],
+        contacts=(Contact(records[k].t_s, 1, "wall_3"),),
+        events=(*records[k].events, extra),
+    )
+    out = tmp_path_factory.mktemp("metrics-log")
+    paths = {}
+    for content in md.LOG_CONTENTS:
+        paths[content] = out / f"{content}.mcap"
+        log = RunLog.open(paths[content], header, content=content)
+        for r in records:
+            log.tick(r)
+        log.close(wall_s=1.0, interrupted=None, sim_s=records[-1].t_s)
+    return paths["full"], paths["metrics"]
+
+
+def test_a_metrics_log_holds_the_full_logs_metrics_topics_message_for_message(
+    full_and_metrics_logs,
+):
+    """RunLog content ``metrics`` (a sweep's log that is not kept) registers only the typed
+    events and the followers' detection and controller topics, writes each of their messages
+    as the full log does, and says so in its run record; its other metadata is the same."""
+    full, lean = full_and_metrics_logs
+    full_d, lean_d = topic_digests(full), topic_digests(lean)
+    wanted = {"/events/typed"} | {
+        f"/robot_{k}/{s}" for k in (1, 2, 3) for s in ("detection", "controller")
+    }
+    assert set(lean_d) == wanted
+    assert lean_d == {t: full_d[t] for t in wanted}
+    info = read_summary_info(lean)
+    assert [(c.topic, c.schema_name) for c in info.channels] == run_topics(4, content="metrics")
+    assert [c for c in run_topics(4) if c[0] in wanted] == run_topics(4, content="metrics")
+    rec = md.run_from_metadata(info.metadata[md.RUN])
+    assert rec.content == "metrics" and rec.scan_rate_hz == 0.0
+    assert md.run_from_metadata(read_summary_info(full).metadata[md.RUN]).content == "full"
+    full_meta = dict(read_summary_info(full).metadata)
+    assert "content" not in full_meta[md.RUN]
+    lean_meta = dict(info.metadata)
+    assert {**lean_meta.pop(md.RUN), "scan_rate_hz": "every"} == {
+        **full_meta.pop(md.RUN),
+        "content": "metrics",
+    }
+    assert lean_meta == full_meta
+
+
+def test_run_metrics_of_a_metrics_log_are_the_full_logs(full_and_metrics_logs):
+    """The sweep's row from its lean log equals the row from the full log of the same ticks,
+    on a run with losses, recoveries, blips, a collision and a monitor's event."""
+    from snakeform.analysis import run_metrics
+    from snakeform.analysis.run import Run
+
+    full, lean = full_and_metrics_logs
+    row = run_metrics(full)
+    assert row == run_metrics(lean)
+    assert row["loss_events"] >= 3 and row["recovered"] >= 1 and row["blips"] >= 10
+    assert row["collisions"] == 1 and row["log_complete"]
+    kinds = set(Run(lean).events["kind"])
+    assert {
+        "leader_lost",
+        "leader_reacquired",
+        "recovery_start",
+        "collision",
+        "monitor_start",
+    } <= kinds
+
+
+@pytest.mark.parametrize("command", ["report", "export", "replay"])
+def test_commands_that_want_a_full_log_refuse_a_metrics_log(
+    command, full_and_metrics_logs, tmp_path, capsys
+):
+    from snakeform.cli import main
+
+    _, lean = full_and_metrics_logs
+    out = tmp_path / "out"
+    argv = [command, str(lean), "--out", str(out)] + (
+        ["--format", "csv"] if command == "export" else []
+    )
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert f"{lean}: metadata.run.content: is 'metrics'" in err and f"'snakeform {command}'" in err
+    assert not out.exists()
+
+
+def test_runlog_refuses_a_content_it_does_not_know(tmp_path):
+    from snakeform.log.runlog import RunLog
+
+    with pytest.raises(ValueError, match="log content must be one of"):
+        md.check_content("scans")
+    out = tmp_path / "never-written.mcap"
+    with pytest.raises(ValueError, match="log content must be one of"):
+        RunLog.open(out, None, content="scans")  # refused before the header is read
+    assert not out.exists()
+    assert md.run_from_metadata({"content": "metrics"}).content == "metrics"
+    assert md.run_from_metadata({"content": "nonsense"}).content == "full"

@@ -246,12 +246,12 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
         assert float(c["coincident_max_depth_mean"]) == row["coincident_max_depth"]
 
 
-def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_in_lz4_with_the_same_metrics(
+def test_a_run_whose_log_is_not_kept_writes_a_metrics_log_in_lz4_with_the_same_metrics(
     tmp_path, monkeypatch
 ):
-    """A sweep's log that is only read for its metrics is written without /robot_K/scan (most
-    of its bytes to compress) and in lz4 chunks; a kept log has them, in zstd chunks, and both
-    give the same row."""
+    """A sweep's log that is only read for its metrics is a metrics log (only the typed events
+    and the followers' detection and controller topics) in lz4 chunks; a kept log has every
+    topic, the scans too, in zstd chunks, and both give the same row."""
     import dataclasses
 
     from mcap.reader import make_reader
@@ -278,9 +278,11 @@ def test_a_run_whose_log_is_not_kept_leaves_the_scans_out_in_lz4_with_the_same_m
     for r in rows:
         assert r.pop("status") == "ok" and r.pop("wall_s") > 0 and r.pop("cpu_s") > 0
     assert rows[0] == rows[1] and rows[0]["loss_events"] > 0
-    scans = {"/robot_0/scan", "/robot_1/scan", "/robot_2/scan"}
-    assert not scans & topics[0] and scans <= topics[1]
-    assert topics[0] == topics[1] - scans
+    lean = {"/events/typed"} | {
+        f"/robot_{k}/{s}" for k in (1, 2) for s in ("detection", "controller")
+    }
+    assert topics[0] == lean
+    assert {"/robot_0/scan", "/robot_1/scan", "/robot_2/scan", "/tf"} | lean <= topics[1]
     assert chunks == [{"lz4"}, {"zstd"}]
 
 

@@ -20,6 +20,8 @@ interpreter some 50 times slower); the two counts of a checkout run side by side
 
     python tools/count_instructions.py [--followers 9] [--seconds 3] [--reps 3]
         [--checkout DIR ...]      # clones or worktrees of the project (default: this one)
+        [--log-options JSON]      # RunLog.open's keywords, e.g. a sweep's log:
+                                  # '{"content": "metrics", "compression": "lz4"}'
 
 Needs valgrind (``callgrind_annotate`` comes with it).
 """
@@ -27,6 +29,7 @@ Needs valgrind (``callgrind_annotate`` comes with it).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pickle
 import re
@@ -42,12 +45,13 @@ SCENARIO = ROOT / "scenarios" / "two_rooms_door.yaml"
 
 # Run in each checkout: write the pickled ticks through RunLog ``reps`` times.
 _CHILD = """
-import pickle, sys
+import json, pickle, sys
 from pathlib import Path
 from snakeform.log.runlog import RunLog
 header, records = pickle.loads(Path(sys.argv[1]).read_bytes())
+options = json.loads(sys.argv[4])
 for _ in range(int(sys.argv[2])):
-    log = RunLog.open(Path(sys.argv[3]), header, overwrite=True)
+    log = RunLog.open(Path(sys.argv[3]), header, overwrite=True, **options)
     for record in records:
         log.tick(record)
     log.close(wall_s=0.0, interrupted=None, sim_s=records[-1].t_ns / 1e9)
@@ -90,14 +94,17 @@ def record(followers: int, seconds: float, out: Path) -> int:
     return len(records)
 
 
-def count(checkout: Path, ticks_file: Path, reps: int, work: Path) -> tuple[int, int]:
-    """(all instructions, zstandard's) of writing the ticks reps times, in checkout."""
+def count(
+    checkout: Path, ticks_file: Path, reps: int, work: Path, log_options: str = "{}"
+) -> tuple[int, int]:
+    """(all instructions, zstandard's) of writing the ticks reps times, in checkout, with
+    RunLog.open's keywords ``log_options`` (JSON)."""
     tag = f"{abs(hash((str(checkout), reps)))}"
     out_file = work / f"callgrind.{tag}"
     # One hash seed: str hashes, and so dict probes, would otherwise differ from run to run.
     env = {**os.environ, "PYTHONPATH": str(checkout), "PYTHONHASHSEED": "0"}
     cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}", sys.executable]
-    cmd += ["-c", _CHILD, str(ticks_file), str(reps), str(work / f"log.{tag}.mcap")]
+    cmd += ["-c", _CHILD, str(ticks_file), str(reps), str(work / f"log.{tag}.mcap"), log_options]
     subprocess.run(cmd, env=env, cwd=checkout, check=True, capture_output=True)
     annotate = ["callgrind_annotate", "--inclusive=no", "--threshold=100", str(out_file)]
     text = subprocess.run(annotate, check=True, capture_output=True, text=True).stdout
@@ -110,7 +117,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=3.0, help="simulated s of the run")
     parser.add_argument("--reps", type=int, default=3, help="times the longer count writes it")
     parser.add_argument("--checkout", type=Path, action="append", default=None)
+    parser.add_argument("--log-options", default="{}", help="RunLog.open's keywords, a JSON object")
     args = parser.parse_args(argv)
+    try:
+        options = json.loads(args.log_options)
+    except json.JSONDecodeError as exc:
+        parser.error(f"--log-options: not JSON: {exc}")
+    if not isinstance(options, dict):
+        parser.error("--log-options: not a JSON object")
     if args.reps < 2 or args.followers < 0 or not args.seconds > 0:
         parser.error("--reps must be at least 2, --followers >= 0 and --seconds > 0")
     missing = [tool for tool in ("valgrind", "callgrind_annotate") if shutil.which(tool) is None]
@@ -128,7 +142,8 @@ def main(argv: list[str] | None = None) -> int:
         work = Path(tmp)
         ticks_file = work / "ticks.pickle"
         ticks = record(args.followers, args.seconds, ticks_file)
-        print(f"{args.followers + 1} robots, {ticks} ticks of {SCENARIO.name}, kinematic\n")
+        print(f"{args.followers + 1} robots, {ticks} ticks of {SCENARIO.name}, kinematic")
+        print(f"RunLog.open's keywords: {args.log_options}\n")
         print("| checkout | commit | instructions per tick | of which zstd | ratio to the first |")
         print("|---|---|---:|---:|---:|")
         first = None
@@ -136,7 +151,8 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 with ThreadPoolExecutor(2) as pool:
                     once, more = pool.map(
-                        lambda reps, c=checkout: count(c, ticks_file, reps, work), (1, args.reps)
+                        lambda reps, c=checkout: count(c, ticks_file, reps, work, args.log_options),
+                        (1, args.reps),
                     )
             except subprocess.CalledProcessError as exc:  # e.g. a checkout whose types differ
                 last = (exc.stderr or b"").decode(errors="replace").strip().splitlines()[-1:]

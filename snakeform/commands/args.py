@@ -94,6 +94,23 @@ def add_log_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", type=Path, help="the run's MCAP log (a cut one works too)")
 
 
+def check_input_log(path: Path, command: str) -> None:
+    """Check the log a command reads before it writes anything, so that a bad one is named
+    first: InputError for a missing, empty or non-MCAP file, and for a metrics log (a
+    sweep's, ``RunLog`` content ``metrics``), which holds too little for ``command``."""
+    from snakeform.log import metadata as md
+    from snakeform.log.reader import read_summary_info
+
+    meta = read_summary_info(path, scan_cut=False).metadata.get(md.RUN, {})
+    if md.run_from_metadata(meta).content == "metrics":
+        raise InputError(
+            path,
+            f"metadata.{md.RUN}.content",
+            f"is 'metrics': a sweep's log of only what its metrics read; 'snakeform {command}' "
+            "needs a full log (snakeform run, or the sweep with --keep-logs)",
+        )
+
+
 def add_progress_arguments(p: argparse.ArgumentParser) -> None:
     """``--progress`` / ``--no-progress``: by default the bar draws only on a terminal."""
     bar = p.add_mutually_exclusive_group()

@@ -14,6 +14,7 @@ from pathlib import Path
 from snakeform.commands.args import (
     add_force_argument,
     add_log_argument,
+    check_input_log,
     positive_float,
     warnings_to_stderr,
 )
@@ -56,10 +57,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.export import export
-    from snakeform.log.scanner import open_mcap
     from snakeform.outputs import check_output_dir
 
-    open_mcap(args.log).close()
+    check_input_log(args.log, "export")
     check_output_dir(args.out, "--out", args.force)
 
     with warnings_to_stderr("export"):

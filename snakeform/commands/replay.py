@@ -162,11 +162,10 @@ def report_lines(results, tol: float) -> list[str]:
 def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
-    from snakeform.commands.args import warnings_to_stderr
-    from snakeform.log.scanner import open_mcap
+    from snakeform.commands.args import check_input_log, warnings_to_stderr
     from snakeform.outputs import check_output_dir
 
-    open_mcap(args.log).close()  # the input first: a bad log is named before --out
+    check_input_log(args.log, "replay")  # the input first: a bad log is named before --out
     run = Run(args.log)
     setup = replay_setup(run, args.set, args.policy, args.tracking)
     out = args.out or args.log.with_name(args.log.stem + "-replay")

@@ -12,6 +12,7 @@ from pathlib import Path
 from snakeform.commands.args import (
     add_force_argument,
     add_log_argument,
+    check_input_log,
     positive_float,
     warnings_to_stderr,
 )
@@ -51,12 +52,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from snakeform.log.scanner import open_mcap
     from snakeform.outputs import check_output_dir
     from snakeform.report.write import write_report
 
     out = args.out or args.log.with_name(args.log.stem + "-report")
-    open_mcap(args.log).close()  # the input first: a bad log is named before --out
+    check_input_log(args.log, "report")  # the input first: a bad log is named before --out
     check_output_dir(out, "--out", args.force)
     with warnings_to_stderr("report"):
         result = write_report(

@@ -18,7 +18,7 @@ import platform
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import orjson
 
@@ -72,7 +72,8 @@ class RunRecord:
     and control_period_s (s): None when absent (or, for the period, not a number); versions:
     those of snakeform, PyBullet and Python the log names; raw: the record as written;
     scan_rate_hz: the scans' rate in the log (Hz; 0: no scans), None for every scan (``every``,
-    or a log from before the key)."""
+    or a log from before the key); content: what topics the log holds, ``full`` (every topic,
+    and a log from before the key) or ``metrics`` (:data:`LOG_CONTENTS`)."""
 
     seed: int | None
     mode: str | None
@@ -80,6 +81,21 @@ class RunRecord:
     versions: Mapping[str, str]
     raw: Mapping[str, str]
     scan_rate_hz: float | None = None
+    content: str = "full"
+
+
+LogContent = Literal["full", "metrics"]
+LOG_CONTENTS: tuple[LogContent, ...] = ("full", "metrics")
+"""What a run's log holds: ``full``, every topic; ``metrics``, only what
+:func:`snakeform.analysis.run_metrics` reads (:data:`snakeform.log.topics.METRICS_RUN_TOPICS`
+and ``METRICS_ROBOT_TOPICS``): a sweep's log that is read once and deleted."""
+
+
+def check_content(content: str) -> str:
+    """A log's content (one of :data:`LOG_CONTENTS`); ValueError otherwise."""
+    if content not in LOG_CONTENTS:
+        raise ValueError(f"log content must be one of {LOG_CONTENTS}, not {content!r}")
+    return content
 
 
 def check_scan_rate(scan_rate_hz: float | None) -> float | None:
@@ -101,10 +117,13 @@ def run_metadata(
     robots: int,
     control_period_s: float,
     scan_rate_hz: float | None = None,
+    content: str = "full",
 ) -> dict[str, str]:
     """The ``run`` record; the snakeform and Python versions and the platform are this
     process's. ``scan_rate_hz``: the scans' rate in the log (``RunLog``), written ``every``
-    for every scan (logs before it have no such key, and every scan)."""
+    for every scan (logs before it have no such key, and every scan). ``content``: the
+    log's topics (:data:`LOG_CONTENTS`), written only for a ``metrics`` log."""
+    extra = {} if check_content(content) == "full" else {"content": content}
     return {
         "seed": str(seed),
         "snakeform_version": __version__,
@@ -115,6 +134,7 @@ def run_metadata(
         "robots": str(robots),
         "control_period_s": repr(control_period_s),
         "scan_rate_hz": "every" if scan_rate_hz is None else repr(float(scan_rate_hz)),
+        **extra,
     }
 
 
@@ -129,8 +149,10 @@ def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
         scan_rate = check_scan_rate(float(meta.get("scan_rate_hz", "every")))
     except ValueError:  # "every", not a number, or not a rate
         scan_rate = None
+    content = meta.get("content", "full")
     return RunRecord(
         scan_rate_hz=scan_rate,
+        content=content if content in LOG_CONTENTS else "full",
         seed=int(seed) if seed.isdigit() else None,
         mode=meta.get("mode"),
         control_period_s=period,

@@ -49,6 +49,7 @@ from snakeform.formation import Formation
 from snakeform.log import metadata as M
 from snakeform.log.format import Compression, encode_payload
 from snakeform.log.messages import static_frames
+from snakeform.log.metadata import LogContent
 from snakeform.log.scene import SonarSceneEncoder, robots_scene, world_scene_encoder
 from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.fixed import RobotMessageEncoder
@@ -141,22 +142,36 @@ class RunLog:
     scan_rate_hz: the lidar scans (``/robot_K/scan``, most of a log's bytes to compress) are
     logged at every scan (None), at the scans that reach the instants k / scan_rate_hz of
     simulated time (the sensors' clock, :mod:`snakeform.sensors.clock`; every scan when the
-    rate is the lidar's or more), or not at all (0: a log read for its metrics only, a sweep's
-    that is not kept; the channels are left out too).
+    rate is the lidar's or more), or not at all (0; the channels are left out too).
+    content: ``full``, every topic; ``metrics``, only the topics
+    :func:`snakeform.analysis.run_metrics` reads (:data:`~snakeform.log.metadata.LOG_CONTENTS`),
+    without the scans: a sweep's log that is read once and deleted, a third of the instructions
+    of a full log without the scans (docs/performance.md, "The sweep's lean log").
     """
 
-    def __init__(self, rec: Recorder, header: RunHeader, scan_rate_hz: float | None = None):
+    def __init__(
+        self,
+        rec: Recorder,
+        header: RunHeader,
+        scan_rate_hz: float | None = None,
+        content: LogContent = "full",
+    ):
         self.rec = rec
         self.header = header
         n = len(header.names)
         self.names = list(header.names)
-        self.scans = M.check_scan_rate(scan_rate_hz) != 0.0
+        self.metrics_only = M.check_content(content) == "metrics"
+        self.scans = M.check_scan_rate(scan_rate_hz) != 0.0 and not self.metrics_only
         self._scan_clock = SensorClock(scan_rate_hz) if scan_rate_hz else None
-        ids = {topic: rec.register(topic, schema) for topic, schema in run_topics(n, self.scans)}
+        ids = {
+            topic: rec.register(topic, schema)
+            for topic, schema in run_topics(n, self.scans, content)
+        }
         self._topic_of = {cid: topic for topic, cid in ids.items()}
-        self._tf, self._world_id, self._robots_id = ids["/tf"], ids["/world"], ids["/robots"]
-        self._events_id, self._typed_id = ids["/events"], ids["/events/typed"]
-        self._sonar_id = ids["/sonar"]
+        # 0: a channel a metrics log leaves out
+        self._tf, self._world_id = ids.get("/tf", 0), ids.get("/world", 0)
+        self._robots_id, self._sonar_id = ids.get("/robots", 0), ids.get("/sonar", 0)
+        self._events_id, self._typed_id = ids.get("/events", 0), ids["/events/typed"]
         self._next_world = 0
         self._next_robots = 0
         self._states = ["leader"] + [FollowerState.ACQUIRING.value] * (n - 1)
@@ -189,11 +204,15 @@ class RunLog:
         overwrite: bool = True,
         scan_rate_hz: float | None = None,
         compression: Compression = "zstd",
+        content: LogContent = "full",
     ) -> RunLog:
         """Create the log (``overwrite``: replace an existing file, else refuse it) and write
-        the header's metadata and attachments; ``scan_rate_hz``: as for the class;
-        ``compression``: the chunks' (:class:`Recorder`'s)."""
+        the header's metadata and attachments; ``scan_rate_hz`` and ``content``: as for the
+        class (a metrics log's run record gives its scan rate as 0); ``compression``: the
+        chunks' (:class:`Recorder`'s)."""
         M.check_scan_rate(scan_rate_hz)
+        if M.check_content(content) == "metrics":
+            scan_rate_hz = 0.0
         meta = {
             M.SCENARIO: M.scenario_metadata(header.scenario_raw),
             M.RUN: M.run_metadata(
@@ -203,6 +222,7 @@ class RunLog:
                 robots=len(header.names),
                 control_period_s=header.control_period_s,
                 scan_rate_hz=scan_rate_hz,
+                content=content,
             ),
             M.FORMATION: header.formation.to_metadata(),
             M.CONTROLLERS: M.controllers_metadata(header.params),
@@ -227,11 +247,14 @@ class RunLog:
             )
         except OSError as exc:
             raise OutputError(path, exc, 0.0) from None
-        return cls(rec, header, scan_rate_hz)
+        return cls(rec, header, scan_rate_hz, content)
 
     # -- per tick ---------------------------------------------------------------------------
     def tick(self, record: TickRecord) -> None:
         """Write one tick's messages, stamped with its time, in one batch."""
+        if self.metrics_only:
+            self._tick_metrics(record)
+            return
         t = record.t_ns
         out: list[tuple[int, bytes]] = []
         w = out.append
@@ -272,26 +295,13 @@ class RunLog:
                 trail = self._trails.update(t, k, fout.memory.trail, fout.debug.trail_target)
                 if trail is not None:
                     w((ch.trail, trail))
-                for ev in fout.events:
-                    self._event(
-                        out,
-                        t,
-                        ev.kind.value,
-                        name,
-                        ev.from_state.value,
-                        ev.to_state.value,
-                        ev.reason,
-                        {"duration_s": S.finite_or_none(ev.duration_s)}
-                        if ev.duration_s is not None
-                        else {},
-                    )
+                self._follower_events(out, t, name, fout)
                 state = fout.debug.state.value
                 if state != self._states[k]:
                     self._states[k] = state
                     self._next_robots = t
-            for m in events:
-                if m.robot == k:
-                    self._event(out, t, m.kind, name, None, None, m.reason, m.details, m.level)
+            if events:
+                self._monitor_events(out, t, k, name, events)
         world_due = t >= self._next_world
         if world_due:
             h = self.header
@@ -308,11 +318,34 @@ class RunLog:
         if record.sonar is not None and t >= self._next_sonar:
             w((self._sonar_id, self._sonar_scene.encode(t, record.sonar)))
             self._next_sonar = t + SONAR_SCENE_PERIOD_NS
-        for c in record.contacts:
-            robot = self.names[c.robot]
-            reason = f"{robot} touched {c.other}"
-            details = {"other": c.other}
-            self._event(out, t, "collision", robot, None, None, reason, details, level="ERROR")
+        self._contact_events(out, t, record.contacts)
+        self._write(t, out)
+
+    def _tick_metrics(self, record: TickRecord) -> None:
+        """:meth:`tick` for a metrics log: the followers' detections and controllers and the
+        typed events, each as the full log writes it, in the same order."""
+        t = record.t_ns
+        out: list[tuple[int, bytes]] = []
+        raw, sat, followers = record.raw, record.saturated, record.followers
+        debug = {k: (f.debug, raw[k], sat[k]) for k, f in followers.items() if k}
+        follower_msgs = self._followers.encode(t, record.detections, {}, debug)
+        for k, name in enumerate(self.names):
+            if k:
+                ch = self._channels[k]
+                det, _, ctrl = follower_msgs.get(k, (None, None, None))
+                if det is not None:
+                    out.append((ch.detection, det))
+                fout = followers.get(k)
+                if fout is not None:
+                    out.append((ch.controller, ctrl))
+                    self._follower_events(out, t, name, fout)
+            if record.events:
+                self._monitor_events(out, t, k, name, record.events)
+        self._contact_events(out, t, record.contacts)
+        self._write(t, out)
+
+    def _write(self, t: int, out: list[tuple[int, bytes]]) -> None:
+        """Write a tick's (channel id, bytes) messages at t (ns), and the tee's copy."""
         if self.tee is not None:
             topic_of = self._topic_of
             self.tee(t, [(topic_of[cid], data) for cid, data in out])
@@ -332,8 +365,39 @@ class RunLog:
                 new.append((k, reading))
         return dict(zip((k for k, _ in new), self._sonar_enc.encode_many(new), strict=True))
 
+    def _follower_events(self, out, t: int, name: str, fout) -> None:
+        """A follower's controller events (its FollowerOutput's) at t (ns), appended to out."""
+        for ev in fout.events:
+            self._event(
+                out,
+                t,
+                ev.kind.value,
+                name,
+                ev.from_state.value,
+                ev.to_state.value,
+                ev.reason,
+                {"duration_s": S.finite_or_none(ev.duration_s)}
+                if ev.duration_s is not None
+                else {},
+            )
+
+    def _monitor_events(self, out, t: int, k: int, name: str, events) -> None:
+        """What the monitors reported of robot k (named ``name``) at t (ns), appended to out."""
+        for m in events:
+            if m.robot == k:
+                self._event(out, t, m.kind, name, None, None, m.reason, m.details, m.level)
+
+    def _contact_events(self, out, t: int, contacts) -> None:
+        """A collision event for each contact that began at t (ns), appended to out."""
+        for c in contacts:
+            robot = self.names[c.robot]
+            reason = f"{robot} touched {c.other}"
+            details = {"other": c.other}
+            self._event(out, t, "collision", robot, None, None, reason, details, level="ERROR")
+
     def _event(self, out, t, kind, robot, from_state, to_state, reason, details, level="INFO"):
-        """Append an event on ``/events/typed`` and its line on ``/events``, at t (ns), to out."""
+        """Append an event on ``/events/typed`` and its line on ``/events`` (none in a metrics
+        log), at t (ns), to out."""
         typed = S.event_msg(
             kind,
             robot=robot,
@@ -342,11 +406,12 @@ class RunLog:
             reason=reason,
             details=details,
         )
-        text = f"{robot}: {kind}" + (f" ({reason})" if reason else "")
-        line = S.log_msg(level, text, "snakeform.sim")
         encode = self.rec.encode
         out.append((self._typed_id, encode("/events/typed", t, typed)))
-        out.append((self._events_id, encode("/events", t, line)))
+        if self._events_id:
+            text = f"{robot}: {kind}" + (f" ({reason})" if reason else "")
+            line = S.log_msg(level, text, "snakeform.sim")
+            out.append((self._events_id, encode("/events", t, line)))
 
     def close(self, wall_s: float, interrupted: int | None, sim_s: float) -> None:
         """Finish the file: the run's wall-clock and simulated seconds (s) and the signal that

@@ -77,19 +77,29 @@ def robot_of_topic(topic: str) -> str | None:
     return m.group(1) if m else None
 
 
-def run_topics(n_robots: int, scans: bool = True) -> list[tuple[str, str]]:
+METRICS_ROBOT_TOPICS = ("detection", "controller")
+METRICS_RUN_TOPICS = ("/events/typed",)
+"""What a log of ``content`` ``metrics`` holds (:func:`run_topics`): all that
+:func:`snakeform.analysis.run_metrics` reads, a sweep's log that is read once and deleted."""
+
+
+def run_topics(n_robots: int, scans: bool = True, content: str = "full") -> list[tuple[str, str]]:
     """Every (topic, schema) of a run of ``n_robots`` robots, in the order it registers them:
     each robot's topics in turn, then the run-wide ones; without ``/robot_K/scan`` when not
-    ``scans``."""
+    ``scans``; only :data:`METRICS_ROBOT_TOPICS` and :data:`METRICS_RUN_TOPICS` when
+    ``content`` is ``metrics`` (``full``: every topic)."""
+    lean = content == "metrics"
     out = []
     for k in range(n_robots):
         name = robot_name(k)
         out += [
             (robot_topic(name, t.suffix), t.schema)
             for t in ROBOT_TOPICS
-            if (k > 0 or not t.followers_only) and (scans or t.suffix != "scan")
+            if (k > 0 or not t.followers_only)
+            and (scans or t.suffix != "scan")
+            and (not lean or t.suffix in METRICS_ROBOT_TOPICS)
         ]
-    return out + list(RUN_TOPICS)
+    return out + [t for t in RUN_TOPICS if not lean or t[0] in METRICS_RUN_TOPICS]
 
 
 def schema_of(topic: str) -> str | None:

@@ -376,6 +376,7 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
                 options.overwrite,
                 options.scan_rate_hz,
                 options.log_compression,
+                options.log_content,
             )
             if options.out is not None
             else None

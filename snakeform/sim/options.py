@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from snakeform.log.format import Compression
+from snakeform.log.metadata import LogContent
 from snakeform.log.signals import StopRequest
 from snakeform.tick import Contact, TickRecord
 from snakeform.types import RobotState
@@ -32,6 +33,8 @@ class RunOptions:
     scans' rate in the log, Hz (None: every scan; 0: none, e.g. a sweep's log read for metrics).
     log_compression: the log's chunk compression (``zstd``; ``lz4`` or ``none`` cost its
     writer thread less CPU for a bigger file: a sweep's log that is read once and deleted).
+    log_content: ``full`` (every topic) or ``metrics`` (only what
+    :func:`snakeform.analysis.run_metrics` reads, no scans: that same sweep's log).
     """
 
     out: Path | None = None
@@ -47,6 +50,7 @@ class RunOptions:
     observe: Callable[[TickRecord], None] | None = None
     scan_rate_hz: float | None = None
     log_compression: Compression = "zstd"
+    log_content: LogContent = "full"
 
 
 @dataclass(frozen=True, slots=True)

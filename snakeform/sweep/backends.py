@@ -25,8 +25,8 @@ Outcome = tuple[dict[str, Any], bytes | None]
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one sweep run: load the scenario with the run's overrides, simulate it writing its
-    MCAP log (without the lidar scans and with lz4 chunks unless ``spec.keep_log``, then with
-    the scans at ``spec.scan_rate_hz`` and zstd chunks), compute
+    MCAP log (only the topics the metrics read, in lz4 chunks, unless ``spec.keep_log``; then
+    every topic, the scans at ``spec.scan_rate_hz``, and zstd chunks), compute
     :func:`snakeform.analysis.run_metrics` from the log, delete the log unless
     ``spec.keep_log``, and return the row. Any exception is caught and reported in the row
     (``status`` ``failed``, ``error`` one line); ``wall_s`` (s) covers the whole run, metrics
@@ -44,13 +44,13 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     try:
         scenario = scenario_of(spec.scenario, spec.scenario_text, spec.overrides)
         log.parent.mkdir(parents=True, exist_ok=True)
-        # A log only read for its metrics leaves the scans out, most of its bytes to compress,
-        # and is compressed with lz4: its writer thread then costs about 5 % less of a run's
-        # CPU, which two workers on two cores wait for (docs/performance.md).
+        # A log only read for its metrics holds only the topics they read, and is compressed
+        # with lz4: it costs a third of the instructions of a full log without the scans,
+        # and its writer thread less again (docs/performance.md, "The sweep's lean log").
         if spec.keep_log:
             options = RunOptions(out=log, scan_rate_hz=spec.scan_rate_hz)
         else:
-            options = RunOptions(out=log, scan_rate_hz=0.0, log_compression="lz4")
+            options = RunOptions(out=log, log_content="metrics", log_compression="lz4")
         run(scenario, options)
         metrics = metric_values(run_metrics(log, window_s=spec.window_s))
     except Exception as e:
