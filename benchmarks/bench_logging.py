@@ -35,7 +35,8 @@
    not a run's figure: beside the kinematic simulation the log has cost about as much as alone,
    beside the dynamic one more (docs/performance.md). With them, every scan written as before the
    lanes (every channel in one lane, zstd's dfast setting): the ratio of its CPU to the lanes', per
-   round, and its file's size.
+   round, and its file's size. And a sweep's log, read for its metrics and deleted: the metrics
+   log in lz4 chunks, and the log a sweep wrote before it (every topic but the scans, lz4).
 2. **Size.** The logged run's file bytes per robot per simulated minute (target: at most
    5 MB; beside it, the same with the scans at SLOW_SCANS_HZ), with each topic group's share
    of the uncompressed messages, and the logged run's chunks
@@ -196,6 +197,12 @@ def extra_cpu(logged, bare, ticks: int) -> list[float]:
 
 
 ONE_LANE = "every scan, one lane (before the lanes)"
+# A sweep's log that is read for its metrics and deleted (sweep.backends.run_one): since the
+# tenth session a metrics log, before it every topic but the scans; both in lz4 chunks.
+SWEEP_LOGS = {
+    "none, lz4: a sweep's log before the metrics log": {"scan_rate_hz": 0.0, "compression": "lz4"},
+    "none, a sweep's metrics log (lz4)": {"content": "metrics", "compression": "lz4"},
+}
 
 
 @contextlib.contextmanager
@@ -213,21 +220,22 @@ def _one_lane():
         writer_module.chunk_lane, mcap_writer_module.zstd_compressor = lane, compressor
 
 
-def log_alone(scenario, out: Path, rates: dict[str, float | None], rounds: int) -> list[list]:
+def log_alone(scenario, out: Path, options: dict[str, dict], rounds: int) -> list[list]:
     """The log's own CPU per tick: the ticks of one run without a log, recorded (TickRecords,
-    :func:`snakeform.sim.loop.recorded`), then written through :class:`RunLog` alone, once per scan
-    rate (and once as ONE_LANE, every scan) per round, alternating. Rows: (scans logged, round, ms
-    per tick of all threads, of the main thread, file MB per robot-minute); the log's opening is
-    excluded, its closing (last chunk, summary) included."""
+    :func:`snakeform.sim.loop.recorded`), then written through :class:`RunLog` alone, once per
+    entry of options (name -> RunLog.open's keywords: a scan rate, a sweep's log) and once as
+    ONE_LANE (every scan) per round, alternating. Rows: (name, round, ms per tick of all threads,
+    of the main thread, file MB per robot-minute); the log's opening is excluded, its closing
+    (last chunk, summary) included."""
     header, records = recorded(scenario)
     minutes = records[-1].t_ns / 1e9 / 60.0
-    variants = [(name, rate, contextlib.nullcontext) for name, rate in rates.items()]
-    variants.append((ONE_LANE, None, _one_lane))
+    variants = [(name, kw, contextlib.nullcontext) for name, kw in options.items()]
+    variants.append((ONE_LANE, {}, _one_lane))
     rows = []
     for round_ in range(rounds):
-        for name, rate, layout in variants:
+        for name, kw, layout in variants:
             with layout():
-                log = RunLog.open(out, header, overwrite=True, scan_rate_hz=rate)
+                log = RunLog.open(out, header, overwrite=True, **kw)
                 c0, m0 = time.process_time(), time.thread_time()
                 for record in records:
                     log.tick(record)
@@ -388,14 +396,16 @@ def main() -> int:
         # The log alone, on the recorded ticks of the headline run: what an encoder change
         # moves, without the simulation's noise around it.
         rates = {"every scan": None, f"at {SLOW_SCANS_HZ:g} Hz": SLOW_SCANS_HZ, "none": 0.0}
-        alone_rows = log_alone(scenario, log, rates, rounds + 1)
+        options = {name: {"scan_rate_hz": rate} for name, rate in rates.items()}
+        options.update(SWEEP_LOGS)
+        alone_rows = log_alone(scenario, log, options, rounds + 1)
         bare_tick = median([1e3 * t[3] for t in times[((MODE, "planar"), "no_log")]])
         alone = {
             name: (
                 median([r[2] for r in alone_rows if r[0] == name]),
                 median([r[3] for r in alone_rows if r[0] == name]),
             )
-            for name in (*rates, ONE_LANE)
+            for name in (*options, ONE_LANE)
         }
         one_lane_size = median([r[4] for r in alone_rows if r[0] == ONE_LANE])
         lanes_gain = paired_ratio(

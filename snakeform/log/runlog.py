@@ -295,7 +295,8 @@ class RunLog:
                 trail = self._trails.update(t, k, fout.memory.trail, fout.debug.trail_target)
                 if trail is not None:
                     w((ch.trail, trail))
-                self._follower_events(out, t, name, fout)
+                if fout.events:
+                    self._follower_events(out, t, name, fout)
                 state = fout.debug.state.value
                 if state != self._states[k]:
                     self._states[k] = state
@@ -338,7 +339,8 @@ class RunLog:
                 fout = followers.get(k)
                 if fout is not None:
                     out.append((ch.controller, ctrl))
-                    self._follower_events(out, t, name, fout)
+                    if fout.events:
+                        self._follower_events(out, t, name, fout)
             if record.events:
                 self._monitor_events(out, t, k, name, record.events)
         self._contact_events(out, t, record.contacts)
