@@ -17,6 +17,7 @@ from snakeform.analysis.cascades import CascadeMetrics, cascade_metrics
 from snakeform.analysis.events import BLIP_S, loss_intervals
 from snakeform.analysis.metrics import FollowerSummary, bounds, follower_summary
 from snakeform.analysis.run import Run, as_run
+from snakeform.log.topics import METRICS_ROBOT_TOPICS, METRICS_RUN_TOPICS
 
 METRIC_COLUMNS = (
     "collisions",
@@ -47,9 +48,10 @@ def run_metrics(
     log_complete (bool: the log has its footer).
     """
     run = Run(path)
+    # What a metrics log holds (a sweep's, RunLog content "metrics") is what is read here.
     run.tables(
-        ["/events/typed"]
-        + [f"/{r}/{kind}" for r in run.followers for kind in ("controller", "detection")]
+        list(METRICS_RUN_TOPICS)
+        + [f"/{r}/{kind}" for r in run.followers for kind in METRICS_ROBOT_TOPICS]
     )
     m = cascade_metrics(run, window_s, blip_s=blip_s)
     row = {

@@ -66,6 +66,9 @@ def scenario_from_metadata(meta: Mapping[str, str], source: Source) -> dict[str,
 # --- run: seed, versions, mode, robots, control period --------------------------------------------
 
 
+LogContent = Literal["full", "metrics"]
+
+
 @dataclass(frozen=True)
 class RunRecord:
     """The ``run`` record decoded. seed: None when absent or not a non-negative integer; mode
@@ -81,10 +84,9 @@ class RunRecord:
     versions: Mapping[str, str]
     raw: Mapping[str, str]
     scan_rate_hz: float | None = None
-    content: str = "full"
+    content: LogContent = "full"
 
 
-LogContent = Literal["full", "metrics"]
 LOG_CONTENTS: tuple[LogContent, ...] = ("full", "metrics")
 """What a run's log holds: ``full``, every topic; ``metrics``, only what
 :func:`snakeform.analysis.run_metrics` reads (:data:`snakeform.log.topics.METRICS_RUN_TOPICS`
@@ -117,7 +119,7 @@ def run_metadata(
     robots: int,
     control_period_s: float,
     scan_rate_hz: float | None = None,
-    content: str = "full",
+    content: LogContent = "full",
 ) -> dict[str, str]:
     """The ``run`` record; the snakeform and Python versions and the platform are this
     process's. ``scan_rate_hz``: the scans' rate in the log (``RunLog``), written ``every``
