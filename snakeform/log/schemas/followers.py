@@ -46,13 +46,17 @@ _OPTIONAL = frozenset(CONTROLLER_OPTIONAL) | {"rho", "alpha", "heading"}
 _NULL = b"null"
 
 
+def _controller_tail(with_phase: bool) -> tuple[str, ...]:
+    """The fields after the path errors: the recovery phase, the last of them, only with it."""
+    return _CONTROLLER_TAIL if with_phase else _CONTROLLER_TAIL[:-1]
+
+
 def _controller_fields(shape: tuple[bool, bool]) -> tuple[str, ...]:
     """The fields of a controller message of shape (with path errors, with a recovery phase)
     whose values _controller_values gives, in its order."""
     with_path, with_phase = shape
     path = tuple(f"path.{k}" for k in _PATH) if with_path else ()
-    tail = _CONTROLLER_TAIL if with_phase else _CONTROLLER_TAIL[:-1]
-    return (*_CONTROLLER_HEAD, *path, *tail, *_TWIST)
+    return (*_CONTROLLER_HEAD, *path, *_controller_tail(with_phase), *_TWIST)
 
 
 def _controller_payload(robot: str, leader: str | None, shape: tuple[bool, bool], gone):
@@ -68,7 +72,7 @@ def _controller_payload(robot: str, leader: str | None, shape: tuple[bool, bool]
             doc[key] = next(it)
     if with_path:
         doc["path"] = {k: next(it) for k in _PATH}
-    for key in _CONTROLLER_TAIL if with_phase else _CONTROLLER_TAIL[:-1]:
+    for key in _controller_tail(with_phase):
         if key not in gone:
             doc[key] = next(it)
     for key in ("nominal", "raw", "saturated"):
