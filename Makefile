@@ -47,6 +47,7 @@ bench: $(VENV)/.peers-stamp
 
 lint: $(STAMP)
 	$(BIN)/ruff check snakeform tests benchmarks tools
+	$(BIN)/ruff format --check snakeform tests benchmarks tools
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

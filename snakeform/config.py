@@ -99,8 +99,6 @@ class LeaderConfig:
     params: LeaderParams
 
 
-
-
 @dataclass(frozen=True, slots=True)
 class FormationConfig:
     """A chain of ``followers`` behind robot_0, or an explicit list of (predecessor, follower)

@@ -19,9 +19,7 @@ SHIPPED = ("snakeform", "scenarios", "worlds", "docs", "benchmarks", "tools", "t
 OUTPUT = ("benchmarks/out/",)
 # The placeholder file names of the error-message examples (docs/scenarios.md, docs/worlds.md).
 PLACEHOLDERS = frozenset({"scenarios/x.yaml", "worlds/x.yaml"})
-PATH_RE = re.compile(
-    r"(?<![\w./~-])((?:" + "|".join(SHIPPED) + r")/[\w.*/-]*[\w*/])"
-)
+PATH_RE = re.compile(r"(?<![\w./~-])((?:" + "|".join(SHIPPED) + r")/[\w.*/-]*[\w*/])")
 LINK_RE = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
 FENCE_RE = re.compile(r"^```[^\n]*\n(.*?)^```", re.M | re.S)
 NOTE_RE = re.compile(r"paper\s+notes?\s+(\d+(?:\s*(?:-|,|and)\s*\d+)*)", re.I)
@@ -208,5 +206,10 @@ def test_the_checkers_see_what_they_should():
     }
     assert command_files("make demo") == {"Makefile:demo"}
     assert cited_notes("paper notes 1-3, paper note 9 and paper notes 10, 12") == {
-        1, 2, 3, 9, 10, 12
+        1,
+        2,
+        3,
+        9,
+        10,
+        12,
     }

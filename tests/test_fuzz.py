@@ -36,7 +36,10 @@ WORLD_BASE = {
     "cylinders": [{"center": [-5, 5], "radius": 0.4, "height": 1}],
     "walls": [{"from": [-9, -9], "to": [-9, 9]}],
     "random_obstacles": {
-        "seed": 3, "density": 0.05, "region": [[2, -8], [8, -2]], "size_range": [0.2, 0.4],
+        "seed": 3,
+        "density": 0.05,
+        "region": [[2, -8], [8, -2]],
+        "size_range": [0.2, 0.4],
     },
 }
 PROFILE = dict(
@@ -59,16 +62,44 @@ def _keys() -> list[tuple[str, ...]]:
 
 KEYS = _keys()
 WORLD_KEYS = [
-    ("floor", "size"), ("floor", "friction"), ("boxes",), ("boxes", 0, "center"),
-    ("boxes", 0, "size"), ("boxes", 0, "yaw_deg"), ("cylinders", 0, "radius"),
-    ("walls", 0, "from"), ("walls", 0, "thickness"), ("random_obstacles", "density"),
-    ("random_obstacles", "seed"), ("random_obstacles", "region"),
-    ("random_obstacles", "size_range"), ("light_zones",), ("name",),
+    ("floor", "size"),
+    ("floor", "friction"),
+    ("boxes",),
+    ("boxes", 0, "center"),
+    ("boxes", 0, "size"),
+    ("boxes", 0, "yaw_deg"),
+    ("cylinders", 0, "radius"),
+    ("walls", 0, "from"),
+    ("walls", 0, "thickness"),
+    ("random_obstacles", "density"),
+    ("random_obstacles", "seed"),
+    ("random_obstacles", "region"),
+    ("random_obstacles", "size_range"),
+    ("light_zones",),
+    ("name",),
 ]
 
 NASTY_NUMBERS = st.sampled_from(
-    [math.nan, math.inf, -math.inf, 0, -1, -0.0, 1e-300, 1e308, -1e308, 1e12, 2**63, 2**64,
-     -(2**70), 10**30, 0.5, 1, 3, 1000000]
+    [
+        math.nan,
+        math.inf,
+        -math.inf,
+        0,
+        -1,
+        -0.0,
+        1e-300,
+        1e308,
+        -1e308,
+        1e12,
+        2**63,
+        2**64,
+        -(2**70),
+        10**30,
+        0.5,
+        1,
+        3,
+        1000000,
+    ]
 )
 SCALARS = st.one_of(
     NASTY_NUMBERS,
@@ -150,6 +181,7 @@ def documents(draw, base: dict, keys: list[tuple]) -> bytes:
 def _check_accepted(s) -> None:
     """An accepted scenario holds no nonsense: finite numbers (a timeout may be .inf), a
     positive whole number of ticks under the ceiling."""
+
     def walk(x, where):
         if isinstance(x, float):
             assert math.isfinite(x) or where.endswith("recovery_timeout_s"), where
@@ -208,9 +240,22 @@ def test_special_world_paths_are_refused_in_one_line(special, tmp_path):
 
 def _cli_run(path: Path, out: Path) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "snakeform.cli", "run", str(path), "--duration", "0.3",
-         "--out", str(out)],
-        capture_output=True, text=True, timeout=120, cwd=REPO, check=False,
+        [
+            sys.executable,
+            "-m",
+            "snakeform.cli",
+            "run",
+            str(path),
+            "--duration",
+            "0.3",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+        check=False,
     )
 
 
@@ -234,8 +279,14 @@ def test_a_sample_through_snakeform_run(tmp_path_factory, text):
 
 
 @pytest.mark.parametrize(
-    "case", ["seed beyond 64 bits", "alias bomb in leader.route", "nesting 100k deep",
-             "control_period_s inf", "world /dev/zero"],
+    "case",
+    [
+        "seed beyond 64 bits",
+        "alias bomb in leader.route",
+        "nesting 100k deep",
+        "control_period_s inf",
+        "world /dev/zero",
+    ],
 )
 def test_corpus_cases_through_snakeform_run(case, tmp_path):
     path = tmp_path / "s.yaml"
@@ -244,4 +295,3 @@ def test_corpus_cases_through_snakeform_run(case, tmp_path):
     assert proc.returncode == 2
     _assert_run_outcome(proc, tmp_path / "o.mcap")
     assert not (tmp_path / "o.mcap").exists()
-

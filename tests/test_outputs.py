@@ -81,15 +81,31 @@ def _output_cases(tmp: Path, log: Path) -> dict[str, tuple[list[str], str]]:
     return out
 
 
-CASES = [
-    f"{c} {w}" for c in ("run", "salvage") for w in (
-        "into /proc", "onto a directory", "under a regular file", "over an existing file",
-        "with a NUL byte")
-] + [
-    f"{c} {w}" for c in ("report", "export") for w in (
-        "into /proc", "onto a regular file", "under a regular file", "into a folder with files",
-        "with a NUL byte")
-] + ["run with a bad suffix", "salvage onto its input"]
+CASES = (
+    [
+        f"{c} {w}"
+        for c in ("run", "salvage")
+        for w in (
+            "into /proc",
+            "onto a directory",
+            "under a regular file",
+            "over an existing file",
+            "with a NUL byte",
+        )
+    ]
+    + [
+        f"{c} {w}"
+        for c in ("report", "export")
+        for w in (
+            "into /proc",
+            "onto a regular file",
+            "under a regular file",
+            "into a folder with files",
+            "with a NUL byte",
+        )
+    ]
+    + ["run with a bad suffix", "salvage onto its input"]
+)
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -103,8 +119,9 @@ def test_a_bad_output_path_is_one_line_exit_2_and_touches_nothing(case, log, tmp
 
 def test_run_checks_out_before_reading_the_scenario(tmp_path, capsys):
     missing = tmp_path / "nope.yaml"  # never read: --out is refused first
-    assert "pass --force" in _refused(["run", str(missing), "--out", str(log_path(tmp_path))],
-                                      capsys)
+    assert "pass --force" in _refused(
+        ["run", str(missing), "--out", str(log_path(tmp_path))], capsys
+    )
 
 
 def log_path(tmp_path: Path) -> Path:
@@ -115,8 +132,7 @@ def log_path(tmp_path: Path) -> Path:
 
 def test_force_overwrites_and_every_command_succeeds_where_legitimate(log, tmp_path, capsys):
     out = log_path(tmp_path)
-    assert cli(["run", str(_scenario(tmp_path, duration="0.2")), "--out", str(out),
-                "--force"]) == 0
+    assert cli(["run", str(_scenario(tmp_path, duration="0.2")), "--out", str(out), "--force"]) == 0
     assert read_summary_info(out).message_count > 0
     full = tmp_path / "rep"
     full.mkdir()
@@ -131,8 +147,14 @@ def test_force_overwrites_and_every_command_succeeds_where_legitimate(log, tmp_p
 
 @pytest.mark.parametrize(
     ("name", "safe"),
-    [("../../evil", "evil"), ("x/y", "x_y"), ("a\x00b", "a_b"), ("..", "run"),
-     ("ok-name_1.2", "ok-name_1.2"), ("é" * 300, "run")],
+    [
+        ("../../evil", "evil"),
+        ("x/y", "x_y"),
+        ("a\x00b", "a_b"),
+        ("..", "run"),
+        ("ok-name_1.2", "ok-name_1.2"),
+        ("é" * 300, "run"),
+    ],
 )
 def test_names_are_sanitised_into_one_component(name, safe):
     assert safe_name(name) == safe
@@ -170,9 +192,20 @@ def _limit_file_size() -> None:  # in the child: writes past 200 kB fail with EF
 def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path):
     out = tmp_path / "cut.mcap"
     proc = subprocess.run(
-        [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="30")),
-         "--out", str(out)],
-        capture_output=True, text=True, timeout=300, cwd=REPO, preexec_fn=_limit_file_size,
+        [
+            sys.executable,
+            "-m",
+            "snakeform.cli",
+            "run",
+            str(_scenario(tmp_path, duration="30")),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+        preexec_fn=_limit_file_size,
         check=False,
     )
     lines = proc.stderr.strip().splitlines()
@@ -241,9 +274,19 @@ def test_two_signals_exit_at_once_without_a_traceback(tmp_path, monkeypatch, cap
 def test_two_real_signals_to_a_running_process(tmp_path):
     out = tmp_path / "o.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="120")),
-         "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+        [
+            sys.executable,
+            "-m",
+            "snakeform.cli",
+            "run",
+            str(_scenario(tmp_path, duration="120")),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
     )
     deadline = time.monotonic() + 60
     while (not out.exists() or out.stat().st_size < 50_000) and time.monotonic() < deadline:
@@ -263,10 +306,23 @@ def test_two_real_signals_to_a_running_process(tmp_path):
 
 @pytest.mark.parametrize("flag", [None, "--progress"])
 def test_the_progress_bar_draws_only_on_a_terminal_or_when_forced(flag, tmp_path):
-    argv = [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="3")),
-            "--out", str(tmp_path / "o.mcap")]
-    proc = subprocess.run(argv + ([flag] if flag else []), capture_output=True, text=True,
-                          timeout=300, cwd=REPO, check=False)
+    argv = [
+        sys.executable,
+        "-m",
+        "snakeform.cli",
+        "run",
+        str(_scenario(tmp_path, duration="3")),
+        "--out",
+        str(tmp_path / "o.mcap"),
+    ]
+    proc = subprocess.run(
+        argv + ([flag] if flag else []),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr
     assert ("sim s" in proc.stderr) == (flag is not None), proc.stderr
     assert "TqdmWarning" not in proc.stderr and "clamping" not in proc.stderr
@@ -278,16 +334,18 @@ def test_gui_with_an_unreachable_display_is_one_line_exit_2(tmp_path, monkeypatc
     from snakeform.physics import x_display_reachable
 
     assert not x_display_reachable(":97") and not x_display_reachable("localhost:97")
-    msg = _refused(["run", str(_scenario(tmp_path)), "--gui", "--out", str(tmp_path / "g.mcap")],
-                   capsys)
+    msg = _refused(
+        ["run", str(_scenario(tmp_path)), "--gui", "--out", str(tmp_path / "g.mcap")], capsys
+    )
     assert msg == (
         "snakeform run: error: --gui: cannot reach the X display ':97'; run without --gui, "
         "or under a desktop session or xvfb-run"
     )
 
 
-def test_a_sweep_name_stays_inside_sweeps_and_a_file_is_no_out_folder(tmp_path, monkeypatch,
-                                                                       capsys):
+def test_a_sweep_name_stays_inside_sweeps_and_a_file_is_no_out_folder(
+    tmp_path, monkeypatch, capsys
+):
     base = _scenario(tmp_path)
     sweep = tmp_path / "sw.yaml"
     sweep.write_text(f"name: ../../evil\nbase: {base}\nseeds: 1\ngrid:\n  recovery: [stop]\n")
@@ -324,8 +382,11 @@ def test_readers_refuse_fifos_loops_and_bad_payloads_in_one_line(command, log, t
     (tmp_path / "loop2.mcap").symlink_to(loop)
     bad = tmp_path / "bad.mcap"
     _spoilt_copy(log, bad)
-    tail = {"report": ["--out", str(tmp_path / "r")], "salvage": [str(tmp_path / "s.mcap")],
-            "export": ["--format", "csv", "--out", str(tmp_path / "e")]}[command]
+    tail = {
+        "report": ["--out", str(tmp_path / "r")],
+        "salvage": [str(tmp_path / "s.mcap")],
+        "export": ["--format", "csv", "--out", str(tmp_path / "e")],
+    }[command]
     msg = _refused([command, str(fifo), *tail], capsys)
     assert msg.endswith("is a FIFO, not a regular MCAP file")
     assert "too many levels of symbolic links" in _refused([command, str(loop), *tail], capsys)
@@ -356,8 +417,7 @@ def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, 
     assert 0.5 < Run(tmp_path / "fixed.mcap").end_time_s < 30.0
 
 
-def test_a_folder_that_refuses_files_is_named_before_any_work(log, tmp_path, monkeypatch,
-                                                               capsys):
+def test_a_folder_that_refuses_files_is_named_before_any_work(log, tmp_path, monkeypatch, capsys):
     """What a read-only folder does (root ignores mode bits, so the refusal is simulated)."""
     import snakeform.outputs as outputs
 
@@ -365,8 +425,10 @@ def test_a_folder_that_refuses_files_is_named_before_any_work(log, tmp_path, mon
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(outputs.tempfile, "mkstemp", refuse)
-    for argv in (["run", str(tmp_path / "never-read.yaml"), "--out", str(tmp_path / "o.mcap")],
-                 ["report", str(log), "--out", str(tmp_path / "r")],
-                 ["salvage", str(log), str(tmp_path / "s.mcap")]):
+    for argv in (
+        ["run", str(tmp_path / "never-read.yaml"), "--out", str(tmp_path / "o.mcap")],
+        ["report", str(log), "--out", str(tmp_path / "r")],
+        ["salvage", str(log), str(tmp_path / "s.mcap")],
+    ):
         msg = _refused(argv, capsys)
         assert msg.endswith(f"cannot write in {tmp_path}: permission denied"), msg

@@ -320,8 +320,13 @@ class HoldPolicy(_Builtin):
     first_phase = "hold"
 
     def step(
-        self, pose: Pose2D, goal: Pose2D, state: RecoveryState, p: FollowerParams,
-        settings: NoSettings, dt: float,
+        self,
+        pose: Pose2D,
+        goal: Pose2D,
+        state: RecoveryState,
+        p: FollowerParams,
+        settings: NoSettings,
+        dt: float,
     ) -> tuple[Twist, RecoveryState, bool]:
         phase = "done" if self.gives_up else "hold"
         return STOP, RecoveryState(phase, elapsed_s=state.elapsed_s + dt), self.gives_up
@@ -338,8 +343,13 @@ class AlignAndSweepPolicy(_Builtin):
     sweep_cycles times, return to it, then give up (see the module docstring)."""
 
     def step(
-        self, pose: Pose2D, goal: Pose2D, state: RecoveryState, p: FollowerParams,
-        settings: SweepSettings, dt: float,
+        self,
+        pose: Pose2D,
+        goal: Pose2D,
+        state: RecoveryState,
+        p: FollowerParams,
+        settings: SweepSettings,
+        dt: float,
     ) -> tuple[Twist, RecoveryState, bool]:
         elapsed = state.elapsed_s + dt
         if elapsed < settings.recovery_timeout_s:
@@ -410,8 +420,13 @@ class ExtrapolatePolicy(_Builtin):
     give up. The drive ends within goal_tolerance of the segment's end or once past it."""
 
     def step(
-        self, pose: Pose2D, goal: Pose2D, state: RecoveryState, p: FollowerParams,
-        settings: ExtrapolateSettings, dt: float,
+        self,
+        pose: Pose2D,
+        goal: Pose2D,
+        state: RecoveryState,
+        p: FollowerParams,
+        settings: ExtrapolateSettings,
+        dt: float,
     ) -> tuple[Twist, RecoveryState, bool]:
         elapsed = state.elapsed_s + dt
         if elapsed >= settings.recovery_timeout_s:
