@@ -47,7 +47,8 @@
 4. **Memory.** A log of 1 GB (``--quick``: 256 MB) is made by replaying the logged run's
    messages end to end with shifted times (the same payloads and zstd level as the simulator
    writes), then exported to parquet and to npz, each in a fresh process that reports its
-   peak RSS (``ru_maxrss``). Target: under 500 MB for 1 GB.
+   peak RSS (its own high-water mark, ``VmHWM``; ``ru_maxrss`` would count this process's
+   resident size at the fork too). Target: under 500 MB for 1 GB.
 
 Prints markdown; writes benchmarks/out/logging.json.
 Run: python benchmarks/bench_logging.py [--quick]
@@ -126,15 +127,19 @@ ZSTD_OPTIONS = {
     "level 9": lambda: zstd_compressor(9),
 }
 
+# The child's peak RSS is its own high-water mark since exec (VmHWM), not ru_maxrss: Linux
+# folds the parent's resident size at the fork into the child's, and this process holds
+# hundreds of MB by then (the figure read 479-536 MB for both formats before).
 _EXPORT = textwrap.dedent(
     """
-    import resource, sys, time, warnings
+    import sys, time, warnings
     warnings.simplefilter("ignore")
     from snakeform.analysis import export
     t0, c0 = time.perf_counter(), time.process_time()
     export(sys.argv[1], sys.argv[2], sys.argv[3])
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, wall, cpu)
+    status = dict(line.split(":", 1) for line in open("/proc/self/status"))
+    print(int(status["VmHWM"].split()[0]), wall, cpu)
     """
 )
 

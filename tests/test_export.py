@@ -184,13 +184,22 @@ def test_a_cut_log_exports_its_complete_chunks_with_a_warning(log, tables, tmp_p
 
 # --- memory ------------------------------------------------------------------------------------
 
-_EXPORT = textwrap.dedent(
-    """
-    import resource, sys
-    from snakeform.analysis import export
-    export(sys.argv[1], sys.argv[2], "parquet", budget_bytes=4 << 20)
-    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
-    """
+# The child's own peak RSS (kB), its high-water mark since exec. Not ru_maxrss: Linux folds the
+# parent's resident size at the fork into the child's, so beside a big test process every
+# export would read the same figure.
+_PEAK = """
+status = dict(line.split(":", 1) for line in open("/proc/self/status"))
+print(int(status["VmHWM"].split()[0]))
+"""
+_EXPORT = (
+    textwrap.dedent(
+        """
+        import sys
+        from snakeform.analysis import export
+        export(sys.argv[1], sys.argv[2], "parquet", budget_bytes=4 << 20)
+        """
+    )
+    + _PEAK
 )
 
 
@@ -244,6 +253,20 @@ def _peak_rss_kb(log, out) -> int:
         check=True,
     )
     return int(proc.stdout.split()[-1])
+
+
+def test_the_peak_rss_is_the_childs_own():
+    held = np.ones(300_000_000 // 8)  # this process: 300 MB more resident than the child
+    proc = subprocess.run(
+        [sys.executable, "-c", 'data = b"x" * 50_000_000' + _PEAK],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    peak_mb = int(proc.stdout.split()[-1]) / 1024
+    assert held.sum() > 0
+    assert 50 < peak_mb < 120  # its 50 MB and the interpreter, not this process's 300 MB
 
 
 def test_exporting_a_big_log_keeps_memory_bounded(tmp_path):
