@@ -30,7 +30,7 @@ from snakeform.agents.recovery import policy_names
 from snakeform.agents.safety import SafetyParams
 from snakeform.errors import InputError
 from snakeform.formation import from_edges
-from snakeform.inputs import cut, read_yaml, require_mapping
+from snakeform.inputs import cut, named_path, read_yaml, require_mapping
 from snakeform.physics import Timing
 from snakeform.presets import apply_preset
 from snakeform.ranges import (
@@ -239,7 +239,7 @@ def scenario_from_mapping(
 
     name = need("name", (str,), path.stem if path is not None else "scenario")
     world_ref = need("world", (str,))
-    world_path = resolve_world(world_ref, base_dir).resolve()
+    world_path = named_path(world_ref, src, "world", lambda text: resolve_world(text, base_dir))
     world = load_world(world_path)
     length = build_dataclass(
         RunLength, {k: data[k] for k in ("seed", "duration_s") if k in data}, src, ""

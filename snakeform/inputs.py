@@ -19,7 +19,7 @@ import math
 import os
 import re
 import stat
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import UnionType
 from typing import Annotated, Any, Union, get_args, get_origin
@@ -74,11 +74,27 @@ def regular_file(
     return st
 
 
-def read_text(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
-    """The UTF-8 text of a regular file of at most ``limit`` bytes; anything else (missing,
-    a directory or special file, too large, unreadable, not UTF-8) is an InputError."""
+def named_path(
+    written: str, source: str | Path, field: str, locate: Callable[[str], Path] = Path
+) -> Path:
+    """The absolute, symlink-free path that file ``source`` names in ``field`` as ``written``
+    (a scenario's world, a sweep's base), found by ``locate`` (e.g. relative to the file). A
+    text no file can have (a NUL byte) is an InputError naming the field; a path that does not
+    resolve (missing, a symlink loop) is returned as it is, for its reader to refuse."""
+    if "\0" in written:
+        raise InputError(source, field, f"{cut(written)} holds a NUL byte: not a file path")
+    # os.path.realpath, not Path.resolve: on a symlink loop, resolve raises RuntimeError
+    return Path(os.path.realpath(locate(written)))
+
+
+def read_text(
+    path: str | Path, limit: int = MAX_FILE_BYTES, missing: str = "file not found"
+) -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes; anything else (missing:
+    the reason ``missing``; a directory or special file, too large, unreadable, not UTF-8) is
+    an InputError."""
     source = str(path)
-    st = regular_file(path, missing="file not found")
+    st = regular_file(path, missing=missing)
     if st.st_size > limit:
         raise InputError(source, "", f"is {st.st_size} bytes, more than the limit of {limit} bytes")
     try:

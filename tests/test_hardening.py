@@ -163,6 +163,14 @@ def test_probe_refuses_a_fifo_world(tmp_path, capsys):
 
 def test_a_world_with_a_nul_byte_in_its_path_is_one_line(tmp_path):
     path = tmp_path / "s.yaml"
-    path.write_text(scenario("duration_s: 1\n", world="a\\0b.yaml").replace("a\\0b", '"a\\0b"'))
+    path.write_text(scenario("duration_s: 1\n", world='"a\\0b.yaml"'))
     msg = _refusal(load_scenario, path)
-    assert "world" in msg or "cannot read" in msg, msg
+    assert msg.endswith(": world: 'a\\x00b.yaml' holds a NUL byte: not a file path"), msg
+
+
+def test_a_world_that_is_a_symlink_loop_is_one_line(tmp_path):
+    (tmp_path / "loop.yaml").symlink_to("loop.yaml")
+    path = tmp_path / "s.yaml"
+    path.write_text(scenario("duration_s: 1\n", world="loop.yaml"))
+    msg = _refusal(load_scenario, path, source=tmp_path / "loop.yaml")
+    assert msg.endswith(": cannot read: too many levels of symbolic links"), msg

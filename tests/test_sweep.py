@@ -7,6 +7,7 @@ local sweep is shared by several tests, and Ray is started once.
 from __future__ import annotations
 
 import csv
+import os
 import shutil
 import subprocess
 import sys
@@ -498,6 +499,25 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
         )
     assert main(["sweep", str(sweep), "--address", "10.0.0.5:6379"]) == 2
     assert "--address: is only used with --backend ray" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("base", "reason"),
+    [
+        ("loop.yaml", "loop.yaml: cannot read: too many levels of symbolic links ("),
+        ('"a\\0b.yaml"', "'a\\x00b.yaml' holds a NUL byte: not a file path"),
+        ("adir", "adir: is a directory, not a file ("),
+        ("fifo.yaml", "fifo.yaml: is a FIFO, not a regular file ("),
+    ],
+)
+def test_a_base_that_is_no_readable_file_is_one_line(base, reason, tmp_path):
+    (tmp_path / "loop.yaml").symlink_to("loop.yaml")
+    (tmp_path / "adir").mkdir()
+    os.mkfifo(tmp_path / "fifo.yaml")  # read as before, it would block the loader
+    sweep = write_sweep(tmp_path / "s.yaml", f"base: {base}\nseeds: 1\ngrid: {{a: [1]}}\n")
+    with pytest.raises(InputError) as info:
+        load_sweep(sweep)
+    assert str(info.value).startswith(f"{sweep}: base: {reason}"), str(info.value)
 
 
 def test_runs_execute_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, monkeypatch):

@@ -17,7 +17,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from snakeform.config import Scenario, scenario_from_mapping
 from snakeform.errors import InputError
-from snakeform.inputs import parse_yaml, read_yaml, require_mapping, validation_error
+from snakeform.inputs import (
+    named_path,
+    parse_yaml,
+    read_text,
+    read_yaml,
+    require_mapping,
+    validation_error,
+)
 from snakeform.ranges import INT_MAX, Seconds
 
 FOLLOWERS_AXIS = "formation.followers"
@@ -170,11 +177,11 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
         f = _SweepFile.model_validate(data)
     except ValidationError as e:
         raise validation_error(path, e, _SweepFile) from None
-    base = (path.parent / f.base).resolve()
+    base = named_path(f.base, path, "base", lambda text: path.parent / text)
     try:
-        base_text = base.read_text()
-    except OSError:
-        raise InputError(path, "base", f"{f.base}: scenario file not found ({base})") from None
+        base_text = read_text(base, missing="scenario file not found")
+    except InputError as exc:
+        raise InputError(path, "base", f"{f.base}: {exc.reason} ({base})") from None
     if not f.grid:
         raise InputError(path, "grid", "is empty: give at least one dotted path with values")
     axes: list[tuple[str, tuple[Any, ...]]] = []
