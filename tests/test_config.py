@@ -68,7 +68,19 @@ def test_the_shipped_scenario_resolves_every_default():
         ({"leader__route": [[-8.5, -4.0], [1.2, -3.0]]}, "leader.route[1]", "inside an obstacle"),
         ({"leader__route": [[1, 2, 3]]}, "leader.route[0]", "[x, y]"),
         ({"recovery": "pray"}, "recovery", "unknown policy"),
-        ({"formation__edges": [[0, 1], [1, 0]]}, "formation.edges", ""),
+        # the whole formation: BASE's followers would be refused first, against the edges' count
+        ({"formation": {"edges": [[0, 1], [1, 0]]}}, "formation.edges", "contains a cycle"),
+        ({"formation": {"edges": [[0, 1], [1, 1]]}}, "formation.edges[1]", "self-loop 1->1"),
+        (
+            {"formation": {"edges": [[0, 1], [2, 1]]}},
+            "formation.edges",
+            "exactly one predecessor: robot 1 has predecessors [0, 2]",
+        ),
+        (
+            {"formation__edges": [[0, 1], [0, 2]]},
+            "formation.followers",
+            "is 1 but formation.edges gives 2 followers",
+        ),
         ({"controller__preset": "fancy"}, "controller.preset", "unknown preset"),
     ],
 )

@@ -302,7 +302,7 @@ def test_robot_message_encoder_writes_the_dict_paths_bytes():
     names = [f"robot_{k}" for k in range(12)]
     # Texts of every kind: exponents, integers as floats, negative zero, long mantissas.
     specials = [0.0, -0.0, 1e-7, -3.5e-12, 123456.789, 1e16, 2.0, -1.0, math.pi]
-    values = list(rng.normal(0.0, 30.0, 200)) + specials * 8
+    values = specials * 8 + list(rng.normal(0.0, 30.0, 200))  # the specials are taken first
     it = iter(values)
     states, odoms, raws, sats = [], [], [], []
     for _ in names:

@@ -43,7 +43,8 @@ SPECIALS = [0.0, -0.0, 1e-7, -3.5e-12, 123456.789, 1e16, 2.0, -1.0, math.pi]
 
 
 def _values(rng, n):
-    return iter(list(rng.normal(0.0, 5.0, n)) + SPECIALS * (n // len(SPECIALS) + 1))
+    """The specials first (a test takes fewer than n values), then n normals."""
+    return iter(SPECIALS * 2 + list(rng.normal(0.0, 5.0, n)))
 
 
 def _detection(it, visible):

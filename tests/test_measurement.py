@@ -57,7 +57,7 @@ def test_nearest_obstacles_is_nearest_obstacle_of_each_scan(seed, n):
 
 def test_scans_of_different_beams_and_empty_scans():
     rng = np.random.default_rng(7)
-    scans = _scans(rng, 2) + _scans(rng, 1, beams=108)
+    scans = _scans(rng, 3)
     scans[0] = LidarScan(
         0.0,
         A_MIN,
@@ -69,12 +69,18 @@ def test_scans_of_different_beams_and_empty_scans():
         np.full(BEAMS, -1),
     )
     masks = [None, (1.0, 0.0), None]
+    # The scan without a hit in a batch of shared beams: the batched pass takes it.
+    assert beam_grid(scans, LASER) is not None
     batch = nearest_obstacles(scans, LASER, masks, 0.5, [0.0, 0.4, 0.0])
     assert batch[0] == NO_OBSTACLE
     assert batch == [
         nearest_obstacle(s, LASER, m, 0.5, u)
         for s, m, u in zip(scans, masks, [0.0, 0.4, 0.0], strict=True)
     ]
+    # Scans of different beams share no grid: each is taken on its own.
+    mixed = [scans[0], *_scans(rng, 1, beams=108)]
+    assert beam_grid(mixed, LASER) is None
+    assert nearest_obstacles(mixed, LASER, [None, None], 0.5, [0.0, 0.0])[0] == NO_OBSTACLE
     # A scan whose every return lies inside the mask sees nothing.
     hit = np.ones(BEAMS, bool)
     ring = LidarScan(0.0, A_MIN, A_INC, 0.1, 30.0, np.full(BEAMS, 0.2), hit, np.full(BEAMS, 5))

@@ -66,11 +66,22 @@ def test_cli_set_reads_yaml_values():
     assert key_value("follower.fixes=[]") == ("follower.fixes", [])
 
 
-def test_paper_preset_payloads_equal_the_three_switches():
-    # 4 s of the corridor's 3-chain in both modes: every topic's payload digest is the same.
+def test_the_paper_preset_changes_what_the_followers_do():
+    # 10 s of the corridor's 3-chain in both modes (in its first 4 s the two drive alike). The
+    # preset's scenario equals the switches' (test_paper_preset_sets_the_three_switches), and
+    # a seeded run is a function of its scenario (tests/test_determinism.py); what is left to
+    # show is that the switches reach the run: the followers' commands differ from the
+    # default scenario's, the leader's do not.
     scenarios = [Path("scenarios/corridor.yaml")]
-    preset = record(scenarios, 4.0, {"preset": "paper"})
-    switches = record(scenarios, 4.0, PAPER_SWITCHES)
-    assert preset == switches
-    assert set(preset["corridor.yaml"]) == {"kinematic", "dynamic"}
-    assert len(preset["corridor.yaml"]["dynamic"]) > 10
+    preset = record(scenarios, 10.0, {"preset": "paper"})["corridor.yaml"]
+    default = record(scenarios, 10.0, {})["corridor.yaml"]
+    assert set(preset) == set(default) == {"kinematic", "dynamic"}
+    for mode in preset:
+        # the paper's tracking keeps no trail: the default's followers log theirs
+        trails = {f"/robot_{k}/trail" for k in (1, 2, 3)}
+        assert set(default[mode]) - set(preset[mode]) == trails, mode
+        followers = [t for t in preset[mode] if t.endswith("/cmd") and t != "/robot_0/cmd"]
+        assert len(followers) == 3
+        assert all(preset[mode][t] != default[mode][t] for t in followers), mode
+        for leader in ("/robot_0/cmd", "/robot_0/truth"):
+            assert preset[mode][leader] == default[mode][leader], (mode, leader)

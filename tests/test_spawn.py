@@ -118,6 +118,10 @@ def _random_points(geo, n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform((-sx / 2, -sy / 2), (sx / 2, sy / 2), (n, 2))
 
 
+def _has_obstacles(geo) -> bool:
+    return geo._tree is not None or len(geo._cyl_r) > 0
+
+
 @pytest.mark.parametrize("name", shipped_worlds())
 def test_clearance_bound_is_the_clearance_to_a_nanometre(name):
     geo = load_world(name).geometry
@@ -125,6 +129,8 @@ def test_clearance_bound_is_the_clearance_to_a_nanometre(name):
     exact = geo.clearance_many(xy)
     bound = geo.clearance_bound_many(xy)
     finite = np.isfinite(exact)
+    # A world with obstacles gives finite clearances to compare; one without (open) none.
+    assert finite.mean() > 0.5 if _has_obstacles(geo) else not finite.any()
     assert (np.isfinite(bound) == finite).all()
     assert np.abs(bound[finite] - exact[finite]).max(initial=0.0) <= CLEARANCE_TOL
     # With a reach, exact below it; beyond it, at least the reach and at least the clearance.
@@ -149,7 +155,9 @@ def test_segments_blocked_fast_gives_segments_blockeds_answers(name):
         a[300 + 2 * k], b[300 + 2 * k] = c + (r, -1.0), c + (r, 1.0)  # a tangent
         b[301 + 2 * k] = c + (r, 0.0)  # ending on the circle
     b[-50:] = a[-50:]
-    assert (geo.segments_blocked_fast(a, b) == geo.segments_blocked(a, b)).all()
+    blocked = geo.segments_blocked(a, b)
+    assert blocked.any() == _has_obstacles(geo)
+    assert (geo.segments_blocked_fast(a, b) == blocked).all()
 
 
 def test_the_clearance_grid_bounds_the_clearance():

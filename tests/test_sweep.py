@@ -551,9 +551,15 @@ def test_runs_execute_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, m
     assert [(t["executed"], t["interrupted"]) for t in timing] == [(6, False), (1, True)]
 
 
-@pytest.mark.parametrize(
-    "path", sorted(Path("scenarios/sweeps").glob("*.yaml")), ids=lambda p: p.stem
-)
+SHIPPED_SWEEPS = sorted((REPO / "scenarios" / "sweeps").glob("*.yaml"))
+
+
+def test_the_shipped_sweeps_are_found():
+    # (the parametrisation below would run none if the folder moved)
+    assert len(SHIPPED_SWEEPS) >= 20
+
+
+@pytest.mark.parametrize("path", SHIPPED_SWEEPS, ids=lambda p: p.stem)
 def test_every_shipped_sweep_file_loads_and_each_of_its_combinations_is_a_valid_scenario(path):
     # load_sweep checks every combination's scenario (check_sweep); the docs' commands write
     # to sweeps/<name>, so the name is the file's.
