@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from snakeform import __version__
-from snakeform.errors import SnakeformError
+from snakeform.errors import SnakeformError, one_line
 from snakeform.log.signals import Interrupted
 
 SUBCOMMANDS = {
@@ -35,7 +35,7 @@ SUBCOMMANDS = {
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse exits 2 as well; keep it to one line
         self.print_usage(sys.stderr)
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
         raise SystemExit(2)
 
 
@@ -56,12 +56,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:  # the commands' imports take a while: Ctrl-C during them is no traceback either
+        parser = build_parser()
+    except KeyboardInterrupt:
+        print("snakeform: interrupted", file=sys.stderr)
+        return 130
     args = parser.parse_args(argv)
     try:
         return int(args._main(args) or 0)
     except SnakeformError as e:
-        print(f"snakeform {args.command}: error: {e}", file=sys.stderr)
+        print(f"snakeform {args.command}: error: {one_line(str(e))}", file=sys.stderr)
         return e.exit_code
     except Interrupted as e:  # a signal in the set-up, or a second one: no traceback
         print(f"snakeform {args.command}: {e}", file=sys.stderr)
@@ -72,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:  # a file the checks could not foresee (a full disk, a lost mount)
         where = f"{e.filename}: " if e.filename else ""
         print(
-            f"snakeform {args.command}: error: {where}{(e.strerror or str(e)).lower()}",
+            one_line(f"snakeform {args.command}: error: {where}{(e.strerror or str(e)).lower()}"),
             file=sys.stderr,
         )
         return 2

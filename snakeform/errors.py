@@ -5,6 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def one_line(text: str) -> str:
+    """text with each character that is not printable (a newline, a tab, a NUL in a path)
+    written as its escape, so that an error stays one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class SnakeformError(Exception):
     """An error the user can fix: bad arguments, files or parameters.
 
@@ -26,7 +34,7 @@ class InputError(SnakeformError):
         self.field = field
         self.reason = reason
         where = f"{self.source}: {field}" if field else self.source
-        super().__init__(f"{where}: {reason}")
+        super().__init__(one_line(f"{where}: {reason}"))
 
 
 class SweepError(SnakeformError):
@@ -41,6 +49,8 @@ class OutputError(SnakeformError):
         self.path = str(path)
         reason = (exc.strerror or str(exc)).lower()
         super().__init__(
-            f"{self.path}: cannot write: {reason}; the log up to t = {sim_s:.2f} s can be "
-            f"recovered with `snakeform salvage {self.path} FIXED.mcap`"
+            one_line(
+                f"{self.path}: cannot write: {reason}; the log up to t = {sim_s:.2f} s can be "
+                f"recovered with `snakeform salvage {self.path} FIXED.mcap`"
+            )
         )

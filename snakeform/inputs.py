@@ -183,30 +183,39 @@ StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-
 StrictLoader.add_constructor("tag:yaml.org,2002:int", StrictLoader.construct_yaml_int)
 
 
+def _kids(node: yaml.Node) -> list[yaml.Node]:
+    """A node's children: a sequence's items, a mapping's keys and values."""
+    if isinstance(node, yaml.SequenceNode):
+        return node.value
+    if isinstance(node, yaml.MappingNode):
+        return [n for kv in node.value for n in kv]
+    return []
+
+
 def _expanded_size(root: yaml.Node, source: str) -> None:
     """Refuse a document whose aliases expand it beyond MAX_NODES values or MAX_DEPTH levels
     (each node's expanded size and depth computed once, so a bomb costs its own size)."""
     sizes: dict[int, tuple[int, int]] = {}
-    order: list[yaml.Node] = []
-    stack = [root]
-    while stack:  # children before parents
-        node = stack.pop()
+    entered: set[int] = set()  # nodes whose children are being walked: the path from the root
+    order: list[yaml.Node] = []  # children before parents
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, leaving = stack.pop()
+        if leaving:
+            entered.discard(id(node))
+            sizes[id(node)] = (0, 0)
+            order.append(node)
+            continue
         if id(node) in sizes:
             continue
-        sizes[id(node)] = (0, 0)
-        order.append(node)
-        if isinstance(node, yaml.SequenceNode):
-            stack.extend(node.value)
-        elif isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                stack.extend((k, v))
-    for node in reversed(order):
-        if isinstance(node, yaml.SequenceNode):
-            kids = node.value
-        elif isinstance(node, yaml.MappingNode):
-            kids = [n for kv in node.value for n in kv]
-        else:
-            kids = []
+        if id(node) in entered:  # an alias to a node that holds it: no finite document
+            line = node.start_mark.line + 1
+            raise InputError(source, "", f"line {line}: an alias refers to a node that holds it")
+        entered.add(id(node))
+        stack.append((node, True))
+        stack.extend((kid, False) for kid in _kids(node))
+    for node in order:
+        kids = _kids(node)
         size = 1 + sum(sizes[id(k)][0] for k in kids)
         depth = 1 + max((sizes[id(k)][1] for k in kids), default=0)
         if size > MAX_NODES or depth > MAX_DEPTH:

@@ -11,6 +11,7 @@ import os
 import re
 import stat
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from snakeform.errors import InputError
@@ -54,9 +55,27 @@ def _check_folder(folder: Path, flag: str, path: Path) -> None:
     os.unlink(probe)
 
 
-def check_output_file(path: str | Path, flag: str, force: bool, suffix: str | None = None) -> Path:
+def _refuse_inputs(flag: str, path: Path, inputs: Sequence[str | Path], inside: bool) -> None:
+    """InputError if path is one of the command's input files (``inside``: or holds one, at
+    any depth), which --force must not overwrite either."""
+    real = os.path.realpath(path)
+    for given in inputs:
+        src = os.path.realpath(given)
+        if src == real or inside and src.startswith(real.rstrip(os.sep) + os.sep):
+            what = "is" if src == real else "holds"
+            raise InputError(flag, "", f"{path} {what} the input {given}; write elsewhere")
+
+
+def check_output_file(
+    path: str | Path,
+    flag: str,
+    force: bool,
+    suffix: str | None = None,
+    inputs: Sequence[str | Path] = (),
+) -> Path:
     """Check a file the command will write: ``suffix`` (e.g. ``.mcap``), its folder writable,
-    the path not a directory or special file, and not an existing file unless ``force``."""
+    the path not a directory or special file, not one of the command's ``inputs``, and not an
+    existing file unless ``force``."""
     path = Path(path)
     if "\x00" in str(path):
         raise InputError(flag, "", "a path cannot contain a NUL byte")
@@ -73,18 +92,23 @@ def check_output_file(path: str | Path, flag: str, force: bool, suffix: str | No
             raise InputError(flag, "", f"{path} is a directory")
         if not stat.S_ISREG(st.st_mode):
             raise InputError(flag, "", f"{path} is a special file, not a regular one")
+        _refuse_inputs(flag, path, inputs, inside=False)
         if not force:
             raise InputError(flag, "", f"{path} exists; pass --force to overwrite it")
     _check_folder(path.parent if str(path.parent) else Path("."), flag, path)
     return path
 
 
-def check_output_dir(path: str | Path, flag: str, force: bool) -> Path:
+def check_output_dir(
+    path: str | Path, flag: str, force: bool, inputs: Sequence[str | Path] = ()
+) -> Path:
     """Check a folder the command will write files into: not a file, creatable or writable,
-    and not a folder that already holds files unless ``force``."""
+    not holding one of the command's ``inputs``, and not a folder that already holds files
+    unless ``force``."""
     path = Path(path)
     if "\x00" in str(path):
         raise InputError(flag, "", "a path cannot contain a NUL byte")
+    _refuse_inputs(flag, path, inputs, inside=True)
     if os.path.lexists(path) and not path.is_dir():
         raise InputError(flag, "", f"{path} exists and is not a directory")
     if path.is_dir():

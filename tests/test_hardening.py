@@ -168,6 +168,27 @@ def test_a_world_with_a_nul_byte_in_its_path_is_one_line(tmp_path):
     assert msg.endswith(": world: 'a\\x00b.yaml' holds a NUL byte: not a file path"), msg
 
 
+def test_a_path_with_a_newline_is_one_line(tmp_path, capsys):
+    path = tmp_path / "s.yaml"
+    path.write_text(scenario("duration_s: 1\n", world='"a\\nb.yaml"'))
+    msg = _refusal(load_scenario, path, source=tmp_path / "a\\nb.yaml")
+    assert msg.endswith("a\\nb.yaml: file not found"), msg
+    assert cli(["run", str(tmp_path / "x\ny.yaml"), "--out", str(tmp_path / "o.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.rstrip().endswith("x\\ny.yaml: file not found"), err
+
+
+def test_ctrl_c_while_the_commands_load_is_one_line(monkeypatch, capsys):
+    import importlib
+
+    def interrupted(name):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(importlib, "import_module", interrupted)
+    assert cli(["run", "s.yaml"]) == 130
+    assert capsys.readouterr().err == "snakeform: interrupted\n"
+
+
 def test_a_world_that_is_a_symlink_loop_is_one_line(tmp_path):
     (tmp_path / "loop.yaml").symlink_to("loop.yaml")
     path = tmp_path / "s.yaml"

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from snakeform.cli import main as cli
 from snakeform.config import load_scenario
 from snakeform.errors import InputError
 from snakeform.inputs import dotted, parse_yaml
@@ -70,6 +71,35 @@ def test_a_duplicate_inside_a_list_and_on_one_line():
 def test_merge_keys_and_anchors_are_not_duplicates():
     data = parse_yaml("a: &b {x: 1}\nc:\n  <<: *b\n  y: 2\nd: *b\n", "f.yaml")
     assert data == {"a": {"x": 1}, "c": {"x": 1, "y": 2}, "d": {"x": 1}}
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        ("k_rho: &a [*a]\n", 1),
+        ("controller: &c\n  k_rho: *c\n", 1),
+        ("a: 1\nb: &x [1, [2, {c: *x}]]\n", 2),
+    ],
+)
+def test_a_recursive_alias_is_refused_in_one_line(text, line):
+    with pytest.raises(InputError) as info:
+        parse_yaml(text, "s.yaml")
+    assert str(info.value) == f"s.yaml: line {line}: an alias refers to a node that holds it"
+
+
+def test_a_recursive_alias_in_a_set_value_is_a_usage_error(tmp_path, capsys):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(scenario_text())
+    with pytest.raises(SystemExit) as info:
+        cli(["run", str(scenario), "--set", "controller.k_rho=&a [*a]"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith("--set: line 1: an alias refers to a node that holds it"), err
+
+
+def test_aliases_shared_by_siblings_are_no_recursion():
+    data = parse_yaml("a: &s [1]\nb: [*s, *s, {c: *s}]\n", "f.yaml")
+    assert data == {"a": [1], "b": [[1], [1], {"c": [1]}]}
 
 
 SYNTAX = {

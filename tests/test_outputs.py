@@ -395,6 +395,57 @@ def test_readers_refuse_fifos_loops_and_bad_payloads_in_one_line(command, log, t
         assert "/robot_0/truth: message at 0.030 s is not JSON" in msg, msg
 
 
+def _flipped(log: Path, out: Path, marker: bytes, offset: int, byte: int) -> Path:
+    """A copy of log with one byte changed: the one ``offset`` bytes from the first ``marker``."""
+    data = bytearray(log.read_bytes())
+    data[data.index(marker) + offset] = byte
+    out.write_bytes(bytes(data))
+    return out
+
+
+@pytest.mark.parametrize("command", ["report", "export", "replay"])
+def test_a_damaged_byte_is_one_line_not_a_traceback(command, log, tmp_path, capsys):
+    tail = {
+        "report": ["--out", str(tmp_path / "r")],
+        "export": ["--format", "csv", "--out", str(tmp_path / "e")],
+        "replay": ["--out", str(tmp_path / "p")],
+    }[command]
+    # A metadata record's text no longer UTF-8 (0xd5 before an ASCII byte): the summary that
+    # points at it cannot be read, so the file is scanned, and the scan stops at it.
+    meta = _flipped(log, tmp_path / "meta.mcap", b"seed", 0, 0xD5)
+    assert "not a snakeform log" in _refused([command, str(meta), *tail], capsys)
+    # The scans' schema (a FileDescriptorSet) no longer parses: its first file's name length.
+    schema = _flipped(log, tmp_path / "schema.mcap", b"foxglove/LaserScan.proto", -1, 0xFF)
+    if command == "export":  # the one of the three that decodes the scans
+        msg = _refused([command, str(schema), *tail], capsys)
+        assert "/robot_0/scan: message at 0.000 s is not a foxglove.LaserScan message (its " in msg
+        assert "schema does not parse as a FileDescriptorSet" in msg, msg
+    else:
+        assert cli([command, str(schema), *tail]) in (0, 1)  # replay: 1 if a follower differs
+        assert "Traceback" not in capsys.readouterr().err
+
+
+def test_force_never_overwrites_the_input(log, tmp_path, capsys):
+    same = tmp_path / "same"
+    same.mkdir()
+    named = same / "events.csv"  # the log, named as one of export's files
+    named.write_bytes(log.read_bytes())
+    for argv in (
+        ["export", str(named), "--format", "csv", "--topics", "/events", "--out", str(same)],
+        ["report", str(named), "--out", str(same)],
+        ["replay", str(named), "--out", str(same)],
+    ):
+        msg = _refused([*argv, "--force"], capsys)
+        assert msg.endswith(f"--out: {same} holds the input {named}; write elsewhere"), msg
+    assert named.read_bytes() == log.read_bytes()
+    scenario = _scenario(tmp_path)
+    as_log = scenario.with_suffix(".mcap")
+    scenario.rename(as_log)
+    msg = _refused(["run", str(as_log), "--out", str(as_log), "--force"], capsys)
+    assert msg.endswith(f"--out: {as_log} is the input {as_log}; write elsewhere"), msg
+    assert as_log.read_text().startswith("world:")
+
+
 def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, capsys):
     """The writer's file reports a full disk once 150 kB are written (as ENOSPC would)."""
     import errno

@@ -60,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.outputs import check_output_dir
 
     check_input_log(args.log, "export")
-    check_output_dir(args.out, "--out", args.force)
+    check_output_dir(args.out, "--out", args.force, inputs=(args.log,))
 
     with warnings_to_stderr("export"):
         result = export(

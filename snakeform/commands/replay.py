@@ -169,7 +169,7 @@ def main(args: argparse.Namespace) -> int:
     run = Run(args.log)
     setup = replay_setup(run, args.set, args.policy, args.tracking)
     out = args.out or args.log.with_name(args.log.stem + "-replay")
-    check_output_dir(out, "--out", args.force)
+    check_output_dir(out, "--out", args.force, inputs=(args.log,))
     with warnings_to_stderr("replay"):
         results = replay(run, setup, args.tol)
     out.mkdir(parents=True, exist_ok=True)

@@ -57,7 +57,7 @@ def main(args: argparse.Namespace) -> int:
 
     out = args.out or args.log.with_name(args.log.stem + "-report")
     check_input_log(args.log, "report")  # the input first: a bad log is named before --out
-    check_output_dir(out, "--out", args.force)
+    check_output_dir(out, "--out", args.force, inputs=(args.log,))
     with warnings_to_stderr("report"):
         result = write_report(
             args.log,

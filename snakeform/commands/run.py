@@ -106,12 +106,12 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.sim import RunOptions, run
 
     if args.out is not None:  # before any work: a bad --out must not wait for the spawn search
-        check_output_file(args.out, "--out", args.force, ".mcap")
+        check_output_file(args.out, "--out", args.force, ".mcap", inputs=(args.scenario,))
     with graceful_signals(defer=False) as stop:
         scenario = load_scenario(args.scenario, overrides_from(args))
         out = args.out or default_log_path(Path("logs"), scenario.name, scenario.seed)
         if args.out is None:
-            check_output_file(out, "--out", args.force, ".mcap")
+            check_output_file(out, "--out", args.force, ".mcap", inputs=(args.scenario,))
         make_parent(out, "--out")
         live = None
         if getattr(args, "live", False):

@@ -8,6 +8,7 @@ and cut files alike.
 from __future__ import annotations
 
 import os
+import struct
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -204,6 +205,15 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
 
 
 def _summary_info(p: Path) -> McapInfo | None:
+    """The info from the file's summary; None when it has none, or when its summary or the
+    records it points to do not parse (a damaged byte): then the file is scanned instead."""
+    try:
+        return _read_summary_info(p)
+    except (UnicodeDecodeError, KeyError, ValueError, struct.error, EOFError):
+        return None
+
+
+def _read_summary_info(p: Path) -> McapInfo | None:
     with open(p, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()

@@ -204,7 +204,10 @@ def decode_laser_scan(data: bytes, schema_data: bytes | None = None) -> dict[str
     bytes that do not parse."""
     from google.protobuf.message import DecodeError
 
-    msg = _message_class(schema_data or file_descriptor_set())()
+    try:
+        msg = _message_class(schema_data or file_descriptor_set())()
+    except (DecodeError, KeyError, TypeError) as exc:  # a damaged schema record
+        raise ValueError(f"its schema does not parse as a FileDescriptorSet: {exc}") from None
     try:
         msg.ParseFromString(data)
     except DecodeError as exc:
