@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import orjson
 import pytest
 from hardening_cases import REPO, with_duration
 
@@ -423,6 +424,38 @@ def test_a_damaged_byte_is_one_line_not_a_traceback(command, log, tmp_path, caps
     else:
         assert cli([command, str(schema), *tail]) in (0, 1)  # replay: 1 if a follower differs
         assert "Traceback" not in capsys.readouterr().err
+
+
+def _with_params(log: Path, out: Path, **changes: float) -> Path:
+    """A copy of log whose robot_1 controller parameters (its metadata) have ``changes``."""
+    from mcap.reader import make_reader
+
+    from snakeform.log.writer import Recorder
+
+    with open(log, "rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    params = orjson.loads(meta["controllers"]["robot_1"])
+    meta["controllers"]["robot_1"] = orjson.dumps({**params, **changes}).decode()
+    with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
+        for schema, channel, msg in make_reader(f).iter_messages():
+            rec.register(channel.topic, schema.name)
+            rec.write(channel.topic, msg.log_time, msg.data)
+    return out
+
+
+@pytest.mark.parametrize("command", ["report", "replay"])
+@pytest.mark.parametrize(
+    ("changes", "why"),
+    [({"k_rho": -1.0}, "math domain error"), ({"rho_max": 1e308}, "out of range")],
+)
+def test_logged_parameters_without_bounds_are_one_line(
+    command, changes, why, log, tmp_path, capsys
+):
+    bad = _with_params(log, tmp_path / "bad.mcap", **changes)
+    msg = _refused([command, str(bad), "--out", str(tmp_path / "o")], capsys)
+    field = f"{bad}: metadata.controllers.robot_1: not usable parameters: their bounds fail ("
+    assert msg.startswith(f"snakeform {command}: error: {field}") and why in msg, msg
+    assert not (tmp_path / "o").exists()
 
 
 def test_force_never_overwrites_the_input(log, tmp_path, capsys):

@@ -119,6 +119,8 @@ class Run:
                     stacklevel=2,
                 )
                 p = FollowerParams.paper()
+            else:
+                p = md.checked_params(p, self.path, "metadata.scenario.controller")
             self._cache["params"] = p
         return self._cache["params"]
 

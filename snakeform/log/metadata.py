@@ -26,7 +26,7 @@ from snakeform import __version__
 from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerMemory, FollowerState
 from snakeform.agents.follower_config import FollowerConfig
-from snakeform.agents.params import FollowerParams
+from snakeform.agents.params import FollowerParams, ultimate_bounds
 from snakeform.errors import InputError
 from snakeform.log.signals import signal_name
 from snakeform.log.topics import robot_name
@@ -179,9 +179,22 @@ def controller_from_metadata(
     raw = meta.get(robot)
     if raw is None:
         return None
+    field = f"metadata.{CONTROLLERS}.{robot}"
     params = FollowerParams.from_metadata(raw)
     if params is None:
-        raise InputError(source, f"metadata.{CONTROLLERS}.{robot}", "not a set of parameters")
+        raise InputError(source, field, "not a set of parameters")
+    return checked_params(params, source, field)
+
+
+def checked_params(params: FollowerParams, source: Source, field: str) -> FollowerParams:
+    """params, if a log's readers can use them: InputError (naming ``field`` of ``source``)
+    when the paper's ultimate bounds, which the report draws, are not defined for them. (A
+    run with --allow-unsafe-params may break the design conditions; its log still reads.)"""
+    try:
+        ultimate_bounds(params)
+    except (ArithmeticError, ValueError) as exc:  # sqrt of a negative, an overflow
+        reason = f"not usable parameters: their bounds fail ({exc})"
+        raise InputError(source, field, reason) from None
     return params
 
 
