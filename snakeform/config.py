@@ -309,9 +309,10 @@ def scenario_from_mapping(
             src, "recovery", f"unknown policy {recovery!r} (known: {', '.join(policy_names())})"
         )
     follower = dataclasses.replace(follower, recovery=recovery)
-    sens_raw = data.get("sensors") or {}
+    sens_raw = data.get("sensors")
+    sens_raw = {} if sens_raw is None else sens_raw  # [], 0 or "" is no mapping either
     if not isinstance(sens_raw, Mapping):
-        raise InputError(src, "sensors", "must be a mapping")
+        raise InputError(src, "sensors", f"must be a mapping, got {type(sens_raw).__name__}")
     for key in sens_raw:
         if key not in ("lidar", "camera", "odometry", "sonar"):
             raise InputError(

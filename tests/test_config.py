@@ -60,6 +60,8 @@ def test_the_shipped_scenario_resolves_every_default():
         ({"sensors__radar": {}}, "sensors.radar", "unknown key"),
         ({"sensors__sonar__cone_deg": 200}, "sensors.sonar.cone_deg", "in (0, 180), got 200"),
         ({"safety": "maybe"}, "safety", "must be on, off or a mapping"),
+        ({"sensors": []}, "sensors", "must be a mapping, got list"),
+        ({"sensors": 0}, "sensors", "must be a mapping, got int"),
         ({"safety__stop_distance": -0.1}, "safety.stop_distance", "in [0, 1], got -0.1"),
         ({"timing": {"physics_dt_s": 0.004}}, "physics_dt_s", "whole number"),
         ({"timing": {"physics_dt_s": 0.004, "physics_substeps": 3}}, "timing", "not both"),
