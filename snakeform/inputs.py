@@ -194,7 +194,8 @@ def _kids(node: yaml.Node) -> list[yaml.Node]:
 
 def _expanded_size(root: yaml.Node, source: str) -> None:
     """Refuse a document whose aliases expand it beyond MAX_NODES values or MAX_DEPTH levels
-    (each node's expanded size and depth computed once, so a bomb costs its own size)."""
+    (each node's expanded size and depth computed once, so a bomb costs its own size), or
+    refer to a node that holds them (``&a [*a]``: a document without end)."""
     sizes: dict[int, tuple[int, int]] = {}
     entered: set[int] = set()  # nodes whose children are being walked: the path from the root
     order: list[yaml.Node] = []  # children before parents

@@ -61,9 +61,14 @@ def _refuse_inputs(flag: str, path: Path, inputs: Sequence[str | Path], inside: 
     real = os.path.realpath(path)
     for given in inputs:
         src = os.path.realpath(given)
-        if src == real or inside and src.startswith(real.rstrip(os.sep) + os.sep):
-            what = "is" if src == real else "holds"
-            raise InputError(flag, "", f"{path} {what} the input {given}; write elsewhere")
+        if inside and src.startswith(real.rstrip(os.sep) + os.sep):
+            raise InputError(flag, "", f"{path} holds the input {given}; write elsewhere")
+        try:  # samefile: a hard link to the input is the input too
+            same = src == real or os.path.samefile(path, given)
+        except OSError:
+            same = False
+        if same:
+            raise InputError(flag, "", f"{path} is the input {given}; write elsewhere")
 
 
 def check_output_file(

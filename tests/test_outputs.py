@@ -477,6 +477,11 @@ def test_force_never_overwrites_the_input(log, tmp_path, capsys):
     msg = _refused(["run", str(as_log), "--out", str(as_log), "--force"], capsys)
     assert msg.endswith(f"--out: {as_log} is the input {as_log}; write elsewhere"), msg
     assert as_log.read_text().startswith("world:")
+    linked = tmp_path / "linked.mcap"  # a hard link to the input: the same file
+    os.link(as_log, linked)
+    msg = _refused(["run", str(as_log), "--out", str(linked), "--force"], capsys)
+    assert msg.endswith(f"--out: {linked} is the input {as_log}; write elsewhere"), msg
+    assert as_log.read_text().startswith("world:")
 
 
 def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, capsys):
