@@ -412,9 +412,11 @@ def test_a_damaged_byte_is_one_line_not_a_traceback(command, log, tmp_path, caps
         "replay": ["--out", str(tmp_path / "p")],
     }[command]
     # A metadata record's text no longer UTF-8 (0xd5 before an ASCII byte): the summary that
-    # points at it cannot be read, so the file is scanned, and the scan stops at it.
+    # points at it cannot be read, so the file is scanned, and the scan stops at it, before
+    # any channel.
     meta = _flipped(log, tmp_path / "meta.mcap", b"seed", 0, 0xD5)
-    assert "not a snakeform log" in _refused([command, str(meta), *tail], capsys)
+    msg = _refused([command, str(meta), *tail], capsys)
+    assert f"{meta}: damaged: its summary does not parse, and its records stop at byte " in msg
     # The scans' schema (a FileDescriptorSet) no longer parses: its first file's name length.
     schema = _flipped(log, tmp_path / "schema.mcap", b"foxglove/LaserScan.proto", -1, 0xFF)
     if command == "export":  # the one of the three that decodes the scans

@@ -197,23 +197,20 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
     """
     p = Path(path)
     open_mcap(p).close()
+    damaged = False
     if has_footer(p):
-        info = _summary_info(p)
+        try:
+            info = _summary_info(p)
+        except (UnicodeDecodeError, KeyError, ValueError, struct.error, EOFError):
+            # its summary, or a record it points to, does not parse (a damaged byte): the
+            # file is scanned instead
+            info, damaged = None, True
         if info is not None:
             return info
-    return _scan_info(p, scan_cut)
+    return _scan_info(p, scan_cut, damaged)
 
 
 def _summary_info(p: Path) -> McapInfo | None:
-    """The info from the file's summary; None when it has none, or when its summary or the
-    records it points to do not parse (a damaged byte): then the file is scanned instead."""
-    try:
-        return _read_summary_info(p)
-    except (UnicodeDecodeError, KeyError, ValueError, struct.error, EOFError):
-        return None
-
-
-def _read_summary_info(p: Path) -> McapInfo | None:
     with open(p, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -249,9 +246,10 @@ def _read_summary_info(p: Path) -> McapInfo | None:
         )
 
 
-def _scan_info(p: Path, whole: bool) -> McapInfo:
+def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
     """The info of a file without a usable summary, from its records in file order: all of them
-    (``whole``, warning of the damage) or those before its first message."""
+    (``whole``, warning of the damage) or those before its first message. ``damaged``: its
+    summary did not parse; InputError when the scan then stops before any channel."""
     status = ScanStatus()
     profile = ""
     schema_names: dict[int, str] = {}
@@ -279,6 +277,13 @@ def _scan_info(p: Path, whole: bool) -> McapInfo:
         elif isinstance(record, Attachment):
             attachments.append((record.name, record.media_type, len(record.data)))
             data[record.name] = bytes(record.data)
+    if damaged and not channels and not status.complete:
+        raise InputError(
+            p,
+            "",
+            f"damaged: its summary does not parse, and its records stop at byte "
+            f"{status.stopped_at} ({status.reason})",
+        )
     if whole:
         report_damage(p, status, True, sum(counts.values()))
     infos = tuple(
