@@ -193,7 +193,9 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
     Cheap for a finished file (reads the summary section and seeks to the metadata and the
     attachments). A cut file is scanned from the start instead (decompressing every chunk),
     with a warning; with ``scan_cut=False`` only its head is read, without counts, times or
-    warning (see :class:`McapInfo`). InputError for a missing, empty or non-MCAP file.
+    warning (see :class:`McapInfo`). A summary that does not parse (a damaged byte) is
+    scanned past too. InputError for a missing, empty or non-MCAP file, and for a damaged one
+    whose records stop before any channel.
     """
     p = Path(path)
     open_mcap(p).close()
