@@ -63,9 +63,9 @@ def _refuse_inputs(flag: str, path: Path, inputs: Sequence[str | Path], inside: 
         src = os.path.realpath(given)
         if inside and src.startswith(real.rstrip(os.sep) + os.sep):
             raise InputError(flag, "", f"{path} holds the input {given}; write elsewhere")
-        try:  # samefile: a hard link to the input is the input too
-            same = src == real or os.path.samefile(path, given)
-        except OSError:
+        try:  # samefile, not the real paths: a hard link to the input is the input too
+            same = os.path.samefile(path, given)
+        except OSError:  # either is missing
             same = False
         if same:
             raise InputError(flag, "", f"{path} is the input {given}; write elsewhere")

@@ -359,19 +359,37 @@ def test_a_sweep_name_stays_inside_sweeps_and_a_file_is_no_out_folder(
     assert msg.endswith("--out: cannot write sweeps/evil: sweeps is not a directory"), msg
 
 
-def _spoilt_copy(log: Path, out: Path) -> None:
-    """``log`` rewritten with the truth payloads replaced by bytes that are not JSON."""
+def _rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None) -> Path:
+    """``log`` rewritten through a Recorder, its metadata passed through ``edit_meta`` (a
+    mapping of records, changed in place) and each payload through ``edit_payload(topic,
+    log_time, data) -> data``."""
     from mcap.reader import make_reader
 
     from snakeform.log.writer import Recorder
 
     with open(log, "rb") as f:
         meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    if edit_meta is not None:
+        edit_meta(meta)
     with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
         for schema, channel, msg in make_reader(f).iter_messages():
             rec.register(channel.topic, schema.name)
-            spoilt = channel.topic.endswith("/truth") and msg.log_time > 0
-            rec.write(channel.topic, msg.log_time, b"{not json" if spoilt else msg.data)
+            data = (
+                msg.data
+                if edit_payload is None
+                else edit_payload(channel.topic, msg.log_time, msg.data)
+            )
+            rec.write(channel.topic, msg.log_time, data)
+    return out
+
+
+def _spoilt_copy(log: Path, out: Path) -> None:
+    """``log`` rewritten with the truth payloads replaced by bytes that are not JSON."""
+
+    def spoil(topic: str, t: int, data: bytes) -> bytes:
+        return b"{not json" if topic.endswith("/truth") and t > 0 else data
+
+    _rewritten(log, out, edit_payload=spoil)
 
 
 @pytest.mark.parametrize("command", ["report", "export", "salvage"])
@@ -430,19 +448,12 @@ def test_a_damaged_byte_is_one_line_not_a_traceback(command, log, tmp_path, caps
 
 def _with_params(log: Path, out: Path, **changes: float) -> Path:
     """A copy of log whose robot_1 controller parameters (its metadata) have ``changes``."""
-    from mcap.reader import make_reader
 
-    from snakeform.log.writer import Recorder
+    def edit(meta: dict) -> None:
+        params = orjson.loads(meta["controllers"]["robot_1"])
+        meta["controllers"]["robot_1"] = orjson.dumps({**params, **changes}).decode()
 
-    with open(log, "rb") as f:
-        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
-    params = orjson.loads(meta["controllers"]["robot_1"])
-    meta["controllers"]["robot_1"] = orjson.dumps({**params, **changes}).decode()
-    with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
-        for schema, channel, msg in make_reader(f).iter_messages():
-            rec.register(channel.topic, schema.name)
-            rec.write(channel.topic, msg.log_time, msg.data)
-    return out
+    return _rewritten(log, out, edit_meta=edit)
 
 
 @pytest.mark.parametrize("command", ["report", "replay"])
