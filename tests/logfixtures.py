@@ -387,3 +387,23 @@ def rel_polar(xf, yf, thf, xl, yl) -> tuple[float, float]:
     bx = math.cos(thf) * dx + math.sin(thf) * dy
     by = -math.sin(thf) * dx + math.cos(thf) * dy
     return math.hypot(dx, dy), math.atan2(by, bx)
+
+
+def rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None) -> Path:
+    """``log`` rewritten through a Recorder, its metadata passed through ``edit_meta`` (a
+    mapping of records, changed in place) and each payload through ``edit_payload(topic,
+    log_time, data) -> data``."""
+    with open(log, "rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    if edit_meta is not None:
+        edit_meta(meta)
+    with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
+        for schema, channel, msg in make_reader(f).iter_messages():
+            rec.register(channel.topic, schema.name)
+            data = (
+                msg.data
+                if edit_payload is None
+                else edit_payload(channel.topic, msg.log_time, msg.data)
+            )
+            rec.write(channel.topic, msg.log_time, data)
+    return out

@@ -135,6 +135,20 @@ def test_a_measurement_that_cannot_be_logged_raises_what_measurement_msg_raises(
     bad = Measurement(1.0, None, Obstacle(-math.inf, 0.0), Pose2D(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match=r"Obstacle\.rho_o: cannot log -inf"):
         enc.encode(0, {}, {1: bad}, {})
+    # +inf means nothing in range for rho_o and front only: odometry, times and bearings are
+    # always finite, and their schema requires them
+    for bad, field in (
+        (
+            Measurement(1.0, None, Obstacle(1.0, math.inf), Pose2D(0.0, 0.0, 0.0)),
+            "Obstacle.alpha_o",
+        ),
+        (Measurement(1.0, None, Obstacle(1.0, 0.0), Pose2D(0.0, 0.0, math.inf)), "Pose2D.theta"),
+        (Measurement(math.inf, None, Obstacle(1.0, 0.0), Pose2D(0.0, 0.0, 0.0)), "Measurement.t_s"),
+    ):
+        with pytest.raises(ValueError, match=rf"{field}: cannot log inf"):
+            enc.encode(0, {}, {1: bad}, {})
+        with pytest.raises(ValueError, match=rf"{field}: cannot log inf"):
+            measurement_msg("robot_1", bad, DT)
 
 
 def test_sonar_pings_are_the_dict_paths_bytes():

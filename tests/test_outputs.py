@@ -16,6 +16,7 @@ from pathlib import Path
 import orjson
 import pytest
 from hardening_cases import REPO, with_duration
+from logfixtures import rewritten
 
 from snakeform.analysis.run import Run
 from snakeform.cli import main as cli
@@ -169,7 +170,7 @@ def test_a_scenario_name_cannot_escape_logs(tmp_path, monkeypatch, capsys):
     assert "log: logs/evil_x_y-0.mcap" in capsys.readouterr().out
 
 
-def test_report_of_a_log_without_ticks_says_no_messages(tmp_path, capsys):
+def test_report_and_replay_of_a_log_without_ticks_say_no_messages(tmp_path, capsys):
     from snakeform.config import load_scenario
     from snakeform.log.runlog import RunLog
     from snakeform.sim import RunOptions, Simulation
@@ -180,6 +181,10 @@ def test_report_of_a_log_without_ticks_says_no_messages(tmp_path, capsys):
     sim.close()
     msg = _refused(["report", str(tmp_path / "empty.mcap"), "--out", str(tmp_path / "r")], capsys)
     assert msg.endswith("no messages: the log records no tick, nothing to report")
+    # replay, which once found all 0 ticks to agree
+    msg = _refused(["replay", str(tmp_path / "empty.mcap"), "--out", str(tmp_path / "p")], capsys)
+    assert msg.endswith("no messages: the log records no tick, nothing to replay")
+    assert not (tmp_path / "r").exists() and not (tmp_path / "p").exists()
 
 
 # --- a full disk ------------------------------------------------------------------------------
@@ -272,7 +277,8 @@ def test_two_signals_exit_at_once_without_a_traceback(tmp_path, monkeypatch, cap
     assert result["signal"] == "SIGTERM" and float(result["sim_s"]) < 0.2
 
 
-def test_two_real_signals_to_a_running_process(tmp_path):
+def _running(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    """A `snakeform run` process of 120 simulated seconds, once its log holds 50 kB."""
     out = tmp_path / "o.mcap"
     proc = subprocess.Popen(
         [
@@ -292,6 +298,11 @@ def test_two_real_signals_to_a_running_process(tmp_path):
     deadline = time.monotonic() + 60
     while (not out.exists() or out.stat().st_size < 50_000) and time.monotonic() < deadline:
         time.sleep(0.05)
+    return proc, out
+
+
+def test_two_real_signals_to_a_running_process(tmp_path):
+    proc, out = _running(tmp_path)
     proc.send_signal(signal.SIGINT)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -300,6 +311,19 @@ def test_two_real_signals_to_a_running_process(tmp_path):
     fixed = tmp_path / "fixed.mcap"
     assert cli(["salvage", str(out), str(fixed)]) == 0
     assert Run(fixed).end_time_s > 0
+
+
+def test_a_hangup_finishes_the_log_like_a_first_sigint(tmp_path):
+    """A run whose terminal closes (SIGHUP) ends at its tick and finishes its log: no cut file
+    for salvage, as the default action of SIGHUP would leave."""
+    proc, out = _running(tmp_path)
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 129, err
+    assert "Traceback" not in err and "interrupted by SIGHUP; the log is finished" in err, err
+    assert read_summary_info(out).complete
+    result = Run(out).metadata["result"]
+    assert result["signal"] == "SIGHUP" and 0 < float(result["sim_s"]) < 120
 
 
 # --- the terminal -----------------------------------------------------------------------------
@@ -359,37 +383,13 @@ def test_a_sweep_name_stays_inside_sweeps_and_a_file_is_no_out_folder(
     assert msg.endswith("--out: cannot write sweeps/evil: sweeps is not a directory"), msg
 
 
-def _rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None) -> Path:
-    """``log`` rewritten through a Recorder, its metadata passed through ``edit_meta`` (a
-    mapping of records, changed in place) and each payload through ``edit_payload(topic,
-    log_time, data) -> data``."""
-    from mcap.reader import make_reader
-
-    from snakeform.log.writer import Recorder
-
-    with open(log, "rb") as f:
-        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
-    if edit_meta is not None:
-        edit_meta(meta)
-    with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
-        for schema, channel, msg in make_reader(f).iter_messages():
-            rec.register(channel.topic, schema.name)
-            data = (
-                msg.data
-                if edit_payload is None
-                else edit_payload(channel.topic, msg.log_time, msg.data)
-            )
-            rec.write(channel.topic, msg.log_time, data)
-    return out
-
-
 def _spoilt_copy(log: Path, out: Path) -> None:
     """``log`` rewritten with the truth payloads replaced by bytes that are not JSON."""
 
     def spoil(topic: str, t: int, data: bytes) -> bytes:
         return b"{not json" if topic.endswith("/truth") and t > 0 else data
 
-    _rewritten(log, out, edit_payload=spoil)
+    rewritten(log, out, edit_payload=spoil)
 
 
 @pytest.mark.parametrize("command", ["report", "export", "salvage"])
@@ -453,7 +453,7 @@ def _with_params(log: Path, out: Path, **changes: float) -> Path:
         params = orjson.loads(meta["controllers"]["robot_1"])
         meta["controllers"]["robot_1"] = orjson.dumps({**params, **changes}).decode()
 
-    return _rewritten(log, out, edit_meta=edit)
+    return rewritten(log, out, edit_meta=edit)
 
 
 @pytest.mark.parametrize("command", ["report", "replay"])

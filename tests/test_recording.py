@@ -433,7 +433,8 @@ def test_no_nan_or_infinity_ever_reaches_the_file(tmp_path):
         assert token not in messages[0].data
     orjson.loads(messages[0].data)  # strict JSON
     ctrl_read, scan_read = [m.data for m in iter_messages(path)]
-    assert ctrl_read["rho_o"] is None and ctrl_read["alpha_o"] is None
+    assert orjson.loads(messages[0].data)["rho_o"] is None
+    assert "rho_o" not in ctrl_read and "alpha_o" not in ctrl_read  # null reads as absent
     # A protobuf scan keeps its doubles as they are, and the validation refuses them.
     assert np.isnan(scan_read["ranges"][:10]).all() and np.isinf(scan_read["ranges"][10:20]).all()
     with pytest.raises(InvalidLogError, match="ranges: a non-finite number"):

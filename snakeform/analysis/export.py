@@ -9,6 +9,7 @@ end (see :class:`_NpzWriter`). A cut file is exported up to its last complete ch
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import zipfile
@@ -269,6 +270,7 @@ def export(
     head = read_summary_info(p, scan_cut=False)
     wanted = select_topics(head, topics)
     out = Path(out_dir)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     writers: dict[str, _ArrowWriter | _NpzWriter] = {}
 
@@ -295,6 +297,9 @@ def export(
     except BaseException:
         for w in writers.values():
             w.abort()
+        if created:  # a folder made for this export, left empty by the aborts
+            with contextlib.suppress(OSError):
+                out.rmdir()
         raise
     files = []
     for topic, w in writers.items():

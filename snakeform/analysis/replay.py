@@ -211,7 +211,8 @@ def _transitions(logged_events, replayed_events, t_s, logged_region, replayed_re
 
 def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[FollowerReplay]:
     """Every follower of ``run`` replayed with ``setup`` (open-loop; see the module). InputError
-    for a log without measurements (written by an older snakeform) or with a bad one."""
+    for a log without measurements (written by an older snakeform, or none recorded: a log of
+    no tick) or with a bad one."""
     followers = run.followers
     meas_topics = {robot_topic(r, "measurement"): r for r in followers}
     ctrl_topics = {robot_topic(r, "controller"): r for r in followers}
@@ -245,6 +246,8 @@ def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[Follo
             d = m.data
             if d.get("robot") in events and d.get("kind") in _FOLLOWER_EVENTS:
                 events[d["robot"]].append((d["kind"], m.log_time_ns / 1e9))
+    if not any(measured.values()):
+        raise InputError(run.path, "", "no messages: the log records no tick, nothing to replay")
     out = []
     for r in followers:
         memory = setup.memory

@@ -23,6 +23,7 @@ from snakeform.errors import InputError
 from snakeform.log.scanner import ScanStatus, has_footer, open_mcap, require_footer, scan_records
 from snakeform.log.schemas.catalogue import MESSAGE_ENCODING, PROTOBUF
 from snakeform.log.schemas.laser import decode_laser_scan
+from snakeform.log.shapes import Checker, shape_checker
 
 # The protobuf schemas snakeform decodes, by name: the scans (older logs' scans are JSON).
 _PROTOBUF_DECODERS: dict[str, Callable[[bytes, bytes | None], dict[str, Any]]] = {
@@ -96,7 +97,9 @@ def iter_messages(
     messages of its complete chunks, then warns TruncatedMcapWarning; a corrupt chunk is skipped
     with DamagedMcapWarning. With ``allow_truncated=False`` a file without footer raises
     InputError before anything is yielded (and a corrupt chunk raises when met).
-    InputError also for a missing, empty or non-MCAP file.
+    InputError also for a missing, empty or non-MCAP file, and for a message of snakeform's
+    schemas that is not of its schema's shape (:mod:`snakeform.log.shapes`): its payload is
+    handed on checked, nulls dropped in an older log's.
     """
     p = Path(path)
     wanted = {topics} if isinstance(topics, str) else None if topics is None else set(topics)
@@ -104,7 +107,7 @@ def iter_messages(
         require_footer(p, "truncated: no footer (salvage it first)")
     status = ScanStatus()
     schemas: dict[int, Schema] = {}
-    channels: dict[int, tuple[str, str, str, bytes | None]] = {}
+    channels: dict[int, tuple[str, str, str, bytes | None, Checker | None]] = {}
     # The channels of the topics not wanted: their messages are not even copied out of chunks
     # (a log's scans are most of its bytes, and most reads want other topics).
     unwanted: set[int] = set()
@@ -115,7 +118,7 @@ def iter_messages(
             if channel is None or (wanted is not None and channel[0] not in wanted):
                 continue
             count += 1
-            topic, schema_name, encoding, schema_data = channel
+            topic, schema_name, encoding, schema_data, check = channel
             try:
                 payload = decode_payload(encoding, schema_name, schema_data, record.data)
             except ValueError as exc:  # orjson's JSONDecodeError is a ValueError
@@ -123,6 +126,8 @@ def iter_messages(
                 raise InputError(
                     p, topic, f"message at {record.log_time / 1e9:.3f} s is not {what} ({exc})"
                 ) from None
+            if check is not None:
+                payload = check(payload, record.log_time)
             yield LoggedMessage(topic, schema_name, record.log_time, payload)
         elif isinstance(record, Schema):
             schemas[record.id] = record
@@ -130,12 +135,10 @@ def iter_messages(
             if wanted is not None and record.topic not in wanted:
                 unwanted.add(record.id)
             schema = schemas.get(record.schema_id)
-            channels[record.id] = (
-                record.topic,
-                "" if schema is None else schema.name,
-                record.message_encoding,
-                None if schema is None else bytes(schema.data),
-            )
+            name = "" if schema is None else schema.name
+            data = None if schema is None else bytes(schema.data)
+            check = shape_checker(p, record.topic, name, data)
+            channels[record.id] = (record.topic, name, record.message_encoding, data, check)
     report_damage(p, status, allow_truncated, count)
 
 

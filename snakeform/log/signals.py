@@ -1,5 +1,6 @@
-"""SIGINT and SIGTERM as a stop request that the loop polls at a safe point (see
-:mod:`snakeform.log.writer` for the pattern)."""
+"""SIGINT, SIGTERM and SIGHUP as a stop request that the loop polls at a safe point (see
+:mod:`snakeform.log.writer` for the pattern). SIGHUP too, so that a run whose terminal closes
+finishes its log."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ from dataclasses import dataclass
 
 
 class Interrupted(BaseException):
-    """Raised by :meth:`StopRequest.check` after SIGINT or SIGTERM. Like KeyboardInterrupt it is
-    not an Exception, so ``except Exception`` does not swallow it. exit_code is 128 + signum."""
+    """Raised by :meth:`StopRequest.check` after SIGINT, SIGTERM or SIGHUP. Like
+    KeyboardInterrupt it is not an Exception, so ``except Exception`` does not swallow it.
+    exit_code is 128 + signum."""
 
     def __init__(self, signum: int) -> None:
         self.signum = signum
@@ -55,7 +57,7 @@ class StopRequest:
 
 @contextlib.contextmanager
 def graceful_signals(
-    signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM), defer: bool = True
+    signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP), defer: bool = True
 ) -> Iterator[StopRequest]:
     """Turn the given signals into a :class:`StopRequest` for the duration of the block.
 

@@ -201,7 +201,7 @@ def _message_class(schema_data: bytes) -> Any:
 def decode_laser_scan(data: bytes, schema_data: bytes | None = None) -> dict[str, Any]:
     """A foxglove.LaserScan's protobuf bytes as its JSON form (ranges and intensities lists),
     parsed against ``schema_data`` (a FileDescriptorSet; None: foxglove-sdk's). ValueError for
-    bytes that do not parse."""
+    bytes that do not parse, and for a schema whose fields are not foxglove.LaserScan's."""
     from google.protobuf.message import DecodeError
 
     try:
@@ -212,16 +212,19 @@ def decode_laser_scan(data: bytes, schema_data: bytes | None = None) -> dict[str
         msg.ParseFromString(data)
     except DecodeError as exc:
         raise ValueError(f"not a foxglove.LaserScan: {exc}") from None
-    p, q = msg.pose.position, msg.pose.orientation
-    return {
-        "timestamp": {"sec": msg.timestamp.seconds, "nsec": msg.timestamp.nanos},
-        "frame_id": msg.frame_id,
-        "pose": {
-            "position": {"x": p.x, "y": p.y, "z": p.z},
-            "orientation": {"x": q.x, "y": q.y, "z": q.z, "w": q.w},
-        },
-        "start_angle": msg.start_angle,
-        "end_angle": msg.end_angle,
-        "ranges": np.array(msg.ranges, dtype=np.float64).tolist(),
-        "intensities": np.array(msg.intensities, dtype=np.float64).tolist(),
-    }
+    try:
+        p, q = msg.pose.position, msg.pose.orientation
+        return {
+            "timestamp": {"sec": msg.timestamp.seconds, "nsec": msg.timestamp.nanos},
+            "frame_id": msg.frame_id,
+            "pose": {
+                "position": {"x": p.x, "y": p.y, "z": p.z},
+                "orientation": {"x": q.x, "y": q.y, "z": q.z, "w": q.w},
+            },
+            "start_angle": msg.start_angle,
+            "end_angle": msg.end_angle,
+            "ranges": np.array(msg.ranges, dtype=np.float64).tolist(),
+            "intensities": np.array(msg.intensities, dtype=np.float64).tolist(),
+        }
+    except (AttributeError, TypeError, ValueError) as exc:  # a schema of other fields
+        raise ValueError(f"its schema's fields are not foxglove.LaserScan's: {exc}") from None

@@ -12,11 +12,12 @@ shape: which optional sub-messages are present), its values read with one ``attr
 encoded with the tick's other follower messages in one orjson call
 (:mod:`snakeform.log.schemas.followers`).
 
-Strict JSON has no infinity: a plain ``float`` field (``obstacle.rho_o``, ``front``) is left
-out for +inf (nothing in range); an optional field (``detection.rho``, ``detection`` itself) is
-left out for None (no field is ever ``null``: :mod:`.viewer`). Any other non-finite value cannot
-be logged and raises ValueError. Logs written before wrote ``null`` for these: they decode the
-same.
+Strict JSON has no infinity: the two plain floats whose +inf means nothing in range
+(``obstacle.rho_o``, ``front``: :data:`INF_MEANS_NOTHING`) are left out for it; an optional
+field (``detection.rho``, ``detection`` itself) is left out for None (no field is ever
+``null``: :mod:`.viewer`). Every other float is required: any other non-finite value cannot be
+logged and raises ValueError, and a message without it does not decode. Logs written before
+wrote ``null`` for the absent ones: they decode the same.
 """
 
 from __future__ import annotations
@@ -36,6 +37,9 @@ from snakeform.log.schemas.templates import marks, template
 from snakeform.types import Measurement
 
 MEASUREMENT_SCHEMA = "snakeform.Measurement"
+# (class, field) of the plain floats for which +inf means "nothing in range" (left out of a
+# message); the others (times, odometry, true values, bearings) are finite in every measurement.
+INF_MEANS_NOTHING = frozenset({("Obstacle", "rho_o"), ("Measurement", "front")})
 
 # One field's plan: (name, kind, optional, payload) where kind is "float", "int", "bool", "str",
 # "enum" (payload: the enum class) or "dataclass" (payload: the class).
@@ -80,16 +84,23 @@ def _enum_type(values: list[Any]) -> str:
 
 def _schema_of(cls: type) -> JsonDict:
     props: dict[str, JsonDict] = {}
-    absent: list[str] = []  # fields left out of a message for None (+inf for a plain float)
+    absent: list[str] = []  # fields left out of a message for None (or +inf: INF_MEANS_NOTHING)
     for name, kind, optional, payload, _ in _plan(cls):
-        if optional or kind == "float":
+        inf_absent = kind == "float" and (cls.__name__, name) in INF_MEANS_NOTHING
+        if optional or inf_absent:
             absent.append(name)
         if kind == "dataclass":
             sub = _schema_of(payload)
             props[name] = described(sub, "absent: None") if optional else sub
             continue
         if kind == "float":
-            s = described(NUMBER, "absent: None" if optional else "absent: +inf (nothing in range)")
+            s = (
+                described(NUMBER, "absent: None")
+                if optional
+                else described(NUMBER, "absent: +inf (nothing in range)")
+                if inf_absent
+                else dict(NUMBER)
+            )
         elif kind == "enum":
             values = [m.value for m in payload]
             s = {"type": _enum_type(values), "enum": values}
@@ -127,7 +138,7 @@ def _encode(value: Any) -> dict[str, Any]:
             x = float(x)
             if math.isfinite(x):
                 out[name] = x
-            elif x != math.inf or optional:
+            elif x != math.inf or optional or (type(value).__name__, name) not in INF_MEANS_NOTHING:
                 raise ValueError(f"{type(value).__name__}.{name}: cannot log {x!r}")
         elif kind == "enum":
             out[name] = payload(x).value
@@ -146,6 +157,7 @@ def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
     """The leaf's conversion as _encode makes it, for orjson to write (None: the value as it
     is; an enum's member stays a member, which orjson writes as its value)."""
     if kind == "float":
+        inf_absent = not optional and (owner, name) in INF_MEANS_NOTHING
 
         def to_float(x: Any) -> float | None:
             if x is None:
@@ -153,7 +165,7 @@ def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
             x = float(x)
             if math.isfinite(x):
                 return x
-            if x == math.inf and not optional:
+            if x == math.inf and inf_absent:
                 return None
             raise ValueError(f"{owner}.{name}: cannot log {x!r}")
 
@@ -193,7 +205,8 @@ def _shape(cls: type, present: frozenset[str], absent: frozenset[str], it, prefi
             if path not in absent:
                 doc[name] = next(it)
             conv = _converter(cls.__name__, name, kind, optional, payload)
-            leaves.append((path, conv, optional or kind == "float"))
+            inf_absent = kind == "float" and (cls.__name__, name) in INF_MEANS_NOTHING
+            leaves.append((path, conv, optional or inf_absent))
     return doc, leaves
 
 
@@ -286,11 +299,11 @@ def _decode(cls: type, data: Any, where: str) -> Any:
         raise ValueError(f"{where}: not an object")
     kwargs = {}
     for name, kind, optional, payload, default in _plan(cls):
-        x = data.get(name)  # absent, or null in logs written before: None (+inf for a float)
+        x = data.get(name)  # absent, or null in logs written before: None (or +inf)
         if x is None:
             if optional:
                 kwargs[name] = None
-            elif kind == "float":
+            elif kind == "float" and (cls.__name__, name) in INF_MEANS_NOTHING:
                 kwargs[name] = math.inf
             elif default is dataclasses.MISSING:
                 raise ValueError(f"{where}.{name}: {'null' if name in data else 'missing'}")

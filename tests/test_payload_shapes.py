@@ -1,0 +1,198 @@
+"""A log whose messages are JSON of the wrong shape is refused by the commands that read them,
+in one line naming the file, the topic, the field and the reason (snakeform/log/shapes.py).
+
+Each case edits one field in every message of a topic of a real short run. Before the check,
+these stopped export, report or replay with a Python traceback (found by a probe that edited
+every field of every topic), or turned into silent nulls in the tables.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import orjson
+import pytest
+from hardening_cases import with_duration
+from logfixtures import rewritten
+
+from snakeform.cli import main as cli
+from snakeform.log.reader import iter_messages
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("shapes")
+    scenario = folder / "s.yaml"
+    scenario.write_text(with_duration(duration="0.5"))
+    out = folder / "run.mcap"
+    assert cli(["run", str(scenario), "--out", str(out)]) == 0
+    return out
+
+
+def _set(path: str, value):
+    def edit(d: dict) -> dict:
+        *parents, last = path.split(".")
+        node = d
+        for key in parents:
+            node = node[key]
+        node[last] = value
+        return d
+
+    return edit
+
+
+def _drop(key: str):
+    def edit(d: dict) -> dict:
+        del d[key]
+        return d
+
+    return edit
+
+
+# name -> (topic, edit of each of its payloads, the words of the refusal after the topic (or
+# those and words further on), the commands that read the topic)
+CASES = {
+    "a log message that is a number": (
+        "/events",
+        _set("message", -1),
+        'message: -1 is not of type "string"',
+        {"export"},
+    ),
+    "a pose coordinate that is a list": (
+        "/robot_0/truth",
+        _set("pose.x", []),
+        'pose.x: [] is not of type "number"',
+        {"export", "report"},
+    ),
+    "a count past int64": (
+        "/robot_1/controller",
+        _set("missed_frames", 1e308),
+        ("missed_frames: 10000000000000000", "is greater than the maximum of 9223372036854775807"),
+        {"export", "report", "replay"},
+    ),
+    "a controller message without its raw command": (
+        "/robot_1/controller",
+        _drop("raw"),
+        '"raw" is a required property',
+        {"export", "report", "replay"},
+    ),
+    "an odometry heading that is text": (
+        "/robot_1/measurement",
+        _set("odom.theta", "north"),
+        'odom.theta: "north" is not of type "number"',
+        {"export", "replay"},
+    ),
+    "a measurement without its odometry heading": (
+        "/robot_1/measurement",
+        lambda d: {**d, "odom": {k: v for k, v in d["odom"].items() if k != "theta"}},
+        'odom: "theta" is a required property',
+        {"export", "replay"},
+    ),
+    "an event that is no object": (
+        "/events/typed",
+        lambda d: [],
+        '[] is not of type "object"',
+        {"export", "report", "replay"},
+    ),
+}
+
+
+def _argv(command: str, log: Path, out: Path) -> list[str]:
+    tail = {
+        "report": ["--out", str(out)],
+        "export": ["--format", "csv", "--out", str(out)],
+        "replay": ["--out", str(out)],
+    }[command]
+    return [command, str(log), *tail]
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_a_wrong_shape_is_refused_in_one_line_by_each_command_reading_it(
+    name, log, tmp_path, capsys
+):
+    topic, edit, words, readers = CASES[name]
+    words, *also = (words,) if isinstance(words, str) else words
+
+    def spoil(t: str, _: int, data: bytes) -> bytes:
+        return orjson.dumps(edit(orjson.loads(data))) if t == topic else data
+
+    bad = rewritten(log, tmp_path / "bad.mcap", edit_payload=spoil)
+    for command in ("export", "report", "replay"):
+        out = tmp_path / command
+        code = cli(_argv(command, bad, out))
+        err = capsys.readouterr().err.strip().splitlines()
+        assert "Traceback" not in "\n".join(err), (command, err)
+        if command in readers:
+            assert code == 2 and len(err) == 1, (command, code, err)
+            assert err[0].startswith(f"snakeform {command}: error: {bad}: {topic}: {words}"), err
+            assert all(w in err[0] for w in also), err
+            assert len(err[0]) < 400 and "(the message at 0.0" in err[0] and not out.exists(), err
+        else:  # a topic it does not read does not stop it
+            assert code in (0, 1), (command, code, err)
+
+
+def test_the_checked_payloads_are_the_logged_ones(log):
+    """The check hands each message on as it was logged: a run's log holds no null to drop."""
+    with open(log, "rb") as f:
+        from mcap.reader import make_reader
+
+        logged = [
+            orjson.loads(m.data)
+            for _, c, m in make_reader(f).iter_messages()
+            if c.message_encoding == "json"
+        ]
+    read = [m.data for m in iter_messages(log) if not m.topic.endswith("/scan")]
+    assert len(read) == len(logged) > 20 and read == logged
+
+
+def _renamed_in_scan_schema(log: Path, out: Path, old: bytes, new: bytes) -> Path:
+    """A copy of log whose scans' FileDescriptorSet (each copy of the schema record) names a
+    field ``new`` instead of ``old`` (of the same length)."""
+    data = bytearray(log.read_bytes())
+    marker = b"foxglove/LaserScan.proto"
+    at = data.find(marker)
+    while at >= 0:
+        end = at + 2000
+        data[at:end] = data[at:end].replace(old, new)
+        at = data.find(marker, at + 1)
+    out.write_bytes(bytes(data))
+    return out
+
+
+def test_a_scan_schema_of_other_fields_is_one_line(log, tmp_path, capsys):
+    bad = _renamed_in_scan_schema(log, tmp_path / "bad.mcap", b"ranges", b"rangez")
+    assert cli(_argv("export", bad, tmp_path / "e")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0], err
+    assert f"{bad}: /robot_0/scan: message at 0.000 s is not a foxglove.LaserScan message" in err[0]
+    assert "its schema's fields are not foxglove.LaserScan's" in err[0] and "ranges" in err[0]
+    assert not (tmp_path / "e").exists()
+
+
+# A log written by snakeform's first release (commit 0bf074c of 2026-12-14: `snakeform run` of
+# a 1.5 s corridor scenario, kinematic, one follower, a 37-beam lidar): JSON scans, and nulls
+# where messages now leave a field out.
+FIRST_RELEASE_LOG = Path(__file__).parent / "data" / "log_0bf074c.mcap"
+
+
+def test_a_log_of_the_first_release_passes_the_check_and_reads(tmp_path, capsys):
+    from mcap.reader import make_reader
+
+    with open(FIRST_RELEASE_LOG, "rb") as f:
+        raw = [m.data for _, _, m in make_reader(f).iter_messages()]
+    assert sum(b"null" in d for d in raw) >= 50  # the nulls it wrote
+
+    def nulls(x) -> int:
+        if isinstance(x, dict):
+            return sum(v is None or nulls(v) for v in x.values())
+        return sum(map(nulls, x)) if isinstance(x, list) else 0
+
+    read = [m.data for m in iter_messages(FIRST_RELEASE_LOG)]
+    assert len(read) == len(raw) == 551 and sum(map(nulls, read)) == 0
+    assert cli(_argv("report", FIRST_RELEASE_LOG, tmp_path / "r")) == 0
+    assert cli(_argv("export", FIRST_RELEASE_LOG, tmp_path / "e")) == 0
+    assert len(list((tmp_path / "e").glob("*.csv"))) == 15
+    capsys.readouterr()
+    assert cli(_argv("replay", FIRST_RELEASE_LOG, tmp_path / "p")) == 2
+    err = capsys.readouterr().err
+    assert "metadata.follower: missing: written before replay was possible" in err
