@@ -36,6 +36,9 @@ class InputError(SnakeformError):
         where = f"{self.source}: {field}" if field else self.source
         super().__init__(one_line(f"{where}: {reason}"))
 
+    def __reduce__(self):  # pickled whole: raised in a worker process (the report's figures)
+        return type(self), (self.source, self.field, self.reason)
+
 
 class SweepError(SnakeformError):
     """A sweep cannot proceed (e.g. another sweep holds the out directory, Ray is missing)."""

@@ -196,3 +196,42 @@ def test_a_log_of_the_first_release_passes_the_check_and_reads(tmp_path, capsys)
     assert cli(_argv("replay", FIRST_RELEASE_LOG, tmp_path / "p")) == 2
     err = capsys.readouterr().err
     assert "metadata.follower: missing: written before replay was possible" in err
+
+
+@pytest.mark.parametrize(
+    ("command", "topic", "edit", "figure"),
+    [
+        ("report", "/robot_0/truth", _set("pose.y", 1e308), "trajectories.png"),
+        ("replay", "/robot_1/controller", _set("raw.v", 1e308), "replay.png"),
+    ],
+)
+def test_values_no_figure_can_show_are_one_line_and_leave_no_files(
+    command, topic, edit, figure, log, tmp_path, capsys
+):
+    """A number its schema allows but no figure can show (a pose of 1e308 m) stopped the
+    report inside matplotlib, and made replay's figure warn over two more lines."""
+
+    def spoil(t: str, _: int, data: bytes) -> bytes:
+        return orjson.dumps(edit(orjson.loads(data))) if t == topic else data
+
+    bad = rewritten(log, tmp_path / "bad.mcap", edit_payload=spoil)
+    out = tmp_path / "out"
+    assert cli(_argv(command, bad, out)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0], err
+    assert err[0].startswith(f"snakeform {command}: error: {bad}: {figure}: cannot be drawn: "), err
+    assert "overflow" in err[0] and not out.exists(), err
+
+
+def test_an_input_error_survives_the_figure_workers_pipe():
+    import pickle
+
+    from snakeform.errors import InputError
+
+    error = pickle.loads(pickle.dumps(InputError("run.mcap", "replay.png", "cannot be drawn")))
+    assert isinstance(error, InputError) and str(error) == "run.mcap: replay.png: cannot be drawn"
+    assert (error.source, error.field, error.reason) == (
+        "run.mcap",
+        "replay.png",
+        "cannot be drawn",
+    )

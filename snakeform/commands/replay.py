@@ -105,12 +105,15 @@ def write_transitions(path: Path, results) -> None:
                 )
 
 
-def write_plot(path: Path, results, changes) -> None:
-    """Logged and replayed v and w against time, a row per follower."""
+def write_plot(path: Path, results, changes, log: Path) -> None:
+    """Logged and replayed v and w against time, a row per follower (InputError naming
+    ``log`` for values no figure can show)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from snakeform.report.plots import save_png
 
     n = max(1, len(results))
     fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 0.8), squeeze=False, sharex=True)
@@ -131,9 +134,10 @@ def write_plot(path: Path, results, changes) -> None:
         ax.set_xlabel("t (s)")
     title = "replay (open-loop)" + (": " + ", ".join(changes) if changes else ": no overrides")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_png(fig, path, log, dpi=110, tight=True)
+    finally:
+        plt.close(fig)
 
 
 def report_lines(results, tol: float) -> list[str]:
@@ -163,6 +167,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
     from snakeform.commands.args import check_input_log, warnings_to_stderr
+    from snakeform.errors import InputError
     from snakeform.outputs import check_output_dir
 
     check_input_log(args.log, "replay")  # the input first: a bad log is named before --out
@@ -172,10 +177,16 @@ def main(args: argparse.Namespace) -> int:
     check_output_dir(out, "--out", args.force, inputs=(args.log,))
     with warnings_to_stderr("replay"):
         results = replay(run, setup, args.tol)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    try:  # the figure first: values it cannot show stop the command before any file is written
+        write_plot(out / "replay.png", results, setup.changes, Path(args.log))
+    except InputError:
+        if created:
+            out.rmdir()
+        raise
     write_csv(out / "replay.csv", results)
     write_transitions(out / "transitions.csv", results)
-    write_plot(out / "replay.png", results, setup.changes)
     changes = ", ".join(setup.changes) or "no overrides"
     print(f"replay of {args.log} ({changes}); {OPEN_LOOP}")
     for line in report_lines(results, args.tol):

@@ -8,6 +8,7 @@ state, the backend) is touched.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import numpy as np
 from snakeform.analysis.events import LossInterval, collisions_of, events
 from snakeform.analysis.run import Run
 from snakeform.analysis.series import clearance, follower_series, segments
+from snakeform.errors import InputError
 from snakeform.log.scene import LEADER_COLOUR, STATE_RGB, follower_colour
 from snakeform.log.topics import robot_index
 
@@ -46,8 +48,25 @@ def _figure(width: float, height: float, constrained: bool = True):
     return Figure(figsize=(width, height), dpi=DPI, layout="constrained" if constrained else None)
 
 
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, format="png")
+def save_png(fig, path: Path, source: str | Path, dpi: int = DPI, tight: bool = False) -> Path:
+    """Lay out (``tight``: matplotlib's tight layout) and write ``fig`` as a PNG at ``path``.
+    InputError naming ``source`` (the log) and the figure when the log's values are beyond
+    what a figure can show (a pose of 1e308 m: matplotlib's transforms turn singular, or its
+    ticks overflow); no half-made file is left."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            if tight:
+                fig.tight_layout()
+            fig.savefig(path, format="png", dpi=dpi)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeWarning) as exc:
+        path.unlink(missing_ok=True)
+        raise InputError(
+            source,
+            path.name,
+            f"cannot be drawn: the log's values are beyond what a figure shows "
+            f"({type(exc).__name__}: {exc})",
+        ) from None
     return path
 
 
@@ -93,7 +112,7 @@ def plot_trajectories(run: Run, path: Path) -> Path:
     ax.set_title(f"{title}: paths over the map (o start, > end, x collision)")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper right", fontsize=8)
-    return _save(fig, path)
+    return save_png(fig, path, run.path)
 
 
 # --- Fig. 3 per follower -----------------------------------------------------------------------
@@ -198,7 +217,7 @@ def plot_follower(
         ax.legend(loc="upper right", fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("t [s] (shaded: leader lost)")
-    return _save(fig, path)
+    return save_png(fig, path, run.path)
 
 
 # --- timeline ---------------------------------------------------------------------------------
@@ -239,4 +258,4 @@ def plot_timeline(run: Run, path: Path) -> Path:
     handles += [Patch(color=c, label=f"state: {k}") for k, c in STATE_COLOURS.items()]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     ax.set_xlim(left=0.0)
-    return _save(fig, path)
+    return save_png(fig, path, run.path)

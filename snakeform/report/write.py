@@ -71,12 +71,10 @@ def write_report(
     if not any(len(t) for t in run.tables([f"/{r}/truth" for r in run.robots]).values()):
         raise InputError(run.path, "", "no messages: the log records no tick, nothing to report")
     out = Path(out_dir)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     files = []
-    path = out / "summary.json"
-    path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
-    files.append(path)
-    if plots:
+    if plots:  # the figures first: values they cannot show stop the report before any file
         jobs: list[_Job] = [(plot_trajectories, (run, out / "trajectories.png"))]
         for robot in run.followers:
             path = out / f"{robot}_fig3.png"
@@ -84,7 +82,18 @@ def write_report(
             jobs.append((plot_follower, (run, robot, path, intervals, bounds)))
         if run.followers:
             jobs.append((plot_timeline, (run, out / "timeline.png")))
-        files += draw_figures(jobs, workers)
+        try:
+            files += draw_figures(jobs, workers)
+        except InputError:
+            for _, args in jobs:
+                path = next(a for a in args if isinstance(a, Path))
+                path.unlink(missing_ok=True)
+            if created:
+                out.rmdir()
+            raise
+    path = out / "summary.json"
+    path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
+    files.insert(0, path)
     return ReportResult(summary, tuple(files), text_table(summary))
 
 
