@@ -41,6 +41,15 @@ def _set(path: str, value):
     return edit
 
 
+def _spoilt(log: Path, out: Path, topic: str, edit) -> Path:
+    """A copy of log with ``edit`` applied to the payload of every message on ``topic``."""
+
+    def spoil(t: str, _: int, data: bytes) -> bytes:
+        return orjson.dumps(edit(orjson.loads(data))) if t == topic else data
+
+    return rewritten(log, out, edit_payload=spoil)
+
+
 def _drop(key: str):
     def edit(d: dict) -> dict:
         del d[key]
@@ -113,10 +122,7 @@ def test_a_wrong_shape_is_refused_in_one_line_by_each_command_reading_it(
     topic, edit, words, readers = CASES[name]
     words, *also = (words,) if isinstance(words, str) else words
 
-    def spoil(t: str, _: int, data: bytes) -> bytes:
-        return orjson.dumps(edit(orjson.loads(data))) if t == topic else data
-
-    bad = rewritten(log, tmp_path / "bad.mcap", edit_payload=spoil)
+    bad = _spoilt(log, tmp_path / "bad.mcap", topic, edit)
     for command in ("export", "report", "replay"):
         out = tmp_path / command
         code = cli(_argv(command, bad, out))
@@ -211,10 +217,7 @@ def test_values_no_figure_can_show_are_one_line_and_leave_no_files(
     """A number its schema allows but no figure can show (a pose of 1e308 m) stopped the
     report inside matplotlib, and made replay's figure warn over two more lines."""
 
-    def spoil(t: str, _: int, data: bytes) -> bytes:
-        return orjson.dumps(edit(orjson.loads(data))) if t == topic else data
-
-    bad = rewritten(log, tmp_path / "bad.mcap", edit_payload=spoil)
+    bad = _spoilt(log, tmp_path / "bad.mcap", topic, edit)
     out = tmp_path / "out"
     assert cli(_argv(command, bad, out)) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -8,6 +8,7 @@ on bad input. See :mod:`snakeform.analysis.replay`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 from pathlib import Path
 
@@ -183,7 +184,8 @@ def main(args: argparse.Namespace) -> int:
         write_plot(out / "replay.png", results, setup.changes, Path(args.log))
     except InputError:
         if created:
-            out.rmdir()
+            with contextlib.suppress(OSError):
+                out.rmdir()
         raise
     write_csv(out / "replay.csv", results)
     write_transitions(out / "transitions.csv", results)

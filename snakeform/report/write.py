@@ -22,6 +22,7 @@ read: each figure is the same file as drawn alone (the test suite checks it).
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -75,21 +76,23 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     files = []
     if plots:  # the figures first: values they cannot show stop the report before any file
-        jobs: list[_Job] = [(plot_trajectories, (run, out / "trajectories.png"))]
+        figures = [out / "trajectories.png"]
+        jobs: list[_Job] = [(plot_trajectories, (run, figures[0]))]
         for robot in run.followers:
-            path = out / f"{robot}_fig3.png"
+            figures.append(out / f"{robot}_fig3.png")
             intervals, bounds = summary.cascades.intervals[robot], summary.bounds[robot]
-            jobs.append((plot_follower, (run, robot, path, intervals, bounds)))
+            jobs.append((plot_follower, (run, robot, figures[-1], intervals, bounds)))
         if run.followers:
-            jobs.append((plot_timeline, (run, out / "timeline.png")))
+            figures.append(out / "timeline.png")
+            jobs.append((plot_timeline, (run, figures[-1])))
         try:
             files += draw_figures(jobs, workers)
         except InputError:
-            for _, args in jobs:
-                path = next(a for a in args if isinstance(a, Path))
+            for path in figures:
                 path.unlink(missing_ok=True)
             if created:
-                out.rmdir()
+                with contextlib.suppress(OSError):
+                    out.rmdir()
             raise
     path = out / "summary.json"
     path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
