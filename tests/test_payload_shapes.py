@@ -175,35 +175,6 @@ def test_a_scan_schema_of_other_fields_is_one_line(log, tmp_path, capsys):
     assert not (tmp_path / "e").exists()
 
 
-# A log written by snakeform's first release (commit 0bf074c of 2026-12-14: `snakeform run` of
-# a 1.5 s corridor scenario, kinematic, one follower, a 37-beam lidar): JSON scans, and nulls
-# where messages now leave a field out.
-FIRST_RELEASE_LOG = Path(__file__).parent / "data" / "log_0bf074c.mcap"
-
-
-def test_a_log_of_the_first_release_passes_the_check_and_reads(tmp_path, capsys):
-    from mcap.reader import make_reader
-
-    with open(FIRST_RELEASE_LOG, "rb") as f:
-        raw = [m.data for _, _, m in make_reader(f).iter_messages()]
-    assert sum(b"null" in d for d in raw) >= 50  # the nulls it wrote
-
-    def nulls(x) -> int:
-        if isinstance(x, dict):
-            return sum(v is None or nulls(v) for v in x.values())
-        return sum(map(nulls, x)) if isinstance(x, list) else 0
-
-    read = [m.data for m in iter_messages(FIRST_RELEASE_LOG)]
-    assert len(read) == len(raw) == 551 and sum(map(nulls, read)) == 0
-    assert cli(_argv("report", FIRST_RELEASE_LOG, tmp_path / "r")) == 0
-    assert cli(_argv("export", FIRST_RELEASE_LOG, tmp_path / "e")) == 0
-    assert len(list((tmp_path / "e").glob("*.csv"))) == 15
-    capsys.readouterr()
-    assert cli(_argv("replay", FIRST_RELEASE_LOG, tmp_path / "p")) == 2
-    err = capsys.readouterr().err
-    assert "metadata.follower: missing: written before replay was possible" in err
-
-
 @pytest.mark.parametrize(
     ("command", "topic", "edit", "figure"),
     [

@@ -13,6 +13,7 @@ from logfixtures import LogBuilder, real_log
 from mcap.reader import make_reader
 
 from snakeform import analysis as A
+from snakeform.log.reader import iter_messages
 from snakeform.log.schemas.catalogue import SCHEMA_ENCODING, SCHEMA_NAMES, schema
 from snakeform.log.schemas.viewer import viewer_problems
 
@@ -93,6 +94,9 @@ def test_an_old_log_with_nulls_gives_the_same_tables(tmp_path):
             bool(_nulls(orjson.loads(m.data))) for _, _, m in make_reader(f).iter_messages()
         )
     assert nulls >= 8  # the old-style messages do hold nulls
+    # the readers' check takes each null as absent and hands the message on without it
+    read = list(iter_messages(old))
+    assert len(read) >= 8 and not any(_nulls(m.data) for m in read)
     a, b = A.read_tables(new, topics), A.read_tables(old, topics)
     for topic in topics:
         assert a[topic].names == b[topic].names
