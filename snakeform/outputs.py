@@ -7,11 +7,12 @@ argument) and the path, so the CLI prints it on one line and exits with status 2
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import stat
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from snakeform.errors import InputError
@@ -135,6 +136,21 @@ def make_parent(path: Path, flag: str) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(flag, "", f"cannot create {path.parent}: {_reason(exc)}") from None
+
+
+@contextlib.contextmanager
+def output_dir(out: Path) -> Iterator[Path]:
+    """``out`` made (parents too) for the block; when the block raises, the folder is removed
+    again if this made it and the block left it empty (a command that stops writes nothing)."""
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        yield out
+    except BaseException:
+        if made:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
 
 
 def default_log_path(folder: Path, name: str, seed: int) -> Path:

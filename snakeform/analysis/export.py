@@ -9,7 +9,6 @@ end (see :class:`_NpzWriter`). A cut file is exported up to its last complete ch
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 import zipfile
@@ -32,6 +31,7 @@ from snakeform.analysis.tables import (
 )
 from snakeform.errors import InputError
 from snakeform.log.reader import read_summary_info
+from snakeform.outputs import output_dir
 
 FORMATS = ("csv", "parquet", "npz")
 
@@ -270,8 +270,6 @@ def export(
     head = read_summary_info(p, scan_cut=False)
     wanted = select_topics(head, topics)
     out = Path(out_dir)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
     writers: dict[str, _ArrowWriter | _NpzWriter] = {}
 
     def writer(topic: str) -> _ArrowWriter | _NpzWriter:
@@ -281,26 +279,24 @@ def export(
             w = writers[topic] = _NpzWriter(target) if fmt == "npz" else _ArrowWriter(target, fmt)
         return w
 
-    try:
-        for chunk in iter_table_chunks(
-            p,
-            list(wanted) if topics is not None else None,
-            arrays=arrays,
-            chunk_rows=chunk_rows,
-            budget_bytes=budget_bytes,
-            head=head,
-        ):
-            wanted.setdefault(chunk.topic, chunk.schema_name)
-            writer(chunk.topic).write(chunk)
-        for topic in wanted:
-            writer(topic)
-    except BaseException:
-        for w in writers.values():
-            w.abort()
-        if created:  # a folder made for this export, left empty by the aborts
-            with contextlib.suppress(OSError):
-                out.rmdir()
-        raise
+    with output_dir(out):  # a folder made here goes again, empty, if the export stops
+        try:
+            for chunk in iter_table_chunks(
+                p,
+                list(wanted) if topics is not None else None,
+                arrays=arrays,
+                chunk_rows=chunk_rows,
+                budget_bytes=budget_bytes,
+                head=head,
+            ):
+                wanted.setdefault(chunk.topic, chunk.schema_name)
+                writer(chunk.topic).write(chunk)
+            for topic in wanted:
+                writer(topic)
+        except BaseException:
+            for w in writers.values():
+                w.abort()
+            raise
     files = []
     for topic, w in writers.items():
         w.close(Table.empty(topic, wanted[topic], arrays))

@@ -8,7 +8,6 @@ on bad input. See :mod:`snakeform.analysis.replay`.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 from pathlib import Path
 
@@ -168,8 +167,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
     from snakeform.commands.args import check_input_log, warnings_to_stderr
-    from snakeform.errors import InputError
-    from snakeform.outputs import check_output_dir
+    from snakeform.outputs import check_output_dir, output_dir
 
     check_input_log(args.log, "replay")  # the input first: a bad log is named before --out
     run = Run(args.log)
@@ -178,15 +176,8 @@ def main(args: argparse.Namespace) -> int:
     check_output_dir(out, "--out", args.force, inputs=(args.log,))
     with warnings_to_stderr("replay"):
         results = replay(run, setup, args.tol)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    try:  # the figure first: values it cannot show stop the command before any file is written
+    with output_dir(out):  # the figure first: values it cannot show stop it before any file
         write_plot(out / "replay.png", results, setup.changes, Path(args.log))
-    except InputError:
-        if created:
-            with contextlib.suppress(OSError):
-                out.rmdir()
-        raise
     write_csv(out / "replay.csv", results)
     write_transitions(out / "transitions.csv", results)
     changes = ", ".join(setup.changes) or "no overrides"

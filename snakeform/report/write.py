@@ -22,7 +22,6 @@ read: each figure is the same file as drawn alone (the test suite checks it).
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
 import signal
@@ -38,6 +37,7 @@ from snakeform.analysis.events import BLIP_S
 from snakeform.analysis.run import Run, as_run
 from snakeform.analysis.summary import RunSummary, summarize
 from snakeform.errors import InputError
+from snakeform.outputs import output_dir
 from snakeform.report.plots import plot_follower, plot_timeline, plot_trajectories
 from snakeform.report.text import text_table
 
@@ -72,8 +72,6 @@ def write_report(
     if not any(len(t) for t in run.tables([f"/{r}/truth" for r in run.robots]).values()):
         raise InputError(run.path, "", "no messages: the log records no tick, nothing to report")
     out = Path(out_dir)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
     files = []
     if plots:  # the figures first: values they cannot show stop the report before any file
         figures = [out / "trajectories.png"]
@@ -85,15 +83,14 @@ def write_report(
         if run.followers:
             figures.append(out / "timeline.png")
             jobs.append((plot_timeline, (run, figures[-1])))
-        try:
-            files += draw_figures(jobs, workers)
-        except InputError:
-            for path in figures:
-                path.unlink(missing_ok=True)
-            if created:
-                with contextlib.suppress(OSError):
-                    out.rmdir()
-            raise
+        with output_dir(out):
+            try:
+                files += draw_figures(jobs, workers)
+            except InputError:
+                for path in figures:
+                    path.unlink(missing_ok=True)
+                raise
+    out.mkdir(parents=True, exist_ok=True)
     path = out / "summary.json"
     path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
     files.insert(0, path)
