@@ -60,6 +60,7 @@ import contextlib
 import math
 import os
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -90,7 +91,7 @@ from mcap.stream_reader import StreamReader
 import snakeform.log.mcap_writer as mcap_writer_module
 import snakeform.log.writer as writer_module
 from snakeform import analysis as A
-from snakeform.log.format import zstd_compressor
+from snakeform.log.format import LANE_RECORDS, LANE_SCANS, LANES, zstd_compressor
 from snakeform.log.reader import iter_messages, read_summary_info
 from snakeform.log.runlog import RunLog
 from snakeform.log.schemas.payloads import stamp
@@ -114,8 +115,9 @@ def _zstd(**params) -> Callable[[], zstandard.ZstdCompressor]:
 
 
 BEFORE_THE_LANES = "dfast, 6-byte matches, hash 16 (the default before the lanes)"
+DEFAULT_LANES = "the default (level 1; the scans' lane: fast, hash 10, 7-byte matches)"
 ZSTD_OPTIONS = {
-    "default (level 1)": lambda: zstd_compressor(None),
+    "level 1 on both lanes (the default before 2026-12-18)": lambda: zstd_compressor(1),
     BEFORE_THE_LANES: _zstd(
         strategy=zstandard.STRATEGY_DFAST, min_match=6, hash_log=16, chain_log=16, write_checksum=1
     ),
@@ -218,7 +220,7 @@ def _one_lane():
     dfast = ZSTD_OPTIONS[BEFORE_THE_LANES]
     lane, compressor = writer_module.chunk_lane, mcap_writer_module.zstd_compressor
     writer_module.chunk_lane = lambda name: 0
-    mcap_writer_module.zstd_compressor = lambda level: dfast()
+    mcap_writer_module.zstd_compressor = lambda level, lane=0: dfast()
     try:
         yield
     finally:
@@ -253,34 +255,44 @@ def log_alone(scenario, out: Path, options: dict[str, dict], rounds: int) -> lis
     return rows
 
 
-def raw_chunks(log: Path) -> list[bytes]:
-    """The uncompressed records of each chunk of a log."""
+def raw_chunks(log: Path) -> list[tuple[int, bytes, int]]:
+    """(lane, uncompressed records, compressed size) of each chunk of a log; a chunk's lane is
+    its first message's channel's (LANE_SCANS for the scans)."""
+    with open(log, "rb") as f:
+        summary = make_reader(f).get_summary()
+    scans = {c.id for c in summary.channels.values() if c.topic.endswith("/scan")}
     out = []
     with open(log, "rb") as f:
         for record in StreamReader(f, emit_chunks=True).records:
             if isinstance(record, Chunk):
-                out.append(
+                raw = (
                     zstandard.ZstdDecompressor().decompress(
                         record.data, max_output_size=record.uncompressed_size
                     )
                     if record.compression == "zstd"
                     else record.data
                 )
+                # A message record: opcode (1 byte), length (8), then its channel id (u16).
+                lane = LANE_SCANS if struct.unpack_from("<H", raw, 9)[0] in scans else LANE_RECORDS
+                out.append((lane, raw, len(record.data)))
     return out
 
 
 def compression_rows(log: Path, ticks: int, minutes: float) -> list[list]:
-    """[setting, MB per robot-minute of the chunks, CPU ms per tick] for each ZSTD_OPTIONS
-    setting, on the log's own chunks (best of 3)."""
+    """[setting, MB per robot-minute of the chunks, CPU ms per tick] for the default (each
+    lane's compressor) and each ZSTD_OPTIONS setting on every chunk, on the log's own chunks
+    (best of 3)."""
     chunks = raw_chunks(log)
-    overhead = log.stat().st_size - sum(len(zstd_compressor(None).compress(c)) for c in chunks)
+    overhead = log.stat().st_size - sum(size for _, _, size in chunks)
+    makers = {DEFAULT_LANES: lambda lane: zstd_compressor(None, lane)}
+    makers.update({name: lambda lane, make=make: make() for name, make in ZSTD_OPTIONS.items()})
     rows = []
-    for name, make in ZSTD_OPTIONS.items():
-        z = make()
+    for name, make in makers.items():
+        lanes = [make(lane) for lane in range(LANES)]
         best = math.inf
         for _ in range(3):
             c0 = time.process_time()
-            size = sum(len(z.compress(c)) for c in chunks)
+            size = sum(len(lanes[lane].compress(raw)) for lane, raw, _ in chunks)
             best = min(best, time.process_time() - c0)
         file_size = size + overhead
         rows.append([name, file_size / ROBOTS / minutes / MB, best / ticks * 1e3])

@@ -2,7 +2,7 @@
 the protobuf library's serialisation of laser_scan_msg (and the decoded ranges against the
 quantum), RobotMessageEncoder's against orjson of the payload
 builders' dicts, the batch writer's messages and sequences, the message indexes
-against mcap's own record writer, and the default zstd settings."""
+against mcap's own record writer, and the default zstd settings of each lane."""
 
 from __future__ import annotations
 
@@ -15,13 +15,14 @@ import numpy as np
 import orjson
 import pytest
 import zstandard
+from logfixtures import real_log
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Chunk, MessageIndex
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from snakeform.log.format import encode_payload, zstd_compressor
+from snakeform.log.format import LANE_RECORDS, LANE_SCANS, encode_payload, zstd_compressor
 from snakeform.log.mcap_writer import McapWriter
 from snakeform.log.schemas import laser as L
 from snakeform.log.schemas.fixed import RobotMessageEncoder
@@ -320,3 +321,32 @@ def test_robot_message_encoder_writes_the_dict_paths_bytes():
     doc = orjson.loads(fast[3][0])
     assert doc["robot"] == "robot_3" and doc["timestamp"] == {"sec": 12, "nsec": 345_678_901}
     assert doc["pose"]["x"] == states[3].pose.x
+
+
+def test_each_lane_has_its_compressor_and_the_scans_setting_pays_on_real_scans(
+    tmp_path_factory,
+):
+    path = real_log(tmp_path_factory)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    scans = {c.id for c in summary.channels.values() if c.topic.endswith("/scan")}
+    lanes: dict[int, list[tuple[bytes, bytes]]] = {LANE_RECORDS: [], LANE_SCANS: []}
+    with open(path, "rb") as f:
+        for record in StreamReader(f, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                assert record.compression == "zstd"
+                raw = zstandard.ZstdDecompressor().decompress(record.data)
+                channel = struct.unpack_from("<H", raw, 9)[0]
+                lanes[LANE_SCANS if channel in scans else LANE_RECORDS].append((raw, record.data))
+    assert all(len(chunks) >= 30 for chunks in lanes.values())
+    # zstd is deterministic: each chunk is its lane's compressor's frame of its records.
+    for lane, chunks in lanes.items():
+        z = zstd_compressor(None, lane)
+        assert all(z.compress(raw) == data for raw, data in chunks)
+    level1 = zstd_compressor(1)
+    scan_bytes = sum(len(data) for _, data in lanes[LANE_SCANS])
+    assert scan_bytes < 0.96 * sum(len(level1.compress(raw)) for raw, _ in lanes[LANE_SCANS])
+    # The JSON lane stays at level 1, and an explicit level applies to both lanes.
+    assert zstd_compressor(None, LANE_RECORDS).compress(b"x" * 999) == level1.compress(b"x" * 999)
+    scan_chunk = lanes[LANE_SCANS][0][0]
+    assert zstd_compressor(1, LANE_SCANS).compress(scan_chunk) == level1.compress(scan_chunk)

@@ -84,7 +84,11 @@ class McapWriter:
         self._out = out
         self._compression = compression
         self._level = DEFAULT_LEVEL[compression] if level is None else int(level)
-        self._zstd = zstd_compressor(self._level) if compression == "zstd" else None
+        self._zstd = (
+            [zstd_compressor(level, lane) for lane in range(LANES)]
+            if compression == "zstd"
+            else None
+        )
         self._chunk_size = chunk_size
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
@@ -265,7 +269,7 @@ class McapWriter:
             indexes[lane_of[channel_id]][channel_id] = entries
         # The records go to the worker, which joins them into the chunks (one copy, there).
         jobs = [
-            (records, self._starts[lane], self._ends[lane], indexes[lane])
+            (lane, records, self._starts[lane], self._ends[lane], indexes[lane])
             for lane, records in enumerate(self._chunks)
             if records
         ]
@@ -287,7 +291,12 @@ class McapWriter:
             then()
 
     def _write_chunk(
-        self, records: list[bytes], start: int, end: int, chunk_index: dict[int, array[int]]
+        self,
+        lane: int,
+        records: list[bytes],
+        start: int,
+        end: int,
+        chunk_index: dict[int, array[int]],
     ) -> None:
         raw = b"".join(records)
         # A zstd frame's own checksum covers the records, so its chunk's CRC-32 is 0 ("not
@@ -295,7 +304,7 @@ class McapWriter:
         # tick at N = 10), and a damaged chunk still fails to decompress, in any reader.
         crc = 0
         if self._zstd is not None:
-            compressed, name = self._zstd.compress(raw), "zstd"
+            compressed, name = self._zstd[lane].compress(raw), "zstd"
         elif self._compression == "lz4":
             compressed, name = lz4.frame.compress(raw, compression_level=self._level), "lz4"
             crc = zlib.crc32(raw)
