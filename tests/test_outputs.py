@@ -326,6 +326,40 @@ def test_a_hangup_finishes_the_log_like_a_first_sigint(tmp_path):
     assert result["signal"] == "SIGHUP" and 0 < float(result["sim_s"]) < 120
 
 
+def test_a_terminal_that_hangs_up_still_gets_exit_129_and_a_finished_log(tmp_path):
+    """The run's terminal really goes (a pty whose master closes): the kernel sends SIGHUP and
+    writes to the terminal fail with EIO from then on. The closing lines go nowhere, but the
+    log is finished and the status is 129 (it was 1: the closing lines' EIO)."""
+    import pty
+    import select
+
+    out = tmp_path / "o.mcap"
+    argv = [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="120"))]
+    pid, master = pty.fork()
+    if pid == 0:  # the child: its terminal is the pty
+        os.chdir(REPO)
+        os.execv(sys.executable, [*argv, "--out", str(out)])
+    deadline = time.monotonic() + 60
+    try:  # drain the terminal (the progress bar draws on it) until the log holds 50 kB
+        while (not out.exists() or out.stat().st_size < 50_000) and time.monotonic() < deadline:
+            if select.select([master], [], [], 0.05)[0]:
+                os.read(master, 65536)
+    finally:
+        os.close(master)
+    while time.monotonic() < deadline + 60:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, signal.SIGKILL)
+        pytest.fail("the run did not end after its terminal hung up")
+    assert os.waitstatus_to_exitcode(status) == 129
+    assert read_summary_info(out).complete
+    result = Run(out).metadata["result"]
+    assert result["signal"] == "SIGHUP" and 0 < float(result["sim_s"]) < 120
+
+
 # --- the terminal -----------------------------------------------------------------------------
 
 

@@ -5,6 +5,7 @@ finishes its log."""
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -67,8 +68,11 @@ def graceful_signals(
     the main thread (a Python rule).
     """
     stop = StopRequest(defer=defer)
+    terminals = _terminals()
 
     def handler(signum: int, frame: object) -> None:
+        if signum == signal.SIGHUP:
+            _mute_hung_up(terminals)
         if stop.signum is not None or not stop.defer:
             stop.signum = stop.signum or signum
             raise Interrupted(signum)
@@ -80,3 +84,24 @@ def graceful_signals(
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+def _terminals() -> tuple[int, ...]:
+    """The standard output and error file descriptors that are terminals."""
+    return tuple(fd for fd in (1, 2) if os.isatty(fd))
+
+
+def _mute_hung_up(fds: Sequence[int]) -> None:
+    """Point those of fds that are no longer terminals (their terminal hung up) at the null
+    device. A write to a hung-up terminal fails with EIO, which would make the closing lines of
+    a run that finished its log an error, and its exit status 1 instead of 129; a SIGHUP sent
+    while the terminal lives (``kill -HUP``) leaves the streams as they are."""
+    gone = [fd for fd in fds if not os.isatty(fd)]
+    if not gone:
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in gone:
+            os.dup2(null, fd)
+    finally:
+        os.close(null)
