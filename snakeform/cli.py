@@ -8,8 +8,11 @@ one line on stderr and exit with status 2; so do argparse's usage errors.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
+from collections.abc import Iterator
 
 from snakeform import __version__
 from snakeform.errors import SnakeformError, one_line
@@ -33,9 +36,10 @@ SUBCOMMANDS = {
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse exits 2 as well; keep it to one line
-        self.print_usage(sys.stderr)
-        sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
+    def error(self, message: str) -> None:
+        """One line and exit status 2, as every other refusal (argparse would print its usage
+        block first); the line says where the usage is."""
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
         raise SystemExit(2)
 
 
@@ -55,7 +59,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Quiet:
+    """A standard stream that goes quiet when its reader goes away. A write to a pipe whose
+    reader has closed (``snakeform export ... | head -1``) points the stream's file descriptor
+    at the null device and carries on, so the command finishes its work and its files, and
+    exits with its own status, instead of stopping at a broken pipe."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._mute()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._mute()
+
+    def _mute(self) -> None:
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self._stream.fileno())
+        finally:
+            os.close(null)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _quiet_streams() -> Iterator[None]:
+    out, err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _Quiet(out), _Quiet(err)
+    try:
+        yield
+    finally:
+        sys.stdout, sys.stderr = out, err
+
+
 def main(argv: list[str] | None = None) -> int:
+    with _quiet_streams():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:  # the commands' imports take a while: Ctrl-C during them is no traceback either
         parser = build_parser()
     except KeyboardInterrupt:

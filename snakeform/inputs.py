@@ -53,11 +53,11 @@ MAX_NODES = 200_000
 
 
 def regular_file(
-    path: str | Path, what: str = "file", missing: str | None = None
+    path: str | Path, what: str = "file", missing: str | None = None, article: str = "a"
 ) -> os.stat_result:
     """The stat of an existing regular file, or an InputError: missing (``missing``, default
-    '<what> not found'), a directory, a FIFO, a device, a symlink loop. Checked before
-    opening, so a FIFO never blocks the reader."""
+    '<what> not found'), a directory ('not <article> <what>'), a FIFO, a device, a symlink
+    loop. Checked before opening, so a FIFO never blocks the reader."""
     source = str(path)
     try:
         st = os.stat(path)
@@ -67,7 +67,7 @@ def regular_file(
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise InputError(source, "", f"cannot read: {reason.lower()}") from None
     if stat.S_ISDIR(st.st_mode):
-        raise InputError(source, "", f"is a directory, not a {what}")
+        raise InputError(source, "", f"is a directory, not {article} {what}")
     if not stat.S_ISREG(st.st_mode):
         kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device or special file"
         raise InputError(source, "", f"is {kind}, not a regular {what}")

@@ -505,7 +505,7 @@ def test_bad_files_are_input_errors_naming_the_file(tmp_path):
         (text, "not an MCAP file"),
         (empty, "empty file"),
         (tmp_path, "is a directory"),
-        (tmp_path / "missing.mcap", "no such file"),
+        (tmp_path / "missing.mcap", "file not found"),
     ):
         with pytest.raises(InputError, match=reason) as err:
             A.Run(path)

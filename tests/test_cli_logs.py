@@ -51,7 +51,7 @@ def test_bad_input_is_one_clean_line_and_exit_2(log, tmp_path):
     cases = {
         "not_mcap": (["export", str(text), "--format", "csv", "--out", out], "not an MCAP file"),
         "empty": (["report", str(empty), "--out", out], "empty file"),
-        "missing": (["report", str(tmp_path / "nope.mcap"), "--out", out], "no such file"),
+        "missing": (["report", str(tmp_path / "nope.mcap"), "--out", out], "file not found"),
         "foreign": (["export", str(foreign), "--format", "npz", "--out", out], "not a snakeform"),
         "foreign_report": (["report", str(foreign), "--out", out], "not a snakeform log"),
         "topic": (

@@ -130,6 +130,8 @@ def test_a_large_but_honest_file_with_aliases_still_loads():
     ("argv", "words"),
     [
         (["run", "S", "--seed", "99999999999999999999999"], "--seed: must be a whole number in"),
+        (["run", "S", "--followers", "-3"], "--followers: must be a whole number in [0, 499], "),
+        (["run", "S", "--followers", "500"], "--followers: must be a whole number in [0, 499], "),
         (["run", "S", "--duration", "inf"], "--duration: must be a number of seconds in (0, "),
         (["run", "S", "--duration", "nan"], "--duration: must be a number of seconds in (0, "),
         (["probe", "open", "--seed", "-1"], "--seed: must be a whole number in [0, "),
@@ -149,7 +151,7 @@ def test_cli_numbers_are_bounded_in_one_line(argv, words, tmp_path, capsys):
         cli(argv)
     assert info.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert words in err[-1] and "Traceback" not in "\n".join(err), err
+    assert len(err) == 1 and words in err[0], err
 
 
 def test_probe_refuses_a_fifo_world(tmp_path, capsys):

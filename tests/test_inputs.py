@@ -94,7 +94,10 @@ def test_a_recursive_alias_in_a_set_value_is_a_usage_error(tmp_path, capsys):
         cli(["run", str(scenario), "--set", "controller.k_rho=&a [*a]"])
     assert info.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].endswith("--set: line 1: an alias refers to a node that holds it"), err
+    assert err == [
+        "snakeform run: error: argument --set: line 1: an alias refers to a node that holds it "
+        "(see snakeform run --help)"
+    ]
 
 
 def test_aliases_shared_by_siblings_are_no_recursion():

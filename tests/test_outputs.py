@@ -187,6 +187,15 @@ def test_report_and_replay_of_a_log_without_ticks_say_no_messages(tmp_path, caps
     assert not (tmp_path / "r").exists() and not (tmp_path / "p").exists()
 
 
+def test_a_leader_alone_runs_and_its_log_has_nothing_to_replay(tmp_path, capsys):
+    out = tmp_path / "alone.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--followers", "0", "--out", str(out)]) == 0
+    assert capsys.readouterr().out.startswith("s: 1 robot (1 leader, 0 followers), ")
+    msg = _refused(["replay", str(out), "--out", str(tmp_path / "p")], capsys)
+    assert msg.endswith(f"{out}: no follower: the run had only its leader, nothing to replay")
+    assert not (tmp_path / "p").exists()
+
+
 # --- a full disk ------------------------------------------------------------------------------
 
 
@@ -358,6 +367,24 @@ def test_a_terminal_that_hangs_up_still_gets_exit_129_and_a_finished_log(tmp_pat
     assert read_summary_info(out).complete
     result = Run(out).metadata["result"]
     assert result["signal"] == "SIGHUP" and 0 < float(result["sim_s"]) < 120
+
+
+@pytest.mark.parametrize("command", ["export", "report"])
+def test_a_reader_that_goes_away_does_not_stop_the_command(command, log, tmp_path):
+    """``snakeform export LOG ... | head -1``: stdout's reader closes before the command
+    prints. The command still writes every file and exits 0, with nothing on stderr (it said
+    "error: broken pipe" and exited 2)."""
+    out = tmp_path / "out"
+    extra = ["--format", "csv"] if command == "export" else []
+    argv = [sys.executable, "-m", "snakeform.cli", command, str(log), *extra, "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO)
+    proc.stdout.close()  # the reader goes away at once
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert err == ""
+    expected = tmp_path / "expected"
+    assert cli([command, str(log), *extra, "--out", str(expected)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in expected.iterdir())
 
 
 # --- the terminal -----------------------------------------------------------------------------

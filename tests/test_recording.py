@@ -891,7 +891,7 @@ def test_not_mcap_or_empty_input_raises_input_error(tmp_path):
     for path, reason in (
         (empty, "empty"),
         (text, "bad magic"),
-        (tmp_path / "none.mcap", "no such"),
+        (tmp_path / "none.mcap", "file not found"),
     ):
         with pytest.raises(InputError, match=reason) as info:
             salvage(path, tmp_path / "out.mcap")

@@ -212,8 +212,12 @@ def _transitions(logged_events, replayed_events, t_s, logged_region, replayed_re
 def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[FollowerReplay]:
     """Every follower of ``run`` replayed with ``setup`` (open-loop; see the module). InputError
     for a log without measurements (written by an older snakeform, or none recorded: a log of
-    no tick) or with a bad one."""
+    no tick), without a follower, or with a bad one."""
     followers = run.followers
+    if not followers:
+        raise InputError(
+            run.path, "", "no follower: the run had only its leader, nothing to replay"
+        )
     meas_topics = {robot_topic(r, "measurement"): r for r in followers}
     ctrl_topics = {robot_topic(r, "controller"): r for r in followers}
     missing = [t for t in meas_topics if t not in run.topics]

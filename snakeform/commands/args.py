@@ -15,7 +15,7 @@ from pathlib import Path
 
 from snakeform.errors import InputError
 from snakeform.inputs import parse_yaml
-from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, MAX_HZ, span
+from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, MAX_HZ, MAX_ROBOTS, span
 
 
 def positive_float(text: str) -> float:
@@ -75,6 +75,7 @@ def whole_number(minimum: int, maximum: int = INT_MAX) -> Callable[[str], int]:
 
 non_negative_int = whole_number(0)
 positive_int = whole_number(1)
+followers = whole_number(0, MAX_ROBOTS - 1)  # formation.followers' own bounds
 
 
 def key_value(text: str) -> tuple[str, object]:
@@ -85,8 +86,9 @@ def key_value(text: str) -> tuple[str, object]:
         raise argparse.ArgumentTypeError(f"must be KEY=VALUE, got {text[:80]!r}")
     try:
         return key, parse_yaml(value, "--set")
-    except InputError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+    except InputError as e:  # argparse names the flag itself
+        where = f"{e.field}: " if e.field else ""
+        raise argparse.ArgumentTypeError(f"{where}{e.reason}") from None
 
 
 def add_log_argument(p: argparse.ArgumentParser) -> None:

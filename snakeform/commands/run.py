@@ -8,6 +8,7 @@ from pathlib import Path
 
 from snakeform.commands.args import (
     add_progress_arguments,
+    followers,
     key_value,
     non_negative_int,
     positive_float,
@@ -21,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", type=Path, help="scenario YAML file (see scenarios/)")
     p.add_argument(
         "--followers",
-        type=non_negative_int,
+        type=followers,
         metavar="N",
         help="override the chain length (formation.followers)",
     )
@@ -139,8 +140,8 @@ def main(args: argparse.Namespace) -> int:
                 live.close()
     n_f = result.robots - 1
     print(
-        f"{scenario.name}: {result.robots} robots (1 leader, {n_f} follower"
-        f"{'s' if n_f != 1 else ''}), {result.mode}, seed {result.seed}"
+        f"{scenario.name}: {result.robots} robot{'s' if result.robots != 1 else ''} (1 leader, "
+        f"{n_f} follower{'s' if n_f != 1 else ''}), {result.mode}, seed {result.seed}"
     )
     print(
         f"simulated {result.sim_s:.1f} s in {result.wall_s:.1f} s wall "

@@ -64,11 +64,12 @@ _CONTENT = frozenset(
 
 def open_mcap(path: Path) -> io.BufferedReader:
     """Open an MCAP for reading, past its magic; InputError if it is missing, empty or not MCAP."""
-    regular_file(path, "MCAP file", missing="no such file")  # a FIFO would block the open
+    # a FIFO would block the open
+    regular_file(path, "MCAP file", missing="file not found", article="an")
     try:
         f = open(path, "rb", buffering=1 << 20)
     except FileNotFoundError:
-        raise InputError(path, "", "no such file") from None
+        raise InputError(path, "", "file not found") from None
     except IsADirectoryError:
         raise InputError(path, "", "is a directory, not an MCAP file") from None
     except OSError as exc:
