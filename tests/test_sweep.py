@@ -6,7 +6,9 @@ local sweep is shared by several tests, and Ray is started once.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import os
 import shutil
 import subprocess
@@ -76,18 +78,21 @@ def local_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("local")
     sweep = tiny_sweep(d)
     out = d / "out"
-    code = main(
-        [
-            "sweep",
-            str(sweep),
-            "--out",
-            str(out),
-            "--workers",
-            "2",
-            "--keep-logs",
-            "--no-progress",
-        ]
-    )
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(
+            [
+                "sweep",
+                str(sweep),
+                "--out",
+                str(out),
+                "--workers",
+                "2",
+                "--keep-logs",
+                "--no-progress",
+            ]
+        )
+    (d / "stdout.txt").write_text(printed.getvalue())  # beside the sweep's folder
     return sweep, out, code
 
 
@@ -234,6 +239,10 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
     assert timing[0]["runs_cpu_s"] == pytest.approx(cpu, abs=1e-3)
     assert timing[0]["process_cpu_s"] >= timing[0]["runs_cpu_s"]  # pool workers + driver
     assert f"| local | 2 | 2 | {timing[0]['wall_s']:.1f} |" in summary
+    # and the command printed the same figures
+    printed = (out.parent / "stdout.txt").read_text()
+    t = timing[0]
+    assert f"2 run now in {t['wall_s']:.1f} s ({t['process_cpu_s']:.1f} CPU s)" in printed
     with (out / "cells.csv").open() as fh:
         cells = list(csv.DictReader(fh))
     assert [c["formation.followers"] for c in cells] == ["1", "2"]

@@ -43,8 +43,9 @@ SUMMARY_MODULES = (
 class SweepSummary:
     """What a sweep invocation did: total runs in the sweep, skipped (already done), executed
     now, failed (among all rows of the sweep), the out directory, the tables and the plots;
-    wall_s (s) and cpu_s (s: the CPU time of this process and its ended child processes, as in
-    timing.jsonl's ``process_cpu_s``)."""
+    wall_s (s) and cpu_s (s: the CPU time of this process and its ended child processes): the
+    invocation's record in timing.jsonl (``wall_s``, ``process_cpu_s``), which summary.md's
+    cost table shows, up to the tables (the plots and summary.md after them are not in it)."""
 
     total: int
     skipped: int
@@ -226,7 +227,7 @@ def run_sweep(
         journal = Journal(journal_path)
         ran = {s.run_id for s in pending}
 
-        def record_timing(interrupted: bool) -> None:
+        def record_timing(interrupted: bool) -> dict[str, Any]:
             rows = current_rows()
             timing = {
                 "sweep": sweep.name,
@@ -243,6 +244,7 @@ def run_sweep(
             }
             with (out / TIMING).open("ab") as fh:
                 fh.write(orjson.dumps(timing) + b"\n")
+            return timing
 
         restore = _sigterm_as_interrupt()
         bar = tqdm(
@@ -288,7 +290,7 @@ def run_sweep(
             preload.join()
         rows = current_rows()
         write_tables(rows, axis_names, out)
-        record_timing(interrupted=False)
+        timing = record_timing(interrupted=False)
         plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
         write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
         if tmp_dir.is_dir():
@@ -304,6 +306,6 @@ def run_sweep(
         results_parquet=out / "results.parquet",
         plots=tuple(plots),
         notes=tuple(notes),
-        wall_s=time.perf_counter() - t0,
-        cpu_s=_process_cpu_s() - cpu0,
+        wall_s=timing["wall_s"],
+        cpu_s=timing["process_cpu_s"],
     )
