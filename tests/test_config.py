@@ -181,3 +181,21 @@ def test_the_key_reference_in_the_docs_is_current():
         sys.path.pop(0)
     text = gen_config_docs.DOC.read_text()
     assert gen_config_docs.render(text) == text, "run: python tools/gen_config_docs.py"
+
+
+def test_the_shipped_scenarios_table_lists_every_scenario_as_it_is():
+    """docs/scenarios.md's "Shipped scenarios": a row per file of scenarios/, with its world,
+    mode, followers and simulated time."""
+    repo = Path(__file__).resolve().parents[1]
+    doc = (repo / "docs" / "scenarios.md").read_text()
+    table = doc.split("## Shipped scenarios", 1)[1].split("\n\n", 2)[1]
+    rows = {}
+    for line in table.splitlines()[2:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0].strip("`")] = cells[1:5]
+    files = sorted(p.relative_to(repo).as_posix() for p in (repo / "scenarios").glob("*.yaml"))
+    assert sorted(rows) == files
+    for name, (world, mode, followers, duration) in rows.items():
+        sc = load_scenario(repo / name)
+        got = [sc.world.name, sc.mode, str(sc.formation.followers), f"{sc.duration_s:g} s"]
+        assert got == [world, mode, followers, duration], name

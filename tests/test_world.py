@@ -635,3 +635,47 @@ def test_relative_paths_resolve_against_base_dir(tmp_path):
 def test_world_from_mapping_rejects_non_mappings():
     with pytest.raises(InputError, match=r"^made in code: a world must be a mapping"):
         world_from_mapping([("floor", {})], "made in code")
+
+
+_FLOOR = "name: x\nfloor: {size: [20, 12]}\n"
+_BOX = "- {{center: [{0}, {0}], size: [1, 1, 1]}}\n"
+_FOUR = "".join(_BOX.format(i) for i in range(4))
+# docs/worlds.md's "Errors", line by line: the world file written as worlds/x.yaml (or None for
+# none), or the name of a shipped world.
+_DOC_ERRORS = [
+    _FLOOR
+    + "boxes:\n"
+    + _BOX.format(0)
+    + _BOX.format(1)
+    + "- {center: [2, 2], size: [1, -0.4, 1]}\n",
+    _FLOOR + "boxes:\n- {center: [0, 0], size: [1, 1, 1], colour: red}\n",
+    _FLOOR + "cylinders:\n- {center: [0, 0], radius: big, height: 1}\n",
+    _FLOOR + "polygons:\n- {points: [[0, 0], [1, 0], [1, 1], [0, 1]], height: 1}\n"
+    "- {points: [[0, 0], [1, 1], [1, 0], [0, 1]], height: 1}\n",
+    _FLOOR + "polygons:\n- {points: [[0, 0], [1, 0]], height: 1}\n",
+    _FLOOR + "light_zones:\n- {polygon: [[0, 0], [1, 0], [1, 1]], detection_factor: 1.5}\n",
+    _FLOOR + "boxes:\n" + _FOUR + "- {center: [10, 0], size: [0.6, 0.4, 1]}\n",
+    "name: x\n",
+    _FLOOR + "boxes: [{center: [0, 0}]\n",
+    _FLOOR + "cylinders: []\nboxes:\n" + _BOX.format(0) + _BOX.format(1) + "boxes: []\n",
+    None,
+    "two_room",
+]
+
+
+def test_the_error_examples_of_the_worlds_doc_are_the_loaders_own(tmp_path, monkeypatch):
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "worlds.md").read_text()
+    expected = doc.split("## Errors", 1)[1].split("```", 2)[1].strip().splitlines()
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "worlds").mkdir()
+    got = []
+    for case in _DOC_ERRORS:
+        path = tmp_path / "worlds" / "x.yaml"
+        path.unlink(missing_ok=True)
+        shipped = case is not None and not case.startswith("name:")
+        if not shipped and case is not None:
+            path.write_text(case)
+        with pytest.raises(InputError) as info:
+            load_world(case if shipped else "worlds/x.yaml")
+        got.append(str(info.value))
+    assert got == expected

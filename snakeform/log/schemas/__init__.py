@@ -16,11 +16,11 @@ Every message schema with a top-level ``timestamp`` uses Foxglove's time shape `
 (non-negative integers, nsec < 1e9). ``foxglove.FrameTransforms`` and ``foxglove.SceneUpdate``
 carry their timestamps per transform and per entity, as in Foxglove.
 
-Strict JSON: numbers are finite. orjson writes NaN and +-Infinity as ``null``; a field that may
-be null says so (``["number", "null"]``) and means "absent" (no obstacle, predecessor not
-visible, ...). Callers must encode "absent" as ``None`` themselves (see
-:func:`.payloads.finite_or_none`):
-``math.inf`` in a numeric-only field becomes ``null`` and fails validation.
+Strict JSON: numbers are finite, and no field is ever ``null`` (the open-source Foxglove
+viewers cannot type a nullable field: :mod:`.viewer`). A field that may be absent (no obstacle,
+predecessor not visible, ...) is left out of the message and out of its schema's ``required``
+(:func:`.payloads.present`, :func:`.payloads.finite_or_none`); orjson writes NaN and +-Infinity
+as ``null``, which fails validation. Readers take a ``null`` that older logs wrote as absent.
 
 Schemas are built on demand by pure functions (cached); nothing is computed at import.
 """
