@@ -113,15 +113,16 @@ class Cost:
 
 class TickClock:
     """Polled by run() at the start of every tick (as ``RunOptions.should_stop``): the time
-    from the first poll to the last covers run()'s own ticks, set-up and teardown excluded."""
+    from the first poll to the last covers run()'s own ticks, set-up and teardown excluded.
+    ``first`` and ``last``: (wall clock, the process's CPU, the main thread's CPU), s."""
 
     def __init__(self) -> None:
-        self.first: tuple[float, float] | None = None
-        self.last: tuple[float, float] | None = None
+        self.first: tuple[float, float, float] | None = None
+        self.last: tuple[float, float, float] | None = None
         self.polls = 0
 
     def __call__(self) -> None:
-        now = (time.perf_counter(), time.process_time())
+        now = (time.perf_counter(), time.process_time(), time.thread_time())
         if self.first is None:
             self.first = now
         self.last = now
