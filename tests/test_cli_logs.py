@@ -59,6 +59,10 @@ def test_bad_input_is_one_clean_line_and_exit_2(log, tmp_path):
             "unknown topic '/robot_5/odom'",
         ),
         "format": (["export", str(log), "--format", "xls", "--out", out], "unknown format 'xls'"),
+        "blip": (
+            ["export", str(log), "--format", "csv", "--out", out, "--blip", "0.3"],
+            "--blip: is only used with --losses",
+        ),
         "salvage": (["salvage", str(text), str(tmp_path / "s.mcap")], "not an MCAP file"),
     }
     results = _run_all({k: args for k, (args, _) in cases.items()})

@@ -48,7 +48,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--blip",
         type=positive_float,
-        default=0.2,
         metavar="S",
         help="with --losses: a camera miss run shorter than S s is a blip (default 0.2)",
     )
@@ -56,9 +55,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from snakeform.analysis import BLIP_S
     from snakeform.analysis.export import export
+    from snakeform.errors import InputError
     from snakeform.outputs import check_output_dir
 
+    if args.blip is not None and not args.losses:
+        raise InputError("--blip", "", "is only used with --losses")
     check_input_log(args.log, "export")
     check_output_dir(args.out, "--out", args.force, inputs=(args.log,))
 
@@ -70,7 +73,7 @@ def main(args: argparse.Namespace) -> int:
             args.topics,
             arrays="drop" if args.no_arrays else "keep",
             losses=args.losses,
-            blip_s=args.blip,
+            blip_s=BLIP_S if args.blip is None else args.blip,
         )
     rows = sum(f.rows for f in result.files)
     width = max((len(f.path.name) for f in result.files), default=0)
