@@ -8,10 +8,13 @@ The report of the run must show what the paper reports (docs/paper-reproduction.
 collision, the input bounds (6) met, every leader loss recovered, rho and alpha inside the
 ultimate sets of Theorem 1 once in the empty room, and the nearest obstacle at most a little
 inside rho_o_safe; in the clutter, avoidance turns the follower until its leader leaves the
-field of view for over a second, and Algorithm 2 finds it again.
+field of view for over a second, and Algorithm 2 finds it again. And the page's first table
+holds the figures of the scenario as shipped, in each mode, as the report gives them.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,3 +156,50 @@ def test_avoidance_turns_the_leader_out_of_view_and_algorithm_2_finds_it(event_r
     assert all(b.duration_s < m.blip_s for bs in m.blips.values() for b in bs)
     assert all(not iv.is_blip(m.blip_s) for iv in m.intervals["robot_1"])
     assert m.recovered == m.loss_events and m.collisions == 0
+
+
+@pytest.fixture(scope="module", params=["kinematic", "dynamic"])
+def default_run(tmp_path_factory, request):
+    """The scenario as shipped, in each mode: the columns of docs/paper-reproduction.md's
+    first table."""
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", {"mode": request.param})
+    path = tmp_path_factory.mktemp("default") / f"{request.param}.mcap"
+    run(sc, RunOptions(out=path))
+    return request.param, path
+
+
+def _first_table() -> dict[str, list[str]]:
+    """docs/paper-reproduction.md's first table: figure -> [paper, kinematic, dynamic]."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "paper-reproduction.md").read_text()
+    section = doc.split("## The report's figures", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ")][2:]
+    cells = [[c.strip() for c in row.strip("|").split("|")] for row in rows]
+    return {c[0]: c[1:] for c in cells}
+
+
+def test_the_pages_first_table_is_this_run(default_run):
+    """The report's figures of the run, each as the page's table writes it, in its column."""
+    from tools.paper_figures import active_spans
+
+    mode, path = default_run
+    column = 1 if mode == "kinematic" else 2
+    table = {k: v[column] for k, v in _first_table().items()}
+    f = summarize(path).followers["robot_1"]
+    s = follower_series(Run(path), "robot_1")
+    assert table["max abs(v_F) (saturated; raw identical)"] == f"{f.max_abs_v:.3f} m/s"
+    assert table["max abs(omega_F)"] == f"{f.max_abs_omega:.3f} rad/s"
+    losses = "leader losses (miss runs of 0.2 s or more), recovered, gave up"
+    assert table[losses] == f"{f.loss_events}, {f.recovered}, {f.gave_up}"
+    assert table["blips (miss runs under 0.2 s)"] == str(f.blips)
+    assert table["mean time to reacquire"] == f"{f.reacquire_time_mean_s:.2f} s"
+    assert table["time tracking"] == f"{100 * f.tracking_fraction:.1f} %"
+    assert table["time inside (4)"] == f"{100 * f.constraint_fraction:.1f} %"
+    spans = active_spans(s)
+    text = " and ".join(f"{a:.1f} to {b:.1f} s" for a, b in spans)
+    total = sum(b - a for a, b in spans)
+    assert table["Algorithm 1 active (obstacle within rho_o_sen)"] == f"{text} ({total:.1f} s)"
+    rho_o = np.where(np.isfinite(s.rho_o), s.rho_o, np.inf)
+    k = int(np.argmin(rho_o))
+    cell = table["min rho_o (measured) / min true clearance from the centre"]
+    assert cell.startswith(f"{rho_o[k]:.3f} m at {s.ctrl_t[k]:.1f} s"), cell
+    assert cell.endswith(f"/ {f.min_clearance:.3f} m"), cell
