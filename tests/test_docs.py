@@ -1,6 +1,7 @@
 """The docs point at things that exist: repository paths and links in README.md and docs/*.md,
-the shipped files the README's commands name, and every "paper note N" cited in the code, the
-docs and the tests (docs/paper-notes.md must have it)."""
+the shipped files the README's commands name, the tests they name (`tests/test_x.py::test_y`),
+and every "paper note N" cited in the code, the docs and the tests (docs/paper-notes.md must
+have it)."""
 
 import re
 import shlex
@@ -129,6 +130,29 @@ def test_every_link_to_a_paper_note_has_its_anchor(doc):
     assert not missing, f"{_rel(doc)} links to anchors paper-notes.md lacks: {missing}"
 
 
+TEST_REF_RE = re.compile(r"tests/(test_\w+\.py)::(\w+)")
+
+
+def functions_of(path: Path) -> set[str]:
+    """The names of the functions a test module defines."""
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=_rel)
+def test_every_test_a_doc_names_exists(doc):
+    """``tests/test_x.py::test_y``, as docs/reliability.md's "Tested by" lines name them."""
+    missing = sorted(
+        f"{module}::{name}"
+        for module, name in TEST_REF_RE.findall(doc.read_text(encoding="utf-8"))
+        if not (ROOT / "tests" / module).exists()
+        or name not in functions_of(ROOT / "tests" / module)
+    )
+    assert not missing, f"{_rel(doc)} names tests that do not exist: {missing}"
+
+
 def test_the_readme_commands_find_their_files():
     commands = readme_commands()
     assert any(c.startswith("snakeform run scenarios/") for c in commands)
@@ -205,6 +229,12 @@ def test_the_checkers_see_what_they_should():
         "scenarios/corridor.yaml"
     }
     assert command_files("make demo") == {"Makefile:demo"}
+    refs = "`tests/test_docs.py::test_every_test_a_doc_names_exists` and tests/test_x.py::test_y"
+    assert TEST_REF_RE.findall(refs) == [
+        ("test_docs.py", "test_every_test_a_doc_names_exists"),
+        ("test_x.py", "test_y"),
+    ]
+    assert "test_every_test_a_doc_names_exists" in functions_of(Path(__file__))
     assert cited_notes("paper notes 1-3, paper note 9 and paper notes 10, 12") == {
         1,
         2,
