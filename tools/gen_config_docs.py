@@ -2,7 +2,7 @@
 
 Every section's keys, YAML names (angles as ``<name>_deg``) and defaults come from the frozen
 dataclasses that consume them, so the reference cannot drift from the code; tests/test_config.py
-checks that the file is current. Run: python tools/gen_config_docs.py
+checks that the file is current. Run: python tools/gen_config_docs.py [--check]
 """
 
 from __future__ import annotations
@@ -86,6 +86,25 @@ def render(text: str) -> str:
     return head + reference() + tail
 
 
-if __name__ == "__main__":
-    DOC.write_text(render(DOC.read_text()))
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="only say whether the reference is current (exit 1 if not)",
+    )
+    args = p.parse_args(argv)
+    text = DOC.read_text()
+    if args.check:
+        current = render(text) == text
+        print(f"{DOC}: {'current' if current else 'out of date: run tools/gen_config_docs.py'}")
+        return 0 if current else 1
+    DOC.write_text(render(text))
     print(f"wrote {DOC}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -25,7 +25,7 @@ from snakeform.world import WorldSpec, load_world, world_from_mapping
 
 # The Pioneer 3-AT's footprint (length, width, m) when a log has no /robots message to read it
 # from; the simulator measures it from the URDF (snakeform.robots.pioneer3at.RobotGeometry).
-DEFAULT_FOOTPRINT = (0.508, 0.491)
+DEFAULT_FOOTPRINT = (0.508, 0.489)
 
 
 class Run:

@@ -1,6 +1,6 @@
 """The metadata records of a run's log, each encoder beside its decoder.
 
-:meth:`snakeform.runlog.RunLog.open` writes ``scenario``, ``run``, ``formation``,
+:meth:`snakeform.log.runlog.RunLog.open` writes ``scenario``, ``run``, ``formation``,
 ``controllers``, ``follower`` and ``spawn`` first; ``RunLog.close`` writes ``result`` last (a
 cut log has none). MCAP metadata are str -> str maps: numbers and structures are stored as JSON
 text or fixed formats, and the encoders here produce exactly the strings logs have always

@@ -18,10 +18,11 @@ Topics (K is the robot index; robot_0 is the leader):
 - ``/world`` (foxglove.SceneUpdate): the static geometry, republished every 5 s so a seek shows it;
 - ``/robots`` (foxglove.SceneUpdate): a box per robot coloured by its state and the camera's
   field-of-view wedge, at 2 Hz and on every state change;
-- ``/events`` (foxglove.Log) and ``/events/typed`` (snakeform.Event): leader_lost,
-  leader_reacquired, recovery start and end, gave_up, collisions, violations of the
-  constraints (4) and (6), and the collision monitor's interventions (start and end, with
-  their cause);
+- ``/events`` (foxglove.Log) and ``/events/typed`` (snakeform.Event): leader_acquired,
+  leader_lost, leader_reacquired, path following and recovery start and end, gave_up,
+  too_close start and end, collisions, violations of the constraints (4) and (6), and the
+  collision monitor's interventions (start and end, with their cause; docs/logs.md lists
+  every kind);
 - ``/robot_K/measurement`` (snakeform.Measurement): each follower's Measurement exactly as its
   controller received it, with dt, every control tick (what ``snakeform replay`` feeds back);
 - ``/sonar`` (foxglove.SceneUpdate): every robot's sonar cones out to their echoes, at 2 Hz;

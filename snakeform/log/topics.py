@@ -5,7 +5,7 @@ Per robot K (``robot_0`` is the leader): ``/robot_K/truth``, ``/robot_K/odom``,
 ``/robot_K/detection``, ``/robot_K/controller``, ``/robot_K/measurement`` and
 ``/robot_K/trail`` for the followers only. Run-wide: ``/tf``,
 ``/world``, ``/robots``, ``/events``, ``/events/typed`` and ``/sonar`` (the sonar cones).
-:mod:`snakeform.runlog` describes what each one holds.
+:mod:`snakeform.log.runlog` describes what each one holds.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ The schema, the encoder and the decoder all walk the fields of ``Measurement`` (
 ``Detection``, ``Obstacle`` and ``Pose2D`` inside it), so a field added to one of them is logged
 and read back without a change here. Floats are written at full precision (orjson writes the
 shortest text that reads back to the same double), so a decoded measurement equals the one the
-controller got, bit for bit: :mod:`snakeform.replay` relies on it.
+controller got, bit for bit: :mod:`snakeform.analysis.replay` relies on it.
 
 :class:`MeasurementEncoder` writes the same bytes from byte templates (one per follower and
 shape: which optional sub-messages are present), its values read with one ``attrgetter`` and
