@@ -1,4 +1,5 @@
-"""The package's shape: small modules and no import circles.
+"""The package's shape: small modules, no import circles, and docstrings whose cross-references
+resolve.
 
 Every import statement in snakeform/ counts, wherever it stands: at the top, inside a function
 (a lazy import) or under ``if TYPE_CHECKING``. ``from snakeform.a import b`` is an edge to the
@@ -8,6 +9,8 @@ submodule snakeform.a.b when that file exists, and to snakeform.a otherwise.
 from __future__ import annotations
 
 import ast
+import importlib
+import re
 from pathlib import Path
 
 import networkx as nx
@@ -74,3 +77,35 @@ def test_the_graph_sees_imports():
     g = import_graph()
     assert nx.has_path(g, "snakeform.commands.run", "snakeform.agents.follower")
     assert g.has_edge("snakeform.agents.tracking", "snakeform.types")
+
+
+XREF = re.compile(r":(?:mod|func|class|meth|data|attr):`~?(snakeform(?:\.\w+)+)`")
+
+
+def _resolves(name: str) -> bool:
+    """Whether the dotted name is a module, or an attribute path from the longest module."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            if not hasattr(obj, attr):
+                return False
+            obj = getattr(obj, attr)
+        return True
+    return False
+
+
+def test_every_cross_reference_in_a_docstring_resolves():
+    """``:mod:`snakeform.x``` and the like name a module or object that exists (docstrings once
+    named snakeform.runlog and snakeform.replay, moved long before)."""
+    missing = sorted(
+        f"{module}: {name}"
+        for module, path in modules().items()
+        for name in XREF.findall(path.read_text(encoding="utf-8"))
+        if not _resolves(name)
+    )
+    assert not missing, missing
+    assert _resolves("snakeform.log.runlog.RunLog.open") and not _resolves("snakeform.runlog")
