@@ -2,8 +2,9 @@
 
 Prints, for robot_1 of each log: the report's figures (summary.json), Algorithm 1's active
 intervals with the regions in each, the least measured rho_o with its time, the leader's
-largest bearing while seen, the losses (times, durations, causes), when the follower enters
-the empty room, and its true rho and alpha once settled there (10 s after, to the end).
+largest bearing (as the camera saw it, and true), the losses (times, durations, causes), when
+the follower enters the empty room, and its true rho and alpha once settled there (10 s
+after, to the end).
 
 Run: .venv/bin/python tools/paper_figures.py LOG.mcap [LOG.mcap ...]
 """
@@ -41,10 +42,6 @@ def active_spans(s) -> list[tuple[float, float]]:
     return _runs(s.ctrl_t, s.region != "none")
 
 
-def _start(text: str) -> float:
-    return float(text.split()[1].split("-")[0])
-
-
 def figures(path: str) -> list[str]:
     f = summarize(path).followers[ROBOT]
     s = follower_series(Run(path), ROBOT)
@@ -71,12 +68,12 @@ def figures(path: str) -> list[str]:
     for a, b in spans:
         inside = (s.ctrl_t >= a) & (s.ctrl_t <= b)
         t_in, r_in = s.ctrl_t[inside], s.region[inside]
-        regions = [
-            f"{str(r).upper()} {x:.1f}-{y:.1f}"
+        regions = sorted(
+            (x, f"{str(r).upper()} {x:.1f}-{y:.1f}")
             for r in dict.fromkeys(r_in)
             for x, y in _runs(t_in, r_in == r)
-        ]
-        parts.append(f"{a:.1f} to {b:.1f} s ({', '.join(sorted(regions, key=_start))})")
+        )
+        parts.append(f"{a:.1f} to {b:.1f} s ({', '.join(text for _, text in regions)})")
     lines.append(f"Algorithm 1 active: {', '.join(parts)}; {total:.1f} s in all")
     seen = np.isfinite(s.det_alpha)
     if seen.any():
