@@ -345,9 +345,12 @@ def test_a_terminal_that_hangs_up_still_gets_exit_129_and_a_finished_log(tmp_pat
     out = tmp_path / "o.mcap"
     argv = [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="120"))]
     pid, master = pty.fork()
-    if pid == 0:  # the child: its terminal is the pty
-        os.chdir(REPO)
-        os.execv(sys.executable, [*argv, "--out", str(out)])
+    if pid == 0:  # the child: its terminal is the pty; it must never return into pytest
+        try:
+            os.chdir(REPO)
+            os.execv(sys.executable, [*argv, "--out", str(out)])
+        finally:
+            os._exit(127)
     deadline = time.monotonic() + 60
     try:  # drain the terminal (the progress bar draws on it) until the log holds 50 kB
         while (not out.exists() or out.stat().st_size < 50_000) and time.monotonic() < deadline:
