@@ -187,6 +187,7 @@ def test_the_pages_first_table_is_this_run(default_run):
     f = summarize(path).followers["robot_1"]
     s = follower_series(Run(path), "robot_1")
     assert table["max abs(v_F) (saturated; raw identical)"] == f"{f.max_abs_v:.3f} m/s"
+    assert f.max_abs_v_raw == f.max_abs_v
     assert table["max abs(omega_F)"] == f"{f.max_abs_omega:.3f} rad/s"
     losses = "leader losses (miss runs of 0.2 s or more), recovered, gave up"
     assert table[losses] == f"{f.loss_events}, {f.recovered}, {f.gave_up}"
