@@ -61,18 +61,42 @@ def test_corners_are_completed(turn_deg, creep):
     assert v_max <= P.v_max + 1e-12 and w_max <= P.omega_max + 1e-12
 
 
-def test_lookahead_target_is_never_on_the_robot():
+def _first_far_point(route, seg, x, y, dist, step=1e-3):
+    """A brute-force look-ahead target: the route sampled every ``step`` m of arc length from
+    the robot's projection on segment seg; the first sample at least dist along the route and
+    at least dist from (x, y), else the route's end (a route without hairpins)."""
+    pts = np.array(route, dtype=float)
+    a, b = pts[seg], pts[seg + 1]
+    u = b - a
+    t = min(max(float(np.dot((x, y) - a, u) / np.dot(u, u)), 0.0), 1.0)
+    legs = [np.vstack([a + t * u, pts[seg + 1 :]])]
+    samples = []
+    for p0, p1 in zip(legs[0][:-1], legs[0][1:], strict=True):
+        n = max(int(math.hypot(*(p1 - p0)) / step), 1)
+        samples.append(p0 + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (p1 - p0))
+    samples.append(pts[-1:])
+    path = np.vstack(samples)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    far = (arc >= dist) & (np.hypot(path[:, 0] - x, path[:, 1] - y) >= dist)
+    return tuple(path[np.argmax(far)]) if far.any() else tuple(pts[-1])
+
+
+def test_lookahead_target_is_the_first_point_far_enough_along_and_from_the_robot():
     rng = np.random.default_rng(4)
-    route = ((-6.0, 0.0), (0.0, 0.0), (-3.0, 6.0), (3.0, 8.0))
-    for _ in range(2000):
+    route = ((-6.0, 0.0), (0.0, 0.0), (-3.0, 6.0), (3.0, 8.0))  # turns of 117 and 98 degrees
+    at_end = 0
+    for _ in range(400):
         seg = int(rng.integers(0, len(route) - 1))
         a, b = np.array(route[seg]), np.array(route[seg + 1])
         on = a + rng.uniform(0.0, 1.0) * (b - a)
         x, y = on + rng.normal(0.0, 0.4, 2)
         pose = Pose2D(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
         tx, ty = _lookahead_point(route, seg, pose, P.lookahead)
-        at_end = (tx, ty) == route[-1]
-        assert at_end or math.hypot(tx - x, ty - y) >= P.lookahead - 1e-9
+        assert (tx, ty) == route[-1] or math.hypot(tx - x, ty - y) >= P.lookahead - 1e-9
+        want = _first_far_point(route, seg, float(x), float(y), P.lookahead)
+        assert math.hypot(tx - want[0], ty - want[1]) < 3e-3, (seg, x, y)
+        at_end += (tx, ty) == route[-1]
+    assert 0 < at_end < 100  # near the end, and mostly not
 
 
 def test_lookahead_on_a_straight_route_is_the_arc_length_point():

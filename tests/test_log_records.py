@@ -4,6 +4,7 @@ strings the run wrote (and its decoder reads them)."""
 
 from __future__ import annotations
 
+import orjson
 import pybullet
 import pytest
 from logfixtures import REPO, real_log, topic_digests
@@ -65,7 +66,11 @@ def test_encoders_give_back_the_records_a_run_wrote(log):
     meta = read_summary_info(log).metadata
     sc = load_scenario(REPO / "scenarios" / "paper_two_rooms.yaml", OVERRIDES)
     assert md.scenario_metadata(sc.raw) == meta[md.SCENARIO]
-    assert md.scenario_from_metadata(meta[md.SCENARIO], log)["name"] == "paper_two_rooms"
+    # The record holds the whole resolved scenario: decoded, every key of sc.raw and its value
+    # (as JSON carries it), not only what the encoder chose to write.
+    back = md.scenario_from_metadata(meta[md.SCENARIO], log)
+    assert back == orjson.loads(orjson.dumps(sc.raw))
+    assert {"name", "world", "seed", "mode", "safety", "follower", "controller"} <= set(back)
     assert md.run_metadata(
         seed=sc.seed,
         pybullet_version=str(pybullet.getAPIVersion()),

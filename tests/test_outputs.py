@@ -388,6 +388,10 @@ def test_a_reader_that_goes_away_does_not_stop_the_command(command, log, tmp_pat
     expected = tmp_path / "expected"
     assert cli([command, str(log), *extra, "--out", str(expected)]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in expected.iterdir())
+    # the tables and the summary whole, not cut where the pipe broke
+    for p in expected.iterdir():
+        if p.suffix in (".csv", ".json"):
+            assert (out / p.name).read_bytes() == p.read_bytes(), p.name
 
 
 # --- the terminal -----------------------------------------------------------------------------

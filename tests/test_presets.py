@@ -85,3 +85,29 @@ def test_the_paper_preset_changes_what_the_followers_do():
         assert all(preset[mode][t] != default[mode][t] for t in followers), mode
         for leader in ("/robot_0/cmd", "/robot_0/truth"):
             assert preset[mode][leader] == default[mode][leader], (mode, leader)
+
+
+def test_the_paper_presets_debounce_reaches_the_run(tmp_path):
+    """The preset's one-frame loss debounce (follower.loss_debounce: 1) reaches the followers:
+    with short camera dropouts it declares a loss at every miss run, which the project's
+    three-frame debounce waits out. Its other switches show in the test above (commands,
+    trails) and in tests/test_safety_sim.py (safety off)."""
+    from snakeform.analysis import Run
+    from snakeform.sim import RunOptions, run
+
+    over = {
+        "preset": "paper",
+        "mode": "kinematic",
+        "duration_s": 12.0,
+        "sensors.camera.dropout_rate": 0.1,
+        "sensors.camera.burst_length": 1.5,
+    }
+    lost = {}
+    for debounce in (None, 3):
+        extra = {} if debounce is None else {"follower.loss_debounce": debounce}
+        sc = load_scenario("scenarios/corridor.yaml", {**over, **extra})
+        path = tmp_path / f"debounce-{debounce}.mcap"
+        run(sc, RunOptions(out=path))
+        kinds = Run(path).table("/events/typed")["kind"]
+        lost[debounce] = sum(str(k) == "leader_lost" for k in kinds)
+    assert lost[3] >= 1 and lost[None] > 2 * lost[3], lost

@@ -323,3 +323,44 @@ def test_a_failed_figure_stops_the_figures_not_started_and_is_raised(tmp_path):
         draw_figures(jobs, workers=2)
     drawn = list(tmp_path.iterdir())
     assert len(drawn) < 7  # those not started when the failure came back were dropped
+
+
+def test_the_figures_draw_the_series_they_name(real, tmp_path, monkeypatch):
+    """Fig. 3's curves are the follower's series, each on its own panel, and the map's paths
+    are the robots' true poses (the files' names and sizes cannot tell a swapped axis)."""
+    import numpy as np
+
+    from snakeform.report import plots
+
+    drawn = []
+    save = plots.save_png
+
+    def keep(fig, *args, **kwargs):
+        drawn.append(fig)
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(plots, "save_png", keep)
+    run = A.Run(real)
+    s = A.follower_series(run, "robot_1")
+    bounds = A.summarize(real).bounds["robot_1"]
+    plots.plot_follower(run, "robot_1", tmp_path / "f.png", [], bounds)
+    plots.plot_trajectories(run, tmp_path / "t.png")
+    fig3, trajectories = drawn
+    deg = 180.0 / math.pi
+    (a_rho, a_alpha), (a_rho_o, _), (a_v, a_w) = np.reshape(fig3.axes, (3, 2))
+    expected = [
+        (a_rho, "rho (true)", s.t, s.true_rho),
+        (a_alpha, "alpha (true)", s.t, s.true_alpha * deg),
+        (a_rho_o, "rho_o (lidar)", s.ctrl_t, s.rho_o),
+        (a_v, "v_F (command)", s.cmd_t, s.cmd_v),
+        (a_w, "omega_F (command)", s.cmd_t, s.cmd_omega),
+    ]
+    for ax, label, x, y in expected:
+        line = next(ln for ln in ax.get_lines() if ln.get_label() == label)
+        np.testing.assert_array_equal(line.get_xdata(), x, err_msg=label)
+        np.testing.assert_array_equal(line.get_ydata(), y, err_msg=label)
+    paths = {ln.get_label(): ln for ln in trajectories.axes[0].get_lines()}
+    for robot, label in (("robot_0", "robot_0 (leader)"), ("robot_2", "robot_2")):
+        truth = run.table(f"/{robot}/truth")
+        np.testing.assert_array_equal(paths[label].get_xdata(), truth["pose_x"], err_msg=label)
+        np.testing.assert_array_equal(paths[label].get_ydata(), truth["pose_y"], err_msg=label)

@@ -429,7 +429,9 @@ def test_scan_rate_applies_to_kept_logs_only(local_run, tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path):
+def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
     axes = (
         ("formation.followers", (2, 4)),
         ("sensors.camera.dropout_rate", (0.0, 0.3)),
@@ -443,12 +445,34 @@ def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path):
                 ok = {"status": "ok", "max_cascade_depth": depth, "survived": p == "stop"}
                 rows.append({"formation.followers": n, "sensors.camera.dropout_rate": d,
                              "recovery": p, **ok})  # fmt: skip
+    drawn = []
+    savefig = Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        drawn.append(fig)
+        return savefig(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
     plots, notes = summary_plots(rows, axes, tmp_path)
     assert [p.name for p in plots] == [
         "cascade_depth_vs_dropout_rate.png",
         "survival_vs_followers.png",
     ]
     assert notes == []
+    # Each plot draws its own metric: depth n // 2 (+1 with dropout) against the dropout rate,
+    # a panel per chain length; survival (1 for stop, 0 for paper) against the chain length,
+    # a panel per dropout rate; a line per policy.
+    depth, survival = drawn
+    expected = {
+        (depth, "followers = 2"): {"paper": [1, 2], "stop": [1, 2]},
+        (depth, "followers = 4"): {"paper": [2, 3], "stop": [2, 3]},
+        (survival, "dropout_rate = 0.0"): {"paper": [0, 0], "stop": [1, 1]},
+        (survival, "dropout_rate = 0.3"): {"paper": [0, 0], "stop": [1, 1]},
+    }
+    for fig in drawn:
+        for ax in fig.axes:
+            lines = {c.get_label(): list(c.lines[0].get_ydata()) for c in ax.containers}
+            assert lines == expected[fig, ax.get_title()], ax.get_title()
     only_policy = (("recovery", ("paper", "stop")),)
     plots, notes = summary_plots(rows, only_policy, tmp_path)
     assert [p.name for p in plots] == ["cascade_depth_vs_recovery.png", "survival_vs_recovery.png"]

@@ -37,5 +37,6 @@ def test_the_warehouse_ten_chain_meets_the_papers_claims(warehouse_run):
         f = summary.followers[name]
         assert f.max_abs_v_raw <= p.v_max and f.max_abs_omega_raw <= p.omega_max, name
         assert f.constraint_fraction == 1.0, name  # (4) held throughout
+        assert f.loss_events == 0, name  # the docstring's "there are none"
         # Clear of Algorithm 1's safe region all the way: the tail cuts the U-turns deepest.
         assert f.min_rho_o > p.rho_o_safe, name
