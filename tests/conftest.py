@@ -10,6 +10,9 @@ nested mappings key by key (``sensors={"camera": {...}}`` keeps the light lidar)
 
 ``make_world(mapping)`` writes a world mapping (see docs/worlds.md) to a YAML file under the
 test's tmp_path and returns its path, for ``make_scenario(world=str(path))``.
+
+``keep_figures(owner, name)`` keeps the matplotlib figures a savefig-like call is given, so a
+test can read the curves a plot drew.
 """
 
 from __future__ import annotations
@@ -76,3 +79,23 @@ def make_world(tmp_path: Path) -> Callable[[Mapping[str, Any]], Path]:
         return path
 
     return write
+
+
+@pytest.fixture
+def keep_figures(monkeypatch) -> Callable[[Any, str], list]:
+    """keep_figures(owner, name): wrap owner.name, a call whose first argument is a matplotlib
+    figure (a savefig, a save_png), so that each figure it is given is kept; the list of
+    them, in order."""
+
+    def keep(owner: Any, name: str) -> list:
+        drawn: list = []
+        original = getattr(owner, name)
+
+        def wrapper(fig, *args, **kwargs):
+            drawn.append(fig)
+            return original(fig, *args, **kwargs)
+
+        monkeypatch.setattr(owner, name, wrapper)
+        return drawn
+
+    return keep

@@ -325,21 +325,14 @@ def test_a_failed_figure_stops_the_figures_not_started_and_is_raised(tmp_path):
     assert len(drawn) < 7  # those not started when the failure came back were dropped
 
 
-def test_the_figures_draw_the_series_they_name(real, tmp_path, monkeypatch):
+def test_the_figures_draw_the_series_they_name(real, tmp_path, keep_figures):
     """Fig. 3's curves are the follower's series, each on its own panel, and the map's paths
     are the robots' true poses (the files' names and sizes cannot tell a swapped axis)."""
     import numpy as np
 
     from snakeform.report import plots
 
-    drawn = []
-    save = plots.save_png
-
-    def keep(fig, *args, **kwargs):
-        drawn.append(fig)
-        return save(fig, *args, **kwargs)
-
-    monkeypatch.setattr(plots, "save_png", keep)
+    drawn = keep_figures(plots, "save_png")
     run = A.Run(real)
     s = A.follower_series(run, "robot_1")
     bounds = A.summarize(real).bounds["robot_1"]

@@ -429,7 +429,7 @@ def test_scan_rate_applies_to_kept_logs_only(local_run, tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path, monkeypatch):
+def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path, keep_figures):
     from matplotlib.figure import Figure
 
     axes = (
@@ -445,14 +445,7 @@ def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path, monkey
                 ok = {"status": "ok", "max_cascade_depth": depth, "survived": p == "stop"}
                 rows.append({"formation.followers": n, "sensors.camera.dropout_rate": d,
                              "recovery": p, **ok})  # fmt: skip
-    drawn = []
-    savefig = Figure.savefig
-
-    def keep(fig, *args, **kwargs):
-        drawn.append(fig)
-        return savefig(fig, *args, **kwargs)
-
-    monkeypatch.setattr(Figure, "savefig", keep)
+    drawn = keep_figures(Figure, "savefig")
     plots, notes = summary_plots(rows, axes, tmp_path)
     assert [p.name for p in plots] == [
         "cascade_depth_vs_dropout_rate.png",
