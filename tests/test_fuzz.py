@@ -13,8 +13,11 @@ import dataclasses
 import math
 import subprocess
 import sys
+import types
+import typing
 from pathlib import Path
 
+import annotated_types as at
 import pytest
 import yaml
 from hardening_cases import SCENARIO_CASES, bomb, with_duration
@@ -178,9 +181,64 @@ def documents(draw, base: dict, keys: list[tuple]) -> bytes:
     return text
 
 
+def _bounds(hint) -> list:
+    """The annotated_types bounds (Interval, Gt, Ge, Lt, Le) of a field's Annotated hint, or of
+    the Annotated member of an optional one."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = next((a for a in typing.get_args(hint) if a is not type(None)), hint)
+    if typing.get_origin(hint) is not typing.Annotated:
+        return []
+    kinds = (at.Interval, at.Gt, at.Ge, at.Lt, at.Le)
+    return [m for m in typing.get_args(hint)[1:] if isinstance(m, kinds)]
+
+
+def _within(v, bound) -> bool:
+    gt, ge = getattr(bound, "gt", None), getattr(bound, "ge", None)
+    lt, le = getattr(bound, "lt", None), getattr(bound, "le", None)
+    return (
+        (gt is None or v > gt)
+        and (ge is None or v >= ge)
+        and (lt is None or v < lt)
+        and (le is None or v <= le)
+    )
+
+
+def _out_of_range(obj, where: str, seen: set) -> list[str]:
+    """The numeric fields of obj's config dataclasses, nested ones included, outside the
+    range their type declares (snakeform.ranges)."""
+    if id(obj) in seen or not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        return []
+    seen.add(id(obj))
+    hints = typing.get_type_hints(type(obj), include_extras=True)
+    out = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            out += [
+                f"{where}.{f.name} = {v!r}" for b in _bounds(hints.get(f.name)) if not _within(v, b)
+            ]
+        for x in v if isinstance(v, tuple | list) else (v,):
+            out += _out_of_range(x, f"{where}.{f.name}", seen)
+    return out
+
+
+def test_the_range_check_sees_the_declared_ranges(make_scenario):
+    sc = make_scenario()
+    bounded = [
+        f
+        for f in dataclasses.fields(sc.controller)
+        if _bounds(typing.get_type_hints(type(sc.controller), include_extras=True)[f.name])
+    ]
+    assert len(bounded) > 10 and _out_of_range(sc, "s", set()) == []
+    wrong = dataclasses.replace(sc, drive=dataclasses.replace(sc.drive, v_max=-5.0))
+    assert _out_of_range(wrong, "s", set()) == ["s.drive.v_max = -5.0"]
+
+
 def _check_accepted(s) -> None:
-    """An accepted scenario holds no nonsense: finite numbers (a timeout may be .inf), a
-    positive whole number of ticks under the ceiling."""
+    """An accepted scenario holds no nonsense: finite numbers (a timeout may be .inf), every
+    number in the range its field declares, a positive whole number of ticks under the
+    ceiling."""
+    assert _out_of_range(s, "scenario", set()) == []
 
     def walk(x, where):
         if isinstance(x, float):
