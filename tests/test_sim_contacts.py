@@ -78,10 +78,18 @@ def test_driving_into_the_dividing_wall_is_labelled(mode):
         assert final.x > 2.0  # teleported through: kinematic contacts are reported, not solved
 
 
-def test_first_kinematic_scan_sees_the_robots_as_a_later_one_does():
+@pytest.mark.parametrize("backend", ["planar", "pybullet"])
+def test_first_kinematic_scan_sees_the_robots_as_a_later_one_does(backend):
+    # PyBullet's ray casts read the bodies' bounding boxes, which a teleport leaves stale until
+    # a collision pass: the reference backend is the one this guards.
     sc = load_scenario(
         SCENARIOS / "paper_two_rooms.yaml",
-        {"mode": "kinematic", "formation.followers": 2, "sensors.lidar.noise": False},
+        {
+            "mode": "kinematic",
+            "formation.followers": 2,
+            "sensors.lidar.noise": False,
+            "sensors.lidar.backend": backend,
+        },
     )
     sim = Simulation(sc, RunOptions())
     try:
