@@ -10,13 +10,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import os
 import sys
 from collections.abc import Iterator
 
 from snakeform import __version__
 from snakeform.errors import SnakeformError, one_line
-from snakeform.log.signals import Interrupted
+from snakeform.log.signals import Interrupted, to_null
 
 SUBCOMMANDS = {
     "run": ("snakeform.commands.run", "run a scenario and write its MCAP log"),
@@ -82,11 +81,7 @@ class _Quiet:
             self._mute()
 
     def _mute(self) -> None:
-        null = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(null, self._stream.fileno())
-        finally:
-            os.close(null)
+        to_null([self._stream.fileno()])
 
     def __getattr__(self, name: str):
         return getattr(self._stream, name)

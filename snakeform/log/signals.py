@@ -91,17 +91,22 @@ def _terminals() -> tuple[int, ...]:
     return tuple(fd for fd in (1, 2) if os.isatty(fd))
 
 
+def to_null(fds: Sequence[int]) -> None:
+    """Point the file descriptors fds at the null device, for good: what is written to them
+    from then on goes nowhere and succeeds (a reader or a terminal that went away)."""
+    if not fds:
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in fds:
+            os.dup2(null, fd)
+    finally:
+        os.close(null)
+
+
 def _mute_hung_up(fds: Sequence[int]) -> None:
     """Point those of fds that are no longer terminals (their terminal hung up) at the null
     device. A write to a hung-up terminal fails with EIO, which would make the closing lines of
     a run that finished its log an error, and its exit status 1 instead of 129; a SIGHUP sent
     while the terminal lives (``kill -HUP``) leaves the streams as they are."""
-    gone = [fd for fd in fds if not os.isatty(fd)]
-    if not gone:
-        return
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        for fd in gone:
-            os.dup2(null, fd)
-    finally:
-        os.close(null)
+    to_null([fd for fd in fds if not os.isatty(fd)])
