@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import subprocess
 import sys
 import types
 import typing
 from pathlib import Path
 
-import annotated_types as at
 import pytest
 import yaml
 from hardening_cases import SCENARIO_CASES, bomb, with_duration
@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from snakeform.config import SECTIONS, TOP_KEYS, load_scenario
 from snakeform.errors import InputError
 from snakeform.log.validate import validate_log
-from snakeform.ranges import MAX_TICKS
+from snakeform.ranges import MAX_TICKS, bounds_of
 from snakeform.sections import angle_fields
 from snakeform.world import load_world
 
@@ -181,26 +181,17 @@ def documents(draw, base: dict, keys: list[tuple]) -> bytes:
     return text
 
 
-def _bounds(hint) -> list:
-    """The annotated_types bounds (Interval, Gt, Ge, Lt, Le) of a field's Annotated hint, or of
+_HOLDS = {"gt": operator.gt, "ge": operator.ge, "lt": operator.lt, "le": operator.le}
+
+
+def _bounds(hint) -> list[tuple[str, float]]:
+    """The (kind, bound) pairs (snakeform.ranges.bounds_of) of a field's Annotated hint, or of
     the Annotated member of an optional one."""
     if typing.get_origin(hint) in (typing.Union, types.UnionType):
         hint = next((a for a in typing.get_args(hint) if a is not type(None)), hint)
     if typing.get_origin(hint) is not typing.Annotated:
         return []
-    kinds = (at.Interval, at.Gt, at.Ge, at.Lt, at.Le)
-    return [m for m in typing.get_args(hint)[1:] if isinstance(m, kinds)]
-
-
-def _within(v, bound) -> bool:
-    gt, ge = getattr(bound, "gt", None), getattr(bound, "ge", None)
-    lt, le = getattr(bound, "lt", None), getattr(bound, "le", None)
-    return (
-        (gt is None or v > gt)
-        and (ge is None or v >= ge)
-        and (lt is None or v < lt)
-        and (le is None or v <= le)
-    )
+    return [pair for m in typing.get_args(hint)[1:] for pair in bounds_of(m)]
 
 
 def _out_of_range(obj, where: str, seen: set) -> list[str]:
@@ -215,7 +206,9 @@ def _out_of_range(obj, where: str, seen: set) -> list[str]:
         v = getattr(obj, f.name)
         if isinstance(v, int | float) and not isinstance(v, bool):
             out += [
-                f"{where}.{f.name} = {v!r}" for b in _bounds(hints.get(f.name)) if not _within(v, b)
+                f"{where}.{f.name} = {v!r}"
+                for kind, bound in _bounds(hints.get(f.name))
+                if not _HOLDS[kind](v, bound)
             ]
         for x in v if isinstance(v, tuple | list) else (v,):
             out += _out_of_range(x, f"{where}.{f.name}", seen)
