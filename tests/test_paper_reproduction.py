@@ -179,7 +179,7 @@ def _first_table() -> dict[str, list[str]]:
 
 def test_the_pages_first_table_is_this_run(default_run):
     """The report's figures of the run, each as the page's table writes it, in its column."""
-    from tools.paper_figures import active_spans
+    from tools.paper_figures import active_spans, nearest_obstacle
 
     mode, path = default_run
     column = 1 if mode == "kinematic" else 2
@@ -199,8 +199,7 @@ def test_the_pages_first_table_is_this_run(default_run):
     text = " and ".join(f"{a:.1f} to {b:.1f} s" for a, b in spans)
     total = sum(b - a for a, b in spans)
     assert table["Algorithm 1 active (obstacle within rho_o_sen)"] == f"{text} ({total:.1f} s)"
-    rho_o = np.where(np.isfinite(s.rho_o), s.rho_o, np.inf)
-    k = int(np.argmin(rho_o))
+    rho_o, at = nearest_obstacle(s)
     cell = table["min rho_o (measured) / min true clearance from the centre"]
-    assert cell.startswith(f"{rho_o[k]:.3f} m at {s.ctrl_t[k]:.1f} s"), cell
+    assert cell.startswith(f"{rho_o:.3f} m at {at:.1f} s"), cell
     assert cell.endswith(f"/ {f.min_clearance:.3f} m"), cell

@@ -42,6 +42,13 @@ def active_spans(s) -> list[tuple[float, float]]:
     return _runs(s.ctrl_t, s.region != "none")
 
 
+def nearest_obstacle(s) -> tuple[float, float]:
+    """The least measured rho_o (m) in a follower's series and when it was measured (s)."""
+    rho_o = np.where(np.isfinite(s.rho_o), s.rho_o, np.inf)
+    k = int(np.argmin(rho_o))
+    return float(rho_o[k]), float(s.ctrl_t[k])
+
+
 def figures(path: str) -> list[str]:
     f = summarize(path).followers[ROBOT]
     s = follower_series(Run(path), ROBOT)
@@ -59,9 +66,8 @@ def figures(path: str) -> list[str]:
     ]
     iv, iw = int(np.argmax(np.abs(s.cmd_v))), int(np.argmax(np.abs(s.cmd_omega)))
     lines.append(f"max |v| at {s.cmd_t[iv]:.1f} s, max |omega| at {s.cmd_t[iw]:.1f} s")
-    rho_o = np.where(np.isfinite(s.rho_o), s.rho_o, np.inf)
-    k = int(np.argmin(rho_o))
-    lines.append(f"min rho_o {rho_o[k]:.3f} m at {s.ctrl_t[k]:.1f} s")
+    rho_o, at = nearest_obstacle(s)
+    lines.append(f"min rho_o {rho_o:.3f} m at {at:.1f} s")
     spans = active_spans(s)
     total = sum(b - a for a, b in spans)
     parts = []
