@@ -41,6 +41,12 @@ MEASUREMENT_SCHEMA = "snakeform.Measurement"
 # message); the others (times, odometry, true values, bearings) are finite in every measurement.
 INF_MEANS_NOTHING = frozenset({("Obstacle", "rho_o"), ("Measurement", "front")})
 
+
+def _inf_absent(owner: str, name: str, kind: str) -> bool:
+    """Whether field name of class owner is a float for which +inf means nothing in range."""
+    return kind == "float" and (owner, name) in INF_MEANS_NOTHING
+
+
 # One field's plan: (name, kind, optional, payload) where kind is "float", "int", "bool", "str",
 # "enum" (payload: the enum class) or "dataclass" (payload: the class).
 _Plan = tuple[tuple[str, str, bool, Any, Any], ...]
@@ -86,7 +92,7 @@ def _schema_of(cls: type) -> JsonDict:
     props: dict[str, JsonDict] = {}
     absent: list[str] = []  # fields left out of a message for None (or +inf: INF_MEANS_NOTHING)
     for name, kind, optional, payload, _ in _plan(cls):
-        inf_absent = kind == "float" and (cls.__name__, name) in INF_MEANS_NOTHING
+        inf_absent = _inf_absent(cls.__name__, name, kind)
         if optional or inf_absent:
             absent.append(name)
         if kind == "dataclass":
@@ -94,13 +100,12 @@ def _schema_of(cls: type) -> JsonDict:
             props[name] = described(sub, "absent: None") if optional else sub
             continue
         if kind == "float":
-            s = (
-                described(NUMBER, "absent: None")
-                if optional
-                else described(NUMBER, "absent: +inf (nothing in range)")
-                if inf_absent
-                else dict(NUMBER)
-            )
+            if optional:
+                s = described(NUMBER, "absent: None")
+            elif inf_absent:
+                s = described(NUMBER, "absent: +inf (nothing in range)")
+            else:
+                s = dict(NUMBER)
         elif kind == "enum":
             values = [m.value for m in payload]
             s = {"type": _enum_type(values), "enum": values}
@@ -138,7 +143,7 @@ def _encode(value: Any) -> dict[str, Any]:
             x = float(x)
             if math.isfinite(x):
                 out[name] = x
-            elif x != math.inf or optional or (type(value).__name__, name) not in INF_MEANS_NOTHING:
+            elif x != math.inf or optional or not _inf_absent(type(value).__name__, name, kind):
                 raise ValueError(f"{type(value).__name__}.{name}: cannot log {x!r}")
         elif kind == "enum":
             out[name] = payload(x).value
@@ -157,7 +162,7 @@ def _converter(owner: str, name: str, kind: str, optional: bool, payload: Any):
     """The leaf's conversion as _encode makes it, for orjson to write (None: the value as it
     is; an enum's member stays a member, which orjson writes as its value)."""
     if kind == "float":
-        inf_absent = not optional and (owner, name) in INF_MEANS_NOTHING
+        inf_absent = not optional and _inf_absent(owner, name, kind)
 
         def to_float(x: Any) -> float | None:
             if x is None:
@@ -205,8 +210,7 @@ def _shape(cls: type, present: frozenset[str], absent: frozenset[str], it, prefi
             if path not in absent:
                 doc[name] = next(it)
             conv = _converter(cls.__name__, name, kind, optional, payload)
-            inf_absent = kind == "float" and (cls.__name__, name) in INF_MEANS_NOTHING
-            leaves.append((path, conv, optional or inf_absent))
+            leaves.append((path, conv, optional or _inf_absent(cls.__name__, name, kind)))
     return doc, leaves
 
 
@@ -303,7 +307,7 @@ def _decode(cls: type, data: Any, where: str) -> Any:
         if x is None:
             if optional:
                 kwargs[name] = None
-            elif kind == "float" and (cls.__name__, name) in INF_MEANS_NOTHING:
+            elif _inf_absent(cls.__name__, name, kind):
                 kwargs[name] = math.inf
             elif default is dataclasses.MISSING:
                 raise ValueError(f"{where}.{name}: {'null' if name in data else 'missing'}")
