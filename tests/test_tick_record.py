@@ -143,6 +143,35 @@ def test_a_recorded_run_writes_the_log_the_run_writes(tmp_path):
     assert topic_digests(offline) == topic_digests(online)
 
 
+def test_the_scenes_keep_their_rates_on_the_sensors_clock(tmp_path):
+    # 30 ms ticks do not divide 0.5 s: scheduled from the last write, the scenes came every
+    # 17 ticks (0.51 s). On the clock they reach each instant k / rate at its first tick.
+    sc = load_scenario(
+        REPO / "scenarios" / "two_rooms_door.yaml",
+        {"mode": "kinematic", "duration_s": 6.0, "formation.followers": 2},
+    )
+    out = tmp_path / "scenes.mcap"
+    run(sc, RunOptions(out=out))
+    ticks = sorted(m.log_time_ns for m in iter_messages(out, "/robot_0/truth"))
+    assert len(ticks) == 200
+
+    def first_ticks(rate_hz: float) -> list[int]:
+        instants = [round(k * 1e9 / rate_hz) for k in range(math.ceil(6.0 * rate_hz))]
+        return [min(t for t in ticks if t >= i - 1000) for i in instants]
+
+    times = {
+        topic: [m.log_time_ns for m in iter_messages(out, topic)]
+        for topic in ("/sonar", "/world", "/robots")
+    }
+    assert times["/sonar"] == first_ticks(2.0) and len(times["/sonar"]) == 12
+    assert times["/world"] == first_ticks(0.2) == [0, 5_010_000_000]
+    # /robots: every instant, and the ticks where a follower's state changes besides
+    changes = sorted({t for t, p in _typed_events(out) if p["kind"] == "leader_acquired"})
+    assert set(first_ticks(2.0)) <= set(times["/robots"])
+    assert set(times["/robots"]) - set(first_ticks(2.0)) <= set(changes) | set(ticks[:1])
+    assert changes and set(changes) <= set(times["/robots"])
+
+
 def test_the_contact_reader_on_a_real_pybullet_contact():
     with PhysicsSession() as s:
         b = s.bullet

@@ -64,9 +64,11 @@ from snakeform.tick import TickRecord
 from snakeform.types import Pose2D
 from snakeform.world import WorldSpec
 
-WORLD_PERIOD_NS = 5_000_000_000
-ROBOTS_PERIOD_NS = 500_000_000
-SONAR_SCENE_PERIOD_NS = 500_000_000
+# The scenes' rates (Hz), on the sensors' clock: at the ticks that reach k / rate s, so a tick
+# that does not divide the period still gives the rate on average.
+WORLD_RATE_HZ = 0.2
+ROBOTS_RATE_HZ = 2.0
+SONAR_SCENE_RATE_HZ = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,8 +175,9 @@ class RunLog:
         self._tf, self._world_id = ids.get("/tf", 0), ids.get("/world", 0)
         self._robots_id, self._sonar_id = ids.get("/robots", 0), ids.get("/sonar", 0)
         self._events_id, self._typed_id = ids.get("/events", 0), ids["/events/typed"]
-        self._next_world = 0
-        self._next_robots = 0
+        self._world_clock = SensorClock(WORLD_RATE_HZ)
+        self._robots_clock = SensorClock(ROBOTS_RATE_HZ)
+        self._robots_changed = True
         self._states = ["leader"] + [FollowerState.ACQUIRING.value] * (n - 1)
         self._body = (*header.footprint, header.height, header.axle_height)
         self._channels = [_RobotChannels.of(name, ids) for name in self.names]
@@ -194,7 +197,7 @@ class RunLog:
             )
         self._trails = TrailPublisher(self.names)
         self._sonar_stamp = [None] * n
-        self._next_sonar = 0
+        self._sonar_clock = SensorClock(SONAR_SCENE_RATE_HZ)
         self.tee = None  # also given each tick's (t_ns, messages): the live view
 
     @classmethod
@@ -301,10 +304,11 @@ class RunLog:
                 state = fout.debug.state.value
                 if state != self._states[k]:
                     self._states[k] = state
-                    self._next_robots = t
+                    self._robots_changed = True
             if events:
                 self._monitor_events(out, t, k, name, events)
-        world_due = t >= self._next_world
+        t_s = t / 1e9
+        world_due = self._world_clock.advance(t_s)
         if world_due:
             h = self.header
             static = static_frames(t, self.names, h.laser, h.camera, h.axle_height)
@@ -312,14 +316,12 @@ class RunLog:
         w((self._tf, b'{"transforms":[' + b",".join(transforms) + b"]}"))
         if world_due:
             w((self._world_id, self._world(t)))
-            self._next_world = t + WORLD_PERIOD_NS
-        if t >= self._next_robots:
+        if self._robots_clock.advance(t_s) or self._robots_changed:
+            self._robots_changed = False
             scene = robots_scene(t, self.names, self._states, self._body, self.header.fov)
             w((self._robots_id, self.rec.encode("/robots", t, scene)))
-            self._next_robots = t + ROBOTS_PERIOD_NS
-        if record.sonar is not None and t >= self._next_sonar:
+        if record.sonar is not None and self._sonar_clock.advance(t_s):
             w((self._sonar_id, self._sonar_scene.encode(t, record.sonar)))
-            self._next_sonar = t + SONAR_SCENE_PERIOD_NS
         self._contact_events(out, t, record.contacts)
         self._write(t, out)
 
