@@ -25,7 +25,7 @@ import annotated_types as at
 
 from snakeform.agents.follower_config import TRACKING_LAWS, FollowerConfig
 from snakeform.agents.leader import LeaderParams
-from snakeform.agents.params import FollowerParams, check_design
+from snakeform.agents.params import FollowerParams, check_design, sanity_violations
 from snakeform.agents.recovery import policy_names
 from snakeform.agents.safety import SafetyParams
 from snakeform.errors import InputError
@@ -417,6 +417,12 @@ def check_scenario(s: Scenario, src: str) -> None:
             raise InputError(src, f"leader.route[{i}]", f"({x}, {y}) is outside the floor")
         if not geo.is_free(x, y, 0.3):
             raise InputError(src, f"leader.route[{i}]", f"({x}, {y}) is inside an obstacle")
+    # --allow-unsafe-params waives the design conditions, never the sanity ones: without those
+    # the laws are undefined (a barrier divides by rho_d - rho_min).
+    insane = sanity_violations(s.controller)
+    if insane:
+        listed = "; ".join(v.message for v in insane)
+        raise InputError(src, "controller", f"parameters the laws are undefined for: {listed}")
     if not s.allow_unsafe_params:
         bad = check_design(s.controller)
         if bad:

@@ -9,6 +9,7 @@ tree, where several followers share one leader.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -100,11 +101,15 @@ def from_edges(edges: Sequence[Sequence[int]], source: str, field: str = "format
     if negative:
         raise InputError(source, field, f"node ids must be 0..N: negative ids {negative}")
     if nodes != list(range(n)):
-        missing = sorted(set(range(max(nodes) + 1)) - set(nodes))
+        present, top = set(nodes), max(nodes)
+        # The first few only: an id of 10**12 must not build a list of all the missing ones.
+        first = list(itertools.islice((i for i in range(top) if i not in present), 5))
+        more = ", ..." if top + 1 - n > len(first) else ""
+        missing = ", ".join(map(str, first)) + more
         raise InputError(
             source,
             field,
-            f"node ids must be 0..{max(nodes)} with none skipped: missing ids {missing}",
+            f"node ids must be 0..{top} with none skipped: missing ids [{missing}]",
         )
     if not nx.is_directed_acyclic_graph(g):
         cycle = nx.find_cycle(g)

@@ -113,7 +113,7 @@ def x_display_reachable(display: str, timeout_s: float = 1.0) -> bool:
     optional ``.screen``): its socket in /tmp/.X11-unix, or TCP port 6000 + N."""
     host, _, rest = display.rpartition(":")
     number = rest.split(".")[0]
-    if not number.isdigit():
+    if not (number.isascii() and number.isdigit()):
         return False
     if host in ("", "unix"):
         path = f"/tmp/.X11-unix/X{number}"

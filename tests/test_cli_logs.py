@@ -47,8 +47,23 @@ def test_bad_input_is_one_clean_line_and_exit_2(log, tmp_path):
     with Recorder(foreign) as rec:
         rec.register("/chatter", "foxglove.Log")
         rec.write("/chatter", 0, {"level": 2, "message": "x", "name": "n", "file": "", "line": 0})
+    # A snakeform topic on another schema's channel: readers would take the wrong columns.
+    mislabelled = tmp_path / "mislabelled.mcap"
+    with Recorder(mislabelled) as rec:
+        rec.register("/robot_0/truth", "snakeform.Command")
+        still = {"v": 0.0, "omega": 0.0}
+        rec.write("/robot_0/truth", 0, {"robot": "robot_0", "raw": still, "saturated": still})
     out = str(tmp_path / "out")
     cases = {
+        "mislabelled": (
+            ["report", str(mislabelled), "--out", out],
+            "/robot_0/truth: has schema 'snakeform.Command', where a snakeform log has "
+            "'snakeform.RobotTruth'",
+        ),
+        "mislabelled_replay": (
+            ["replay", str(mislabelled), "--out", out],
+            "/robot_0/truth: has schema 'snakeform.Command'",
+        ),
         "not_mcap": (["export", str(text), "--format", "csv", "--out", out], "not an MCAP file"),
         "empty": (["report", str(empty), "--out", out], "empty file"),
         "missing": (["report", str(tmp_path / "nope.mcap"), "--out", out], "file not found"),

@@ -98,6 +98,16 @@ def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, fiel
 def test_unsafe_parameters_run_when_allowed(tmp_path):
     sc = load_scenario(_write(tmp_path, _with(controller__k_rho=0.01, allow_unsafe_params=True)))
     assert sc.controller.k_rho == 0.01
+    # ... but not parameters the laws are undefined for: a barrier divides by rho_d - rho_min
+    bad = _write(
+        tmp_path, _with(controller__rho_min=1.2, controller__rho_d=1.2, allow_unsafe_params=True)
+    )
+    with pytest.raises(InputError) as e:
+        load_scenario(bad)
+    assert str(e.value) == (
+        f"{bad}: controller: parameters the laws are undefined for: rho_d_gt_rho_min: rho_d "
+        "must exceed rho_min; got 1.2 > 1.2 false"
+    )
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:

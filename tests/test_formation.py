@@ -42,6 +42,11 @@ def test_tree():
         ([[0, 1], [1, 2], [2, 1]], r"robot 1 has predecessors|cycle"),
         ([[1, 2], [2, 1]], r"cycle|exactly one root|missing"),
         ([[0, 1], [1, 3]], r"missing ids \[2\]"),
+        # an id of 10**12 names the first missing ones, and builds no list of them all
+        (
+            [[0, 1], [1, 10**12]],
+            r"0\.\.1000000000000 with none skipped: missing ids \[2, 3, 4, 5, 6, \.\.\.\]",
+        ),
         ([[0, -1]], r"negative ids \[-1\]"),
         ([[0, 0]], r"self-loop 0->0"),
         ([[0, 1], [0, 1]], r"duplicate edge 0->1"),

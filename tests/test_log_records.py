@@ -157,6 +157,12 @@ def test_bad_records_are_input_errors():
     assert FollowerParams.from_fields({"rho_d": True}) is None
     assert md.run_from_metadata({}) == md.RunRecord(None, None, None, {}, {})
     assert md.result_from_metadata({}) == md.ResultRecord(None, None, None)
+    # digits str.isdigit admits and int refuses (superscripts) read as absent, not a traceback
+    assert md.run_from_metadata({"seed": "\u00b2", "mode": "kinematic"}).seed is None
+    assert md.run_from_metadata({"seed": "12"}).seed == 12
+    assert md.result_from_metadata({"interrupted": "\u00b2"}).interrupted is None
+    with pytest.raises(InputError, match=r"missing ids \[2, 3, 4, 5, 6, \.\.\.\]"):
+        Formation.from_metadata({"edges": "0->1;1->1000000000000"}, "x.mcap")
 
 
 def test_a_log_without_scans_has_every_other_topic_message_for_message(log, tmp_path):

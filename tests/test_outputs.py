@@ -427,6 +427,8 @@ def test_gui_with_an_unreachable_display_is_one_line_exit_2(tmp_path, monkeypatc
     from snakeform.physics import x_display_reachable
 
     assert not x_display_reachable(":97") and not x_display_reachable("localhost:97")
+    # a number str.isdigit admits and int refuses is no display, not a traceback
+    assert not x_display_reachable("localhost:\u00b2") and not x_display_reachable(":\u00b2")
     msg = _refused(
         ["run", str(_scenario(tmp_path)), "--gui", "--out", str(tmp_path / "g.mcap")], capsys
     )

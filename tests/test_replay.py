@@ -176,6 +176,11 @@ def test_no_override_on_the_constructed_case_agrees(case, tmp_path):
         (["--set", "nowhere.k=1"], "--set: nowhere.k: unknown key"),
         (["--set", "controller.k_rho=-1"], "--set: controller.k_rho"),
         (["--policy", "pray"], "unknown policy 'pray'"),
+        # a barrier divides by rho_d - rho_min: refused, where it raised ZeroDivisionError
+        (
+            ["--set", "controller.rho_min=1.6", "--set", "controller.rho_d=1.6"],
+            "--set: controller: not usable parameters: rho_d_gt_rho_min: rho_d must exceed rho_min",
+        ),
     ],
 )
 def test_bad_overrides_are_one_line_exit_2(case, tmp_path, capsys, argv, message):

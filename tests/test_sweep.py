@@ -313,6 +313,11 @@ def test_derived_metrics_come_from_a_rows_own_columns_old_rows_included(tmp_path
     rows = read_journal(tmp_path / "results.jsonl")
     assert (rows["a"]["geometric_losses"], rows["a"]["open_losses"]) == (3, 2)
     assert "open_losses" not in rows["b"]
+    # a finished run's line whose metrics do not parse is skipped like a cut one: run again
+    garbled = [{**old, "run_id": "c", "loss_causes": "{"}, {**old, "run_id": "d", "recovered": "x"}]
+    with (tmp_path / "results.jsonl").open("ab") as fh:
+        fh.write(b"".join(b"\n" + orjson.dumps(r) for r in garbled))
+    assert set(read_journal(tmp_path / "results.jsonl")) == {"a", "b"}
 
 
 def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):

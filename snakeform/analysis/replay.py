@@ -121,8 +121,9 @@ def replay_setup(
     """The logged parameters, settings and initial memory, with ``overrides`` applied:
     ``controller.<field>=<value>`` (every follower's FollowerParams; angles as ``_deg``),
     ``controller.tracking=paper|trail``, ``follower.<field>=<value>``, ``recovery=<policy>``;
-    then ``policy`` and ``tracking``. InputError (flag ``--set``) for an unknown key or a
-    value out of its range, or for a log without the ``follower`` record."""
+    then ``policy`` and ``tracking``. InputError (flag ``--set``) for an unknown key, a value
+    out of its range or parameters the laws are undefined for (the design conditions may
+    break, as with --allow-unsafe-params), or for a log without the ``follower`` record."""
     meta = run.metadata.get(md.FOLLOWER)
     if meta is None:
         raise InputError(
@@ -161,7 +162,11 @@ def replay_setup(
         raise InputError("--set", "tracking", f"must be {' | '.join(TRACKING_LAWS)}")
     if ctrl:
         params = {
-            r: build_dataclass(FollowerParams, ctrl, "--set", "controller", base=p)
+            r: md.checked_params(
+                build_dataclass(FollowerParams, ctrl, "--set", "controller", base=p),
+                "--set",
+                "controller",
+            )
             for r, p in params.items()
         }
     if foll:

@@ -98,12 +98,24 @@ def add_log_argument(p: argparse.ArgumentParser) -> None:
 
 def check_input_log(path: Path, command: str) -> None:
     """Check the log a command reads before it writes anything, so that a bad one is named
-    first: InputError for a missing, empty or non-MCAP file, and for a metrics log (a
-    sweep's, ``RunLog`` content ``metrics``), which holds too little for ``command``."""
+    first: InputError for a missing, empty or non-MCAP file, for a snakeform topic whose
+    channel names another schema than the one a run writes there (its readers would take the
+    wrong columns), and for a metrics log (a sweep's, ``RunLog`` content ``metrics``), which
+    holds too little for ``command``."""
     from snakeform.log import metadata as md
     from snakeform.log.reader import read_summary_info
+    from snakeform.log.topics import schema_of
 
-    meta = read_summary_info(path, scan_cut=False).metadata.get(md.RUN, {})
+    info = read_summary_info(path, scan_cut=False)
+    for c in info.channels:
+        expected = schema_of(c.topic)
+        if expected is not None and c.schema_name != expected:
+            raise InputError(
+                path,
+                c.topic,
+                f"has schema {c.schema_name or '(none)'!r}, where a snakeform log has {expected!r}",
+            )
+    meta = info.metadata.get(md.RUN, {})
     if md.run_from_metadata(meta).content == "metrics":
         raise InputError(
             path,

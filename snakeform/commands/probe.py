@@ -36,7 +36,7 @@ import numpy as np
 from snakeform.commands.args import finite_float, non_negative_int
 from snakeform.errors import InputError
 from snakeform.measurement import nearest_obstacle, sector_minima
-from snakeform.physics import PhysicsSession
+from snakeform.physics import CONTACT_BODY_B, CONTACT_DISTANCE, PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
 from snakeform.robots.shapes import body_footprint
 from snakeform.sensors.camera import Camera, CameraConfig
@@ -98,8 +98,8 @@ def _check_placed(
         )
     b = session.bullet
     for c in b.getContactPoints(bodyA=robot.body_id):
-        other = c[2]
-        if other == world.floor_id or other == robot.body_id or c[8] >= 0.0:
+        other, depth = c[CONTACT_BODY_B], -c[CONTACT_DISTANCE]
+        if other == world.floor_id or other == robot.body_id or depth <= 0.0:
             continue
         if other in others and flag == "--at":
             continue  # an overlap of the two robots is the target's fault
@@ -108,7 +108,7 @@ def _check_placed(
             flag,
             "",
             f"a robot at ({pose.x:g}, {pose.y:g}) m, {math.degrees(pose.theta):g} deg "
-            f"would overlap {what} (by {-c[8]:.3f} m)",
+            f"would overlap {what} (by {depth:.3f} m)",
         )
 
 

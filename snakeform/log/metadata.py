@@ -26,7 +26,7 @@ from snakeform import __version__
 from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerMemory, FollowerState
 from snakeform.agents.follower_config import FollowerConfig
-from snakeform.agents.params import FollowerParams, ultimate_bounds
+from snakeform.agents.params import FollowerParams, sanity_violations, ultimate_bounds
 from snakeform.errors import InputError
 from snakeform.log.signals import signal_name
 from snakeform.log.topics import robot_name
@@ -155,7 +155,7 @@ def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
     return RunRecord(
         scan_rate_hz=scan_rate,
         content=content if content in LOG_CONTENTS else "full",
-        seed=int(seed) if seed.isdigit() else None,
+        seed=int(seed) if seed.isascii() and seed.isdigit() else None,
         mode=meta.get("mode"),
         control_period_s=period,
         versions={k: meta[k] for k in _VERSION_KEYS if k in meta},
@@ -188,8 +188,13 @@ def controller_from_metadata(
 
 def checked_params(params: FollowerParams, source: Source, field: str) -> FollowerParams:
     """params, if a log's readers can use them: InputError (naming ``field`` of ``source``)
-    when the paper's ultimate bounds, which the report draws, are not defined for them. (A
-    run with --allow-unsafe-params may break the design conditions; its log still reads.)"""
+    when they break a sanity condition (the laws, which replay runs, are undefined) or the
+    paper's ultimate bounds, which the report draws, are not defined for them. (A run with
+    --allow-unsafe-params may break the design conditions; its log still reads.)"""
+    insane = sanity_violations(params)
+    if insane:
+        listed = "; ".join(v.message for v in insane)
+        raise InputError(source, field, f"not usable parameters: {listed}")
     try:
         ultimate_bounds(params)
     except (ArithmeticError, ValueError) as exc:  # sqrt of a negative, an overflow
@@ -331,5 +336,7 @@ def result_from_metadata(meta: Mapping[str, str]) -> ResultRecord:
     return ResultRecord(
         wall_s=num("wall_s"),
         sim_s=num("sim_s"),
-        interrupted=int(interrupted) if interrupted.strip().isdigit() else None,
+        interrupted=int(interrupted)
+        if interrupted.isascii() and interrupted.strip().isdigit()
+        else None,
     )

@@ -101,7 +101,8 @@ def failed_row(
 
 
 def read_journal(path: str | Path) -> dict[str, dict[str, Any]]:
-    """The latest journal line of each run_id; unreadable lines (a cut last line) are skipped."""
+    """The latest journal line of each run_id; unreadable lines (a cut last line, or a
+    finished run's metrics that do not parse) are skipped, so a resume runs them again."""
     out: dict[str, dict[str, Any]] = {}
     p = Path(path)
     if not p.is_file():
@@ -114,7 +115,10 @@ def read_journal(path: str | Path) -> dict[str, dict[str, Any]]:
                 continue
             if isinstance(row, dict) and isinstance(row.get("run_id"), str):
                 if row.get("status") == "ok":
-                    row.update(derived_metrics(row))
+                    try:
+                        row.update(derived_metrics(row))
+                    except (TypeError, ValueError):  # orjson's decode error is a ValueError
+                        continue
                 out[row["run_id"]] = row
     return out
 
