@@ -27,7 +27,8 @@ from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams
 from snakeform.errors import InputError
-from snakeform.inputs import dotted, validation_error
+from snakeform.input_errors import validation_error
+from snakeform.inputs import dotted
 from snakeform.ranges import INT_MAX, InfinityAllowed
 
 ANGLE_FIELDS: dict[type, frozenset[str]] = {

@@ -11,8 +11,12 @@ import csv
 import io
 import os
 import shutil
+import signal
+import socket
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import orjson
@@ -514,6 +518,123 @@ def test_bad_sweep_files_exit_2_with_one_line(case, tmp_path):
     assert not (tmp_path / "results.jsonl").exists()  # nothing ran
 
 
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_ray_that_cannot_connect_or_start_is_one_line_and_makes_no_folder(tmp_path, capsys):
+    from snakeform.cli import main
+
+    sweep = write_sweep(
+        tmp_path / "s.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{recovery: [stop]}}\n"
+    )
+    out = tmp_path / "out"
+    port = _free_port()  # nothing listens there: Ray alone would wait for it for good
+    argv = ["sweep", str(sweep), "--backend", "ray", "--out", str(out), "--no-progress"]
+    assert main([*argv, "--address", f"127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"snakeform sweep: error: --address 127.0.0.1:{port}: cannot connect: ")
+    assert "\n" not in err and "ray start --head" in err
+    assert not out.exists()  # Ray is connected before the sweep's folder is made
+    # a count Ray itself refuses with a traceback (at most 1e14 CPUs)
+    with pytest.raises(SystemExit) as exit_:  # argparse's refusal
+        main([*argv, "--workers", "9223372036854775807"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        "snakeform sweep: error: argument --workers: must be a whole number in [1, 10000], "
+        "got 9223372036854775807 (see snakeform sweep --help)"
+    )
+    assert not out.exists()
+
+
+def test_a_finished_sweep_resumed_on_ray_does_not_start_it(local_run, tmp_path, monkeypatch):
+    from snakeform.sweep import driver
+
+    sweep_path, local_out, _ = local_run
+    done = tmp_path / "done"
+    shutil.copytree(local_out, done)
+
+    def no_ray(*args):
+        raise AssertionError("Ray started for a sweep with nothing left to run")
+
+    monkeypatch.setattr(driver, "ray_session", no_ray)
+    s = run_sweep(load_sweep(sweep_path), done, backend="ray", progress=False)
+    assert (s.total, s.skipped, s.executed, s.failed) == (2, 2, 0, 0)
+    # its line in the cost table names no workers count it never had
+    assert "| ray | - | 0 |" in (done / "summary.md").read_text()
+
+
+def test_a_local_ray_instance_starts_beside_a_running_cluster(local_run, tmp_path):
+    # ray.init() without an address attached to a running `ray start` cluster and then refused
+    # the num_cpus it was given, with a traceback: the local instance is now always a new one.
+    sweep_path, local_out, _ = local_run
+    ray = REPO / ".venv" / "bin" / "ray"
+    ray_cli = str(ray) if ray.exists() else shutil.which("ray")
+    port = _free_port()
+    head = subprocess.Popen(
+        [ray_cli, "start", "--head", "--block", "--num-cpus", "1", "--port", str(port),
+         "--include-dashboard=false", "--disable-usage-stats"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        for _ in range(120):  # its GCS answers within a few seconds
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 1):
+                break
+            time.sleep(0.5)
+        else:
+            pytest.fail("ray start --head did not come up in 60 s")
+        s = run_sweep(load_sweep(sweep_path), tmp_path / "o", backend="ray", progress=False)
+        assert (s.executed, s.failed) == (2, 0)
+        assert rows_without_wall(tmp_path / "o" / "results.jsonl") == rows_without_wall(
+            local_out / "results.jsonl"
+        )
+        assert head.poll() is None  # the cluster was left alone
+        with socket.create_connection(("127.0.0.1", port), 5):
+            pass
+    finally:
+        head.terminate()  # --block: the head takes its processes down with it
+        head.wait(timeout=60)
+
+
+def test_an_interrupted_ray_sweep_leaves_no_temporary_log_behind(tmp_path):
+    # Each Ray task writes its log to a temporary file; the interrupted driver cancels the
+    # tasks, which remove theirs. Started with SIGINT ignored (a script's background job),
+    # the workers would not see the cancel without _ray_task.
+    sweep = write_sweep(
+        tmp_path / "long.yaml",
+        f"base: {OPEN}\nduration_s: 600\nseeds: 2\noverrides: {{mode: kinematic}}\n"
+        "grid:\n  formation.followers: [4]\n",
+    )
+    temp = Path(tempfile.gettempdir())
+    before = set(temp.glob("snakeform-sweep-*.mcap"))
+    argv = ["sweep", str(sweep), "--backend", "ray", "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "snakeform.cli", *argv, "--out", str(tmp_path / "o")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    try:
+        for _ in range(240):  # the two runs' logs appear once Ray is up
+            if len(set(temp.glob("snakeform-sweep-*.mcap")) - before) == 2:
+                break
+            time.sleep(0.25)
+        else:
+            pytest.fail("the runs' temporary logs never appeared")
+        proc.send_signal(signal.SIGTERM)  # SIGINT is ignored here; SIGTERM is an interrupt too
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and err.strip().endswith("snakeform sweep: interrupted")
+    assert set(temp.glob("snakeform-sweep-*.mcap")) - before == set()
+
+
 def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
     from snakeform.cli import main
 
@@ -526,6 +647,15 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
         load_sweep(
             write_sweep(
                 tmp_path / "u.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{recovery: [stop, stop]}}"
+            )
+        )
+    # a union's two failed branches in one reason, without pydantic's tags (list[any], ...)
+    with pytest.raises(
+        InputError, match=r"grid\.formation\.followers: must be a list or a mapping of keys, got 2$"
+    ):
+        load_sweep(
+            write_sweep(
+                tmp_path / "v.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{formation.followers: 2}}"
             )
         )
     assert main(["sweep", str(sweep), "--address", "10.0.0.5:6379"]) == 2

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,9 @@ def test_independent_permutation_p_value_by_enumeration():
     assert diff.mean == 2.0 and p == pytest.approx(1 / 3)
     # the two-sample interval resamples each group: mean(a) - mean(b) lies in [3-2, 4-1]
     assert 1.0 <= diff.lo <= diff.mean <= diff.hi <= 3.0
+    # one arm with a single run (the others failed): a difference but no p-value
+    diff, p = compare([3.0, 4.0], [None, 1.0], False, np.random.default_rng(0))
+    assert diff.mean == 2.5 and math.isnan(p)
 
 
 def _table(policies=("paper", "stop"), seeds=range(5)):

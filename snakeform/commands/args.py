@@ -76,6 +76,8 @@ def whole_number(minimum: int, maximum: int = INT_MAX) -> Callable[[str], int]:
 non_negative_int = whole_number(0)
 positive_int = whole_number(1)
 followers = whole_number(0, MAX_ROBOTS - 1)  # formation.followers' own bounds
+MAX_WORKERS = 10_000  # Ray refuses a local instance of more than 1e14 CPUs with a traceback
+workers_count = whole_number(1, MAX_WORKERS)
 
 
 def key_value(text: str) -> tuple[str, object]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from snakeform.commands.args import add_progress_arguments, positive_int, rate_hz, wants_progress
+from snakeform.commands.args import add_progress_arguments, rate_hz, wants_progress, workers_count
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--workers",
-        type=positive_int,
+        type=workers_count,
         metavar="N",
         help="parallel runs (default: the cores available; with --address: the cluster's CPUs)",
     )
@@ -86,10 +86,16 @@ def main(args: argparse.Namespace) -> int:
         progress=wants_progress(args),
         scan_rate_hz=args.scan_rate,
     )
+    # The process's CPU holds the local pool's workers, not Ray's: those are the runs' own.
+    cpu = (
+        f"{summary.runs_cpu_s:.1f} CPU s in the runs, {summary.cpu_s:.1f} in this process"
+        if args.backend == "ray"
+        else f"{summary.cpu_s:.1f} CPU s"
+    )
     print(
         f"{sweep.name}: {summary.total} runs ({sweep.combinations} combinations x "
         f"{len(sweep.seeds)} seeds); {summary.skipped} already done, {summary.executed} run now "
-        f"in {summary.wall_s:.1f} s ({summary.cpu_s:.1f} CPU s); {summary.failed} failed"
+        f"in {summary.wall_s:.1f} s ({cpu}); {summary.failed} failed"
     )
     print(f"results: {summary.results_csv}, {summary.results_parquet.name}, summary.md")
     for plot in summary.plots:

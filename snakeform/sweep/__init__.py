@@ -82,6 +82,7 @@ from snakeform.sweep.backends import (
     Outcome,
     local_backend,
     ray_backend,
+    ray_session,
     run_one,
     run_one_returning_log,
 )
@@ -137,6 +138,7 @@ __all__ = [
     "load_sweep",
     "local_backend",
     "ray_backend",
+    "ray_session",
     "derived_metrics",
     "read_journal",
     "run_id_for",

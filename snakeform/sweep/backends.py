@@ -47,10 +47,13 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         # A log only read for its metrics holds only the topics they read, and is compressed
         # with lz4: it costs a third of the instructions of a full log without the scans,
         # and its writer thread less again (docs/performance.md, "The sweep's lean log").
+        # overwrite: the temporary file just made, or the sweep's own log of a run it reruns.
         if spec.keep_log:
-            options = RunOptions(out=log, scan_rate_hz=spec.scan_rate_hz)
+            options = RunOptions(out=log, scan_rate_hz=spec.scan_rate_hz, overwrite=True)
         else:
-            options = RunOptions(out=log, log_content="metrics", log_compression="lz4")
+            options = RunOptions(
+                out=log, log_content="metrics", log_compression="lz4", overwrite=True
+            )
         run(scenario, options)
         metrics = metric_values(run_metrics(log, window_s=spec.window_s))
     except Exception as e:
@@ -158,49 +161,94 @@ def _import_ray():
     return ray
 
 
-def ray_backend(
-    specs: Sequence[RunSpec],
-    workers: int | None,
-    address: str | None,
-    return_logs: bool = False,
-) -> Iterator[Outcome]:
-    """Run specs as Ray tasks (one CPU each); yield (row, log bytes or None) as they finish.
+RAY_CONNECT_TIMEOUT_S = 10.0  # a host:port that answers no TCP connect in this time is refused
+RAY_CANCEL_WAIT_S = 10.0  # how long cancelled tasks get to remove their temporary logs
 
-    With ``address``, connect to that cluster (``ray.init(address=...)``); otherwise start a
-    local instance with ``workers`` CPUs (default: all cores), no dashboard and no usage
-    statistics, addressed on the loopback interface. At most ``workers`` tasks are in flight
-    (default with an address: the cluster's CPU count). Ray is shut down at the end if this call
-    started or connected it.
-    """
+
+def _check_reachable(address: str) -> None:
+    """SweepError for a ``host:port`` address that takes no TCP connection (Ray would wait
+    for it for good); other forms (``auto``, ``ray://...``) are left to Ray."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isascii() or not port.isdigit() or "/" in address:
+        return
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT_S):
+            pass
+    except (OSError, ValueError, OverflowError) as e:
+        reason = "no answer" if isinstance(e, TimeoutError) else one_line(e)
+        raise SweepError(
+            f"--address {address}: cannot connect: {reason} "
+            f"(within {RAY_CONNECT_TIMEOUT_S:g} s; is the head node up: ray start --head?)"
+        ) from None
+
+
+@contextlib.contextmanager
+def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
+    """Ray, connected for the length of the block; yields how many tasks may be in flight
+    (``workers``; default: the cluster's CPUs).
+
+    With ``address``, connect to that cluster (``ray.init(address=...)``, after a TCP check of
+    a ``host:port``); otherwise start a new local instance (even beside a running cluster) with
+    ``workers`` CPUs (default: all cores), no dashboard and no usage statistics, addressed on
+    the loopback interface. Ray is shut down at the end if this call started or connected it.
+    SweepError when Ray cannot start or connect."""
     ray = _import_ray()
     owned = not ray.is_initialized()
     if owned:
         common = {"log_to_driver": False, "logging_level": "ERROR"}
-        if address:
-            try:
+        try:  # Ray raises ConnectionError, ValueError, RuntimeError, ...
+            if address:
+                _check_reachable(address)
                 ray.init(address=address, **common)
-            except Exception as e:  # Ray raises ConnectionError, ValueError, RuntimeError, ...
-                raise SweepError(f"--address {address}: cannot connect: {one_line(e)}") from None
-        else:
-            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-            ray.init(
-                num_cpus=workers or os.cpu_count() or 1,
-                include_dashboard=False,
-                _node_ip_address="127.0.0.1",
-                **common,
-            )
+            else:
+                os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+                ray.init(
+                    address="local",
+                    num_cpus=workers or os.cpu_count() or 1,
+                    include_dashboard=False,
+                    _node_ip_address="127.0.0.1",
+                    **common,
+                )
+        except SweepError:
+            raise
+        except Exception as e:
+            what = f"--address {address}: cannot connect" if address else "cannot start Ray"
+            raise SweepError(f"{what}: {one_line(e)}") from None
     try:
-        if not specs:
-            return
-        limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        fn = run_one_returning_log if return_logs else run_one
-        task = ray.remote(num_cpus=1, max_retries=0)(fn)
-        queue = list(specs)
-        refs: dict[Any, RunSpec] = {}
+        yield workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    finally:
+        if owned:
+            ray.shutdown()
+
+
+def _ray_task(spec: RunSpec, return_log: bool) -> Any:
+    """A run as a Ray task. Ray cancels a running task with SIGINT; a worker that inherited
+    it ignored (a sweep started in a script's background) would not stop, nor remove its
+    temporary log, so the task takes SIGINT as KeyboardInterrupt again."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        with contextlib.suppress(ValueError):  # not the main thread: leave it
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    return run_one_returning_log(spec) if return_log else run_one(spec)
+
+
+def ray_backend(
+    specs: Sequence[RunSpec], limit: int, return_logs: bool = False
+) -> Iterator[Outcome]:
+    """Run specs as Ray tasks (one CPU each) on the Ray of :func:`ray_session`, at most
+    ``limit`` in flight; yield (row, log bytes or None) as they finish. Closed early (an
+    interrupt), it cancels the tasks in flight, which remove their temporary logs."""
+    import ray
+
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+    queue = list(specs)
+    refs: dict[Any, RunSpec] = {}
+    try:
         while queue or refs:
             while queue and len(refs) < limit:
                 spec = queue.pop(0)
-                refs[task.remote(spec)] = spec
+                refs[task.remote(spec, return_logs)] = spec
             done, _ = ray.wait(list(refs), num_returns=1)
             for ref in done:
                 spec = refs.pop(ref)
@@ -211,5 +259,9 @@ def ray_backend(
                     continue
                 yield (out if return_logs else (out, None))
     finally:
-        if owned:
-            ray.shutdown()
+        if refs:  # a KeyboardInterrupt in each task: its finally deletes its temporary log
+            for ref in refs:
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref)
+            with contextlib.suppress(Exception):
+                ray.wait(list(refs), num_returns=len(refs), timeout=RAY_CANCEL_WAIT_S)

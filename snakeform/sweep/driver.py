@@ -20,7 +20,7 @@ import orjson
 
 from snakeform.errors import InputError, SweepError
 from snakeform.log.metadata import check_scan_rate
-from snakeform.sweep.backends import local_backend, ray_backend
+from snakeform.sweep.backends import local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
 from snakeform.sweep.spec import Sweep, expand
@@ -45,7 +45,8 @@ class SweepSummary:
     now, failed (among all rows of the sweep), the out directory, the tables and the plots;
     wall_s (s) and cpu_s (s: the CPU time of this process and its ended child processes): the
     invocation's record in timing.jsonl (``wall_s``, ``process_cpu_s``), which summary.md's
-    cost table shows, up to the tables (the plots and summary.md after them are not in it)."""
+    cost table shows, up to the tables (the plots and summary.md after them are not in it);
+    runs_cpu_s (s): the sum of the executed runs' own CPU time, wherever they ran."""
 
     total: int
     skipped: int
@@ -58,6 +59,7 @@ class SweepSummary:
     notes: tuple[str, ...]
     wall_s: float
     cpu_s: float = 0.0
+    runs_cpu_s: float = 0.0
 
 
 def _preload(modules: tuple[str, ...] = SUMMARY_MODULES) -> threading.Thread:
@@ -189,113 +191,124 @@ def run_sweep(
     check_options(backend, workers, address, keep_logs, scan_rate_hz)
     t0, cpu0 = time.perf_counter(), _process_cpu_s()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     specs = expand(sweep)
     axis_names = sweep.axis_names
-    with _lock(out):
-        (out / "sweep.yaml").write_bytes(sweep.path.read_bytes())
-        journal_path = out / JOURNAL
-        done = read_journal(journal_path)
-        pending = [s for s in specs if done.get(s.run_id, {}).get("status") != "ok"]
-        # seed by seed across the cells (stable: grid order within a seed), so that a sweep
-        # stopped early has the same seeds in every cell: a balanced, paired design
-        pending.sort(key=lambda s: sweep.seeds.index(s.seed))
-        pending = [dataclasses.replace(s, scan_rate_hz=scan_rate_hz) for s in pending]
-        logs_dir = out / "logs"
-        tmp_dir = out / ".tmp"
-        if pending and keep_logs:
-            logs_dir.mkdir(exist_ok=True)
-        if backend == "local":
-            tmp_dir.mkdir(exist_ok=True)
-            for stale in tmp_dir.glob("*.mcap"):  # left by runs killed mid-way
-                stale.unlink()
-            pending = [
-                dataclasses.replace(
-                    s,
-                    log_path=str((logs_dir if keep_logs else tmp_dir) / f"{s.run_id}.mcap"),
-                    keep_log=keep_logs,
-                )
-                for s in pending
-            ]
-            outcomes = local_backend(pending, workers or default_workers())
-        else:
-            outcomes = ray_backend(pending, workers, address, return_logs=keep_logs)
+    ray_stack = contextlib.ExitStack()
+    with ray_stack:
+        limit, connected = workers, False
+        # Ray first, before any file is made (a cluster that does not answer leaves nothing
+        # behind), and only when a run is left to do (the journal is read again under the lock).
+        before = read_journal(out / JOURNAL)
+        if backend == "ray" and any(before.get(s.run_id, {}).get("status") != "ok" for s in specs):
+            limit, connected = ray_stack.enter_context(ray_session(workers, address)), True
+        out.mkdir(parents=True, exist_ok=True)
+        with _lock(out):
+            (out / "sweep.yaml").write_bytes(sweep.path.read_bytes())
+            journal_path = out / JOURNAL
+            done = read_journal(journal_path)
+            pending = [s for s in specs if done.get(s.run_id, {}).get("status") != "ok"]
+            # seed by seed across the cells (stable: grid order within a seed), so that a sweep
+            # stopped early has the same seeds in every cell: a balanced, paired design
+            pending.sort(key=lambda s: sweep.seeds.index(s.seed))
+            pending = [dataclasses.replace(s, scan_rate_hz=scan_rate_hz) for s in pending]
+            logs_dir = out / "logs"
+            tmp_dir = out / ".tmp"
+            if pending and keep_logs:
+                logs_dir.mkdir(exist_ok=True)
+            if backend == "local":
+                tmp_dir.mkdir(exist_ok=True)
+                for stale in tmp_dir.glob("*.mcap"):  # left by runs killed mid-way
+                    stale.unlink()
+                pending = [
+                    dataclasses.replace(
+                        s,
+                        log_path=str((logs_dir if keep_logs else tmp_dir) / f"{s.run_id}.mcap"),
+                        keep_log=keep_logs,
+                    )
+                    for s in pending
+                ]
+                outcomes = local_backend(pending, workers or default_workers())
+            else:
+                if pending and not connected:  # the journal changed since it was first read
+                    limit = ray_stack.enter_context(ray_session(workers, address))
+                outcomes = ray_backend(pending, limit or 1, return_logs=keep_logs)
 
-        def current_rows() -> list[dict[str, Any]]:
-            return [done[s.run_id] for s in specs if s.run_id in done]
+            def current_rows() -> list[dict[str, Any]]:
+                return [done[s.run_id] for s in specs if s.run_id in done]
 
-        journal = Journal(journal_path)
-        ran = {s.run_id for s in pending}
+            journal = Journal(journal_path)
+            ran = {s.run_id for s in pending}
 
-        def record_timing(interrupted: bool) -> dict[str, Any]:
-            rows = current_rows()
-            timing = {
-                "sweep": sweep.name,
-                "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                "backend": backend,
-                "workers": workers or (default_workers() if backend == "local" else None),
-                "executed": executed,
-                "interrupted": interrupted,
-                "wall_s": round(time.perf_counter() - t0, 3),
-                "runs_cpu_s": round(
-                    sum(r.get("cpu_s") or 0.0 for r in rows if r["run_id"] in ran), 3
-                ),
-                "process_cpu_s": round(_process_cpu_s() - cpu0, 3),
-            }
-            with (out / TIMING).open("ab") as fh:
-                fh.write(orjson.dumps(timing) + b"\n")
-            return timing
+            def record_timing(interrupted: bool) -> dict[str, Any]:
+                rows = current_rows()
+                timing = {
+                    "sweep": sweep.name,
+                    "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                    "backend": backend,
+                    "workers": (limit if backend == "ray" else workers or default_workers()),
+                    "executed": executed,
+                    "interrupted": interrupted,
+                    "wall_s": round(time.perf_counter() - t0, 3),
+                    "runs_cpu_s": round(
+                        sum(r.get("cpu_s") or 0.0 for r in rows if r["run_id"] in ran), 3
+                    ),
+                    "process_cpu_s": round(_process_cpu_s() - cpu0, 3),
+                }
+                with (out / TIMING).open("ab") as fh:
+                    fh.write(orjson.dumps(timing) + b"\n")
+                return timing
 
-        restore = _sigterm_as_interrupt()
-        bar = tqdm(
-            total=len(pending),
-            unit="run",
-            desc=sweep.name,
-            disable=not progress or not pending,
-            dynamic_ncols=True,
-        )
-        executed = failed_now = 0
-        last_tables = time.monotonic()
-        preload: threading.Thread | None = None
-        try:
-            for row, log_bytes in outcomes:
-                if log_bytes is not None:
-                    (logs_dir / f"{row['run_id']}.mcap").write_bytes(log_bytes)
-                journal.append(row)
-                done[row["run_id"]] = row
-                executed += 1
-                failed_now += row["status"] != "ok"
-                bar.update(1)
-                bar.set_postfix(failed=failed_now, refresh=False)
-                if preload is None:  # the backend has set up (its imports, ray.init, ...)
-                    preload = _preload()
-                if time.monotonic() - last_tables > TABLE_PERIOD_S:
-                    preload.join()  # started at the first row, before any table
+            restore = _sigterm_as_interrupt()
+            bar = tqdm(
+                total=len(pending),
+                unit="run",
+                desc=sweep.name,
+                disable=not progress or not pending,
+                dynamic_ncols=True,
+            )
+            executed = failed_now = 0
+            last_tables = time.monotonic()
+            preload: threading.Thread | None = None
+            try:
+                for row, log_bytes in outcomes:
+                    if log_bytes is not None:
+                        (logs_dir / f"{row['run_id']}.mcap").write_bytes(log_bytes)
+                    journal.append(row)
+                    done[row["run_id"]] = row
+                    executed += 1
+                    failed_now += row["status"] != "ok"
+                    bar.update(1)
+                    bar.set_postfix(failed=failed_now, refresh=False)
+                    if preload is None:  # the backend has set up (its imports, ray.init, ...)
+                        preload = _preload()
+                    if time.monotonic() - last_tables > TABLE_PERIOD_S:
+                        preload.join()  # started at the first row, before any table
+                        write_tables(current_rows(), axis_names, out)
+                        last_tables = time.monotonic()
+            except BaseException:  # interrupted: the tables and timing show what finished
+                outcomes.close()  # stops and reaps the workers, so their CPU time is counted
+                with contextlib.suppress(Exception):
+                    if preload is not None:
+                        preload.join()
                     write_tables(current_rows(), axis_names, out)
-                    last_tables = time.monotonic()
-        except BaseException:  # interrupted: the tables and timing show what finished
-            outcomes.close()  # stops and reaps the workers, so their CPU time is counted
-            with contextlib.suppress(Exception):
-                if preload is not None:
-                    preload.join()
-                write_tables(current_rows(), axis_names, out)
-                record_timing(interrupted=True)
-            raise
-        finally:
-            outcomes.close()
-            restore()
-            bar.close()
-            journal.close()
-        if preload is not None:
-            preload.join()
-        rows = current_rows()
-        write_tables(rows, axis_names, out)
-        timing = record_timing(interrupted=False)
-        plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
-        write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
-        if tmp_dir.is_dir():
-            with contextlib.suppress(OSError):
-                tmp_dir.rmdir()
+                    record_timing(interrupted=True)
+                raise
+            finally:
+                outcomes.close()
+                restore()
+                bar.close()
+                journal.close()
+            ray_stack.close()  # the runs are done: Ray is not needed for the summary
+            if preload is not None:
+                preload.join()
+            rows = current_rows()
+            write_tables(rows, axis_names, out)
+            timing = record_timing(interrupted=False)
+            plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
+            write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
+            if tmp_dir.is_dir():
+                with contextlib.suppress(OSError):
+                    tmp_dir.rmdir()
     return SweepSummary(
         total=len(specs),
         skipped=len(specs) - len(pending),
@@ -308,4 +321,5 @@ def run_sweep(
         notes=tuple(notes),
         wall_s=timing["wall_s"],
         cpu_s=timing["process_cpu_s"],
+        runs_cpu_s=timing["runs_cpu_s"],
     )

@@ -66,7 +66,7 @@ def _cost_text(timings: Sequence[Mapping[str, Any]], rows: Sequence[Mapping[str,
     ]
     for t in timings:
         lines.append(
-            f"| {t.get('finished')} | {t.get('backend')} | {t.get('workers')} | "
+            f"| {t.get('finished')} | {t.get('backend')} | {t.get('workers') or '-'} | "
             f"{t.get('executed')}{' (interrupted)' if t.get('interrupted') else ''} | "
             f"{t.get('wall_s', 0):.1f} | {t.get('runs_cpu_s', 0):.1f} | "
             f"{t.get('process_cpu_s', 0):.1f} |"

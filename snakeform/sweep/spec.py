@@ -17,13 +17,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from snakeform.config import Scenario, scenario_from_mapping
 from snakeform.errors import InputError
+from snakeform.input_errors import validation_error
 from snakeform.inputs import (
     named_path,
     parse_yaml,
     read_text,
     read_yaml,
     require_mapping,
-    validation_error,
 )
 from snakeform.ranges import INT_MAX, Seconds
 

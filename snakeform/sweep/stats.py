@@ -176,7 +176,7 @@ def compare(
         if a.size == 0 or b.size == 0:
             return Estimate(0, math.nan, math.nan, math.nan), math.nan
         diff = _percentile_ci((a, b), _diff_of_means, rng, n_resamples, confidence)
-        if a.size + b.size < 3:
+        if min(a.size, b.size) < 2:  # scipy's test needs two in each (2 vs 1 crashed it)
             return diff, math.nan
         kind, stat = "independent", _diff_of_means
     res = permutation_test(

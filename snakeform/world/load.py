@@ -18,7 +18,8 @@ from pydantic import ValidationError
 from shapely.geometry.polygon import orient
 
 from snakeform.errors import InputError
-from snakeform.inputs import read_yaml, require_mapping, validation_error
+from snakeform.input_errors import validation_error
+from snakeform.inputs import read_yaml, require_mapping
 from snakeform.world.geometry import footprint
 from snakeform.world.obstacles import (
     Box,
