@@ -93,7 +93,7 @@ def run_cost(mode: str, backend: str, duration_s: float, tmp: Path):
         N_ROBOTS - 1, mode=mode, duration_s=duration_s, **{"sensors.lidar.backend": backend}
     )
     clock = TickClock()
-    run(sc, RunOptions(out=tmp / f"{mode}-{backend}.mcap", should_stop=clock))
+    run(sc, RunOptions(out=tmp / f"{mode}-{backend}.mcap", should_stop=clock, overwrite=True))
     return clock.cost()
 
 

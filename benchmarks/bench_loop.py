@@ -173,7 +173,7 @@ def bare_cost(scenario: Scenario) -> Cost:
 def phase_breakdown(scenario: Scenario, options: RunOptions, ticks: int) -> dict[str, float]:
     """Median milliseconds per tick of each phase of :class:`Simulation`, in run()'s order."""
     sim = Simulation(scenario, options)
-    names = ("read_states", "sense", "decide", "actuate", "contacts", "advance")
+    names = ("read_states", "sense", "decide", "guard", "actuate", "contacts", "advance")
     times: dict[str, list[float]] = {k: [] for k in names}
     clock = time.perf_counter
     try:
@@ -185,15 +185,16 @@ def phase_breakdown(scenario: Scenario, options: RunOptions, ticks: int) -> dict
             t2 = clock()
             raw, _, _ = sim.decide(states, scans, detections, odoms)
             t3 = clock()
-            sim.actuate(raw)
+            safe, _ = sim.guard(raw, scans)
             t4 = clock()
-            sim.contacts()
+            sim.actuate(safe)
             t5 = clock()
-            sim.advance()
+            sim.contacts()
             t6 = clock()
-            for k, a, b in zip(
-                names, (t0, t1, t2, t3, t4, t5), (t1, t2, t3, t4, t5, t6), strict=True
-            ):
+            sim.advance()
+            t7 = clock()
+            marks = (t0, t1, t2, t3, t4, t5, t6, t7)
+            for k, a, b in zip(names, marks[:-1], marks[1:], strict=True):
                 times[k].append(b - a)
     finally:
         sim.close()
@@ -291,7 +292,7 @@ def main() -> int:
             figures.append(figure(f"full sensing loop RTF, {mode}, N={n}", rtf, "x real time"))
 
     # Where a tick's time goes, N = 10.
-    cols = ["read_states", "sense", "decide", "actuate", "contacts", "advance", "total"]
+    cols = ["read_states", "sense", "decide", "guard", "actuate", "contacts", "advance", "total"]
     for label, make, opts in (
         ("loop", loop_scenario, LOOP_OPTIONS),
         ("full sensing", full_scenario, FULL_OPTIONS),

@@ -146,7 +146,7 @@ def main() -> int:
         )
     )
 
-    cols = ["read_states", "sense", "decide", "actuate", "contacts", "advance", "total"]
+    cols = ["read_states", "sense", "decide", "guard", "actuate", "contacts", "advance", "total"]
     phase_rows = []
     for n in SIZES:
         ph = phase_breakdown(hall_scenario(n, 60.0), RunOptions(), p.phase_ticks[n])

@@ -107,7 +107,7 @@ def profile(scenario, log: Path) -> dict[str, float]:
     spent = dict.fromkeys((p for p, _, _ in TIMED), 0.0)
     clock = TickClock()
     with _timed(spent):
-        run(scenario, RunOptions(out=log, should_stop=clock))
+        run(scenario, RunOptions(out=log, should_stop=clock, overwrite=True))
     ticks = clock.polls - 1
     (_, p0, m0), (_, p1, m1) = clock.first, clock.last
     per_tick = {k: 1e3 * v / clock.polls for k, v in spent.items()}

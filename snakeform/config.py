@@ -74,7 +74,9 @@ class TimingConfig:
 
 @dataclass(frozen=True, slots=True)
 class RunLength:
-    """The scenario's top-level numbers: seed (of every random draw) and duration_s (s)."""
+    """The scenario's top-level numbers: seed (of every random draw of the run; a world's
+    random clutter has its own ``random_obstacles.seed``, so a world is one map whatever the
+    scenario's seed) and duration_s (s)."""
 
     duration_s: Seconds
     seed: Seed = 0

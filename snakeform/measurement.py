@@ -226,36 +226,6 @@ def sector_minima(
     return tuple(out)
 
 
-def follower_measurement(
-    t_s: float,
-    detection: Detection | None,
-    held: Detection | None,
-    scan: LidarScan | None,
-    odom: Pose2D,
-    laser_xy: tuple[float, float],
-    mask_radius: float,
-    unmask_within: float,
-    lane_half_width: float | None = None,
-) -> Measurement:
-    """A follower's measurement at time t_s (s): this tick's camera frame (None: no new frame),
-    the nearest obstacle of its scan (None: no lidar) with the returns around ``held`` masked
-    (the last frame it received, this one or an earlier one; masked only when it saw the
-    predecessor), and its odometry pose in ``robot_K/odom``. laser_xy, mask_radius,
-    unmask_within: as :func:`nearest_obstacle` takes them (m). lane_half_width (m): the lane of
-    :func:`front_clearance`, or None to leave ``front`` at math.inf (the controller does not
-    read it)."""
-    obstacle = NO_OBSTACLE
-    front = math.inf
-    if scan is not None:
-        mask = None
-        if held is not None and held.visible:
-            mask = (held.rho * math.cos(held.alpha), held.rho * math.sin(held.alpha))
-        obstacle = nearest_obstacle(scan, laser_xy, mask, mask_radius, unmask_within)
-        if lane_half_width is not None:
-            front = front_clearance(scan, laser_xy, lane_half_width)
-    return Measurement(t_s, detection, obstacle, odom, front)
-
-
 def follower_measurements(
     t_s: float,
     detections: Sequence[Detection | None],
@@ -268,9 +238,15 @@ def follower_measurements(
     lane_half_width: float | None = None,
     grid: BeamGrid | None = None,
 ) -> list[Measurement]:
-    """:func:`follower_measurement` of several followers at once (element k of each sequence
-    for the k-th; scans None: no lidar), the nearest obstacles in one pass. grid:
-    :func:`beam_grid` of the scans, when the caller has it."""
+    """The followers' measurements at time t_s (s), element k of each sequence for the k-th:
+    this tick's camera frame (None: no new frame), the nearest obstacle of its scan (scans
+    None: no lidar) with the returns around ``held`` masked (the last frame it received, this
+    one or an earlier one; masked only when it saw the predecessor), and its odometry pose in
+    ``robot_K/odom``. laser_xy (m, in ``base_link``), mask_radius (m), unmask_within (m, one
+    per follower): as :func:`nearest_obstacle` takes them. lane_half_width (m): the lane of
+    :func:`front_clearance`, or None to leave ``front`` at math.inf (the controller does not
+    read it). The nearest obstacles come in one pass; grid: :func:`beam_grid` of the scans,
+    when the caller has it."""
     if scans is None or not len(scans):
         return [Measurement(t_s, d, NO_OBSTACLE, o) for d, o in zip(detections, odoms, strict=True)]
     masks = [
@@ -294,8 +270,9 @@ def follower_measurements(
 def leader_sight(
     scan: LidarScan | None, laser_xy: tuple[float, float], grid: BeamGrid | None = None
 ) -> LeaderSight:
-    """What the leader sees of its :data:`LEADER_SECTORS` (nothing without a lidar). grid: a
-    :func:`beam_grid` whose first row is this scan, when the caller has one."""
+    """What the leader sees of its :data:`LEADER_SECTORS` (nothing without a lidar). laser_xy:
+    the laser's (x, y) in ``base_link`` (m). grid: a :func:`beam_grid` whose first row is this
+    scan, when the caller has one."""
     if scan is None:
         return LeaderSight()
     if grid is None:

@@ -72,7 +72,8 @@ CONTACT_DISTANCE = 8  # contactDistance, m: positive for a speculative contact, 
 
 @dataclass(frozen=True, slots=True)
 class Timing:
-    """Control period and physics substeps. control_period_s = substeps * physics_dt_s."""
+    """The control period (s) and the physics substeps in it: control_period_s = substeps *
+    physics_dt_s (s)."""
 
     control_period_s: float
     substeps: int
@@ -203,6 +204,8 @@ class PhysicsSession:
         b.resetBasePositionAndOrientation(body_b, *b.getBasePositionAndOrientation(body_b))
 
     def load_urdf(self, path: str | Path, position, orientation, flags: int = 0) -> int:
+        """Load a URDF with its base at position ((x, y, z), m, ``world``) and orientation (a
+        unit quaternion (x, y, z, w)); PyBullet's load flags. Returns the body id."""
         with _quiet_stdout():
             return self.bullet.loadURDF(
                 str(path), basePosition=position, baseOrientation=orientation, flags=flags

@@ -28,7 +28,8 @@ class FormationKeys(Protocol):
 
 
 def check_ticks(duration: float, period: float, src: str) -> None:
-    """At least one control tick, and at most MAX_TICKS."""
+    """At least one control tick, and at most MAX_TICKS: duration (s) over period (the control
+    period, s); InputError naming src otherwise."""
     if duration < period:
         raise InputError(
             src,

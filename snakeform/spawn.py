@@ -28,7 +28,7 @@ from snakeform.robots.pioneer3at import RobotGeometry
 from snakeform.sensors.camera import CameraConfig, los_points_local
 from snakeform.sensors.planar import PlanarScene
 from snakeform.spawn_route import along_route, coils
-from snakeform.types import Pose2D, wrap_angle
+from snakeform.types import Pose2D, segment_distance, wrap_angle
 from snakeform.world import WorldGeometry
 from snakeform.world.geometry import CLEARANCE_TOL, point_segment_distances
 from snakeform.world.grid import LipschitzGrid
@@ -297,7 +297,8 @@ def sight_check(
                 pair = (cam, blocked, n - int(blocked.sum()))
             pairs[viewer, target] = pair
         cam, blocked, clear = pair
-        near = [q for q in others if _segment_distance(q, cam, target) <= reach]
+        end = (target.x, target.y)
+        near = [q for q in others if segment_distance((q.x, q.y), cam, end) <= reach]
         if near:
             near_ids = list(range(len(near)))
             starts, ends = lines(cam, target)
@@ -324,15 +325,6 @@ def _clear(grid: LipschitzGrid, a: Point2, b: Point2, spread: float) -> bool:
         if grid.bound(a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]))[0] <= need:
             return False
     return True
-
-
-def _segment_distance(q: Pose2D, a: Point2, b: Pose2D) -> float:
-    """Distance (m) from q's position to the segment from the point a to b's position."""
-    ax, ay = a
-    dx, dy = b.x - ax, b.y - ay
-    ll = dx * dx + dy * dy
-    u = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((q.x - ax) * dx + (q.y - ay) * dy) / ll))
-    return math.hypot(ax + u * dx - q.x, ay + u * dy - q.y)
 
 
 def place_followers(

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from snakeform.config import Scenario
 from snakeform.errors import InputError
 from snakeform.formation import Setpoint
-from snakeform.types import Pose2D
+from snakeform.types import Pose2D, segment_distance
 from snakeform.world.obstacles import Point2
 
 # Accept(placed poses by robot, k, pose) -> whether robot k may stand at pose (the spawn's
@@ -36,13 +36,6 @@ def default_line(leader: Pose2D, length: float) -> tuple[Point2, ...]:
     )
 
 
-def _segment_distance(q: Point2, a: Point2, b: Point2) -> float:
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    ll = dx * dx + dy * dy
-    u = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / ll))
-    return math.hypot(a[0] + u * dx - q[0], a[1] + u * dy - q[1])
-
-
 def coils(line: Sequence[Point2], q: Point2) -> bool:
     """Would a follower at q be ahead of its predecessor along the chain's line? line: the
     chain so far, from the leader to the predecessor (``world``, m). True when q is as near
@@ -53,7 +46,7 @@ def coils(line: Sequence[Point2], q: Point2) -> bool:
     # The margin (far below a millimetre) keeps a tie a coil whatever the rounding.
     to_predecessor = math.dist(q, line[-1]) + 1e-9
     return any(
-        _segment_distance(q, line[i], line[i + 1]) <= to_predecessor for i in range(len(line) - 2)
+        segment_distance(q, line[i], line[i + 1]) <= to_predecessor for i in range(len(line) - 2)
     )
 
 

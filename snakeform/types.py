@@ -25,6 +25,22 @@ def wrap_angle(a: float) -> float:
     return math.pi if w == -math.pi else w
 
 
+def segment_distance(
+    p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]
+) -> float:
+    """Distance (m) from the point p to the segment from a to b (points in one frame, m; a
+    segment of zero length is its point)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    ll = dx * dx + dy * dy
+    u = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / ll))
+    return math.hypot(a[0] + u * dx - p[0], a[1] + u * dy - p[1])
+
+
+def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
+    """The yaw (rad, about z; (-pi, pi]) of the unit quaternion (x, y, z, w)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
     """The unit quaternion (x, y, z, w) of a rotation by ``theta`` rad about z."""
     half = 0.5 * theta
@@ -41,6 +57,10 @@ class Twist:
 
     v: float
     omega: float
+
+    def as_dict(self) -> dict[str, float]:
+        """``{"v": m/s, "omega": rad/s}``, as the logs write a twist (snakeform.Twist)."""
+        return {"v": float(self.v), "omega": float(self.omega)}
 
 
 @fast_init

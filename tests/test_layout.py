@@ -15,7 +15,8 @@ from pathlib import Path
 
 import networkx as nx
 
-PACKAGE = Path(__file__).resolve().parent.parent / "snakeform"
+REPO = Path(__file__).resolve().parent.parent
+PACKAGE = REPO / "snakeform"
 MAX_LINES = 500
 
 
@@ -62,7 +63,14 @@ def import_graph() -> nx.DiGraph:
 
 
 def test_no_module_over_the_line_limit():
-    lines = {m: len(p.read_text().splitlines()) for m, p in modules().items()}
+    # the package's modules, and the scripts beside it (benchmarks, tools) too
+    files = [
+        *modules().values(),
+        *(REPO / "benchmarks").glob("*.py"),
+        *(REPO / "tools").glob("*.py"),
+    ]
+    lines = {str(p.relative_to(REPO)): len(p.read_text().splitlines()) for p in files}
+    assert len(lines) > 100
     assert {m: n for m, n in lines.items() if n > MAX_LINES} == {}
 
 

@@ -529,15 +529,19 @@ def _with_params(log: Path, out: Path, **changes: float) -> Path:
 @pytest.mark.parametrize("command", ["report", "replay"])
 @pytest.mark.parametrize(
     ("changes", "why"),
-    [({"k_rho": -1.0}, "math domain error"), ({"rho_max": 1e308}, "out of range")],
+    [
+        ({"k_rho": -1.0}, "positive_k_rho: must be > 0; got -1 > 0 false"),
+        ({"rho_d": 1.0}, "rho_d_gt_rho_min: rho_d must exceed rho_min; got 1 > 1 false"),
+        ({"rho_max": 1e308}, "their bounds fail (a number overflows)"),
+    ],
 )
 def test_logged_parameters_without_bounds_are_one_line(
     command, changes, why, log, tmp_path, capsys
 ):
     bad = _with_params(log, tmp_path / "bad.mcap", **changes)
     msg = _refused([command, str(bad), "--out", str(tmp_path / "o")], capsys)
-    field = f"{bad}: metadata.controllers.robot_1: not usable parameters: their bounds fail ("
-    assert msg.startswith(f"snakeform {command}: error: {field}") and why in msg, msg
+    field = f"{bad}: metadata.controllers.robot_1: not usable parameters: "
+    assert msg.startswith(f"snakeform {command}: error: {field}{why}"), msg
     assert not (tmp_path / "o").exists()
 
 

@@ -29,6 +29,7 @@ Needs valgrind (``callgrind_annotate`` comes with it).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import pickle
@@ -99,7 +100,7 @@ def count(
 ) -> tuple[int, int]:
     """(all instructions, zstandard's) of writing the ticks reps times, in checkout, with
     RunLog.open's keywords ``log_options`` (JSON)."""
-    tag = f"{abs(hash((str(checkout), reps)))}"
+    tag = hashlib.sha1(f"{checkout}|{reps}|{log_options}".encode()).hexdigest()[:12]
     out_file = work / f"callgrind.{tag}"
     # One hash seed: str hashes, and so dict probes, would otherwise differ from run to run.
     env = {**os.environ, "PYTHONPATH": str(checkout), "PYTHONHASHSEED": "0"}

@@ -17,10 +17,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from snakeform.analysis import Run
 from snakeform.analysis.summary import run_metrics
+from snakeform.commands.args import key_value
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
 
@@ -62,25 +62,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--mode", default="dynamic", choices=("kinematic", "dynamic"))
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--set", type=key_value, action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--reuse", action="store_true", help="read a case's log if it exists")
+    ap.add_argument("--force", action="store_true", help="overwrite a case's log if it exists")
     a = ap.parse_args()
-    over = {}
-    for item in a.set:
-        key, _, value = item.partition("=")
-        over[key] = yaml.safe_load(value)
+    over = dict(a.set)
     out = a.out or Path(tempfile.mkdtemp(prefix="loss_cases_"))
     out.mkdir(parents=True, exist_ok=True)
-    for case in a.cases:
+    logs = {case: out / f"{case}-{a.mode}.mcap" for case in a.cases}
+    taken = [log for log in logs.values() if log.exists()]
+    if taken and not (a.reuse or a.force):  # refused before the first case runs
+        ap.error(f"{taken[0]} exists; pass --reuse to read it or --force to overwrite it")
+    for case, log in logs.items():
         path, n = CASES[case]
         sc = load_scenario(path, {"formation.followers": n, "mode": a.mode, **over})
-        log = out / f"{case}-{a.mode}.mcap"
         if not (a.reuse and log.exists()):
-            run(sc, RunOptions(out=log))
+            run(sc, RunOptions(out=log, overwrite=a.force))
         row = run_metrics(log)
         keep = ("collisions", "loss_events", "recovered", "gave_up", "survived", "sim_s")
-        line = {"case": case, "mode": a.mode, "set": a.set, **{k: row[k] for k in keep}}
+        line = {"case": case, "mode": a.mode, "set": over, **{k: row[k] for k in keep}}
         line["followers"] = follower_figures(log, sc.controller.rho_min)
         print(json.dumps(line), flush=True)
 

@@ -22,9 +22,9 @@ import tempfile
 from pathlib import Path
 
 import orjson
-import yaml
 from mcap.reader import make_reader
 
+from snakeform.commands.args import key_value
 from snakeform.config import load_scenario
 from snakeform.log.reader import decode_payload
 from snakeform.log.schemas.catalogue import MESSAGE_ENCODING
@@ -113,6 +113,7 @@ def main() -> int:
     )
     ap.add_argument(
         "--set",
+        type=key_value,
         action="append",
         default=[],
         metavar="KEY=VALUE",
@@ -131,13 +132,7 @@ def main() -> int:
     if args.out.exists():
         ap.error(f"{args.out} exists")
     scenarios = args.scenarios or default_scenarios()
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            ap.error(f"--set {item}: expected KEY=VALUE")
-        overrides[key] = yaml.safe_load(value)
-    hashes = record(scenarios, args.duration, overrides)
+    hashes = record(scenarios, args.duration, dict(args.set))
     args.out.write_text(json.dumps(hashes, indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0

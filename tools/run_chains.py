@@ -23,6 +23,8 @@ from snakeform.analysis.events import SEEING_STATES
 from snakeform.analysis.series import true_rho_alpha
 from snakeform.commands.args import key_value, rate_hz
 from snakeform.config import load_scenario
+from snakeform.errors import InputError
+from snakeform.outputs import check_output_file
 from snakeform.sim import RunOptions, run
 
 SCENARIOS = {
@@ -155,6 +157,7 @@ def main() -> None:
         help="log the lidar scans at HZ (0: none; default: every scan), as snakeform run "
         "--scan-rate: a long chain's log without most of its bytes",
     )
+    ap.add_argument("--force", action="store_true", help="overwrite logs that exist")
     a = ap.parse_args()
     if a.no_log and a.scan_rate is not None:
         ap.error("--scan-rate sets the log's scan rate: it cannot go with --no-log")
@@ -167,18 +170,26 @@ def main() -> None:
         for tracking in a.tracking
         for seed in a.seeds
     ]
+    planned = []
     for world, n, tracking, seed in runs:
         over = {**overrides(world, n, a.mode, tracking, a.spawn, seed), **extra}
         sc = load_scenario(LONG_CHAIN.get((world, n), SCENARIOS[world]), over)
-        seed = sc.seed
         tag = f"-{a.tag}" if a.tag else ""
-        log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{seed}{tag}.mcap"
+        log = a.out / f"{world}-{n}-{a.mode}-{tracking}-{a.spawn}-{sc.seed}{tag}.mcap"
+        if not a.no_log:
+            try:  # every log checked before the first run starts
+                check_output_file(log, "--out", a.force, ".mcap")
+            except InputError as exc:
+                ap.error(str(exc))
+        planned.append((world, n, tracking, sc, log))
+    for world, n, tracking, sc, log in planned:
+        seed = sc.seed
         if a.no_log:
             tally = EndTally()
             res = run(sc, RunOptions(observe=tally))
             end_check(sc, res, tally, world, n, a.mode, tracking, a.spawn)
             continue
-        res = run(sc, RunOptions(out=log, scan_rate_hz=a.scan_rate))
+        res = run(sc, RunOptions(out=log, scan_rate_hz=a.scan_rate, overwrite=a.force))
         s = summarize(log)
         c = s.cascades
         gave_up = sum(f.gave_up for f in s.followers.values())

@@ -23,7 +23,7 @@ from snakeform.ranges import (
     PositiveMetres,
     Speed,
 )
-from snakeform.types import Pose2D, Twist, wrap_angle
+from snakeform.types import Pose2D, Twist, segment_distance, wrap_angle
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +78,9 @@ class LeaderMemory:
 
 @dataclass(frozen=True, slots=True)
 class LeaderOutput:
+    """One control tick of the leader: its command (m/s, rad/s in ``robot_0/base_link``), its
+    memory for the next tick, and the look-ahead point it steers to ((x, y), m, ``world``)."""
+
     command: Twist
     memory: LeaderMemory
     target: tuple[float, float]
@@ -90,12 +93,6 @@ def _project(px: float, py: float, a: tuple[float, float], b: tuple[float, float
     if den == 0.0:
         return 1.0
     return ((px - ax) * dx + (py - ay) * dy) / den
-
-
-def _segment_distance(pose: Pose2D, a: tuple[float, float], b: tuple[float, float]) -> float:
-    """Distance (m) from the pose's position to the segment a-b (``world``)."""
-    t = min(max(_project(pose.x, pose.y, a, b), 0.0), 1.0)
-    return math.hypot(a[0] + t * (b[0] - a[0]) - pose.x, a[1] + t * (b[1] - a[1]) - pose.y)
 
 
 def _lookahead_point(
@@ -164,6 +161,7 @@ def leader_step(
     if memory.done:
         return LeaderOutput(Twist(0.0, 0.0), memory, route[-1])
     seg = memory.segment
+    xy = (pose.x, pose.y)
     # Advance past segments whose end the robot has reached or passed, or whose successor is
     # nearer: a robot cutting a sharp corner may never reach the corner nor project past it.
     while seg + 1 < len(route) - 1:
@@ -171,8 +169,8 @@ def leader_step(
             _project(pose.x, pose.y, route[seg], route[seg + 1]) < 1.0
             and math.hypot(route[seg + 1][0] - pose.x, route[seg + 1][1] - pose.y)
             > p.waypoint_tolerance
-            and _segment_distance(pose, route[seg + 1], route[seg + 2])
-            >= _segment_distance(pose, route[seg], route[seg + 1])
+            and segment_distance(xy, route[seg + 1], route[seg + 2])
+            >= segment_distance(xy, route[seg], route[seg + 1])
         ):
             break
         seg += 1

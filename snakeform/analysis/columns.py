@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from snakeform.log.schemas.catalogue import schema
+from snakeform.types import quaternion_yaw as _yaw
 
 ArrayMode = Literal["keep", "drop"]
 # Schemas whose rows are the items of one array field: (field, item schema).
@@ -163,5 +164,4 @@ def quaternion_yaw(q: Mapping[str, float] | None) -> float:
     """Yaw (rad, about z) of a quaternion {x, y, z, w}; NaN for None."""
     if not q:
         return math.nan
-    x, y, z, w = q.get("x", 0.0), q.get("y", 0.0), q.get("z", 0.0), q.get("w", 1.0)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return _yaw(q.get("x", 0.0), q.get("y", 0.0), q.get("z", 0.0), q.get("w", 1.0))

@@ -66,7 +66,9 @@ def nearest_segment(pose: Pose2D, rho_o: float, alpha_o: float, z: float) -> Seg
 
 
 class GuiOverlay:
-    """Keeps the debug lines and body colours of one run up to date in the GUI."""
+    """Keeps the debug lines and body colours of one run up to date in the GUI: the session's
+    robots, the followers' camera config (its field of view drawn) and the scan plane's height
+    laser_z (m above the floor), where the lines are drawn."""
 
     def __init__(self, session, robots, camera_cfg, laser_z: float):
         self.b = session.bullet
@@ -94,6 +96,8 @@ class GuiOverlay:
         self.b.changeVisualShape(self.robots[k].body_id, -1, rgbaColor=(r, g, b, 1.0))
 
     def update(self, poses: Sequence[Pose2D], outputs: dict[int, FollowerOutput]) -> None:
+        """Redraw for this tick: every robot's true pose (``world``) and the followers' outputs
+        (their states colour the bodies; their nearest obstacles are drawn)."""
         self._paint(0, "leader")
         # Keep the formation in view: look at its centroid from behind the leader.
         cx = sum(p.x for p in poses) / len(poses)

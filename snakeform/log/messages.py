@@ -15,10 +15,6 @@ from snakeform.log.schemas import payloads as S
 from snakeform.types import Twist
 
 
-def _twist(t: Twist) -> dict[str, float]:
-    return {"v": t.v, "omega": t.omega}
-
-
 def controller_msg(
     robot: str, leader: str, d: FollowerDebug, raw: Twist, saturated: Twist
 ) -> dict[str, Any]:
@@ -53,9 +49,9 @@ def controller_msg(
             "path": path,
             "missed_frames": d.missed_frames,
             "recovery_phase": d.recovery_phase,
-            "nominal": _twist(d.nominal),
-            "raw": _twist(raw),
-            "saturated": _twist(saturated),
+            "nominal": d.nominal.as_dict(),
+            "raw": raw.as_dict(),
+            "saturated": saturated.as_dict(),
         }
     )
 

@@ -198,7 +198,8 @@ def checked_params(params: FollowerParams, source: Source, field: str) -> Follow
     try:
         ultimate_bounds(params)
     except (ArithmeticError, ValueError) as exc:  # sqrt of a negative, an overflow
-        reason = f"not usable parameters: their bounds fail ({exc})"
+        why = "a number overflows" if isinstance(exc, OverflowError) else exc
+        reason = f"not usable parameters: their bounds fail ({why})"
         raise InputError(source, field, reason) from None
     return params
 

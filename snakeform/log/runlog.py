@@ -205,7 +205,7 @@ class RunLog:
         cls,
         path: Path,
         header: RunHeader,
-        overwrite: bool = True,
+        overwrite: bool = False,
         scan_rate_hz: float | None = None,
         compression: Compression = "zstd",
         content: LogContent = "full",

@@ -38,7 +38,7 @@ from snakeform.ranges import (
     Speed,
 )
 from snakeform.robots.shapes import body_footprint
-from snakeform.types import Pose2D, RobotState, Twist, yaw_quaternion
+from snakeform.types import Pose2D, RobotState, Twist, quaternion_yaw, yaw_quaternion
 
 URDF_PATH = URDF_DIR / "pioneer3at.urdf"
 WHEEL_JOINTS = (
@@ -343,7 +343,7 @@ class Pioneer3AT:
             return RobotState(self._pose, self._last_cmd)
         (x, y, _), (qx, qy, qz, qw) = self._get_base(self.body_id)
         (vx, vy, _), (_, _, wz) = self._get_velocity(self.body_id)
-        theta = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        theta = quaternion_yaw(qx, qy, qz, qw)
         c, s = math.cos(theta), math.sin(theta)
         cx, cy, _ = self._com
         x, y = x - (c * cx - s * cy), y - (s * cx + c * cy)

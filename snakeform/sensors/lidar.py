@@ -192,7 +192,10 @@ class FanCaster(Protocol):
 
     robot_ids: np.ndarray
 
-    def cast_fans(self, origins, headings, angles, start, range_max, robots): ...
+    def cast_fans(self, origins, headings, angles, start, range_max, robots):
+        """First hits of beam fans: origins (N, 2) m in ``world``, headings (N,) and angles
+        (beams,) rad, start (N, beams) and range_max m; (ids, ranges) as
+        :meth:`snakeform.sensors.planar.PlanarScene.cast_fans` returns them."""
 
     def kernel(self): ...
 

@@ -60,10 +60,6 @@ def _split(n, rows, px, py, hit, within, tags=None):
     return out
 
 
-def _twist(t: Twist) -> dict[str, float]:
-    return {"v": t.v, "omega": t.omega}
-
-
 class SafetyLayer:
     """The collision monitor of every robot of a run, with each one's intervention state.
 
@@ -212,8 +208,8 @@ class SafetyLayer:
                 details = {
                     **cause,
                     "scale": d.scale,
-                    "command_before": _twist(cmd),
-                    "command_after": _twist(d.command),
+                    "command_before": cmd.as_dict(),
+                    "command_after": d.command.as_dict(),
                 }
                 self._first[k] = details
                 what = "stopped" if d.scale == 0.0 else f"slowed to {d.scale:.0%}"

@@ -83,8 +83,9 @@ class Simulation:
     monitors, and the :class:`~snakeform.sim.team.Team` that decides for them.
 
     Construct, then call :meth:`step` and :meth:`advance` repeatedly, or use :func:`run`; the
-    phases (:meth:`read_states`, :meth:`sense`, :meth:`decide`, :meth:`actuate`,
-    :meth:`contacts`, :meth:`monitor`) may also be called one by one, in that order. A log
+    phases (:meth:`read_states`, :meth:`sense`, :meth:`decide`, :meth:`guard`,
+    :meth:`actuate`, :meth:`contacts`, :meth:`monitor`) may also be called one by one, in that
+    order. A log
     receives each tick's record (:mod:`snakeform.log.runlog`). ``ticks`` is the run's length in
     control ticks (its duration over the control period), which :func:`run` steps through.
     """
@@ -214,10 +215,15 @@ class Simulation:
         return Pioneer3AT(self.session, pose, sc.mode, drive, colour=ROBOT_COLOURS[min(k, 1)])
 
     def read_states(self) -> list[RobotState]:
+        """Every robot's true state: pose in ``world``, twist in its ``base_link``."""
         self._states = [r.state() for r in self.robots]
         return self._states
 
     def sense(self, states: list[RobotState]) -> tuple[list[LidarScan] | None, dict, list[Pose2D]]:
+        """This tick's sensing from the true states: (every robot's scan, each in its
+        ``robot_K/laser``, or None without a lidar; follower index -> camera Detection of its
+        predecessor, None when no frame is due; every robot's odometry pose in its
+        ``robot_K/odom``). The sonar's readings are kept for :meth:`guard`."""
         t = self.session.time_s
         dt = self.scenario.timing.control_period_s
         scans = None
@@ -257,6 +263,13 @@ class Simulation:
         """Commands for every robot: (raw commands, follower outputs, the leader's output)."""
         return self.team.decide(self.session.time_s, states, scans, detections, odoms)
 
+    def guard(
+        self, raw: list[Twist], scans: list[LidarScan] | None
+    ) -> tuple[list[Twist], list[MonitorEvent]]:
+        """The collision monitor over the raw commands (m/s, rad/s in each ``base_link``), with
+        this tick's scans and sonar: (the commands it lets through, its events)."""
+        return self.team.guard(self.session.time_s, raw, scans, self.sonar_readings)
+
     def actuate(self, raw: list[Twist]) -> list[Twist]:
         """Hand each command to its drive; the yaw-rate loop uses the twist read this tick."""
         states = self._states
@@ -287,7 +300,7 @@ class Simulation:
         states = self.read_states()
         scans, detections, odoms = self.sense(states)
         raw, outputs, lout = self.decide(states, scans, detections, odoms)
-        safe, safety_events = self.team.guard(s.time_s, raw, scans, self.sonar_readings)
+        safe, safety_events = self.guard(raw, scans)
         sat = self.actuate(safe)
         contacts = self.contacts()
         events = self.monitor(states, raw) + safety_events

@@ -44,7 +44,7 @@ class RunOptions:
     controllers: bool = True
     should_stop: Callable[[], int | None] | None = None
     stop: StopRequest | None = None
-    overwrite: bool = True
+    overwrite: bool = False
     tee: Callable[[int, list], None] | None = None
     realtime: bool = False
     observe: Callable[[TickRecord], None] | None = None

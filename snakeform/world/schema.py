@@ -57,11 +57,15 @@ class StrictModel(BaseModel):
 
 
 class FloorModel(StrictModel):
+    """The floor: size (x, y) in m, centred on the ``world`` origin; Coulomb friction."""
+
     size: Size2
     friction: NonNegativeNumber = FLOOR_FRICTION
 
 
 class WallModel(StrictModel):
+    """A wall from one (x, y) point to another (m, ``world``), thickness and height in m."""
+
     from_: Point = Field(alias="from")
     to: Point
     thickness: PositiveNumber = DEFAULT_WALL_THICKNESS
@@ -69,33 +73,48 @@ class WallModel(StrictModel):
 
 
 class BoxModel(StrictModel):
+    """A box: centre (x, y) m in ``world``, size (x, y, z) m, yaw in degrees about z."""
+
     center: Point
     size: Size3
     yaw_deg: Number = 0.0
 
 
 class CylinderModel(StrictModel):
+    """An upright cylinder: centre (x, y) m in ``world``, radius and height in m."""
+
     center: Point
     radius: PositiveNumber
     height: PositiveNumber
 
 
 class PolygonModel(StrictModel):
+    """An upright prism over a simple polygon of (x, y) points (m, ``world``), height in m."""
+
     points: list[Point]
     height: PositiveNumber
 
 
 class LightZoneModel(StrictModel):
+    """A polygon of (x, y) points (m, ``world``) where the camera's detection probability is
+    scaled by detection_factor (0, 1]."""
+
     polygon: list[Point]
     detection_factor: Annotated[Number, Field(gt=0, le=1)]
 
 
 class KeepClearModel(StrictModel):
+    """A disc (centre (x, y) m in ``world``, radius m) that random obstacles keep out of."""
+
     center: Point
     radius: PositiveNumber
 
 
 class RandomModel(StrictModel):
+    """Random clutter (docs/worlds.md): its own seed, density per m^2 of region (m, ``world``),
+    kinds, size_range (box sides and cylinder diameters, m), height (m), keep_clear discs and
+    the least gap (m) to everything else."""
+
     seed: Annotated[int, Strict(), Field(ge=0, le=INT_MAX)]
     density: Annotated[Number, Field(ge=0, le=MAX_DENSITY)]
     region: Region

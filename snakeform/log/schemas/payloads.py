@@ -103,7 +103,7 @@ def laser_scan_msg(
 
 def twist_msg(twist: Twist) -> JsonDict:
     """snakeform.Twist of a Twist (m/s, rad/s)."""
-    return {"v": float(twist.v), "omega": float(twist.omega)}
+    return twist.as_dict()
 
 
 def robot_truth_msg(robot: str, state: RobotState) -> JsonDict:
@@ -118,8 +118,10 @@ def robot_truth_msg(robot: str, state: RobotState) -> JsonDict:
 
 
 def detection_msg(robot: str, target: str, det: Detection) -> JsonDict:
-    """snakeform.Detection payload (without timestamp); rho, alpha and heading are left out
-    when not visible."""
+    """snakeform.Detection payload (without timestamp): rho (m) and alpha (rad), the paper's
+    distance and bearing of the predecessor in the follower's ``base_link``, and heading (rad,
+    theta_L - theta_F) as :class:`~snakeform.types.Detection` holds them; left out when not
+    visible."""
     return present(
         {
             "robot": robot,
