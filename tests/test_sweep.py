@@ -550,6 +550,34 @@ def test_ray_that_cannot_connect_or_start_is_one_line_and_makes_no_folder(tmp_pa
     assert not out.exists()
 
 
+def test_another_version_of_a_sweep_is_refused_its_folder_without_force(
+    local_run, tmp_path, capsys
+):
+    from snakeform.cli import main
+
+    sweep_path, local_out, _ = local_run
+    done = tmp_path / "done"
+    shutil.copytree(local_out, done)
+    before = {p.name: p.read_bytes() for p in done.iterdir() if p.is_file()}
+    other = tmp_path / "v2"
+    other.mkdir()
+    text = sweep_path.read_text().replace("duration_s: 6", "duration_s: 7")
+    edited = write_sweep(other / sweep_path.name, text)  # the same name, "tiny"
+    assert main(["sweep", str(edited), "--out", str(done), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"snakeform sweep: error: --out: {done} holds the results of another version of sweep "
+        f"'tiny' (its sweep.yaml differs from {edited}); pass --force to write this one there "
+        "(the runs both share are not run again)"
+    )
+    assert {p.name: p.read_bytes() for p in done.iterdir() if p.is_file()} == before
+    # the same file at another path resumes: nothing left to run
+    (other / "same").mkdir()
+    same = write_sweep(other / "same" / sweep_path.name, sweep_path.read_text())
+    assert main(["sweep", str(same), "--out", str(done), "--no-progress"]) == 0
+    assert "2 already done, 0 run now" in capsys.readouterr().out
+
+
 def test_a_finished_sweep_resumed_on_ray_does_not_start_it(local_run, tmp_path, monkeypatch):
     from snakeform.sweep import driver
 

@@ -8,6 +8,7 @@ next invocation), 2 on bad input, 130 when interrupted (finished runs are kept).
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
 
 from snakeform.commands.args import add_progress_arguments, rate_hz, wants_progress, workers_count
@@ -74,6 +75,17 @@ def main(args: argparse.Namespace) -> int:
             f"{out} holds the results of sweep {owner!r}; "
             f"pass --force to write {sweep.name!r} there",
         )
+    copy = out / "sweep.yaml"
+    if owner == sweep.name and copy.is_file() and not args.force:
+        with contextlib.suppress(OSError):
+            if copy.read_bytes() != sweep.path.read_bytes():
+                raise InputError(
+                    "--out",
+                    "",
+                    f"{out} holds the results of another version of sweep {sweep.name!r} (its "
+                    f"sweep.yaml differs from {args.sweep}); pass --force to write this one "
+                    "there (the runs both share are not run again)",
+                )
     # a sweep resumes in its own folder, which has files
     check_output_dir(out, "--out", force=args.force or owner is not None)
     summary = run_sweep(
