@@ -273,7 +273,10 @@ def scenario_from_mapping(
     route = _route(route_raw, src)
     lparams = build_dataclass(LeaderParams, leader_raw, src, "leader")
     start_pose = Pose2D(start.x, start.y, start.yaw)
-    leader = LeaderConfig(start_pose, ((start.x, start.y),) + route, lparams)
+    route = ((start.x, start.y),) + route
+    if lparams.loop and route[-1] != route[0]:  # a loop drives back to its start, then again
+        route += (route[0],)
+    leader = LeaderConfig(start_pose, route, lparams)
 
     formation = build_dataclass(FormationConfig, data.get("formation"), src, "formation")
     if formation.followers < 0:

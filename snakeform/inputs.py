@@ -10,7 +10,7 @@ line before exiting with status 2:
 - a key given twice in one mapping, with the dotted field and both lines (PyYAML would keep the
   last one silently): ``w.yaml: floor.size: duplicate key, at line 2 and again at line 5``;
 - a value pydantic refuses, through :func:`~snakeform.input_errors.validation_error`:
-  ``w.yaml: boxes[2].size[1]: must be a number in (0, 10000], got -0.4``.
+  ``w.yaml: boxes[2].size[1]: must be a number in [0.001, 10000], got -0.4``.
 """
 
 from __future__ import annotations

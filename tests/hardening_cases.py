@@ -268,7 +268,7 @@ WORLD_CASES: dict[str, tuple[str, str, str]] = {
         "does not fit in 64 bits",
     ),
     "alias bomb in boxes": (bomb() + "floor: {size: [20, 20]}\nboxes: *a8\n", "", "aliases expand"),
-    "floor size 1e12": ("floor: {size: [1e12, 20]}\n", "floor.size[0]", "in (0, 10000]"),
+    "floor size 1e12": ("floor: {size: [1e12, 20]}\n", "floor.size[0]", "in [0.001, 10000]"),
     "yaw_deg nan": (
         "floor: {size: [20, 20]}\nboxes: [{center: [1, 1], size: [1, 1, 1], yaw_deg: .nan}]\n",
         "boxes[0].yaw_deg",

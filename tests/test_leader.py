@@ -3,6 +3,7 @@ routes with sharp corners are completed, and the look-ahead target never sits on
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -103,3 +104,43 @@ def test_lookahead_on_a_straight_route_is_the_arc_length_point():
     route = ((0.0, 0.0), (10.0, 0.0))
     assert _lookahead_point(route, 0, Pose2D(2.0, 0.0, 0.0), 0.8) == pytest.approx((2.8, 0.0))
     assert _lookahead_point(route, 0, Pose2D(9.5, 0.0, 0.0), 0.8) == pytest.approx((10.0, 0.0))
+
+
+def test_a_looping_route_within_the_tolerance_of_the_robot_ends_instead_of_recursing():
+    # Every point within waypoint_tolerance: each restart reached the end again at once, and
+    # leader_step called itself until RecursionError (a run 9 s in, or at t = 0).
+    loop = dataclasses.replace(P, loop=True)
+    for route in (((0.0, 0.0), (0.0, 0.1)), ((0.0, 0.0), (0.0, 0.0), (0.1, 0.0))):
+        out = leader_step(Pose2D(0.0, 0.05, 0.0), route, LeaderMemory(), loop)
+        assert out.memory.done and out.command == Twist(0.0, 0.0)
+    # a closed loop that has somewhere to go starts again from its first segment
+    route = ((0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 0.0))
+    out = leader_step(Pose2D(0.0, 0.05, 0.0), route, LeaderMemory(2), loop)
+    assert not out.memory.done and out.memory.segment == 0 and out.command.v > 0.0
+
+
+def test_a_looping_scenario_closes_its_route_and_drives_it_again():
+    from pathlib import Path
+
+    from snakeform.config import load_scenario
+    from snakeform.sim.loop import recorded
+
+    repo = Path(__file__).resolve().parent.parent
+    # an open route (its end is not its start): at the end it recursed until RecursionError
+    sc = load_scenario(
+        repo / "scenarios" / "paper_two_rooms.yaml",
+        {
+            "mode": "kinematic",
+            "duration_s": 40.0,
+            "formation.followers": 0,
+            "leader.route": [[-8.5, -4.0], [-5.0, -4.0]],
+            "leader.loop": True,
+        },
+    )
+    assert sc.leader.route == ((-8.5, -1.0), (-8.5, -4.0), (-5.0, -4.0), (-8.5, -1.0))
+    _, records = recorded(sc)
+    segments = [r.leader.memory.segment for r in records]
+    laps = [s for i, s in enumerate(segments) if i == 0 or s != segments[i - 1]]
+    assert laps == [0, 1, 2, 0] and not records[-1].leader.memory.done
+    # back at the start after the lap, and on its way down the first leg again
+    assert records[-1].states[0].pose.y < -1.5

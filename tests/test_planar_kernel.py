@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ ROBOTS = 8  # robots standing in each scene, each casting its scan, its sonar an
 PLACEMENTS = 25  # ROBOTS x PLACEMENTS = 200 random free poses per world
 LIDAR = LidarConfig(noise=False)
 NOISY = LidarConfig()
+REPO = Path(__file__).resolve().parent.parent
 SONAR = SonarConfig(noise=False)
 NOISY_SONAR = SonarConfig()
 LASER_XY = (0.1, 0.0)  # m, base_link: where the nearest obstacles are measured from
@@ -222,3 +224,21 @@ def test_the_sight_lines_kernel_sets_up_the_rays_as_numpy():
     for a, b in zip(ref, got, strict=True):
         assert a.shape == (sum(1 + k % 9 for k in range(12)), 3)
         np.testing.assert_array_equal(b, a)
+
+
+def test_a_sonar_plane_that_misses_the_bodies_runs_and_sees_no_robot():
+    # Heights in the documented (0, 2] above the Pioneer's top (or at the floor) cut no body:
+    # the outline is empty, where building it raised "need at least one array to concatenate".
+    from snakeform.config import load_scenario
+    from snakeform.sim.loop import recorded
+
+    with PhysicsSession() as s:
+        robot = Pioneer3AT(s, Pose2D(0.0, 0.0, 0.0), DriveMode.KINEMATIC)
+        assert body_outline(body_section(s, robot.body_id, 0.5)).shape == (0, 2, 2)
+        assert len(body_outline(body_section(s, robot.body_id, SONAR.height))) > 4
+    sc = load_scenario(
+        REPO / "scenarios" / "paper_two_rooms.yaml",
+        {"mode": "kinematic", "duration_s": 1.0, "sensors.sonar.height": 0.5},
+    )
+    _, records = recorded(sc)
+    assert len(records) == 33 and all(r.sonar is not None for r in records[-3:])

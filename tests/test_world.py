@@ -518,8 +518,13 @@ BAD = [
     ("unknown nested key", edited("boxes.0.colour", "red"), "boxes[0].colour", "unknown key"),
     ("wrong type", edited("cylinders.0.radius", "big"), "cylinders[0].radius", "number"),
     ("bool is not a number", edited("floor.friction", True), "floor.friction", "number"),
-    ("negative size", edited("boxes.1.size.1", -0.4), "boxes[1].size[1]", "(0, 10000], got -0.4"),
-    ("zero height", edited("polygons.0.height", 0), "polygons[0].height", "in (0, 10000], got 0"),
+    ("negative size", edited("boxes.1.size.1", -0.4), "boxes[1].size[1]",
+     "[0.001, 10000], got -0.4"),
+    ("zero height", edited("polygons.0.height", 0), "polygons[0].height",
+     "in [0.001, 10000], got 0"),
+    # thinner than a millimetre, an outline degenerates (shapely raised GEOSException)
+    ("thin cylinder", edited("cylinders.0.radius", 1e-200), "cylinders[0].radius",
+     "in [0.001, 10000], got 1e-200"),
     ("short point", edited("boxes.0.center", [1]), "boxes[0].center", "point [x, y]"),
     ("short size", edited("boxes.0.size", [1, 1]), "boxes[0].size", "3 numbers"),
     ("missing key", edited("cylinders.0", {"center": [0, 3], "radius": 0.3}),
@@ -542,7 +547,7 @@ BAD = [
     ("wall end off the floor", edited("walls.0.to", [7, -5]), "walls[0].to", "outside the floor"),
     ("zero-length wall", edited("walls.0.to", [-5, -5]), "walls[0].to", "must differ"),
     ("infinite", edited("floor.size", [12, float("inf")]), "floor.size[1]",
-     "must be a finite number in (0, 10000], got inf"),
+     "must be a finite number in [0.001, 10000], got inf"),
     ("list expected", edited("boxes", {"center": [0, 0]}), "boxes", "must be a list"),
     ("bad kind", edited("random_obstacles", {"seed": 1, "density": 0.1, "region": [[0, 0], [1, 1]],
      "size_range": [0.2, 0.3], "kinds": ["tree"]}), "random_obstacles.kinds[0]", "one of"),
@@ -575,7 +580,9 @@ def test_the_brief_example_message(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(InputError) as info:
         load_world(path)
-    assert str(info.value) == f"{path}: boxes[2].size[1]: must be a number in (0, 10000], got -0.4"
+    assert (
+        str(info.value) == f"{path}: boxes[2].size[1]: must be a number in [0.001, 10000], got -0.4"
+    )
 
 
 @pytest.mark.parametrize(

@@ -33,7 +33,8 @@ class LeaderParams:
     v_max (m/s), omega_max (rad/s): the paper's v_L_bar, omega_L_bar. lookahead (m): pure-pursuit
     look-ahead distance. turn_in_place (rad): heading error beyond which the leader turns on the
     spot. waypoint_tolerance (m): distance at which the last waypoint counts as reached. loop:
-    drive the route again from its first waypoint when the end is reached. slow_distance (m):
+    drive the route again from its first waypoint when the end is reached (the scenario closes
+    a looping route back to its start). slow_distance (m):
     a front return nearer than this scales the speed down; stop_distance (m): a front return
     nearer than this makes the leader wait; steer_gain (rad/s per m): steering away from side
     returns nearer than slow_distance. All distances are from the robot centre.
@@ -156,8 +157,12 @@ def leader_step(
     memory: LeaderMemory,
     p: LeaderParams,
     sight: LeaderSight = CLEAR,
+    _restarted: bool = False,
 ) -> LeaderOutput:
-    """One control tick of the leader: pose in ``world``, route of >= 2 waypoints in ``world``."""
+    """One control tick of the leader: pose in ``world``, route of >= 2 waypoints in ``world``.
+    A looping route starts again from its first segment at its end; one whose every point
+    lies within the waypoint tolerance of the robot is done instead (it would restart for
+    ever)."""
     if memory.done:
         return LeaderOutput(Twist(0.0, 0.0), memory, route[-1])
     seg = memory.segment
@@ -179,8 +184,9 @@ def leader_step(
         math.hypot(end[0] - pose.x, end[1] - pose.y) < p.waypoint_tolerance
         and seg >= len(route) - 2
     ):
-        if p.loop:
-            return leader_step(pose, route, LeaderMemory(0, False, memory.waiting), p, sight)
+        if p.loop and not _restarted:
+            restart = LeaderMemory(0, False, memory.waiting)
+            return leader_step(pose, route, restart, p, sight, _restarted=True)
         return LeaderOutput(Twist(0.0, 0.0), LeaderMemory(seg, True, False), end)
     tx, ty = _lookahead_point(route, seg, pose, p.lookahead)
     c, s = math.cos(pose.theta), math.sin(pose.theta)

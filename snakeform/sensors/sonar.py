@@ -111,7 +111,8 @@ OUTLINE_TOLERANCE = 0.001  # m: how far the simplified outline of a robot may st
 def body_outline(section: np.ndarray) -> np.ndarray:
     """One robot outline for the sonar's plane: the union of a cross-section's convex polygons
     (edges (P, 2, 2) as :func:`~snakeform.sensors.planar.body_section` gives them), simplified
-    within :data:`OUTLINE_TOLERANCE`, as counter-clockwise edges. The wheels' 128-gon prisms cut
+    within :data:`OUTLINE_TOLERANCE`, as counter-clockwise edges (none, shape (0, 2, 2), for a
+    plane that misses the body: the rings then see no robot). The wheels' 128-gon prisms cut
     into hundreds of nearly collinear edges; the outline keeps a few dozen."""
     rings, start = [], 0
     for i in range(len(section)):
@@ -123,7 +124,7 @@ def body_outline(section: np.ndarray) -> np.ndarray:
     for poly in shapely.get_parts(merged):
         ring = np.asarray(orient(poly).exterior.coords)
         edges.append(np.stack([ring[:-1], ring[1:]], axis=1))
-    return np.concatenate(edges)
+    return np.concatenate(edges) if edges else np.empty((0, 2, 2))
 
 
 def echo_grid(

@@ -23,7 +23,9 @@ DEFAULT_MIN_GAP = 1.2  # m: > 2 x rho_o_safe (0.5 m), so a follower fits between
 
 Number = Annotated[float, Strict(), AllowInfNan(False), Field(ge=-MAX_EXTENT, le=MAX_EXTENT)]
 """A finite number of at most MAX_EXTENT (m, or degrees for yaw_deg) in magnitude."""
-PositiveNumber = Annotated[Number, Field(gt=0)]
+MIN_LENGTH = 1e-3  # m: the least size, thickness, radius or height (thinner outlines degenerate)
+PositiveNumber = Annotated[Number, Field(ge=MIN_LENGTH)]
+"""A length of at least MIN_LENGTH (m): sizes, thicknesses, radii, heights."""
 NonNegativeNumber = Annotated[Number, Field(ge=0)]
 
 
