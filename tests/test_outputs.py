@@ -17,10 +17,12 @@ import orjson
 import pytest
 from hardening_cases import REPO, with_duration
 from logfixtures import rewritten
+from mcap.reader import make_reader
 
 from snakeform.analysis.run import Run
 from snakeform.cli import main as cli
 from snakeform.log.reader import read_summary_info
+from snakeform.log.writer import Recorder
 from snakeform.outputs import safe_name
 
 
@@ -490,6 +492,50 @@ def _flipped(log: Path, out: Path, marker: bytes, offset: int, byte: int) -> Pat
     data[data.index(marker) + offset] = byte
     out.write_bytes(bytes(data))
     return out
+
+
+@pytest.mark.parametrize("where", ["into a chunk", "one byte on", "past the end", "2^60"])
+def test_a_footer_pointing_anywhere_is_read_past(where, log, tmp_path, capsys):
+    # The footer's summary_start (28 bytes before the end: opcode, length, then it) moved:
+    # mcap's reader raised RecordLengthLimitExceeded or EndOfFile, or the seek EINVAL.
+    data = bytearray(log.read_bytes())
+    at = len(data) - 28
+    start = int.from_bytes(data[at : at + 8], "little")
+    value = {
+        "into a chunk": len(data) // 2,
+        "one byte on": start + 1,
+        "past the end": len(data) + 1000,
+        "2^60": 1 << 60,
+    }[where]
+    data[at : at + 8] = value.to_bytes(8, "little")
+    moved = tmp_path / "moved.mcap"
+    moved.write_bytes(bytes(data))
+    args = ["--format", "csv", "--topics", "/robot_1/truth"]
+    assert cli(["export", str(log), *args, "--out", str(tmp_path / "a")]) == 0
+    assert cli(["export", str(moved), *args, "--out", str(tmp_path / "b")]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    same = (tmp_path / "a" / "robot_1.truth.csv").read_text()
+    assert (tmp_path / "b" / "robot_1.truth.csv").read_text() == same
+
+
+def test_a_message_time_past_int64_is_one_line(log, tmp_path, capsys):
+    # MCAP's log times are uint64; past 2^63 - 1 numpy's int64 columns overflowed.
+    bad = tmp_path / "late.mcap"
+    with open(log, "rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    with open(log, "rb") as f, Recorder(bad, metadata=meta) as rec:
+        for schema, channel, msg in make_reader(f).iter_messages():
+            rec.register(channel.topic, schema.name)
+            rec.write(channel.topic, msg.log_time, msg.data)
+            if channel.topic == "/robot_1/controller":
+                last = msg.data
+        rec.write("/robot_1/controller", 2**63, last)  # one more, at the end
+    for command, tail in (("report", []), ("export", ["--format", "csv"]), ("replay", [])):
+        msg = _refused([command, str(bad), *tail, "--out", str(tmp_path / command)], capsys)
+        assert msg == (
+            f"snakeform {command}: error: {bad}: /robot_1/controller: a message's log time "
+            "9223372036854775808 ns is past 2^63 - 1"
+        )
 
 
 @pytest.mark.parametrize("command", ["report", "export", "replay"])

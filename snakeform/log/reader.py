@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import orjson
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
@@ -119,6 +120,10 @@ def iter_messages(
                 continue
             count += 1
             topic, schema_name, encoding, schema_data, check = channel
+            if record.log_time > MAX_LOG_TIME_NS:  # MCAP allows uint64; numpy and we do not
+                raise InputError(
+                    p, topic, f"a message's log time {record.log_time} ns is past 2^63 - 1"
+                )
             try:
                 payload = decode_payload(encoding, schema_name, schema_data, record.data)
             except ValueError as exc:  # orjson's JSONDecodeError is a ValueError
@@ -140,6 +145,9 @@ def iter_messages(
             check = shape_checker(p, record.topic, name, data)
             channels[record.id] = (record.topic, name, record.message_encoding, data, check)
     report_damage(p, status, allow_truncated, count)
+
+
+MAX_LOG_TIME_NS = 2**63 - 1  # int64: a run's log times are ns from its start, far below
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,9 +214,17 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
     if has_footer(p):
         try:
             info = _summary_info(p)
-        except (UnicodeDecodeError, KeyError, ValueError, struct.error, EOFError):
-            # its summary, or a record it points to, does not parse (a damaged byte): the
-            # file is scanned instead
+        except (
+            UnicodeDecodeError,
+            KeyError,
+            ValueError,
+            struct.error,
+            EOFError,
+            McapError,
+            OSError,
+        ):
+            # its summary, or a record it points to, does not parse (a damaged byte; a
+            # summary offset past the end, or into a chunk): the file is scanned instead
             info, damaged = None, True
         if info is not None:
             return info
