@@ -15,8 +15,9 @@ from collections.abc import Iterator
 
 from snakeform import __version__
 from snakeform.errors import SnakeformError, one_line
-from snakeform.log.signals import Interrupted, to_null
+from snakeform.log.signals import Interrupted, graceful_signals, to_null
 
+READERS = ("report", "export", "replay")  # the commands that write what they read from a log
 SUBCOMMANDS = {
     "run": ("snakeform.commands.run", "run a scenario and write its MCAP log"),
     "probe": (
@@ -109,8 +110,14 @@ def _main(argv: list[str] | None) -> int:
         print("snakeform: interrupted", file=sys.stderr)
         return 130
     args = parser.parse_args(argv)
+    # The readers' outputs: SIGTERM and SIGHUP stop them as Ctrl-C does, so that what they
+    # had written goes again (outputs.output_dir); run and sweep handle signals themselves.
+    stoppable = (
+        graceful_signals(defer=False) if args.command in READERS else contextlib.nullcontext()
+    )
     try:
-        return int(args._main(args) or 0)
+        with stoppable:
+            return int(args._main(args) or 0)
     except SnakeformError as e:
         print(f"snakeform {args.command}: error: {one_line(str(e))}", file=sys.stderr)
         return e.exit_code

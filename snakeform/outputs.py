@@ -138,15 +138,27 @@ def make_parent(path: Path, flag: str) -> None:
         raise InputError(flag, "", f"cannot create {path.parent}: {_reason(exc)}") from None
 
 
+def _entries(folder: Path) -> set[Path]:
+    return set(folder.rglob("*")) if folder.is_dir() else set()
+
+
 @contextlib.contextmanager
 def output_dir(out: Path) -> Iterator[Path]:
-    """``out`` made (parents too) for the block; when the block raises, the folder is removed
-    again if this made it and the block left it empty (a command that stops writes nothing)."""
+    """``out`` made (parents too) for the block. When the block raises (a failure, or a signal
+    the command turned into an exception), what it added goes again: its new files and
+    folders, and ``out`` itself if this made it. So a command that stops leaves no half
+    written file (a parquet file without its footer, some of a report's figures); files that
+    were there before, which --force let it overwrite, are not restored."""
     made = not out.exists()
+    before = _entries(out)
     out.mkdir(parents=True, exist_ok=True)
     try:
         yield out
     except BaseException:
+        added = _entries(out) - before
+        for path in sorted(added, key=lambda p: len(p.parts), reverse=True):  # deepest first
+            with contextlib.suppress(OSError):
+                path.rmdir() if path.is_dir() and not path.is_symlink() else path.unlink()
         if made:
             with contextlib.suppress(OSError):
                 out.rmdir()

@@ -654,3 +654,54 @@ def test_a_folder_that_refuses_files_is_named_before_any_work(log, tmp_path, mon
     ):
         msg = _refused(argv, capsys)
         assert msg.endswith(f"cannot write in {tmp_path}: permission denied"), msg
+
+
+def test_run_force_never_overwrites_the_world_file(tmp_path, capsys):
+    # A world file with a log's name: --out at it with --force wrote the log over the world.
+    world = tmp_path / "world.mcap"
+    world.write_text((REPO / "worlds" / "open.yaml").read_text())
+    scenario = tmp_path / "w.yaml"
+    scenario.write_text(with_duration(world=str(world)))
+    before = world.read_bytes()
+    msg = _refused(["run", str(scenario), "--out", str(world), "--force"], capsys)
+    assert msg == f"snakeform run: error: --out: {world} is the input {world}; write elsewhere"
+    assert world.read_bytes() == before
+
+
+def _terminated_after(monkeypatch, owner, name: str) -> None:
+    """owner.name, wrapped to send this process SIGTERM once it has done its work once."""
+    original = getattr(owner, name)
+
+    def then_terminated(*args, **kwargs):
+        out = original(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return out
+
+    monkeypatch.setattr(owner, name, then_terminated)
+
+
+def test_a_terminated_export_or_report_leaves_none_of_its_files(log, tmp_path, monkeypatch, capsys):
+    # SIGTERM's default killed them mid-write: parquet files without their footer, a report's
+    # figures without its summary.json. Now it stops them as Ctrl-C does and they clean up.
+    import importlib
+
+    export_module = importlib.import_module("snakeform.analysis.export")  # not the function
+    report_module = importlib.import_module("snakeform.report.write")
+
+    _terminated_after(monkeypatch, export_module._ArrowWriter, "write")
+    out = tmp_path / "e"
+    assert cli(["export", str(log), "--format", "parquet", "--out", str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform export: interrupted by SIGTERM"
+    assert not out.exists()
+    # into a folder that was there, with --force: what it held stays, what it added goes
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "notes.txt").write_text("mine")
+    assert cli(["export", str(log), "--format", "csv", "--out", str(kept), "--force"]) == 143
+    assert sorted(p.name for p in kept.iterdir()) == ["notes.txt"]
+    capsys.readouterr()
+    _terminated_after(monkeypatch, report_module, "draw_figures")
+    out = tmp_path / "r"
+    assert cli(["report", str(log), "--out", str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform report: interrupted by SIGTERM"
+    assert not out.exists()

@@ -647,6 +647,7 @@ def test_an_interrupted_ray_sweep_leaves_no_temporary_log_behind(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+        start_new_session=True,  # Ray's reaper may SIGTERM its process group as Ray stops
     )
     try:
         for _ in range(240):  # the two runs' logs appear once Ray is up
@@ -661,6 +662,33 @@ def test_an_interrupted_ray_sweep_leaves_no_temporary_log_behind(tmp_path):
         proc.kill()
     assert proc.returncode == 130 and err.strip().endswith("snakeform sweep: interrupted")
     assert set(temp.glob("snakeform-sweep-*.mcap")) - before == set()
+
+
+def test_force_never_writes_over_the_sweeps_own_inputs(tmp_path, capsys):
+    from snakeform.cli import main
+
+    # a base scenario named like the sweep's copy of its file, and a sweep file named like a
+    # table, both in the folder the sweep writes to: --force replaced them
+    folder = tmp_path / "f"
+    folder.mkdir()
+    base = folder / "sweep.yaml"
+    base.write_text(OPEN.read_text().replace("world: ", f"world: {OPEN.parent}/"))
+    first = write_sweep(
+        tmp_path / "s.yaml", "base: f/sweep.yaml\nseeds: 1\ngrid: {recovery: [stop]}\n"
+    )
+    table = write_sweep(
+        folder / "results.csv", f"name: t\nbase: {OPEN}\nseeds: 1\ngrid: {{recovery: [stop]}}\n"
+    )
+    kept = {p: p.read_bytes() for p in (base, table)}
+    for sweep, given in ((first, base), (table, table)):
+        argv = ["sweep", str(sweep), "--out", str(folder), "--force", "--no-progress"]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == (
+            f"snakeform sweep: error: --out: {folder} would overwrite the input {given} "
+            f"({given.name}); write elsewhere"
+        )
+    assert {p: p.read_bytes() for p in kept} == kept
 
 
 def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):

@@ -178,8 +178,8 @@ def main(args: argparse.Namespace) -> int:
         results = replay(run, setup, args.tol)
     with output_dir(out):  # the figure first: values it cannot show stop it before any file
         write_plot(out / "replay.png", results, setup.changes, Path(args.log))
-    write_csv(out / "replay.csv", results)
-    write_transitions(out / "transitions.csv", results)
+        write_csv(out / "replay.csv", results)
+        write_transitions(out / "transitions.csv", results)
     changes = ", ".join(setup.changes) or "no overrides"
     print(f"replay of {args.log} ({changes}); {OPEN_LOOP}")
     for line in report_lines(results, args.tol):

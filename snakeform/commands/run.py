@@ -111,8 +111,9 @@ def main(args: argparse.Namespace) -> int:
     with graceful_signals(defer=False) as stop:
         scenario = load_scenario(args.scenario, overrides_from(args))
         out = args.out or default_log_path(Path("logs"), scenario.name, scenario.seed)
-        if args.out is None:
-            check_output_file(out, "--out", args.force, ".mcap", inputs=(args.scenario,))
+        # again with the world file the scenario names, which --force must not overwrite either
+        inputs = (args.scenario, scenario.world_path)
+        check_output_file(out, "--out", args.force, ".mcap", inputs=inputs)
         make_parent(out, "--out")
         live = None
         if getattr(args, "live", False):

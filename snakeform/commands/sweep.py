@@ -2,7 +2,8 @@
 
 See :mod:`snakeform.sweep` for the sweep file and the outputs. Exit status: 0 when every run of
 the sweep succeeded, 1 when some failed (they are recorded with their error and retried by the
-next invocation), 2 on bad input, 130 when interrupted (finished runs are kept).
+next invocation), 2 on bad input, 130 when interrupted by SIGINT, SIGTERM or SIGHUP
+(finished runs are kept).
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.errors import InputError
     from snakeform.outputs import check_output_dir, safe_name
     from snakeform.sweep import load_sweep, run_sweep
-    from snakeform.sweep.driver import check_options, folder_owner
+    from snakeform.sweep.driver import check_inputs_kept, check_options, folder_owner
 
     check_options(args.backend, args.workers, args.address, args.keep_logs, args.scan_rate)
     sweep = load_sweep(args.sweep)
@@ -86,6 +87,7 @@ def main(args: argparse.Namespace) -> int:
                     f"sweep.yaml differs from {args.sweep}); pass --force to write this one "
                     "there (the runs both share are not run again)",
                 )
+    check_inputs_kept(out, sweep)
     # a sweep resumes in its own folder, which has files
     check_output_dir(out, "--out", force=args.force or owner is not None)
     summary = run_sweep(

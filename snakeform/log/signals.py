@@ -68,11 +68,11 @@ def graceful_signals(
     the main thread (a Python rule).
     """
     stop = StopRequest(defer=defer)
-    terminals = _terminals()
+    ttys = terminals()
 
     def handler(signum: int, frame: object) -> None:
         if signum == signal.SIGHUP:
-            _mute_hung_up(terminals)
+            mute_hung_up(ttys)
         if stop.signum is not None or not stop.defer:
             stop.signum = stop.signum or signum
             raise Interrupted(signum)
@@ -86,7 +86,7 @@ def graceful_signals(
             signal.signal(s, h)
 
 
-def _terminals() -> tuple[int, ...]:
+def terminals() -> tuple[int, ...]:
     """The standard output and error file descriptors that are terminals."""
     return tuple(fd for fd in (1, 2) if os.isatty(fd))
 
@@ -104,7 +104,7 @@ def to_null(fds: Sequence[int]) -> None:
         os.close(null)
 
 
-def _mute_hung_up(fds: Sequence[int]) -> None:
+def mute_hung_up(fds: Sequence[int]) -> None:
     """Point those of fds that are no longer terminals (their terminal hung up) at the null
     device. A write to a hung-up terminal fails with EIO, which would make the closing lines of
     a run that finished its log an error, and its exit status 1 instead of 129; a SIGHUP sent

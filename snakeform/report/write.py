@@ -73,9 +73,11 @@ def write_report(
         raise InputError(run.path, "", "no messages: the log records no tick, nothing to report")
     out = Path(out_dir)
     files = []
-    if plots:  # the figures first: values they cannot show stop the report before any file
+    figures: list[Path] = []
+    jobs: list[_Job] = []
+    if plots:
         figures = [out / "trajectories.png"]
-        jobs: list[_Job] = [(plot_trajectories, (run, figures[0]))]
+        jobs = [(plot_trajectories, (run, figures[0]))]
         for robot in run.followers:
             figures.append(out / f"{robot}_fig3.png")
             intervals, bounds = summary.cascades.intervals[robot], summary.bounds[robot]
@@ -83,16 +85,17 @@ def write_report(
         if run.followers:
             figures.append(out / "timeline.png")
             jobs.append((plot_timeline, (run, figures[-1])))
-        with output_dir(out):
-            try:
-                files += draw_figures(jobs, workers)
-            except InputError:
-                for path in figures:
-                    path.unlink(missing_ok=True)
-                raise
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "summary.json"
-    path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
+    # the figures first: values they cannot show stop the report before summary.json; a
+    # report that stops (an error, a signal) leaves none of its files
+    with output_dir(out):
+        try:
+            files += draw_figures(jobs, workers)
+        except InputError:
+            for path in figures:  # those --force was overwriting too
+                path.unlink(missing_ok=True)
+            raise
+        path = out / "summary.json"
+        path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
     files.insert(0, path)
     return ReportResult(summary, tuple(files), text_table(summary))
 

@@ -9,6 +9,7 @@ import multiprocessing
 import os
 import signal
 import tempfile
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -21,6 +22,11 @@ from snakeform.sweep.results import base_row, failed_row, metric_values, one_lin
 from snakeform.sweep.spec import RunSpec, scenario_of
 
 Outcome = tuple[dict[str, Any], bytes | None]
+
+
+def _temp_prefix(spec: RunSpec) -> str:
+    """The start of a run's temporary log's name, which names the run (its id's hash)."""
+    return f"snakeform-sweep-{spec.run_id.rsplit('_', 1)[-1]}-"
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
@@ -38,7 +44,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     if spec.log_path is not None:
         log = Path(spec.log_path)
     else:
-        fd, name = tempfile.mkstemp(prefix="snakeform-sweep-", suffix=".mcap")
+        fd, name = tempfile.mkstemp(prefix=_temp_prefix(spec), suffix=".mcap")
         os.close(fd)
         log = Path(name)
     try:
@@ -71,7 +77,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
 def run_one_returning_log(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     """:func:`run_one` on a Ray worker with ``--keep-logs``: the log is written to a temporary
     file on the worker and its bytes returned to the driver with the row."""
-    fd, name = tempfile.mkstemp(prefix="snakeform-sweep-", suffix=".mcap")
+    fd, name = tempfile.mkstemp(prefix=_temp_prefix(spec), suffix=".mcap")
     os.close(fd)
     try:
         row = run_one(dataclasses.replace(spec, log_path=name, keep_log=True))
@@ -196,6 +202,8 @@ def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
     SweepError when Ray cannot start or connect."""
     ray = _import_ray()
     owned = not ray.is_initialized()
+    main = threading.current_thread() is threading.main_thread()
+    sigterm = signal.getsignal(signal.SIGTERM) if main else None
     if owned:
         common = {"log_to_driver": False, "logging_level": "ERROR"}
         try:  # Ray raises ConnectionError, ValueError, RuntimeError, ...
@@ -216,11 +224,22 @@ def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
         except Exception as e:
             what = f"--address {address}: cannot connect" if address else "cannot start Ray"
             raise SweepError(f"{what}: {one_line(e)}") from None
+        finally:
+            if main:  # ray.init's own SIGTERM handler exits with status 15 at once
+                signal.signal(signal.SIGTERM, sigterm)
     try:
         yield workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     finally:
         if owned:
-            ray.shutdown()
+            # Ray's process reaper may SIGTERM the whole process group as Ray stops: the
+            # driver, which has recorded what finished, is not to be killed by it.
+            if main:
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            try:
+                ray.shutdown()
+            finally:
+                if main:
+                    signal.signal(signal.SIGTERM, sigterm)
 
 
 def _ray_task(spec: RunSpec, return_log: bool) -> Any:
@@ -265,3 +284,10 @@ def ray_backend(
                     ray.cancel(ref)
             with contextlib.suppress(Exception):
                 ray.wait(list(refs), num_returns=len(refs), timeout=RAY_CANCEL_WAIT_S)
+            # A cancelled task's ref is ready before its worker has run its finally, and
+            # Ray's shutdown may kill it first: the driver's own machine (a local instance, or
+            # the head node's workers) is swept here too.
+            temp = Path(tempfile.gettempdir())
+            for spec in refs.values():
+                for stale in temp.glob(_temp_prefix(spec) + "*.mcap"):
+                    stale.unlink(missing_ok=True)

@@ -20,6 +20,7 @@ import orjson
 
 from snakeform.errors import InputError, SweepError
 from snakeform.log.metadata import check_scan_rate
+from snakeform.log.signals import mute_hung_up, terminals
 from snakeform.sweep.backends import local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
@@ -115,17 +116,28 @@ def _lock(out_dir: Path) -> Iterator[None]:
         fh.close()
 
 
-def _sigterm_as_interrupt() -> Callable[[], None]:
-    """Treat SIGTERM like Ctrl-C while the sweep runs (finished runs are kept, workers stopped);
-    returns the function that restores the previous handler. Only in the main thread."""
+def _signals_as_interrupt() -> Callable[[], None]:
+    """Treat SIGTERM and SIGHUP like Ctrl-C while the sweep runs (finished runs are kept,
+    workers stopped, exit 130; a hung-up terminal is muted first); returns the function that
+    restores the previous handlers. Only in the main thread. (KeyboardInterrupt itself: Ray's
+    driver, interrupted inside ray.wait by another exception, aborted on a failed check.)"""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
 
+    ttys = terminals()
+
     def handler(signum: int, frame: object) -> None:
+        if signum == signal.SIGHUP:
+            mute_hung_up(ttys)
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, handler)
-    return lambda: signal.signal(signal.SIGTERM, previous)
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+
+    def restore() -> None:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+    return restore
 
 
 def _process_cpu_s() -> float:
@@ -147,6 +159,34 @@ def read_timings(path: Path) -> list[dict[str, Any]]:
         with contextlib.suppress(orjson.JSONDecodeError):
             out.append(orjson.loads(line))
     return [t for t in out if isinstance(t, dict)]
+
+
+OUTPUT_NAMES = frozenset(
+    ("sweep.yaml", JOURNAL, "results.csv", "results.parquet", "summary.md", "cells.csv",
+     "compare.csv", TIMING, ".lock")
+)  # fmt: skip
+"""The files a sweep writes in its folder, besides its plots (``*.png``) and ``logs/``."""
+
+
+def check_inputs_kept(out_dir: Path, sweep: Sweep) -> None:
+    """InputError (flag ``--out``) when the sweep would write over its own sweep file or base
+    scenario, which --force must not overwrite: one of them in out_dir under the name of one
+    of its outputs (the sweep file may be the folder's own sweep.yaml: it is copied onto
+    itself)."""
+    real_out = os.path.realpath(out_dir)
+    for given in (sweep.path, sweep.base):
+        real = os.path.realpath(given)
+        name = os.path.basename(real)
+        if os.path.dirname(real) != real_out:
+            continue
+        if name == "sweep.yaml" and real == os.path.realpath(sweep.path):
+            continue
+        if name in OUTPUT_NAMES or name.endswith(".png"):
+            raise InputError(
+                "--out",
+                "",
+                f"{out_dir} would overwrite the input {given} ({name}); write elsewhere",
+            )
 
 
 def folder_owner(out_dir: Path) -> str | None:
@@ -258,7 +298,7 @@ def run_sweep(
                     fh.write(orjson.dumps(timing) + b"\n")
                 return timing
 
-            restore = _sigterm_as_interrupt()
+            restore = _signals_as_interrupt()
             bar = tqdm(
                 total=len(pending),
                 unit="run",
