@@ -137,14 +137,19 @@ def describe(metadata: tuple, scale: float = 1.0) -> str:
 def span(lo, hi, lo_open: bool = False, hi_open: bool = False, scale: float = 1.0) -> str:
     """``in [lo, hi]`` with open ends as parentheses; None is unbounded."""
 
-    def fmt(x) -> str:
+    def fmt(x, inward: int) -> str:
+        # Six digits, rounded into the range (inward: +1 for a lower bound, -1 for an upper):
+        # 1 rad shown as 57.2958 degrees would name a value the range refuses.
         if isinstance(x, int) and not isinstance(x, bool) and scale == 1.0:
             return str(x)
         v = x * scale
-        return "inf" if math.isinf(v) else f"{v:.6g}"
+        if math.isinf(v) or v == 0.0 or math.isclose(float(f"{v:.6g}"), v, rel_tol=1e-12):
+            return "inf" if math.isinf(v) else f"{v:.6g}"
+        q = 10.0 ** (math.floor(math.log10(abs(v))) - 5)
+        return f"{(math.ceil(v / q) if inward > 0 else math.floor(v / q)) * q:.6g}"
 
     if hi is None or (isinstance(hi, float) and math.isinf(hi)):
-        return f"{'>' if lo_open else '>='} {fmt(lo)}" + (" or .inf" if hi is not None else "")
+        return f"{'>' if lo_open else '>='} {fmt(lo, 1)}" + (" or .inf" if hi is not None else "")
     if lo is None:
-        return f"{'<' if hi_open else '<='} {fmt(hi)}"
-    return f"in {'(' if lo_open else '['}{fmt(lo)}, {fmt(hi)}{')' if hi_open else ']'}"
+        return f"{'<' if hi_open else '<='} {fmt(hi, -1)}"
+    return f"in {'(' if lo_open else '['}{fmt(lo, 1)}, {fmt(hi, -1)}{')' if hi_open else ']'}"

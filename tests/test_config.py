@@ -209,3 +209,14 @@ def test_the_shipped_scenarios_table_lists_every_scenario_as_it_is():
         sc = load_scenario(repo / name)
         got = [sc.world.name, sc.mode, str(sc.formation.followers), f"{sc.duration_s:g} s"]
         assert got == [world, mode, followers, duration], name
+
+
+def test_a_bound_shown_in_degrees_is_one_the_range_takes(tmp_path):
+    # 1 rad shown as 57.2958 degrees: the message refused the very value it named as a bound.
+    path = REPO / "scenarios" / "paper_two_rooms.yaml"
+    key = "sensors.odometry.heading_drift_deg"
+    with pytest.raises(InputError) as e:
+        load_scenario(path, {key: 57.2958})
+    assert str(e.value).endswith(f"{key}: must be a number in [-57.2957, 57.2957], got 57.2958")
+    for shown in (57.2957, -57.2957):
+        assert load_scenario(path, {key: shown}).sensors.odometry is not None
