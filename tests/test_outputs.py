@@ -705,3 +705,21 @@ def test_a_terminated_export_or_report_leaves_none_of_its_files(log, tmp_path, m
     assert cli(["report", str(log), "--out", str(out)]) == 143
     assert capsys.readouterr().err.strip() == "snakeform report: interrupted by SIGTERM"
     assert not out.exists()
+
+
+def test_a_record_of_an_unknown_opcode_is_reported_not_skipped_silently(log, tmp_path, capsys):
+    # The first chunk's opcode byte damaged: the record is skipped (MCAP's rule for unknown
+    # records), and its messages with it, without a word before.
+    data = bytearray(log.read_bytes())
+    offset = 8  # past the magic: walk the records to the first chunk
+    while data[offset] != 0x06:
+        offset += 9 + int.from_bytes(data[offset + 1 : offset + 9], "little")
+    data[offset] = 0x7F
+    bad = tmp_path / "opcode.mcap"
+    bad.write_bytes(bytes(data))
+    args = ["--format", "csv", "--topics", "/robot_1/truth", "--out", str(tmp_path / "e")]
+    assert cli(["export", str(bad), *args]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        f"snakeform export: warning: {bad}: record at byte {offset}: unknown opcode 0x7f, skipped; "
+    ), err

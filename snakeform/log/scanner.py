@@ -62,6 +62,10 @@ _CONTENT = frozenset(
 )
 
 
+_KNOWN = frozenset(int(o) for o in Opcode)
+PRIVATE_OPCODES = 0x80  # MCAP leaves 0x80-0xff to private records, which a reader skips
+
+
 def open_mcap(path: Path) -> io.BufferedReader:
     """Open an MCAP for reading, past its magic; InputError if it is missing, empty or not MCAP."""
     # a FIFO would block the open
@@ -180,6 +184,12 @@ def _top_records(
             continue
         if in_summary or opcode not in _CONTENT:
             f.seek(length, io.SEEK_CUR)  # the summary, an unknown or private record
+            if not in_summary and opcode < PRIVATE_OPCODES and opcode not in _KNOWN:
+                # no MCAP writer makes one: a damaged opcode, whose record (a chunk, often)
+                # is lost; reported, where it was skipped silently
+                status.damaged_chunks.append(
+                    f"record at byte {record_offset}: unknown opcode {opcode:#x}, skipped"
+                )
             continue
         try:
             record = _read_body(opcode, f.read(length))
