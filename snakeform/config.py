@@ -241,6 +241,8 @@ def scenario_from_mapping(
 
     name = need("name", (str,), path.stem if path is not None else "scenario")
     world_ref = need("world", (str,))
+    if not world_ref.strip():
+        raise InputError(src, "world", "is empty: give a world file or a shipped world's name")
     world_path = named_path(world_ref, src, "world", lambda text: resolve_world(text, base_dir))
     world = load_world(world_path)
     length = build_dataclass(

@@ -220,3 +220,10 @@ def test_a_bound_shown_in_degrees_is_one_the_range_takes(tmp_path):
     assert str(e.value).endswith(f"{key}: must be a number in [-57.2957, 57.2957], got 57.2958")
     for shown in (57.2957, -57.2957):
         assert load_scenario(path, {key: shown}).sensors.odometry is not None
+
+
+def test_an_empty_world_is_named_with_its_file(tmp_path):
+    path = _write(tmp_path, _with(world=""))
+    with pytest.raises(InputError) as e:
+        load_scenario(path)
+    assert str(e.value) == f"{path}: world: is empty: give a world file or a shipped world's name"

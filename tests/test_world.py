@@ -630,6 +630,10 @@ def test_missing_file_and_unknown_name(tmp_path):
         InputError, match="two_room: no shipped world of that name; shipped worlds: "
     ):
         load_world("two_room")
+    # an empty name named nothing (": no shipped world of that name")
+    with pytest.raises(InputError) as e:
+        load_world("  ")
+    assert str(e.value) == "world: is empty: give a world file or a shipped world's name"
 
 
 def test_relative_paths_resolve_against_base_dir(tmp_path):

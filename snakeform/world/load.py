@@ -277,6 +277,8 @@ def resolve_world(name_or_path: str | Path, base_dir: str | Path | None = None) 
         if base_dir is not None and not p.is_absolute():
             p = Path(base_dir) / p
         return p
+    if not text.strip():
+        raise InputError("world", "", "is empty: give a world file or a shipped world's name")
     candidate = WORLDS_DIR / f"{text}.yaml"
     if not candidate.is_file():
         names = ", ".join(shipped_worlds()) or "none"
