@@ -723,3 +723,49 @@ def test_a_record_of_an_unknown_opcode_is_reported_not_skipped_silently(log, tmp
     assert len(err) == 1 and err[0].startswith(
         f"snakeform export: warning: {bad}: record at byte {offset}: unknown opcode 0x7f, skipped; "
     ), err
+
+
+def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):
+    # mcap's Writer puts Schema and Channel records inside chunks as they come; chunks that
+    # overlap in time were merged by log time and a Channel could come before its Schema
+    # ("not a  message (cannot decode 'protobuf' messages of schema '')").
+    from mcap.writer import Writer
+
+    log = tmp_path / "four.mcap"  # several chunks in each of the two lanes
+    scenario = str(_scenario(tmp_path, duration="4"))
+    assert cli(["run", scenario, "--followers", "2", "--out", str(log)]) == 0
+    out = tmp_path / "rewritten.mcap"
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        messages = list(reader.iter_messages())
+        metadata = list(reader.iter_metadata())
+        attachments = list(reader.iter_attachments())
+    with open(out, "wb") as f:
+        w = Writer(f, chunk_size=64 * 1024)
+        w.start("", "rewriter")
+        schemas, channels = {}, {}
+        for s, c, m in messages:
+            if s.id not in schemas:
+                schemas[s.id] = w.register_schema(s.name, s.encoding, s.data)
+            if c.id not in channels:
+                channels[c.id] = w.register_channel(c.topic, c.message_encoding, schemas[s.id])
+            if not c.topic.startswith("/robot_1/"):
+                w.add_message(channels[c.id], m.log_time, m.data, m.publish_time, m.sequence)
+        for md in metadata:
+            w.add_metadata(md.name, dict(md.metadata))
+        for a in attachments:
+            w.add_attachment(a.log_time, a.create_time, a.name, a.media_type, a.data)
+        w.finish()
+    counts = {}
+    for _, c, _ in messages:
+        counts[c.topic] = counts.get(c.topic, 0) + 1
+    args = ["--format", "csv", "--topics", "/robot_2/scan", "/robot_2/truth"]
+    assert cli(["export", str(out), *args, "--out", str(tmp_path / "e")]) == 0, (
+        capsys.readouterr().err
+    )
+    for topic, name in (
+        ("/robot_2/scan", "robot_2.scan.csv"),
+        ("/robot_2/truth", "robot_2.truth.csv"),
+    ):
+        rows = (tmp_path / "e" / name).read_text().count("\n") - 1
+        assert rows == counts[topic] > 10

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import heapq
 import io
+import itertools
+import operator
 import os
 import struct
 import zlib
@@ -227,18 +229,20 @@ def _opened(pending: _Pending, skip: Container[int], status: ScanStatus) -> list
         return []
 
 
-def _message_time(record: McapRecord) -> int:
-    # A Schema or Channel inside a chunk keeps its place before the chunk's next message.
-    return record.log_time if isinstance(record, Message) else -1
-
-
 def _run_records(run: list[_Pending], skip: Container[int], status: ScanStatus):
-    """The records of a run of chunks that overlap in time, their messages merged by log time
-    (a chunk's own order kept, and at equal times the earlier chunk's first)."""
+    """The records of a run of chunks that overlap in time: first every Schema and Channel in
+    file order, then the messages merged by log time (a chunk's own order kept, and at equal
+    times the earlier chunk's first). Merged with the messages, a later chunk's Channel could
+    come before an earlier chunk's Schema it names (mcap's own writer puts them mid-chunk)."""
     parts = [records for records in (_opened(p, skip, status) for p in run) if records]
     if len(parts) <= 1:
         return parts[0] if parts else []
-    return heapq.merge(*parts, key=_message_time)
+    defs = [r for part in parts for r in part if not isinstance(r, Message)]
+    messages = [[r for r in part if isinstance(r, Message)] for part in parts]
+    return itertools.chain(defs, heapq.merge(*messages, key=_log_time))
+
+
+_log_time = operator.attrgetter("log_time")
 
 
 def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> Iterator[McapRecord]:
