@@ -257,7 +257,8 @@ def ray_backend(
 ) -> Iterator[Outcome]:
     """Run specs as Ray tasks (one CPU each) on the Ray of :func:`ray_session`, at most
     ``limit`` in flight; yield (row, log bytes or None) as they finish. Closed early (an
-    interrupt), it cancels the tasks in flight, which remove their temporary logs."""
+    interrupt), it cancels the tasks in flight, which remove their temporary logs as they stop,
+    and removes those left on this machine."""
     import ray
 
     task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)

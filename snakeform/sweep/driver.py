@@ -119,8 +119,9 @@ def _lock(out_dir: Path) -> Iterator[None]:
 def _signals_as_interrupt() -> Callable[[], None]:
     """Treat SIGTERM and SIGHUP like Ctrl-C while the sweep runs (finished runs are kept,
     workers stopped, exit 130; a hung-up terminal is muted first); returns the function that
-    restores the previous handlers. Only in the main thread. (KeyboardInterrupt itself: Ray's
-    driver, interrupted inside ray.wait by another exception, aborted on a failed check.)"""
+    restores the previous handlers. Only in the main thread. (KeyboardInterrupt itself, not
+    log.signals.Interrupted: once, a Ray driver that Interrupted stopped inside ray.wait
+    aborted on a failed internal check.)"""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
 
