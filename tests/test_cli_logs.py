@@ -79,6 +79,7 @@ def test_bad_input_is_one_clean_line_and_exit_2(log, tmp_path):
             "--blip: is only used with --losses",
         ),
         "salvage": (["salvage", str(text), str(tmp_path / "s.mcap")], "not an MCAP file"),
+        "salvage_suffix": (["salvage", str(log), str(tmp_path / "s.txt")], "must end in .mcap"),
     }
     results = _run_all({k: args for k, (args, _) in cases.items()})
     for name, (args, reason) in cases.items():

@@ -769,3 +769,8 @@ def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):
     ):
         rows = (tmp_path / "e" / name).read_text().count("\n") - 1
         assert rows == counts[topic] > 10
+
+
+def test_port_without_live_is_refused(tmp_path, capsys):
+    msg = _refused(["run", str(_scenario(tmp_path)), "--port", "9000"], capsys)
+    assert msg == "snakeform run: error: --port: is only used with --live"

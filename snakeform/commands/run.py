@@ -74,7 +74,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--port",
         type=whole_number(0, 65535),
-        default=8765,
+        default=None,
         metavar="P",
         help="the --live server's port on 127.0.0.1 (default 8765; 0: any free port)",
     )
@@ -102,10 +102,13 @@ def overrides_from(args: argparse.Namespace) -> dict:
 
 def main(args: argparse.Namespace) -> int:
     from snakeform.config import load_scenario
+    from snakeform.errors import InputError
     from snakeform.log.signals import graceful_signals, signal_name
     from snakeform.outputs import check_output_file, default_log_path, make_parent
     from snakeform.sim import RunOptions, run
 
+    if args.port is not None and not args.live:
+        raise InputError("--port", "", "is only used with --live")
     if args.out is not None:  # before any work: a bad --out must not wait for the spawn search
         check_output_file(args.out, "--out", args.force, ".mcap", inputs=(args.scenario,))
     with graceful_signals(defer=False) as stop:
@@ -117,10 +120,11 @@ def main(args: argparse.Namespace) -> int:
         make_parent(out, "--out")
         live = None
         if getattr(args, "live", False):
-            from snakeform.log.live import LiveView
+            from snakeform.log.live import DEFAULT_PORT, LiveView
             from snakeform.sim.loop import formation_of
 
-            live = LiveView(formation_of(scenario).size, args.port)
+            port = DEFAULT_PORT if args.port is None else args.port
+            live = LiveView(formation_of(scenario).size, port)
             print(f"live: ws://127.0.0.1:{live.port} (Foxglove: Open connection)", flush=True)
         try:
             result = run(

@@ -26,7 +26,7 @@ def main(args: argparse.Namespace) -> int:
     open_mcap(args.cut).close()
     if args.out.exists() and args.out.resolve() == args.cut.resolve():
         raise InputError("OUT", "", f"{args.out} is the input; salvage writes a new file")
-    check_output_file(args.out, "OUT", args.force)
+    check_output_file(args.out, "OUT", args.force, ".mcap")
 
     r = salvage(args.cut, args.out)
     if r.was_complete:
