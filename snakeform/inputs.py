@@ -15,6 +15,8 @@ line before exiting with status 2:
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
 import re
 import stat
@@ -265,10 +267,16 @@ def _check_duplicates(loader: yaml.SafeLoader, node: yaml.Node, source: str, at:
 def parse_yaml(text: str, source: str | Path) -> Any:
     """Parse YAML text read from ``source`` (named in errors) with duplicate keys refused.
 
-    Returns the document (None for an empty one). Syntax errors and duplicate keys are
-    InputErrors naming the source.
+    Returns the document (None for an empty one), a copy the caller may change. Syntax errors
+    and duplicate keys are InputErrors naming the source. The same text read again (a sweep
+    checks every combination with the same base scenario and world files) is parsed once:
+    PyYAML's pure-Python parser was 85 % of loading a scenario.
     """
-    source = str(source)
+    return copy.deepcopy(_parsed(text, str(source)))
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed(text: str, source: str) -> Any:
     try:
         loader = StrictLoader(text)
         try:

@@ -155,3 +155,19 @@ def test_dotted_fields():
     assert dotted(("boxes", 2, "size", 1)) == "boxes[2].size[1]"
     assert dotted(("beams",), "sensors.lidar") == "sensors.lidar.beams"
     assert dotted((0,), "leader.route") == "leader.route[0]"
+
+
+def test_a_text_parsed_again_is_a_fresh_copy():
+    # parse_yaml keeps its parses (a sweep reads the same files once per combination): what a
+    # caller changes must not reach the next caller of the same text.
+    text = "leader: {route: [[1, 2]], start: {x: 0}}\nlist: &a [1, 2]\nsame: *a\n"
+    first = parse_yaml(text, "a.yaml")
+    first["leader"]["route"].append([3, 4])
+    first["leader"].pop("start")
+    second = parse_yaml(text, "a.yaml")
+    assert second == {
+        "leader": {"route": [[1, 2]], "start": {"x": 0}},
+        "list": [1, 2],
+        "same": [1, 2],
+    }
+    assert second["same"] is second["list"]  # an alias is still one object, as PyYAML makes it
