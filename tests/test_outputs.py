@@ -774,3 +774,23 @@ def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):
 def test_port_without_live_is_refused(tmp_path, capsys):
     msg = _refused(["run", str(_scenario(tmp_path)), "--port", "9000"], capsys)
     assert msg == "snakeform run: error: --port: is only used with --live"
+
+
+def test_a_zero_filled_tail_ends_the_scan_in_one_line(log, tmp_path, capsys):
+    # A cut log padded with zeros (a preallocated file, a disk's hole): each 9 zero bytes read
+    # as a record of opcode 0, one at a time (25 s for 100 MB), and each was reported.
+    from logfixtures import cut_copy
+
+    cut = cut_copy(log, tmp_path / "cut.mcap", 0.6)
+    padded = tmp_path / "padded.mcap"
+    padded.write_bytes(cut.read_bytes() + bytes(2_000_000))
+    args = ["--format", "csv", "--topics", "/robot_1/truth"]
+    assert cli(["export", str(cut), *args, "--out", str(tmp_path / "a")]) == 0
+    capsys.readouterr()
+    assert cli(["export", str(padded), *args, "--out", str(tmp_path / "b")]) == 0
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if "warning" in x]
+    # the cut chunk's length reaches into the zeros: it reads as a damaged chunk, then the
+    # scan stops at the first zero record
+    assert "(zero bytes where a record should start)" in line and len(line) < 400, line
+    same = (tmp_path / "a" / "robot_1.truth.csv").read_text()
+    assert (tmp_path / "b" / "robot_1.truth.csv").read_text() == same

@@ -66,6 +66,7 @@ _CONTENT = frozenset(
 
 _KNOWN = frozenset(int(o) for o in Opcode)
 PRIVATE_OPCODES = 0x80  # MCAP leaves 0x80-0xff to private records, which a reader skips
+MAX_UNKNOWN = 8  # unknown records in the data section past which the rest is taken as damage
 
 
 def open_mcap(path: Path) -> io.BufferedReader:
@@ -160,12 +161,16 @@ def _top_records(
     size = os.fstat(f.fileno()).st_size
     offset = len(MAGIC)
     in_summary = False
+    unknown = 0
     while True:
         head = f.read(9)
         if len(head) < 9:
             status.stop(offset, "cut inside a record header" if head else "no footer")
             return
         opcode, length = struct.unpack("<BQ", head)
+        if opcode == 0 and not in_summary:  # no record has opcode 0: a zero-filled tail
+            status.stop(offset, "zero bytes where a record should start")
+            return
         if length > size - offset - 9:
             status.stop(offset, f"cut inside a {_opcode_name(opcode)} record")
             return
@@ -189,6 +194,10 @@ def _top_records(
             if not in_summary and opcode < PRIVATE_OPCODES and opcode not in _KNOWN:
                 # no MCAP writer makes one: a damaged opcode, whose record (a chunk, often)
                 # is lost; reported, where it was skipped silently
+                unknown += 1
+                if unknown > MAX_UNKNOWN:
+                    status.stop(record_offset, f"more than {MAX_UNKNOWN} unknown records")
+                    return
                 status.damaged_chunks.append(
                     f"record at byte {record_offset}: unknown opcode {opcode:#x}, skipped"
                 )
