@@ -312,7 +312,7 @@ def test_followers_spawn_outside_the_safe_region(make_world, make_scenario):
         spawn = sim.spawn[1]
         assert geo.clearance(spawn.x, spawn.y) > sc.controller.rho_o_safe
         states = sim.read_states()
-        _, outputs, _ = sim.decide(states, *sim.sense(states))
+        outputs = sim.decide(states, *sim.sense(states)).followers
         assert outputs[1].debug.region.value in ("none", "tf", "tb")
         assert outputs[1].debug.state.value == "tracking"
     finally:

@@ -42,7 +42,7 @@ from snakeform.sim.contacts import ContactMonitor
 from snakeform.sim.guard import SafetyLayer
 from snakeform.sim.monitors import ConstraintMonitor
 from snakeform.sim.options import RunOptions, RunResult
-from snakeform.sim.team import Team
+from snakeform.sim.team import Decision, Guarded, Team
 from snakeform.spawn import place_followers
 from snakeform.tick import Contact, MonitorEvent, TickRecord
 from snakeform.types import Detection, LidarScan, Pose2D, RobotState, SonarReading, Twist
@@ -259,13 +259,11 @@ class Simulation:
                     self.odom_poses[k] = self.odometry[k].update(wl, wr, dt)
         return scans, detections, self.odom_poses
 
-    def decide(self, states, scans, detections, odoms):
-        """Commands for every robot: (raw commands, follower outputs, the leader's output)."""
+    def decide(self, states, scans, detections, odoms) -> Decision:
+        """Commands for every robot: raw commands, follower outputs, the leader's output."""
         return self.team.decide(self.session.time_s, states, scans, detections, odoms)
 
-    def guard(
-        self, raw: list[Twist], scans: list[LidarScan] | None
-    ) -> tuple[list[Twist], list[MonitorEvent]]:
+    def guard(self, raw: list[Twist], scans: list[LidarScan] | None) -> Guarded:
         """The collision monitor over the raw commands (m/s, rad/s in each ``base_link``), with
         this tick's scans and sonar: (the commands it lets through, its events)."""
         return self.team.guard(self.session.time_s, raw, scans, self.sonar_readings)

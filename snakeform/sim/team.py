@@ -9,6 +9,7 @@ through the pure controllers of :mod:`snakeform.agents`.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 from snakeform.agents.follower import FollowerMemory, FollowerOutput, follower_step
 from snakeform.agents.leader import LeaderMemory, LeaderOutput, leader_step
@@ -28,6 +29,23 @@ from snakeform.types import (
 )
 
 HOLD = Twist(0.0, 0.0)  # the command of a follower whose controller is off
+
+
+class Decision(NamedTuple):
+    """One tick's decisions: every robot's raw command (m/s, rad/s in its ``base_link``; the
+    leader's first), each follower's controller output by robot index, the leader's output."""
+
+    commands: list[Twist]
+    followers: dict[int, FollowerOutput]
+    leader: LeaderOutput
+
+
+class Guarded(NamedTuple):
+    """The collision monitor's tick: the commands the drives get (m/s, rad/s in each
+    ``base_link``) and its events."""
+
+    commands: list[Twist]
+    events: list[MonitorEvent]
 
 
 class Team:
@@ -81,9 +99,9 @@ class Team:
         scans: Sequence[LidarScan] | None,
         detections: Mapping[int, Detection | None],
         odoms: Sequence[Pose2D],
-    ) -> tuple[list[Twist], dict[int, FollowerOutput], LeaderOutput]:
-        """Commands for every robot at time t (s): (raw commands, follower outputs, the
-        leader's output). states: true (``world``; the leader's pose drives its route)."""
+    ) -> Decision:
+        """Commands for every robot at time t (s), as a :class:`Decision`. states: true
+        (``world``; the leader's pose drives its route)."""
         sc = self.scenario
         dt = sc.timing.control_period_s
         grid = self.grid(scans)
@@ -101,7 +119,7 @@ class Team:
                 self.last_detection[k] = det
         self.measurements = {}
         if not self.controllers:
-            return raw + [HOLD] * len(dets), outputs, lout
+            return Decision(raw + [HOLD] * len(dets), outputs, lout)
         measurements = follower_measurements(
             t,
             dets,
@@ -120,7 +138,7 @@ class Team:
             self.memories[k] = out.memory
             outputs[k] = out
             raw.append(out.command)
-        return raw, outputs, lout
+        return Decision(raw, outputs, lout)
 
     def guard(
         self,
@@ -128,9 +146,9 @@ class Team:
         raw: Sequence[Twist],
         scans: Sequence[LidarScan] | None,
         sonar: Sequence[SonarReading] | None,
-    ) -> tuple[list[Twist], list[MonitorEvent]]:
+    ) -> Guarded:
         """The commands the drives get at time t (s): the controllers' raw commands through the
         collision monitor (:mod:`snakeform.sim.guard`), and its events this tick."""
         if self.safety is None:
-            return list(raw), []
-        return self.safety.guard(t, raw, scans, sonar, self.grid(scans))
+            return Guarded(list(raw), [])
+        return Guarded(*self.safety.guard(t, raw, scans, sonar, self.grid(scans)))
