@@ -8,11 +8,11 @@ import pytest
 
 from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerDebug, FollowerMemory, FollowerOutput, FollowerState
-from snakeform.commands.gui import GuiOverlay, fov_segments, nearest_segment
 from snakeform.log.scene import STATE_RGB
 from snakeform.physics import PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
 from snakeform.sensors.camera import CameraConfig
+from snakeform.sim.gui import GuiOverlay, fov_segments, nearest_segment
 from snakeform.types import Pose2D, Twist
 
 

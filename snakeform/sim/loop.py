@@ -410,7 +410,7 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
         )
     overlay = None
     if options.gui:  # pragma: no cover - needs a display
-        from snakeform.commands.gui import GuiOverlay
+        from snakeform.sim.gui import GuiOverlay
 
         overlay = GuiOverlay(
             sim.session, sim.robots, scenario.sensors.camera, sim.robots[0].geometry.laser[2]
