@@ -7,7 +7,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 
@@ -58,24 +58,26 @@ class StopRequest:
 
 @contextlib.contextmanager
 def graceful_signals(
-    signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP), defer: bool = True
+    signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP),
+    defer: bool = True,
+    interrupt: Callable[[int], BaseException] = Interrupted,
 ) -> Iterator[StopRequest]:
     """Turn the given signals into a :class:`StopRequest` for the duration of the block.
 
     The first signal only sets the request (when ``stop.defer``, see StopRequest); the loop
     raises it at its next ``check()``. A further signal while the request is pending raises
-    Interrupted immediately. The previous handlers are restored on exit. Must be entered in
-    the main thread (a Python rule).
+    ``interrupt(signum)`` (Interrupted) immediately. The previous handlers are restored on
+    exit. Must be entered in the main thread (a Python rule).
     """
     stop = StopRequest(defer=defer)
-    ttys = terminals()
+    ttys = _terminals()
 
     def handler(signum: int, frame: object) -> None:
         if signum == signal.SIGHUP:
-            mute_hung_up(ttys)
+            _mute_hung_up(ttys)
         if stop.signum is not None or not stop.defer:
             stop.signum = stop.signum or signum
-            raise Interrupted(signum)
+            raise interrupt(signum)
         stop.signum = signum
 
     previous = {s: signal.signal(s, handler) for s in signums}
@@ -86,7 +88,7 @@ def graceful_signals(
             signal.signal(s, h)
 
 
-def terminals() -> tuple[int, ...]:
+def _terminals() -> tuple[int, ...]:
     """The standard output and error file descriptors that are terminals."""
     return tuple(fd for fd in (1, 2) if os.isatty(fd))
 
@@ -104,7 +106,7 @@ def to_null(fds: Sequence[int]) -> None:
         os.close(null)
 
 
-def mute_hung_up(fds: Sequence[int]) -> None:
+def _mute_hung_up(fds: Sequence[int]) -> None:
     """Point those of fds that are no longer terminals (their terminal hung up) at the null
     device. A write to a hung-up terminal fails with EIO, which would make the closing lines of
     a run that finished its log an error, and its exit status 1 instead of 129; a SIGHUP sent

@@ -20,7 +20,7 @@ import orjson
 
 from snakeform.errors import InputError, SweepError
 from snakeform.log.metadata import check_scan_rate
-from snakeform.log.signals import mute_hung_up, terminals
+from snakeform.log.signals import graceful_signals
 from snakeform.sweep.backends import local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
@@ -124,21 +124,10 @@ def _signals_as_interrupt() -> Callable[[], None]:
     aborted on a failed internal check.)"""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
-
-    ttys = terminals()
-
-    def handler(signum: int, frame: object) -> None:
-        if signum == signal.SIGHUP:
-            mute_hung_up(ttys)
-        raise KeyboardInterrupt
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
-
-    def restore() -> None:
-        for s, h in previous.items():
-            signal.signal(s, h)
-
-    return restore
+    stack = contextlib.ExitStack()
+    signums = (signal.SIGTERM, signal.SIGHUP)
+    stack.enter_context(graceful_signals(signums, False, lambda signum: KeyboardInterrupt()))
+    return stack.close
 
 
 def _process_cpu_s() -> float:
