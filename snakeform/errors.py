@@ -46,14 +46,16 @@ class SweepError(SnakeformError):
 
 class OutputError(SnakeformError):
     """A file could not be written (a full disk, a vanished folder): one line naming the file
-    and the cause; what was written up to ``sim_s`` (s) can be recovered with ``salvage``."""
+    and the cause; what was written up to ``sim_s`` (s) can be recovered with ``salvage``
+    (None: the file could not be made, so there is nothing to recover)."""
 
-    def __init__(self, path: str | Path, exc: OSError, sim_s: float):
+    def __init__(self, path: str | Path, exc: OSError, sim_s: float | None):
         self.path = str(path)
         reason = (exc.strerror or str(exc)).lower()
-        super().__init__(
-            one_line(
-                f"{self.path}: cannot write: {reason}; the log up to t = {sim_s:.2f} s can be "
-                f"recovered with `snakeform salvage {self.path} FIXED.mcap`"
+        text = f"{self.path}: cannot write: {reason}"
+        if sim_s is not None:
+            text += (
+                f"; the log up to t = {sim_s:.2f} s can be recovered with "
+                f"`snakeform salvage {self.path} FIXED.mcap`"
             )
-        )
+        super().__init__(one_line(text))

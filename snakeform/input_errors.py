@@ -150,8 +150,8 @@ def _reason(err: Mapping[str, Any], root: type[BaseModel] | None, scale: float =
         if accepted:
             what = "a finite number" if kind == "finite_number" else what
             got = err.get("input")
-            if scale != 1.0 and isinstance(got, float):
-                got = round(got * scale, 9)
+            if scale != 1.0 and isinstance(got, float):  # back in the file's unit, 10 digits
+                got = float(f"{got * scale:.10g}")
             return f"must be {what} {accepted}, got {cut(got)}"
     if kind == "extra_forbidden":
         model = _model_at(root, err["loc"][:-1])

@@ -56,6 +56,15 @@ def _check_folder(folder: Path, flag: str, path: Path) -> None:
     os.unlink(probe)
 
 
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether a and b are one file (the same path, a symbolic or a hard link); False when
+    either is missing."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def _refuse_inputs(flag: str, path: Path, inputs: Sequence[str | Path], inside: bool) -> None:
     """InputError if path is one of the command's input files (``inside``: or holds one, at
     any depth), which --force must not overwrite either."""
@@ -64,11 +73,7 @@ def _refuse_inputs(flag: str, path: Path, inputs: Sequence[str | Path], inside: 
         src = os.path.realpath(given)
         if inside and src.startswith(real.rstrip(os.sep) + os.sep):
             raise InputError(flag, "", f"{path} holds the input {given}; write elsewhere")
-        try:  # samefile, not the real paths: a hard link to the input is the input too
-            same = os.path.samefile(path, given)
-        except OSError:  # either is missing
-            same = False
-        if same:
+        if same_file(path, given):  # not the real paths: a hard link to the input is it too
             raise InputError(flag, "", f"{path} is the input {given}; write elsewhere")
 
 
@@ -101,6 +106,11 @@ def check_output_file(
         _refuse_inputs(flag, path, inputs, inside=False)
         if not force:
             raise InputError(flag, "", f"{path} exists; pass --force to overwrite it")
+    elif not force and os.path.islink(path):
+        target = os.readlink(path)
+        raise InputError(
+            flag, "", f"{path} is a link to a missing file ({target}); pass --force to write there"
+        )
     _check_folder(path.parent if str(path.parent) else Path("."), flag, path)
     return path
 

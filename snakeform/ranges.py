@@ -80,9 +80,12 @@ NoiseMetres = Annotated[float, at.Interval(ge=0, le=10.0)]
 # --- angles (rad) ---
 Angle = Annotated[float, at.Interval(ge=-2 * math.pi, le=2 * math.pi)]
 """A heading or bearing, rad (YAML ``_deg``: -360..360 degrees)."""
-HalfTurn = Annotated[float, at.Interval(gt=0, le=math.pi)]
+MIN_ANGLE = math.radians(1e-4)
+"""The smallest field of view, spread or tolerance, rad (0.0001 degrees): finer than any
+sensor resolves, and a beam spacing of a denormal angle overflows the casts' index arithmetic."""
+HalfTurn = Annotated[float, at.Interval(ge=MIN_ANGLE, le=math.pi)]
 """A strictly positive angle up to pi (a half field of view, a spread)."""
-FullTurn = Annotated[float, at.Interval(gt=0, le=2 * math.pi)]
+FullTurn = Annotated[float, at.Interval(ge=MIN_ANGLE, le=2 * math.pi)]
 NoiseAngle = Annotated[float, at.Interval(ge=0, le=math.pi)]
 """A standard deviation of an angle, rad."""
 

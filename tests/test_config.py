@@ -56,6 +56,10 @@ def test_the_shipped_scenario_resolves_every_default():
         ({"controller__k_rho": 0.01}, "controller", "k_rho"),
         ({"sensors__camera__d_max": -3.0}, "sensors.camera", "d_max"),
         ({"sensors__lidar__fov_deg": 400}, "sensors.lidar", "fov"),
+        # a denormal beam spacing overflowed the casts' index arithmetic (a numpy warning)
+        ({"sensors__lidar__fov_deg": 1e-300}, "sensors.lidar.fov_deg", "[0.0001, 360], got 1e-300"),
+        ({"sensors__camera__focal_px": 1e-300}, "sensors.camera.focal_px", "in [1, 1e+06]"),
+        ({"sensors__camera__baseline": 1e-9}, "sensors.camera.baseline", "in [0.001, 10]"),
         ({"sensors__lidar__beams": 10.5}, "sensors.lidar.beams", "integer in [2, 20000], got 10.5"),
         ({"sensors__radar": {}}, "sensors.radar", "unknown key"),
         ({"sensors__sonar__cone_deg": 200}, "sensors.sonar.cone_deg", "in (0, 180), got 200"),

@@ -100,6 +100,34 @@ def test_a_recursive_alias_in_a_set_value_is_a_usage_error(tmp_path, capsys):
     ]
 
 
+@pytest.mark.parametrize(
+    "duration, args, line",
+    [
+        (
+            5,
+            ["--set", "seed=abc"],
+            "--set: seed: must be an integer in [0, 9223372036854775807], got 'abc'",
+        ),
+        (
+            5,
+            ["--set", "formation={followers: x}"],
+            "--set: formation.followers: must be an integer",
+        ),
+        # the file's own bad value is still the file's, beside good --set values
+        (-5, ["--set", "seed=3", "--set", "formation.followers=2"], "{file}: duration_s: must be"),
+    ],
+)
+def test_a_bad_set_value_is_named_on_set_not_on_the_file(tmp_path, capsys, duration, args, line):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(scenario_text().replace("duration_s: 5", f"duration_s: {duration}"))
+    code = cli(["run", str(scenario), "--out", str(tmp_path / "r.mcap"), *args])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("snakeform run: error: " + line.format(file=scenario)), err
+    assert not (tmp_path / "r.mcap").exists()
+
+
 def test_aliases_shared_by_siblings_are_no_recursion():
     data = parse_yaml("a: &s [1]\nb: [*s, *s, {c: *s}]\n", "f.yaml")
     assert data == {"a": [1], "b": [[1], [1], {"c": [1]}]}

@@ -57,6 +57,7 @@ def _output_cases(tmp: Path, log: Path) -> dict[str, tuple[list[str], str]]:
     existing.write_bytes(b"precious")
     s = str(_scenario(tmp))
     (tmp / "d.mcap").mkdir()
+    (tmp / "link.mcap").symlink_to(tmp / "gone" / "x.mcap")
     out = {}
     for cmd, argv in (
         ("run", ["run", s, "--out"]),
@@ -68,6 +69,7 @@ def _output_cases(tmp: Path, log: Path) -> dict[str, tuple[list[str], str]]:
             f"{cmd} under a regular file": (argv + [str(a_file / "x.mcap")], "not a directory"),
             f"{cmd} over an existing file": (argv + [str(existing)], "pass --force"),
             f"{cmd} with a NUL byte": (argv + [str(tmp / "a\x00b.mcap")], "NUL byte"),
+            f"{cmd} onto a dangling link": (argv + [str(tmp / "link.mcap")], "missing file"),
         }
     for cmd, argv in (
         ("report", ["report", str(log), "--out"]),
@@ -95,6 +97,7 @@ CASES = (
             "under a regular file",
             "over an existing file",
             "with a NUL byte",
+            "onto a dangling link",
         )
     ]
     + [
@@ -119,6 +122,14 @@ def test_a_bad_output_path_is_one_line_exit_2_and_touches_nothing(case, log, tmp
     assert words in msg, msg
     assert (tmp_path / "old.mcap").read_bytes() == b"precious"
     assert (tmp_path / "full" / "summary.json").read_text() == "{}"
+    assert not (tmp_path / "gone").exists()
+
+
+def test_a_log_that_cannot_be_made_is_one_line_without_a_salvage_hint(tmp_path, capsys):
+    link = tmp_path / "link.mcap"
+    link.symlink_to(tmp_path / "gone" / "x.mcap")  # --force writes through it: no such folder
+    msg = _refused(["run", str(_scenario(tmp_path)), "--out", str(link), "--force"], capsys)
+    assert msg == f"snakeform run: error: {link}: cannot write: no such file or directory"
 
 
 def test_run_checks_out_before_reading_the_scenario(tmp_path, capsys):

@@ -689,6 +689,47 @@ def test_force_never_writes_over_the_sweeps_own_inputs(tmp_path, capsys):
             f"({given.name}); write elsewhere"
         )
     assert {p: p.read_bytes() for p in kept} == kept
+    # the base scenario hard-linked into the folder under a table's name is the base too
+    linked = tmp_path / "g"
+    linked.mkdir()
+    os.link(base, linked / "summary.md")
+    argv = ["sweep", str(first), "--out", str(linked), "--force", "--no-progress"]
+    assert main(argv) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"snakeform sweep: error: --out: {linked} would overwrite the input {base} "
+        "(summary.md); write elsewhere"
+    )
+    assert {p: p.read_bytes() for p in kept} == kept
+
+
+def test_a_large_grid_shows_its_check_on_a_bar_and_an_error_after_it(tmp_path, monkeypatch, capsys):
+    from snakeform.cli import main
+    from snakeform.sweep import spec
+
+    monkeypatch.setattr(spec, "CHECK_BAR_FROM", 3)  # 200 combinations: a second of checks
+    grid = "grid:\n  controller.k_rho: [0.006, 0.0065]\n  sensors.camera.dropout_rate: [0.0, 0.1]\n"
+    good = write_sweep(tmp_path / "good.yaml", f"name: g\nbase: {OPEN}\nseeds: 1\n{grid}")
+    load_sweep(good, progress=True)
+    assert "g: checking the grid" in capsys.readouterr().err
+    monkeypatch.setattr(spec, "CHECK_BAR_FROM", 5)  # 4 combinations: no bar
+    load_sweep(good, progress=True)
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(spec, "CHECK_BAR_FROM", 3)
+    bad = write_sweep(
+        tmp_path / "bad.yaml", f"name: b\nbase: {OPEN}\nseeds: 1\n{grid}".replace("0.1]", "1.5]")
+    )
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "out"), "--progress"]) == 2
+    err = capsys.readouterr().err
+    assert "b: checking the grid" in err  # drawn, then cleared before the error's own line
+    assert (
+        err.rstrip()
+        .rsplit("\n", 1)[-1]
+        .endswith(
+            f"snakeform sweep: error: {bad}: grid.sensors.camera.dropout_rate: "
+            "must be a number in [0, 1], got 1.5"
+        )
+    )
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):

@@ -16,6 +16,7 @@ from snakeform.commands.args import (
     wants_progress,
     whole_number,
 )
+from snakeform.errors import InputError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -100,9 +101,20 @@ def overrides_from(args: argparse.Namespace) -> dict:
     return o
 
 
+def blame_override(error: InputError, source: str, overrides) -> InputError:
+    """error, named on ``--set`` when it is about a field the command line's (key, value)
+    overrides gave (the key or a field inside it), not one the file holds: the file was
+    not at fault."""
+    field = error.field
+    if error.source == source and field:
+        for key, _ in overrides:
+            if field == key or field.startswith(key + "."):
+                return InputError("--set", field, error.reason)
+    return error
+
+
 def main(args: argparse.Namespace) -> int:
     from snakeform.config import load_scenario
-    from snakeform.errors import InputError
     from snakeform.log.signals import graceful_signals, signal_name
     from snakeform.outputs import check_output_file, default_log_path, make_parent
     from snakeform.sim import RunOptions, run
@@ -112,7 +124,10 @@ def main(args: argparse.Namespace) -> int:
     if args.out is not None:  # before any work: a bad --out must not wait for the spawn search
         check_output_file(args.out, "--out", args.force, ".mcap", inputs=(args.scenario,))
     with graceful_signals(defer=False) as stop:
-        scenario = load_scenario(args.scenario, overrides_from(args))
+        try:
+            scenario = load_scenario(args.scenario, overrides_from(args))
+        except InputError as e:
+            raise blame_override(e, str(args.scenario), args.set or ()) from None
         out = args.out or default_log_path(Path("logs"), scenario.name, scenario.seed)
         # again with the world file the scenario names, which --force must not overwrite either
         inputs = (args.scenario, scenario.world_path)

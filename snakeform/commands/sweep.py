@@ -66,7 +66,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.sweep.driver import check_inputs_kept, check_options, folder_owner
 
     check_options(args.backend, args.workers, args.address, args.keep_logs, args.scan_rate)
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, progress=wants_progress(args))
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
     owner = folder_owner(out) if out.is_dir() else None
     if owner and owner != sweep.name and not args.force:

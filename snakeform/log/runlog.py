@@ -250,7 +250,7 @@ class RunLog:
                 compression=compression,
             )
         except OSError as exc:
-            raise OutputError(path, exc, 0.0) from None
+            raise OutputError(path, exc, None) from None
         return cls(rec, header, scan_rate_hz, content)
 
     # -- per tick ---------------------------------------------------------------------------

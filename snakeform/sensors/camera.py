@@ -126,8 +126,9 @@ class CameraConfig(CheckedConfig):
     blur_burst_length: Annotated[float, at.Interval(ge=1, le=1e6)] = 5.0
     light_ref_range: r.PositiveMetres = 3.0
     light_range_exponent: Annotated[float, at.Interval(ge=0, le=8)] = 2.0
-    baseline: r.PositiveMetres = 0.12
-    focal_px: Annotated[float, at.Interval(gt=0, le=1e6)] = 700.0
+    # From 1 px and 1 mm: below them the depth noise of a metre is astronomical.
+    baseline: Annotated[float, at.Interval(ge=1e-3, le=10.0)] = 0.12
+    focal_px: Annotated[float, at.Interval(ge=1.0, le=1e6)] = 700.0
     sigma_disparity: Annotated[float, at.Interval(ge=0, le=1e3)] = 0.1
     bearing_sigma: r.NoiseAngle = math.radians(0.3)
     heading_sigma: r.NoiseAngle = math.radians(3.0)

@@ -21,6 +21,7 @@ import orjson
 from snakeform.errors import InputError, SweepError
 from snakeform.log.metadata import check_scan_rate
 from snakeform.log.signals import graceful_signals
+from snakeform.outputs import same_file
 from snakeform.sweep.backends import local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
@@ -160,18 +161,19 @@ OUTPUT_NAMES = frozenset(
 
 def check_inputs_kept(out_dir: Path, sweep: Sweep) -> None:
     """InputError (flag ``--out``) when the sweep would write over its own sweep file or base
-    scenario, which --force must not overwrite: one of them in out_dir under the name of one
-    of its outputs (the sweep file may be the folder's own sweep.yaml: it is copied onto
-    itself)."""
-    real_out = os.path.realpath(out_dir)
+    scenario, which --force must not overwrite: one of them is (or is a link to) a file in
+    out_dir under the name of one of its outputs (the sweep file may be the folder's own
+    sweep.yaml: it is copied onto itself)."""
+    try:
+        names = [n for n in os.listdir(out_dir) if n in OUTPUT_NAMES or n.endswith(".png")]
+    except OSError:  # no folder yet, or not one: nothing in it to overwrite
+        return
     for given in (sweep.path, sweep.base):
-        real = os.path.realpath(given)
-        name = os.path.basename(real)
-        if os.path.dirname(real) != real_out:
-            continue
-        if name == "sweep.yaml" and real == os.path.realpath(sweep.path):
-            continue
-        if name in OUTPUT_NAMES or name.endswith(".png"):
+        for name in names:
+            if not same_file(out_dir / name, given):
+                continue
+            if name == "sweep.yaml" and same_file(given, sweep.path):
+                continue
             raise InputError(
                 "--out",
                 "",

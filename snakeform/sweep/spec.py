@@ -14,6 +14,7 @@ from typing import Annotated, Any
 
 import orjson
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from tqdm import tqdm
 
 from snakeform.config import Scenario, scenario_from_mapping
 from snakeform.errors import InputError
@@ -164,8 +165,9 @@ def _variants(
     return tuple(out)
 
 
-def load_sweep(path: str | Path, check: bool = True) -> Sweep:
-    """Read and validate a sweep file; with ``check``, also load every combination's scenario.
+def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> Sweep:
+    """Read and validate a sweep file; with ``check``, also load every combination's scenario
+    (``progress``: with a bar on stderr for a grid of CHECK_BAR_FROM combinations or more).
 
     Raises InputError(sweep file, field, reason) for a missing or unknown key, seeds < 1, an
     empty grid or axis, a duplicate value, an overlapping or reserved axis, a missing base, or a
@@ -241,7 +243,7 @@ def load_sweep(path: str | Path, check: bool = True) -> Sweep:
         variants=tuple(variants),
     )
     if check:
-        check_sweep(sweep)
+        check_sweep(sweep, progress)
     return sweep
 
 
@@ -273,34 +275,53 @@ def scenario_of(path: str, text: str, overrides: Sequence[tuple[str, Any]]) -> S
     return scenario_from_mapping(data, Path(path), dict(overrides))
 
 
-def check_sweep(sweep: Sweep) -> None:
+CHECK_BAR_FROM = 200  # combinations: about a second of checks (5 ms each)
+
+
+def check_sweep(sweep: Sweep, progress: bool = False) -> None:
     """Load every combination's scenario (with the first seed) and turn any InputError into one
-    naming the sweep file and the axis at fault (or the whole combination)."""
-    for combo in _combos(sweep):
-        try:
-            scenario_of(str(sweep.base), sweep.base_text, _overrides(sweep, combo, sweep.seeds[0]))
-        except InputError as e:
-            for axis, value in combo:
-                for dotted, v in sweep.variant(axis, value) or ():
-                    if _overlap(dotted, e.field) or e.field.startswith(dotted + "["):
-                        raise InputError(
-                            sweep.path, f"grid.{axis}.{value}.{dotted}", f"{v!r}: {e.reason}"
-                        ) from None
-                if _overlap(axis, e.field) or e.field.startswith(axis + "["):
-                    unknown = e.reason.startswith("unknown key")
-                    reason = f"not in the scenario: {e.reason}" if unknown else e.reason
-                    if not unknown and f"got {value!r}" not in reason:
-                        reason = f"{value!r}: {reason}"
-                    raise InputError(sweep.path, f"grid.{axis}", reason) from None
-            for fixed, value in sweep.overrides:
-                if _overlap(fixed, e.field) or e.field.startswith(fixed + "["):
+    naming the sweep file and the axis at fault (or the whole combination); ``progress``: as
+    for :func:`load_sweep`."""
+    total = sweep.combinations
+    with tqdm(
+        _combos(sweep),
+        total=total,
+        unit="combination",
+        desc=f"{sweep.name}: checking the grid",
+        disable=not progress or total < CHECK_BAR_FROM,
+        leave=False,
+        dynamic_ncols=True,
+    ) as bar:
+        for combo in bar:
+            _check_combination(sweep, combo)
+
+
+def _check_combination(sweep: Sweep, combo: tuple[tuple[str, Any], ...]) -> None:
+    """check_sweep's check of one combination ((axis, value) pairs)."""
+    try:
+        scenario_of(str(sweep.base), sweep.base_text, _overrides(sweep, combo, sweep.seeds[0]))
+    except InputError as e:
+        for axis, value in combo:
+            for dotted, v in sweep.variant(axis, value) or ():
+                if _overlap(dotted, e.field) or e.field.startswith(dotted + "["):
                     raise InputError(
-                        sweep.path, f"overrides.{fixed}", f"{value!r}: {e.reason}"
+                        sweep.path, f"grid.{axis}.{value}.{dotted}", f"{v!r}: {e.reason}"
                     ) from None
-            desc = ", ".join(f"{a}={v!r}" for a, v in combo)
-            raise InputError(
-                sweep.path, "grid", f"the combination {desc} makes an invalid scenario: {e}"
-            ) from None
+            if _overlap(axis, e.field) or e.field.startswith(axis + "["):
+                unknown = e.reason.startswith("unknown key")
+                reason = f"not in the scenario: {e.reason}" if unknown else e.reason
+                if not unknown and f"got {value!r}" not in reason:
+                    reason = f"{value!r}: {reason}"
+                raise InputError(sweep.path, f"grid.{axis}", reason) from None
+        for fixed, value in sweep.overrides:
+            if _overlap(fixed, e.field) or e.field.startswith(fixed + "["):
+                raise InputError(
+                    sweep.path, f"overrides.{fixed}", f"{value!r}: {e.reason}"
+                ) from None
+        desc = ", ".join(f"{a}={v!r}" for a, v in combo)
+        raise InputError(
+            sweep.path, "grid", f"the combination {desc} makes an invalid scenario: {e}"
+        ) from None
 
 
 def _short(value: Any) -> str:
