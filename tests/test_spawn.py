@@ -140,26 +140,6 @@ def test_clearance_bound_is_the_clearance_to_a_nanometre(name):
     assert (near[~below] >= np.minimum(exact[~below], 1.0) - CLEARANCE_TOL).all()
 
 
-@pytest.mark.parametrize("name", shipped_worlds())
-def test_segments_blocked_fast_gives_segments_blockeds_answers(name):
-    geo = load_world(name).geometry
-    rng = np.random.default_rng(1)
-    a = _random_points(geo, 4000, 2)
-    heading = rng.uniform(-np.pi, np.pi, len(a))
-    b = a + rng.uniform(0.0, 3.0, (len(a), 1)) * np.stack([np.cos(heading), np.sin(heading)], 1)
-    # The hard cases: ending on an obstacle's vertex, grazing a cylinder, zero length.
-    if geo._tree is not None:
-        corners = np.concatenate([e[0] for e in geo._polygon_edges()])
-        b[:300] = corners[rng.integers(0, len(corners), 300)]
-    for k, (c, r) in enumerate(zip(geo._cyl_xy, geo._cyl_r, strict=True)):
-        a[300 + 2 * k], b[300 + 2 * k] = c + (r, -1.0), c + (r, 1.0)  # a tangent
-        b[301 + 2 * k] = c + (r, 0.0)  # ending on the circle
-    b[-50:] = a[-50:]
-    blocked = geo.segments_blocked(a, b)
-    assert blocked.any() == _has_obstacles(geo)
-    assert (geo.segments_blocked_fast(a, b) == blocked).all()
-
-
 def test_the_clearance_grid_bounds_the_clearance():
     geo = load_world("two_rooms").geometry
     grid = clearance_grid(geo, reach=1.0)

@@ -310,27 +310,6 @@ class WorldGeometry:
                 self._edges.append((starts, np.concatenate([r[1:] for r in rings])))
         return self._edges
 
-    def segments_blocked_fast(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-        """:meth:`segments_blocked`, answer for answer, cheaper where few cylinders are near:
-        GEOS tests the polygons; numpy tests only the circles that reach the segments'
-        bounding box, and a segment within CLEARANCE_TOL of a circle is asked of
-        segments_blocked."""
-        a, b = (np.asarray(p, dtype=float).reshape(-1, 2) for p in (starts, ends))
-        out = np.zeros(len(a), dtype=bool)
-        if self._tree is not None and len(a):
-            lines = shapely.linestrings(np.stack([a, b], axis=1))
-            out[self._tree.query(lines, predicate="intersects")[0]] = True
-        if not len(a):
-            return out
-        near = self._cylinders_near(np.minimum(a, b).min(axis=0), np.maximum(a, b).max(axis=0))
-        if near.any():
-            gap = point_segment_distances(self._cyl_xy[near], a, b).T - self._cyl_r[near]
-            out |= (gap < -CLEARANCE_TOL).any(axis=1)
-            unsure = ~out & (np.abs(gap) <= CLEARANCE_TOL).any(axis=1)
-            if unsure.any():
-                out[unsure] = self.segments_blocked(a[unsure], b[unsure])
-        return out
-
     # -- paths ----------------------------------------------------------------------------
 
     def path_clearance(self, points: Sequence[Point2], include_walls: bool = True) -> float:
