@@ -100,6 +100,22 @@ def local_run(tmp_path_factory):
     return sweep, out, code
 
 
+def test_more_local_workers_than_cores_is_warned_in_one_line(local_run, monkeypatch, capsys):
+    from snakeform.cli import main
+    from snakeform.sweep import driver
+
+    sweep, out, _ = local_run
+    monkeypatch.setattr(driver, "default_workers", lambda: 2)
+    argv = ["sweep", str(sweep), "--out", str(out), "--keep-logs", "--no-progress", "--workers"]
+    assert main([*argv, "3"]) == 0  # every run done: nothing is run again
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        "snakeform sweep: warning: --workers 3 runs up to 3 simulator processes at once on 2 cores"
+    ]
+    assert main([*argv, "2"]) == 0
+    assert capsys.readouterr().err == ""
+
+
 def test_grid_expansion_order_and_stable_run_ids(tmp_path):
     text = f"""
 base: {OPEN}

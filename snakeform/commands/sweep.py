@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import sys
 from pathlib import Path
 
 from snakeform.commands.args import add_progress_arguments, rate_hz, wants_progress, workers_count
@@ -27,7 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--workers",
         type=workers_count,
         metavar="N",
-        help="parallel runs (default: the cores available; with --address: the cluster's CPUs)",
+        help="parallel runs (default: the cores available, and more is warned of on the local "
+        "pool; with --address: the cluster's CPUs)",
     )
     p.add_argument(
         "--address",
@@ -63,9 +65,21 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.errors import InputError
     from snakeform.outputs import check_output_dir, safe_name
     from snakeform.sweep import load_sweep, run_sweep
-    from snakeform.sweep.driver import check_inputs_kept, check_options, folder_owner
+    from snakeform.sweep.driver import (
+        check_inputs_kept,
+        check_options,
+        default_workers,
+        folder_owner,
+    )
 
     check_options(args.backend, args.workers, args.address, args.keep_logs, args.scan_rate)
+    cores = default_workers()
+    if args.backend == "local" and args.workers and args.workers > cores:
+        print(
+            f"snakeform sweep: warning: --workers {args.workers} runs up to {args.workers} "
+            f"simulator processes at once on {cores} cores",
+            file=sys.stderr,
+        )
     sweep = load_sweep(args.sweep, progress=wants_progress(args))
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
     owner = folder_owner(out) if out.is_dir() else None
