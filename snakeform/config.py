@@ -306,8 +306,11 @@ def scenario_from_mapping(
     if formation.edges is not None:
         check_fan(tree, formation.sibling_spread, controller, src)
     follower_raw = data.get("follower")
-    if isinstance(follower_raw, Mapping) and "tracking" in follower_raw:
-        raise InputError(src, "follower.tracking", "is set as controller.tracking")
+    if isinstance(follower_raw, Mapping):  # one place for each, or a file's key hid the other
+        if "tracking" in follower_raw:
+            raise InputError(src, "follower.tracking", "is set as controller.tracking")
+        if "recovery" in follower_raw:
+            raise InputError(src, "follower.recovery", "is set as the top-level recovery")
     follower = build_dataclass(FollowerConfig, follower_raw, src, "follower")
     follower = dataclasses.replace(follower, tracking=tracking)
     recovery = need("recovery", (str,), follower.recovery)

@@ -147,6 +147,8 @@ def test_behind_search_refuses_a_spiral():
         ),
         ({"controller.tracking": "pursuit"}, "controller.tracking", "must be paper | trail"),
         ({"follower.tracking": "trail"}, "follower.tracking", "is set as controller.tracking"),
+        # the file's top-level recovery hid it: the run went on with align_and_sweep
+        ({"follower.recovery": "stop"}, "follower.recovery", "is set as the top-level recovery"),
     ],
 )
 def test_bad_spawn_and_tracking_keys_name_their_field(over, field, reason):
@@ -161,3 +163,9 @@ def test_tracking_is_read_into_the_followers_config_and_logged_with_the_controll
     assert sc.follower.tracking == "trail"
     assert sc.raw["controller"]["tracking"] == "trail" and "tracking" not in sc.raw["follower"]
     assert load_scenario("scenarios/corridor.yaml").follower.tracking == "paper"
+
+
+def test_the_top_level_recovery_is_the_followers_policy_and_a_sweep_axis():
+    assert load_scenario("scenarios/paper_two_rooms.yaml").follower.recovery == "align_and_sweep"
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", {"recovery": "stop"})
+    assert sc.follower.recovery == "stop" and sc.raw["recovery"] == "stop"

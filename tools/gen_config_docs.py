@@ -15,7 +15,8 @@ from pathlib import Path
 
 from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams
-from snakeform.config import SECTIONS
+from snakeform.agents.recovery import policy_names
+from snakeform.config import SECTIONS, RunLength
 from snakeform.presets import PRESETS
 from snakeform.ranges import describe
 from snakeform.sections import angle_fields
@@ -52,8 +53,28 @@ def _accepted(hint, scale: float) -> str:
     return text.replace("in ", "", 1) if text.startswith("in ") else text
 
 
+def _top_level() -> list[str]:
+    """The top-level keys that are no section: their defaults and accepted values."""
+    hints = typing.get_type_hints(RunLength, include_extras=True)
+    policies = ", ".join(policy_names())
+    rows = [
+        ("name", "the file name without .yaml", "a string"),
+        ("world", "required", "a world file, or a shipped world's name (`two_rooms`)"),
+        ("seed", RunLength(duration_s=1.0).seed, _accepted(hints["seed"], 1.0)),
+        ("duration_s", "required", _accepted(hints["duration_s"], 1.0)),
+        ("mode", "dynamic", "dynamic, kinematic"),
+        ("recovery", FollowerConfig().recovery, policies),
+        ("allow_unsafe_params", "false", "true, false"),
+        ("preset", "default", ", ".join(PRESETS)),
+    ]
+    lines = ["### Top level", "", "| key | default | accepted |", "|---|---|---|"]
+    lines += [f"| `{k}` | {d} | {a} |" for k, d, a in rows]
+    return lines + [""]
+
+
 def reference() -> str:
-    lines = [BEGIN, "", "### `preset` (top level)", "", "| preset | sets |", "|---|---|"]
+    lines = [BEGIN, "", *_top_level()]
+    lines += ["### `preset` (top level)", "", "| preset | sets |", "|---|---|"]
     for name, keys in PRESETS.items():
         sets = ", ".join(f"`{k}: {v!r}`".replace("'", "") for k, v in keys.items()) or "nothing"
         lines.append(f"| `{name}`{' (default)' if name == 'default' else ''} | {sets} |")
@@ -69,8 +90,8 @@ def reference() -> str:
         for f in dataclasses.fields(cls):
             if prefix == "leader" and f.name in ("start", "route"):
                 continue
-            if cls is FollowerConfig and f.name == "tracking":
-                continue
+            if cls is FollowerConfig and f.name in ("tracking", "recovery"):
+                continue  # set as controller.tracking and the top-level recovery
             angle = f.name in angles
             key = f"{f.name}_deg" if angle else f.name
             accepted = _accepted(hints[f.name], math.degrees(1.0) if angle else 1.0)

@@ -9,7 +9,7 @@ from typing import Any
 from snakeform.sweep.spec import FOLLOWERS_AXIS
 from snakeform.sweep.stats import mean_ci, rng_for
 
-POLICY_AXES = ("policy", "recovery", "follower.recovery")
+POLICY_AXES = ("policy", "recovery")
 DROPOUT_AXIS = "sensors.camera.dropout_rate"
 
 
