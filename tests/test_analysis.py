@@ -383,7 +383,7 @@ def test_a_collision_means_not_survived(tmp_path):
     row = A.run_metrics(empty)
     assert row["loss_events"] == 0 and row["max_cascade_depth"] == 0
     assert row["mean_reacquire_s"] is None and row["survived"] is True
-    assert row["all_tracking_after_s"] == 0.0
+    assert row["all_tracking_after_s"] is None  # no loss to recover from: not a 0 s recovery
 
 
 def test_find_cascades_refuses_a_negative_window_and_an_unknown_rule():

@@ -157,7 +157,8 @@ class CascadeMetrics:
     coincident_max_depth / coincident_cascades: the issue 7 rule over every declared loss,
     blips included, for comparison.
     all_tracking_after_s: from the start of the last loss until every follower is tracking
-    again (no loss on); 0.0 without losses, None when the log ends first. survived: every
+    again (no loss on); None without losses (a 0.0 would pull a sweep's mean down) and when
+    the log ends first. survived: every
     follower is tracking (or too_close) at the end of the log (its last controller state; a
     follower without any is not) and no collision happened.
     collisions: every collision event of the run; gave_up: gave_up events; loss_events;
@@ -244,11 +245,8 @@ def cascade_metrics(
     chains = [c for c in cascades if c.depth >= 2]
     closed = [c.recovery_s for c in chains if c.recovery_s is not None]
     flat = [iv for ivs in losses.values() for iv in ivs]
-    if not flat:
-        after: float | None = 0.0
-    elif any(iv.end_s is None for iv in flat):
-        after = None
-    else:
+    after: float | None = None
+    if flat and all(iv.end_s is not None for iv in flat):
         last = max(iv.start_s for iv in flat)
         after = max(iv.end_s for iv in flat) - last  # type: ignore[type-var]
     end_states: dict[str, str | None] = {}

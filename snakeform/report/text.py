@@ -12,6 +12,13 @@ def _f(x: Any, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
 
 
+def _all_tracking(c) -> str:
+    """When every follower tracked again after the last loss, in words."""
+    if c.all_tracking_after_s is not None:
+        return f"all tracking again {c.all_tracking_after_s:.2f} s after the last loss"
+    return "no loss" if not c.loss_events else "not all tracking again before the end"
+
+
 def text_table(summary: RunSummary) -> str:
     """The short table ``snakeform report`` prints: one line per follower."""
     head = (
@@ -53,8 +60,7 @@ def text_table(summary: RunSummary) -> str:
     lines.append(
         f"causal cascades (W = {c.window_s:g} s): max depth {c.max_depth}, depths "
         f"{dict(sorted(c.depth_counts.items())) or '{}'}; coincident max depth "
-        f"{c.coincident_max_depth}; all tracking again "
-        f"{_f(c.all_tracking_after_s, '.2f')} s after the last loss; collisions "
+        f"{c.coincident_max_depth}; {_all_tracking(c)}; collisions "
         f"{c.collisions}; gave up {c.gave_up}; survived {'yes' if c.survived else 'no'}"
     )
     return "\n".join(lines)
