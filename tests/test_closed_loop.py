@@ -318,14 +318,14 @@ CORNER_ROUTE = [[0.0, 0.0], [-1.6, 3.2]]
 AVOID_LIDAR = {"beams": 361, "range_max": 3.0, "scan_every_tick": True, "num_threads": 1}
 
 
-def stopping_distance(mode: str, drive: DriveParams) -> float:
+def stopping_distance(mode: str, drive: DriveParams, v: float) -> float:
     """How far past the point where Algorithm 1 orders v = 0 the follower's centre may still
-    travel, m. The obstacle is measured once per control period, so one period of travel at
-    v_F_bar always counts; in the dynamic mode the drive's ramp then brakes at accel_max, adding
-    v_F_bar^2 / (2 accel_max). The kinematic mode stops dead."""
-    travel = P.v_max * DT
+    travel from speed v (m/s), m. The obstacle is measured once per control period, so one
+    period of travel at v always counts; in the dynamic mode the drive's ramp then brakes at
+    accel_max, adding v^2 / (2 accel_max). The kinematic mode stops dead."""
+    travel = v * DT
     if mode == "dynamic":
-        return travel + P.v_max**2 / (2.0 * drive.accel_max)
+        return travel + v**2 / (2.0 * drive.accel_max)
     return travel
 
 
@@ -359,14 +359,20 @@ def test_algorithm_1_keeps_the_clearance_and_tracking_resumes(make_scenario, mak
     scenario = corner_scenario(make_scenario, make_world, mode, duration_s=40.0)
     tr = simulate(scenario)
     clearance = tr.clearance[:, 1]
-    bound = P.rho_o_safe - stopping_distance(mode, scenario.drive)
-    assert clearance.min() >= bound
+    # From the fastest the follower drove (about 0.3 m/s; v_F_bar's 0.7 m/s would allow the
+    # dynamic body 25 cm, more than its nose's 0.254 m from the centre: no bound at all).
+    v = float(np.abs(tr.raw[:, 1, 0]).max())
+    assert 0.0 < v <= P.v_max
+    assert clearance.min() >= P.rho_o_safe - stopping_distance(mode, scenario.drive, v)
     assert not tr.contacts  # neither robot touched anything
     # The avoidance was engaged: the follower came inside rho_o_sen and Algorithm 1 stopped it
-    # and turned it away (front safe region) at least once.
+    # and turned it away (front safe region) at least once, on every SF tick.
     assert clearance.min() < P.rho_o_sen and "sf" in tr.region and "tf" in tr.region
-    # It goes on tracking: every loss (the cylinder hides the leader) is recovered, and rho
-    # and alpha are back in the ultimate sets for the last 5 s.
+    sf = np.array([r == "sf" for r in tr.region])
+    assert (tr.raw[sf, 1, 0] == 0.0).all() and (tr.raw[sf, 1, 1] != 0.0).all()
+    # It goes on tracking: the cylinder hides the leader at least once, every loss is
+    # recovered, and rho and alpha are back in the ultimate sets for the last 5 s.
+    assert tr.ticks_of(K.LEADER_LOST)
     assert_every_loss_recovered(tr)
     last = tr.t >= tr.t[-1] - 5.0
     assert inside_ultimate(tr)[last].all()

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
 
 import pytest
 
-from snakeform.agents.params import FollowerParams, check_design, within_constraints
+from snakeform.agents.params import (
+    FollowerParams,
+    check_design,
+    k_alpha_bound,
+    within_constraints,
+)
 from snakeform.config import load_scenario, scenario_from_mapping
 from snakeform.errors import InputError
 from snakeform.formation import Setpoint, chain, follower_params, from_edges, setpoints
@@ -80,7 +86,11 @@ def test_sibling_setpoints_fan_out_and_pass_the_design_check():
         assert check_design(p) == []
         assert p.alpha_d == sp.alpha_d
     assert follower_params(base, sps[2]) is base  # the middle sibling runs the paper's values
-    assert follower_params(base, sps[3]).k_alpha < base.k_alpha
+    # paper note 28: the outer siblings' k_alpha is lowered to 95 % of their bound (10)
+    for sp in (sps[1], sps[3]):
+        moved = dataclasses.replace(base, rho_d=sp.rho_d, alpha_d=sp.alpha_d)
+        assert base.k_alpha > k_alpha_bound(moved)
+        assert follower_params(base, sp).k_alpha == pytest.approx(0.95 * k_alpha_bound(moved))
 
 
 def _free(x, y):

@@ -11,7 +11,7 @@ import pytest
 from snakeform.agents.avoidance import Region, arbitrate, obstacle_region
 from snakeform.agents.follower import EventKind, FollowerState, loss_path
 from snakeform.agents.params import FollowerParams
-from snakeform.agents.recovery import get_policy, policy_settings
+from snakeform.agents.recovery import far_enough_to_look_back, get_policy, policy_settings
 from snakeform.agents.tracking import tracking_command
 from snakeform.measurement import front_clearance, nearest_obstacle
 from snakeform.sensors.lidar import LidarConfig
@@ -384,3 +384,11 @@ def test_the_analysis_counts_too_close_as_seeing_and_not_as_a_loss(tmp_path):
     assert m.end_states == {"robot_1": "too_close"} and m.survived
     (iv,) = m.intervals["robot_1"]
     assert (iv.start_s, iv.end_s) == (20.0, 22.0)
+
+
+def test_the_look_back_is_skipped_within_0_3_m_of_the_last_seen_position():
+    # paper notes 46 and 80: nearer, the bearing to the goal says little
+    goal = Pose2D(1.0, 2.0, 0.5)
+    for distance, far in ((0.29, False), (0.3, False), (0.31, True), (2.0, True)):
+        pose = Pose2D(goal.x - distance * math.cos(0.7), goal.y - distance * math.sin(0.7), 0.0)
+        assert far_enough_to_look_back(pose, goal) is far, distance

@@ -265,7 +265,9 @@ def test_report_of_a_real_run_writes_the_plots_and_the_summary(real, tmp_path):
     assert summary == json.loads(json.dumps(A.summarize(real).to_dict()))
     assert set(summary["followers"]) == {"robot_1", "robot_2"}
     for f in summary["followers"].values():
-        assert f["max_abs_v"] <= P.v_max + 1e-9 and f["max_abs_omega"] <= P.omega_max + 1e-9
+        # the controller's commands, before the drive clips them to these bounds
+        assert f["max_abs_v_raw"] <= P.v_max + 1e-9 and f["max_abs_omega_raw"] <= P.omega_max + 1e-9
+        assert f["max_abs_v_raw"] > 0.1  # the followers drove
         assert 0.0 <= f["tracking_fraction"] <= 1.0 and f["tail"]["samples"] > 0
         assert f["min_clearance"] <= f["min_clearance_static"]
     lines = result.table.splitlines()

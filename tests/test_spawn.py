@@ -103,6 +103,25 @@ def test_spawn_poses_are_pinned(case, geometry):
     assert _spawn(*case, geometry) == PINNED[case]
 
 
+@pytest.mark.parametrize("case", sorted(PINNED))
+def test_pinned_spawns_keep_the_spawns_rules(case, geometry):
+    """What the pins hold, checked on its own: each follower rho_d from its predecessor and
+    facing it, with a clear line to it, outside rho_o_safe of every obstacle, and no robot
+    nearer than rho_d to another (the chain does not coil)."""
+    name, n = case
+    sc = load_scenario(f"scenarios/{name}.yaml", {"formation.followers": n})
+    p, geo = sc.controller, sc.world.geometry
+    poses = np.array(_spawn(*case, geometry))
+    step = poses[:-1, :2] - poses[1:, :2]
+    assert np.hypot(*step.T) == pytest.approx(p.rho_d, abs=1e-9)
+    bearing = np.arctan2(step[:, 1], step[:, 0]) - poses[1:, 2]
+    assert np.abs(np.angle(np.exp(1j * bearing))) == pytest.approx(0.0, abs=1e-9)
+    assert not geo.segments_blocked(poses[:-1, :2], poses[1:, :2]).any()
+    assert min(geo.clearance(x, y) for x, y, _ in poses[1:]) > p.rho_o_safe
+    gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+    assert gaps[~np.eye(len(poses), dtype=bool)].min() >= p.rho_d - 1e-9
+
+
 @pytest.mark.parametrize("case", sorted(REFUSED))
 def test_spawn_refusals_are_pinned(case, geometry):
     with pytest.raises(InputError) as e:

@@ -194,3 +194,13 @@ def test_a_winding_trail_does_not_drive_into_a_close_predecessor():
     assert terms.command.v < 0.0  # law (9)'s back-off at 1.1 m, not the trail's full speed
     far = trail_command(u_trail, (1.1, 0.0), Pose2D(0.0, 0.1, 1.5708), 1.3, 0.0, P)
     assert far.command.v > 0.29  # at 1.3 m the trail's length rules again
+
+
+def test_the_trail_keeps_half_a_metre_behind_the_follower():
+    # paper note 50: the points more than 0.5 m behind the follower are dropped
+    trail = Trail(tuple((0.1 * i, 0.0) for i in range(41)), (4.0, 0.0))
+    for x in (1.0, 2.35, 3.0):
+        kept = trail_command(trail, (5.5, 0.0), Pose2D(x, 0.0, 0.0), 5.5 - x, 0.0, P).trail
+        first = kept.points[0][0]
+        assert x - 0.5 - 0.1 < first <= x - 0.5 + 1e-9, x  # the last point 0.5 m behind or more
+        assert kept.points[-1] == trail.points[-1]
