@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
         mod = importlib.import_module(module)
         sp = subs.add_parser(name, help=help_text, description=help_text)
         mod.add_arguments(sp)
-        sp.set_defaults(_main=mod.main)
+        sp.set_defaults(_main=mod.main, _parser=sp)
     return parser
 
 
@@ -109,7 +109,9 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print("snakeform: interrupted", file=sys.stderr)
         return 130
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # named by the command they were given to, not by snakeform's own parser
+        args._parser.error(f"unrecognized arguments: {' '.join(extra)}")
     # The readers' outputs: SIGTERM and SIGHUP stop them as Ctrl-C does, so that what they
     # had written goes again (outputs.output_dir); run and sweep handle signals themselves.
     stoppable = (

@@ -225,6 +225,9 @@ def scenario_from_mapping(
     apply_preset(data, src)
     for key in data:
         if key not in TOP_KEYS:
+            if "world" not in data and ("floor" in data or "grid" in data):
+                what = "a world file" if "floor" in data else "a sweep file (snakeform sweep)"
+                raise InputError(src, "", f"is {what}, not a scenario (no world: key)")
             raise InputError(src, str(key), f"unknown key (allowed: {', '.join(TOP_KEYS)})")
     base_dir = path.parent if path is not None else Path.cwd()
 

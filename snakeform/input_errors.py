@@ -202,6 +202,9 @@ def validation_error(
     gave it (e.g. an angle ``alpha_max`` read from ``alpha_max_deg``).
     """
     errors = exc.errors(include_url=False)
+    kinds = {e["type"] for e in errors}
+    if "missing" in kinds and "extra_forbidden" in kinds:  # a misspelt key: the missing one's
+        errors.sort(key=lambda e: e["type"] != "extra_forbidden")  # stable: first unknown first
     first = errors[0]
     loc = _untagged(first["loc"])
     degrees = bool(rename and loc and str(rename.get(loc[0], "")).endswith("_deg"))

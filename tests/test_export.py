@@ -138,6 +138,22 @@ def test_topics_select_and_every_topic_by_default(log, tmp_path):
     assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
 
 
+def test_a_scan_of_a_log_without_scans_is_named_as_left_out(tmp_path):
+    from snakeform.config import load_scenario
+    from snakeform.sim import RunOptions, run
+
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", {"duration_s": 0.3, "mode": "kinematic"})
+    path = tmp_path / "no-scans.mcap"
+    run(sc, RunOptions(out=path, scan_rate_hz=0.0))
+    with pytest.raises(InputError) as err:
+        A.export(path, tmp_path / "out", "csv", ["/robot_1/scan"])
+    assert err.value.reason == (
+        "topic '/robot_1/scan' is not in this log: its run logged no scans (--scan-rate 0)"
+    )
+    with pytest.raises(InputError, match="unknown topic '/robot_7/scan'"):  # no such robot
+        A.export(path, tmp_path / "out", "csv", ["/robot_7/scan"])
+
+
 def test_a_declared_topic_without_messages_gives_an_empty_file(tmp_path):
     path = tmp_path / "sparse.mcap"
     with Recorder(path) as rec:

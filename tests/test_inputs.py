@@ -199,3 +199,49 @@ def test_a_text_parsed_again_is_a_fresh_copy():
         "same": [1, 2],
     }
     assert second["same"] is second["list"]  # an alias is still one object, as PyYAML makes it
+
+
+@pytest.mark.parametrize(
+    "argv, line",
+    [
+        (["run", "s.yaml", "--followrs", "2"], "snakeform run: error: unrecognized arguments: "
+         "--followrs 2 (see snakeform run --help)"),
+        (["report", "x.mcap", "extra"], "snakeform report: error: unrecognized arguments: extra "
+         "(see snakeform report --help)"),
+    ],
+)  # fmt: skip
+def test_an_unknown_argument_is_named_by_its_command(argv, line, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli(argv)
+    assert info.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines() == [line]
+
+
+@pytest.mark.parametrize(
+    "argv, reason",
+    [
+        (["run", "worlds/two_rooms.yaml"], "is a world file, not a scenario (no world: key)"),
+        (
+            ["run", "scenarios/sweeps/smoke.yaml"],
+            "is a sweep file (snakeform sweep), not a scenario (no world: key)",
+        ),
+        (
+            ["sweep", "scenarios/paper_two_rooms.yaml"],
+            "is a scenario (snakeform run), not a sweep file (no base: key)",
+        ),
+        (["sweep", "worlds/two_rooms.yaml"], "is a world file, not a sweep file (no base: key)"),
+    ],
+)
+def test_a_file_of_another_kind_is_named_as_such(argv, reason, capsys):
+    assert cli(argv) == 2
+    path = argv[1]
+    assert capsys.readouterr().err.strip() == f"snakeform {argv[0]}: error: {path}: {reason}"
+
+
+def test_a_misspelt_key_is_named_before_the_key_it_leaves_missing(tmp_path):
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(f"base: {SCENARIO}\nseed: 2\ngrid: {{recovery: [stop]}}\n")
+    with pytest.raises(InputError) as info:
+        load_sweep(sweep)
+    assert info.value.field == "seed"
+    assert info.value.reason.startswith("unknown key (allowed: base, duration_s, grid, name, ")

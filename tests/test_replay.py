@@ -175,7 +175,8 @@ def test_no_override_on_the_constructed_case_agrees(case, tmp_path):
         (["--set", "controller.k_rhoo=1"], "--set: controller.k_rhoo: unknown key"),
         (["--set", "nowhere.k=1"], "--set: nowhere.k: unknown key"),
         (["--set", "controller.k_rho=-1"], "--set: controller.k_rho"),
-        (["--policy", "pray"], "unknown policy 'pray'"),
+        (["--policy", "pray"], "replay: error: --policy: unknown policy 'pray' (known: "),
+        (["--set", "recovery=pray"], "replay: error: --set: recovery: unknown policy 'pray'"),
         # a barrier divides by rho_d - rho_min: refused, where it raised ZeroDivisionError
         (
             ["--set", "controller.rho_min=1.6", "--set", "controller.rho_d=1.6"],

@@ -3,6 +3,7 @@ plots on a real one."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -239,6 +240,16 @@ def test_the_tail_window_and_a_cut_log(tmp_path):
     s = A.summarize(unfinished)
     assert s.wall_s is None and s.run["sim_s"] is None
     assert "wall -" in text_table(s)
+
+
+def test_the_table_says_a_signal_stopped_the_run(tmp_path):
+    s = A.summarize(_build(tmp_path / "hand.mcap"))
+    assert "stopped by" not in text_table(s)
+    stopped = dataclasses.replace(s, run={**s.run, "interrupted": 2, "sim_s": 4.2})
+    duration = s.run["duration_s"]
+    assert f"s (the run was stopped by SIGINT at 4.20 of {duration:g} s); wall" in text_table(
+        stopped
+    )
 
 
 @pytest.fixture(scope="module")

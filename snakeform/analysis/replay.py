@@ -151,13 +151,17 @@ def replay_setup(
             raise InputError(
                 "--set", key, "unknown key (replay takes controller.*, follower.*, recovery)"
             )
+    known = ", ".join(policy_names())
+    if "recovery" in foll and foll["recovery"] not in policy_names():
+        raise InputError(
+            "--set", "recovery", f"unknown policy {foll['recovery']!r} (known: {known})"
+        )
     if policy is not None:
+        if policy not in policy_names():
+            raise InputError("--policy", "", f"unknown policy {policy!r} (known: {known})")
         foll["recovery"] = policy
     if tracking is not None:
         foll["tracking"] = tracking
-    if "recovery" in foll and foll["recovery"] not in policy_names():
-        known = ", ".join(policy_names())
-        raise InputError("--set", "recovery", f"unknown policy {foll['recovery']!r} ({known})")
     if "tracking" in foll and foll["tracking"] not in TRACKING_LAWS:
         raise InputError("--set", "tracking", f"must be {' | '.join(TRACKING_LAWS)}")
     if ctrl:

@@ -41,6 +41,7 @@ from snakeform.analysis.columns import (
     quaternion_yaw,
 )
 from snakeform.errors import InputError
+from snakeform.log import metadata as md
 from snakeform.log.reader import McapInfo, iter_messages, read_summary_info
 from snakeform.log.schemas.catalogue import SCHEMA_NAMES, schema
 from snakeform.log.topics import robot_of_topic
@@ -310,6 +311,10 @@ def select_topics(head: McapInfo, topics: Iterable[str] | None) -> dict[str, str
                 reason = (
                     f"topic {t!r} has schema {channels[name]!r}, which snakeform cannot tabulate"
                 )
+            elif name.endswith("/scan") and robot_of_topic(name) in map(robot_of_topic, known):
+                rate = head.metadata.get(md.RUN, {}).get("scan_rate_hz")
+                why = "its run logged no scans (--scan-rate 0)" if rate == "0.0" else "no scans"
+                reason = f"topic {t!r} is not in this log: {why}"
             else:
                 listed = ", ".join(sorted(known))
                 reason = f"unknown topic {t!r} (the log has: {listed})"

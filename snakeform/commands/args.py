@@ -142,8 +142,8 @@ def wants_progress(args: argparse.Namespace) -> bool:
 
 
 def add_force_argument(p: argparse.ArgumentParser, what: str) -> None:
-    """``--force``: overwrite ``what`` if it exists (without it the command refuses)."""
-    p.add_argument("--force", action="store_true", help=f"overwrite {what} if it exists")
+    """``--force``: overwrite ``what`` (without it the command refuses)."""
+    p.add_argument("--force", action="store_true", help=f"overwrite {what}")
 
 
 @contextlib.contextmanager

@@ -51,7 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="with --losses: a camera miss run shorter than S s is a blip (default 0.2)",
     )
-    add_force_argument(p, "the files of an --out folder that already holds some")
+    add_force_argument(p, "the files of an --out folder that already holds files")
 
 
 def main(args: argparse.Namespace) -> int:

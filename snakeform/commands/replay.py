@@ -64,7 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="X",
         help="commands agree within X m/s and rad/s (default 1e-9)",
     )
-    add_force_argument(p, "the files of an --out folder that already holds some")
+    add_force_argument(p, "the files of an --out folder that already holds files")
 
 
 def write_csv(path: Path, results) -> None:

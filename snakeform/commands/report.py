@@ -48,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a camera miss run shorter than S s is a blip, not a loss (default 0.2)",
     )
     p.add_argument("--no-plots", action="store_true", help="write summary.json only")
-    add_force_argument(p, "the files of an --out folder that already holds some")
+    add_force_argument(p, "the files of an --out folder that already holds files")
 
 
 def main(args: argparse.Namespace) -> int:

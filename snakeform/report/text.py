@@ -6,10 +6,20 @@ import math
 from typing import Any
 
 from snakeform.analysis.summary import RunSummary
+from snakeform.log.signals import signal_name
 
 
 def _f(x: Any, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
+
+
+def _stopped(run) -> str:
+    """Where a signal stopped the run before its duration, in words ("" when none did)."""
+    signum = run.get("interrupted")
+    if signum is None:
+        return ""
+    at, of = _f(run.get("sim_s"), ".2f"), _f(run.get("duration_s"), "g")
+    return f" (the run was stopped by {signal_name(signum)} at {at} of {of} s)"
 
 
 def _all_tracking(c) -> str:
@@ -53,7 +63,7 @@ def text_table(summary: RunSummary) -> str:
     lines.append(
         f"{run.get('scenario')}: {run.get('robots')} robots, {run.get('mode')}, seed "
         f"{run.get('seed')}; log {'complete' if run.get('complete') else 'CUT'} up to "
-        f"{_f(run.get('log_end_s'), '.2f')} s; wall {_f(summary.wall_s, '.1f')} s"
+        f"{_f(run.get('log_end_s'), '.2f')} s{_stopped(run)}; wall {_f(summary.wall_s, '.1f')} s"
     )
     causes = ", ".join(f"{k} {v}" for k, v in sorted(c.loss_causes.items())) or "none"
     lines.append(f"losses (miss runs >= {c.blip_s:g} s) by cause: {causes}; blips {c.blip_count}")

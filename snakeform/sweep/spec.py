@@ -175,6 +175,9 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
     """
     path = Path(path)
     data = require_mapping(read_yaml(path), path, "a sweep")
+    if "base" not in data and ("world" in data or "floor" in data):
+        what = "a scenario (snakeform run)" if "world" in data else "a world file"
+        raise InputError(path, "", f"is {what}, not a sweep file (no base: key)")
     try:
         f = _SweepFile.model_validate(data)
     except ValidationError as e:
