@@ -10,6 +10,7 @@ import os
 import time
 import warnings
 
+import numpy as np
 import pytest
 from logfixtures import LogBuilder, cut_copy, real_log, rel_polar
 
@@ -341,8 +342,6 @@ def test_a_failed_figure_stops_the_figures_not_started_and_is_raised(tmp_path):
 def test_the_figures_draw_the_series_they_name(real, tmp_path, keep_figures):
     """Fig. 3's curves are the follower's series, each on its own panel, and the map's paths
     are the robots' true poses (the files' names and sizes cannot tell a swapped axis)."""
-    import numpy as np
-
     from snakeform.report import plots
 
     drawn = keep_figures(plots, "save_png")
@@ -370,3 +369,34 @@ def test_the_figures_draw_the_series_they_name(real, tmp_path, keep_figures):
         truth = run.table(f"/{robot}/truth")
         np.testing.assert_array_equal(paths[label].get_xdata(), truth["pose_x"], err_msg=label)
         np.testing.assert_array_equal(paths[label].get_ydata(), truth["pose_y"], err_msg=label)
+
+
+def test_the_map_is_cropped_to_the_paths_only_where_the_floor_is_far_longer():
+    from snakeform.report.plots import CROP_RATIO, _view
+
+    straight = [(np.linspace(-80.0, -35.0, 50), np.zeros(50))]  # a short run in a 400 m hall
+    x0, x1, y0, y1 = _view(straight, (-200.0, -4.0, 200.0, 4.0))
+    assert (y0, y1) == (-4.0, 4.0)  # the hall's width, whole
+    assert -200.0 < x0 < -80.0 and -35.0 < x1 < 200.0 and x1 - x0 < 400.0 / CROP_RATIO
+    room = [(np.array([-8.5, -5.0, -2.0]), np.array([-4.0, 3.0, 2.0]))]
+    assert _view(room, (-10.0, -6.0, 10.0, 6.0)) == (-10.0, 10.0, -6.0, 6.0)  # a room: whole
+    aisle = [(np.linspace(-13.0, 11.0, 20), np.full(20, -8.4))]  # one aisle of a 40 m square
+    assert _view(aisle, (-20.0, -15.0, 20.0, 15.0)) == (-20.0, 20.0, -15.0, 15.0)
+
+
+def test_a_long_chain_is_shaded_by_index_not_listed(real, tmp_path, keep_figures, monkeypatch):
+    from snakeform.report import plots
+
+    drawn = keep_figures(plots, "save_png")
+    plots.plot_trajectories(A.Run(real), tmp_path / "listed.png")
+    monkeypatch.setattr(plots, "LISTED_FOLLOWERS", 1)  # the 2 followers count as a long chain
+    plots.plot_trajectories(A.Run(real), tmp_path / "shaded.png")
+    listed, shaded = drawn
+    labels = [t.get_text() for t in listed.axes[0].get_legend().get_texts()]
+    assert labels == ["light zone", "robot_0 (leader)", "robot_1", "robot_2"]
+    assert len(listed.axes) == 1
+    labels = [t.get_text() for t in shaded.axes[0].get_legend().get_texts()]
+    assert labels == ["light zone", "robot_0 (leader)"]
+    assert shaded.axes[1].get_xlabel() == "follower (robot_K)"  # the colour bar
+    colours = {ln.get_label(): ln.get_color() for ln in shaded.axes[0].get_lines()}
+    assert colours["robot_1"] != colours["robot_2"]

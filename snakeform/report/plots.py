@@ -18,7 +18,7 @@ from snakeform.analysis.events import LossInterval, collisions_of, events
 from snakeform.analysis.run import Run
 from snakeform.analysis.series import clearance, follower_series, segments
 from snakeform.errors import InputError
-from snakeform.log.scene import LEADER_COLOUR, STATE_RGB, follower_colour
+from snakeform.log.scene import FOLLOWER_COLOURS, LEADER_COLOUR, STATE_RGB, follower_colour
 from snakeform.log.topics import robot_index
 
 STATE_COLOURS = {
@@ -26,16 +26,21 @@ STATE_COLOURS = {
     for k, rgb in STATE_RGB.items()
     if k != "leader"
 }
+# The camera's reasons, in hues none of the states' (STATE_RGB, shared with the log's scene)
+# is near, since the timeline's legend holds both.
 REASON_COLOURS = {
     "ok": "#4daf4a",
-    "out_of_range": "#984ea3",
-    "out_of_fov": "#ff7f00",
-    "occluded": "#377eb8",
-    "dropout": "#999999",
-    "blur": "#e41a1c",
-    "light": "#ffd92f",
+    "out_of_range": "#a6761d",
+    "out_of_fov": "#66c2a5",
+    "occluded": "#525252",
+    "dropout": "#d9d9d9",
+    "blur": "#f781bf",
+    "light": "#fff7a6",
 }
 DPI = 110
+LIGHT_ZONE_COLOUR = "#ffe066"
+# The bounds drawn on a follower's curves: in no robot's colour (FOLLOWER_COLOURS).
+BOUND_COLOUR = "black"
 # The follower figure's margins and gaps (fractions of its 12 x 10 in).
 FOLLOWER_GRID = dict(left=0.065, right=0.99, bottom=0.055, top=0.97, wspace=0.17, hspace=0.16)
 
@@ -73,31 +78,84 @@ def save_png(fig, path: Path, source: str | Path, dpi: int = DPI, tight: bool = 
 # --- trajectories ------------------------------------------------------------------------------
 
 
+# A map more than this much longer than the paths in a direction is cropped to them there.
+CROP_RATIO = 4.0
+# Followers beyond which the map shades them by index (a colour bar) rather than listing each.
+LISTED_FOLLOWERS = len(FOLLOWER_COLOURS)
+
+
+def _view(paths: Sequence[tuple[np.ndarray, np.ndarray]], floor) -> tuple[float, ...]:
+    """The map's extent (xmin, xmax, ymin, ymax, m): in each direction the floor's, or the
+    paths' box with a margin where the floor is more than CROP_RATIO times longer (a 400 m hall
+    and a short run). The box is at least half as high as wide, and as wide as high, so a
+    straight path keeps the map around it."""
+    if not paths:
+        return (-1.0, 1.0, -1.0, 1.0) if floor is None else (floor[0], floor[2], floor[1], floor[3])
+    xs = np.concatenate([x for x, _ in paths])
+    ys = np.concatenate([y for _, y in paths])
+    centre = np.array([xs.max() + xs.min(), ys.max() + ys.min()]) / 2.0
+    span = np.array([np.ptp(xs), np.ptp(ys)])
+    span = np.maximum(span + 2.0 * max(2.0, 0.1 * span.max()), span.max() / 2.0)
+    out = []
+    for d in (0, 1):
+        lo, hi = centre[d] - span[d] / 2.0, centre[d] + span[d] / 2.0
+        if floor is not None:
+            f_lo, f_hi = floor[d], floor[d + 2]
+            if f_hi - f_lo <= CROP_RATIO * span[d]:
+                lo, hi = f_lo, f_hi
+            else:
+                lo, hi = max(lo, f_lo), min(hi, f_hi)
+        out += [lo, hi]
+    return tuple(out)
+
+
 def plot_trajectories(run: Run, path: Path) -> Path:
-    """Fig. 2b: the map and every robot's true path."""
-    fig = _figure(9.0, 6.5)
-    ax = fig.add_subplot()
+    """Fig. 2b: the map and every robot's true path. The figure takes the map's proportions;
+    a map much larger than the paths is cropped to them (CROP_RATIO); more than
+    LISTED_FOLLOWERS followers are shaded by index with a colour bar, not listed."""
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Patch
+
     world = run.world
+    truths = run.tables([f"/{r}/truth" for r in run.robots])
+    drawn = [(k, r, truths[f"/{r}/truth"]) for k, r in enumerate(run.robots)]
+    drawn = [(k, r, tab) for k, r, tab in drawn if len(tab)]
+    floor = world.floor_bounds if world is not None else None
+    x0, x1, y0, y1 = _view([(tab["pose_x"], tab["pose_y"]) for _, _, tab in drawn], floor)
+    followers = len(run.robots) - 1
+    shaded = followers > LISTED_FOLLOWERS
+    # The axes get about 8.2 of the figure's 10 in beside the legend; the title, the labels
+    # (and the colour bar) take the rest of its height.
+    aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+    fig = _figure(10.0, min(max(8.2 * aspect + 1.3 + 1.2 * shaded, 3.2), 9.0))
+    ax = fig.add_subplot()
+    handles = []
     if world is not None:
-        xmin, ymin, xmax, ymax = world.floor_bounds
+        xmin, ymin, xmax, ymax = floor
         ax.plot([xmin, xmax, xmax, xmin, xmin], [ymin, ymin, ymax, ymax, ymin], color="0.6", lw=0.8)
         for zone in world.light_zones:
             xs, ys = zip(*zone.polygon, strict=True)
-            ax.fill(xs, ys, color="#ffe066", alpha=0.35, lw=0, label=None)
+            ax.fill(xs, ys, color=LIGHT_ZONE_COLOUR, alpha=0.35, lw=0)
+        if world.light_zones:
+            handles.append(Patch(color=LIGHT_ZONE_COLOUR, alpha=0.35, label="light zone"))
         for label, poly in world.geometry.footprints().items():
             xs, ys = poly.exterior.xy
             wall = label.startswith("walls")
             ax.fill(xs, ys, color="0.25" if wall else "0.55", lw=0)
-    truths = run.tables([f"/{r}/truth" for r in run.robots])
+    cmap, norm = colormaps["viridis"], Normalize(1, max(followers, 2))
     evs = events(run)
-    for k, robot in enumerate(run.robots):
-        tab = truths[f"/{robot}/truth"]
-        if not len(tab):
-            continue
-        colour = LEADER_COLOUR if k == 0 else follower_colour(k)
+    for k, robot, tab in drawn:
+        if k == 0:
+            colour = LEADER_COLOUR
+        else:
+            colour = cmap(norm(k)) if shaded else follower_colour(k)
         name = f"{robot} (leader)" if k == 0 else robot
         x, y = tab["pose_x"], tab["pose_y"]
-        ax.plot(x, y, color=colour, lw=1.4 if k == 0 else 1.1, label=name)
+        line = ax.plot(x, y, color=colour, lw=1.4 if k == 0 else 1.1, label=name)[0]
+        if k == 0 or not shaded:
+            handles.append(line)
         ax.plot(x[:1], y[:1], "o", color=colour, ms=5)
         ax.plot(x[-1:], y[-1:], ">", color=colour, ms=6)
         for e in collisions_of(evs, robot):
@@ -105,13 +163,18 @@ def plot_trajectories(run: Run, path: Path) -> Path:
                 continue
             i = min(int(np.searchsorted(tab["time_s"], e.t)), len(tab) - 1)
             ax.plot(x[i], y[i], "x", color="black", ms=9, mew=2)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     title = run.scenario.get("name") or run.path.stem
     ax.set_title(f"{title}: paths over the map (o start, > end, x collision)")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper right", fontsize=8)
+    if shaded:
+        bar = fig.colorbar(ScalarMappable(norm, cmap), ax=ax, location="bottom", shrink=0.6)
+        bar.set_label("follower (robot_K)")
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     return save_png(fig, path, run.path)
 
 
@@ -164,14 +227,14 @@ def plot_follower(
 
     a_rho.plot(s.det_t[seen], s.det_rho[seen], ".", color="0.45", ms=1.0, label="camera")
     a_rho.plot(s.t, s.true_rho, color=colour, lw=1.1, label="rho (true)")
-    _bounds(a_rho, b["rho_min"], b["rho_max"], "tab:red", "--", "constraints (4)")
+    _bounds(a_rho, b["rho_min"], b["rho_max"], BOUND_COLOUR, "--", "constraints (4)")
     _bounds(a_rho, b["rho_ultimate_lo"], b["rho_ultimate_hi"], "tab:green", ":", "ultimate bounds")
     a_rho.set_ylabel("rho [m]")
     a_rho.set_title(f"(a) {robot}: distance to {s.predecessor}")
 
     a_alpha.plot(s.det_t[seen], s.det_alpha[seen] * deg, ".", color="0.45", ms=1.0, label="camera")
     a_alpha.plot(s.t, s.true_alpha * deg, color=colour, lw=1.1, label="alpha (true)")
-    _bounds(a_alpha, b["alpha_min"], b["alpha_max"], "tab:red", "--", "constraints (4)", deg)
+    _bounds(a_alpha, b["alpha_min"], b["alpha_max"], BOUND_COLOUR, "--", "constraints (4)", deg)
     _bounds(
         a_alpha,
         b["alpha_ultimate_lo"],
@@ -182,32 +245,32 @@ def plot_follower(
         deg,
     )
     a_alpha.set_ylabel("alpha [deg]")
-    a_alpha.set_title("(b) bearing of the leader")
+    a_alpha.set_title(f"(b) bearing of {s.predecessor}")
 
     if len(cl.t_ns) and np.isfinite(cl.static).any():
         a_rho_o.plot(cl.t_ns / 1e9, cl.static, color="0.6", lw=0.8, label="true clearance (world)")
     a_rho_o.plot(s.ctrl_t, s.rho_o, color=colour, lw=1.1, label="rho_o (lidar)")
-    a_rho_o.axhline(b["rho_o_safe"], color="tab:red", ls="--", lw=1.0, label="rho_o_safe")
-    a_rho_o.axhline(b["rho_o_sen"], color="tab:orange", ls="--", lw=1.0, label="rho_o_sen")
+    a_rho_o.axhline(b["rho_o_safe"], color=BOUND_COLOUR, ls="--", lw=1.0, label="rho_o_safe")
+    a_rho_o.axhline(b["rho_o_sen"], color=BOUND_COLOUR, ls="-.", lw=1.0, label="rho_o_sen")
     top = max(2.0 * b["rho_o_sen"], float(np.nanmax(s.rho_o)) if np.isfinite(s.rho_o).any() else 0)
     a_rho_o.set_ylim(0.0, min(top, 4.0 * b["rho_o_sen"]))
     a_rho_o.set_ylabel("rho_o [m]")
     a_rho_o.set_title("(c) nearest obstacle distance")
 
     a_alpha_o.plot(s.ctrl_t, s.alpha_o * deg, color=colour, lw=1.1, label="alpha_o (lidar)")
-    _bounds(a_alpha_o, -b["alpha_od"], b["alpha_od"], "tab:red", "--", "+/- alpha_od", deg)
+    _bounds(a_alpha_o, -b["alpha_od"], b["alpha_od"], BOUND_COLOUR, "--", "+/- alpha_od", deg)
     a_alpha_o.set_ylabel("alpha_o [deg]")
     a_alpha_o.set_title("(d) nearest obstacle bearing")
 
     a_v.plot(s.t, s.v, color="0.6", lw=0.8, label="v (true)")
     a_v.plot(s.cmd_t, s.cmd_v, color=colour, lw=1.1, label="v_F (command)")
-    _bounds(a_v, -b["v_max"], b["v_max"], "tab:red", "--", "input bounds (6)")
+    _bounds(a_v, -b["v_max"], b["v_max"], BOUND_COLOUR, "--", "input bounds (6)")
     a_v.set_ylabel("v_F [m/s]")
     a_v.set_title("(e) forward speed")
 
     a_w.plot(s.t, s.omega, color="0.6", lw=0.8, label="omega (true)")
     a_w.plot(s.cmd_t, s.cmd_omega, color=colour, lw=1.1, label="omega_F (command)")
-    _bounds(a_w, -b["omega_max"], b["omega_max"], "tab:red", "--", "input bounds (6)")
+    _bounds(a_w, -b["omega_max"], b["omega_max"], BOUND_COLOUR, "--", "input bounds (6)")
     a_w.set_ylabel("omega_F [rad/s]")
     a_w.set_title("(f) yaw rate")
 
