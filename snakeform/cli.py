@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import importlib
 import sys
+import warnings
 from collections.abc import Iterator
 
 from snakeform import __version__
@@ -98,6 +99,25 @@ def _quiet_streams() -> Iterator[None]:
         sys.stdout, sys.stderr = out, err
 
 
+@contextlib.contextmanager
+def _one_line_warnings(command: str):
+    """Inside the block, snakeform's warnings (UserWarning) show as one line each, named by
+    the command, as its errors are; other warnings keep Python's own form."""
+    original = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if not issubclass(category, UserWarning):
+            return original(message, category, filename, lineno, file, line)
+        text = str(message).splitlines()[0] if str(message) else category.__name__
+        print(f"snakeform {command}: warning: {one_line(text)}", file=file or sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = original
+
+
 def main(argv: list[str] | None = None) -> int:
     with _quiet_streams():
         return _main(argv)
@@ -118,7 +138,7 @@ def _main(argv: list[str] | None) -> int:
         graceful_signals(defer=False) if args.command in READERS else contextlib.nullcontext()
     )
     try:
-        with stoppable:
+        with stoppable, _one_line_warnings(args.command):
             return int(args._main(args) or 0)
     except SnakeformError as e:
         print(f"snakeform {args.command}: error: {one_line(str(e))}", file=sys.stderr)

@@ -110,7 +110,7 @@ SCENARIO_CASES: dict[str, tuple[str, str, str]] = {
     "sibling_spread_deg -400": (
         with_duration("formation: {sibling_spread_deg: -400}\n"),
         "formation.sibling_spread_deg",
-        "in (0, 180], got -400",
+        "in [0.0001, 180], got -400",
     ),
     "control_period_s 1000 (zero ticks)": (
         with_duration("timing: {control_period_s: 1000}\n"),

@@ -24,6 +24,7 @@ from snakeform.cli import main as cli
 from snakeform.log.reader import read_summary_info
 from snakeform.log.writer import Recorder
 from snakeform.outputs import safe_name
+from snakeform.sensors.kernels import KERNEL_ENV, kernel_module
 
 
 def _scenario(tmp_path: Path, body: str = "", duration: str = "0.5", name: str = "s") -> Path:
@@ -212,12 +213,13 @@ def test_a_leader_alone_runs_and_its_log_has_nothing_to_replay(tmp_path, capsys)
 # --- a full disk ------------------------------------------------------------------------------
 
 
-def _limit_file_size() -> None:  # in the child: writes past 200 kB fail with EFBIG
+def _limit_file_size(limit: int = 200_000) -> None:  # in the child: writes past it fail, EFBIG
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
 
 def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path):
+    kernel_module()  # the kernels' cache written here, where the child's limit cannot cut it
     out = tmp_path / "cut.mcap"
     proc = subprocess.run(
         [
@@ -245,6 +247,30 @@ def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path):
     assert cli(["salvage", str(out), str(fixed)]) == 0
     run = Run(fixed)
     assert 1.0 < run.end_time_s < 30.0  # seconds of the run survive, the cut tail does not
+
+
+def test_a_kernel_cache_that_cannot_be_written_is_a_warning_and_the_run_goes_on(tmp_path):
+    # An empty cache folder: numba compiles every kernel, and the largest's file (over 200 kB)
+    # passes the 100 kB limit, which the run's log (about 65 kB) does not reach.
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), KERNEL_ENV: "numba"}
+    out = tmp_path / "run.mcap"
+    argv = [sys.executable, "-m", "snakeform.cli", "run", str(_scenario(tmp_path, duration="1"))]
+    proc = subprocess.run(
+        [*argv, "--out", str(out), "--scan-rate", "0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+        env=env,
+        preexec_fn=lambda: _limit_file_size(100_000),
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "snakeform run: warning: the compiled kernels' cache could not be written (file too "
+        "large): they are compiled in memory for this run"
+    ]
+    assert Run(out).end_time_s == pytest.approx(1.0, abs=0.05)
 
 
 # --- signals ----------------------------------------------------------------------------------

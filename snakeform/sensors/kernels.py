@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import warnings
 
 from snakeform.errors import InputError
 
@@ -35,9 +36,37 @@ def kernel_module():
         except ImportError:
             planar_kernel = None
         else:
-            planar_kernel.warm_up()
+            try:
+                planar_kernel.warm_up()
+            except OSError as exc:  # a full disk, a file-size limit: the run goes on uncached
+                _uncached(planar_kernel)
+                reason = (exc.strerror or str(exc)).lower()
+                warnings.warn(
+                    f"the compiled kernels' cache could not be written ({reason}): they are "
+                    "compiled in memory for this run",
+                    KernelCacheWarning,
+                    stacklevel=2,
+                )
+                planar_kernel.warm_up()
         _MODULE.append(planar_kernel)
     return _MODULE[0]
+
+
+class KernelCacheWarning(UserWarning):
+    """numba could not write the kernels' machine code to its cache."""
+
+
+def _uncached(planar_kernel) -> None:
+    """Turn off numba's on-disk cache of every kernel (they then compile in memory)."""
+    from numba.core.caching import NullCache
+    from numba.core.registry import CPUDispatcher
+
+    from snakeform.sensors import tick_kernel
+
+    for module in (planar_kernel, tick_kernel):
+        for obj in vars(module).values():
+            if isinstance(obj, CPUDispatcher):
+                obj._cache = NullCache()
 
 
 def wants_kernel(robots: int, ticks: int | None = None) -> bool:
