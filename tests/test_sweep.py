@@ -100,11 +100,15 @@ def local_run(tmp_path_factory):
     return sweep, out, code
 
 
-def test_more_local_workers_than_cores_is_warned_in_one_line(local_run, monkeypatch, capsys):
+def test_more_local_workers_than_cores_is_warned_in_one_line(
+    local_run, tmp_path, monkeypatch, capsys
+):
     from snakeform.cli import main
     from snakeform.sweep import driver
 
-    sweep, out, _ = local_run
+    sweep, done, _ = local_run
+    out = tmp_path / "out"  # a copy: the shared folder's timing lines stay the first run's
+    shutil.copytree(done, out)
     monkeypatch.setattr(driver, "default_workers", lambda: 2)
     argv = ["sweep", str(sweep), "--out", str(out), "--keep-logs", "--no-progress", "--workers"]
     assert main([*argv, "3"]) == 0  # every run done: nothing is run again

@@ -7,9 +7,10 @@ state, the backend) is touched.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -58,12 +59,22 @@ def save_png(fig, path: Path, source: str | Path, dpi: int = DPI, tight: bool = 
     InputError naming ``source`` (the log) and the figure when the log's values are beyond
     what a figure can show (a pose of 1e308 m: matplotlib's transforms turn singular, or its
     ticks overflow); no half-made file is left."""
+    with drawable(path, source):
+        if tight:
+            fig.tight_layout()
+        fig.savefig(path, format="png", dpi=dpi)
+    return path
+
+
+@contextlib.contextmanager
+def drawable(path: Path, source: str | Path) -> Iterator[None]:
+    """Inside the block, numpy's and matplotlib's failures at values no figure can show (an
+    overflow, a singular transform, an infinite axis limit) are an InputError naming
+    ``source`` and the figure at ``path``, whose half-made file is removed."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
-            if tight:
-                fig.tight_layout()
-            fig.savefig(path, format="png", dpi=dpi)
+            yield
     except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeWarning) as exc:
         path.unlink(missing_ok=True)
         raise InputError(
@@ -72,7 +83,6 @@ def save_png(fig, path: Path, source: str | Path, dpi: int = DPI, tight: bool = 
             f"cannot be drawn: the log's values are beyond what a figure shows "
             f"({type(exc).__name__}: {exc})",
         ) from None
-    return path
 
 
 # --- trajectories ------------------------------------------------------------------------------
@@ -123,7 +133,8 @@ def plot_trajectories(run: Run, path: Path) -> Path:
     drawn = [(k, r, truths[f"/{r}/truth"]) for k, r in enumerate(run.robots)]
     drawn = [(k, r, tab) for k, r, tab in drawn if len(tab)]
     floor = world.floor_bounds if world is not None else None
-    x0, x1, y0, y1 = _view([(tab["pose_x"], tab["pose_y"]) for _, _, tab in drawn], floor)
+    with drawable(path, run.path):
+        x0, x1, y0, y1 = _view([(tab["pose_x"], tab["pose_y"]) for _, _, tab in drawn], floor)
     followers = len(run.robots) - 1
     shaded = followers > LISTED_FOLLOWERS
     # The axes get about 8.2 of the figure's 10 in beside the legend; the title, the labels
@@ -163,8 +174,9 @@ def plot_trajectories(run: Run, path: Path) -> Path:
                 continue
             i = min(int(np.searchsorted(tab["time_s"], e.t)), len(tab) - 1)
             ax.plot(x[i], y[i], "x", color="black", ms=9, mew=2)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
+    with drawable(path, run.path):
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
