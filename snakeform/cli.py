@@ -15,7 +15,7 @@ import warnings
 from collections.abc import Iterator
 
 from snakeform import __version__
-from snakeform.errors import SnakeformError, one_line
+from snakeform.errors import SnakeformError, one_line, warning_printer
 from snakeform.log.signals import Interrupted, graceful_signals, to_null
 
 READERS = ("report", "export", "replay")  # the commands that write what they read from a log
@@ -101,17 +101,10 @@ def _quiet_streams() -> Iterator[None]:
 
 @contextlib.contextmanager
 def _one_line_warnings(command: str):
-    """Inside the block, snakeform's warnings (UserWarning) show as one line each, named by
-    the command, as its errors are; other warnings keep Python's own form."""
+    """Inside the block, snakeform's own warnings show as one line each, named by the command,
+    as its errors are (:func:`~snakeform.errors.warning_printer`)."""
     original = warnings.showwarning
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        if not issubclass(category, UserWarning):
-            return original(message, category, filename, lineno, file, line)
-        text = str(message).splitlines()[0] if str(message) else category.__name__
-        print(f"snakeform {command}: warning: {one_line(text)}", file=file or sys.stderr)
-
-    warnings.showwarning = show
+    warnings.showwarning = warning_printer(command, original)
     try:
         yield
     finally:
@@ -131,7 +124,10 @@ def _main(argv: list[str] | None) -> int:
         return 130
     args, extra = parser.parse_known_args(argv)
     if extra:  # named by the command they were given to, not by snakeform's own parser
-        args._parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        given = list(sys.argv[1:] if argv is None else argv)
+        before = given[: given.index(args.command)] if args.command in given else []
+        own = parser if any(x in before for x in extra) else args._parser
+        own.error(f"unrecognized arguments: {' '.join(extra)}")
     # The readers' outputs: SIGTERM and SIGHUP stop them as Ctrl-C does, so that what they
     # had written goes again (outputs.output_dir); run and sweep handle signals themselves.
     stoppable = (

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 
@@ -11,6 +12,27 @@ def one_line(text: str) -> str:
     if text.isprintable():
         return text
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+_PACKAGE = str(Path(__file__).resolve().parent)
+
+
+def warning_printer(command: str, fallback):
+    """A ``warnings.showwarning`` that prints the warnings snakeform's own code raises as one
+    line, ``snakeform COMMAND: warning: ...`` (as its errors are printed), and hands any other
+    to ``fallback`` (Python's own form)."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if not str(filename).startswith(_PACKAGE):
+            return fallback(message, category, filename, lineno, file, line)
+        text = str(message).splitlines()[0] if str(message) else category.__name__
+        try:
+            print(f"snakeform {command}: warning: {one_line(text)}", file=file or sys.stderr)
+        except OSError:  # a closed stream, as Python's own printer allows
+            pass
+
+    show.snakeform = True
+    return show
 
 
 class SnakeformError(Exception):

@@ -150,8 +150,9 @@ def test_a_scan_of_a_log_without_scans_is_named_as_left_out(tmp_path):
     assert err.value.reason == (
         "topic '/robot_1/scan' is not in this log: its run logged no scans (--scan-rate 0)"
     )
-    with pytest.raises(InputError, match="unknown topic '/robot_7/scan'"):  # no such robot
-        A.export(path, tmp_path / "out", "csv", ["/robot_7/scan"])
+    for topic in ("/robot_7/scan", "/bogus/scan", "/scan"):  # no such robot
+        with pytest.raises(InputError, match=f"unknown topic '{topic}'"):
+            A.export(path, tmp_path / "out", "csv", [topic])
 
 
 def test_a_declared_topic_without_messages_gives_an_empty_file(tmp_path):

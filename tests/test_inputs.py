@@ -113,6 +113,9 @@ def test_a_recursive_alias_in_a_set_value_is_a_usage_error(tmp_path, capsys):
             ["--set", "formation={followers: x}"],
             "--set: formation.followers: must be an integer",
         ),
+        # an item of a list, and parameters the --set made unfit together
+        (5, ["--set", "formation.edges=[[0, 600]]"], "--set: formation.edges[0][1]: must be"),
+        (5, ["--set", "controller.rho_min=1.6"], "--set: controller: parameters the laws are"),
         # the file's own bad value is still the file's, beside good --set values
         (-5, ["--set", "seed=3", "--set", "formation.followers=2"], "{file}: duration_s: must be"),
     ],
@@ -208,6 +211,8 @@ def test_a_text_parsed_again_is_a_fresh_copy():
          "--followrs 2 (see snakeform run --help)"),
         (["report", "x.mcap", "extra"], "snakeform report: error: unrecognized arguments: extra "
          "(see snakeform report --help)"),
+        (["--bogus", "run", "s.yaml"], "snakeform: error: unrecognized arguments: --bogus "
+         "(see snakeform --help)"),
     ],
 )  # fmt: skip
 def test_an_unknown_argument_is_named_by_its_command(argv, line, capsys):

@@ -177,6 +177,7 @@ def test_no_override_on_the_constructed_case_agrees(case, tmp_path):
         (["--set", "controller.k_rho=-1"], "--set: controller.k_rho"),
         (["--policy", "pray"], "replay: error: --policy: unknown policy 'pray' (known: "),
         (["--set", "recovery=pray"], "replay: error: --set: recovery: unknown policy 'pray'"),
+        (["--set", "follower.recovery=stop"], "--set: follower.recovery: is set as recovery"),
         # a barrier divides by rho_d - rho_min: refused, where it raised ZeroDivisionError
         (
             ["--set", "controller.rho_min=1.6", "--set", "controller.rho_d=1.6"],

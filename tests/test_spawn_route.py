@@ -165,7 +165,7 @@ def test_tracking_is_read_into_the_followers_config_and_logged_with_the_controll
     assert load_scenario("scenarios/corridor.yaml").follower.tracking == "paper"
 
 
-def test_the_top_level_recovery_is_the_followers_policy_and_a_sweep_axis():
+def test_the_top_level_recovery_is_the_followers_policy():
     assert load_scenario("scenarios/paper_two_rooms.yaml").follower.recovery == "align_and_sweep"
     sc = load_scenario("scenarios/paper_two_rooms.yaml", {"recovery": "stop"})
     assert sc.follower.recovery == "stop" and sc.raw["recovery"] == "stop"

@@ -118,6 +118,9 @@ def test_more_local_workers_than_cores_is_warned_in_one_line(
     ]
     assert main([*argv, "2"]) == 0
     assert capsys.readouterr().err == ""
+    # bad input is still its one line: the warning comes after every check
+    assert main(["sweep", str(REPO / "scenarios" / "open_square.yaml"), "--workers", "3"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
 def test_grid_expansion_order_and_stable_run_ids(tmp_path):
@@ -864,3 +867,37 @@ def test_the_summary_modules_are_imported_on_a_thread_while_the_runs_go():
     from snakeform.sweep.driver import SUMMARY_MODULES
 
     assert out.stdout.strip() == str(sorted(SUMMARY_MODULES))
+
+
+def test_an_old_journals_zero_recovery_time_without_losses_is_read_as_none(tmp_path):
+    # Before, all_tracking_after_s was 0.0 for a run without losses: resumed, such rows would
+    # pull a cell's mean down beside the new rows' None.
+    journal = tmp_path / "results.jsonl"
+    base = {"status": "ok", "loss_causes": "{}", "recovered": 0}
+    rows = [
+        {**base, "run_id": "none", "loss_events": 0, "all_tracking_after_s": 0.0},
+        {**base, "run_id": "one", "loss_events": 1, "all_tracking_after_s": 0.0, "recovered": 1},
+        {**base, "run_id": "open", "loss_events": 1, "all_tracking_after_s": None},
+    ]
+    journal.write_bytes(b"".join(orjson.dumps(r) + b"\n" for r in rows))
+    read = read_journal(journal)
+    assert [read[k]["all_tracking_after_s"] for k in ("none", "one", "open")] == [None, 0.0, None]
+
+
+def test_a_workers_own_warning_is_one_line(monkeypatch, capsys):
+    import warnings
+
+    from snakeform.sensors import kernels
+    from snakeform.sweep import backends
+
+    theirs = []
+    monkeypatch.setattr(warnings, "showwarning", lambda *a, **k: theirs.append(a[:4]))
+    monkeypatch.setattr(backends.signal, "signal", lambda *a: None)  # pytest's SIGINT stays
+    backends._worker_init()
+    show = warnings.showwarning
+    backends._worker_init()  # once installed, not wrapped again
+    assert warnings.showwarning is show
+    show("cache\nsecond line", kernels.KernelCacheWarning, kernels.__file__, 1)
+    show("other", UserWarning, "/elsewhere/lib.py", 7)
+    assert capsys.readouterr().err.splitlines() == ["snakeform sweep: warning: cache"]
+    assert theirs == [("other", UserWarning, "/elsewhere/lib.py", 7)]  # another library: as was

@@ -145,6 +145,9 @@ def replay_setup(
             foll["recovery"] = value
         elif section == "controller" and name:
             ctrl[name] = value
+        elif key in ("follower.recovery", "follower.tracking"):  # as a scenario refuses them
+            where = "recovery" if name == "recovery" else "controller.tracking"
+            raise InputError("--set", key, f"is set as {where}")
         elif section == "follower" and name:
             foll[name] = value
         else:

@@ -295,6 +295,11 @@ def snakeform_topics(head: McapInfo) -> dict[str, str]:
     return topics
 
 
+def _robot_in(robot: str | None, topics: Iterable[str]) -> bool:
+    """Whether robot (a name, or None for no robot) has a topic among topics."""
+    return robot is not None and any(robot_of_topic(t) == robot for t in topics)
+
+
 def select_topics(head: McapInfo, topics: Iterable[str] | None) -> dict[str, str]:
     """The requested topics (all tabulable ones for None) with their schemas.
 
@@ -311,7 +316,7 @@ def select_topics(head: McapInfo, topics: Iterable[str] | None) -> dict[str, str
                 reason = (
                     f"topic {t!r} has schema {channels[name]!r}, which snakeform cannot tabulate"
                 )
-            elif name.endswith("/scan") and robot_of_topic(name) in map(robot_of_topic, known):
+            elif name.endswith("/scan") and _robot_in(robot_of_topic(name), known):
                 rate = head.metadata.get(md.RUN, {}).get("scan_rate_hz")
                 why = "its run logged no scans (--scan-rate 0)" if rate == "0.0" else "no scans"
                 reason = f"topic {t!r} is not in this log: {why}"

@@ -82,7 +82,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--realtime", action="store_true", help="hold the simulation to the wall clock")
 
 
-def overrides_from(args: argparse.Namespace) -> dict:
+def overrides_from(args: argparse.Namespace, with_set: bool = True) -> dict:
+    """The scenario overrides of run's flags (and ``--set``'s, with_set)."""
     o: dict = {}
     if args.followers is not None:
         o["formation.followers"] = args.followers
@@ -97,20 +98,24 @@ def overrides_from(args: argparse.Namespace) -> dict:
         o["allow_unsafe_params"] = True
     if getattr(args, "safety", None) is not None:
         o["safety"] = args.safety
-    o.update(getattr(args, "set", None) or [])
+    if with_set:
+        o.update(getattr(args, "set", None) or [])
     return o
 
 
-def blame_override(error: InputError, source: str, overrides) -> InputError:
-    """error, named on ``--set`` when it is about a field the command line's (key, value)
-    overrides gave (the key or a field inside it), not one the file holds: the file was
-    not at fault."""
-    field = error.field
-    if error.source == source and field:
-        for key, _ in overrides:
-            if field == key or field.startswith(key + "."):
-                return InputError("--set", field, error.reason)
-    return error
+def blame_override(error: InputError, args: argparse.Namespace) -> InputError:
+    """error, named on ``--set`` when the scenario file loads without the ``--set`` values
+    (the other flags kept): they made it invalid, not the file (a value, an item of a list,
+    or parameters that no longer fit together)."""
+    from snakeform.config import load_scenario
+
+    if error.source != str(args.scenario) or not args.set:
+        return error
+    try:
+        load_scenario(args.scenario, overrides_from(args, with_set=False))
+    except InputError:
+        return error  # the file's own fault (too)
+    return InputError("--set", error.field, error.reason)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -127,7 +132,7 @@ def main(args: argparse.Namespace) -> int:
         try:
             scenario = load_scenario(args.scenario, overrides_from(args))
         except InputError as e:
-            raise blame_override(e, str(args.scenario), args.set or ()) from None
+            raise blame_override(e, args) from None
         out = args.out or default_log_path(Path("logs"), scenario.name, scenario.seed)
         # again with the world file the scenario names, which --force must not overwrite either
         inputs = (args.scenario, scenario.world_path)

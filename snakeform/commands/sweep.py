@@ -73,13 +73,6 @@ def main(args: argparse.Namespace) -> int:
     )
 
     check_options(args.backend, args.workers, args.address, args.keep_logs, args.scan_rate)
-    cores = default_workers()
-    if args.backend == "local" and args.workers and args.workers > cores:
-        print(
-            f"snakeform sweep: warning: --workers {args.workers} runs up to {args.workers} "
-            f"simulator processes at once on {cores} cores",
-            file=sys.stderr,
-        )
     sweep = load_sweep(args.sweep, progress=wants_progress(args))
     out = args.out or Path("sweeps") / safe_name(sweep.name, "sweep")
     owner = folder_owner(out) if out.is_dir() else None
@@ -104,6 +97,13 @@ def main(args: argparse.Namespace) -> int:
     check_inputs_kept(out, sweep)
     # a sweep resumes in its own folder, which has files
     check_output_dir(out, "--out", force=args.force or owner is not None)
+    cores = default_workers()  # after every check: bad input stays one line
+    if args.backend == "local" and args.workers and args.workers > cores:
+        print(
+            f"snakeform sweep: warning: --workers {args.workers} runs up to {args.workers} "
+            f"simulator processes at once on {cores} cores",
+            file=sys.stderr,
+        )
     summary = run_sweep(
         sweep,
         out,

@@ -97,8 +97,8 @@ LISTED_FOLLOWERS = len(FOLLOWER_COLOURS)
 def _view(paths: Sequence[tuple[np.ndarray, np.ndarray]], floor) -> tuple[float, ...]:
     """The map's extent (xmin, xmax, ymin, ymax, m): in each direction the floor's, or the
     paths' box with a margin where the floor is more than CROP_RATIO times longer (a 400 m hall
-    and a short run). The box is at least half as high as wide, and as wide as high, so a
-    straight path keeps the map around it."""
+    and a short run). Each side of the box is at least half its longer one, so a straight
+    path keeps the map around it."""
     if not paths:
         return (-1.0, 1.0, -1.0, 1.0) if floor is None else (floor[0], floor[2], floor[1], floor[3])
     xs = np.concatenate([x for x, _ in paths])

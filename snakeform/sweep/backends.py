@@ -11,13 +11,14 @@ import signal
 import tempfile
 import threading
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from snakeform.errors import SweepError
+from snakeform.errors import SweepError, warning_printer
 from snakeform.sweep.results import base_row, failed_row, metric_values, one_line
 from snakeform.sweep.spec import RunSpec, scenario_of
 
@@ -91,6 +92,13 @@ def _worker_init() -> None:
     # Ctrl-C reaches the whole process group: the driver handles it and records what finished;
     # a worker just ends (its run is retried next time).
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    _one_line_warnings()
+
+
+def _one_line_warnings() -> None:
+    """A worker's own warnings in one line each, as the CLI prints the driver's."""
+    if not getattr(warnings.showwarning, "snakeform", False):
+        warnings.showwarning = warning_printer("sweep", warnings.showwarning)
 
 
 def _stop_workers(ex: ProcessPoolExecutor) -> None:
@@ -249,6 +257,7 @@ def _ray_task(spec: RunSpec, return_log: bool) -> Any:
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         with contextlib.suppress(ValueError):  # not the main thread: leave it
             signal.signal(signal.SIGINT, signal.default_int_handler)
+    _one_line_warnings()
     return run_one_returning_log(spec) if return_log else run_one(spec)
 
 

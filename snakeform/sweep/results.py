@@ -6,7 +6,8 @@ Columns of a row: ``run_id``, ``seed``, one column per axis, the metrics of
 it), ``status`` (``ok`` or ``failed``) and ``error`` (one line, or empty).
 
 Two metrics are derived from a row's own columns (:func:`derived_metrics`), so that rows
-journaled before they existed get them too when a sweep resumes or re-summarises.
+journaled before they existed get them too when a sweep resumes or re-summarises; and a third
+is mended there, ``all_tracking_after_s``, which older rows gave as 0.0 for a run without losses.
 """
 
 from __future__ import annotations
@@ -70,7 +71,9 @@ def derived_metrics(row: Mapping[str, Any]) -> dict[str, int | None]:
     """``geometric_losses``: the losses whose cause is geometric (out of view, out of range,
     occluded: the ones a predecessor's own reaction can cause); ``open_losses``: the losses no
     reacquisition ended before the run's end (``loss_events - recovered``: followers given up
-    for good or still looking at the end). None for a row without the columns they need."""
+    for good or still looking at the end). None for a row without the columns they need. And
+    ``all_tracking_after_s`` None for a run without losses: journals written before it was
+    None there hold 0.0, which would pull a resumed sweep's means down."""
     causes = row.get("loss_causes")
     if isinstance(causes, str):
         causes = orjson.loads(causes)
@@ -81,7 +84,10 @@ def derived_metrics(row: Mapping[str, Any]) -> dict[str, int | None]:
     )
     losses, recovered = row.get("loss_events"), row.get("recovered")
     is_open = None if losses is None or recovered is None else int(losses) - int(recovered)
-    return {"geometric_losses": geometric, "open_losses": is_open}
+    out: dict[str, int | None] = {"geometric_losses": geometric, "open_losses": is_open}
+    if losses is not None and int(losses) == 0:
+        out["all_tracking_after_s"] = None
+    return out
 
 
 def base_row(spec: RunSpec) -> dict[str, Any]:
