@@ -27,8 +27,8 @@ STATE_COLOURS = {
     for k, rgb in STATE_RGB.items()
     if k != "leader"
 }
-# The camera's reasons, in hues none of the states' (STATE_RGB, shared with the log's scene)
-# is near, since the timeline's legend holds both.
+# The camera's reasons, in colours apart from the states' (STATE_RGB, shared with the log's
+# scene: its ambers, blue and purple), since the timeline's legend holds both.
 REASON_COLOURS = {
     "ok": "#4daf4a",
     "out_of_range": "#a6761d",
