@@ -615,3 +615,6 @@ def test_export_writes_the_losses_and_the_blips(tmp_path):
     assert list(blips["cause"]) == ["light"] and list(blips["frames"]) == [3]
     assert blips["duration_s"][0] == pytest.approx(0.1)
     assert (tmp_path / "csv" / "losses.csv").read_text().splitlines()[0].startswith('"robot"')
+    # the spans in whole nanoseconds, as the log's times are: 0.1, not 0.10000000000000009
+    line = (tmp_path / "csv" / "blips.csv").read_text().splitlines()[1].split(",")
+    assert line[3] == "0.1", line

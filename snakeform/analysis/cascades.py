@@ -31,6 +31,7 @@ from snakeform.analysis.events import (
     blips,
     events,
     loss_intervals,
+    span_s,
     split_losses,
 )
 from snakeform.analysis.run import Run, as_run
@@ -63,7 +64,7 @@ class Cascade:
         one is still on at the end of the log): the time until the whole chain tracks again."""
         if any(iv.end_s is None for iv in self.intervals):
             return None
-        return max(iv.end_s for iv in self.intervals) - self.start_s  # type: ignore[type-var]
+        return span_s(self.start_s, max(iv.end_s for iv in self.intervals))  # type: ignore[type-var]
 
     @property
     def survived(self) -> bool:
@@ -248,7 +249,7 @@ def cascade_metrics(
     after: float | None = None
     if flat and all(iv.end_s is not None for iv in flat):
         last = max(iv.start_s for iv in flat)
-        after = max(iv.end_s for iv in flat) - last  # type: ignore[type-var]
+        after = span_s(last, max(iv.end_s for iv in flat))  # type: ignore[type-var]
     end_states: dict[str, str | None] = {}
     for r in run.followers:
         ctrl = run.table(f"/{r}/controller")

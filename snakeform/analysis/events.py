@@ -31,6 +31,12 @@ SEEING_STATES = ("tracking", "too_close")
 is not a loss and ends one."""
 
 
+def span_s(start_s: float, end_s: float) -> float:
+    """end_s - start_s (s), rounded to the nanosecond the log's times have: 0.3, not the
+    0.3000000000000007 the difference of two float seconds gives."""
+    return round(end_s - start_s, 9)
+
+
 def events(run: Run) -> tuple[Event, ...]:
     tab = run.events
     out = []
@@ -90,13 +96,13 @@ class LossInterval:
 
     @property
     def duration_s(self) -> float | None:
-        return None if self.end_s is None else self.end_s - self.start_s
+        return None if self.end_s is None else span_s(self.start_s, self.end_s)
 
     @property
     def miss_s(self) -> float | None:
         """From the first missed frame to the reacquisition, s (None while open)."""
         first = self.start_s if self.miss_start_s is None else self.miss_start_s
-        return None if self.end_s is None else self.end_s - first
+        return None if self.end_s is None else span_s(first, self.end_s)
 
     @property
     def recovered(self) -> bool:
@@ -130,7 +136,7 @@ class Blip:
 
     @property
     def duration_s(self) -> float:
-        return self.end_s - self.start_s
+        return span_s(self.start_s, self.end_s)
 
     def to_dict(self) -> dict[str, Any]:
         return _row(self, _BLIP_FIELDS)
