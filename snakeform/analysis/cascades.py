@@ -159,9 +159,8 @@ class CascadeMetrics:
     blips included, for comparison.
     all_tracking_after_s: from the start of the last loss until every follower is tracking
     again (no loss on); None without losses (a 0.0 would pull a sweep's mean down) and when
-    the log ends first. survived: every
-    follower is tracking (or too_close) at the end of the log (its last controller state; a
-    follower without any is not) and no collision happened.
+    the log ends first. survived: every follower is tracking (or too_close) at the end of the
+    log (its last controller state; a follower without any is not) and no collision happened.
     collisions: every collision event of the run; gave_up: gave_up events; loss_events;
     recovered; mean_reacquire_s / max_reacquire_s: over recovered losses (None without any);
     loss_causes: cause -> number of losses; blip_count. end_states: each follower's last
