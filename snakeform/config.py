@@ -30,7 +30,7 @@ from snakeform.agents.recovery import policy_names
 from snakeform.agents.safety import SafetyParams
 from snakeform.errors import InputError
 from snakeform.formation import from_edges
-from snakeform.inputs import cut, named_path, read_yaml, require_mapping
+from snakeform.inputs import check_kind, cut, named_path, read_yaml, require_mapping
 from snakeform.physics import Timing
 from snakeform.presets import apply_preset
 from snakeform.ranges import (
@@ -223,11 +223,9 @@ def scenario_from_mapping(
     for field, value in (overrides or {}).items():
         set_dotted(data, field, value, src)
     apply_preset(data, src)
+    check_kind(data, src, "scenario")
     for key in data:
         if key not in TOP_KEYS:
-            if "world" not in data and ("floor" in data or "grid" in data):
-                what = "a world file" if "floor" in data else "a sweep file (snakeform sweep)"
-                raise InputError(src, "", f"is {what}, not a scenario (no world: key)")
             raise InputError(src, str(key), f"unknown key (allowed: {', '.join(TOP_KEYS)})")
     base_dir = path.parent if path is not None else Path.cwd()
 

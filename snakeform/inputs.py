@@ -312,6 +312,27 @@ def require_mapping(data: Any, source: str | Path, what: str) -> dict:
     raise InputError(source, "", f"{what} must be a mapping of keys, got {got}")
 
 
+# Each kind of file: what it is called, the key every such file has, and what a file of it
+# given to another kind's command is said to be.
+_KINDS = {
+    "scenario": ("a scenario", "world", "a scenario (snakeform run)"),
+    "world": ("a world file", "floor", "a world file"),
+    "sweep": ("a sweep file", "base", "a sweep file (snakeform sweep)"),
+}
+
+
+def check_kind(data: Mapping, source: str | Path, kind: str) -> None:
+    """InputError when a file read as ``kind`` (scenario, world or sweep) lacks that kind's
+    own key but has another kind's: it names what the file is, where the schema would list
+    every key it does not know."""
+    name, key, _ = _KINDS[kind]
+    if key in data:
+        return
+    for other, (_, other_key, what) in _KINDS.items():
+        if other != kind and other_key in data:
+            raise InputError(source, "", f"is {what}, not {name} (no {key}: key)")
+
+
 def cut(value: Any, limit: int = 80) -> str:
     """``repr(value)`` cut to ``limit`` characters (an error line stays one short line)."""
     text = repr(value)

@@ -243,6 +243,12 @@ def test_a_file_of_another_kind_is_named_as_such(argv, reason, capsys):
     assert capsys.readouterr().err.strip() == f"snakeform {argv[0]}: error: {path}: {reason}"
 
 
+def test_a_scenario_read_as_a_world_is_named_as_such():
+    with pytest.raises(InputError) as info:
+        load_world("scenarios/paper_two_rooms.yaml")
+    assert info.value.reason == "is a scenario (snakeform run), not a world file (no floor: key)"
+
+
 def test_a_misspelt_key_is_named_before_the_key_it_leaves_missing(tmp_path):
     sweep = tmp_path / "s.yaml"
     sweep.write_text(f"base: {SCENARIO}\nseed: 2\ngrid: {{recovery: [stop]}}\n")

@@ -25,7 +25,7 @@ from snakeform.outputs import same_file
 from snakeform.sweep.backends import local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
-from snakeform.sweep.spec import Sweep, expand
+from snakeform.sweep.spec import RunSpec, Sweep, expand
 from snakeform.sweep.summary import summary_plots
 
 TIMING = "timing.jsonl"  # one line per invocation: its wall and CPU time
@@ -181,6 +181,11 @@ def check_inputs_kept(out_dir: Path, sweep: Sweep) -> None:
             )
 
 
+def _unfinished(specs: list[RunSpec], done: dict[str, dict[str, Any]]) -> list[RunSpec]:
+    """The specs whose latest journal line (in done) is not an ``ok`` one."""
+    return [s for s in specs if done.get(s.run_id, {}).get("status") != "ok"]
+
+
 def folder_owner(out_dir: Path) -> str | None:
     """The name of the sweep whose outputs ``out_dir`` holds (from its last timing line), ""
     for a sweep's folder from before timing lines named the sweep (a journal, no name), and
@@ -230,15 +235,14 @@ def run_sweep(
         limit, connected = workers, False
         # Ray first, before any file is made (a cluster that does not answer leaves nothing
         # behind), and only when a run is left to do (the journal is read again under the lock).
-        before = read_journal(out / JOURNAL)
-        if backend == "ray" and any(before.get(s.run_id, {}).get("status") != "ok" for s in specs):
+        if backend == "ray" and _unfinished(specs, read_journal(out / JOURNAL)):
             limit, connected = ray_stack.enter_context(ray_session(workers, address)), True
         out.mkdir(parents=True, exist_ok=True)
         with _lock(out):
             (out / "sweep.yaml").write_bytes(sweep.path.read_bytes())
             journal_path = out / JOURNAL
             done = read_journal(journal_path)
-            pending = [s for s in specs if done.get(s.run_id, {}).get("status") != "ok"]
+            pending = _unfinished(specs, done)
             # seed by seed across the cells (stable: grid order within a seed), so that a sweep
             # stopped early has the same seeds in every cell: a balanced, paired design
             pending.sort(key=lambda s: sweep.seeds.index(s.seed))

@@ -20,6 +20,7 @@ from snakeform.config import Scenario, scenario_from_mapping
 from snakeform.errors import InputError
 from snakeform.input_errors import validation_error
 from snakeform.inputs import (
+    check_kind,
     named_path,
     parse_yaml,
     read_text,
@@ -135,6 +136,11 @@ def _overlap(a: str, b: str) -> bool:
     return a == b or a.startswith(b + ".") or b.startswith(a + ".")
 
 
+def _concerns(dotted: str, field: str) -> bool:
+    """Whether an error on ``field`` is about what ``dotted`` sets (an item of its list too)."""
+    return _overlap(dotted, field) or field.startswith(dotted + "[")
+
+
 _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 
@@ -175,9 +181,7 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
     """
     path = Path(path)
     data = require_mapping(read_yaml(path), path, "a sweep")
-    if "base" not in data and ("world" in data or "floor" in data):
-        what = "a scenario (snakeform run)" if "world" in data else "a world file"
-        raise InputError(path, "", f"is {what}, not a sweep file (no base: key)")
+    check_kind(data, path, "sweep")
     try:
         f = _SweepFile.model_validate(data)
     except ValidationError as e:
@@ -306,18 +310,18 @@ def _check_combination(sweep: Sweep, combo: tuple[tuple[str, Any], ...]) -> None
     except InputError as e:
         for axis, value in combo:
             for dotted, v in sweep.variant(axis, value) or ():
-                if _overlap(dotted, e.field) or e.field.startswith(dotted + "["):
+                if _concerns(dotted, e.field):
                     raise InputError(
                         sweep.path, f"grid.{axis}.{value}.{dotted}", f"{v!r}: {e.reason}"
                     ) from None
-            if _overlap(axis, e.field) or e.field.startswith(axis + "["):
+            if _concerns(axis, e.field):
                 unknown = e.reason.startswith("unknown key")
                 reason = f"not in the scenario: {e.reason}" if unknown else e.reason
                 if not unknown and f"got {value!r}" not in reason:
                     reason = f"{value!r}: {reason}"
                 raise InputError(sweep.path, f"grid.{axis}", reason) from None
         for fixed, value in sweep.overrides:
-            if _overlap(fixed, e.field) or e.field.startswith(fixed + "["):
+            if _concerns(fixed, e.field):
                 raise InputError(
                     sweep.path, f"overrides.{fixed}", f"{value!r}: {e.reason}"
                 ) from None

@@ -19,7 +19,7 @@ from shapely.geometry.polygon import orient
 
 from snakeform.errors import InputError
 from snakeform.input_errors import validation_error
-from snakeform.inputs import read_yaml, require_mapping
+from snakeform.inputs import check_kind, read_yaml, require_mapping
 from snakeform.world.geometry import footprint
 from snakeform.world.obstacles import (
     Box,
@@ -252,6 +252,7 @@ def world_from_mapping(data: Any, source: str = "<world>") -> WorldSpec:
     ``source`` names the origin in error messages. Raises InputError(source, field, reason).
     """
     data = require_mapping(data, source, "a world")
+    check_kind(data, source, "world")
     try:
         model = WorldModel.model_validate(data)
     except ValidationError as exc:
