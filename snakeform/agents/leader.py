@@ -151,13 +151,35 @@ def _turn_at(route: tuple[tuple[float, float], ...], k: int) -> float:
     return abs(wrap_angle(math.atan2(cy - by, cx - bx) - math.atan2(by - ay, bx - ax)))
 
 
+def _segment_at(pose: Pose2D, route: tuple[tuple[float, float], ...], seg: int, tol: float) -> int:
+    """The segment the leader drives, from segment ``seg`` on: past those whose end the robot
+    has reached (within tol, m) or passed, or whose successor is nearer (a robot cutting a
+    sharp corner may never reach the corner nor project past it)."""
+    xy = (pose.x, pose.y)
+    while seg + 1 < len(route) - 1:
+        if (
+            _project(pose.x, pose.y, route[seg], route[seg + 1]) < 1.0
+            and math.hypot(route[seg + 1][0] - pose.x, route[seg + 1][1] - pose.y) > tol
+            and segment_distance(xy, route[seg + 1], route[seg + 2])
+            >= segment_distance(xy, route[seg], route[seg + 1])
+        ):
+            break
+        seg += 1
+    return seg
+
+
+def _at_end(pose: Pose2D, route: tuple[tuple[float, float], ...], seg: int, tol: float) -> bool:
+    """Whether the leader, on segment seg, has reached the route's last point (within tol, m)."""
+    end = route[-1]
+    return math.hypot(end[0] - pose.x, end[1] - pose.y) < tol and seg >= len(route) - 2
+
+
 def leader_step(
     pose: Pose2D,
     route: tuple[tuple[float, float], ...],
     memory: LeaderMemory,
     p: LeaderParams,
     sight: LeaderSight = CLEAR,
-    _restarted: bool = False,
 ) -> LeaderOutput:
     """One control tick of the leader: pose in ``world``, route of >= 2 waypoints in ``world``.
     A looping route starts again from its first segment at its end; one whose every point
@@ -165,29 +187,13 @@ def leader_step(
     ever)."""
     if memory.done:
         return LeaderOutput(Twist(0.0, 0.0), memory, route[-1])
-    seg = memory.segment
-    xy = (pose.x, pose.y)
-    # Advance past segments whose end the robot has reached or passed, or whose successor is
-    # nearer: a robot cutting a sharp corner may never reach the corner nor project past it.
-    while seg + 1 < len(route) - 1:
-        if (
-            _project(pose.x, pose.y, route[seg], route[seg + 1]) < 1.0
-            and math.hypot(route[seg + 1][0] - pose.x, route[seg + 1][1] - pose.y)
-            > p.waypoint_tolerance
-            and segment_distance(xy, route[seg + 1], route[seg + 2])
-            >= segment_distance(xy, route[seg], route[seg + 1])
-        ):
-            break
-        seg += 1
-    end = route[-1]
-    if (
-        math.hypot(end[0] - pose.x, end[1] - pose.y) < p.waypoint_tolerance
-        and seg >= len(route) - 2
-    ):
-        if p.loop and not _restarted:
-            restart = LeaderMemory(0, False, memory.waiting)
-            return leader_step(pose, route, restart, p, sight, _restarted=True)
-        return LeaderOutput(Twist(0.0, 0.0), LeaderMemory(seg, True, False), end)
+    tol = p.waypoint_tolerance
+    seg = _segment_at(pose, route, memory.segment, tol)
+    if _at_end(pose, route, seg, tol):
+        if p.loop:
+            seg = _segment_at(pose, route, 0, tol)
+        if not p.loop or _at_end(pose, route, seg, tol):
+            return LeaderOutput(Twist(0.0, 0.0), LeaderMemory(seg, True, False), route[-1])
     tx, ty = _lookahead_point(route, seg, pose, p.lookahead)
     c, s = math.cos(pose.theta), math.sin(pose.theta)
     dx, dy = tx - pose.x, ty - pose.y
