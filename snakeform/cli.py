@@ -64,12 +64,20 @@ class _Quiet:
     """A standard stream that goes quiet when its reader goes away. A write to a pipe whose
     reader has closed (``snakeform export ... | head -1``) points the stream's file descriptor
     at the null device and carries on, so the command finishes its work and its files, and
-    exits with its own status, instead of stopping at a broken pipe."""
+    exits with its own status, instead of stopping at a broken pipe.
 
-    def __init__(self, stream) -> None:
+    escape: each character of a line that is not printable is written as its escape
+    (:func:`~snakeform.errors.one_line`), so that a path holding a terminal's control
+    sequence is shown, not obeyed (stdout; stderr carries the progress bars' carriage
+    returns, and its lines escape what they quote themselves)."""
+
+    def __init__(self, stream, escape: bool = False) -> None:
         self._stream = stream
+        self._escape = escape
 
     def write(self, text: str) -> int:
+        if self._escape and not text.isprintable():
+            text = "\n".join(map(one_line, text.split("\n")))
         try:
             return self._stream.write(text)
         except BrokenPipeError:
@@ -92,7 +100,7 @@ class _Quiet:
 @contextlib.contextmanager
 def _quiet_streams() -> Iterator[None]:
     out, err = sys.stdout, sys.stderr
-    sys.stdout, sys.stderr = _Quiet(out), _Quiet(err)
+    sys.stdout, sys.stderr = _Quiet(out, escape=True), _Quiet(err)
     try:
         yield
     finally:

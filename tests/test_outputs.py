@@ -161,6 +161,15 @@ def test_force_overwrites_and_every_command_succeeds_where_legitimate(log, tmp_p
     capsys.readouterr()
 
 
+def test_a_control_sequence_in_a_path_is_shown_not_obeyed(log, tmp_path, capsys):
+    out = tmp_path / "red\x1b[31m\u202e.mcap"
+    assert cli(["salvage", str(log), str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "\x1b" not in printed and "\u202e" not in printed, printed
+    assert printed.endswith("wrote " + str(tmp_path) + "/red\\x1b[31m\\u202e.mcap\n"), printed
+    assert out.is_file()  # the file has the name asked for
+
+
 @pytest.mark.parametrize(
     ("name", "safe"),
     [

@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from snakeform.errors import InputError
+from snakeform.errors import InputError, one_line
 from snakeform.inputs import parse_yaml
 from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, MAX_HZ, MAX_ROBOTS, span
 
@@ -161,4 +161,4 @@ def warnings_to_stderr(command: str) -> Iterator[None]:
                 text = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
                 if text not in seen:
                     seen.add(text)
-                    print(f"snakeform {command}: warning: {text}", file=sys.stderr)
+                    print(f"snakeform {command}: warning: {one_line(text)}", file=sys.stderr)

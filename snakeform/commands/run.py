@@ -16,7 +16,7 @@ from snakeform.commands.args import (
     wants_progress,
     whole_number,
 )
-from snakeform.errors import InputError
+from snakeform.errors import InputError, one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -177,7 +177,7 @@ def main(args: argparse.Namespace) -> int:
         code = 128 + result.interrupted
         print(
             f"interrupted by {signal_name(result.interrupted)}; the log is finished and "
-            f"readable: {out}",
+            f"readable: {one_line(str(out))}",
             file=sys.stderr,
         )
         return code
