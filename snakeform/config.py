@@ -25,7 +25,7 @@ import annotated_types as at
 
 from snakeform.agents.follower_config import TRACKING_LAWS, FollowerConfig
 from snakeform.agents.leader import LeaderParams
-from snakeform.agents.params import FollowerParams, check_design, sanity_violations
+from snakeform.agents.params import FollowerParams, check_design, listed, sanity_violations
 from snakeform.agents.recovery import policy_names
 from snakeform.agents.safety import SafetyParams
 from snakeform.errors import InputError
@@ -432,16 +432,15 @@ def check_scenario(s: Scenario, src: str) -> None:
     # the laws are undefined (a barrier divides by rho_d - rho_min).
     insane = sanity_violations(s.controller)
     if insane:
-        listed = "; ".join(v.message for v in insane)
-        raise InputError(src, "controller", f"parameters the laws are undefined for: {listed}")
+        why = f"parameters the laws are undefined for: {listed(insane)}"
+        raise InputError(src, "controller", why)
     if not s.allow_unsafe_params:
         bad = check_design(s.controller)
         if bad:
-            listed = "; ".join(v.message for v in bad)
             raise InputError(
                 src,
                 "controller",
-                f"parameters violate the design conditions: {listed} "
+                f"parameters violate the design conditions: {listed(bad)} "
                 "(pass --allow-unsafe-params to run anyway)",
             )
 

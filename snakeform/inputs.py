@@ -218,6 +218,12 @@ def _expanded_size(root: yaml.Node, source: str) -> None:
         sizes[id(node)] = (size, depth)
 
 
+def is_decimal(text: str) -> bool:
+    """Whether text is a plain decimal integer: ASCII digits only (``str.isdigit`` alone takes
+    other scripts' digits and superscripts, which ``int`` refuses or reads otherwise)."""
+    return text.isascii() and text.isdigit()
+
+
 def dotted(loc: Sequence[int | str], prefix: str = "") -> str:
     """The dotted field of a location: ``("boxes", 2, "size", 1)`` -> ``boxes[2].size[1]``,
     appended to ``prefix`` (itself a dotted field, or '')."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from snakeform.errors import InputError, SnakeformError
+from snakeform.inputs import is_decimal
 
 _libc = ctypes.CDLL(None)
 # Bullet's own default; PyBullet raises it to 50. The drive's calibration figures agree to
@@ -114,7 +115,7 @@ def x_display_reachable(display: str, timeout_s: float = 1.0) -> bool:
     optional ``.screen``): its socket in /tmp/.X11-unix, or TCP port 6000 + N."""
     host, _, rest = display.rpartition(":")
     number = rest.split(".")[0]
-    if not (number.isascii() and number.isdigit()):
+    if not is_decimal(number):
         return False
     if host in ("", "unix"):
         path = f"/tmp/.X11-unix/X{number}"

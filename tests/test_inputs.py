@@ -9,7 +9,7 @@ import pytest
 from snakeform.cli import main as cli
 from snakeform.config import load_scenario
 from snakeform.errors import InputError
-from snakeform.inputs import dotted, parse_yaml
+from snakeform.inputs import dotted, is_decimal, parse_yaml
 from snakeform.sweep import load_sweep
 from snakeform.world import load_world
 
@@ -256,3 +256,21 @@ def test_a_misspelt_key_is_named_before_the_key_it_leaves_missing(tmp_path):
         load_sweep(sweep)
     assert info.value.field == "seed"
     assert info.value.reason.startswith("unknown key (allowed: base, duration_s, grid, name, ")
+
+
+@pytest.mark.parametrize(
+    ("text", "decimal"),
+    [
+        ("0", True),
+        ("2026", True),
+        ("", False),
+        ("-1", False),
+        ("1.5", False),
+        (" 7", False),
+        ("\u00b2", False),
+        ("\uff11\uff12", False),
+        ("\u0661", False),
+    ],  # fmt: skip
+)
+def test_a_decimal_is_ascii_digits_only(text, decimal):
+    assert is_decimal(text) is decimal

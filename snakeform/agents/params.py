@@ -16,7 +16,7 @@ The design conditions are those of the paper with the corrections of paper notes
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -398,6 +398,11 @@ def _violations(conditions) -> list[DesignViolation]:
     return out
 
 
+def listed(violations: Sequence[DesignViolation]) -> str:
+    """The violations' messages in one line, as an error gives them."""
+    return "; ".join(v.message for v in violations)
+
+
 def sanity_violations(p: FollowerParams) -> list[DesignViolation]:
     """The basic sanity conditions that fail: finite numbers, positive gains and bounds,
     rho_min < rho_d < rho_max, alpha_min < alpha_d < alpha_max inside (-pi/2, pi/2),
@@ -428,7 +433,7 @@ def design_margins(p: FollowerParams) -> dict[str, float]:
     """
     sanity = sanity_violations(p)
     if sanity:
-        raise ValueError("; ".join(v.message for v in sanity))
+        raise ValueError(listed(sanity))
     return {
         name: (rhs - lhs) if relation in ("<=", "<") else (lhs - rhs)
         for name, lhs, rhs, relation, _ in _design_conditions(p)

@@ -26,8 +26,14 @@ from snakeform import __version__
 from snakeform.agents.avoidance import Region
 from snakeform.agents.follower import FollowerMemory, FollowerState
 from snakeform.agents.follower_config import FollowerConfig
-from snakeform.agents.params import FollowerParams, sanity_violations, ultimate_bounds
+from snakeform.agents.params import (
+    FollowerParams,
+    listed,
+    sanity_violations,
+    ultimate_bounds,
+)
 from snakeform.errors import InputError
+from snakeform.inputs import is_decimal
 from snakeform.log.signals import signal_name
 from snakeform.log.topics import robot_name
 from snakeform.types import Pose2D
@@ -155,7 +161,7 @@ def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
     return RunRecord(
         scan_rate_hz=scan_rate,
         content=content if content in LOG_CONTENTS else "full",
-        seed=int(seed) if seed.isascii() and seed.isdigit() else None,
+        seed=int(seed) if is_decimal(seed) else None,
         mode=meta.get("mode"),
         control_period_s=period,
         versions={k: meta[k] for k in _VERSION_KEYS if k in meta},
@@ -193,8 +199,7 @@ def checked_params(params: FollowerParams, source: Source, field: str) -> Follow
     --allow-unsafe-params may break the design conditions; its log still reads.)"""
     insane = sanity_violations(params)
     if insane:
-        listed = "; ".join(v.message for v in insane)
-        raise InputError(source, field, f"not usable parameters: {listed}")
+        raise InputError(source, field, f"not usable parameters: {listed(insane)}")
     try:
         ultimate_bounds(params)
     except (ArithmeticError, ValueError) as exc:  # sqrt of a negative, an overflow
@@ -337,7 +342,5 @@ def result_from_metadata(meta: Mapping[str, str]) -> ResultRecord:
     return ResultRecord(
         wall_s=num("wall_s"),
         sim_s=num("sim_s"),
-        interrupted=int(interrupted)
-        if interrupted.isascii() and interrupted.strip().isdigit()
-        else None,
+        interrupted=int(interrupted) if is_decimal(interrupted.strip()) else None,
     )

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from snakeform.errors import SweepError, warning_printer
+from snakeform.inputs import is_decimal
 from snakeform.sweep.results import base_row, failed_row, metric_values, one_line
 from snakeform.sweep.spec import RunSpec, scenario_of
 
@@ -185,7 +186,7 @@ def _check_reachable(address: str) -> None:
     import socket
 
     host, sep, port = address.rpartition(":")
-    if not sep or not host or not port.isascii() or not port.isdigit() or "/" in address:
+    if not sep or not host or not is_decimal(port) or "/" in address:
         return
     try:
         with socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT_S):
