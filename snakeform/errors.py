@@ -18,17 +18,28 @@ def one_line(text: str) -> str:
 _PACKAGE = str(Path(__file__).resolve().parent) + os.sep
 
 
+def is_own_warning(filename: str) -> bool:
+    """Whether a warning raised from ``filename`` is snakeform's own (its package folder's)."""
+    return str(filename).startswith(_PACKAGE)
+
+
+def warning_line(command: str, message, category_name: str) -> str:
+    """The one line snakeform prints for one of its own warnings: ``snakeform COMMAND:
+    warning: ...``, its message's first line (the category's name for an empty one)."""
+    text = str(message).splitlines()[0] if str(message) else category_name
+    return f"snakeform {command}: warning: {one_line(text)}"
+
+
 def warning_printer(command: str, fallback):
     """A ``warnings.showwarning`` that prints the warnings snakeform's own code raises as one
-    line, ``snakeform COMMAND: warning: ...`` (as its errors are printed), and hands any other
-    to ``fallback`` (Python's own form)."""
+    line (:func:`warning_line`, as its errors are printed), and hands any other to
+    ``fallback`` (Python's own form)."""
 
     def show(message, category, filename, lineno, file=None, line=None):
-        if not str(filename).startswith(_PACKAGE):
+        if not is_own_warning(filename):
             return fallback(message, category, filename, lineno, file, line)
-        text = str(message).splitlines()[0] if str(message) else category.__name__
         try:
-            print(f"snakeform {command}: warning: {one_line(text)}", file=file or sys.stderr)
+            print(warning_line(command, message, category.__name__), file=file or sys.stderr)
         except OSError:  # a closed stream, as Python's own printer allows
             pass
 

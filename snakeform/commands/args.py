@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from snakeform.errors import InputError, one_line
+from snakeform.errors import InputError, warning_line
 from snakeform.inputs import parse_yaml
 from snakeform.ranges import INT_MAX, MAX_DURATION_S, MAX_EXTENT, MAX_HZ, MAX_ROBOTS, span
 
@@ -158,7 +158,7 @@ def warnings_to_stderr(command: str) -> Iterator[None]:
             for w in caught:
                 if not issubclass(w.category, UserWarning):
                     continue
-                text = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
-                if text not in seen:
-                    seen.add(text)
-                    print(f"snakeform {command}: warning: {one_line(text)}", file=sys.stderr)
+                line = warning_line(command, w.message, w.category.__name__)
+                if line not in seen:
+                    seen.add(line)
+                    print(line, file=sys.stderr)

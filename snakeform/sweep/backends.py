@@ -1,5 +1,6 @@
 """Running a sweep's runs: :func:`run_one` (the same on either backend), a local process pool
-and Ray tasks. Each backend yields (row, log bytes or None) as runs finish."""
+and Ray tasks. Each backend yields (row, log bytes or None) as runs finish; a row whose run
+warned carries its warnings under :data:`WARNINGS`, for the driver to print each once."""
 
 from __future__ import annotations
 
@@ -24,6 +25,10 @@ from snakeform.sweep.results import base_row, failed_row, metric_values, one_lin
 from snakeform.sweep.spec import RunSpec, scenario_of
 
 Outcome = tuple[dict[str, Any], bytes | None]
+# A row's key for its run's warnings, (message's first line, category name, file, line) each:
+# the driver takes it out before the row is recorded. Printed by each worker, a warning came
+# once per worker process (twice with two), and under Ray after a prefix naming the process.
+WARNINGS = "_warnings"
 
 
 def _temp_prefix(spec: RunSpec) -> str:
@@ -89,6 +94,24 @@ def run_one_returning_log(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
         Path(name).unlink(missing_ok=True)
 
 
+def _recorded(spec: RunSpec, return_log: bool = False) -> tuple[Any, list[tuple]]:
+    """A worker's run (:func:`run_one`, or :func:`run_one_returning_log`) and the warnings it
+    raised, as :data:`WARNINGS` holds them."""
+    with warnings.catch_warnings(record=True) as caught:
+        out = run_one_returning_log(spec) if return_log else run_one(spec)
+    return out, [
+        (str(w.message).splitlines()[0] if str(w.message) else "", w.category.__name__,
+         str(w.filename), w.lineno)
+        for w in caught
+    ]  # fmt: skip
+
+
+def _with_warnings(row: dict[str, Any], caught: list[tuple]) -> dict[str, Any]:
+    if caught:
+        row[WARNINGS] = caught
+    return row
+
+
 def _worker_init() -> None:
     # Ctrl-C reaches the whole process group: the driver handles it and records what finished;
     # a worker just ends (its run is retried next time).
@@ -133,7 +156,7 @@ def local_backend(specs: Sequence[RunSpec], workers: int) -> Iterator[Outcome]:
                 while queue and not broken and len(pending) < workers:
                     spec = queue.pop(0)
                     try:
-                        pending[ex.submit(run_one, spec)] = spec
+                        pending[ex.submit(_recorded, spec)] = spec
                     except BrokenProcessPool:
                         queue.insert(0, spec)
                         broken = True
@@ -143,7 +166,7 @@ def local_backend(specs: Sequence[RunSpec], workers: int) -> Iterator[Outcome]:
                 for fut in done:
                     spec = pending.pop(fut)
                     try:
-                        row = fut.result()
+                        row = _with_warnings(*fut.result())
                     except BrokenProcessPool as e:
                         broken = True
                         row = failed_row(
@@ -259,7 +282,7 @@ def _ray_task(spec: RunSpec, return_log: bool) -> Any:
         with contextlib.suppress(ValueError):  # not the main thread: leave it
             signal.signal(signal.SIGINT, signal.default_int_handler)
     _one_line_warnings()
-    return run_one_returning_log(spec) if return_log else run_one(spec)
+    return _recorded(spec, return_log)
 
 
 def ray_backend(
@@ -283,11 +306,12 @@ def ray_backend(
             for ref in done:
                 spec = refs.pop(ref)
                 try:
-                    out = ray.get(ref)
+                    out, caught = ray.get(ref)
                 except Exception as e:  # the task or its worker died
                     yield failed_row(spec, f"ray task failed: {one_line(e)}"), None
                     continue
-                yield (out if return_logs else (out, None))
+                row, log = out if return_logs else (out, None)
+                yield _with_warnings(row, caught), log
     finally:
         if refs:  # a KeyboardInterrupt in each task: its finally deletes its temporary log
             for ref in refs:

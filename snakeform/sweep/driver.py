@@ -9,6 +9,7 @@ import importlib
 import os
 import resource
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -18,11 +19,11 @@ from typing import Any, Literal
 
 import orjson
 
-from snakeform.errors import InputError, SweepError
+from snakeform.errors import InputError, SweepError, is_own_warning, one_line, warning_line
 from snakeform.log.metadata import check_scan_rate
 from snakeform.log.signals import graceful_signals
 from snakeform.outputs import same_file
-from snakeform.sweep.backends import local_backend, ray_backend, ray_session
+from snakeform.sweep.backends import WARNINGS, local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
 from snakeform.sweep.results import JOURNAL, Journal, read_journal, write_tables
 from snakeform.sweep.spec import RunSpec, Sweep, expand
@@ -204,6 +205,20 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _show_warnings(caught, shown: set[str], bar) -> None:
+    """Print each warning of a run's (backends.WARNINGS) that no run printed before: one line
+    (snakeform's own as its errors are printed, another library's as Python's first line),
+    above the progress bar."""
+    for text, category, filename, lineno in caught:
+        if is_own_warning(filename):
+            line = warning_line("sweep", text, category)
+        else:
+            line = one_line(f"{filename}:{lineno}: {category}: {text}")
+        if line not in shown:
+            shown.add(line)
+            bar.write(line, file=sys.stderr)
+
+
 def run_sweep(
     sweep: Sweep,
     out_dir: str | Path,
@@ -303,10 +318,12 @@ def run_sweep(
                 dynamic_ncols=True,
             )
             executed = failed_now = 0
+            shown: set[str] = set()
             last_tables = time.monotonic()
             preload: threading.Thread | None = None
             try:
                 for row, log_bytes in outcomes:
+                    _show_warnings(row.pop(WARNINGS, ()), shown, bar)
                     if log_bytes is not None:
                         (logs_dir / f"{row['run_id']}.mcap").write_bytes(log_bytes)
                     journal.append(row)
