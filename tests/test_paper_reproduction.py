@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from snakeform.agents.follower_config import FIXES
+from snakeform.agents.params import ultimate_bounds
 from snakeform.analysis import Run, cascade_metrics, follower_series, loss_intervals, summarize
 from snakeform.config import load_scenario
 from snakeform.sim import RunOptions, run
@@ -87,8 +88,9 @@ def test_rho_and_alpha_stay_in_the_ultimate_sets_throughout_the_empty_room(paper
     settled = s.t >= t_in + SETTLE_S
     assert s.t[-1] - (t_in + SETTLE_S) >= 30.0  # at least 30 s of the empty room are judged
     rho, alpha = s.true_rho[settled], s.true_alpha[settled]
-    assert rho.min() > 1.4527 and rho.max() < 1.9259
-    assert np.abs(alpha).max() < 0.0499
+    rho_lo, rho_hi, a_lo, a_hi = ultimate_bounds(sc.controller)  # Theorem 1, item 1
+    assert rho_lo < rho.min() and rho.max() < rho_hi
+    assert a_lo < alpha.min() and alpha.max() < a_hi
     # The constraints (4) held during the whole run except while the leader was out of view
     # (paper note 61): every moment outside (4) lies in a loss, or in the 0.1 s before it
     # that the camera's next frame and the debounce take to declare it.
