@@ -443,6 +443,15 @@ def check_scenario(s: Scenario, src: str) -> None:
                 f"parameters violate the design conditions: {listed(bad)} "
                 "(pass --allow-unsafe-params to run anyway)",
             )
+        v_lead, v_known = s.leader.params.v_max, s.controller.v_leader_max
+        if v_lead > v_known:  # Theorem 1 assumes |v_L| <= v_L_bar (paper note 29)
+            raise InputError(
+                src,
+                "leader.v_max",
+                f"{v_lead:g} m/s is faster than controller.v_leader_max ({v_known:g} m/s), the "
+                "leader's speed the followers are designed for (pass --allow-unsafe-params "
+                "to run anyway)",
+            )
 
 
 def _plain(x: Any) -> Any:

@@ -1,5 +1,6 @@
 """Regions of Section III-B and Algorithm 1, row by row, with the paper's values."""
 
+import dataclasses
 import math
 
 import pytest
@@ -150,3 +151,19 @@ def test_algorithm_1_keeps_the_safe_distance(obstacles, nominal):
     d_min, seen = _walk(obstacles, nominal)
     assert d_min >= P.rho_o_safe - P.v_max * 0.03
     assert {Region.TF, Region.SF, Region.SB} <= seen
+
+
+@pytest.mark.parametrize("alpha_od_deg", [90.0, 95.0, 120.0])
+def test_the_bearing_band_holds_sf_only_where_its_turn_exists(alpha_od_deg):
+    """With the hysteresis's bearing band, SF is held past 90 degrees no further than alpha_od:
+    beyond it the avoidance turn is 0, and SF (v = 0) would leave the follower standing."""
+    p = dataclasses.replace(FollowerParams.paper(), alpha_od=math.radians(alpha_od_deg))
+    bands = (math.radians(10.0), 0.05)
+    for deg in (91.0, 94.0, 96.0, 99.0):
+        cmd, region = arbitrate(Twist(0.3, 0.0), 0.4, math.radians(deg), p, Region.SF, bands)
+        assert cmd.v > 0.0 or cmd.omega != 0.0, (deg, cmd, region)  # never standing still
+        held = deg <= alpha_od_deg
+        assert region is (Region.SF if held else Region.SB), (deg, region)
+    # the band still holds the other way: SB turns back to SF only 10 degrees inside 90
+    assert obstacle_region(0.4, math.radians(85.0), p, Region.SB, *bands) is Region.SB
+    assert obstacle_region(0.4, math.radians(79.0), p, Region.SB, *bands) is Region.SF

@@ -99,6 +99,23 @@ def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, fiel
     assert field in msg and reason in msg, msg
 
 
+def test_a_leader_faster_than_the_followers_are_designed_for_is_refused(tmp_path):
+    path = _write(tmp_path, _with(leader__v_max=0.31))  # Theorem 1 assumes |v_L| <= v_L_bar
+    with pytest.raises(InputError) as e:
+        load_scenario(path)
+    assert str(e.value) == (
+        f"{path}: leader.v_max: 0.31 m/s is faster than controller.v_leader_max (0.3 m/s), the "
+        "leader's speed the followers are designed for (pass --allow-unsafe-params to run anyway)"
+    )
+    assert load_scenario(_write(tmp_path, _with(leader__v_max=0.3))).leader.params.v_max == 0.3
+    # a design for the faster leader: (10) then asks for lower gains
+    known = {"v_leader_max": 0.35, "k_rho": 0.005, "k_alpha": 0.38}
+    both = _with(leader__v_max=0.35, **{f"controller__{k}": v for k, v in known.items()})
+    assert load_scenario(_write(tmp_path, both)).leader.params.v_max == 0.35
+    allowed = _with(leader__v_max=0.6, allow_unsafe_params=True)
+    assert load_scenario(_write(tmp_path, allowed)).leader.params.v_max == 0.6
+
+
 def test_unsafe_parameters_run_when_allowed(tmp_path):
     sc = load_scenario(_write(tmp_path, _with(controller__k_rho=0.01, allow_unsafe_params=True)))
     assert sc.controller.k_rho == 0.01

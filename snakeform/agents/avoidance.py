@@ -49,8 +49,8 @@ def obstacle_region(
     into the more cautious side at the paper's value and back only beyond it by a band:
     leaving the safe regions needs rho_o > rho_o_safe + distance_band (m), leaving the
     transition regions for NONE rho_o > rho_o_sen + distance_band, and changing sides needs
-    |alpha_o| beyond pi/2 by bearing_band (rad). With both bands 0 (the default) this is the
-    paper's partition exactly.
+    |alpha_o| beyond pi/2 by bearing_band (rad), front to back no further than alpha_od. With
+    both bands 0 (the default) this is the paper's partition exactly.
     """
     held = prev is not Region.NONE
     if rho_o > p.rho_o_sen + (distance_band if held else 0.0):
@@ -59,7 +59,9 @@ def obstacle_region(
         raise ValueError(f"obstacle_region: NaN input (rho_o={rho_o}, alpha_o={alpha_o})")
     bearing = abs(wrap_angle(alpha_o))
     if prev is Region.TF or prev is Region.SF:
-        front = bearing <= _HALF_PI + bearing_band
+        # Held in front no further than alpha_od: beyond it the avoidance turn is 0 (paper
+        # note 8), and SF, with v = 0, would leave the follower standing still.
+        front = bearing <= min(_HALF_PI + bearing_band, p.alpha_od)
     elif prev is Region.TB or prev is Region.SB:
         front = bearing <= _HALF_PI - bearing_band
     else:
@@ -113,10 +115,12 @@ def arbitrate(
       paper note 6) becomes 0 (paper note 18): the paper wrote Algorithm 1 for forward motion,
       and reversing here drives onto the obstacle behind. The turn is kept;
     * TF: v nominal, omega = clip(omega_nominal + omega_F,a, -omega_max, omega_max) (paper note 7);
-    * SF: v = 0, omega = omega_F,a (stop and turn away). For alpha_od >= pi/2, which the
-      sanity check requires, omega_F,a is non-zero everywhere in SF (|alpha_o| <= pi/2 <=
-      alpha_od, and it is 2 beta_alpha_o/alpha_od > 0 dead ahead); with a smaller alpha_od
-      an obstacle at alpha_od < |alpha_o| <= pi/2 would leave the follower standing still;
+    * SF: v = 0, omega = omega_F,a (stop and turn away). For alpha_od > pi/2 omega_F,a is
+      non-zero everywhere in SF (|alpha_o| <= pi/2 < alpha_od, and it is
+      2 beta_alpha_o/alpha_od > 0 dead ahead); at alpha_od = pi/2, which the sanity check
+      still takes, it is zero only at |alpha_o| = pi/2 exactly (paper note 27); with a
+      smaller alpha_od an obstacle at alpha_od < |alpha_o| <= pi/2 would leave the follower
+      standing still;
     * SB: v = v_avoid, omega = 0 (drive straight away from the obstacle behind); with front
       given, v = :func:`front_speed` (paper note 48).
 
