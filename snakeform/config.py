@@ -444,7 +444,8 @@ def check_scenario(s: Scenario, src: str) -> None:
                 "(pass --allow-unsafe-params to run anyway)",
             )
         v_lead, v_known = s.leader.params.v_max, s.controller.v_leader_max
-        if v_lead > v_known:  # Theorem 1 assumes |v_L| <= v_L_bar (paper note 29)
+        # Theorem 1 assumes |v_L| <= v_L_bar (paper note 29); a leader alone is followed by none
+        if v_lead > v_known and s.formation.followers:
             raise InputError(
                 src,
                 "leader.v_max",

@@ -114,6 +114,8 @@ def test_a_leader_faster_than_the_followers_are_designed_for_is_refused(tmp_path
     assert load_scenario(_write(tmp_path, both)).leader.params.v_max == 0.35
     allowed = _with(leader__v_max=0.6, allow_unsafe_params=True)
     assert load_scenario(_write(tmp_path, allowed)).leader.params.v_max == 0.6
+    alone = _with(leader__v_max=0.6, formation__followers=0)  # no follower's design to break
+    assert load_scenario(_write(tmp_path, alone)).leader.params.v_max == 0.6
 
 
 def test_unsafe_parameters_run_when_allowed(tmp_path):
