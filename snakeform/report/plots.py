@@ -40,7 +40,8 @@ REASON_COLOURS = {
 }
 DPI = 110
 LIGHT_ZONE_COLOUR = "#ffe066"
-# The bounds drawn on a follower's curves: in no robot's colour (FOLLOWER_COLOURS).
+# The bounds drawn on a follower's curves: in no robot's colour (FOLLOWER_COLOURS, the leader's),
+# told apart by their line styles (constraints dashed, ultimate sets dotted).
 BOUND_COLOUR = "black"
 # The follower figure's margins and gaps (fractions of its 12 x 10 in).
 FOLLOWER_GRID = dict(left=0.065, right=0.99, bottom=0.055, top=0.97, wspace=0.17, hspace=0.16)
@@ -240,7 +241,7 @@ def plot_follower(
     a_rho.plot(s.det_t[seen], s.det_rho[seen], ".", color="0.45", ms=1.0, label="camera")
     a_rho.plot(s.t, s.true_rho, color=colour, lw=1.1, label="rho (true)")
     _bounds(a_rho, b["rho_min"], b["rho_max"], BOUND_COLOUR, "--", "constraints (4)")
-    _bounds(a_rho, b["rho_ultimate_lo"], b["rho_ultimate_hi"], "tab:green", ":", "ultimate bounds")
+    _bounds(a_rho, b["rho_ultimate_lo"], b["rho_ultimate_hi"], BOUND_COLOUR, ":", "ultimate bounds")
     a_rho.set_ylabel("rho [m]")
     a_rho.set_title(f"(a) {robot}: distance to {s.predecessor}")
 
@@ -251,7 +252,7 @@ def plot_follower(
         a_alpha,
         b["alpha_ultimate_lo"],
         b["alpha_ultimate_hi"],
-        "tab:green",
+        BOUND_COLOUR,
         ":",
         "ultimate bounds",
         deg,
