@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from snakeform.analysis import Run
 from snakeform.cli import main as cli
 from snakeform.config import load_scenario
 from snakeform.errors import InputError
@@ -129,6 +130,25 @@ def test_a_bad_set_value_is_named_on_set_not_on_the_file(tmp_path, capsys, durat
     assert len(err) == 1
     assert err[0].startswith("snakeform run: error: " + line.format(file=scenario)), err
     assert not (tmp_path / "r.mcap").exists()
+
+
+def test_followers_on_a_tree_is_refused_not_turned_into_a_chain(tmp_path, capsys):
+    scenario = tmp_path / "s.yaml"
+    tree = "formation:\n  edges: [[0, 1], [0, 2], [1, 3]]\n"
+    scenario.write_text(scenario_text().replace("duration_s: 5", "duration_s: 0.1") + tree)
+    out = tmp_path / "r.mcap"
+    assert cli(["run", str(scenario), "--out", str(out), "--followers", "2"]) == 2
+    assert capsys.readouterr().err == (
+        "snakeform run: error: --followers: sets a chain's length, and the scenario's "
+        "formation.edges give a tree: edit its edges, or add --set formation.edges=null to run "
+        "a chain instead\n"
+    )
+    assert not out.exists()
+    # the tree's own count runs the tree; with the edges dropped, --followers runs a chain
+    for extra, kind in ((["--followers", "3"], "tree"), (["--followers", "2", "--set",
+                        "formation.edges=null"], "chain")):  # fmt: skip
+        assert cli(["run", str(scenario), "--out", str(out), "--force", *extra]) == 0
+        assert Run(out).metadata["formation"]["kind"] == kind
 
 
 def test_aliases_shared_by_siblings_are_no_recursion():

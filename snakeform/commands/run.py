@@ -25,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--followers",
         type=followers,
         metavar="N",
-        help="override the chain length (formation.followers)",
+        help="override the chain length (formation.followers; not for a tree's formation.edges)",
     )
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds")
     p.add_argument("--seed", type=non_negative_int, metavar="K", help="override the seed")
@@ -87,7 +87,6 @@ def overrides_from(args: argparse.Namespace, with_set: bool = True) -> dict:
     o: dict = {}
     if args.followers is not None:
         o["formation.followers"] = args.followers
-        o["formation.edges"] = None
     if args.duration is not None:
         o["duration_s"] = args.duration
     if args.seed is not None:
@@ -109,6 +108,14 @@ def blame_override(error: InputError, args: argparse.Namespace) -> InputError:
     or parameters that no longer fit together)."""
     from snakeform.config import load_scenario
 
+    if error.source == str(args.scenario) and error.field == "formation.followers":
+        if args.followers is not None and _edges_of(args) is not None:
+            return InputError(
+                "--followers",
+                "",
+                "sets a chain's length, and the scenario's formation.edges give a tree: edit "
+                "its edges, or add --set formation.edges=null to run a chain instead",
+            )
     if error.source != str(args.scenario) or not args.set:
         return error
     try:
@@ -116,6 +123,17 @@ def blame_override(error: InputError, args: argparse.Namespace) -> InputError:
     except InputError:
         return error  # the file's own fault (too)
     return InputError("--set", error.field, error.reason)
+
+
+def _edges_of(args: argparse.Namespace):
+    """The formation.edges that --set or the scenario file give (None: a chain)."""
+    from snakeform.inputs import read_yaml
+
+    given = dict(getattr(args, "set", None) or [])
+    if "formation.edges" in given:
+        return given["formation.edges"]
+    formation = read_yaml(args.scenario).get("formation")
+    return formation.get("edges") if isinstance(formation, dict) else None
 
 
 def main(args: argparse.Namespace) -> int:
