@@ -1,10 +1,16 @@
-"""A sweep's warnings: raised in its workers, printed once by the driver."""
+"""A sweep's warnings, printed once by the driver, and its signals in a background job."""
 
 from __future__ import annotations
 
 import csv
+import signal
+import subprocess
+import sys
+import time
 import warnings
 from pathlib import Path
+
+import pytest
 
 from snakeform.errors import _PACKAGE
 from snakeform.sweep import backends as B
@@ -58,3 +64,33 @@ def test_each_warning_is_printed_once_for_the_sweep_and_kept_out_of_its_rows(
     assert len(rows) == 3 and B.WARNINGS not in rows[0]
     journal = (tmp_path / "out" / JOURNAL).read_text()
     assert B.WARNINGS not in journal
+
+
+def test_a_sweep_in_a_scripts_background_stops_on_sigint(tmp_path):
+    """A background job of a script inherits SIGINT ignored; the sweep stops on it as run does."""
+    sweep = tmp_path / "long.yaml"
+    sweep.write_text(
+        f"base: {OPEN}\nduration_s: 600\nseeds: 2\noverrides: {{mode: kinematic}}\n"
+        "grid:\n  formation.followers: [1]\n"
+    )
+    scratch = tmp_path / "o" / ".tmp"  # where a local run writes its log
+    argv = ["sweep", str(sweep), "--workers", "1", "--no-progress", "--out", str(tmp_path / "o")]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "snakeform.cli", *argv],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    try:
+        for _ in range(240):  # the first run's temporary log appears once its worker is up
+            if list(scratch.glob("*.mcap")):
+                break
+            time.sleep(0.25)
+        else:
+            pytest.fail("the run's temporary log never appeared")
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and err.strip().endswith("snakeform sweep: interrupted"), err

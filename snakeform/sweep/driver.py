@@ -120,14 +120,17 @@ def _lock(out_dir: Path) -> Iterator[None]:
 
 def _signals_as_interrupt() -> Callable[[], None]:
     """Treat SIGTERM and SIGHUP like Ctrl-C while the sweep runs (finished runs are kept,
-    workers stopped, exit 130; a hung-up terminal is muted first); returns the function that
-    restores the previous handlers. Only in the main thread. (KeyboardInterrupt itself, not
-    log.signals.Interrupted: once, a Ray driver that Interrupted stopped inside ray.wait
-    aborted on a failed internal check.)"""
+    workers stopped, exit 130; a hung-up terminal is muted first), and SIGINT too when it
+    came in ignored (a script's background job inherits it so; ``run`` stops on it there);
+    returns the function that restores the previous handlers. Only in the main thread.
+    (KeyboardInterrupt itself, not log.signals.Interrupted: once, a Ray driver that
+    Interrupted stopped inside ray.wait aborted on a failed internal check.)"""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
     stack = contextlib.ExitStack()
     signums = (signal.SIGTERM, signal.SIGHUP)
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signums += (signal.SIGINT,)
     stack.enter_context(graceful_signals(signums, False, lambda signum: KeyboardInterrupt()))
     return stack.close
 
