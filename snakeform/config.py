@@ -420,8 +420,8 @@ def check_scenario(s: Scenario, src: str) -> None:
         raise InputError(
             src,
             "leader.start",
-            f"({s.leader.start.x}, {s.leader.start.y}) is inside or touching "
-            f"an obstacle (robot radius {radius:.2f} m)",
+            f"({s.leader.start.x}, {s.leader.start.y}) is closer to an obstacle than the "
+            f"robot's radius, {radius:.2f} m (half its footprint's diagonal)",
         )
     for i, (x, y) in enumerate(s.leader.route[1:]):
         if not geo.inside_floor(x, y):

@@ -90,15 +90,16 @@ class Timing:
         Raises InputError when the control period is not a whole number of physics steps.
         """
         if not control_period_s > 0:
-            raise InputError(source, "control_period_s", f"must be > 0, got {control_period_s}")
+            why = f"must be > 0, got {control_period_s}"
+            raise InputError(source, "timing.control_period_s", why)
         if not physics_dt_s > 0:
-            raise InputError(source, "physics_dt_s", f"must be > 0, got {physics_dt_s}")
+            raise InputError(source, "timing.physics_dt_s", f"must be > 0, got {physics_dt_s}")
         ratio = control_period_s / physics_dt_s
         n = round(ratio)
         if n < 1 or not math.isclose(ratio, n, rel_tol=0, abs_tol=1e-9):
             raise InputError(
                 source,
-                "physics_dt_s",
+                "timing.physics_dt_s",
                 f"control period {control_period_s} s is {ratio:.6g} physics steps of "
                 f"{physics_dt_s} s; it must be a whole number",
             )

@@ -139,5 +139,9 @@ def build_dataclass(cls: type, data: Any, source: str | Path, prefix: str, base=
         if callable(validate):
             validate()
     except (ValueError, TypeError) as e:
+        # A check that names its field ("FollowerConfig.fixes: ...") is named by its key.
+        field, sep, reason = str(e).removeprefix(f"{cls.__name__}.").partition(": ")
+        if sep and str(e).startswith(f"{cls.__name__}.") and field.isidentifier():
+            raise InputError(source, f"{prefix}.{field}", reason) from None
         raise InputError(source, prefix, str(e)) from None
     return obj
