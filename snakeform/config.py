@@ -113,7 +113,9 @@ class FormationConfig:
 
     followers: Followers = 1
     edges: tuple[tuple[RobotId, RobotId], ...] | None = None
-    sibling_spread: HalfTurn = math.radians(25.0)
+    # Two siblings 45 degrees apart stand clear of each other's rho_o_sen at the paper's rho_d;
+    # at 25 they avoided each other nearly all the time, and stopped (docs/scenarios.md).
+    sibling_spread: HalfTurn = math.radians(45.0)
     spawn: str = "behind"
     spawn_path: tuple[tuple[Metres, Metres], ...] | None = None
     ANGLE_FIELDS: typing.ClassVar[frozenset[str]] = frozenset({"sibling_spread"})

@@ -66,7 +66,7 @@ def check_fan(tree: Formation, spread: float, params: FollowerParams, src: str) 
     """Siblings fan out sibling_spread apart (formation.setpoints): the outermost must stay
     inside the controller's bearing bounds, or its setpoint breaks constraint (4)."""
     limit = min(params.alpha_max, -params.alpha_min)
-    most = 1 + 2 * math.floor((limit - 1e-9) / spread)  # an odd fan: one sibling on the axis
+    most = 1 + math.floor((2 * limit - 1e-9) / spread)  # (most - 1) / 2 * spread < limit
     for k in range(tree.size):
         m = len(tree.followers_of(k))
         if m > 1 and (m - 1) / 2 * spread >= limit:
@@ -76,7 +76,8 @@ def check_fan(tree: Formation, spread: float, params: FollowerParams, src: str) 
                 f"robot_{k} has {m} followers: {math.degrees(spread):g} degrees apart the "
                 f"outermost stand {math.degrees((m - 1) / 2 * spread):g} degrees off its axis, "
                 f"beyond the controller's {math.degrees(limit):g} degree bearing bound; give at "
-                f"most {max(most, 1)} followers per robot or a smaller sibling_spread_deg",
+                f"most {most} follower{'s' if most > 1 else ''} per robot or a smaller "
+                "sibling_spread_deg",
             )
 
 

@@ -89,6 +89,21 @@ def test_the_shipped_scenario_resolves_every_default():
             "is 1 but formation.edges gives 2 followers",
         ),
         ({"controller__preset": "fancy"}, "controller.preset", "unknown preset"),
+        (  # at the default 45 degrees two siblings fit the 35 degree bound, not three
+            {"formation__edges": [[0, 1], [0, 2], [0, 3]], "formation__followers": 3},
+            "formation.edges",
+            "outermost stand 45 degrees off its axis, beyond the controller's 35 degree bearing "
+            "bound; give at most 2 followers per robot or a smaller sibling_spread_deg",
+        ),
+        (
+            {
+                "formation__edges": [[0, 1], [0, 2]],
+                "formation__followers": 2,
+                "formation__sibling_spread_deg": 80,
+            },
+            "formation.edges",
+            "give at most 1 follower per robot or",
+        ),
     ],
 )
 def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, field, reason):

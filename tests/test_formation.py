@@ -7,6 +7,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from snakeform.agents.params import (
@@ -15,6 +16,7 @@ from snakeform.agents.params import (
     k_alpha_bound,
     within_constraints,
 )
+from snakeform.analysis import Run, follower_series
 from snakeform.config import load_scenario, scenario_from_mapping
 from snakeform.errors import InputError
 from snakeform.formation import Setpoint, chain, follower_params, from_edges, setpoints
@@ -156,7 +158,8 @@ def _scenario(**over):
             "start": {"x": -12.0, "y": 0.0, "yaw_deg": 0},
             "route": [[0.0, 0.0], [6.0, 6.0], [12.0, 6.0]],
         },
-        "formation": {"edges": [[0, 1], [0, 2], [0, 3]]},
+        # three abreast fit inside the 35 degree bearing bound only closer than the default
+        "formation": {"edges": [[0, 1], [0, 2], [0, 3]], "sibling_spread_deg": 30},
         "controller": {"preset": "paper"},
         "sensors": {"lidar": {"range_max": 8.0}},
     }
@@ -186,6 +189,23 @@ def test_tree_of_one_leader_and_three_followers_runs_without_collisions():
         for b in range(a + 1, 4):
             pa, pb = final[a].pose, final[b].pose
             assert math.hypot(pa.x - pb.x, pa.y - pb.y) > 0.71
+
+
+def test_two_siblings_at_the_default_spread_do_not_avoid_each_other(tmp_path):
+    """Siblings sense each other as obstacles (there is no communication): at the default
+    spread two of them stand farther apart than rho_o_sen, so on open floor, through the
+    route's bend too, neither enters an obstacle region nor stops (at 25 degrees both were in
+    one on nearly every tick, and stopped now and then)."""
+    sc = _scenario(formation={"edges": [[0, 1], [0, 2]]}, duration_s=40)
+    out = tmp_path / "fan.mcap"
+    assert run(sc, RunOptions(out=out)).collisions == ()
+    log = Run(out)
+    for robot in ("robot_1", "robot_2"):
+        s = follower_series(log, robot)
+        after = s.ctrl_t > 3.0  # past the start, where the leader pulls away
+        assert set(s.region[after]) == {"none"}, (robot, set(s.region[after]))
+        assert (s.cmd_v[s.cmd_t > 3.0] > 0.05).all(), robot
+        assert s.rho_o[after][np.isfinite(s.rho_o[after])].min() > sc.controller.rho_o_sen
 
 
 def test_followers_flag_overrides_the_chain_length(tmp_path):
