@@ -227,7 +227,7 @@ def _limit_file_size(limit: int = 200_000) -> None:  # in the child: writes past
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
 
-def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path):
+def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path, capsys):
     kernel_module()  # the kernels' cache written here, where the child's limit cannot cut it
     out = tmp_path / "cut.mcap"
     proc = subprocess.run(
@@ -256,6 +256,14 @@ def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path):
     assert cli(["salvage", str(out), str(fixed)]) == 0
     run = Run(fixed)
     assert 1.0 < run.end_time_s < 30.0  # seconds of the run survive, the cut tail does not
+    capsys.readouterr()
+    # a whole file, but its run was cut: the report says so, as it does of the cut file
+    report = tmp_path / "rep"
+    assert cli(["report", str(fixed), "--out", str(report), "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    assert f"; log salvaged, its run CUT, up to {run.end_time_s:.2f} s" in text, text
+    info = orjson.loads((report / "summary.json").read_bytes())["run"]
+    assert info["complete"] and not info["run_ended"]
 
 
 def test_a_kernel_cache_that_cannot_be_written_is_a_warning_and_the_run_goes_on(tmp_path):

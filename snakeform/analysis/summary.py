@@ -137,6 +137,8 @@ def run_info(run: Run) -> dict[str, Any]:
     return {
         "log": str(run.path),
         "complete": run.complete,
+        # False for a run cut short by a crash or a kill, its file salvaged (no result record)
+        "run_ended": run.result is not None,
         "scenario": sc.get("name"),
         "world": sc.get("world"),
         "seed": rec.seed if rec.seed is not None else sc.get("seed"),

@@ -13,6 +13,14 @@ def _f(x: Any, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
 
 
+def _log_state(run) -> str:
+    """The log's state in a word or three: complete, CUT (no footer: read as it stands), or
+    salvaged (a whole file, but its run never recorded its end: a crash or a kill cut it)."""
+    if not run.get("complete"):
+        return "CUT"
+    return "complete" if run.get("run_ended", True) else "salvaged, its run CUT,"
+
+
 def _stopped(run) -> str:
     """Where a signal stopped the run before its duration, in words ("" when none did)."""
     signum = run.get("interrupted")
@@ -62,7 +70,7 @@ def text_table(summary: RunSummary) -> str:
     lines.append("")
     lines.append(
         f"{run.get('scenario')}: {run.get('robots')} robots, {run.get('mode')}, seed "
-        f"{run.get('seed')}; log {'complete' if run.get('complete') else 'CUT'} up to "
+        f"{run.get('seed')}; log {_log_state(run)} up to "
         f"{_f(run.get('log_end_s'), '.2f')} s{_stopped(run)}; wall {_f(summary.wall_s, '.1f')} s"
     )
     causes = ", ".join(f"{k} {v}" for k, v in sorted(c.loss_causes.items())) or "none"
