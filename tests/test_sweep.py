@@ -763,6 +763,9 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
         load_sweep(sweep)
     with pytest.raises(InputError, match="grid.seed: the seeds come from"):
         load_sweep(write_sweep(tmp_path / "t.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{seed: [1]}}"))
+    both = f"base: {OPEN}\nseeds: 1\nduration_s: 1\noverrides: {{duration_s: 5}}\ngrid: {{a: [1]}}"
+    with pytest.raises(InputError, match="overrides.duration_s: duration_s is set by the sweep's"):
+        load_sweep(write_sweep(tmp_path / "d.yaml", both))
     with pytest.raises(InputError, match="grid.recovery: duplicate value 'stop'"):
         load_sweep(
             write_sweep(

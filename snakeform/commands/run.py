@@ -98,8 +98,24 @@ def overrides_from(args: argparse.Namespace, with_set: bool = True) -> dict:
     if getattr(args, "safety", None) is not None:
         o["safety"] = args.safety
     if with_set:
-        o.update(getattr(args, "set", None) or [])
+        given = getattr(args, "set", None) or []
+        for key, _ in given:  # one of the two would be lost, and nothing said which
+            if key in o:
+                flag = _FLAG_OF.get(key, key)
+                raise InputError("--set", key, f"is given by {flag} too: give one of the two")
+        o.update(given)
     return o
+
+
+# The flags that set a scenario key, by key (the others are named by their key).
+_FLAG_OF = {
+    "formation.followers": "--followers",
+    "duration_s": "--duration",
+    "seed": "--seed",
+    "mode": "--mode",
+    "allow_unsafe_params": "--allow-unsafe-params",
+    "safety": "--safety",
+}
 
 
 def blame_override(error: InputError, args: argparse.Namespace) -> InputError:

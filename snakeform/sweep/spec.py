@@ -232,6 +232,10 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
     for fixed, value in f.overrides.items():
         if fixed == "seed":
             raise InputError(path, f"overrides.{fixed}", "the seeds come from `seeds`")
+        if fixed == "duration_s" and f.duration_s is not None:  # one of the two would be lost
+            raise InputError(
+                path, f"overrides.{fixed}", "duration_s is set by the sweep's `duration_s`"
+            )
         try:
             _json(value)
         except ValueError as e:
