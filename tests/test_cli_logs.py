@@ -152,3 +152,21 @@ def test_export_report_and_salvage_of_a_cut_log(log, tmp_path):
     assert again.returncode == 0 and _own_lines(again.stderr) == []
     rows = pq.read_table(tmp_path / "f" / "robot_1.truth.parquet").num_rows
     assert rows == pq.read_table(tmp_path / "e" / "robot_1.truth.parquet").num_rows > 0
+
+
+def test_salvage_of_a_log_with_nothing_after_its_header_is_refused(log, tmp_path, capsys):
+    from snakeform.cli import main as cli
+
+    data = log.read_bytes()
+    header_end = 8 + 9 + int.from_bytes(data[9:17], "little")  # magic, then the Header record
+    for n in (8, header_end):
+        cut = tmp_path / f"cut{n}.mcap"
+        cut.write_bytes(data[:n])
+        out = tmp_path / f"fixed{n}.mcap"
+        assert cli(["salvage", str(cut), str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err == (
+            f"snakeform salvage: error: {cut}: nothing to salvage: no complete record after "
+            "its header\n"
+        ), err
+        assert list(tmp_path.glob("fixed*")) == []  # no file no reader takes, no partial one

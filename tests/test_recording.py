@@ -721,6 +721,11 @@ def test_salvage_keeps_exactly_the_complete_chunks(tmp_path):
         kept = set().union(*(keys for start, length, keys in chunks if start + length <= cut))
         expected = [m for m in all_messages if (m.topic, m.log_time_ns) in kept]
         out = tmp_path / f"salvaged_{cut}.mcap"
+        if cut == 20:  # inside the header: nothing to keep, and no file written
+            with pytest.raises(InputError, match="nothing to salvage"):
+                salvage(cut_path, out)
+            assert not out.exists()
+            continue
         report = salvage(cut_path, out)
         assert not report.was_complete
         assert report.messages_recovered == len(expected), cut

@@ -54,7 +54,8 @@ def salvage(
     attachments are copied in file order, with their times; corrupt chunks are skipped. The
     output is written beside ``out_path`` and renamed into place when finished. An already
     complete input is rewritten too (report.was_complete tells). Raises InputError for a
-    missing, empty or non-MCAP input, or when ``out_path`` is the input.
+    missing, empty or non-MCAP input, one with no complete record after its header (nothing
+    is written then), or when ``out_path`` is the input.
     """
     src, dst = Path(cut_path), Path(out_path)
     open_mcap(src).close()
@@ -124,6 +125,9 @@ def salvage(
             if not started:
                 writer.start(profile="", library=LIBRARY)
             writer.finish()
+        if not (n_messages or n_metadata or n_attachments or channel_map):
+            # A file no reader takes: better none, and the user told so.
+            raise InputError(src, "", "nothing to salvage: no complete record after its header")
         os.replace(tmp, dst)
     except BaseException:
         tmp.unlink(missing_ok=True)
