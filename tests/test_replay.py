@@ -213,3 +213,33 @@ def test_replay_refuses_a_used_out_folder_without_force(case, tmp_path, capsys):
     assert main(["replay", str(case), "--out", str(out)]) == 2
     assert "--force" in capsys.readouterr().err
     assert main(["replay", str(case), "--out", str(out), "--force"]) == 0
+
+
+def test_a_damaged_chunk_is_refused_and_a_cut_log_replays(references, tmp_path, capsys):
+    """A damaged chunk's ticks are lost, and replaying past them reported a false 'differ';
+    a cut log is a whole prefix of its run, and replays."""
+    from mcap.reader import make_reader
+
+    log = references / "kinematic.mcap"
+    data = bytearray(log.read_bytes())
+    with log.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    chunk = next(  # the first chunk of the JSON messages (not the scans' lane)
+        c
+        for c in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        if any(not topics[k].endswith("/scan") for k in c.message_index_offsets)
+    )
+    at = chunk.chunk_start_offset + chunk.chunk_length // 2
+    data[at : at + 2] = bytes(255 - b for b in data[at : at + 2])
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    assert main(["replay", str(damaged), "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"snakeform replay: error: {damaged}: chunk at byte "), err
+    assert err.endswith(": replay needs every tick, and its ticks are lost\n"), err
+    assert not (tmp_path / "d").exists()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(log.read_bytes()[: int(0.7 * len(data))])
+    assert main(["replay", str(cut), "--out", str(tmp_path / "c"), "--tol", "0"]) == 0
+    assert "every follower agrees (2)" in capsys.readouterr().out

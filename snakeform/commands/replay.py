@@ -167,9 +167,19 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
     from snakeform.commands.args import check_input_log, warnings_to_stderr
+    from snakeform.errors import InputError
+    from snakeform.log.reader import damaged_chunks
     from snakeform.outputs import check_output_dir, output_dir
 
     check_input_log(args.log, "replay")  # the input first: a bad log is named before --out
+    # The ticks of a damaged chunk are lost, and what follows them would differ for no change
+    # of the code (a false regression). A cut log is a whole prefix: it replays.
+    damaged = damaged_chunks(args.log, lambda topic: topic.endswith("/scan"))
+    if damaged:
+        more = f" (and {len(damaged) - 1} more)" if len(damaged) > 1 else ""
+        raise InputError(
+            args.log, "", f"{damaged[0]}{more}: replay needs every tick, and its ticks are lost"
+        )
     run = Run(args.log)
     setup = replay_setup(run, args.set, args.policy, args.tracking)
     out = args.out or args.log.with_name(args.log.stem + "-replay")

@@ -55,6 +55,17 @@ def report_damage(
     warnings.warn(text, category, stacklevel=stacklevel)
 
 
+def damaged_chunks(path: str | os.PathLike[str], skip_topic: Callable[[str], bool]) -> list[str]:
+    """The damaged chunks of an MCAP (one line each, as :class:`ScanStatus` gives them) among
+    those holding a topic that ``skip_topic`` does not skip (a chunk of only skipped topics is
+    not even decompressed): one pass over the file."""
+    status, skip = ScanStatus(), set()
+    for record in scan_records(Path(path), status, skip):
+        if isinstance(record, Channel) and skip_topic(record.topic):
+            skip.add(record.id)
+    return list(status.damaged_chunks)
+
+
 def decodable(message_encoding: str, schema_name: str) -> bool:
     """Whether :func:`decode_payload` reads messages of this encoding and schema."""
     return message_encoding == MESSAGE_ENCODING or (
