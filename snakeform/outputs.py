@@ -106,13 +106,19 @@ def check_output_file(
         _refuse_inputs(flag, path, inputs, inside=False)
         if not force:
             raise InputError(flag, "", f"{path} exists; pass --force to overwrite it")
-    elif not force and os.path.islink(path):
-        target = os.readlink(path)
-        raise InputError(
-            flag, "", f"{path} is a link to a missing file ({target}); pass --force to write there"
-        )
+    elif os.path.islink(path):
+        if not force:
+            target = os.readlink(path)
+            why = f"{path} is a link to a missing file ({target}); pass --force to write there"
+            raise InputError(flag, "", why)
+        _check_folder(_link_target(path).parent, flag, path)  # where the write will go
     _check_folder(path.parent if str(path.parent) else Path("."), flag, path)
     return path
+
+
+def _link_target(path: Path) -> Path:
+    """Where a symbolic link points (relative to its own folder)."""
+    return path.parent / os.readlink(path)
 
 
 def check_output_dir(
@@ -141,11 +147,16 @@ def check_output_dir(
 
 
 def make_parent(path: Path, flag: str) -> None:
-    """Create the folder of ``path`` (checked before), as a one-line error if that fails."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(flag, "", f"cannot create {path.parent}: {_reason(exc)}") from None
+    """Create the folder of ``path`` (checked before), and of its target for a dangling link
+    (written through), as a one-line error if that fails."""
+    folders = [path.parent]
+    if os.path.islink(path) and not path.exists():  # a dangling link: written through
+        folders.append(_link_target(path).parent)
+    for folder in folders:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(flag, "", f"cannot create {folder}: {_reason(exc)}") from None
 
 
 def _entries(folder: Path) -> set[Path]:

@@ -5,6 +5,7 @@ draws on a terminal (or with --progress)."""
 
 from __future__ import annotations
 
+import errno
 import os
 import resource
 import signal
@@ -126,11 +127,33 @@ def test_a_bad_output_path_is_one_line_exit_2_and_touches_nothing(case, log, tmp
     assert not (tmp_path / "gone").exists()
 
 
-def test_a_log_that_cannot_be_made_is_one_line_without_a_salvage_hint(tmp_path, capsys):
+def test_a_log_that_cannot_be_made_is_one_line_without_a_salvage_hint(
+    tmp_path, monkeypatch, capsys
+):
+    from snakeform.log import runlog
+
+    def refused(path, **kw):  # what the checks cannot foresee: a folder that turns read-only
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+
+    monkeypatch.setattr(runlog, "Recorder", refused)
+    out = tmp_path / "x.mcap"
+    msg = _refused(["run", str(_scenario(tmp_path)), "--out", str(out)], capsys)
+    assert msg == f"snakeform run: error: {out}: cannot write: permission denied"
+    assert not out.exists()
+
+
+def test_a_dangling_link_under_force_is_written_through(tmp_path, capsys):
     link = tmp_path / "link.mcap"
-    link.symlink_to(tmp_path / "gone" / "x.mcap")  # --force writes through it: no such folder
-    msg = _refused(["run", str(_scenario(tmp_path)), "--out", str(link), "--force"], capsys)
-    assert msg == f"snakeform run: error: {link}: cannot write: no such file or directory"
+    link.symlink_to(tmp_path / "gone" / "x.mcap")  # its target's folder is made, as --out's is
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(link), "--force"]) == 0
+    assert link.is_symlink() and read_summary_info(tmp_path / "gone" / "x.mcap").message_count
+    capsys.readouterr()
+    bad = tmp_path / "bad.mcap"
+    bad.symlink_to(tmp_path / "file.txt" / "x.mcap")
+    (tmp_path / "file.txt").write_text("x")
+    msg = _refused(["run", str(_scenario(tmp_path)), "--out", str(bad), "--force"], capsys)
+    assert msg.startswith(f"snakeform run: error: --out: cannot write {bad}: "), msg
+    assert msg.endswith("not a directory"), msg
 
 
 def test_run_checks_out_before_reading_the_scenario(tmp_path, capsys):
@@ -673,8 +696,6 @@ def test_force_never_overwrites_the_input(log, tmp_path, capsys):
 
 def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, capsys):
     """The writer's file reports a full disk once 150 kB are written (as ENOSPC would)."""
-    import errno
-
     from snakeform.log.mcap_writer import McapWriter
 
     original = McapWriter._write
