@@ -15,6 +15,11 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def counted(n: int, noun: str) -> str:
+    """``n noun``, the noun in the plural (an added s) unless n is 1: '1 run', '8 runs'."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 _PACKAGE = str(Path(__file__).resolve().parent) + os.sep
 
 

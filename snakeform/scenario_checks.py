@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from typing import Any, Protocol
 
 from snakeform.agents.params import FollowerParams
-from snakeform.errors import InputError
+from snakeform.errors import InputError, counted
 from snakeform.formation import Formation, from_edges, is_chain
 from snakeform.inputs import cut
 from snakeform.ranges import MAX_TICKS
@@ -76,7 +76,7 @@ def check_fan(tree: Formation, spread: float, params: FollowerParams, src: str) 
                 f"robot_{k} has {m} followers: {math.degrees(spread):g} degrees apart the "
                 f"outermost stand {math.degrees((m - 1) / 2 * spread):g} degrees off its axis, "
                 f"beyond the controller's {math.degrees(limit):g} degree bearing bound; give at "
-                f"most {most} follower{'s' if most > 1 else ''} per robot or a smaller "
+                f"most {counted(most, 'follower')} per robot or a smaller "
                 "sibling_spread_deg",
             )
 

@@ -16,7 +16,7 @@ from snakeform.commands.args import (
     wants_progress,
     whole_number,
 )
-from snakeform.errors import InputError, one_line
+from snakeform.errors import InputError, counted, one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -199,8 +199,8 @@ def main(args: argparse.Namespace) -> int:
                 live.close()
     n_f = result.robots - 1
     print(
-        f"{scenario.name}: {result.robots} robot{'s' if result.robots != 1 else ''} (1 leader, "
-        f"{n_f} follower{'s' if n_f != 1 else ''}), {result.mode}, seed {result.seed}"
+        f"{scenario.name}: {counted(result.robots, 'robot')} (1 leader, "
+        f"{counted(n_f, 'follower')}), {result.mode}, seed {result.seed}"
     )
     print(
         f"simulated {result.sim_s:.1f} s in {result.wall_s:.1f} s wall "

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from snakeform.commands.args import add_progress_arguments, rate_hz, wants_progress, workers_count
+from snakeform.errors import counted
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -121,8 +122,9 @@ def main(args: argparse.Namespace) -> int:
         else f"{summary.cpu_s:.1f} CPU s"
     )
     print(
-        f"{sweep.name}: {summary.total} runs ({sweep.combinations} combinations x "
-        f"{len(sweep.seeds)} seeds); {summary.skipped} already done, {summary.executed} run now "
+        f"{sweep.name}: {counted(summary.total, 'run')} "
+        f"({counted(sweep.combinations, 'combination')} x {counted(len(sweep.seeds), 'seed')}); "
+        f"{summary.skipped} already done, {summary.executed} run now "
         f"in {summary.wall_s:.1f} s ({cpu}); {summary.failed} failed"
     )
     print(f"results: {summary.results_csv}, {summary.results_parquet.name}, summary.md")

@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 from snakeform.analysis.summary import RunSummary
+from snakeform.errors import counted
 from snakeform.log.signals import signal_name
 
 
@@ -69,8 +70,8 @@ def text_table(summary: RunSummary) -> str:
     run = summary.run
     lines.append("")
     lines.append(
-        f"{run.get('scenario')}: {run.get('robots')} robots, {run.get('mode')}, seed "
-        f"{run.get('seed')}; log {_log_state(run)} up to "
+        f"{run.get('scenario')}: {counted(run.get('robots') or 0, 'robot')}, "
+        f"{run.get('mode')}, seed {run.get('seed')}; log {_log_state(run)} up to "
         f"{_f(run.get('log_end_s'), '.2f')} s{_stopped(run)}; wall {_f(summary.wall_s, '.1f')} s"
     )
     causes = ", ".join(f"{k} {v}" for k, v in sorted(c.loss_causes.items())) or "none"
