@@ -49,7 +49,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "controller.tracking, follower.<field>, recovery (repeatable)",
     )
     p.add_argument("--policy", metavar="NAME", help="the recovery policy to replay with")
-    p.add_argument("--tracking", choices=("paper", "trail"), help="TRACKING's law to replay with")
+    p.add_argument(
+        "--tracking",
+        choices=("paper", "trail"),
+        help="the leader-tracking law to replay with: paper, law (9); trail, along the "
+        "predecessor's remembered trail",
+    )
     p.add_argument(
         "--out",
         type=Path,
