@@ -400,3 +400,16 @@ def test_a_long_chain_is_shaded_by_index_not_listed(real, tmp_path, keep_figures
     assert shaded.axes[1].get_xlabel() == "follower (robot_K)"  # the colour bar
     colours = {ln.get_label(): ln.get_color() for ln in shaded.axes[0].get_lines()}
     assert colours["robot_1"] != colours["robot_2"]
+
+
+def test_the_table_writes_no_negative_zero():
+    from snakeform.report.text import _f
+
+    assert [_f(x, ".1f") for x in (-0.04, -0.0, 0.04, -0.06, None)] == [
+        "0.0",
+        "0.0",
+        "0.0",
+        "-0.1",
+        "-",
+    ]
+    assert _f(-1e-9, ".2f") == "0.00" and _f(-2.5, "g") == "-2.5"

@@ -11,7 +11,11 @@ from snakeform.log.signals import signal_name
 
 
 def _f(x: Any, fmt: str) -> str:
-    return "-" if x is None else format(x, fmt)
+    """x in format fmt; "-" for None, and no minus on a value that rounds to zero (-0.0)."""
+    if x is None:
+        return "-"
+    out = format(x, fmt)
+    return out[1:] if out.startswith("-") and float(out) == 0.0 else out
 
 
 def _log_state(run) -> str:
