@@ -150,6 +150,16 @@ def test_scan_arrays_are_kept_as_fixed_width_columns_or_dropped(log):
     assert "ranges" not in dropped and "start_angle" in dropped
 
 
+def test_the_sonars_hits_are_an_array_column_like_its_ranges(log):
+    sonar = A.read_tables(log, ["/robot_1/sonar"], arrays="keep")["/robot_1/sonar"]
+    msgs = list(iter_messages(log, "/robot_1/sonar"))
+    rings = len(msgs[0].data["hit"])
+    assert rings > 0 and sonar["hit"].shape == sonar["ranges"].shape == (len(msgs), rings)
+    np.testing.assert_array_equal(sonar["hit"][3], np.asarray(msgs[3].data["hit"], dtype=float))
+    dropped = A.read_tables(log, ["/robot_1/sonar"], arrays="drop")["/robot_1/sonar"]
+    assert "hit" not in dropped and "ranges" not in dropped  # --no-arrays drops both
+
+
 def test_streamed_chunks_rebuild_the_tables_within_their_bounds(log):
     topics = ["/robot_1/scan", "/robot_2/scan", "/robot_1/truth", "/tf", "/events/typed"]
     whole = A.read_tables(log, topics, arrays="keep")

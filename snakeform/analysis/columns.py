@@ -6,8 +6,8 @@ Nested objects join their keys with ``_`` (``pose.x`` -> ``pose_x``, ``saturated
 transform's ``rotation``). Types: numbers -> float64, with NaN for null or absent; integers ->
 int64; booleans -> bool (integers and booleans that may be absent, or inside an object that may
 be: float64, NaN where absent); strings and enums -> str (None for null or absent); free-form
-objects and arrays of objects -> compact JSON text; arrays of numbers -> 2D float64
-(``arrays="keep"``) or left out (``arrays="drop"``). Timestamps are left out: they equal the
+objects and arrays of objects -> compact JSON text; arrays of numbers or booleans (1.0 and
+0.0: the sonar's ``hit``) -> 2D float64 (``arrays="keep"``) or left out (``arrays="drop"``). Timestamps are left out: they equal the
 log time. Logs written before wrote null where messages now leave a field out: both read as
 absent.
 """
@@ -87,7 +87,8 @@ def _kind(sub: Mapping[str, Any]) -> str | Mapping[str, Any]:
         return sub if sub.get("properties") else "json"
     if types == {"array"}:
         items = sub.get("items", {})
-        return "array" if _types(items) - {"null"} in ({"number"}, {"integer"}) else "json"
+        numeric = ({"number"}, {"integer"}, {"boolean"})  # booleans as 1.0 and 0.0, as hits
+        return "array" if _types(items) - {"null"} in numeric else "json"
     return "json"
 
 
