@@ -7,9 +7,9 @@ transform's ``rotation``). Types: numbers -> float64, with NaN for null or absen
 int64; booleans -> bool (integers and booleans that may be absent, or inside an object that may
 be: float64, NaN where absent); strings and enums -> str (None for null or absent); free-form
 objects and arrays of objects -> compact JSON text; arrays of numbers or booleans (1.0 and
-0.0: the sonar's ``hit``) -> 2D float64 (``arrays="keep"``) or left out (``arrays="drop"``). Timestamps are left out: they equal the
-log time. Logs written before wrote null where messages now leave a field out: both read as
-absent.
+0.0: the sonar's ``hit``) -> 2D float64 (``arrays="keep"``) or left out (``arrays="drop"``).
+Timestamps are left out: they equal the log time. Logs written before wrote null where messages
+now leave a field out: both read as absent.
 """
 
 from __future__ import annotations
