@@ -413,3 +413,15 @@ def test_the_table_writes_no_negative_zero():
         "-",
     ]
     assert _f(-1e-9, ".2f") == "0.00" and _f(-2.5, "g") == "-2.5"
+
+
+def test_a_long_chains_report_names_a_few_of_its_files():
+    from snakeform.commands.report import _listed
+
+    few = ["summary.json", "trajectories.png", "robot_1_fig3.png", "timeline.png"]
+    assert _listed(few) == ", ".join(few)
+    many = ["summary.json", "trajectories.png"] + [f"robot_{k}_fig3.png" for k in range(1, 101)]
+    assert _listed([*many, "timeline.png"]) == (
+        "103 files: summary.json, trajectories.png, robot_1_fig3.png, robot_2_fig3.png, ..., "
+        "robot_100_fig3.png, timeline.png"
+    )

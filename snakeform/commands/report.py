@@ -68,5 +68,16 @@ def main(args: argparse.Namespace) -> int:
             plots=not args.no_plots,
         )
     print(result.table)
-    print(f"wrote {', '.join(p.name for p in result.files)} to {out}")
+    print(f"wrote {_listed([p.name for p in result.files])} to {out}")
     return 0
+
+
+LISTED_FILES = 6  # a long chain's report writes a figure per follower: the line names a few
+
+
+def _listed(names: list[str]) -> str:
+    """The files' names, or for many the first and last few and how many in all."""
+    if len(names) <= LISTED_FILES:
+        return ", ".join(names)
+    head, tail = names[: LISTED_FILES - 2], names[-2:]
+    return f"{len(names)} files: {', '.join(head)}, ..., {', '.join(tail)}"
