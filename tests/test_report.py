@@ -384,6 +384,21 @@ def test_the_map_is_cropped_to_the_paths_only_where_the_floor_is_far_longer():
     assert _view(aisle, (-20.0, -15.0, 20.0, 15.0)) == (-20.0, 20.0, -15.0, 15.0)
 
 
+def test_a_map_too_flat_to_read_is_stretched_and_says_so(real, tmp_path, keep_figures, monkeypatch):
+    from snakeform.report import plots
+
+    # the whole 400 m hall at 8 m wide: drawn to scale, 0.16 in of axes for three tick labels
+    assert plots.map_stretch(8.0 / 400.0) == pytest.approx(7.5)
+    assert plots.map_stretch(12.0 / 20.0) == 1.0 == plots.map_stretch(plots.MIN_MAP_ASPECT)
+    drawn = keep_figures(plots, "save_png")
+    plots.plot_trajectories(A.Run(real), tmp_path / "room.png")
+    monkeypatch.setattr(plots, "MIN_MAP_ASPECT", 5.0)  # the same view (2.8 high to 1), too flat
+    plots.plot_trajectories(A.Run(real), tmp_path / "flat.png")
+    (room,), (flat,) = (fig.axes[:1] for fig in drawn)
+    assert room.get_ylabel() == "y [m]" and room.get_aspect() == 1.0
+    assert flat.get_ylabel().startswith("y [m], stretched ") and flat.get_aspect() > 1.0
+
+
 def test_a_long_chain_is_shaded_by_index_not_listed(real, tmp_path, keep_figures, monkeypatch):
     from snakeform.report import plots
 
@@ -425,3 +440,11 @@ def test_a_long_chains_report_names_a_few_of_its_files():
         "103 files: summary.json, trajectories.png, robot_1_fig3.png, robot_2_fig3.png, ..., "
         "robot_100_fig3.png, timeline.png"
     )
+
+
+def test_the_timeline_has_no_blank_bands(real, tmp_path, keep_figures):
+    from snakeform.report import plots
+
+    drawn = keep_figures(plots, "save_png")
+    plots.plot_timeline(A.Run(real), tmp_path / "timeline.png")
+    assert drawn[0].axes[0].get_ylim() == (0.0, 4.0)  # two lanes for each of 2 followers, no more

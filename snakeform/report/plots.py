@@ -90,6 +90,9 @@ def drawable(path: Path, source: str | Path) -> Iterator[None]:
 
 
 # A map more than this much longer than the paths in a direction is cropped to them there.
+# A map flatter than this (height / width: a long hall's full length) is drawn with y
+# stretched to it, named on the axis: drawn to scale, its axes were a strip too thin to read.
+MIN_MAP_ASPECT = 0.15
 CROP_RATIO = 4.0
 # Followers beyond which the map shades them by index (a colour bar) rather than listing each.
 LISTED_FOLLOWERS = len(FOLLOWER_COLOURS)
@@ -120,9 +123,16 @@ def _view(paths: Sequence[tuple[np.ndarray, np.ndarray]], floor) -> tuple[float,
     return tuple(out)
 
 
+def map_stretch(aspect: float) -> float:
+    """How much larger y is drawn than x on a map of this height / width: 1 (to scale) down to
+    MIN_MAP_ASPECT, then what brings it up to MIN_MAP_ASPECT."""
+    return max(1.0, MIN_MAP_ASPECT / max(aspect, 1e-9))
+
+
 def plot_trajectories(run: Run, path: Path) -> Path:
     """Fig. 2b: the map and every robot's true path. The figure takes the map's proportions;
-    a map much larger than the paths is cropped to them (CROP_RATIO); more than
+    a map much larger than the paths is cropped to them (CROP_RATIO), one flatter than
+    MIN_MAP_ASPECT has its y stretched (said on the axis); more than
     LISTED_FOLLOWERS followers are shaded by index with a colour bar, not listed."""
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
@@ -141,7 +151,8 @@ def plot_trajectories(run: Run, path: Path) -> Path:
     # The axes get about 8.2 of the figure's 10 in beside the legend; the title, the labels
     # (and the colour bar) take the rest of its height.
     aspect = (y1 - y0) / max(x1 - x0, 1e-9)
-    fig = _figure(10.0, min(max(8.2 * aspect + 1.3 + 1.2 * shaded, 3.2), 9.0))
+    stretch = map_stretch(aspect)
+    fig = _figure(10.0, min(max(8.2 * aspect * stretch + 1.0 + 1.0 * shaded, 2.6), 9.0))
     ax = fig.add_subplot()
     handles = []
     if world is not None:
@@ -178,9 +189,9 @@ def plot_trajectories(run: Run, path: Path) -> Path:
     with drawable(path, run.path):
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
+    ax.set_aspect(stretch)
     ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.set_ylabel("y [m]" if stretch == 1.0 else f"y [m], stretched {stretch:.3g}x")
     title = run.scenario.get("name") or run.path.stem
     ax.set_title(f"{title}: paths over the map (o start, > end, x collision)")
     if shaded:
@@ -334,4 +345,5 @@ def plot_timeline(run: Run, path: Path) -> Path:
     handles += [Patch(color=c, label=f"state: {k}") for k, c in STATE_COLOURS.items()]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     ax.set_xlim(left=0.0)
+    ax.set_ylim(0.0, 2.0 * max(1, len(followers)))  # the lanes, without autoscale's blank bands
     return save_png(fig, path, run.path)
