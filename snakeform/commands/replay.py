@@ -121,7 +121,9 @@ def write_plot(path: Path, results, changes, log: Path) -> None:
     from snakeform.report.plots import save_png
 
     n = max(1, len(results))
-    fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 0.8), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(
+        n, 2, figsize=(11, 2.2 * n + 0.8), squeeze=False, sharex=True, layout="constrained"
+    )
     for row, r in zip(axes, results, strict=False):
         for ax, logged, replayed, unit in (
             (row[0], r.logged_v, r.replayed_v, "v (m/s)"),
@@ -132,7 +134,8 @@ def write_plot(path: Path, results, changes, log: Path) -> None:
             first = r.first_differing
             if first is not None:
                 ax.axvline(r.t_s[first], color="tab:red", lw=0.8, alpha=0.6)
-            ax.set_ylabel(f"{r.robot}\n{unit}")
+            ax.set_ylabel(unit)
+            ax.set_title(r.robot, loc="left", fontsize=9)
             ax.grid(alpha=0.3)
     axes[0][0].legend(loc="best", fontsize=8)
     for ax in axes[-1]:
@@ -140,7 +143,7 @@ def write_plot(path: Path, results, changes, log: Path) -> None:
     title = "replay (open-loop)" + (": " + ", ".join(changes) if changes else ": no overrides")
     fig.suptitle(title, fontsize=10)
     try:
-        save_png(fig, path, log, dpi=110, tight=True)
+        save_png(fig, path, log, dpi=110)  # constrained: the title above the rows, not on them
     finally:
         plt.close(fig)
 

@@ -55,14 +55,12 @@ def _figure(width: float, height: float, constrained: bool = True):
     return Figure(figsize=(width, height), dpi=DPI, layout="constrained" if constrained else None)
 
 
-def save_png(fig, path: Path, source: str | Path, dpi: int = DPI, tight: bool = False) -> Path:
-    """Lay out (``tight``: matplotlib's tight layout) and write ``fig`` as a PNG at ``path``.
+def save_png(fig, path: Path, source: str | Path, dpi: int = DPI) -> Path:
+    """Write ``fig`` as a PNG at ``path``.
     InputError naming ``source`` (the log) and the figure when the log's values are beyond
     what a figure can show (a pose of 1e308 m: matplotlib's transforms turn singular, or its
     ticks overflow); no half-made file is left."""
     with drawable(path, source):
-        if tight:
-            fig.tight_layout()
         fig.savefig(path, format="png", dpi=dpi)
     return path
 
