@@ -16,7 +16,7 @@ from collections.abc import Iterator
 
 from snakeform import __version__
 from snakeform.errors import SnakeformError, one_line, warning_printer
-from snakeform.log.signals import Interrupted, graceful_signals, to_null
+from snakeform.log.signals import Interrupted, SignalInterrupt, graceful_signals, to_null
 
 READERS = ("report", "export", "replay")  # the commands that write what they read from a log
 SUBCOMMANDS = {
@@ -147,8 +147,8 @@ def _main(argv: list[str] | None) -> int:
     except SnakeformError as e:
         print(f"snakeform {args.command}: error: {one_line(str(e))}", file=sys.stderr)
         return e.exit_code
-    except Interrupted as e:  # a signal in the set-up, or a second one: no traceback
-        print(f"snakeform {args.command}: {e}", file=sys.stderr)
+    except (Interrupted, SignalInterrupt) as e:  # a signal in the set-up, a second one, or
+        print(f"snakeform {args.command}: {e}", file=sys.stderr)  # a sweep's: no traceback
         return e.exit_code
     except KeyboardInterrupt:
         print(f"snakeform {args.command}: interrupted", file=sys.stderr)

@@ -683,7 +683,8 @@ def test_an_interrupted_ray_sweep_leaves_no_temporary_log_behind(tmp_path):
         _, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
-    assert proc.returncode == 130 and err.strip().endswith("snakeform sweep: interrupted")
+    assert proc.returncode == 143, err  # 128 + SIGTERM, as run exits
+    assert err.strip().endswith("snakeform sweep: interrupted by SIGTERM"), err
     assert set(temp.glob("snakeform-sweep-*.mcap")) - before == set()
 
 

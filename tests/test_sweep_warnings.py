@@ -93,4 +93,5 @@ def test_a_sweep_in_a_scripts_background_stops_on_sigint(tmp_path):
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode == 130 and err.strip().endswith("snakeform sweep: interrupted"), err
+    assert proc.returncode == 130, err
+    assert err.strip().endswith("snakeform sweep: interrupted by SIGINT"), err

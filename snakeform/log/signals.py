@@ -22,6 +22,16 @@ class Interrupted(BaseException):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
 
+class SignalInterrupt(KeyboardInterrupt):
+    """KeyboardInterrupt for a signal (a sweep's SIGTERM or SIGHUP, :mod:`snakeform.sweep`):
+    code that stops on Ctrl-C stops on it alike, and the CLI exits 128 + signum, naming it."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        self.exit_code = 128 + signum
+        super().__init__(f"interrupted by {signal_name(signum)}")
+
+
 def signal_name(signum: int) -> str:
     """``SIGINT`` for 2, ``SIGTERM`` for 15; ``signal N`` for a number without a name."""
     try:

@@ -21,7 +21,7 @@ import orjson
 
 from snakeform.errors import InputError, SweepError, is_own_warning, one_line, warning_line
 from snakeform.log.metadata import check_scan_rate
-from snakeform.log.signals import graceful_signals
+from snakeform.log.signals import SignalInterrupt, graceful_signals
 from snakeform.outputs import same_file
 from snakeform.sweep.backends import WARNINGS, local_backend, ray_backend, ray_session
 from snakeform.sweep.report import write_summary
@@ -118,21 +118,24 @@ def _lock(out_dir: Path) -> Iterator[None]:
         fh.close()
 
 
-def _signals_as_interrupt() -> Callable[[], None]:
+def _signals_as_interrupt() -> tuple[Callable[[], None], Callable[[], int | None]]:
     """Treat SIGTERM and SIGHUP like Ctrl-C while the sweep runs (finished runs are kept,
-    workers stopped, exit 130; a hung-up terminal is muted first), and SIGINT too when it
+    workers stopped, exit 128 + signum, as for run; a hung-up terminal is muted first), as a
+    KeyboardInterrupt that names its signal (SignalInterrupt), and SIGINT too when it
     came in ignored (a script's background job inherits it so; ``run`` stops on it there);
-    returns the function that restores the previous handlers. Only in the main thread.
+    returns the function that restores the previous handlers, and one that gives the signal
+    that came (None: none did; Ray's wait raises a KeyboardInterrupt of its own in place of
+    the one the handler raised). Only in the main thread.
     (KeyboardInterrupt itself, not log.signals.Interrupted: once, a Ray driver that
     Interrupted stopped inside ray.wait aborted on a failed internal check.)"""
     if threading.current_thread() is not threading.main_thread():
-        return lambda: None
+        return (lambda: None), (lambda: None)
     stack = contextlib.ExitStack()
     signums = (signal.SIGTERM, signal.SIGHUP)
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signums += (signal.SIGINT,)
-    stack.enter_context(graceful_signals(signums, False, lambda signum: KeyboardInterrupt()))
-    return stack.close
+    stop = stack.enter_context(graceful_signals(signums, False, SignalInterrupt))
+    return stack.close, (lambda: stop.signum)
 
 
 def _process_cpu_s() -> float:
@@ -312,7 +315,7 @@ def run_sweep(
                     fh.write(orjson.dumps(timing) + b"\n")
                 return timing
 
-            restore = _signals_as_interrupt()
+            restore, signalled = _signals_as_interrupt()
             bar = tqdm(
                 total=len(pending),
                 unit="run",
@@ -341,13 +344,16 @@ def run_sweep(
                         preload.join()  # started at the first row, before any table
                         write_tables(current_rows(), axis_names, out)
                         last_tables = time.monotonic()
-            except BaseException:  # interrupted: the tables and timing show what finished
+            except BaseException as exc:  # interrupted: the tables and timing show what finished
                 outcomes.close()  # stops and reaps the workers, so their CPU time is counted
                 with contextlib.suppress(Exception):
                     if preload is not None:
                         preload.join()
                     write_tables(current_rows(), axis_names, out)
                     record_timing(interrupted=True)
+                signum = signalled()
+                if signum is not None and not isinstance(exc, SignalInterrupt):
+                    raise SignalInterrupt(signum) from None
                 raise
             finally:
                 outcomes.close()
