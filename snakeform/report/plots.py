@@ -88,10 +88,10 @@ def drawable(path: Path, source: str | Path) -> Iterator[None]:
 
 
 # A map more than this much longer than the paths in a direction is cropped to them there.
+CROP_RATIO = 4.0
 # A map flatter than this (height / width: a long hall's full length) is drawn with y
 # stretched to it, named on the axis: drawn to scale, its axes were a strip too thin to read.
 MIN_MAP_ASPECT = 0.15
-CROP_RATIO = 4.0
 # Followers beyond which the map shades them by index (a colour bar) rather than listing each.
 LISTED_FOLLOWERS = len(FOLLOWER_COLOURS)
 

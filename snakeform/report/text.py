@@ -15,7 +15,11 @@ def _f(x: Any, fmt: str) -> str:
     if x is None:
         return "-"
     out = format(x, fmt)
-    return out[1:] if out.startswith("-") and float(out) == 0.0 else out
+    try:
+        zero = out.startswith("-") and float(out) == 0.0
+    except ValueError:  # not a number's text
+        zero = False
+    return out[1:] if zero else out
 
 
 def _log_state(run) -> str:
