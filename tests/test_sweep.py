@@ -764,6 +764,17 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
         load_sweep(sweep)
     with pytest.raises(InputError, match="grid.seed: the seeds come from"):
         load_sweep(write_sweep(tmp_path / "t.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{seed: [1]}}"))
+    tree = tmp_path / "tree.yaml"  # a tree: a followers axis would have swept chains
+    tree.write_text(
+        OPEN.read_text()
+        .replace("world: ", f"world: {OPEN.parent}/")
+        .replace("  followers: 2\n", "  edges: [[0, 1], [0, 2]]\n")
+    )
+    fan = f"base: {tree}\nseeds: 1\ngrid: {{formation.followers: [1, 2]}}\n"
+    with pytest.raises(InputError, match="grid.formation.followers: sets a chain's length, and"):
+        load_sweep(write_sweep(tmp_path / "f.yaml", fan))
+    chains = fan + "overrides: {formation.edges: null}\n"
+    assert load_sweep(write_sweep(tmp_path / "g.yaml", chains)).combinations == 2
     both = f"base: {OPEN}\nseeds: 1\nduration_s: 1\noverrides: {{duration_s: 5}}\ngrid: {{a: [1]}}"
     with pytest.raises(InputError, match="overrides.duration_s: duration_s is set by the sweep's"):
         load_sweep(write_sweep(tmp_path / "d.yaml", both))

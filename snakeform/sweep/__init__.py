@@ -31,9 +31,10 @@ execute seed by seed (every cell's first seed, then every cell's second, ...), s
 stopped early has the same seeds in every cell. Overrides are applied with
 :func:`snakeform.config.set_dotted` semantics; when ``formation.followers`` is set (by the grid
 or the overrides) and ``formation.edges`` is not, the edges are cleared so the chain length
-applies; and unless the sweep sets ``sensors.lidar.num_threads``, every run casts its lidar
-rays on one thread, since the runs already fill the cores (the scans are the same on any
-number of threads, and the run ids do not include this). Every combination's scenario is
+applies (a base whose edges give a tree is refused then); and unless the sweep sets
+``sensors.lidar.num_threads``, every run casts its lidar rays on one thread, since the runs
+already fill the cores (the scans are the same on any number of threads, and the run ids do
+not include this). Every combination's scenario is
 loaded and validated when the sweep is loaded, before any run starts, so that an unknown
 dotted path or a value that makes a scenario invalid is an
 :class:`~snakeform.errors.InputError` naming the sweep file and the axis.

@@ -293,6 +293,7 @@ def check_sweep(sweep: Sweep, progress: bool = False) -> None:
     """Load every combination's scenario (with the first seed) and turn any InputError into one
     naming the sweep file and the axis at fault (or the whole combination); ``progress``: as
     for :func:`load_sweep`."""
+    _check_tree_base(sweep)
     total = sweep.combinations
     with tqdm(
         _combos(sweep),
@@ -305,6 +306,30 @@ def check_sweep(sweep: Sweep, progress: bool = False) -> None:
     ) as bar:
         for combo in bar:
             _check_combination(sweep, combo)
+
+
+def _check_tree_base(sweep: Sweep) -> None:
+    """A sweep that sets formation.followers, and not formation.edges, runs chains of that
+    length: over a base scenario whose edges give a tree that is not what it reads as, and is
+    refused (as ``snakeform run --followers`` refuses it), naming where the count is set."""
+    base = parse_yaml(sweep.base_text, sweep.base)
+    formation = base.get("formation") if isinstance(base, dict) else None
+    if not (isinstance(formation, dict) and formation.get("edges")):
+        return
+    sets = [(f"overrides.{k}", k) for k, _ in sweep.overrides]
+    for axis, values in sweep.axes:
+        for value in values:
+            sets += [(f"grid.{axis}", k) for k, _ in sweep.variant(axis, value) or ((axis, 0),)]
+    if any(k == "formation.edges" for _, k in sets):
+        return
+    for where, k in sets:
+        if k == FOLLOWERS_AXIS:
+            raise InputError(
+                sweep.path,
+                where,
+                "sets a chain's length, and the base scenario's formation.edges give a tree: "
+                "add formation.edges: null to the overrides to sweep chains",
+            )
 
 
 def _check_combination(sweep: Sweep, combo: tuple[tuple[str, Any], ...]) -> None:
