@@ -48,7 +48,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="override a setting: controller.<field> (every follower; angles as _deg), "
         "controller.tracking, follower.<field>, recovery (repeatable)",
     )
-    p.add_argument("--policy", metavar="NAME", help="the recovery policy to replay with")
+    from snakeform.agents.recovery import policy_names  # loaded by now: the parsers need it
+
+    p.add_argument(
+        "--policy",
+        metavar="NAME",
+        help=f"the recovery policy to replay with: {', '.join(policy_names())}",
+    )
     p.add_argument(
         "--tracking",
         choices=("paper", "trail"),
