@@ -297,3 +297,23 @@ def test_a_misspelt_key_is_named_before_the_key_it_leaves_missing(tmp_path):
 )
 def test_a_decimal_is_ascii_digits_only(text, decimal):
     assert is_decimal(text) is decimal
+
+
+@pytest.mark.parametrize(
+    ("argv", "what"),
+    [
+        (["run", "s.yaml", "--out", ""], "argument --out"),
+        (["report", ""], "argument log"),
+        (["export", "x.mcap", "--format", "csv", "--out", ""], "argument --out"),
+        (["salvage", "x.mcap", ""], "argument out"),
+        (["sweep", ""], "argument sweep"),
+    ],
+)
+def test_an_empty_path_is_refused_as_one(argv, what, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"snakeform {argv[0]}: error: {what}: an empty path (see snakeform {argv[0]} --help)"
+    ]

@@ -93,9 +93,16 @@ def key_value(text: str) -> tuple[str, object]:
         raise argparse.ArgumentTypeError(f"{where}{e.reason}") from None
 
 
+def path_arg(text: str) -> Path:
+    """A path argument; an empty one is refused (``Path("")`` would read as ``.``)."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path")
+    return Path(text)
+
+
 def add_log_argument(p: argparse.ArgumentParser) -> None:
     """The positional LOG of the commands that read a run's MCAP log."""
-    p.add_argument("log", type=Path, help="the run's MCAP log (a cut one works too)")
+    p.add_argument("log", type=path_arg, help="the run's MCAP log (a cut one works too)")
 
 
 def check_input_log(path: Path, command: str) -> None:

@@ -9,12 +9,12 @@ chunk, with a one-line warning on stderr.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from snakeform.commands.args import (
     add_force_argument,
     add_log_argument,
     check_input_log,
+    path_arg,
     positive_float,
     warnings_to_stderr,
 )
@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="FMT",
         help="csv, parquet or npz",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", type=path_arg, required=True, metavar="DIR", help="output folder")
     p.add_argument(
         "--topics",
         nargs="+",

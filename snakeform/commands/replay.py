@@ -11,7 +11,7 @@ import argparse
 import csv
 from pathlib import Path
 
-from snakeform.commands.args import add_force_argument, add_log_argument
+from snakeform.commands.args import add_force_argument, add_log_argument, path_arg
 
 OPEN_LOOP = (
     "open-loop: every follower is fed the measurements it logged, whatever it now commands; "
@@ -63,7 +63,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         metavar="DIR",
         help="folder of replay.csv, transitions.csv and replay.png (default: the log's path "
         "without .mcap, plus -replay)",

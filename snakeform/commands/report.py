@@ -7,12 +7,12 @@ cut log is reported up to its last complete chunk, with a one-line warning on st
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from snakeform.commands.args import (
     add_force_argument,
     add_log_argument,
     check_input_log,
+    path_arg,
     positive_float,
     warnings_to_stderr,
 )
@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_log_argument(p)
     p.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         metavar="DIR",
         help="output folder (default: the log's path without .mcap, plus -report)",
     )

@@ -11,6 +11,7 @@ from snakeform.commands.args import (
     followers,
     key_value,
     non_negative_int,
+    path_arg,
     positive_float,
     rate_hz,
     wants_progress,
@@ -20,7 +21,7 @@ from snakeform.errors import InputError, counted, one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", type=Path, help="scenario YAML file (see scenarios/)")
+    p.add_argument("scenario", type=path_arg, help="scenario YAML file (see scenarios/)")
     p.add_argument(
         "--followers",
         type=followers,
@@ -33,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gui", action="store_true", help="show the run in PyBullet's window")
     p.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         metavar="PATH.mcap",
         help="log path (default: logs/<scenario>-<seed>.mcap)",
     )

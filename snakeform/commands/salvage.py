@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
+from snakeform.commands.args import path_arg
 from snakeform.errors import InputError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("cut", type=Path, help="the cut (or damaged) MCAP log")
-    p.add_argument("out", type=Path, help="the valid, indexed MCAP file to write")
+    p.add_argument("cut", type=path_arg, help="the cut (or damaged) MCAP log")
+    p.add_argument("out", type=path_arg, help="the valid, indexed MCAP file to write")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
 
 

@@ -13,12 +13,18 @@ import contextlib
 import sys
 from pathlib import Path
 
-from snakeform.commands.args import add_progress_arguments, rate_hz, wants_progress, workers_count
+from snakeform.commands.args import (
+    add_progress_arguments,
+    path_arg,
+    rate_hz,
+    wants_progress,
+    workers_count,
+)
 from snakeform.errors import counted
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep", type=Path, help="sweep YAML file (see scenarios/sweeps/)")
+    p.add_argument("sweep", type=path_arg, help="sweep YAML file (see scenarios/sweeps/)")
     p.add_argument(
         "--backend",
         choices=("local", "ray"),
@@ -40,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         metavar="DIR",
         help="output directory (default: sweeps/<sweep name>); re-running resumes",
     )
