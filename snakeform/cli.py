@@ -16,7 +16,13 @@ from collections.abc import Iterator
 
 from snakeform import __version__
 from snakeform.errors import SnakeformError, one_line, warning_printer
-from snakeform.log.signals import Interrupted, SignalInterrupt, graceful_signals, to_null
+from snakeform.log.signals import (
+    Interrupted,
+    SignalInterrupt,
+    graceful_signals,
+    raised_by_signal,
+    to_null,
+)
 
 READERS = ("report", "export", "replay")  # the commands that write what they read from a log
 SUBCOMMANDS = {
@@ -153,6 +159,12 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print(f"snakeform {args.command}: interrupted", file=sys.stderr)
         return 130
+    except SystemError as e:  # a signal's exception, raised inside a compiled kernel's call
+        signalled = raised_by_signal(e)
+        if signalled is None:
+            raise
+        print(f"snakeform {args.command}: {signalled or 'interrupted'}", file=sys.stderr)
+        return getattr(signalled, "exit_code", 130)
     except OSError as e:  # a file the checks could not foresee (a full disk, a lost mount)
         where = f"{e.filename}: " if e.filename else ""
         print(

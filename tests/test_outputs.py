@@ -365,6 +365,42 @@ def test_two_signals_exit_at_once_without_a_traceback(tmp_path, monkeypatch, cap
     assert result["signal"] == "SIGTERM" and float(result["sim_s"]) < 0.2
 
 
+def _raised_in_compiled_code(monkeypatch, owner, name: str, at_call: int):
+    """Wrap owner.name so that its ``at_call``-th call fails as a signal's handler raising
+    inside numba's dispatcher surfaces: a SystemError caused by the handler's Interrupted."""
+    from snakeform.log.signals import Interrupted
+
+    original = getattr(owner, name)
+    calls = {"n": 0}
+
+    def wrapper(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == at_call:
+            try:
+                raise Interrupted(signal.SIGTERM)
+            except Interrupted as exc:
+                raise SystemError("returned a result with an exception set") from exc
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, wrapper)
+
+
+def test_a_signal_raised_inside_a_compiled_kernel_is_still_one_line(tmp_path, monkeypatch, capsys):
+    import snakeform.sim.loop as loop
+    from snakeform.log.runlog import RunLog
+
+    _raised_in_compiled_code(monkeypatch, RunLog, "tick", at_call=5)  # in the loop
+    out = tmp_path / "o.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform run: interrupted by SIGTERM"
+    assert Run(out).metadata["result"]["signal"] == "SIGTERM"  # the log finished, naming it
+    monkeypatch.undo()
+    _raised_in_compiled_code(monkeypatch, loop, "place_followers", at_call=1)  # in the set-up
+    out = tmp_path / "p.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform run: interrupted by SIGTERM"
+
+
 def _running(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
     """A `snakeform run` process of 120 simulated seconds, once its log holds 50 kB."""
     out = tmp_path / "o.mcap"

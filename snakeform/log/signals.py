@@ -32,6 +32,19 @@ class SignalInterrupt(KeyboardInterrupt):
         super().__init__(f"interrupted by {signal_name(signum)}")
 
 
+def raised_by_signal(exc: BaseException) -> BaseException | None:
+    """The Interrupted or KeyboardInterrupt that ``exc`` is, or that it was raised from: a
+    signal's handler that raises inside a call from compiled code (numba's dispatcher, its
+    cache's unpickling) surfaces as a SystemError caused by it. None: no signal's."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Interrupted | KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def signal_name(signum: int) -> str:
     """``SIGINT`` for 2, ``SIGTERM`` for 15; ``signal N`` for a number without a name."""
     try:

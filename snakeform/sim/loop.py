@@ -28,7 +28,7 @@ import numpy as np
 from snakeform.config import Scenario
 from snakeform.formation import Formation, chain, follower_params, from_edges, setpoints
 from snakeform.log.runlog import RunHeader, RunLog
-from snakeform.log.signals import Interrupted
+from snakeform.log.signals import Interrupted, raised_by_signal
 from snakeform.measurement import mask_radius_for
 from snakeform.physics import PYBULLET_API_VERSION, PhysicsSession
 from snakeform.robots.pioneer3at import DriveMode, Pioneer3AT
@@ -449,6 +449,12 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
     except Interrupted as exc:  # a second signal: the result record still names it
         interrupted = exc.signum
         raise
+    except SystemError as exc:  # the second signal, raised inside a compiled kernel's call
+        signalled = raised_by_signal(exc)
+        if not isinstance(signalled, Interrupted):
+            raise
+        interrupted = signalled.signum
+        raise signalled from None
     finally:
         wall = time.perf_counter() - wall0
         gc.unfreeze()
