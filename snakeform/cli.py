@@ -163,7 +163,7 @@ def _main(argv: list[str] | None) -> int:
         signalled = raised_by_signal(e)
         if signalled is None:
             raise
-        print(f"snakeform {args.command}: {signalled or 'interrupted'}", file=sys.stderr)
+        print(f"snakeform {args.command}: {str(signalled) or 'interrupted'}", file=sys.stderr)
         return getattr(signalled, "exit_code", 130)
     except OSError as e:  # a file the checks could not foresee (a full disk, a lost mount)
         where = f"{e.filename}: " if e.filename else ""

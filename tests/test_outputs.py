@@ -365,9 +365,10 @@ def test_two_signals_exit_at_once_without_a_traceback(tmp_path, monkeypatch, cap
     assert result["signal"] == "SIGTERM" and float(result["sim_s"]) < 0.2
 
 
-def _raised_in_compiled_code(monkeypatch, owner, name: str, at_call: int):
+def _raised_in_compiled_code(monkeypatch, owner, name: str, at_call: int, ctrl_c=False):
     """Wrap owner.name so that its ``at_call``-th call fails as a signal's handler raising
-    inside numba's dispatcher surfaces: a SystemError caused by the handler's Interrupted."""
+    inside numba's dispatcher surfaces: a SystemError caused by the handler's Interrupted
+    (SIGTERM), or with ``ctrl_c`` by Python's own KeyboardInterrupt."""
     from snakeform.log.signals import Interrupted
 
     original = getattr(owner, name)
@@ -377,8 +378,8 @@ def _raised_in_compiled_code(monkeypatch, owner, name: str, at_call: int):
         calls["n"] += 1
         if calls["n"] == at_call:
             try:
-                raise Interrupted(signal.SIGTERM)
-            except Interrupted as exc:
+                raise KeyboardInterrupt if ctrl_c else Interrupted(signal.SIGTERM)
+            except (Interrupted, KeyboardInterrupt) as exc:
                 raise SystemError("returned a result with an exception set") from exc
         return original(*args, **kwargs)
 
@@ -399,6 +400,10 @@ def test_a_signal_raised_inside_a_compiled_kernel_is_still_one_line(tmp_path, mo
     out = tmp_path / "p.mcap"
     assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 143
     assert capsys.readouterr().err.strip() == "snakeform run: interrupted by SIGTERM"
+    monkeypatch.undo()  # Ctrl-C's own KeyboardInterrupt, as Python's handler raises it there
+    _raised_in_compiled_code(monkeypatch, loop, "place_followers", at_call=1, ctrl_c=True)
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 130
+    assert capsys.readouterr().err.strip() == "snakeform run: interrupted"
 
 
 def _running(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
