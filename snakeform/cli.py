@@ -18,7 +18,6 @@ from snakeform import __version__
 from snakeform.errors import SnakeformError, one_line, warning_printer
 from snakeform.log.signals import (
     Interrupted,
-    SignalInterrupt,
     graceful_signals,
     raised_by_signal,
     to_null,
@@ -153,8 +152,8 @@ def _main(argv: list[str] | None) -> int:
     except SnakeformError as e:
         print(f"snakeform {args.command}: error: {one_line(str(e))}", file=sys.stderr)
         return e.exit_code
-    except (Interrupted, SignalInterrupt) as e:  # a signal in the set-up, a second one, or
-        print(f"snakeform {args.command}: {e}", file=sys.stderr)  # a sweep's: no traceback
+    except Interrupted as e:  # a signal in the set-up, a second one, or a sweep's: no traceback
+        print(f"snakeform {args.command}: {e}", file=sys.stderr)
         return e.exit_code
     except KeyboardInterrupt:
         print(f"snakeform {args.command}: interrupted", file=sys.stderr)

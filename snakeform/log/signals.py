@@ -22,14 +22,10 @@ class Interrupted(BaseException):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
 
-class SignalInterrupt(KeyboardInterrupt):
-    """KeyboardInterrupt for a signal (a sweep's SIGTERM or SIGHUP, :mod:`snakeform.sweep`):
-    code that stops on Ctrl-C stops on it alike, and the CLI exits 128 + signum, naming it."""
-
-    def __init__(self, signum: int) -> None:
-        self.signum = signum
-        self.exit_code = 128 + signum
-        super().__init__(f"interrupted by {signal_name(signum)}")
+class SignalInterrupt(Interrupted, KeyboardInterrupt):
+    """Interrupted that is a KeyboardInterrupt too (a sweep's SIGTERM or SIGHUP,
+    :mod:`snakeform.sweep`): code that stops on Ctrl-C stops on it alike, and the CLI exits
+    128 + signum, naming it, as for any Interrupted."""
 
 
 def raised_by_signal(exc: BaseException) -> BaseException | None:
