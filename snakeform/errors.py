@@ -28,10 +28,16 @@ def is_own_warning(filename: str) -> bool:
     return str(filename).startswith(_PACKAGE)
 
 
+def first_line(message) -> str:
+    """A warning's or an exception's message up to its first line break ('' for none)."""
+    text = str(message)
+    return text.splitlines()[0] if text else ""
+
+
 def warning_line(command: str, message, category_name: str) -> str:
     """The one line snakeform prints for one of its own warnings: ``snakeform COMMAND:
     warning: ...``, its message's first line (the category's name for an empty one)."""
-    text = str(message).splitlines()[0] if str(message) else category_name
+    text = first_line(message) if str(message) else category_name
     return f"snakeform {command}: warning: {one_line(text)}"
 
 

@@ -19,7 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from snakeform.errors import SweepError, warning_printer
+from snakeform.errors import SweepError, first_line, warning_printer
 from snakeform.inputs import is_decimal
 from snakeform.sweep.results import base_row, failed_row, metric_values, one_line
 from snakeform.sweep.spec import RunSpec, scenario_of
@@ -100,10 +100,8 @@ def _recorded(spec: RunSpec, return_log: bool = False) -> tuple[Any, list[tuple]
     with warnings.catch_warnings(record=True) as caught:
         out = run_one_returning_log(spec) if return_log else run_one(spec)
     return out, [
-        (str(w.message).splitlines()[0] if str(w.message) else "", w.category.__name__,
-         str(w.filename), w.lineno)
-        for w in caught
-    ]  # fmt: skip
+        (first_line(w.message), w.category.__name__, str(w.filename), w.lineno) for w in caught
+    ]
 
 
 def _with_warnings(row: dict[str, Any], caught: list[tuple]) -> dict[str, Any]:
