@@ -229,6 +229,46 @@ def test_summary_json_equals_the_figures_computed_by_hand(tmp_path):
     assert "robot_1" in result.table and "CUT" not in result.table
 
 
+def test_the_clearance_to_other_robots_is_each_ticks_nearest_box(tmp_path, monkeypatch):
+    """Four robots (robot_1 and robot_3 follow robot_0, robot_2 follows robot_1), the others
+    axis-aligned or turned a quarter, robot_3 absent at two ticks, and two robots to a block
+    of the vectorised distances: robot_1's clearance to the robots is, at each tick, the
+    distance to the nearest box present, worked by hand; its lidar view leaves robot_0 out."""
+    from snakeform.analysis import series
+
+    monkeypatch.setattr(series, "_ROBOTS_PER_BLOCK", 2)
+    b = LogBuilder([(0, 1), (1, 2), (0, 3)], period_s=PERIOD, footprint=FOOTPRINT)
+    half = (FOOTPRINT[0] / 2, FOOTPRINT[1] / 2)  # along and across the robot
+    others = {  # robot -> (x, y, theta) at each tick, None: no truth logged
+        "robot_0": [(2.0, 0.0, 0.0)] * 4,
+        "robot_2": [(-2.0, 0.3, math.pi / 2)] * 4,
+        "robot_3": [(0.0, 1.0, 0.0), None, None, (0.0, 0.6, -math.pi / 2)],
+    }
+    me = [(0.0, 0.0, 0.3), (0.5, 0.0, 0.0), (1.2, 0.1, 0.0), (0.0, 0.0, 0.0)]
+    for k, t in enumerate(T[:4]):
+        b.truth(t, "robot_1", *me[k])
+        for robot, poses in others.items():
+            if poses[k] is not None:
+                b.truth(t, robot, *poses[k])
+    run = A.Run(b.write(tmp_path / "four.mcap"))
+
+    def box(k, robot):
+        x, y, theta = others[robot][k]
+        hx, hy = half if theta == 0.0 else half[::-1]
+        dx, dy = abs(me[k][0] - x), abs(me[k][1] - y)
+        return math.hypot(max(dx - hx, 0.0), max(dy - hy, 0.0))
+
+    def nearest(k, robots):
+        return min(box(k, r) for r in robots if others[r][k] is not None)
+
+    got = A.series.clearance(run, "robot_1")
+    np.testing.assert_allclose(got.robots, [nearest(k, others) for k in range(4)], atol=1e-12)
+    view = [nearest(k, ("robot_2", "robot_3")) for k in range(4)]
+    np.testing.assert_allclose(got.lidar_view, view, atol=1e-12)
+    assert got.robots[1] == box(1, "robot_0") < got.lidar_view[1]  # robot_3 absent there
+    assert A.series.clearance(run, "robot_1") is got  # made once, for the summary and the figure
+
+
 def test_the_tail_window_and_a_cut_log(tmp_path):
     log = _build(tmp_path / "hand.mcap")
     s = A.summarize(log, window_s=100.0)

@@ -4,14 +4,13 @@ demand."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
-
-import orjson
+from typing import Any, TypeVar
 
 import snakeform.log.metadata as md
 from snakeform.agents.params import FollowerParams
@@ -19,13 +18,15 @@ from snakeform.analysis.tables import Table, read_tables, select_topics, snakefo
 from snakeform.errors import InputError
 from snakeform.formation import Formation, chain
 from snakeform.inputs import parse_yaml
-from snakeform.log.reader import read_summary_info
+from snakeform.log.reader import iter_messages, read_summary_info
 from snakeform.log.topics import robot_index, robot_name, robot_of_topic, schema_of
 from snakeform.world import WorldSpec, load_world, world_from_mapping
 
 # The Pioneer 3-AT's footprint (length, width, m) when a log has no /robots message to read it
 # from; the simulator measures it from the URDF (snakeform.robots.pioneer3at.RobotGeometry).
 DEFAULT_FOOTPRINT = (0.508, 0.489)
+
+T = TypeVar("T")
 
 
 class Run:
@@ -169,6 +170,14 @@ class Run:
             self._cache["world"] = spec
         return self._cache["world"]
 
+    def cached(self, key: Any, make: Callable[[], T]) -> T:
+        """The value kept under ``key`` for this run, made by ``make()`` the first time: what
+        several readers of one run compute alike (each follower's clearance: the summary and
+        its figure), made once."""
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
     # -- tables ----------------------------------------------------------------------------
 
     def tables(self, topics: Iterable[str]) -> dict[str, Table]:
@@ -197,7 +206,7 @@ class Run:
         need = [f"/{r}/truth" for r in self.robots]
         for r in self.followers:
             need += [f"/{r}/controller", f"/{r}/detection", f"/{r}/cmd"]
-        need += ["/events/typed", "/robots"]
+        need.append("/events/typed")
         self.tables(need)
 
     @property
@@ -210,14 +219,19 @@ class Run:
         :data:`DEFAULT_FOOTPRINT`."""
         if "footprint" not in self._cache:
             fp = DEFAULT_FOOTPRINT
-            scene = self.table("/robots")
-            if len(scene):
-                for ent in orjson.loads(scene["entities"][0] or "[]"):
-                    cubes = ent.get("cubes") or []
-                    if ent.get("id") == "robot_0" and cubes:
-                        size = cubes[0].get("size", {})
-                        fp = (float(size.get("x", fp[0])), float(size.get("y", fp[1])))
-                        break
+            # The first message only: a 100-chain's scene is 0.2 MB a message, and its whole
+            # table took seconds to read for one box.
+            entities = []
+            if "/robots" in self.topics:
+                with contextlib.closing(iter_messages(self.path, "/robots")) as messages:
+                    first = next(messages, None)
+                entities = first.data.get("entities", []) if first is not None else []
+            for ent in entities:
+                cubes = ent.get("cubes") or []
+                if ent.get("id") == "robot_0" and cubes:
+                    size = cubes[0].get("size", {})
+                    fp = (float(size.get("x", fp[0])), float(size.get("y", fp[1])))
+                    break
             self._cache["footprint"] = fp
         return self._cache["footprint"]
 

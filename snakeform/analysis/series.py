@@ -177,34 +177,77 @@ class Clearance:
     lidar_view: np.ndarray
 
 
+@dataclass(frozen=True)
+class TruthGrid:
+    """Every robot's true pose on one time axis: ``t_ns`` the sorted log times (ns) at which any
+    robot's truth is logged, ``x``, ``y`` (m, ``world``) and ``theta`` (rad) one row per robot
+    (the run's order), NaN where that robot has no truth at that time (its first row of a time
+    logged twice)."""
+
+    t_ns: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+
+
+def truth_grid(run: Run) -> TruthGrid:
+    """The run's :class:`TruthGrid`, made once per run."""
+
+    def make() -> TruthGrid:
+        truths = run.tables([f"/{r}/truth" for r in run.robots])
+        tabs = [truths[f"/{r}/truth"] for r in run.robots]
+        t_ns = np.unique(np.concatenate([tab["time_ns"] for tab in tabs]))
+        grid = np.full((3, len(tabs), len(t_ns)), np.nan)
+        for k, tab in enumerate(tabs):
+            times, first = np.unique(tab["time_ns"], return_index=True)
+            at = np.searchsorted(t_ns, times)
+            for row, name in zip(grid, ("pose_x", "pose_y", "pose_theta"), strict=True):
+                row[k, at] = tab[name][first]
+        return TruthGrid(t_ns, *grid)
+
+    return run.cached("truth_grid", make)
+
+
+# The other robots whose distances one array holds at a time, which bounds a 100-chain's
+# temporaries (robots x ticks) to a few MB.
+_ROBOTS_PER_BLOCK = 16
+
+
 def clearance(run: Run, robot: str) -> Clearance:
-    """The true clearance of ``robot`` over its truth (see :class:`Clearance`)."""
-    truths = run.tables([f"/{r}/truth" for r in run.robots])
-    me = truths[f"/{robot}/truth"]
+    """The true clearance of ``robot`` over its truth (see :class:`Clearance`), made once per
+    run and robot (the summary's metrics and the robot's figure both read it). The other robots
+    come from :func:`truth_grid`, a block of them per numpy call: one intersection of times per
+    pair of robots made a 100-chain's report quadratic in Python calls."""
+    return run.cached(("clearance", robot), lambda: _clearance(run, robot))
+
+
+def _clearance(run: Run, robot: str) -> Clearance:
+    me = run.table(f"/{robot}/truth")
     xy = np.column_stack([me["pose_x"], me["pose_y"]])
     world = run.world
     static = world.geometry.clearance_many(xy) if world is not None else np.full(len(me), np.nan)
     length, width = run.footprint
-    robots = np.full(len(me), np.inf)
-    others = np.full(len(me), np.inf)
+    grid = truth_grid(run)
+    at = np.searchsorted(grid.t_ns, me["time_ns"])
+    others = [k for k, r in enumerate(run.robots) if r != robot]
     pred = run.predecessor(robot)
-    for other in run.robots:
-        if other == robot:
-            continue
-        o = truths[f"/{other}/truth"]
-        _, i, j = np.intersect1d(me["time_ns"], o["time_ns"], return_indices=True)
+    pred_k = run.robots.index(pred) if pred in run.robots else -1
+    robots = np.full(len(me), np.inf)
+    lidar = np.full(len(me), np.inf)
+    for i in range(0, len(others), _ROBOTS_PER_BLOCK):
+        block = others[i : i + _ROBOTS_PER_BLOCK]
         d = rectangle_distance(
-            me["pose_x"][i],
-            me["pose_y"][i],
-            o["pose_x"][j],
-            o["pose_y"][j],
-            o["pose_theta"][j],
+            me["pose_x"],
+            me["pose_y"],
+            grid.x[block][:, at],
+            grid.y[block][:, at],
+            grid.theta[block][:, at],
             length,
             width,
         )
-        robots[i] = np.minimum(robots[i], d)
-        if other != pred:
-            others[i] = np.minimum(others[i], d)
-    return Clearance(
-        me["time_ns"], static, robots, np.fmin(static, robots), np.fmin(static, others)
-    )
+        d[np.isnan(d)] = np.inf  # a robot without truth at that tick is not there
+        robots = np.minimum(robots, d.min(axis=0))
+        seen = [j for j, k in enumerate(block) if k != pred_k]
+        if seen:
+            lidar = np.minimum(lidar, d[seen].min(axis=0))
+    return Clearance(me["time_ns"], static, robots, np.fmin(static, robots), np.fmin(static, lidar))
