@@ -45,6 +45,9 @@ LIGHT_ZONE_COLOUR = "#ffe066"
 BOUND_COLOUR = "black"
 # The follower figure's margins and gaps (fractions of its 12 x 10 in).
 FOLLOWER_GRID = dict(left=0.065, right=0.99, bottom=0.055, top=0.97, wspace=0.17, hspace=0.16)
+# Its panels' titles at a set height: placed automatically, each draw measured every tick label
+# of the panel (a third of drawing the figure) to clear top ticks that these panels do not have.
+_TITLE = dict(y=1.0)
 
 
 def _figure(width: float, height: float, constrained: bool = True):
@@ -252,7 +255,7 @@ def plot_follower(
     _bounds(a_rho, b["rho_min"], b["rho_max"], BOUND_COLOUR, "--", "constraints (4)")
     _bounds(a_rho, b["rho_ultimate_lo"], b["rho_ultimate_hi"], BOUND_COLOUR, ":", "ultimate bounds")
     a_rho.set_ylabel("rho [m]")
-    a_rho.set_title(f"(a) {robot}: distance to {s.predecessor}")
+    a_rho.set_title(f"(a) {robot}: distance to {s.predecessor}", **_TITLE)
 
     a_alpha.plot(s.det_t[seen], s.det_alpha[seen] * deg, ".", color="0.45", ms=1.0, label="camera")
     a_alpha.plot(s.t, s.true_alpha * deg, color=colour, lw=1.1, label="alpha (true)")
@@ -267,7 +270,7 @@ def plot_follower(
         deg,
     )
     a_alpha.set_ylabel("alpha [deg]")
-    a_alpha.set_title(f"(b) bearing of {s.predecessor}")
+    a_alpha.set_title(f"(b) bearing of {s.predecessor}", **_TITLE)
 
     if len(cl.t_ns) and np.isfinite(cl.static).any():
         a_rho_o.plot(cl.t_ns / 1e9, cl.static, color="0.6", lw=0.8, label="true clearance (world)")
@@ -277,24 +280,24 @@ def plot_follower(
     top = max(2.0 * b["rho_o_sen"], float(np.nanmax(s.rho_o)) if np.isfinite(s.rho_o).any() else 0)
     a_rho_o.set_ylim(0.0, min(top, 4.0 * b["rho_o_sen"]))
     a_rho_o.set_ylabel("rho_o [m]")
-    a_rho_o.set_title("(c) nearest obstacle distance")
+    a_rho_o.set_title("(c) nearest obstacle distance", **_TITLE)
 
     a_alpha_o.plot(s.ctrl_t, s.alpha_o * deg, color=colour, lw=1.1, label="alpha_o (lidar)")
     _bounds(a_alpha_o, -b["alpha_od"], b["alpha_od"], BOUND_COLOUR, "--", "+/- alpha_od", deg)
     a_alpha_o.set_ylabel("alpha_o [deg]")
-    a_alpha_o.set_title("(d) nearest obstacle bearing")
+    a_alpha_o.set_title("(d) nearest obstacle bearing", **_TITLE)
 
     a_v.plot(s.t, s.v, color="0.6", lw=0.8, label="v (true)")
     a_v.plot(s.cmd_t, s.cmd_v, color=colour, lw=1.1, label="v_F (command)")
     _bounds(a_v, -b["v_max"], b["v_max"], BOUND_COLOUR, "--", "input bounds (6)")
     a_v.set_ylabel("v_F [m/s]")
-    a_v.set_title("(e) forward speed")
+    a_v.set_title("(e) forward speed", **_TITLE)
 
     a_w.plot(s.t, s.omega, color="0.6", lw=0.8, label="omega (true)")
     a_w.plot(s.cmd_t, s.cmd_omega, color=colour, lw=1.1, label="omega_F (command)")
     _bounds(a_w, -b["omega_max"], b["omega_max"], BOUND_COLOUR, "--", "input bounds (6)")
     a_w.set_ylabel("omega_F [rad/s]")
-    a_w.set_title("(f) yaw rate")
+    a_w.set_title("(f) yaw rate", **_TITLE)
 
     for ax in axes.flat:
         _shade_losses(ax, intervals, t_end)
