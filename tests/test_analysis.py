@@ -121,6 +121,35 @@ def test_tf_has_one_row_per_transform_and_its_yaw(log):
     np.testing.assert_array_equal(rows["translation_x"], odom["pose_position_x"])
 
 
+def test_the_frames_put_the_sensors_and_the_boxes_at_their_heights(log):
+    """REP-105 in one tree: base_link's origin is at the axle height above robot_K/odom (on the
+    floor), the laser and the camera are the URDF's sensor frames in base_link, each scan is
+    stamped at that same laser pose, and the /robots box stands on the floor. The scans once
+    gave the laser's height above the floor as its height in base_link, 0.11 m too high, and
+    base_link sat on the floor, which sank the boxes 0.11 m into it."""
+    from snakeform.robots.pioneer3at import sensor_frames
+
+    mounts = sensor_frames()
+    transforms = [tr for m in iter_messages(log, "/tf") for tr in m.data["transforms"]]
+    static = {tr["child_frame_id"]: tr["translation"] for tr in transforms}
+    for frame in ("laser", "camera"):
+        got = static[f"robot_1/{frame}"]
+        assert (got["x"], got["y"], got["z"]) == pytest.approx(mounts[frame], abs=1e-12)
+    bases = {
+        tr["translation"]["z"] for tr in transforms if tr["child_frame_id"].endswith("/base_link")
+    }
+    assert len(bases) == 1 and 0.05 < (base_z := bases.pop()) < 0.2
+    odom = A.read_tables(log, ["/robot_1/odom"])["/robot_1/odom"]
+    assert set(odom["pose_position_z"]) == {base_z}
+    for m in iter_messages(log, "/robot_2/scan"):
+        p = m.data["pose"]["position"]
+        assert (p["x"], p["y"], p["z"]) == pytest.approx(mounts["laser"], abs=1e-12)
+    scene = next(iter_messages(log, "/robots")).data
+    box = next(e for e in scene["entities"] if e["id"] == "robot_1")["cubes"][0]
+    bottom = base_z + box["pose"]["position"]["z"] - box["size"]["z"] / 2
+    assert bottom == pytest.approx(0.0, abs=1e-9)
+
+
 def test_a_read_of_some_topics_gives_exactly_an_unfiltered_reads_messages_of_them(log, tmp_path):
     """The reader leaves the other channels' messages in their chunks (never copied out);
     what it yields must still be the same messages, in the same order, whole file or cut."""

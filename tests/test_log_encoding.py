@@ -282,18 +282,21 @@ def test_default_zstd_settings_round_trip_and_levels_still_apply():
     assert len(default) < 0.25 * len(data)
 
 
-def _dict_path(name: str, t: int, state, odom, raw, sat) -> tuple[bytes, ...]:
-    """The per-robot messages as the recorder encodes the payload builders' dicts."""
+def _dict_path(name: str, t: int, state, odom, raw, sat, base_z) -> tuple[bytes, ...]:
+    """The per-robot messages as the recorder encodes the payload builders' dicts, base_link
+    base_z (m) above the odom frame."""
     ts = stamp(t)
     d = state.pose.compose(odom.inverse())
-    o_pose = pose_msg(odom.x, odom.y, odom.theta)
+    o_pose = pose_msg(odom.x, odom.y, odom.theta, base_z)
     return (
         encode_payload({"timestamp": ts, **robot_truth_msg(name, state)}),
         encode_payload({"timestamp": ts, "frame_id": f"{name}/odom", "pose": o_pose}),
         encode_payload({"timestamp": ts, **command_msg(name, raw, sat)}),
         encode_payload(frame_transform_msg(t, "world", f"{name}/odom", d.x, d.y, d.theta)),
         encode_payload(
-            frame_transform_msg(t, f"{name}/odom", f"{name}/base_link", odom.x, odom.y, odom.theta)
+            frame_transform_msg(
+                t, f"{name}/odom", f"{name}/base_link", odom.x, odom.y, odom.theta, base_z
+            )
         ),
     )
 
@@ -311,13 +314,15 @@ def test_robot_message_encoder_writes_the_dict_paths_bytes():
         odoms.append(Pose2D(next(it), next(it), next(it)))
         raws.append(Twist(next(it), next(it)))
         sats.append(Twist(next(it), next(it)))
-    enc = RobotMessageEncoder(names)
-    for t in (0, 30_000_000, 12_345_678_901):
-        fast = enc.encode(t, states, odoms, raws, sats)
-        slow = [
-            _dict_path(n, t, *x) for n, *x in zip(names, states, odoms, raws, sats, strict=True)
-        ]
-        assert fast == slow
+    for base_z in (0.0, 0.11):
+        enc = RobotMessageEncoder(names, base_z)
+        for t in (0, 30_000_000, 12_345_678_901):
+            fast = enc.encode(t, states, odoms, raws, sats)
+            slow = [
+                _dict_path(n, t, *x, base_z)
+                for n, *x in zip(names, states, odoms, raws, sats, strict=True)
+            ]
+            assert fast == slow
     doc = orjson.loads(fast[3][0])
     assert doc["robot"] == "robot_3" and doc["timestamp"] == {"sec": 12, "nsec": 345_678_901}
     assert doc["pose"]["x"] == states[3].pose.x

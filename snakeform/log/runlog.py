@@ -184,8 +184,9 @@ class RunLog:
         self._pred_names = [None if p is None else f"robot_{p}" for p in header.predecessor]
         self._base_frames = [c.base_frame for c in self._channels]
         self._world = world_scene_encoder(header.world)
-        self._scan = LaserScanEncoder(header.laser)
-        self._fixed = RobotMessageEncoder(self.names)
+        lx, ly, lz = header.laser  # the mount's z is above the floor, the scan's in base_link
+        self._scan = LaserScanEncoder((lx, ly, lz - header.axle_height))
+        self._fixed = RobotMessageEncoder(self.names, header.axle_height)
         self._followers = FollowerMessageEncoder(
             self.names, self._pred_names, header.control_period_s
         )

@@ -24,19 +24,23 @@ from snakeform.types import Pose2D, RobotState, Twist, wrap_angle
 _NUMBERS_PER_ROBOT = 17
 
 
-def _pose(x, y, qz, qw) -> dict:
-    """pose_msg's shape, at z = 0, with its quaternion's z and w given."""
+def _pose(x, y, qz, qw, z: float = 0.0) -> dict:
+    """pose_msg's shape, at height z (m), with its quaternion's z and w given."""
     return {
-        "position": {"x": x, "y": y, "z": 0.0},
+        "position": {"x": x, "y": y, "z": z},
         "orientation": {"x": 0.0, "y": 0.0, "z": qz, "w": qw},
     }
 
 
 class RobotMessageEncoder:
     """Encodes the per-robot messages of robots ``names`` (``robot_K``), frames ``robot_K/odom``
-    and ``robot_K/base_link``."""
+    and ``robot_K/base_link``. base_height (m): base_link's origin above the floor (the axle
+    height), which the odometry pose and ``robot_K/odom -> robot_K/base_link`` carry as z: the
+    odom frame lies on the floor, and base_link's static children (the laser, the camera) and
+    the robots' boxes are placed from base_link's true height."""
 
-    def __init__(self, names: Sequence[str]) -> None:
+    def __init__(self, names: Sequence[str], base_height: float = 0.0) -> None:
+        base_z = float(base_height)
         m = marks(_NUMBERS_PER_ROBOT)
         stamp = {"sec": m[0], "nsec": m[1]}  # replaced by the tick's stamp
         self._templates = []
@@ -48,12 +52,12 @@ class RobotMessageEncoder:
             truth["twist"] = {"v": m[5], "omega": m[6]}
             cmd = {"timestamp": stamp, **command_msg(name, still.twist, still.twist)}
             cmd["raw"], cmd["saturated"] = {"v": m[2], "omega": m[3]}, {"v": m[4], "omega": m[5]}
-            odom_msg = {"timestamp": stamp, "frame_id": odom, "pose": _pose(*m[2:6])}
+            odom_msg = {"timestamp": stamp, "frame_id": odom, "pose": _pose(*m[2:6], base_z)}
             tf = []
-            for parent, child in (("world", odom), (odom, base)):
+            for parent, child, z in (("world", odom, 0.0), (odom, base, base_z)):
                 entry = frame_transform_msg(0, parent, child, 0.0, 0.0, 0.0)
                 entry["timestamp"] = stamp
-                p = _pose(*m[2:6])
+                p = _pose(*m[2:6], z)
                 entry["translation"], entry["rotation"] = p["position"], p["orientation"]
                 tf.append(entry)
             self._templates.append(
