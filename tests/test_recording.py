@@ -32,7 +32,7 @@ from snakeform.log.reader import (
     iter_messages,
     read_summary_info,
 )
-from snakeform.log.salvage import salvage
+from snakeform.log.salvage import lost_spans, salvage
 from snakeform.log.scanner import ScanStatus, scan_records
 from snakeform.log.schemas import catalogue as C
 from snakeform.log.schemas import payloads as S
@@ -721,7 +721,7 @@ def test_salvage_keeps_exactly_the_complete_chunks(tmp_path):
         kept = set().union(*(keys for start, length, keys in chunks if start + length <= cut))
         expected = [m for m in all_messages if (m.topic, m.log_time_ns) in kept]
         out = tmp_path / f"salvaged_{cut}.mcap"
-        if cut == 20:  # inside the header: nothing to keep, and no file written
+        if not expected:  # in the header or before the first whole chunk: no file written
             with pytest.raises(InputError, match="nothing to salvage"):
                 salvage(cut_path, out)
             assert not out.exists()
@@ -734,9 +734,8 @@ def test_salvage_keeps_exactly_the_complete_chunks(tmp_path):
             warnings.simplefilter("error")
             recovered = [m.data for m in iter_messages(out, allow_truncated=False)]
         assert recovered == [m.data for m in expected]
-        if expected:
-            assert report.last_log_time_ns == expected[-1].log_time_ns
-            assert read_summary_info(out).metadata == {"scenario": {"name": "s"}}
+        assert report.last_log_time_ns == expected[-1].log_time_ns
+        assert read_summary_info(out).metadata == {"scenario": {"name": "s"}}  # no gap named
     report = salvage(src, tmp_path / "again.mcap")
     assert report.was_complete and report.messages_recovered == len(written)
 
@@ -757,6 +756,34 @@ def test_a_corrupt_chunk_is_skipped_and_reported(tmp_path):
     assert report.was_complete and len(report.damaged_chunks) == 1
     assert report.messages_recovered == n
     assert validate_log(tmp_path / "fixed.mcap") == n
+    # The salvaged file is whole again: its salvage record says what is missing inside it,
+    # and so does a salvage of that file.
+    with open(src, "rb") as f:
+        f.seek(start + 9)
+        chunk = Chunk.read(ReadDataStream(f))
+    (span,) = lost_spans(read_summary_info(tmp_path / "fixed.mcap").metadata)
+    assert (span.start_s, span.end_s) == (
+        chunk.message_start_time / 1e9,
+        chunk.message_end_time / 1e9,
+    )
+    keys = next(keys for at, _, keys in _chunk_messages(src) if at == start)
+    assert span.topics == tuple(sorted({topic for topic, _ in keys}))
+    assert span.holds(["/other", span.topics[0]]) and not span.holds(["/other"])
+    again = salvage(tmp_path / "fixed.mcap", tmp_path / "again.mcap")
+    assert again.damaged_chunks == () and again.lost == (span,)
+    assert lost_spans(read_summary_info(tmp_path / "again.mcap").metadata) == (span,)
+
+
+def test_salvage_of_a_file_without_a_whole_message_writes_nothing(tmp_path):
+    src = tmp_path / "full.mcap"
+    _write_log(src, 100, metadata={"scenario": {"name": "s"}})
+    first_chunk = _chunk_messages(src)[0][0]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(src.read_bytes()[: first_chunk + 5])  # schemas, channels, metadata: no chunk
+    assert read_summary_info(cut, scan_cut=False).metadata == {"scenario": {"name": "s"}}
+    with pytest.raises(InputError, match="no message survives"):
+        salvage(cut, tmp_path / "out.mcap")
+    assert not (tmp_path / "out.mcap").exists()
 
 
 def test_a_chunk_changed_where_zstd_still_decodes_is_caught_by_its_checksum(tmp_path):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import jsonschema
 import numpy as np
+import orjson
 import pytest
 from replaycases import DT, LOSS_TICK, RHO_STEP_TICK, TICKS, write_constructed_log
 
@@ -239,6 +240,24 @@ def test_a_damaged_chunk_is_refused_and_a_cut_log_replays(references, tmp_path, 
     assert err.startswith(f"snakeform replay: error: {damaged}: chunk at byte "), err
     assert err.endswith(": replay needs every tick, and its ticks are lost\n"), err
     assert not (tmp_path / "d").exists()
+    # Salvaged, the file is whole again, but its ticks are still lost: its salvage record
+    # says where, and the report says it too.
+    salvaged = tmp_path / "salvaged.mcap"
+    assert main(["salvage", str(damaged), str(salvaged)]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(salvaged), "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    start, end = chunk.message_start_time / 1e9, chunk.message_end_time / 1e9
+    assert f"salvaged from a damaged log, which lost {start:.3f}-{end:.3f} s" in err, err
+    assert not (tmp_path / "s").exists()
+    assert main(["report", str(salvaged), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    out = capsys.readouterr().out
+    assert f"log salvaged WITH GAPS (damaged chunks lost {start:.3f}-{end:.3f} s)" in out, out
+    summary = orjson.loads((tmp_path / "r" / "summary.json").read_bytes())
+    assert summary["run"]["lost"] == [f"{start:.3f}-{end:.3f} s"]
+    from snakeform.analysis import run_metrics
+
+    assert run_metrics(log)["log_complete"] and not run_metrics(salvaged)["log_complete"]
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(log.read_bytes()[: int(0.7 * len(data))])
     assert main(["replay", str(cut), "--out", str(tmp_path / "c"), "--tol", "0"]) == 0

@@ -19,6 +19,8 @@ from snakeform.errors import InputError
 from snakeform.formation import Formation, chain
 from snakeform.inputs import parse_yaml
 from snakeform.log.reader import iter_messages, read_summary_info
+from snakeform.log.salvage import SALVAGE as md_salvage
+from snakeform.log.salvage import LostSpan, lost_spans
 from snakeform.log.topics import robot_index, robot_name, robot_of_topic, schema_of
 from snakeform.world import WorldSpec, load_world, world_from_mapping
 
@@ -74,6 +76,15 @@ class Run:
         not finish its log (a cut file)."""
         r = self.metadata.get(md.RESULT)
         return None if r is None else dataclasses.asdict(md.result_from_metadata(r))
+
+    @property
+    def lost(self) -> tuple[LostSpan, ...]:
+        """The spans whose messages a salvage of this file could not keep (damaged chunks;
+        none for a file not salvaged, or salvaged from a cut alone)."""
+        try:
+            return lost_spans(self.metadata)
+        except ValueError as exc:
+            raise InputError(self.path, md_salvage, str(exc)) from None
 
     @property
     def formation(self) -> Formation:

@@ -195,6 +195,19 @@ def main(args: argparse.Namespace) -> int:
             args.log, "", f"{damaged[0]}{more}: replay needs every tick, and its ticks are lost"
         )
     run = Run(args.log)
+    # A salvage of a damaged log makes a whole file of what survived: the record it leaves
+    # says which ticks are missing inside it.
+    gaps = [
+        span for span in run.lost if span.holds(t for t in run.topics if not t.endswith("/scan"))
+    ]
+    if gaps:
+        more = f" (and {len(gaps) - 1} more)" if len(gaps) > 1 else ""
+        raise InputError(
+            args.log,
+            "",
+            f"salvaged from a damaged log, which lost {gaps[0].text()}{more}: replay needs "
+            "every tick, and those ticks are lost",
+        )
     setup = replay_setup(run, args.set, args.policy, args.tracking)
     out = args.out or args.log.with_name(args.log.stem + "-replay")
     check_output_dir(out, "--out", args.force, inputs=(args.log,))

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import orjson
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
 from snakeform.errors import InputError
@@ -14,6 +18,59 @@ from snakeform.log.mcap_writer import McapWriter
 from snakeform.log.scanner import ScanStatus, open_mcap, scan_records
 from snakeform.log.schemas.catalogue import chunk_lane
 
+# The metadata record a salvaged file gets when damaged chunks were skipped: what is missing
+# inside it (a cut is seen without it: no footer, or no ``result`` record).
+SALVAGE = "salvage"
+
+
+@dataclass(frozen=True, slots=True)
+class LostSpan:
+    """Log times (s) whose messages a salvage could not keep, in the topics named (None: not
+    known, so possibly every topic)."""
+
+    start_s: float
+    end_s: float
+    topics: tuple[str, ...] | None
+
+    def text(self) -> str:
+        return f"{self.start_s:.3f}-{self.end_s:.3f} s"
+
+    def holds(self, topics: Iterable[str]) -> bool:
+        """Whether the span may have lost messages of any of ``topics``."""
+        return self.topics is None or not set(self.topics).isdisjoint(topics)
+
+
+def lost_spans(metadata: Mapping[str, Mapping[str, str]]) -> tuple[LostSpan, ...]:
+    """The spans a salvage lost, from a file's metadata (none: not salvaged with damage).
+    ValueError for a ``salvage`` record that is not of that shape."""
+    record = metadata.get(SALVAGE)
+    if record is None:
+        return ()
+    try:
+        spans = orjson.loads(record["lost"])
+        return tuple(
+            LostSpan(
+                float(x["start_s"]),
+                float(x["end_s"]),
+                None if x["topics"] is None else tuple(str(t) for t in x["topics"]),
+            )
+            for x in spans
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"metadata {SALVAGE!r}: not a list of lost spans ({exc})") from None
+
+
+def _salvage_record(source: Path, spans: list[LostSpan]) -> dict[str, str]:
+    lost: list[dict[str, Any]] = [
+        {
+            "start_s": x.start_s,
+            "end_s": x.end_s,
+            "topics": None if x.topics is None else list(x.topics),
+        }
+        for x in spans
+    ]
+    return {"input": source.name, "lost": orjson.dumps(lost).decode()}
+
 
 @dataclass(frozen=True, slots=True)
 class SalvageReport:
@@ -21,7 +78,8 @@ class SalvageReport:
 
     was_complete: the input already had its footer. stopped_at_byte / reason: where and why
     reading stopped early (None / "" for a complete input). damaged_chunks: corrupt chunks
-    skipped. orphan_messages: messages whose channel record was lost, dropped.
+    skipped. orphan_messages: messages whose channel record was lost, dropped. lost: the
+    spans the damaged chunks held (also in the output's ``salvage`` metadata record).
     """
 
     input_path: Path
@@ -38,6 +96,7 @@ class SalvageReport:
     reason: str
     damaged_chunks: tuple[str, ...]
     orphan_messages: int
+    lost: tuple[LostSpan, ...] = ()
 
 
 def salvage(
@@ -53,9 +112,11 @@ def salvage(
     Schemas, channels, messages of complete chunks (and unchunked messages), metadata and
     attachments are copied in file order, with their times; corrupt chunks are skipped. The
     output is written beside ``out_path`` and renamed into place when finished. An already
-    complete input is rewritten too (report.was_complete tells). Raises InputError for a
-    missing, empty or non-MCAP input, one with no complete record after its header (nothing
-    is written then), or when ``out_path`` is the input.
+    complete input is rewritten too (report.was_complete tells). The spans of the damaged
+    chunks go into a ``salvage`` metadata record (:func:`lost_spans` reads it; an earlier
+    salvage's are kept), so that the readers know what is missing inside the file. Raises
+    InputError for a missing, empty or non-MCAP input, one with no complete record after its
+    header or no message (nothing is written then), or when ``out_path`` is the input.
     """
     src, dst = Path(cut_path), Path(out_path)
     open_mcap(src).close()
@@ -67,6 +128,8 @@ def salvage(
     schema_names: dict[int, str] = {}
     n_messages = n_metadata = n_attachments = orphans = 0
     first = last = None
+    topics: dict[int, str] = {}  # the input's channel ids
+    earlier: list[LostSpan] = []  # what an earlier salvage of this file had lost
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(dst.name + ".salvage-partial")
     try:
@@ -103,6 +166,7 @@ def salvage(
                     )
                     schema_names[record.id] = record.name
                 elif isinstance(record, Channel) and record.id not in channel_map:
+                    topics[record.id] = record.topic
                     channel_map[record.id] = writer.register_channel(
                         record.topic,
                         record.message_encoding,
@@ -110,6 +174,9 @@ def salvage(
                         dict(record.metadata),
                         chunk_lane(schema_names.get(record.schema_id, "")),
                     )
+                elif isinstance(record, Metadata) and record.name == SALVAGE:
+                    with contextlib.suppress(ValueError):  # not snakeform's: not kept
+                        earlier += lost_spans({SALVAGE: record.metadata})
                 elif isinstance(record, Metadata):
                     writer.add_metadata(record.name, dict(record.metadata))
                     n_metadata += 1
@@ -124,10 +191,30 @@ def salvage(
                     n_attachments += 1
             if not started:
                 writer.start(profile="", library=LIBRARY)
+            spans = earlier + [
+                LostSpan(
+                    x.start_ns / 1e9,
+                    x.end_ns / 1e9,
+                    tuple(sorted({topics[c] for c in x.channels}))
+                    if x.channels and x.channels <= topics.keys()
+                    else None,
+                )
+                for x in status.lost
+            ]
+            if spans:
+                writer.add_metadata(SALVAGE, _salvage_record(src, spans))
             writer.finish()
         if not (n_messages or n_metadata or n_attachments or channel_map):
             # A file no reader takes: better none, and the user told so.
             raise InputError(src, "", "nothing to salvage: no complete record after its header")
+        if not n_messages:
+            # Every command refuses a log without messages, and would say less well why.
+            raise InputError(
+                src,
+                "",
+                "nothing to salvage: no message survives (the run's first chunk of "
+                "messages was never written whole)",
+            )
         os.replace(tmp, dst)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -147,4 +234,5 @@ def salvage(
         reason=status.reason,
         damaged_chunks=tuple(status.damaged_chunks),
         orphan_messages=orphans,
+        lost=tuple(spans),
     )

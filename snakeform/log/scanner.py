@@ -39,12 +39,26 @@ from snakeform.inputs import regular_file
 from snakeform.log.format import FOOTER_RECORD_SIZE, MAGIC
 
 
+@dataclass(frozen=True, slots=True)
+class LostChunk:
+    """A damaged chunk's span of log times (ns) and the input channel ids its message indexes
+    name (empty: not known, the indexes were lost too)."""
+
+    start_ns: int
+    end_ns: int
+    channels: frozenset[int]
+
+
 @dataclass
 class ScanStatus:
+    """How a scan went: whether it met the footer, where and why it stopped before, and what it
+    skipped (damaged_chunks: a line each; lost: the damaged chunks' spans and channels)."""
+
     complete: bool = False
     stopped_at: int | None = None
     reason: str = ""
     damaged_chunks: list[str] = field(default_factory=list)
+    lost: list[LostChunk] = field(default_factory=list)
 
     def stop(self, offset: int, reason: str) -> None:
         self.stopped_at = offset
@@ -224,6 +238,10 @@ class _Pending:
     chunk: Chunk
     channels: set[int] = field(default_factory=set)
     data: Future | None = None
+    span: tuple[int, int] = (0, 0)
+
+    def __post_init__(self) -> None:
+        self.span = (self.chunk.message_start_time, self.chunk.message_end_time)
 
 
 def _opened(pending: _Pending, skip: Container[int], status: ScanStatus) -> list[McapRecord]:
@@ -234,7 +252,11 @@ def _opened(pending: _Pending, skip: Container[int], status: ScanStatus) -> list
     try:
         return list(_chunk_records(pending.data.result(), skip))
     except Exception as exc:
-        status.damaged_chunks.append(f"chunk at byte {pending.offset}: {exc}")
+        start, end = pending.span
+        status.damaged_chunks.append(
+            f"chunk at byte {pending.offset} ({start / 1e9:.3f}-{end / 1e9:.3f} s): {exc}"
+        )
+        status.lost.append(LostChunk(start, end, frozenset(pending.channels)))
         return []
 
 

@@ -24,10 +24,16 @@ def _f(x: Any, fmt: str) -> str:
 
 def _log_state(run) -> str:
     """The log's state in a word or three: complete, CUT (no footer: read as it stands), or
-    salvaged (a whole file, but its run never recorded its end: a crash or a kill cut it)."""
+    salvaged (a whole file, but its run never recorded its end: a crash or a kill cut it), and
+    the spans a salvage lost to damaged chunks."""
     if not run.get("complete"):
         return "CUT"
-    return "complete" if run.get("run_ended", True) else "salvaged, its run CUT,"
+    state = "complete" if run.get("run_ended", True) else "salvaged, its run CUT,"
+    lost = run.get("lost") or []
+    if lost:
+        spans = ", ".join(lost[:3]) + (f" and {len(lost) - 3} more" if len(lost) > 3 else "")
+        state = f"salvaged WITH GAPS (damaged chunks lost {spans}), {state}"
+    return state
 
 
 def _stopped(run) -> str:
