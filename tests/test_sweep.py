@@ -364,6 +364,29 @@ def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):
     assert len(list(csv.DictReader((out / "results.csv").open()))) == 2
 
 
+def test_keep_logs_on_a_resume_runs_again_the_done_runs_without_a_log(local_run, tmp_path):
+    """--keep-logs added on a resume: the runs an earlier call did without it have no log, and
+    the resume said '2 already done, 0 run now' and left logs/ without them."""
+    sweep_path, src, _ = local_run
+    out = tmp_path / "out"
+    shutil.copytree(src, out)
+    sweep = load_sweep(sweep_path)
+    logs = sorted((out / "logs").glob("*.mcap"))
+    assert len(logs) == 2
+    logs[0].unlink()
+    before = rows_without_wall(out / "results.jsonl")
+    plain = run_sweep(sweep, out, workers=2, progress=False)  # no logs asked: nothing to do
+    assert (plain.skipped, plain.executed) == (2, 0) and not logs[0].exists()
+    kept = run_sweep(sweep, out, workers=2, keep_logs=True, progress=False)
+    assert (kept.skipped, kept.executed, kept.failed) == (1, 1, 0)
+    assert logs[0].is_file() and logs[1].is_file()
+    latest = [
+        {k: v for k, v in row.items() if k not in ("wall_s", "cpu_s")}
+        for _, row in sorted(read_journal(out / "results.jsonl").items())
+    ]
+    assert latest == before  # deterministic: the same rows
+
+
 def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     # A 1.2 m wide lane: the chain can only stand in a line, so 5 followers do not fit.
     (tmp_path / "lane.yaml").write_text("name: lane\nfloor: {size: [8, 1.2]}\n")

@@ -264,11 +264,18 @@ def run_sweep(
             journal_path = out / JOURNAL
             done = read_journal(journal_path)
             pending = _unfinished(specs, done)
+            logs_dir = out / "logs"
+            if keep_logs:  # a run done without its log kept (an earlier call's choice) runs again
+                ran_before = {s.run_id for s in pending}
+                pending += [
+                    s
+                    for s in specs
+                    if s.run_id not in ran_before and not (logs_dir / f"{s.run_id}.mcap").is_file()
+                ]
             # seed by seed across the cells (stable: grid order within a seed), so that a sweep
             # stopped early has the same seeds in every cell: a balanced, paired design
             pending.sort(key=lambda s: sweep.seeds.index(s.seed))
             pending = [dataclasses.replace(s, scan_rate_hz=scan_rate_hz) for s in pending]
-            logs_dir = out / "logs"
             tmp_dir = out / ".tmp"
             if pending and keep_logs:
                 logs_dir.mkdir(exist_ok=True)
