@@ -239,6 +239,11 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
     assert table.column_names == list(rows[0])
     assert table.schema.field("survived").type == "bool"
     assert table.schema.field("max_cascade_depth").type == "int64"
+    # No run of the tiny sweep has every follower tracking again, or a chain cascade: those
+    # columns are empty in every row, and typed as the numbers they are elsewhere (arrow's
+    # null type made two sweeps' tables refuse to concatenate).
+    for empty in ("all_tracking_after_s", "chain_recovery_mean_s"):
+        assert table.column(empty).null_count == 2 and table.schema.field(empty).type == "double"
     assert [r["formation.followers"] for r in rows] == ["1", "2"]
     by_id = {r["run_id"]: r for r in table.to_pylist()}
     losses = 0

@@ -196,8 +196,13 @@ def write_tables(rows: Sequence[Mapping[str, Any]], axes: Sequence[str], out_dir
     arrays = []
     for i, c in enumerate(cols):
         values = [line[i] for line in cells]
+        kind = types.get(c)
+        if kind is None and all(v is None for v in values):
+            # An extra metric empty in every run (no loss: no recovery time) is a float column
+            # of nulls, not arrow's null type, so that two sweeps' tables concatenate.
+            kind = pa.float64()
         try:
-            arrays.append(pa.array(values, type=types.get(c)))
+            arrays.append(pa.array(values, type=kind))
         except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
             arrays.append(pa.array([None if v is None else str(v) for v in values], pa.string()))
     table = pa.Table.from_arrays(arrays, names=cols)
