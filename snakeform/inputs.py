@@ -168,7 +168,37 @@ for _first, _resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items():
 StrictLoader.add_implicit_resolver("tag:yaml.org,2002:bool", _BOOL, list("tTfFyYnNoO"))
 StrictLoader.add_implicit_resolver("tag:yaml.org,2002:int", _INT_12, list("-+0123456789"))
 StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+.0123456789"))
-StrictLoader.add_constructor("tag:yaml.org,2002:int", StrictLoader.construct_yaml_int)
+
+
+def _checked(kind: str, pattern: re.Pattern[str], construct):
+    """A constructor that first checks its scalar's text against ``pattern``: the implicit
+    resolvers only hand such texts to it, but an explicit tag (``!!int x``) hands it any, and
+    PyYAML's constructors then raised plain ValueErrors (a traceback), or read YAML 1.1 forms
+    (``!!float 1:30`` as 90)."""
+
+    def constructor(loader, node):
+        text = loader.construct_scalar(node)
+        if not pattern.fullmatch(text):
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{cut(text, 40)} is not {kind}", node.start_mark
+            )
+        return construct(loader, node)
+
+    return constructor
+
+
+for _tag, _kind, _pattern, _construct in (
+    ("int", "an integer", _INT_12, StrictLoader.construct_yaml_int),
+    ("float", "a number", _FLOAT_12, yaml.constructor.SafeConstructor.construct_yaml_float),
+    ("bool", "a boolean", _BOOL, yaml.constructor.SafeConstructor.construct_yaml_bool),
+    (
+        "timestamp",
+        "a date",
+        yaml.constructor.SafeConstructor.timestamp_regexp,
+        yaml.constructor.SafeConstructor.construct_yaml_timestamp,
+    ),
+):
+    StrictLoader.add_constructor(f"tag:yaml.org,2002:{_tag}", _checked(_kind, _pattern, _construct))
 
 
 def _kids(node: yaml.Node) -> list[yaml.Node]:

@@ -120,6 +120,32 @@ def test_yaml_numbers_follow_yaml_1_2(text, value):
     assert parse_yaml(f"v: {text}\n", "x.yaml") == {"v": value}
 
 
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("!!int 8.5", "'8.5' is not an integer"),  # PyYAML: a ValueError's traceback
+        ("!!int \u0661\u0662", "is not an integer"),  # Arabic-Indic digits: int() read 12
+        ("!!float 1s", "'1s' is not a number"),
+        ("!!float 1:30", "'1:30' is not a number"),  # YAML 1.1's sexagesimal: read 90.0
+        ("!!float 1_0", "'1_0' is not a number"),
+        ("!!bool maybe", "'maybe' is not a boolean"),  # PyYAML: a KeyError
+        ("!!timestamp 8", "'8' is not a date"),  # PyYAML: an AttributeError
+    ],
+)
+def test_an_explicit_tag_on_a_value_it_does_not_fit_is_one_line(text, words, tmp_path):
+    with pytest.raises(InputError) as info:
+        parse_yaml(f"v: {text}\n", "x.yaml")
+    assert str(info.value).startswith("x.yaml: line 1, column 4: '"), str(info.value)
+    assert str(info.value).endswith(words), str(info.value)
+    assert parse_yaml("v: [!!int 8, !!float 2, !!bool yes, !!int 0x1F]\n", "x.yaml") == {
+        "v": [8, 2.0, True, 31]
+    }
+    path = tmp_path / "s.yaml"
+    path.write_text(with_duration(f"seed: {text}\n"))
+    msg = _refusal(load_scenario, path)
+    assert words in msg, msg
+
+
 def test_a_large_but_honest_file_with_aliases_still_loads():
     text = "base: &b {x: 1, y: [1, 2, 3]}\n" + "".join(f"k{i}: *b\n" for i in range(1000))
     data = parse_yaml(text, "x.yaml")
