@@ -161,6 +161,12 @@ def test_bad_records_are_input_errors():
     assert md.run_from_metadata({"seed": "\u00b2", "mode": "kinematic"}).seed is None
     assert md.run_from_metadata({"seed": "12"}).seed == 12
     assert md.result_from_metadata({"interrupted": "\u00b2"}).interrupted is None
+    # past 64 bits (a log edited by hand) too: the report's summary.json could not be written
+    huge = "9" * 23
+    assert md.run_from_metadata({"seed": huge}).seed is None
+    assert md.run_from_metadata({"seed": str(2**63 - 1)}).seed == 2**63 - 1
+    assert md.result_from_metadata({"interrupted": huge}).interrupted is None
+    assert md.result_from_metadata({"interrupted": "15"}).interrupted == 15
     with pytest.raises(InputError, match=r"missing ids \[2, 3, 4, 5, 6, \.\.\.\]"):
         Formation.from_metadata({"edges": "0->1;1->1000000000000"}, "x.mcap")
 

@@ -36,6 +36,7 @@ from snakeform.errors import InputError
 from snakeform.inputs import is_decimal
 from snakeform.log.signals import signal_name
 from snakeform.log.topics import robot_name
+from snakeform.ranges import INT_MAX
 from snakeform.types import Pose2D
 
 SCENARIO = "scenario"
@@ -146,6 +147,15 @@ def run_metadata(
     }
 
 
+def _whole(text: str, top: int) -> int | None:
+    """The whole number 0..top that text is in decimal, else None: a seed past 64 bits (a log
+    edited by hand) reached the report's JSON as an integer orjson cannot write."""
+    if not is_decimal(text) or len(text) > 20:
+        return None
+    value = int(text)
+    return value if value <= top else None
+
+
 def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
     """The ``run`` record decoded (an empty mapping for a log without one)."""
     seed = meta.get("seed", "")
@@ -161,7 +171,7 @@ def run_from_metadata(meta: Mapping[str, str]) -> RunRecord:
     return RunRecord(
         scan_rate_hz=scan_rate,
         content=content if content in LOG_CONTENTS else "full",
-        seed=int(seed) if is_decimal(seed) else None,
+        seed=_whole(seed, INT_MAX),
         mode=meta.get("mode"),
         control_period_s=period,
         versions={k: meta[k] for k in _VERSION_KEYS if k in meta},
@@ -342,5 +352,5 @@ def result_from_metadata(meta: Mapping[str, str]) -> ResultRecord:
     return ResultRecord(
         wall_s=num("wall_s"),
         sim_s=num("sim_s"),
-        interrupted=int(interrupted) if is_decimal(interrupted.strip()) else None,
+        interrupted=_whole(interrupted.strip(), 255),
     )
