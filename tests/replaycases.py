@@ -43,10 +43,11 @@ def detection_at(tick: int, rho_d: float) -> Detection:
     return Detection(True, DetectionReason.OK, rho, 0.0, 0.0, rho, 0.0, 0.0)
 
 
-def write_constructed_log(path: Path, measurements: bool = True) -> None:
+def write_constructed_log(path: Path, measurements: bool = True, commands: bool = True) -> None:
     """The case's log at path: robot_1 following robot_0 with the paper's parameters and the
     default follower settings but the paper's one-frame loss debounce (measurements False:
-    without its measurement topic, as a log of an older snakeform)."""
+    without its measurement topic, as a log of an older snakeform; commands False: its
+    controller topic without a message)."""
     p, cfg = FollowerParams.paper(), FollowerConfig(loss_debounce=1)
     meta = {
         md.CONTROLLERS: md.controllers_metadata({1: p}),
@@ -71,7 +72,7 @@ def write_constructed_log(path: Path, measurements: bool = True) -> None:
         out = follower_step(meas, memory, p, cfg, DT)
         memory = out.memory
         debug = controller_msg("robot_1", "robot_0", out.debug, out.command, out.command)
-        msgs = [(topics["controller"], debug)]
+        msgs = [(topics["controller"], debug)] if commands else []
         if measurements:
             msgs.append((topics["measurement"], measurement_msg("robot_1", meas, DT)))
         for ev in out.events:

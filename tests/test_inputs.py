@@ -120,6 +120,7 @@ def test_a_recursive_alias_in_a_set_value_is_a_usage_error(tmp_path, capsys):
         # a key given by its flag and by --set: one of the two would be lost
         (5, ["--seed", "4", "--set", "seed=7"], "--set: seed: is given by --seed too: give one"),
         (5, ["--set", "duration_s=3", "--duration", "2"], "--set: duration_s: is given by --dur"),
+        (5, ["--set", "seed=1", "--set", "seed=2"], "--set: seed: is given twice: give it once"),
         # the file's own bad value is still the file's, beside good --set values
         (-5, ["--set", "seed=3", "--set", "formation.followers=2"], "{file}: duration_s: must be"),
     ],

@@ -208,6 +208,43 @@ def test_a_log_without_measurements_or_not_a_log_is_exit_2(tmp_path, capsys):
     assert "\n" not in err and str(junk) in err
 
 
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (["--policy", "paper", "--set", "recovery=stop"], "recovery: is given by --policy too"),
+        (
+            ["--tracking", "trail", "--set", "controller.tracking=paper"],
+            "controller.tracking: is given by --tracking too",
+        ),
+        (
+            ["--set", "controller.k_rho=0.3", "--set", "controller.k_rho=0.4"],
+            "controller.k_rho: is given twice",
+        ),
+    ],
+)
+def test_replay_refuses_a_key_given_twice(case, tmp_path, capsys, args, line):
+    """One of the two values was used, and nothing said which (the header listed both)."""
+    out = tmp_path / "o"
+    assert main(["replay", str(case), "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"snakeform replay: error: --set: {line}: give "), err
+    assert err.count("\n") == 1 and not out.exists()
+
+
+def test_replay_of_a_log_without_commands_says_so(tmp_path, capsys):
+    """Measurements but no controller message: each follower 'agreed on all 0 ticks', then
+    'differed' (exit 1)."""
+    log = tmp_path / "no-commands.mcap"
+    write_constructed_log(log, commands=False)
+    assert main(["replay", str(log), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"snakeform replay: error: {log}: /robot_1/controller: no controller messages: no "
+        "logged command to compare the replay with\n"
+    )
+    assert not (tmp_path / "o").exists()
+
+
 def test_replay_refuses_a_used_out_folder_without_force(case, tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["replay", str(case), "--out", str(out)]) == 0

@@ -133,10 +133,19 @@ def replay_setup(
     params = {r: run.params_of(r) for r in run.followers}
     ctrl: dict = {}
     foll: dict = {}
+    seen: set[str] = set()
+    flags = {"recovery": ("--policy", policy), "controller.tracking": ("--tracking", tracking)}
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise InputError("--set", item, "must be KEY=VALUE")
+        # one of the two would be lost, and nothing said which
+        if key in seen:
+            raise InputError("--set", key, "is given twice: give it once")
+        seen.add(key)
+        flag, given = flags.get(key, ("", None))
+        if given is not None:
+            raise InputError("--set", key, f"is given by {flag} too: give one of the two")
         value = parse_yaml(text, "--set")
         section, _, name = key.partition(".")
         if key == "controller.tracking":
@@ -264,6 +273,12 @@ def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[Follo
                 events[d["robot"]].append((d["kind"], m.log_time_ns / 1e9))
     if not any(measured.values()):
         raise InputError(run.path, "", "no messages: the log records no tick, nothing to replay")
+    if not any(logged.values()):  # each follower 'agreed' on 0 ticks, then 'differed'
+        raise InputError(
+            run.path,
+            next(iter(ctrl_topics)),
+            "no controller messages: no logged command to compare the replay with",
+        )
     out = []
     for r in followers:
         memory = setup.memory

@@ -100,10 +100,14 @@ def overrides_from(args: argparse.Namespace, with_set: bool = True) -> dict:
         o["safety"] = args.safety
     if with_set:
         given = getattr(args, "set", None) or []
+        seen: set[str] = set()
         for key, _ in given:  # one of the two would be lost, and nothing said which
             if key in o:
                 flag = _FLAG_OF.get(key, key)
                 raise InputError("--set", key, f"is given by {flag} too: give one of the two")
+            if key in seen:
+                raise InputError("--set", key, "is given twice: give it once")
+            seen.add(key)
         o.update(given)
     return o
 
