@@ -28,6 +28,7 @@ from snakeform.world import (
     shipped_worlds,
     world_from_mapping,
 )
+from snakeform.world.load import MAX_OBSTACLES
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "worlds.md"
 ROBOT_RADIUS = math.hypot(0.508, 0.497) / 2  # disc around the Pioneer 3-AT footprint, m
@@ -545,7 +546,13 @@ BAD = [
     ("cylinder off the floor", edited("cylinders.0.center", [0, 5.8]), "cylinders[0]",
      "outside the floor"),
     ("wall end off the floor", edited("walls.0.to", [7, -5]), "walls[0].to", "outside the floor"),
-    ("zero-length wall", edited("walls.0.to", [-5, -5]), "walls[0].to", "must differ"),
+    ("zero-length wall", edited("walls.0.to", [-5, -5]), "walls[0].to", "must be at least 0.001 m"),
+    ("a 1e-10 m wall", edited("walls.0.to", [-5, -5 + 1e-10]), "walls[0].to",
+     "must be at least 0.001 m from 'from' (the wall's length)"),
+    ("a 1e-7 m polygon", edited("polygons.0.points", [[0, 0], [1e-7, 0], [0, 1e-7]]),
+     "polygons[0].points[1]", "edges are at least 0.001 m"),
+    ("a sliver polygon", edited("polygons.0.points", [[0, 0], [2, 0], [1, 1e-7]]),
+     "polygons[0].points", "an area of at least 1e-06 m^2"),
     ("infinite", edited("floor.size", [12, float("inf")]), "floor.size[1]",
      "must be a finite number in [0.001, 10000], got inf"),
     ("list expected", edited("boxes", {"center": [0, 0]}), "boxes", "must be a list"),
@@ -571,6 +578,20 @@ def test_bad_input_names_file_and_field(case, data, field, reason, tmp_path):
     assert err.field == field
     assert reason in err.reason
     assert str(err).startswith(f"{path}: {field}: ")
+
+
+def test_a_world_listing_more_obstacles_than_supported_is_refused_at_once(tmp_path):
+    data = probe_world()
+    data["cylinders"] = [{"center": [0, 0], "radius": 0.1, "height": 0.5}] * (MAX_OBSTACLES + 1)
+    path = tmp_path / "many.yaml"
+    path.write_text(yaml.safe_dump(data))
+    listed = MAX_OBSTACLES + 1 + sum(len(data[k]) for k in ("walls", "boxes", "polygons"))
+    with pytest.raises(InputError) as info:
+        load_world(path)
+    assert str(info.value) == (
+        f"{path}: lists {listed} obstacles (walls, boxes, cylinders and polygons); at most "
+        f"{MAX_OBSTACLES} are supported"
+    )
 
 
 def test_the_brief_example_message(tmp_path):

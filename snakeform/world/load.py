@@ -32,7 +32,7 @@ from snakeform.world.obstacles import (
     RandomObstacles,
     Wall,
 )
-from snakeform.world.schema import RandomModel, WorldModel
+from snakeform.world.schema import MIN_LENGTH, RandomModel, WorldModel
 from snakeform.world.spec import WorldSpec
 
 WORLDS_DIR = Path(__file__).resolve().parent.parent.parent / "worlds"
@@ -40,7 +40,10 @@ if not WORLDS_DIR.is_dir():  # pragma: no cover - installed layout
     WORLDS_DIR = Path(__file__).resolve().parent.parent / "worlds"
 
 RANDOM_ATTEMPTS_PER_OBSTACLE = 50
-MAX_RANDOM_OBSTACLES = 5000
+# Obstacles a world may list, and as many again its random_obstacles may ask for: 15,000
+# listed cylinders (a file under the 1 MB limit) took 45 s to set up and ran at 0.2x real time.
+MAX_OBSTACLES = 5000
+MAX_RANDOM_OBSTACLES = MAX_OBSTACLES
 _EPS = 1e-9  # m, tolerance of the floor and region containment tests
 
 
@@ -50,12 +53,23 @@ def _polygon_points(source: str, field: str, raw: Sequence[Point2]) -> tuple[Poi
         pts = pts[:-1]  # an explicitly closed ring
     if len(pts) < 3:
         raise InputError(source, field, f"a polygon needs at least 3 points, got {len(pts)}")
+    for k, (a, b) in enumerate(zip(pts, pts[1:] + pts[:1], strict=True)):
+        if 0.0 < math.dist(a, b) < MIN_LENGTH:  # a repeated point is the check's below
+            raise InputError(
+                source,
+                f"{field}[{(k + 1) % len(pts)}]",
+                f"is {math.dist(a, b):.3g} m from the point before it; edges are at least "
+                f"{MIN_LENGTH:g} m (a thinner outline degenerates)",
+            )
     ring = shapely.LinearRing(pts)
     poly = shapely.Polygon(pts)
-    if not ring.is_simple or not poly.is_valid or poly.area <= 0:
+    if not ring.is_simple or not poly.is_valid or poly.area < MIN_LENGTH**2:
         why = shapely.is_valid_reason(poly)
         raise InputError(
-            source, field, f"polygon must be simple (no self-intersection, non-zero area): {why}"
+            source,
+            field,
+            f"polygon must be simple (no self-intersection, an area of at least "
+            f"{MIN_LENGTH**2:g} m^2): {why}",
         )
     ccw = orient(poly, sign=1.0)
     return tuple((float(x), float(y)) for x, y in list(ccw.exterior.coords)[:-1])
@@ -82,14 +96,27 @@ def _floor_polygon(floor_size: Point2, pad: float = _EPS) -> shapely.Polygon:
 
 
 def _convert(source: str, m: WorldModel) -> WorldSpec:
+    listed = len(m.walls) + len(m.boxes) + len(m.cylinders) + len(m.polygons)
+    if listed > MAX_OBSTACLES:
+        raise InputError(
+            source,
+            "",
+            f"lists {listed} obstacles (walls, boxes, cylinders and polygons); at most "
+            f"{MAX_OBSTACLES} are supported",
+        )
     floor_size = (float(m.floor.size[0]), float(m.floor.size[1]))
     floor = _floor_polygon(floor_size)
 
     walls = []
     for i, w in enumerate(m.walls):
         field = f"walls[{i}]"
-        if w.from_ == w.to:
-            raise InputError(source, f"{field}.to", f"must differ from 'from', got {list(w.to)}")
+        if math.dist(w.from_, w.to) < MIN_LENGTH:
+            raise InputError(
+                source,
+                f"{field}.to",
+                f"must be at least {MIN_LENGTH:g} m from 'from' (the wall's length), got "
+                f"{list(w.to)}",
+            )
         for key, p in (("from", w.from_), ("to", w.to)):
             _check_on_floor(source, f"{field}.{key}", shapely.Point(p), floor)
         walls.append(
