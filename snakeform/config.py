@@ -243,6 +243,8 @@ def scenario_from_mapping(
         return v
 
     name = need("name", (str,), path.stem if path is not None else "scenario")
+    if not name.strip():  # as a world's; it named the log 'scenario-0.mcap' and began ': 2 robots'
+        raise InputError(src, "name", "is empty: give the scenario a name, or leave it out")
     world_ref = need("world", (str,))
     if not world_ref.strip():
         raise InputError(src, "world", "is empty: give a world file or a shipped world's name")

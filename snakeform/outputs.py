@@ -12,6 +12,7 @@ import os
 import re
 import stat
 import tempfile
+import unicodedata
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -24,8 +25,10 @@ MAX_NAME = 100
 def safe_name(name: str, fallback: str = "run") -> str:
     """``name`` as one harmless file-name component: letters, digits, ``.``, ``_`` and ``-``
     only (anything else, ``/`` and NUL included, becomes ``_``), no leading dot, at most
-    MAX_NAME characters; ``fallback`` when nothing is left. ``../../evil`` -> ``evil``."""
-    text = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name))
+    MAX_NAME characters; ``fallback`` when nothing is left. ``../../evil`` -> ``evil``;
+    accented letters lose their accents (``ünïcode run`` -> ``unicode_run``, not ``n_code_run``)."""
+    text = unicodedata.normalize("NFKD", str(name)).encode("ascii", "ignore").decode()
+    text = re.sub(r"[^A-Za-z0-9._-]+", "_", text)
     text = re.sub(r"\.{2,}", "_", text).strip("._-")[:MAX_NAME].rstrip("._-")
     return text or fallback
 

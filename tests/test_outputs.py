@@ -201,11 +201,31 @@ def test_a_control_sequence_in_a_path_is_shown_not_obeyed(log, tmp_path, capsys)
         ("a\x00b", "a_b"),
         ("..", "run"),
         ("ok-name_1.2", "ok-name_1.2"),
-        ("é" * 300, "run"),
+        ("é" * 300, "e" * 100),  # accents dropped, then cut to MAX_NAME
+        ("ünïcode run", "unicode_run"),  # was n_code_run
+        ("路径", "run"),
     ],
 )
 def test_names_are_sanitised_into_one_component(name, safe):
     assert safe_name(name) == safe
+
+
+def test_an_empty_scenario_name_is_refused_and_a_default_log_named_as_such(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    path = _scenario(tmp_path, 'name: " "\n', duration="0.1")
+    assert cli(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"snakeform run: error: {path}: name: is empty: give the scenario a name, or " + (
+        "leave it out\n"
+    )
+    path = _scenario(tmp_path, duration="0.1")
+    assert cli(["run", str(path)]) == 0
+    capsys.readouterr()
+    assert cli(["run", str(path)]) == 2  # no --out given: the refusal does not say it was
+    err = capsys.readouterr().err
+    assert err.startswith("snakeform run: error: the default --out: logs/s-0.mcap exists"), err
 
 
 def test_a_scenario_name_cannot_escape_logs(tmp_path, monkeypatch, capsys):

@@ -58,7 +58,7 @@ def _top_level() -> list[str]:
     hints = typing.get_type_hints(RunLength, include_extras=True)
     policies = ", ".join(policy_names())
     rows = [
-        ("name", "the file name without .yaml", "a string"),
+        ("name", "the file name without .yaml", "a non-empty string"),
         ("world", "required", "a world file, or a shipped world's name (`two_rooms`)"),
         ("seed", RunLength(duration_s=1.0).seed, _accepted(hints["seed"], 1.0)),
         ("duration_s", "required", _accepted(hints["duration_s"], 1.0)),

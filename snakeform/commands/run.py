@@ -173,10 +173,11 @@ def main(args: argparse.Namespace) -> int:
         except InputError as e:
             raise blame_override(e, args) from None
         out = args.out or default_log_path(Path("logs"), scenario.name, scenario.seed)
+        flag = "--out" if args.out else "the default --out"
         # again with the world file the scenario names, which --force must not overwrite either
         inputs = (args.scenario, scenario.world_path)
-        check_output_file(out, "--out", args.force, ".mcap", inputs=inputs)
-        make_parent(out, "--out")
+        check_output_file(out, flag, args.force, ".mcap", inputs=inputs)
+        make_parent(out, flag)
         live = None
         if getattr(args, "live", False):
             from snakeform.log.live import DEFAULT_PORT, LiveView
