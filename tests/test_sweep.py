@@ -784,6 +784,35 @@ def test_a_large_grid_shows_its_check_on_a_bar_and_an_error_after_it(tmp_path, m
     assert not (tmp_path / "out").exists()
 
 
+def test_a_sweep_too_large_to_check_or_hold_is_refused_at_once(tmp_path, monkeypatch):
+    """10^6 combinations were checked for an hour in silence; 10^8 runs filled the memory."""
+    from snakeform.sweep import spec
+
+    def no_check(*args):
+        raise AssertionError("a combination was loaded")
+
+    monkeypatch.setattr(spec, "check_sweep", no_check)  # refused before any is loaded
+    axes = "".join(f"  overrides_{k}.x: [{', '.join(map(str, range(10)))}]\n" for k in range(5))
+    big = write_sweep(tmp_path / "big.yaml", f"base: {OPEN}\nseeds: 1\ngrid:\n{axes}")
+    with pytest.raises(InputError) as info:
+        load_sweep(big)
+    assert str(info.value) == (
+        f"{big}: grid: has 100000 combinations (10 x 10 x 10 x 10 x 10); at most 10000 are "
+        "supported"
+    )
+    many = write_sweep(
+        tmp_path / "many.yaml",
+        f"base: {OPEN}\nseeds: 100000\ngrid:\n  sensors.camera.noise: [0.1, 0.2]\n"
+        "  sensors.camera.dropout_rate: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]\n",
+    )
+    with pytest.raises(InputError) as info:
+        load_sweep(many)
+    assert str(info.value) == (
+        f"{many}: seeds: 100000 seeds x 12 combinations make 1200000 runs; at most 1000000 are "
+        "supported"
+    )
+
+
 def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
     from snakeform.cli import main
 

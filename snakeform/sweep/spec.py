@@ -34,6 +34,11 @@ FOLLOWERS_AXIS = "formation.followers"
 # not depend on the thread count); a sweep's overrides or grid may set it otherwise.
 LIDAR_THREADS = "sensors.lidar.num_threads"
 MAX_SEEDS = 100_000
+# A grid's combinations are each loaded before the sweep starts (about 6 ms each: 10^4 take a
+# minute), and its runs are each held in memory (about 0.5 kB): a grid of 10^6 combinations
+# checked for an hour in silence, and 10^8 runs would have needed 46 GB.
+MAX_COMBINATIONS = 10_000
+MAX_RUNS = 1_000_000
 
 
 class _SweepFile(BaseModel):
@@ -240,6 +245,21 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
             _json(value)
         except ValueError as e:
             raise InputError(path, f"overrides.{fixed}", str(e)) from None
+    combinations = math.prod(len(v) for _, v in axes)
+    if combinations > MAX_COMBINATIONS:
+        sizes = " x ".join(str(len(v)) for _, v in axes)
+        raise InputError(
+            path,
+            "grid",
+            f"has {combinations} combinations ({sizes}); at most {MAX_COMBINATIONS} are supported",
+        )
+    if combinations * f.seeds > MAX_RUNS:
+        raise InputError(
+            path,
+            "seeds",
+            f"{f.seeds} seeds x {combinations} combinations make {combinations * f.seeds} runs; "
+            f"at most {MAX_RUNS} are supported",
+        )
     sweep = Sweep(
         path=path,
         name=f.name or path.stem,
