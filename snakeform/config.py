@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -249,6 +250,8 @@ def scenario_from_mapping(
     if not world_ref.strip():
         raise InputError(src, "world", "is empty: give a world file or a shipped world's name")
     world_path = named_path(world_ref, src, "world", lambda text: resolve_world(text, base_dir))
+    if not os.path.lexists(world_path):  # the scenario's field, not the world's file, is wrong
+        raise InputError(src, "world", f"{world_ref}: world file not found ({world_path})")
     world = load_world(world_path)
     length = build_dataclass(
         RunLength, {k: data[k] for k in ("seed", "duration_s") if k in data}, src, ""

@@ -198,6 +198,8 @@ SCENARIO_CASES: dict[str, tuple[str, str, str]] = {
     ),
     "world /dev/zero": (with_duration(world="/dev/zero"), "", "/dev/zero: is a device or special"),
     "world /dev/urandom": (with_duration(world="/dev/urandom"), "", "/dev/urandom: is a device"),
+    # the scenario's field names the missing file (it was named as the file's own error)
+    "world missing": (with_duration(world="open.yml"), "world", "open.yml: world file not found ("),
     "duration_s 1e12": (with_duration(duration="1e12"), "duration_s", "in (0, 86400]"),
     "duration_s 86400 at 1e-4 s": (
         with_duration("timing: {control_period_s: 0.0001}\n", duration="86400"),

@@ -199,8 +199,8 @@ def test_a_world_with_a_nul_byte_in_its_path_is_one_line(tmp_path):
 def test_a_path_with_a_newline_is_one_line(tmp_path, capsys):
     path = tmp_path / "s.yaml"
     path.write_text(scenario("duration_s: 1\n", world='"a\\nb.yaml"'))
-    msg = _refusal(load_scenario, path, source=tmp_path / "a\\nb.yaml")
-    assert msg.endswith("a\\nb.yaml: file not found"), msg
+    msg = _refusal(load_scenario, path)
+    assert msg.endswith("a\\nb.yaml: world file not found (" + f"{tmp_path}/a\\nb.yaml)"), msg
     assert cli(["run", str(tmp_path / "x\ny.yaml"), "--out", str(tmp_path / "o.mcap")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.rstrip().endswith("x\\ny.yaml: file not found"), err
