@@ -563,12 +563,20 @@ def test_an_mcap_without_snakeform_topics_is_refused(tmp_path):
         sid = w.register_schema("acme.Thing", "jsonschema", b"{}")
         cid = w.register_channel("/thing", "json", sid)
         w.add_message(cid, 0, b"{}", 0)
+        ros = w.register_schema("std_msgs/String", "ros2msg", b"string data")
+        w.add_message(w.register_channel("/chatter", "cdr", ros), 0, b"\0\1\0\0", 0)
         w.finish()
     for path in (only_log, other):
         with pytest.raises(InputError, match="not a snakeform log"):
             A.Run(path)
         with pytest.raises(InputError, match="not a snakeform log"):
             A.export(path, tmp_path / "out", "csv")
+    # every channel is named, those snakeform cannot decode too (they read 'no channels')
+    with pytest.raises(InputError) as info:
+        A.Run(other)
+    assert str(info.value).endswith(
+        "(found: /chatter (cdr std_msgs/String), /thing (json acme.Thing))"
+    ), str(info.value)
 
 
 def test_unknown_topics_and_formats_are_refused(log, tmp_path):

@@ -288,7 +288,16 @@ def snakeform_topics(head: McapInfo) -> dict[str, str]:
     channels = head.decodable_topics()
     topics = {t: s for t, s in channels.items() if s in SCHEMA_NAMES}
     if not any(s.startswith("snakeform.") for s in topics.values()):
-        found = ", ".join(sorted(channels)) or "no channels"
+        # every channel, those it cannot decode too (a foreign log's cdr ones said "none")
+        found = (
+            ", ".join(
+                sorted(
+                    f"{c.topic} ({c.message_encoding} {c.schema_name})".replace(" )", ")")
+                    for c in head.channels
+                )
+            )
+            or "no channels"
+        )
         raise InputError(
             head.path, "", f"not a snakeform log: no snakeform.* topic (found: {found})"
         )
