@@ -107,6 +107,7 @@ def test_export_report_and_salvage_of_a_cut_log(log, tmp_path):
                 "--topics",
                 "/robot_1/truth",
                 "/events/typed",
+                "--losses",  # a second pass over the file: its warning is not said again
             ],
             "report": [  # the plots of a cut log: test_report.py
                 "report",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import re
 import sys
 import warnings
 from collections.abc import Callable, Iterator
@@ -153,6 +154,9 @@ def add_force_argument(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--force", action="store_true", help=f"overwrite {what}")
 
 
+_MESSAGES_READ = re.compile(r"; \d+ message\(s\) read$")
+
+
 @contextlib.contextmanager
 def warnings_to_stderr(command: str) -> Iterator[None]:
     """Print each distinct warning raised inside the block as one line on stderr."""
@@ -166,6 +170,9 @@ def warnings_to_stderr(command: str) -> Iterator[None]:
                 if not issubclass(w.category, UserWarning):
                     continue
                 line = warning_line(command, w.message, w.category.__name__)
-                if line not in seen:
-                    seen.add(line)
+                # A command that reads a damaged file in several passes (export --losses: its
+                # tables, then its losses) is told of the damage once, by the first pass.
+                key = _MESSAGES_READ.sub("", line)
+                if key not in seen:
+                    seen.add(key)
                     print(line, file=sys.stderr)
