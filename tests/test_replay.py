@@ -245,6 +245,35 @@ def test_replay_of_a_log_without_commands_says_so(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_commands_no_figure_can_show_are_one_error_without_numpys_warnings(tmp_path):
+    """Logged commands of 1e308 (a log edited by hand): the figure's own lines overflowed the
+    transforms outside the check that save_png makes, printing numpy's warnings, then raised
+    LinAlgError (a traceback)."""
+    import types
+    import warnings
+
+    from snakeform.commands.replay import write_plot
+    from snakeform.errors import InputError
+
+    huge = np.array([0.0, 1e308, -1e308, 1e308, 0.0])
+    r = types.SimpleNamespace(
+        robot="robot_1",
+        t_s=np.arange(5) * DT,
+        logged_v=huge,
+        replayed_v=np.zeros(5),
+        logged_w=np.zeros(5),
+        replayed_w=np.full(5, 1e308),
+        first_differing=1,
+    )
+    png, log = tmp_path / "replay.png", tmp_path / "l.mcap"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(InputError) as info:
+            write_plot(png, [r], [], log)
+    assert str(info.value).startswith(f"{log}: replay.png: cannot be drawn: ")
+    assert caught == [] and not png.exists()
+
+
 def test_replay_refuses_a_used_out_folder_without_force(case, tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["replay", str(case), "--out", str(out)]) == 0

@@ -124,12 +124,23 @@ def write_plot(path: Path, results, changes, log: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from snakeform.report.plots import save_png
+    from snakeform.report.plots import drawable, save_png
 
     n = max(1, len(results))
     fig, axes = plt.subplots(
         n, 2, figsize=(11, 2.2 * n + 0.8), squeeze=False, sharex=True, layout="constrained"
     )
+    try:
+        # its values' own warnings (a command of 1e308 overflowed the transforms) are a figure
+        # that cannot be drawn, as in save_png, not lines of numpy's on stderr
+        with drawable(path, log):
+            _draw_rows(fig, axes, results, changes)
+        save_png(fig, path, log, dpi=110)  # constrained: the title above the rows, not on them
+    finally:
+        plt.close(fig)
+
+
+def _draw_rows(fig, axes, results, changes) -> None:
     for row, r in zip(axes, results, strict=False):
         for ax, logged, replayed, unit in (
             (row[0], r.logged_v, r.replayed_v, "v (m/s)"),
@@ -148,10 +159,6 @@ def write_plot(path: Path, results, changes, log: Path) -> None:
         ax.set_xlabel("t (s)")
     title = "replay (open-loop)" + (": " + ", ".join(changes) if changes else ": no overrides")
     fig.suptitle(title, fontsize=10)
-    try:
-        save_png(fig, path, log, dpi=110)  # constrained: the title above the rows, not on them
-    finally:
-        plt.close(fig)
 
 
 def report_lines(results, tol: float) -> list[str]:
