@@ -207,7 +207,9 @@ def _check_reachable(address: str) -> None:
     import socket
 
     host, sep, port = address.rpartition(":")
-    if not sep or not host or not is_decimal(port) or "/" in address:
+    if sep and not host.strip("[]") and "/" not in address:  # Ray's own traceback followed
+        raise SweepError(f"--address {address}: no host: give HOST:PORT, auto or ray://HOST:PORT")
+    if not sep or not is_decimal(port) or "/" in address:
         return
     try:
         with socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT_S):
