@@ -228,6 +228,12 @@ def test_an_empty_scenario_name_is_refused_and_a_default_log_named_as_such(
     assert err.startswith("snakeform run: error: the default --out: logs/s-0.mcap exists"), err
 
 
+def test_a_run_of_one_tick_says_how_long_it_simulated(tmp_path, capsys):
+    path = _scenario(tmp_path, "timing: {control_period_s: 0.03}\n", duration="0.03")
+    assert cli(["run", str(path), "--out", str(tmp_path / "one.mcap")]) == 0
+    assert "\nsimulated 0.03 s in " in capsys.readouterr().out  # it read 'simulated 0.0 s'
+
+
 def test_a_scenario_name_cannot_escape_logs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     path = _scenario(tmp_path, 'name: "../../evil/x\\0y"\n', duration="0.1")

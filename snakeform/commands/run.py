@@ -208,8 +208,10 @@ def main(args: argparse.Namespace) -> int:
         f"{scenario.name}: {counted(result.robots, 'robot')} (1 leader, "
         f"{counted(n_f, 'follower')}), {result.mode}, seed {result.seed}"
     )
+    short = 0 < result.sim_s < 0.1  # one tick of 0.03 s read 'simulated 0.0 s'
+    sim = f"{result.sim_s:.3g}" if short else f"{result.sim_s:.1f}"
     print(
-        f"simulated {result.sim_s:.1f} s in {result.wall_s:.1f} s wall "
+        f"simulated {sim} s in {result.wall_s:.1f} s wall "
         f"(real-time factor {result.rtf:.1f}x); collisions: {len(result.collisions)}"
     )
     print(f"log: {out}")
