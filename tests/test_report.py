@@ -269,6 +269,30 @@ def test_the_clearance_to_other_robots_is_each_ticks_nearest_box(tmp_path, monke
     assert A.series.clearance(run, "robot_1") is got  # made once, for the summary and the figure
 
 
+def test_truth_in_an_encoding_snakeform_does_not_read_is_named_not_no_tick(tmp_path):
+    from mcap.writer import Writer
+
+    from snakeform.errors import InputError
+    from snakeform.log.schemas.catalogue import schema_bytes
+
+    path = tmp_path / "cdr.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        event = w.register_schema("snakeform.Event", "jsonschema", schema_bytes("snakeform.Event"))
+        w.register_channel("/events/typed", "json", event)
+        truth = w.register_schema("snakeform.RobotTruth", "ros2msg", b"float64 x")
+        w.add_message(w.register_channel("/robot_0/truth", "cdr", truth), 0, bytes(12), 0)
+        w.finish()
+    with pytest.raises(InputError) as info:
+        write_report(path, tmp_path / "r", plots=False)
+    assert str(info.value) == (  # it said 'no messages: the log records no tick'
+        f"{path}: /robot_0/truth: cannot decode 'cdr' messages of schema "
+        "'snakeform.RobotTruth': nothing to report"
+    )
+    assert not (tmp_path / "r").exists()
+
+
 def test_the_tail_window_and_a_cut_log(tmp_path):
     log = _build(tmp_path / "hand.mcap")
     s = A.summarize(log, window_s=100.0)

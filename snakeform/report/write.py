@@ -70,6 +70,20 @@ def write_report(
     run = as_run(log)
     summary = summarize(run, window_s, cascade_window_s, blip_s)  # reads the truth tables, once
     if not any(len(t) for t in run.tables([f"/{r}/truth" for r in run.robots]).values()):
+        # truth in an encoding snakeform does not read is not 'no tick'
+        foreign = [
+            c
+            for c in run.head.channels
+            if c.topic.endswith("/truth") and c.topic not in run.topics and c.message_count
+        ]
+        if foreign:
+            c = foreign[0]
+            raise InputError(
+                run.path,
+                c.topic,
+                f"cannot decode {c.message_encoding!r} messages of schema {c.schema_name!r}: "
+                "nothing to report",
+            )
         raise InputError(run.path, "", "no messages: the log records no tick, nothing to report")
     out = Path(out_dir)
     files = []
