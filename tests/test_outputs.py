@@ -217,9 +217,8 @@ def test_an_empty_scenario_name_is_refused_and_a_default_log_named_as_such(
     path = _scenario(tmp_path, 'name: " "\n', duration="0.1")
     assert cli(["run", str(path)]) == 2
     err = capsys.readouterr().err
-    assert err == f"snakeform run: error: {path}: name: is empty: give the scenario a name, or " + (
-        "leave it out\n"
-    )
+    reason = "name: is empty: give the scenario a name, or leave it out"
+    assert err == f"snakeform run: error: {path}: {reason}\n"
     path = _scenario(tmp_path, duration="0.1")
     assert cli(["run", str(path)]) == 0
     capsys.readouterr()

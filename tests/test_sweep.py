@@ -591,9 +591,8 @@ def test_ray_that_cannot_connect_or_start_is_one_line_and_makes_no_folder(tmp_pa
     assert not out.exists()  # Ray is connected before the sweep's folder is made
     assert main([*argv, "--address", ":6379"]) == 2  # Ray's traceback came first
     err = capsys.readouterr().err
-    assert err == "snakeform sweep: error: --address :6379: no host: give HOST:PORT, auto or " + (
-        "ray://HOST:PORT\n"
-    )
+    reason = "no host: give HOST:PORT, auto or ray://HOST:PORT"
+    assert err == f"snakeform sweep: error: --address :6379: {reason}\n"
     # a count Ray itself refuses with a traceback (at most 1e14 CPUs)
     with pytest.raises(SystemExit) as exit_:  # argparse's refusal
         main([*argv, "--workers", "9223372036854775807"])
