@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import re
 import sys
 import warnings
 from collections.abc import Callable, Iterator
@@ -154,9 +153,6 @@ def add_force_argument(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--force", action="store_true", help=f"overwrite {what}")
 
 
-_MESSAGES_READ = re.compile(r"; \d+ message\(s\) read$")
-
-
 @contextlib.contextmanager
 def warnings_to_stderr(command: str) -> Iterator[None]:
     """Print each distinct warning raised inside the block as one line on stderr."""
@@ -172,7 +168,7 @@ def warnings_to_stderr(command: str) -> Iterator[None]:
                 line = warning_line(command, w.message, w.category.__name__)
                 # A command that reads a damaged file in several passes (export --losses: its
                 # tables, then its losses) is told of the damage once, by the first pass.
-                key = _MESSAGES_READ.sub("", line)
+                key = getattr(w.message, "damage", line)
                 if key not in seen:
                     seen.add(key)
                     print(line, file=sys.stderr)

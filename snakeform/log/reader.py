@@ -33,7 +33,13 @@ _PROTOBUF_DECODERS: dict[str, Callable[[bytes, bytes | None], dict[str, Any]]] =
 
 
 class DamagedMcapWarning(UserWarning):
-    """An MCAP file had records that could not be read (a corrupt chunk, or a cut)."""
+    """An MCAP file had records that could not be read (a corrupt chunk, or a cut). damage:
+    the file and what is wrong with it, which every pass over it finds alike (the text adds
+    how many messages that pass read), so that a command reading it twice says it once."""
+
+    def __init__(self, text: str, damage: str | None = None):
+        super().__init__(text)
+        self.damage = text if damage is None else damage
 
 
 class TruncatedMcapWarning(DamagedMcapWarning):
@@ -48,11 +54,12 @@ def report_damage(
         problems.append(f"truncated at byte {status.stopped_at} ({status.reason})")
     if not problems:
         return
-    text = f"{path}: " + "; ".join(problems) + f"; {messages} message(s) read"
+    damage = f"{path}: " + "; ".join(problems)
     if not allow_truncated:
         raise InputError(path, "", "; ".join(problems))
     category = DamagedMcapWarning if status.complete else TruncatedMcapWarning
-    warnings.warn(text, category, stacklevel=stacklevel)
+    warning = category(f"{damage}; {messages} message(s) read", damage)
+    warnings.warn(warning, stacklevel=stacklevel)
 
 
 def damaged_chunks(path: str | os.PathLike[str], skip_topic: Callable[[str], bool]) -> list[str]:
