@@ -245,21 +245,6 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
             _json(value)
         except ValueError as e:
             raise InputError(path, f"overrides.{fixed}", str(e)) from None
-    combinations = math.prod(len(v) for _, v in axes)
-    if combinations > MAX_COMBINATIONS:
-        sizes = " x ".join(str(len(v)) for _, v in axes)
-        raise InputError(
-            path,
-            "grid",
-            f"has {combinations} combinations ({sizes}); at most {MAX_COMBINATIONS} are supported",
-        )
-    if combinations * f.seeds > MAX_RUNS:
-        raise InputError(
-            path,
-            "seeds",
-            f"{f.seeds} seeds x {combinations} combinations make {combinations * f.seeds} runs; "
-            f"at most {MAX_RUNS} are supported",
-        )
     sweep = Sweep(
         path=path,
         name=f.name or path.stem,
@@ -273,6 +258,21 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
         axes=tuple(axes),
         variants=tuple(variants),
     )
+    if sweep.combinations > MAX_COMBINATIONS:
+        sizes = " x ".join(str(len(v)) for _, v in sweep.axes)
+        raise InputError(
+            path,
+            "grid",
+            f"has {sweep.combinations} combinations ({sizes}); at most {MAX_COMBINATIONS} are "
+            "supported",
+        )
+    if sweep.size > MAX_RUNS:
+        raise InputError(
+            path,
+            "seeds",
+            f"{f.seeds} seeds x {sweep.combinations} combinations make {sweep.size} runs; "
+            f"at most {MAX_RUNS} are supported",
+        )
     if check:
         check_sweep(sweep, progress)
     return sweep
