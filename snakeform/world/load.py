@@ -43,7 +43,6 @@ RANDOM_ATTEMPTS_PER_OBSTACLE = 50
 # Obstacles a world may list, and as many again its random_obstacles may ask for: 15,000
 # listed cylinders (a file under the 1 MB limit) took 45 s to set up and ran at 0.2x real time.
 MAX_OBSTACLES = 5000
-MAX_RANDOM_OBSTACLES = MAX_OBSTACLES
 _EPS = 1e-9  # m, tolerance of the floor and region containment tests
 
 
@@ -201,12 +200,12 @@ def _generate_random(
     if smin > smax:
         raise InputError(source, f"{field}.size_range", f"min must be <= max, got {[smin, smax]}")
     target = round(r.density * region.area)
-    if target > MAX_RANDOM_OBSTACLES:
+    if target > MAX_OBSTACLES:
         raise InputError(
             source,
             f"{field}.density",
             f"asks for {target} obstacles (density x region area); at most "
-            f"{MAX_RANDOM_OBSTACLES} are supported",
+            f"{MAX_OBSTACLES} are supported",
         )
 
     geoms = [footprint(o) for o in existing]
