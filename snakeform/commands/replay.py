@@ -184,6 +184,11 @@ def report_lines(results, tol: float) -> list[str]:
     return lines
 
 
+def _unread(topic: str) -> bool:
+    """The topics replay does not read, whose damage does not stop it: the scans."""
+    return topic.endswith("/scan")
+
+
 def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
@@ -195,7 +200,7 @@ def main(args: argparse.Namespace) -> int:
     check_input_log(args.log, "replay")  # the input first: a bad log is named before --out
     # The ticks of a damaged chunk are lost, and what follows them would differ for no change
     # of the code (a false regression). A cut log is a whole prefix: it replays.
-    damaged = damaged_chunks(args.log, lambda topic: topic.endswith("/scan"))
+    damaged = damaged_chunks(args.log, _unread)
     if damaged:
         more = f" (and {len(damaged) - 1} more)" if len(damaged) > 1 else ""
         raise InputError(
@@ -204,9 +209,7 @@ def main(args: argparse.Namespace) -> int:
     run = Run(args.log)
     # A salvage of a damaged log makes a whole file of what survived: the record it leaves
     # says which ticks are missing inside it.
-    gaps = [
-        span for span in run.lost if span.holds(t for t in run.topics if not t.endswith("/scan"))
-    ]
+    gaps = [span for span in run.lost if span.holds(t for t in run.topics if not _unread(t))]
     if gaps:
         more = f" (and {len(gaps) - 1} more)" if len(gaps) > 1 else ""
         raise InputError(

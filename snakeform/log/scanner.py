@@ -238,7 +238,7 @@ class _Pending:
     chunk: Chunk
     channels: set[int] = field(default_factory=set)
     data: Future | None = None
-    span: tuple[int, int] = (0, 0)
+    span: tuple[int, int] = field(init=False)  # its log times (ns), kept once chunk is dropped
 
     def __post_init__(self) -> None:
         self.span = (self.chunk.message_start_time, self.chunk.message_end_time)
