@@ -59,7 +59,7 @@ with _quiet_stdout((1, 2)):
     from pybullet_utils.bullet_client import BulletClient
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
-# The URDF ships inside the package too, so that an installed wheel finds it.
+# A wheel carries the URDF inside the package (setup.py), where an installed copy finds it.
 if not URDF_DIR.is_dir():  # pragma: no cover - installed layout
     URDF_DIR = Path(__file__).resolve().parent / "urdf"
 
