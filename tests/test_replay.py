@@ -282,25 +282,32 @@ def test_replay_refuses_a_used_out_folder_without_force(case, tmp_path, capsys):
     assert main(["replay", str(case), "--out", str(out), "--force"]) == 0
 
 
-def test_a_damaged_chunk_is_refused_and_a_cut_log_replays(references, tmp_path, capsys):
-    """A damaged chunk's ticks are lost, and replaying past them reported a false 'differ';
-    a cut log is a whole prefix of its run, and replays."""
+def _damaged_copy(log: Path, out: Path):
+    """A copy of log with two bytes flipped in the middle of its first chunk of JSON messages
+    (not the scans' lane), and that chunk's index."""
     from mcap.reader import make_reader
 
-    log = references / "kinematic.mcap"
     data = bytearray(log.read_bytes())
     with log.open("rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.id: c.topic for c in summary.channels.values()}
-    chunk = next(  # the first chunk of the JSON messages (not the scans' lane)
+    chunk = next(
         c
         for c in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
         if any(not topics[k].endswith("/scan") for k in c.message_index_offsets)
     )
     at = chunk.chunk_start_offset + chunk.chunk_length // 2
     data[at : at + 2] = bytes(255 - b for b in data[at : at + 2])
-    damaged = tmp_path / "damaged.mcap"
-    damaged.write_bytes(bytes(data))
+    out.write_bytes(bytes(data))
+    return out, chunk
+
+
+def test_a_damaged_chunk_is_refused_and_a_cut_log_replays(references, tmp_path, capsys):
+    """A damaged chunk's ticks are lost, and replaying past them reported a false 'differ';
+    a cut log is a whole prefix of its run, and replays."""
+    log = references / "kinematic.mcap"
+    data = log.read_bytes()
+    damaged, chunk = _damaged_copy(log, tmp_path / "damaged.mcap")
     assert main(["replay", str(damaged), "--out", str(tmp_path / "d")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"snakeform replay: error: {damaged}: chunk at byte "), err
@@ -328,3 +335,22 @@ def test_a_damaged_chunk_is_refused_and_a_cut_log_replays(references, tmp_path, 
     cut.write_bytes(log.read_bytes()[: int(0.7 * len(data))])
     assert main(["replay", str(cut), "--out", str(tmp_path / "c"), "--tol", "0"]) == 0
     assert "every follower agrees (2)" in capsys.readouterr().out
+
+
+def test_a_damaged_log_read_as_it_stands_reports_the_chunks_it_skipped(
+    references, tmp_path, capsys
+):
+    """Read without a salvage, a damaged file's report warned of the chunk it skipped, then
+    called the log complete, and a sweep's metrics called it complete too."""
+    from snakeform.analysis import run_metrics
+
+    damaged, chunk = _damaged_copy(references / "kinematic.mcap", tmp_path / "damaged.mcap")
+    span = f"{chunk.message_start_time / 1e9:.3f}-{chunk.message_end_time / 1e9:.3f} s"
+    assert main(["report", str(damaged), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    out, err = capsys.readouterr()
+    assert f"log DAMAGED (chunks skipped: {span}), complete up to " in out, out
+    assert f"{damaged}: chunk at byte {chunk.chunk_start_offset} " in err, err
+    summary = orjson.loads((tmp_path / "r" / "summary.json").read_bytes())
+    assert summary["run"]["damaged"] == [span] and summary["run"]["lost"] == []
+    with pytest.warns(UserWarning, match="chunk at byte"):
+        assert not run_metrics(damaged)["log_complete"]

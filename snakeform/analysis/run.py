@@ -46,6 +46,7 @@ class Run:
         self.topics: dict[str, str] = snakeform_topics(self.head)
         self._tables: dict[str, Table] = {}
         self._cache: dict[str, Any] = {}
+        self._damaged: dict[LostSpan, None] = {}
 
     # -- metadata --------------------------------------------------------------------------
 
@@ -85,6 +86,12 @@ class Run:
             return lost_spans(self.metadata)
         except ValueError as exc:
             raise InputError(self.path, md_salvage, str(exc)) from None
+
+    @property
+    def damaged(self) -> tuple[LostSpan, ...]:
+        """The spans of the damaged chunks that the tables read so far skipped, in log time
+        (this file's own damage, not yet salvaged: :attr:`lost` has a salvage's)."""
+        return tuple(sorted(self._damaged, key=lambda span: (span.start_s, span.end_s)))
 
     @property
     def formation(self) -> Formation:
@@ -198,7 +205,10 @@ class Run:
         want = list(dict.fromkeys(topics))
         missing = [t for t in want if t not in self._tables and t in self.topics]
         if missing:
-            self._tables.update(read_tables(self.path, missing, arrays="drop", head=self.head))
+            lost: list[LostSpan] = []
+            tables = read_tables(self.path, missing, arrays="drop", head=self.head, lost=lost)
+            self._tables.update(tables)
+            self._damaged.update(dict.fromkeys(lost))
         out = {}
         for t in want:
             if t not in self._tables:

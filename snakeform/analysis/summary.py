@@ -45,8 +45,8 @@ def run_metrics(
     chain_gave_up (int), chain_recovery_mean_s, chain_recovery_max_s (float s or None),
     coincident_max_depth, coincident_cascades (int: the issue 7 rule, to compare),
     sim_s (float, s: the last log time of the topics read, i.e. the last control tick),
-    log_complete (bool: the log has its footer, and no span of it was lost to a damaged chunk
-    that a salvage skipped).
+    log_complete (bool: the log has its footer, and no span of it was lost to a damaged chunk,
+    skipped by a salvage or by this read).
     """
     run = Run(path)
     # What a metrics log holds (a sweep's, RunLog content "metrics") is what is read here.
@@ -80,7 +80,7 @@ def run_metrics(
         "coincident_max_depth": m.coincident_max_depth,
         "coincident_cascades": m.coincident_cascades,
         "sim_s": run.tables_end_s(),
-        "log_complete": run.complete and not run.lost,
+        "log_complete": run.complete and not run.lost and not run.damaged,
     }
     return row
 
@@ -142,6 +142,8 @@ def run_info(run: Run) -> dict[str, Any]:
         "run_ended": run.result is not None,
         # the spans a salvage lost to damaged chunks (s), inside a file that is complete again
         "lost": [span.text() for span in run.lost],
+        # the spans of damaged chunks this read skipped (s): the file was not salvaged
+        "damaged": [span.text() for span in run.damaged],
         "scenario": sc.get("name"),
         "world": sc.get("world"),
         "seed": rec.seed if rec.seed is not None else sc.get("seed"),

@@ -43,6 +43,7 @@ from snakeform.analysis.columns import (
 from snakeform.errors import InputError
 from snakeform.log import metadata as md
 from snakeform.log.reader import McapInfo, iter_messages, read_summary_info
+from snakeform.log.salvage import LostSpan
 from snakeform.log.schemas.catalogue import SCHEMA_NAMES, schema
 from snakeform.log.topics import robot_of_topic
 
@@ -345,6 +346,7 @@ def iter_table_chunks(
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     budget_bytes: int = DEFAULT_BUDGET_BYTES,
     head: McapInfo | None = None,
+    lost: list[LostSpan] | None = None,
 ) -> Iterator[Table]:
     """Stream the tables of a log as chunks, in one pass over the file.
 
@@ -353,6 +355,7 @@ def iter_table_chunks(
     topic's chunk is emitted when it reaches ``chunk_rows`` rows; when the rows buffered over all
     topics pass ``budget_bytes`` (an estimate), the largest buffer is emitted early. Topics the
     log declares but never uses give no chunk. A cut file warns TruncatedMcapWarning at the end.
+    ``lost``: a list the spans of the damaged chunks skipped are added to (``iter_messages``).
     """
     if chunk_rows < 1 or budget_bytes < 1:
         raise ValueError("chunk_rows and budget_bytes must be >= 1")
@@ -362,7 +365,7 @@ def iter_table_chunks(
     buffers: dict[str, _TopicBuffer] = {}
     total = 0
     # With every topic wanted, channels a cut file's head missed are taken too.
-    for msg in iter_messages(p, list(wanted) if topics is not None else None):
+    for msg in iter_messages(p, list(wanted) if topics is not None else None, lost=lost):
         buf = buffers.get(msg.topic)
         if buf is None:
             if msg.schema_name not in SCHEMA_NAMES:
@@ -389,16 +392,23 @@ def read_tables(
     *,
     arrays: ArrayMode = "drop",
     head: McapInfo | None = None,
+    lost: list[LostSpan] | None = None,
 ) -> dict[str, Table]:
     """Whole tables of the given topics (all by default), read in one pass. Every requested
     topic gets a table, empty when it has no message. Holds everything in memory: for big logs
-    with scans, stream with :func:`iter_table_chunks` instead."""
+    with scans, stream with :func:`iter_table_chunks` instead. ``lost``: as there."""
     p = Path(path)
     head = head if head is not None else read_summary_info(p, scan_cut=False)
     wanted = select_topics(head, topics)
     parts: dict[str, list[Table]] = {t: [] for t in wanted}
     for chunk in iter_table_chunks(
-        p, list(wanted), arrays=arrays, head=head, budget_bytes=1 << 62, chunk_rows=1 << 16
+        p,
+        list(wanted),
+        arrays=arrays,
+        head=head,
+        budget_bytes=1 << 62,
+        chunk_rows=1 << 16,
+        lost=lost,
     ):
         parts.setdefault(chunk.topic, []).append(chunk)
     return {

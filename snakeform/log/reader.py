@@ -21,6 +21,7 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
 from snakeform.errors import InputError
+from snakeform.log.salvage import LostSpan, spans_of
 from snakeform.log.scanner import ScanStatus, has_footer, open_mcap, require_footer, scan_records
 from snakeform.log.schemas.catalogue import MESSAGE_ENCODING, PROTOBUF
 from snakeform.log.schemas.laser import decode_laser_scan
@@ -109,6 +110,7 @@ def iter_messages(
     topics: Iterable[str] | str | None = None,
     *,
     allow_truncated: bool = True,
+    lost: list[LostSpan] | None = None,
 ) -> Iterator[LoggedMessage]:
     """Stream the messages of an MCAP in file order (log-time order for snakeform's files).
 
@@ -118,7 +120,8 @@ def iter_messages(
     InputError before anything is yielded (and a corrupt chunk raises when met).
     InputError also for a missing, empty or non-MCAP file, and for a message of snakeform's
     schemas that is not of its schema's shape (:mod:`snakeform.log.shapes`): its payload is
-    handed on checked, nulls dropped in an older log's.
+    handed on checked, nulls dropped in an older log's. ``lost``: a list the spans of the
+    damaged chunks the pass skipped are added to, once it has read the whole file.
     """
     p = Path(path)
     wanted = {topics} if isinstance(topics, str) else None if topics is None else set(topics)
@@ -162,6 +165,8 @@ def iter_messages(
             data = None if schema is None else bytes(schema.data)
             check = shape_checker(p, record.topic, name, data)
             channels[record.id] = (record.topic, name, record.message_encoding, data, check)
+    if lost is not None:
+        lost += spans_of(status.lost, {cid: channel[0] for cid, channel in channels.items()})
     report_damage(p, status, allow_truncated, count)
 
 

@@ -15,7 +15,7 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from snakeform.errors import InputError
 from snakeform.log.format import DEFAULT_CHUNK_SIZE, LIBRARY, Compression
 from snakeform.log.mcap_writer import McapWriter
-from snakeform.log.scanner import ScanStatus, open_mcap, scan_records
+from snakeform.log.scanner import LostChunk, ScanStatus, open_mcap, scan_records
 from snakeform.log.schemas.catalogue import chunk_lane
 
 # The metadata record a salvaged file gets when damaged chunks were skipped: what is missing
@@ -25,8 +25,8 @@ SALVAGE = "salvage"
 
 @dataclass(frozen=True, slots=True)
 class LostSpan:
-    """Log times (s) whose messages a salvage could not keep, in the topics named (None: not
-    known, so possibly every topic)."""
+    """Log times (s) whose messages a damaged chunk took (a salvage could not keep them, or a
+    read skipped them), in the topics named (None: not known, so possibly every topic)."""
 
     start_s: float
     end_s: float
@@ -38,6 +38,21 @@ class LostSpan:
     def holds(self, topics: Iterable[str]) -> bool:
         """Whether the span may have lost messages of any of ``topics``."""
         return self.topics is None or not set(self.topics).isdisjoint(topics)
+
+
+def spans_of(lost: Iterable[LostChunk], topics: Mapping[int, str]) -> list[LostSpan]:
+    """The spans of damaged chunks (a :class:`ScanStatus`'s ``lost``), their channel ids named
+    by ``topics`` (id -> topic); a chunk whose ids are not all known names no topic (None)."""
+    return [
+        LostSpan(
+            x.start_ns / 1e9,
+            x.end_ns / 1e9,
+            tuple(sorted({topics[c] for c in x.channels}))
+            if x.channels and x.channels <= topics.keys()
+            else None,
+        )
+        for x in lost
+    ]
 
 
 def lost_spans(metadata: Mapping[str, Mapping[str, str]]) -> tuple[LostSpan, ...]:
@@ -191,16 +206,7 @@ def salvage(
                     n_attachments += 1
             if not started:
                 writer.start(profile="", library=LIBRARY)
-            spans = earlier + [
-                LostSpan(
-                    x.start_ns / 1e9,
-                    x.end_ns / 1e9,
-                    tuple(sorted({topics[c] for c in x.channels}))
-                    if x.channels and x.channels <= topics.keys()
-                    else None,
-                )
-                for x in status.lost
-            ]
+            spans = earlier + spans_of(status.lost, topics)
             if spans:
                 writer.add_metadata(SALVAGE, _salvage_record(src, spans))
             writer.finish()

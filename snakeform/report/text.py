@@ -25,15 +25,20 @@ def _f(x: Any, fmt: str) -> str:
 def _log_state(run) -> str:
     """The log's state in a word or three: complete, CUT (no footer: read as it stands), or
     salvaged (a whole file, but its run never recorded its end: a crash or a kill cut it), and
-    the spans a salvage lost to damaged chunks."""
+    the spans a salvage lost to damaged chunks, or this read skipped."""
     if not run.get("complete"):
         return "CUT"
     state = "complete" if run.get("run_ended", True) else "salvaged, its run CUT,"
-    lost = run.get("lost") or []
+    lost, damaged = run.get("lost") or [], run.get("damaged") or []
     if lost:
-        spans = ", ".join(lost[:3]) + (f" and {len(lost) - 3} more" if len(lost) > 3 else "")
-        state = f"salvaged WITH GAPS (damaged chunks lost {spans}), {state}"
+        state = f"salvaged WITH GAPS (damaged chunks lost {_spans(lost)}), {state}"
+    if damaged:
+        state = f"DAMAGED (chunks skipped: {_spans(damaged)}), {state}"
     return state
+
+
+def _spans(spans: list[str]) -> str:
+    return ", ".join(spans[:3]) + (f" and {len(spans) - 3} more" if len(spans) > 3 else "")
 
 
 def _stopped(run) -> str:
