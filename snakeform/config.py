@@ -281,7 +281,7 @@ def scenario_from_mapping(
     start = build_dataclass(StartPose, leader_raw.pop("start", None), src, "leader.start")
     route_raw = leader_raw.pop("route", None)
     route = _route(route_raw, src)
-    lparams = build_dataclass(LeaderParams, leader_raw, src, "leader")
+    lparams = build_dataclass(LeaderParams, leader_raw, src, "leader", also=("start", "route"))
     start_pose = Pose2D(start.x, start.y, start.yaw)
     route = ((start.x, start.y),) + route
     if lparams.loop and route[-1] != route[0]:  # a loop drives back to its start, then again
@@ -310,7 +310,9 @@ def scenario_from_mapping(
     if tracking not in TRACKING_LAWS:
         known = " | ".join(TRACKING_LAWS)
         raise InputError(src, "controller.tracking", f"must be {known}, got {cut(tracking)}")
-    controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base)
+    controller = build_dataclass(
+        FollowerParams, ctrl_raw, src, "controller", base=base, also=("preset", "tracking")
+    )
     if formation.edges is not None:
         check_fan(tree, formation.sibling_spread, controller, src)
     follower_raw = data.get("follower")
@@ -319,7 +321,9 @@ def scenario_from_mapping(
             raise InputError(src, "follower.tracking", "is set as controller.tracking")
         if "recovery" in follower_raw:
             raise InputError(src, "follower.recovery", "is set as the top-level recovery")
-    follower = build_dataclass(FollowerConfig, follower_raw, src, "follower")
+    follower = build_dataclass(
+        FollowerConfig, follower_raw, src, "follower", elsewhere=("tracking", "recovery")
+    )
     follower = dataclasses.replace(follower, tracking=tracking)
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():

@@ -16,7 +16,7 @@ import dataclasses
 import functools
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -93,11 +93,21 @@ def _model_for(cls: type):
     )
 
 
-def build_dataclass(cls: type, data: Any, source: str | Path, prefix: str, base=None):
+def build_dataclass(
+    cls: type,
+    data: Any,
+    source: str | Path,
+    prefix: str,
+    base=None,
+    also: Iterable[str] = (),
+    elsewhere: Iterable[str] = (),
+):
     """Validate a YAML mapping into the frozen dataclass ``cls``.
 
     ``base``: an instance whose values are the defaults (a preset); otherwise the dataclass's
     own defaults apply. Angles listed in ANGLE_FIELDS are read from ``<name>_deg`` in degrees.
+    An unknown key's error lists the keys the section takes: the fields, and ``also`` (keys
+    the caller took out of data first), without ``elsewhere`` (fields other keys set).
     """
     if data is None:
         data = {}
@@ -123,7 +133,8 @@ def build_dataclass(cls: type, data: Any, source: str | Path, prefix: str, base=
         elif key in names:
             values[key] = value
         else:
-            allowed = sorted([n for n in names if n not in angles] + [f"{n}_deg" for n in angles])
+            fields = [n for n in names if n not in angles and n not in elsewhere]
+            allowed = sorted([*fields, *(f"{n}_deg" for n in angles), *also])
             raise InputError(
                 source, dotted((key,), prefix), f"unknown key (allowed: {', '.join(allowed)})"
             )

@@ -115,6 +115,28 @@ def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, fiel
     assert field in msg and reason in msg, msg
 
 
+@pytest.mark.parametrize(
+    ("section", "listed", "unlisted"),
+    [
+        ("leader", {"start", "route", "v_max"}, set()),
+        ("controller", {"preset", "tracking", "rho_d"}, set()),
+        ("follower", {"fixes"}, {"tracking", "recovery"}),
+    ],
+)
+def test_an_unknown_key_lists_the_keys_its_section_takes(tmp_path, section, listed, unlisted):
+    """The list named keys the section's caller took out first as unknown (leader.start and
+    route, controller.preset and tracking) and listed the follower's fields that are set
+    elsewhere, and refused there (tracking, recovery)."""
+    path = _write(tmp_path, _with(**{f"{section}__colour": 1}))
+    with pytest.raises(InputError) as e:
+        load_scenario(path)
+    assert e.value.field == f"{section}.colour"
+    reason = e.value.reason
+    assert reason.startswith("unknown key (allowed: ") and reason.endswith(")"), reason
+    allowed = set(reason.removeprefix("unknown key (allowed: ")[:-1].split(", "))
+    assert listed <= allowed and not unlisted & allowed, allowed
+
+
 def test_a_leader_faster_than_the_followers_are_designed_for_is_refused(tmp_path):
     path = _write(tmp_path, _with(leader__v_max=0.31))  # Theorem 1 assumes |v_L| <= v_L_bar
     with pytest.raises(InputError) as e:
