@@ -8,6 +8,7 @@ argument) and the path, so the CLI prints it on one line and exits with status 2
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import os
 import re
 import stat
@@ -125,11 +126,17 @@ def _link_target(path: Path) -> Path:
 
 
 def check_output_dir(
-    path: str | Path, flag: str, force: bool, inputs: Sequence[str | Path] = ()
+    path: str | Path,
+    flag: str,
+    force: bool,
+    inputs: Sequence[str | Path] = (),
+    names: Sequence[str] = (),
 ) -> Path:
     """Check a folder the command will write files into: not a file, creatable or writable,
-    not holding one of the command's ``inputs``, and not a folder that already holds files
-    unless ``force``."""
+    not holding one of the command's ``inputs`` (nor a link to one, which a write would go
+    through), no directory or special file where it writes a file (``names``: the names, or
+    glob patterns, of the files it writes), and not a folder that already holds files unless
+    ``force``."""
     path = Path(path)
     if "\x00" in str(path):
         raise InputError(flag, "", "a path cannot contain a NUL byte")
@@ -138,15 +145,45 @@ def check_output_dir(
         raise InputError(flag, "", f"{path} exists and is not a directory")
     if path.is_dir():
         try:
-            busy = any(os.scandir(path))
+            entries = list(os.scandir(path))
         except OSError as exc:
             raise InputError(flag, "", f"cannot read {path}: {_reason(exc)}") from None
-        if busy and not force:
+        _refuse_entries(flag, path, entries, inputs, names)
+        if entries and not force:
             raise InputError(
                 flag, "", f"{path} already holds files; pass --force to overwrite them"
             )
     _check_folder(path, flag, path)
     return path
+
+
+def _refuse_entries(
+    flag: str,
+    folder: Path,
+    entries: Sequence[os.DirEntry],
+    inputs: Sequence[str | Path],
+    names: Sequence[str],
+) -> None:
+    """InputError for an entry of the folder that is one of the inputs (a symbolic or a hard
+    link to it: --force would write through it into the input), or that is not a regular file
+    where the command writes one of ``names``."""
+    for entry in entries:
+        here = folder / entry.name
+        for given in inputs:
+            if same_file(here, given):
+                raise InputError(
+                    flag, "", f"{here} is the input {given} (a link to it); write elsewhere"
+                )
+        if any(fnmatch.fnmatchcase(entry.name, name) for name in names):
+            try:
+                st = os.stat(here)
+            except OSError:  # a dangling link: the write makes its target
+                continue
+            if not stat.S_ISREG(st.st_mode):
+                kind = "a directory" if stat.S_ISDIR(st.st_mode) else "a special file"
+                raise InputError(
+                    flag, "", f"{here} is {kind}, where the command writes a file; remove it"
+                )
 
 
 def make_parent(path: Path, flag: str) -> None:

@@ -6,6 +6,7 @@ draws on a terminal (or with --progress)."""
 from __future__ import annotations
 
 import errno
+import importlib
 import os
 import resource
 import signal
@@ -758,6 +759,66 @@ def test_force_never_overwrites_the_input(log, tmp_path, capsys):
     msg = _refused(["run", str(as_log), "--out", str(linked), "--force"], capsys)
     assert msg.endswith(f"--out: {linked} is the input {as_log}; write elsewhere"), msg
     assert as_log.read_text().startswith("world:")
+
+
+@pytest.mark.parametrize("link", ["symbolic", "hard"])
+@pytest.mark.parametrize(
+    ("command", "name"),
+    [("report", "summary.json"), ("export", "robot_1.truth.csv"), ("replay", "replay.csv")],
+)
+def test_force_never_writes_through_a_link_to_the_input(link, command, name, tmp_path, capsys):
+    """A link to the input log under one of the outputs' names, in the --out folder: with
+    --force the command wrote its output through it, into the log."""
+    log = tmp_path / "run.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(log)]) == 0
+    kept = log.read_bytes()
+    out = tmp_path / "out"
+    out.mkdir()
+    if link == "symbolic":
+        (out / name).symlink_to(log)
+    else:
+        os.link(log, out / name)
+    extra = ["--format", "csv", "--topics", "/robot_1/truth"] if command == "export" else []
+    msg = _refused([command, str(log), *extra, "--out", str(out), "--force"], capsys)
+    assert msg.endswith(f"--out: {out / name} is the input {log} (a link to it); write elsewhere")
+    assert log.read_bytes() == kept
+
+
+@pytest.mark.parametrize(
+    ("argv", "name"),
+    [
+        (["report", "{log}", "--no-plots"], "summary.json"),
+        (["report", "{log}"], "trajectories.png"),
+        (["export", "{log}", "--format", "parquet"], "robot_1.truth.parquet"),
+        (["replay", "{log}"], "transitions.csv"),
+        (["sweep", "{sweep}"], "results.csv"),
+    ],
+)
+def test_a_folder_where_an_output_file_goes_is_refused_before_any_work(
+    argv, name, log, tmp_path, monkeypatch, capsys
+):
+    """With --force, a directory under the name of one of the outputs was met only when the
+    command wrote it, after all its work (a sweep's every run), and named a temporary file."""
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work started")
+
+    for owner, work in (
+        ("snakeform.report.write", "write_report"),
+        ("snakeform.analysis.export", "export"),
+        ("snakeform.analysis.replay", "replay"),
+        ("snakeform.sweep", "run_sweep"),
+    ):  # the modules the commands import their work from, when they run
+        monkeypatch.setattr(importlib.import_module(owner), work, no_work)
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(f"name: w\nbase: {_scenario(tmp_path)}\nseeds: 1\ngrid:\n  recovery: [stop]\n")
+    out = tmp_path / "out"
+    (out / name).mkdir(parents=True)
+    args = [a.format(log=log, sweep=sweep) for a in argv]
+    msg = _refused([*args, "--out", str(out), "--force"], capsys)
+    assert msg.endswith(
+        f"--out: {out / name} is a directory, where the command writes a file; remove it"
+    ), msg
 
 
 def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, capsys):

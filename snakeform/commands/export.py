@@ -63,7 +63,8 @@ def main(args: argparse.Namespace) -> int:
     if args.blip is not None and not args.losses:
         raise InputError("--blip", "", "is only used with --losses")
     check_input_log(args.log, "export")
-    check_output_dir(args.out, "--out", args.force, inputs=(args.log,))
+    names = (f"*.{args.format}",)
+    check_output_dir(args.out, "--out", args.force, inputs=(args.log,), names=names)
 
     with warnings_to_stderr("export"):
         result = export(

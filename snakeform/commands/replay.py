@@ -189,6 +189,10 @@ def _unread(topic: str) -> bool:
     return topic.endswith("/scan")
 
 
+REPLAY_FILES = ("replay.png", "replay.csv", "transitions.csv")
+"""What a replay writes in its folder: the figure, the per-tick table, the transitions."""
+
+
 def main(args: argparse.Namespace) -> int:
     from snakeform.analysis.replay import replay, replay_setup
     from snakeform.analysis.run import Run
@@ -220,13 +224,14 @@ def main(args: argparse.Namespace) -> int:
         )
     setup = replay_setup(run, args.set, args.policy, args.tracking)
     out = args.out or args.log.with_name(args.log.stem + "-replay")
-    check_output_dir(out, "--out", args.force, inputs=(args.log,))
+    check_output_dir(out, "--out", args.force, inputs=(args.log,), names=REPLAY_FILES)
     with warnings_to_stderr("replay"):
         results = replay(run, setup, args.tol)
+    plot, table, transitions = (out / name for name in REPLAY_FILES)
     with output_dir(out):  # the figure first: values it cannot show stop it before any file
-        write_plot(out / "replay.png", results, setup.changes, Path(args.log))
-        write_csv(out / "replay.csv", results)
-        write_transitions(out / "transitions.csv", results)
+        write_plot(plot, results, setup.changes, Path(args.log))
+        write_csv(table, results)
+        write_transitions(transitions, results)
     changes = ", ".join(setup.changes) or "no overrides"
     print(f"replay of {args.log} ({changes}); {OPEN_LOOP}")
     for line in report_lines(results, args.tol):

@@ -51,13 +51,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_force_argument(p, "the files of an --out folder that already holds files")
 
 
+REPORT_FILES = ("summary.json", "*.png")
+"""What a report writes in its folder (the figures' names follow the formation)."""
+
+
 def main(args: argparse.Namespace) -> int:
     from snakeform.outputs import check_output_dir
     from snakeform.report.write import write_report
 
     out = args.out or args.log.with_name(args.log.stem + "-report")
     check_input_log(args.log, "report")  # the input first: a bad log is named before --out
-    check_output_dir(out, "--out", args.force, inputs=(args.log,))
+    check_output_dir(out, "--out", args.force, inputs=(args.log,), names=REPORT_FILES)
     with warnings_to_stderr("report"):
         result = write_report(
             args.log,
