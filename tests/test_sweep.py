@@ -369,6 +369,31 @@ def test_resume_skips_done_runs_and_reruns_a_deleted_row(local_run, tmp_path):
     assert len(list(csv.DictReader((out / "results.csv").open()))) == 2
 
 
+def test_an_edited_world_file_gives_its_runs_new_ids_so_a_resume_runs_them_again(tmp_path):
+    """A run's id hashed the base scenario's text but not the world it names: after an edit of
+    the world, a resume kept the old results as done."""
+    (tmp_path / "worlds").mkdir()
+    shutil.copy(REPO / "worlds" / "open.yaml", tmp_path / "worlds" / "open.yaml")
+    shutil.copy(REPO / "worlds" / "open.yaml", tmp_path / "worlds" / "other.yaml")
+    base = tmp_path / "base.yaml"
+    base.write_text(OPEN.read_text().replace("../worlds/open.yaml", "worlds/open.yaml"))
+    sweep = write_sweep(
+        tmp_path / "s.yaml",
+        f"base: {base}\nseeds: 2\ngrid:\n  world: [worlds/open.yaml, worlds/other.yaml]\n",
+    )
+
+    def ids() -> list[str]:
+        return [spec.run_id for spec in expand(load_sweep(sweep))]
+
+    before = ids()
+    assert len(set(before)) == 4 and ids() == before  # stable while nothing changes
+    other = tmp_path / "worlds" / "other.yaml"
+    other.write_text(other.read_text() + "\n# an edit of its text\n")
+    after = ids()
+    assert after[:2] == before[:2]  # the open world's runs keep theirs
+    assert not set(after[2:]) & set(before)  # the edited world's runs are new runs
+
+
 def test_keep_logs_on_a_resume_runs_again_the_done_runs_without_a_log(local_run, tmp_path):
     """--keep-logs added on a resume: the runs an earlier call did without it have no log, and
     the resume said '2 already done, 0 run now' and left logs/ without them."""

@@ -28,6 +28,7 @@ from snakeform.inputs import (
     require_mapping,
 )
 from snakeform.ranges import INT_MAX, Seconds
+from snakeform.world.load import resolve_world
 
 FOLLOWERS_AXIS = "formation.followers"
 # The runs fill the cores, so each simulation casts its lidar rays on one thread (the scans do
@@ -389,11 +390,42 @@ def _short(value: Any) -> str:
     return text[:24] or "x"
 
 
-def run_id_for(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int) -> str:
-    """A stable id: readable axis values and seed, then a hash of everything defining the run."""
+class WorldHashes:
+    """The SHA-256 of the world file each combination of a sweep loads: the base scenario's
+    world, or the one the sweep sets; each file read once."""
+
+    def __init__(self, sweep: Sweep) -> None:
+        self.sweep = sweep
+        base = parse_yaml(sweep.base_text, sweep.base)
+        self._base = base.get("world") if isinstance(base, dict) else None
+        self._seen: dict[Path, str] = {}
+
+    def of(self, combo: Sequence[tuple[str, Any]]) -> str:
+        """The combination's world's hash; "" when it cannot be read (its runs fail, saying
+        why)."""
+        sweep = self.sweep
+        ref = dict(_overrides(sweep, combo, 0)).get("world", self._base)
+        if not isinstance(ref, str):
+            return ""
+        try:
+            path = named_path(
+                ref, sweep.base, "world", lambda t: resolve_world(t, sweep.base.parent)
+            )
+            if path not in self._seen:
+                self._seen[path] = hashlib.sha256(path.read_bytes()).hexdigest()
+        except (InputError, OSError):
+            return ""
+        return self._seen[path]
+
+
+def run_id_for(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int, world: str) -> str:
+    """A stable id: readable axis values and seed, then a hash of everything defining the run:
+    the base scenario's name and text, the world file's text (``world``: its SHA-256,
+    :class:`WorldHashes`), the overrides, the duration, the axis values and the seed."""
     key = {
         "base": sweep.base.name,
         "base_sha": sweep.base_sha,
+        "world_sha": world,
         "duration_s": sweep.duration_s,
         "overrides": [[k, v] for k, v in sweep.overrides],
         "axes": [[k, v] for k, v in combo],
@@ -410,11 +442,13 @@ def run_id_for(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int) -> str
 def expand(sweep: Sweep) -> list[RunSpec]:
     """Every run of the sweep, in grid order (last axis fastest, then seeds fastest of all)."""
     out = []
+    worlds = WorldHashes(sweep)
     for combo in _combos(sweep):
+        world = worlds.of(combo)
         for seed in sweep.seeds:
             out.append(
                 RunSpec(
-                    run_id=run_id_for(sweep, combo, seed),
+                    run_id=run_id_for(sweep, combo, seed, world),
                     scenario=str(sweep.base),
                     scenario_text=sweep.base_text,
                     overrides=_overrides(sweep, combo, seed),
