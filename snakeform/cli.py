@@ -23,7 +23,8 @@ from snakeform.log.signals import (
     to_null,
 )
 
-READERS = ("report", "export", "replay")  # the commands that write what they read from a log
+# the commands that write what they read from a log
+READERS = ("report", "export", "replay", "salvage")
 SUBCOMMANDS = {
     "run": ("snakeform.commands.run", "run a scenario and write its MCAP log"),
     "probe": (

@@ -907,6 +907,13 @@ def test_a_terminated_export_or_report_leaves_none_of_its_files(log, tmp_path, m
     assert cli(["report", str(log), "--out", str(out)]) == 143
     assert capsys.readouterr().err.strip() == "snakeform report: interrupted by SIGTERM"
     assert not out.exists()
+    # salvage died of SIGTERM and SIGHUP without a word, and left its .salvage-partial file
+    salvage_module = importlib.import_module("snakeform.log.salvage")
+    _terminated_after(monkeypatch, salvage_module.McapWriter, "add_message")
+    out = tmp_path / "s" / "out.mcap"
+    assert cli(["salvage", str(log), str(out)]) == 143
+    assert capsys.readouterr().err.strip() == "snakeform salvage: interrupted by SIGTERM"
+    assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
 
 
 def test_a_record_of_an_unknown_opcode_is_reported_not_skipped_silently(log, tmp_path, capsys):

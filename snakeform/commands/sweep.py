@@ -2,8 +2,8 @@
 
 See :mod:`snakeform.sweep` for the sweep file and the outputs. Exit status: 0 when every run of
 the sweep succeeded, 1 when some failed (they are recorded with their error and retried by the
-next invocation), 2 on bad input, 130 when interrupted by SIGINT, SIGTERM or SIGHUP
-(finished runs are kept).
+next invocation), 2 on bad input, 130, 143 or 129 when interrupted by SIGINT, SIGTERM or
+SIGHUP (finished runs are kept).
 """
 
 from __future__ import annotations
