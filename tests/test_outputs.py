@@ -305,6 +305,11 @@ def test_a_full_disk_is_one_line_exit_2_and_a_salvageable_log(tmp_path, capsys):
     assert cli(["salvage", str(out), str(fixed)]) == 0
     run = Run(fixed)
     assert 1.0 < run.end_time_s < 30.0  # seconds of the run survive, the cut tail does not
+    # What the line promises, salvage gives: the time of the last flush that finished (a lane's
+    # chunk after it may have been written whole too). It named the tick the write failed at,
+    # past what had been written.
+    promised = float(lines[0].split("the log up to t = ")[1].split(" s ")[0])
+    assert promised <= run.end_time_s + 0.005 < promised + 0.4, (promised, run.end_time_s)
     capsys.readouterr()
     # a whole file, but its run was cut: the report says so, as it does of the cut file
     report = tmp_path / "rep"

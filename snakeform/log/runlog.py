@@ -360,7 +360,7 @@ class RunLog:
             self.rec.maybe_flush(t)
         except OSError as exc:  # a full disk: one line, and the file stays salvageable
             self.rec.abandon()
-            raise OutputError(self.rec.path, exc, t / 1e9) from None
+            raise OutputError(self.rec.path, exc, self.rec.saved_s) from None
 
     def _pings(self, readings) -> dict[int, bytes]:
         """{robot index: its sonar message} of the robots whose reading is a new ping."""
@@ -430,4 +430,4 @@ class RunLog:
             self.rec.close()
         except OSError as exc:
             self.rec.abandon()
-            raise OutputError(self.rec.path, exc, sim_s) from None
+            raise OutputError(self.rec.path, exc, self.rec.saved_s) from None

@@ -157,6 +157,7 @@ class Recorder:
         self._metadata_names: set[str] = set()
         self._last_t: int = 0
         self._last_flush_t: int | None = None
+        self._saved_t: int | None = None
         self._messages = 0
         self._closed = False
         self._busy = False
@@ -199,6 +200,13 @@ class Recorder:
     @property
     def last_log_time_ns(self) -> int:
         return self._last_t
+
+    @property
+    def saved_s(self) -> float | None:
+        """The log time (s) up to which every message is in whole chunks handed to the OS (a
+        flush finished): what ``salvage`` recovers of the file if the writing stops now; None
+        before the first flush of a message."""
+        return None if self._saved_t is None else self._saved_t / 1e9
 
     @property
     def closed(self) -> bool:
@@ -380,8 +388,15 @@ class Recorder:
             self._flush(self._last_t, background=False)
 
     def _flush(self, t: int, background: bool = True) -> None:
-        self._writer.finish_chunk(background=background, then=self._sync)
+        end = self._last_t if self._messages else None
+        self._writer.finish_chunk(background=background, then=lambda: self._synced(end))
         self._last_flush_t = t
+
+    def _synced(self, end: int | None) -> None:
+        """Hand the chunks to the OS; then every message up to log time end (ns) is safe."""
+        self._sync()
+        if end is not None:
+            self._saved_t = end
 
     def _sync(self) -> None:
         self._file.flush()
