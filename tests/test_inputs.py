@@ -123,6 +123,9 @@ def test_a_recursive_alias_in_a_set_value_is_a_usage_error(tmp_path, capsys):
         (5, ["--set", "seed=1", "--set", "seed=2"], "--set: seed: is given twice: give it once"),
         # the file's own bad value is still the file's, beside good --set values
         (-5, ["--set", "seed=3", "--set", "formation.followers=2"], "{file}: duration_s: must be"),
+        # a flag's bad value is the flag's: it was blamed on the file's duration_s
+        (5, ["--duration", "0.01"], "--duration: must be at least one control period (0.03 s)"),
+        (-5, ["--duration", "0.01"], "{file}: duration_s: must be"),  # the file's, too
     ],
 )
 def test_a_bad_set_value_is_named_on_set_not_on_the_file(tmp_path, capsys, duration, args, line):

@@ -124,7 +124,8 @@ _FLAG_OF = {
 
 
 def blame_override(error: InputError, args: argparse.Namespace) -> InputError:
-    """error, named on ``--set`` when the scenario file loads without the ``--set`` values
+    """error, named on the flag that set its field (``--duration`` ...) when the scenario loads
+    without that flag's value, and on ``--set`` when it loads without the ``--set`` values
     (the other flags kept): they made it invalid, not the file (a value, an item of a list,
     or parameters that no longer fit together)."""
     from snakeform.config import load_scenario
@@ -137,7 +138,18 @@ def blame_override(error: InputError, args: argparse.Namespace) -> InputError:
                 "sets a chain's length, and the scenario's formation.edges give a tree: edit "
                 "its edges, or add --set formation.edges=null to run a chain instead",
             )
-    if error.source != str(args.scenario) or not args.set:
+    if error.source != str(args.scenario):
+        return error
+    flag, flags = _FLAG_OF.get(error.field), overrides_from(args, with_set=False)
+    if flag is not None and error.field in flags:
+        given = overrides_from(args)
+        del given[error.field]
+        try:
+            load_scenario(args.scenario, given)
+        except InputError:
+            return error  # the file's own fault (too)
+        return InputError(flag, "", error.reason)
+    if not args.set:
         return error
     try:
         load_scenario(args.scenario, overrides_from(args, with_set=False))
