@@ -252,6 +252,18 @@ def test_the_key_reference_in_the_docs_is_current():
         sys.path.pop(0)
     text = gen_config_docs.DOC.read_text()
     assert gen_config_docs.render(text) == text, "run: python tools/gen_config_docs.py"
+    # Every key says what it takes, in YAML's words: a row of fixed choices or a switch said
+    # nothing, and a default left out read as Python's None.
+    rows = [
+        [cell.strip() for cell in line.strip("|").split("|")]
+        for line in gen_config_docs.reference().splitlines()
+        if line.startswith("| `")
+    ]
+    assert len(rows) > 100
+    for key, *cells in rows:
+        assert all(cells) and not {"None", "True", "False"} & set(cells), (key, cells)
+    loaded = load_scenario(REPO / "scenarios" / "open_square.yaml")  # no timing of its own
+    assert loaded.timing.substeps == 8 and "| `physics_substeps` | 8 (with no " in text
 
 
 def test_the_shipped_scenarios_table_lists_every_scenario_as_it_is():

@@ -13,12 +13,13 @@ import types
 import typing
 from pathlib import Path
 
-from snakeform.agents.follower_config import FollowerConfig
+from snakeform.agents.follower_config import FIXES, FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.agents.recovery import policy_names
 from snakeform.config import SECTIONS, RunLength
 from snakeform.presets import PRESETS
 from snakeform.ranges import describe
+from snakeform.scenario_checks import SPAWN_MODES
 from snakeform.sections import angle_fields
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
@@ -26,7 +27,23 @@ BEGIN = "<!-- BEGIN GENERATED KEY REFERENCE (tools/gen_config_docs.py) -->"
 END = "<!-- END GENERATED KEY REFERENCE -->"
 
 
-def _default(cls, f: dataclasses.Field, angle: bool) -> str:
+# What a field left out (None) means, where the code fills it in.
+NONE_MEANS = {
+    ("timing", "physics_substeps"): "8 (with no physics_dt_s)",
+    ("timing", "physics_dt_s"): "none (control_period_s / physics_substeps)",
+    ("formation", "edges"): "none (a chain of `followers`)",
+    ("formation", "spawn_path"): "none (the route, extended backwards)",
+}
+
+
+# The string fields whose values a check outside the field's type holds to a list.
+CHOICES = {
+    ("formation", "spawn"): ", ".join(SPAWN_MODES),
+    ("follower", "fixes"): "a list of: " + ", ".join(FIXES),
+}
+
+
+def _default(prefix: str, cls, f: dataclasses.Field, angle: bool) -> str:
     if cls is FollowerParams:
         value = getattr(FollowerParams.paper(), f.name)
     elif f.default is not dataclasses.MISSING:
@@ -37,6 +54,12 @@ def _default(cls, f: dataclasses.Field, angle: bool) -> str:
         return "required"
     if angle and isinstance(value, float) and math.isfinite(value):
         value = round(math.degrees(value), 6)
+    if value is None:
+        return NONE_MEANS.get((prefix, f.name), "none")
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple) and all(isinstance(v, str) for v in value):
+        return f"[{', '.join(value)}]"
     if isinstance(value, float):
         return f"{value:.6g}"
     return repr(value) if not isinstance(value, str) else value
@@ -49,6 +72,10 @@ def _accepted(hint, scale: float) -> str:
     if typing.get_origin(hint) is tuple:
         inner = _accepted(typing.get_args(hint)[0], scale)
         return f"list; each {inner}" if inner else "list"
+    if typing.get_origin(hint) is typing.Literal:
+        return ", ".join(map(str, typing.get_args(hint)))
+    if hint is bool:
+        return "true, false"
     text = describe(getattr(hint, "__metadata__", ()), scale)
     return text.replace("in ", "", 1) if text.startswith("in ") else text
 
@@ -85,6 +112,8 @@ def reference() -> str:
         lines += [f"### `{prefix}`{note}", "", "| key | default | accepted |", "|---|---|---|"]
         hints = typing.get_type_hints(cls, include_extras=True)
         if cls is FollowerParams:
+            # The values the other keys start from (presets.py's are the top-level `preset`).
+            lines.append("| `preset` | paper | paper |")
             # Read into FollowerConfig.tracking; the scenario sets it beside the paper's gains.
             lines.append(f"| `tracking` | {FollowerConfig().tracking} | paper, trail |")
         for f in dataclasses.fields(cls):
@@ -94,8 +123,10 @@ def reference() -> str:
                 continue  # set as controller.tracking and the top-level recovery
             angle = f.name in angles
             key = f"{f.name}_deg" if angle else f.name
-            accepted = _accepted(hints[f.name], math.degrees(1.0) if angle else 1.0)
-            lines.append(f"| `{key}` | {_default(cls, f, angle)} | {accepted} |")
+            accepted = CHOICES.get((prefix, f.name)) or _accepted(
+                hints[f.name], math.degrees(1.0) if angle else 1.0
+            )
+            lines.append(f"| `{key}` | {_default(prefix, cls, f, angle)} | {accepted} |")
         lines.append("")
     lines.append(END)
     return "\n".join(lines)
