@@ -864,6 +864,12 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
     both = f"base: {OPEN}\nseeds: 1\nduration_s: 1\noverrides: {{duration_s: 5}}\ngrid: {{a: [1]}}"
     with pytest.raises(InputError, match="overrides.duration_s: duration_s is set by the sweep's"):
         load_sweep(write_sweep(tmp_path / "d.yaml", both))
+    # a variant that sets duration_s: refused beside the sweep's own only, as a plain axis is
+    # (it was refused always, "is set by the sweep", when the sweep set none)
+    lengths = f"base: {OPEN}\nseeds: 1\ngrid: {{length: {{short: {{duration_s: 1}}}}}}\n"
+    assert load_sweep(write_sweep(tmp_path / "l.yaml", lengths)).combinations == 1
+    with pytest.raises(InputError, match="grid.length.short.duration_s: duration_s is set by the"):
+        load_sweep(write_sweep(tmp_path / "m.yaml", lengths + "duration_s: 2\n"))
     with pytest.raises(InputError, match="grid.recovery: duplicate value 'stop'"):
         load_sweep(
             write_sweep(

@@ -151,10 +151,11 @@ _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 
 def _variants(
-    path: Path, axis: str, values: dict[str, dict[str, Any]]
+    path: Path, axis: str, values: dict[str, dict[str, Any]], duration_s: float | None
 ) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
     """A named axis: ``{variant name: {dotted path: value}}``, e.g. a ``policy`` axis whose
-    ``trail`` variant sets both ``recovery`` and ``controller.tracking``."""
+    ``trail`` variant sets both ``recovery`` and ``controller.tracking``; duration_s: the
+    sweep's own (s), which a variant may not set too."""
     where = f"grid.{axis}"
     if "." in axis or not _DOTTED.fullmatch(axis):
         raise InputError(path, where, "a named axis (a mapping of variants) needs a plain name")
@@ -167,8 +168,11 @@ def _variants(
         for dotted, value in sets.items():
             if not _DOTTED.fullmatch(dotted):
                 raise InputError(path, f"{where}.{name}.{dotted}", "must be a dotted path")
-            if dotted in ("seed", "duration_s"):
+            if dotted == "seed":
                 raise InputError(path, f"{where}.{name}.{dotted}", "is set by the sweep")
+            if dotted == "duration_s" and duration_s is not None:
+                why = "duration_s is set by the sweep's `duration_s`"
+                raise InputError(path, f"{where}.{name}.{dotted}", why)
             try:
                 _json(value)
             except ValueError as e:
@@ -205,7 +209,7 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
     for axis, values in f.grid.items():
         where = f"grid.{axis}"
         if isinstance(values, dict):
-            options = _variants(path, axis, values)
+            options = _variants(path, axis, values, f.duration_s)
             variants.append((axis, options))
             paths = sorted({k for _, o in options for k, _ in o})
             values = list(values)
