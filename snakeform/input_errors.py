@@ -1,6 +1,6 @@
 """The one pydantic error formatter: a ValidationError as the :class:`~snakeform.errors.InputError`
 of its first error (file, dotted field, reason), e.g. ``w.yaml: boxes[2].size[1]: must be a
-number in (0, 10000], got -0.4``, for scenario, world and sweep files alike."""
+number in [0.001, 10000], got -0.4``, for scenario, world and sweep files alike."""
 
 from __future__ import annotations
 

@@ -84,7 +84,7 @@ def test_row_tf_adds_the_avoidance_turn():
     assert cmd.omega == pytest.approx(0.5 + 2 * (0.3 - AOD) / AOD**2, rel=1e-12)
 
 
-def test_row_tf_saturates_both_ways_errata_7():
+def test_row_tf_saturates_both_ways_paper_note_7():
     cmd, _ = arbitrate(Twist(0.4, 1.9), 0.8, -0.3, P)  # 1.9 + 0.8181 -> 2
     assert cmd == Twist(0.4, 2.0)
     cmd, _ = arbitrate(Twist(0.4, -1.9), 0.8, 0.3, P)  # -1.9 - 0.8181 -> -2

@@ -54,7 +54,7 @@ def test_bearing_barrier_hand_values():
     )
 
 
-def test_clamping_outside_the_interval_errata_5():
+def test_clamping_outside_the_interval_paper_note_5():
     assert barrier_grad(3.7, 1.5, 1.0, 3.0, 10.0) == barrier_grad(3.0, 1.5, 1.0, 3.0, 10.0)
     assert barrier_grad(0.2, 1.5, 1.0, 3.0, 10.0) == barrier_grad(1.0, 1.5, 1.0, 3.0, 10.0)
     assert barrier(9.0, 1.5, 1.0, 3.0, 10.0) == pytest.approx(10.0, rel=1e-14)
@@ -139,7 +139,7 @@ def test_tracking_at_the_desired_point_is_still():
     assert cmd.v == 0.0 and cmd.omega == 0.0
 
 
-def test_backs_off_when_too_close_errata_6():
+def test_backs_off_when_too_close_paper_note_6():
     assert tracking_command(1.2, 0.0, PAPER).v < 0
     assert tracking_command(2.0, 0.0, PAPER).v > 0
 

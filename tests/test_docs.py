@@ -193,7 +193,8 @@ def test_every_cited_paper_note_is_in_paper_notes():
 
 
 def test_the_repository_does_not_point_outside_itself():
-    """A clone has no shared paper folder and no errata list: the notes are the account."""
+    """A clone has no shared paper folder and no list of the paper's corrections beside the
+    notes: docs/paper-notes.md is the account, in any case of the words."""
     files = [
         p
         for d in ("snakeform", "tests", "docs", "scenarios", "worlds", "tools", "benchmarks")
@@ -202,7 +203,7 @@ def test_the_repository_does_not_point_outside_itself():
     ]
     files.append(ROOT / "README.md")
     # Spelled in pieces so that this file does not match itself.
-    pattern = re.compile("shared" + "/paper|" + "ERR" + "ATA")
+    pattern = re.compile("shared" + "/paper|" + "err" + "ata", re.IGNORECASE)
     bad = [_rel(p) for p in files if pattern.search(p.read_text("utf-8"))]
     assert not bad, bad
 

@@ -247,7 +247,7 @@ def test_goal_in_T_by_hand():
     assert (loss.path.start_x, loss.path.start_y) == (0.0, 0.0)
 
 
-def test_goal_without_motion_is_errata_13():
+def test_goal_without_motion_is_paper_note_13():
     sim = Sim(pose=Pose2D(-4.0, 7.0, 2.5))
     sim.tick(det(2.4, -0.2, 0.6), move=False)
     sim.tick(MISS, move=False)

@@ -170,6 +170,19 @@ def default_run(tmp_path_factory, request):
     return request.param, path
 
 
+def test_the_pages_figures_tool_reads_a_log_without_a_loss(tmp_path):
+    """tools/paper_figures.py printed a traceback for a log whose follower lost nothing (no
+    reacquire time to average)."""
+    from tools.paper_figures import figures
+
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", {"mode": "kinematic", "duration_s": 3})
+    path = tmp_path / "short.mcap"
+    run(sc, RunOptions(out=path))
+    lines = figures(str(path))
+    assert "losses 0, recovered 0, gave up 0; causes {}; blips 0; mean reacquire -" in lines
+    assert "Algorithm 1 active: never; 0.0 s in all" in lines
+
+
 def _first_table() -> dict[str, list[str]]:
     """docs/paper-reproduction.md's first table: figure -> [paper, kinematic, dynamic]."""
     doc = (Path(__file__).resolve().parents[1] / "docs" / "paper-reproduction.md").read_text()

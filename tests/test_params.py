@@ -41,7 +41,7 @@ def test_field_order_is_the_public_api():
     ]  # fmt: skip
 
 
-def test_paper_values_are_the_errata_experiment():
+def test_paper_values_are_the_experiment_of_paper_note_17():
     p = PAPER
     assert (p.rho_min, p.rho_max, p.rho_d) == (1.0, 3.0, 1.5)
     assert p.alpha_min == pytest.approx(-DEG35, abs=1e-15)
@@ -67,7 +67,7 @@ def test_paper_values_pass_the_design_check():
     assert sanity_violations(PAPER) == []
 
 
-def test_corrected_constants_errata_2_3():
+def test_corrected_constants_paper_notes_2_3():
     assert g_rho(PAPER) == pytest.approx(40.0, abs=1e-12)  # max(20/1.5, 20/0.5)
     assert g_alpha(PAPER) == pytest.approx(2.0 / DEG35, rel=1e-12)
     assert g_alpha(PAPER) == pytest.approx(3.274, abs=5e-4)
@@ -76,7 +76,7 @@ def test_corrected_constants_errata_2_3():
     assert g_alpha_o(PAPER) == pytest.approx(2.0 / (2.0 * math.pi / 3.0), rel=1e-12)
 
 
-def test_ultimate_bounds_match_errata_1():
+def test_ultimate_bounds_match_paper_note_1():
     lo, hi, alo, ahi = ultimate_bounds(PAPER)
     assert (lo, hi, alo, ahi) == pytest.approx((1.4527, 1.9259, -0.0499, 0.0499), abs=1e-3)
     # Independent arithmetic: rho_d -/+ (rho_d - bound)^2 / (2 beta) sqrt(kappa delta / k).

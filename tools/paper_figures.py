@@ -53,11 +53,13 @@ def figures(path: str) -> list[str]:
     f = summarize(path).followers[ROBOT]
     s = follower_series(Run(path), ROBOT)
     tail = f.tail
+    reacquire = f.reacquire_time_mean_s  # None: no loss was reacquired
+    mean = "-" if reacquire is None else f"{reacquire:.2f} s"
     lines = [
         f"collisions {f.collisions}; max |v| {f.max_abs_v:.3f} m/s (raw {f.max_abs_v_raw:.3f}), "
         f"max |omega| {f.max_abs_omega:.3f} rad/s (raw {f.max_abs_omega_raw:.3f})",
         f"losses {f.loss_events}, recovered {f.recovered}, gave up {f.gave_up}; causes "
-        f"{dict(f.loss_causes)}; blips {f.blips}; mean reacquire {f.reacquire_time_mean_s:.2f} s",
+        f"{dict(f.loss_causes)}; blips {f.blips}; mean reacquire {mean}",
         f"tracking {100 * f.tracking_fraction:.1f} %, "
         f"inside (4) {100 * f.constraint_fraction:.1f} %",
         f"tail rho {tail.rho_min:.2f} to {tail.rho_max:.2f} m, alpha "
@@ -80,7 +82,7 @@ def figures(path: str) -> list[str]:
             for x, y in _runs(t_in, r_in == r)
         )
         parts.append(f"{a:.1f} to {b:.1f} s ({', '.join(text for _, text in regions)})")
-    lines.append(f"Algorithm 1 active: {', '.join(parts)}; {total:.1f} s in all")
+    lines.append(f"Algorithm 1 active: {', '.join(parts) or 'never'}; {total:.1f} s in all")
     seen = np.isfinite(s.det_alpha)
     if seen.any():
         j = int(np.argmax(np.where(seen, np.abs(s.det_alpha), -1.0)))

@@ -317,7 +317,7 @@ def load_world(path: str | Path, base_dir: str | Path | None = None) -> WorldSpe
     """Load and validate a world file (or a shipped world by name, see resolve_world).
 
     Raises InputError(file, dotted_field, reason) for any bad input, e.g.
-    ``worlds/x.yaml: boxes[2].size[1]: must be a number in (0, 10000], got -0.4``.
+    ``worlds/x.yaml: boxes[2].size[1]: must be a number in [0.001, 10000], got -0.4``.
     """
     file = resolve_world(path, base_dir)
     return world_from_mapping(read_yaml(file), source=str(file))
