@@ -195,6 +195,28 @@ def test_a_control_sequence_in_a_path_is_shown_not_obeyed(log, tmp_path, capsys)
 
 
 @pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["run", "{scenario}", "--out", "{out}.mcap"], "log: {shown}.mcap"),
+        (["salvage", "{log}", "{out}.mcap"], "wrote {shown}.mcap"),
+        (["report", "{log}", "--no-plots", "--out", "{out}"], "wrote summary.json to {shown}"),
+        (["export", "{log}", "--format", "csv", "--out", "{out}"], " rows, to {shown}"),
+        (["replay", "{log}", "--out", "{out}"], "replay.png in {shown}"),
+    ],
+)
+def test_a_newline_in_a_path_is_shown_as_its_escape(argv, line, log, tmp_path, capsys):
+    """Every other character that does not print was escaped on stdout, but a newline: the
+    path broke its line in two."""
+    out = tmp_path / "two\nlines"
+    args = [a.format(scenario=_scenario(tmp_path), log=log, out=out) for a in argv]
+    assert cli(args) in (0, 1)  # replay's 1: a follower differs
+    printed = capsys.readouterr().out
+    shown = f"{tmp_path}/two\\nlines"
+    assert any(line.format(shown=shown) in row for row in printed.splitlines()), printed
+    assert "two\nlines" not in printed, printed
+
+
+@pytest.mark.parametrize(
     ("name", "safe"),
     [
         ("../../evil", "evil"),

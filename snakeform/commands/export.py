@@ -18,6 +18,7 @@ from snakeform.commands.args import (
     positive_float,
     warnings_to_stderr,
 )
+from snakeform.errors import one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -81,5 +82,6 @@ def main(args: argparse.Namespace) -> int:
     for f in result.files:
         print(f"  {f.path.name:<{width}}  {f.rows:>8} rows  ({f.topic})")
     cut = "" if result.complete else " (cut log: complete chunks only)"
-    print(f"wrote {len(result.files)} {result.format} files, {rows} rows, to {result.out_dir}{cut}")
+    to = one_line(str(result.out_dir))
+    print(f"wrote {len(result.files)} {result.format} files, {rows} rows, to {to}{cut}")
     return 0

@@ -12,6 +12,7 @@ import csv
 from pathlib import Path
 
 from snakeform.commands.args import add_force_argument, add_log_argument, path_arg
+from snakeform.errors import one_line
 
 OPEN_LOOP = (
     "open-loop: every follower is fed the measurements it logged, whatever it now commands; "
@@ -233,11 +234,11 @@ def main(args: argparse.Namespace) -> int:
         write_csv(table, results)
         write_transitions(transitions, results)
     changes = ", ".join(setup.changes) or "no overrides"
-    print(f"replay of {args.log} ({changes}); {OPEN_LOOP}")
+    print(f"replay of {one_line(str(args.log))} ({changes}); {OPEN_LOOP}")
     for line in report_lines(results, args.tol):
         print(line)
     differ = [r.robot for r in results if not r.agrees]
-    print(f"wrote replay.csv, transitions.csv and replay.png in {out}")
+    print(f"wrote replay.csv, transitions.csv and replay.png in {one_line(str(out))}")
     if differ:
         print(f"differ: {', '.join(differ)}")
         return 1

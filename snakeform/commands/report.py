@@ -16,6 +16,7 @@ from snakeform.commands.args import (
     positive_float,
     warnings_to_stderr,
 )
+from snakeform.errors import one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -72,7 +73,7 @@ def main(args: argparse.Namespace) -> int:
             plots=not args.no_plots,
         )
     print(result.table)
-    print(f"wrote {_listed([p.name for p in result.files])} to {out}")
+    print(f"wrote {_listed([p.name for p in result.files])} to {one_line(str(out))}")
     return 0
 
 

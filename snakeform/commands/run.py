@@ -217,7 +217,7 @@ def main(args: argparse.Namespace) -> int:
                 live.close()
     n_f = result.robots - 1
     print(
-        f"{scenario.name}: {counted(result.robots, 'robot')} (1 leader, "
+        f"{one_line(scenario.name)}: {counted(result.robots, 'robot')} (1 leader, "
         f"{counted(n_f, 'follower')}), {result.mode}, seed {result.seed}"
     )
     short = 0 < result.sim_s < 0.1  # one tick of 0.03 s read 'simulated 0.0 s'
@@ -226,7 +226,7 @@ def main(args: argparse.Namespace) -> int:
         f"simulated {sim} s in {result.wall_s:.1f} s wall "
         f"(real-time factor {result.rtf:.1f}x); collisions: {len(result.collisions)}"
     )
-    print(f"log: {out}")
+    print(f"log: {one_line(str(out))}")
     if result.interrupted is not None:
         code = 128 + result.interrupted
         print(

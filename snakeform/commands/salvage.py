@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from snakeform.commands.args import path_arg
-from snakeform.errors import InputError
+from snakeform.errors import InputError, one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,7 +33,7 @@ def main(args: argparse.Namespace) -> int:
         state = "the input was complete (footer present); rewritten as is"
     else:
         state = f"the input stops at byte {r.stopped_at_byte} ({r.reason})"
-    print(f"{r.input_path}: {state}")
+    print(f"{one_line(str(r.input_path))}: {state}")
     print(
         f"recovered {r.messages_recovered} messages from {_t(r.first_log_time_ns)} to "
         f"{_t(r.last_log_time_ns)}, {r.channels_recovered} channels, {r.schemas_recovered} "
@@ -44,5 +44,5 @@ def main(args: argparse.Namespace) -> int:
         print(f"skipped a damaged chunk: {chunk}")
     if r.orphan_messages:
         print(f"dropped {r.orphan_messages} messages whose channel record was lost")
-    print(f"wrote {r.output_path}")
+    print(f"wrote {one_line(str(r.output_path))}")
     return 0

@@ -20,7 +20,7 @@ from snakeform.commands.args import (
     wants_progress,
     workers_count,
 )
-from snakeform.errors import counted
+from snakeform.errors import counted, one_line
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -130,17 +130,18 @@ def main(args: argparse.Namespace) -> int:
         else f"{summary.cpu_s:.1f} CPU s"
     )
     print(
-        f"{sweep.name}: {counted(summary.total, 'run')} "
+        f"{one_line(sweep.name)}: {counted(summary.total, 'run')} "
         f"({counted(sweep.combinations, 'combination')} x {counted(len(sweep.seeds), 'seed')}); "
         f"{summary.skipped} already done, {summary.executed} run now "
         f"in {summary.wall_s:.1f} s ({cpu}); {summary.failed} failed"
     )
-    print(f"results: {summary.results_csv}, {summary.results_parquet.name}, summary.md")
+    results = one_line(str(summary.results_csv))
+    print(f"results: {results}, {one_line(summary.results_parquet.name)}, summary.md")
     for plot in summary.plots:
-        print(f"plot: {plot}")
+        print(f"plot: {one_line(str(plot))}")
     for note in summary.notes:
         print(f"note: {note}")
     if summary.failed:
-        print(f"failed runs: see the error column of {summary.results_csv}; re-run to retry")
+        print(f"failed runs: see the error column of {results}; re-run to retry")
         return 1
     return 0
