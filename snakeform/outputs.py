@@ -8,6 +8,7 @@ argument) and the path, so the CLI prints it on one line and exits with status 2
 from __future__ import annotations
 
 import contextlib
+import errno
 import fnmatch
 import os
 import re
@@ -17,7 +18,7 @@ import unicodedata
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from snakeform.errors import InputError
+from snakeform.errors import InputError, OutputError
 
 MAX_NAME = 100
 """The longest sanitised name used in a default file name."""
@@ -224,6 +225,22 @@ def output_dir(out: Path) -> Iterator[Path]:
             with contextlib.suppress(OSError):
                 out.rmdir()
         raise
+
+
+# The errors of a write that found no room or no right to write: what a full disk gives.
+WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS})
+
+
+@contextlib.contextmanager
+def writing_to(path: Path) -> Iterator[None]:
+    """A failed write inside the block that names no file (a full disk under a library's
+    writer: parquet's, a figure's) as an OutputError naming ``path``, the command's output."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is not None or exc.errno not in WRITE_ERRNOS:
+            raise
+        raise OutputError(path, OSError(exc.errno, os.strerror(exc.errno)), None) from None
 
 
 def default_log_path(folder: Path, name: str, seed: int) -> Path:

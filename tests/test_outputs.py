@@ -943,6 +943,37 @@ def test_a_terminated_export_or_report_leaves_none_of_its_files(log, tmp_path, m
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
 
 
+@pytest.mark.parametrize(
+    ("command", "module", "owner", "name"),
+    [
+        ("export", "snakeform.analysis.export", "_ArrowWriter", "write"),
+        ("report", "snakeform.report.write", None, "draw_figures"),
+        ("salvage", "snakeform.log.salvage", "McapWriter", "add_message"),
+    ],
+)
+def test_a_full_disk_under_a_reader_names_its_output(
+    command, module, owner, name, log, tmp_path, monkeypatch, capsys
+):
+    """A library's writer (parquet's, a figure's, the file's own) fails on a full disk with
+    no file name: the line said "no space left on device" and named nothing."""
+    where = importlib.import_module(module)
+    where = getattr(where, owner) if owner else where
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "Error writing bytes to file. Detail: [errno 28] No space")
+
+    monkeypatch.setattr(where, name, full)
+    out = tmp_path / ("out.mcap" if command == "salvage" else "out")
+    argv = {
+        "export": ["export", str(log), "--format", "parquet", "--out", str(out)],
+        "report": ["report", str(log), "--out", str(out)],
+        "salvage": ["salvage", str(log), str(out)],
+    }[command]
+    msg = _refused(argv, capsys)
+    assert msg == f"snakeform {command}: error: {out}: cannot write: no space left on device"
+    assert not out.exists()
+
+
 def test_a_record_of_an_unknown_opcode_is_reported_not_skipped_silently(log, tmp_path, capsys):
     # The first chunk's opcode byte damaged: the record is skipped (MCAP's rule for unknown
     # records), and its messages with it, without a word before.

@@ -59,7 +59,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.analysis import BLIP_S
     from snakeform.analysis.export import export
     from snakeform.errors import InputError
-    from snakeform.outputs import check_output_dir
+    from snakeform.outputs import check_output_dir, writing_to
 
     if args.blip is not None and not args.losses:
         raise InputError("--blip", "", "is only used with --losses")
@@ -67,7 +67,7 @@ def main(args: argparse.Namespace) -> int:
     names = (f"*.{args.format}",)
     check_output_dir(args.out, "--out", args.force, inputs=(args.log,), names=names)
 
-    with warnings_to_stderr("export"):
+    with warnings_to_stderr("export"), writing_to(args.out):
         result = export(
             args.log,
             args.out,

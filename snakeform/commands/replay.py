@@ -200,7 +200,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.commands.args import check_input_log, warnings_to_stderr
     from snakeform.errors import InputError
     from snakeform.log.reader import damaged_chunks
-    from snakeform.outputs import check_output_dir, output_dir
+    from snakeform.outputs import check_output_dir, output_dir, writing_to
 
     check_input_log(args.log, "replay")  # the input first: a bad log is named before --out
     # The ticks of a damaged chunk are lost, and what follows them would differ for no change
@@ -229,7 +229,7 @@ def main(args: argparse.Namespace) -> int:
     with warnings_to_stderr("replay"):
         results = replay(run, setup, args.tol)
     plot, table, transitions = (out / name for name in REPLAY_FILES)
-    with output_dir(out):  # the figure first: values it cannot show stop it before any file
+    with writing_to(out), output_dir(out):  # the figure first: values it cannot show stop it
         write_plot(plot, results, setup.changes, Path(args.log))
         write_csv(table, results)
         write_transitions(transitions, results)

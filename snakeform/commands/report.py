@@ -57,13 +57,13 @@ REPORT_FILES = ("summary.json", "*.png")
 
 
 def main(args: argparse.Namespace) -> int:
-    from snakeform.outputs import check_output_dir
+    from snakeform.outputs import check_output_dir, writing_to
     from snakeform.report.write import write_report
 
     out = args.out or args.log.with_name(args.log.stem + "-report")
     check_input_log(args.log, "report")  # the input first: a bad log is named before --out
     check_output_dir(out, "--out", args.force, inputs=(args.log,), names=REPORT_FILES)
-    with warnings_to_stderr("report"):
+    with warnings_to_stderr("report"), writing_to(out):
         result = write_report(
             args.log,
             out,

@@ -21,14 +21,15 @@ def _t(ns: int | None) -> str:
 def main(args: argparse.Namespace) -> int:
     from snakeform.log.salvage import salvage
     from snakeform.log.scanner import open_mcap
-    from snakeform.outputs import check_output_file
+    from snakeform.outputs import check_output_file, writing_to
 
     open_mcap(args.cut).close()
     if args.out.exists() and args.out.resolve() == args.cut.resolve():
         raise InputError("OUT", "", f"{args.out} is the input; salvage writes a new file")
     check_output_file(args.out, "OUT", args.force, ".mcap")
 
-    r = salvage(args.cut, args.out)
+    with writing_to(args.out):
+        r = salvage(args.cut, args.out)
     if r.was_complete:
         state = "the input was complete (footer present); rewritten as is"
     else:
