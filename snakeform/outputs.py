@@ -187,17 +187,28 @@ def _refuse_entries(
                 )
 
 
-def make_parent(path: Path, flag: str) -> None:
+def make_parent(path: Path, flag: str) -> list[Path]:
     """Create the folder of ``path`` (checked before), and of its target for a dangling link
-    (written through), as a one-line error if that fails."""
+    (written through), as a one-line error if that fails. Returns the folders it made,
+    deepest first: for :func:`remove_empty`, when the command fails before writing there."""
     folders = [path.parent]
     if os.path.islink(path) and not path.exists():  # a dangling link: written through
         folders.append(_link_target(path).parent)
+    made: list[Path] = []
     for folder in folders:
+        made += [f for f in (folder, *folder.parents) if not os.path.lexists(f)]
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(flag, "", f"cannot create {folder}: {_reason(exc)}") from None
+    return made
+
+
+def remove_empty(folders: Sequence[Path]) -> None:
+    """Remove each of folders (deepest first) that is still empty."""
+    for folder in folders:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def _entries(folder: Path) -> set[Path]:

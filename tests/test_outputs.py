@@ -256,6 +256,20 @@ def test_a_run_of_one_tick_says_how_long_it_simulated(tmp_path, capsys):
     assert "\nsimulated 0.03 s in " in capsys.readouterr().out  # it read 'simulated 0.0 s'
 
 
+def test_a_run_that_writes_no_log_leaves_no_folder_it_made(tmp_path, capsys):
+    """The log's folders are made before the spawn search; a search that finds no spot left
+    them behind, empty. One that was there before stays."""
+    corridor = REPO / "scenarios" / "corridor.yaml"
+    out = tmp_path / "made" / "deeper" / "x.mcap"
+    msg = _refused(["run", str(corridor), "--followers", "14", "--out", str(out)], capsys)
+    assert "no spot for robot_14" in msg, msg
+    assert not (tmp_path / "made").exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    _refused(["run", str(corridor), "--followers", "14", "--out", str(kept / "x.mcap")], capsys)
+    assert kept.is_dir() and not any(kept.iterdir())
+
+
 def test_a_scenario_name_cannot_escape_logs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     path = _scenario(tmp_path, 'name: "../../evil/x\\0y"\n', duration="0.1")

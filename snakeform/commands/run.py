@@ -172,7 +172,7 @@ def _edges_of(args: argparse.Namespace):
 def main(args: argparse.Namespace) -> int:
     from snakeform.config import load_scenario
     from snakeform.log.signals import graceful_signals, signal_name
-    from snakeform.outputs import check_output_file, default_log_path, make_parent
+    from snakeform.outputs import check_output_file, default_log_path, make_parent, remove_empty
     from snakeform.sim import RunOptions, run
 
     if args.port is not None and not args.live:
@@ -189,16 +189,16 @@ def main(args: argparse.Namespace) -> int:
         # again with the world file the scenario names, which --force must not overwrite either
         inputs = (args.scenario, scenario.world_path)
         check_output_file(out, flag, args.force, ".mcap", inputs=inputs)
-        make_parent(out, flag)
+        made = make_parent(out, flag)
         live = None
-        if getattr(args, "live", False):
-            from snakeform.log.live import DEFAULT_PORT, LiveView
-            from snakeform.sim.loop import formation_of
-
-            port = DEFAULT_PORT if args.port is None else args.port
-            live = LiveView(formation_of(scenario).size, port)
-            print(f"live: ws://127.0.0.1:{live.port} (Foxglove: Open connection)", flush=True)
         try:
+            if getattr(args, "live", False):
+                from snakeform.log.live import DEFAULT_PORT, LiveView
+                from snakeform.sim.loop import formation_of
+
+                port = DEFAULT_PORT if args.port is None else args.port
+                live = LiveView(formation_of(scenario).size, port)
+                print(f"live: ws://127.0.0.1:{live.port} (Foxglove: Open connection)", flush=True)
             result = run(
                 scenario,
                 RunOptions(
@@ -212,6 +212,9 @@ def main(args: argparse.Namespace) -> int:
                     scan_rate_hz=getattr(args, "scan_rate", None),
                 ),
             )
+        except BaseException:  # no log written (no place to spawn, a signal in the set-up)
+            remove_empty(made)
+            raise
         finally:
             if live is not None:
                 live.close()
