@@ -311,8 +311,31 @@ def parse_yaml(text: str, source: str | Path) -> Any:
     return copy.deepcopy(_parsed(text, str(source)))
 
 
+_NODE_EVENTS = (yaml.ScalarEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent)
+
+
+def _count_values(text: str, source: str) -> None:
+    """Refuse a document of more than MAX_NODES values before the pure-Python parse, which
+    took 22 s for a 1 MB file of them, from libyaml's events (0.6 s there). A text libyaml
+    does not read is left to that parse, whose errors are the ones reported."""
+    if not yaml.__with_libyaml__:
+        return
+    count = 0
+    try:
+        for event in yaml.parse(text, Loader=yaml.CSafeLoader):
+            if isinstance(event, _NODE_EVENTS):
+                count += 1
+                if count > MAX_NODES:
+                    at = f"line {event.start_mark.line + 1}"
+                    why = f"{at}: the document holds more than {MAX_NODES} values (the limit)"
+                    raise InputError(source, "", why)
+    except yaml.YAMLError:
+        return
+
+
 @functools.lru_cache(maxsize=32)
 def _parsed(text: str, source: str) -> Any:
+    _count_values(text, source)
     try:
         loader = StrictLoader(text)
         try:

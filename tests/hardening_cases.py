@@ -181,6 +181,11 @@ SCENARIO_CASES: dict[str, tuple[str, str, str]] = {
         "nested more than 64 levels deep",
     ),
     # hangs and unbounded use
+    "300k plain values, no alias": (  # 22 s of parsing for a 1 MB file, then blamed on aliases
+        with_duration("x: [" + ",".join(["0"] * 300_000) + "]\n"),
+        "",
+        "line 7: the document holds more than 200000 values (the limit)",
+    ),
     "alias bomb in leader.route": (
         bomb() + with_duration().replace("[[3.0, 0.0]]", "*a8"),
         "",
