@@ -298,9 +298,8 @@ def scenario_from_mapping(
 
     ctrl_raw = data.get("controller")
     if ctrl_raw is not None and not isinstance(ctrl_raw, Mapping):
-        raise InputError(
-            src, "controller", f"must be a mapping of keys, got a {type(ctrl_raw).__name__}"
-        )
+        what = type(ctrl_raw).__name__
+        raise InputError(src, "controller", f"must be a mapping of keys, got a {what}")
     ctrl_raw = dict(ctrl_raw or {})
     preset = ctrl_raw.pop("preset", "paper")
     if preset != "paper":
@@ -310,26 +309,22 @@ def scenario_from_mapping(
     if tracking not in TRACKING_LAWS:
         known = " | ".join(TRACKING_LAWS)
         raise InputError(src, "controller.tracking", f"must be {known}, got {cut(tracking)}")
-    controller = build_dataclass(
-        FollowerParams, ctrl_raw, src, "controller", base=base, also=("preset", "tracking")
-    )
+    also = ("preset", "tracking")
+    controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base, also=also)
     if formation.edges is not None:
         check_fan(tree, formation.sibling_spread, controller, src)
     follower_raw = data.get("follower")
+    elsewhere = {"tracking": "controller.tracking", "recovery": "the top-level recovery"}
     if isinstance(follower_raw, Mapping):  # one place for each, or a file's key hid the other
-        if "tracking" in follower_raw:
-            raise InputError(src, "follower.tracking", "is set as controller.tracking")
-        if "recovery" in follower_raw:
-            raise InputError(src, "follower.recovery", "is set as the top-level recovery")
-    follower = build_dataclass(
-        FollowerConfig, follower_raw, src, "follower", elsewhere=("tracking", "recovery")
-    )
+        for key, where in elsewhere.items():
+            if key in follower_raw:
+                raise InputError(src, f"follower.{key}", f"is set as {where}")
+    follower = build_dataclass(FollowerConfig, follower_raw, src, "follower", elsewhere=elsewhere)
     follower = dataclasses.replace(follower, tracking=tracking)
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():
-        raise InputError(
-            src, "recovery", f"unknown policy {recovery!r} (known: {', '.join(policy_names())})"
-        )
+        known = ", ".join(policy_names())
+        raise InputError(src, "recovery", f"unknown policy {recovery!r} (known: {known})")
     follower = dataclasses.replace(follower, recovery=recovery)
     sens_raw = data.get("sensors")
     sens_raw = {} if sens_raw is None else sens_raw  # [], 0 or "" is no mapping either
