@@ -47,7 +47,13 @@ from snakeform.ranges import (
     span,
 )
 from snakeform.robots.pioneer3at import DriveMode, DriveParams
-from snakeform.scenario_checks import check_edges, check_fan, check_spawn, check_ticks
+from snakeform.scenario_checks import (
+    check_bearing,
+    check_edges,
+    check_fan,
+    check_spawn,
+    check_ticks,
+)
 from snakeform.sections import build_dataclass
 from snakeform.sensors.camera import CameraConfig
 from snakeform.sensors.lidar import LidarConfig
@@ -311,6 +317,7 @@ def scenario_from_mapping(
         raise InputError(src, "controller.tracking", f"must be {known}, got {cut(tracking)}")
     also = ("preset", "tracking")
     controller = build_dataclass(FollowerParams, ctrl_raw, src, "controller", base=base, also=also)
+    check_bearing(controller, src)
     if formation.edges is not None:
         check_fan(tree, formation.sibling_spread, controller, src)
     follower_raw = data.get("follower")
@@ -330,11 +337,9 @@ def scenario_from_mapping(
     sens_raw = {} if sens_raw is None else sens_raw  # [], 0 or "" is no mapping either
     if not isinstance(sens_raw, Mapping):
         raise InputError(src, "sensors", f"must be a mapping, got {type(sens_raw).__name__}")
-    for key in sens_raw:
-        if key not in ("lidar", "camera", "odometry", "sonar"):
-            raise InputError(
-                src, f"sensors.{key}", "unknown key (allowed: camera, lidar, odometry, sonar)"
-            )
+    for key in [k for k in sens_raw if k not in ("lidar", "camera", "odometry", "sonar")]:
+        why = "unknown key (allowed: camera, lidar, odometry, sonar)"
+        raise InputError(src, f"sensors.{key}", why)
     sensors = SensorsConfig(
         build_dataclass(LidarConfig, sens_raw.get("lidar"), src, "sensors.lidar"),
         build_dataclass(CameraConfig, sens_raw.get("camera"), src, "sensors.camera"),
@@ -345,12 +350,8 @@ def scenario_from_mapping(
     robots = 1 + (len(formation.edges) if formation.edges is not None else formation.followers)
     rays = robots * sensors.lidar.beams
     if rays > MAX_RAYS_PER_TICK:
-        raise InputError(
-            src,
-            "sensors.lidar.beams",
-            f"{sensors.lidar.beams} beams x {robots} robots = {rays} rays per tick, more than "
-            f"the limit of {MAX_RAYS_PER_TICK}",
-        )
+        why = f"{sensors.lidar.beams} beams x {robots} robots = {rays} rays per tick, more than "
+        raise InputError(src, "sensors.lidar.beams", f"{why}the limit of {MAX_RAYS_PER_TICK}")
     allow_unsafe = need("allow_unsafe_params", (bool,), False)
     scenario = Scenario(
         name=name,

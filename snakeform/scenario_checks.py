@@ -62,6 +62,20 @@ def check_edges(formation: FormationKeys, given: Any, src: str) -> None:
         )
 
 
+def check_bearing(params: FollowerParams, src: str) -> None:
+    """The formation gives every follower its bearing setpoint (formation.setpoints: 0 behind
+    a lone predecessor, a fan for siblings), and the spawn stands it there: a controller
+    alpha_d other than 0 was checked, then replaced by the setpoint, without a word."""
+    if params.alpha_d != 0.0:
+        raise InputError(
+            src,
+            "controller.alpha_d_deg",
+            f"must be 0, got {math.degrees(params.alpha_d):g}: the formation sets each "
+            "follower's bearing (0 behind a lone predecessor; siblings fan out "
+            "formation.sibling_spread_deg apart)",
+        )
+
+
 def check_fan(tree: Formation, spread: float, params: FollowerParams, src: str) -> None:
     """Siblings fan out sibling_spread apart (formation.setpoints): the outermost must stay
     inside the controller's bearing bounds, or its setpoint breaks constraint (4)."""

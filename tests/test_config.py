@@ -104,6 +104,12 @@ def test_the_shipped_scenario_resolves_every_default():
             "formation.edges",
             "give at most 1 follower per robot or",
         ),
+        # checked, then replaced by the formation's setpoint without a word
+        (
+            {"controller__alpha_d_deg": 10, "controller__k_alpha": 0.25},
+            "controller.alpha_d_deg",
+            "must be 0, got 10: the formation sets each follower's bearing",
+        ),
     ],
 )
 def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, field, reason):
