@@ -4,6 +4,7 @@ commands exactly; a change shows where a hand-built case says it must (tests/rep
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import jsonschema
@@ -354,3 +355,26 @@ def test_a_damaged_log_read_as_it_stands_reports_the_chunks_it_skipped(
     assert summary["run"]["damaged"] == [span] and summary["run"]["lost"] == []
     with pytest.warns(UserWarning, match="chunk at byte"):
         assert not run_metrics(damaged)["log_complete"]
+
+
+def test_a_controller_override_on_a_tree_keeps_each_siblings_own_setpoint(tmp_path, capsys):
+    """--set controller.<field> was set on each follower's logged parameters: the siblings of a
+    tree lost their own rho_d / cos(alpha_d) and lowered k_alpha, so replaying the run's own
+    rho_d differed from tick 0, and a k_alpha past a sibling's design bound went through."""
+    over = {"formation.edges": [[0, 1], [1, 2], [1, 3]], "formation.followers": 3}
+    sc = load_scenario("scenarios/paper_two_rooms.yaml", {**over, "mode": "kinematic"})
+    log = tmp_path / "tree.mcap"
+    run(dataclasses.replace(sc, duration_s=3.0), RunOptions(out=log))
+    logged = Run(log)
+    same = replay_setup(logged, [f"controller.rho_d={sc.controller.rho_d}"])
+    assert same.params == {r: logged.params_of(r) for r in logged.followers}
+    assert same.params["robot_2"].rho_d > same.params["robot_1"].rho_d  # rho_d / cos(22.5)
+    high = replay_setup(logged, ["controller.k_alpha=0.39"]).params
+    assert high["robot_1"].k_alpha == 0.39
+    assert high["robot_2"].k_alpha == high["robot_3"].k_alpha < 0.39  # lowered, as run does
+    argv = ["replay", str(log), "--set", "controller.rho_d=1.5", "--out", str(tmp_path / "r")]
+    assert main(argv) == 0
+    assert "every follower agrees (3)" in capsys.readouterr().out
+    # an alpha_d the formation would replace is refused, as run refuses it
+    assert main(["replay", str(log), "--set", "controller.alpha_d_deg=5"]) == 2
+    assert "--set: controller.alpha_d_deg: must be 0, got 5" in capsys.readouterr().err

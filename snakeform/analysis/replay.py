@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -25,11 +26,14 @@ from snakeform.agents.follower_config import TRACKING_LAWS, FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.agents.recovery import policy_names
 from snakeform.analysis.run import Run
+from snakeform.config import FormationConfig
 from snakeform.errors import InputError
+from snakeform.formation import follower_params, setpoints
 from snakeform.inputs import parse_yaml
 from snakeform.log.reader import iter_messages
 from snakeform.log.schemas.measurement import measurement_from_msg
-from snakeform.log.topics import robot_topic
+from snakeform.log.topics import robot_index, robot_topic
+from snakeform.scenario_checks import check_bearing
 from snakeform.sections import build_dataclass
 
 DEFAULT_TOL = 1e-9
@@ -177,20 +181,41 @@ def replay_setup(
     if "tracking" in foll and foll["tracking"] not in TRACKING_LAWS:
         raise InputError("--set", "tracking", f"must be {' | '.join(TRACKING_LAWS)}")
     if ctrl:
-        params = {
-            r: md.checked_params(
-                build_dataclass(FollowerParams, ctrl, "--set", "controller", base=p),
-                "--set",
-                "controller",
-            )
-            for r, p in params.items()
-        }
+        params = _overridden(run, params, ctrl)
     if foll:
-        config = build_dataclass(FollowerConfig, foll, "--set", "follower", base=config)
+        elsewhere = ("tracking", "recovery")  # set as controller.tracking and recovery
+        config = build_dataclass(
+            FollowerConfig, foll, "--set", "follower", base=config, elsewhere=elsewhere
+        )
     changes = tuple(overrides) + tuple(
         f"{k}={v}" for k, v in (("recovery", policy), ("tracking", tracking)) if v is not None
     )
     return ReplaySetup(params, config, memory, changes)
+
+
+def _overridden(
+    run: Run, logged: Mapping[str, FollowerParams], ctrl: Mapping[str, Any]
+) -> dict[str, FollowerParams]:
+    """Each follower's parameters with the ``controller.*`` overrides, as the run derives
+    them: the scenario's controller overridden, then each follower's setpoint (a sibling's
+    own rho_d, alpha_d and k_alpha; overridden on each follower's logged parameters, a
+    sibling lost its offset setpoint). A log without the scenario's controller: each
+    follower's logged parameters, overridden."""
+
+    def over(p: FollowerParams) -> FollowerParams:
+        return build_dataclass(FollowerParams, ctrl, "--set", "controller", base=p)
+
+    def checked(p: FollowerParams) -> FollowerParams:
+        return md.checked_params(p, "--set", "controller")
+
+    if run.scenario.get("controller") is None:
+        return {r: checked(over(p)) for r, p in logged.items()}
+    base = over(run.params)
+    check_bearing(base, "--set")
+    spread = (run.scenario.get("formation") or {}).get("sibling_spread")
+    spread = FormationConfig().sibling_spread if spread is None else float(spread)
+    sps = setpoints(run.formation, base.rho_d, spread)
+    return {r: checked(follower_params(base, sps[robot_index(r)])) for r in run.followers}
 
 
 def _pair(kind: str, logged: list[float], replayed: list[float]) -> list[Transition]:
