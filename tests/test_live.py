@@ -8,6 +8,7 @@ only the old name is refused; one that offers both gets the new one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import struct
 import threading
@@ -105,3 +106,20 @@ def test_a_port_in_use_is_a_one_line_error():
         assert "\n" not in str(err.value)
     finally:
         first.close()
+
+
+def test_a_run_without_scans_in_its_log_serves_no_scan_channel():
+    """--live advertised every robot's /scan with --scan-rate 0, and sent nothing on them."""
+    live = LiveView(2, port=0, scans=False)
+    try:
+        with _connect(live.port, PROTOCOLS) as ws:
+            channels: set[str] = set()
+            with contextlib.suppress(TimeoutError):
+                while True:  # every advertisement the server makes at the connection
+                    msg = json.loads(ws.recv(timeout=1.0))
+                    if msg["op"] == "advertise":
+                        channels |= {c["topic"] for c in msg["channels"]}
+    finally:
+        live.close()
+    assert channels == {topic for topic, _ in run_topics(2, scans=False)}
+    assert not any(topic.endswith("/scan") for topic in channels)

@@ -197,7 +197,8 @@ def main(args: argparse.Namespace) -> int:
                 from snakeform.sim.loop import formation_of
 
                 port = DEFAULT_PORT if args.port is None else args.port
-                live = LiveView(formation_of(scenario).size, port)
+                scans = getattr(args, "scan_rate", None) != 0
+                live = LiveView(formation_of(scenario).size, port, scans=scans)
                 print(f"live: ws://127.0.0.1:{live.port} (Foxglove: Open connection)", flush=True)
             result = run(
                 scenario,

@@ -29,10 +29,13 @@ DEFAULT_PORT = 8765
 
 class LiveView:
     """A Foxglove WebSocket server for one run of ``n_robots`` robots on ``host``:``port``
-    (port 0: any free port; :attr:`port` says which). InputError (flag ``--port``) when the
-    port cannot be bound."""
+    (port 0: any free port; :attr:`port` says which), with the log's channels (``scans``:
+    with the scans' channels, as a log whose scan rate is not 0). InputError (flag
+    ``--port``) when the port cannot be bound."""
 
-    def __init__(self, n_robots: int, port: int = DEFAULT_PORT, host: str = "127.0.0.1"):
+    def __init__(
+        self, n_robots: int, port: int = DEFAULT_PORT, host: str = "127.0.0.1", scans: bool = True
+    ):
         import foxglove
 
         self._context = foxglove.Context()
@@ -45,7 +48,7 @@ class LiveView:
         self._channels: dict[str, Any] = {}
         self._stamped: dict[str, bool] = {}
         self._encoders: dict[str, Any] = {}
-        for topic, schema in run_topics(n_robots):
+        for topic, schema in run_topics(n_robots, scans):
             message_encoding, schema_encoding = encodings(schema)
             self._channels[topic] = foxglove.Channel(
                 topic,
