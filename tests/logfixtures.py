@@ -188,7 +188,10 @@ class LogBuilder:
         alpha=None,
         raw=(0.0, 0.0),
         sat=(0.0, 0.0),
+        region=None,
     ) -> None:
+        if region is None:
+            region = "none" if rho_o is None else "tf"
         self.add(
             t,
             f"/{robot}/controller",
@@ -197,7 +200,7 @@ class LogBuilder:
                 "robot": robot,
                 "leader": leader,
                 "state": state,
-                "region": "none" if rho_o is None else "tf",
+                "region": region,
                 "rho_o": rho_o,
                 "alpha_o": alpha_o if rho_o is not None else None,
                 "rho": rho,

@@ -38,7 +38,10 @@ W_TRUE = [0.0, 0.1, -0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0, -1.1]
 STATES = ["acquiring"] + ["tracking"] * 2 + ["lost", "path_following", "path_following"]
 STATES += ["tracking"] * 3
 STATES += ["lost", "recovery", "gave_up"]
-RHO_O = [None, 0.8, 1.2, None, 0.6, 0.7, 1.5, None, 0.85, 2.0, None, 1.1]
+RHO_O = [None, 0.8, 0.93, None, 0.6, 0.7, 1.5, None, 0.85, 2.0, None, 1.1]
+# Algorithm 1's region: TF within rho_o_sen (0.9 m), and at tick 2 past it still, within its
+# hysteresis (paper note 49), where Theorem 1 makes no claim either.
+REGIONS = ["none" if r is None or r > 0.95 else "tf" for r in RHO_O]
 SAT_V = [0.1, 0.2, 0.7, 0.3, -0.5, 0.3, 0.2, 0.1, 0.0, 0.3, 0.2, 0.0]
 RAW_V = [0.1, 0.2, 0.95, 0.3, -0.5, 0.3, 0.2, 0.1, 0.0, 0.3, 0.2, 0.0]
 SAT_W = [0.0, 0.5, -2.0, 0.3, 0.0, 1.2, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0]
@@ -74,6 +77,7 @@ def _build(path, finish=True):
             "robot_0",
             STATES[k],
             rho_o=RHO_O[k],
+            region=REGIONS[k],
             alpha_o=0.5 if RHO_O[k] is not None else None,
             raw=(RAW_V[k], RAW_W[k]),
             sat=(SAT_V[k], SAT_W[k]),
@@ -90,6 +94,18 @@ def _build(path, finish=True):
     b.event(5.0, "collision", "robot_0", {"other": "walls[0]"})  # not robot_1's
     b.event(1.5, "constraint_4_violated", "robot_1", {"rho": 3.5, "alpha": 0.0})
     return b.write(path, finish=finish)
+
+
+def _theorem_ticks() -> list[int]:
+    """The ticks on which Theorem 1 makes its claim: tracking, Algorithm 1 idle, and no
+    obstacle within rho_o_sen."""
+    return [
+        k
+        for k in range(N)
+        if STATES[k] == "tracking"
+        and REGIONS[k] == "none"
+        and (RHO_O[k] is None or RHO_O[k] > P.rho_o_sen)
+    ]
 
 
 def _by_hand():
@@ -112,11 +128,7 @@ def _by_hand():
     static = [box_distance(x, y) for x, y, _ in FOLLOWER]
     robots = [leader_distance(k) for k in range(N)]
     window = 2.0
-    tail = [
-        k
-        for k in range(N)
-        if T[k] >= T[-1] - window and (RHO_O[k] is None or RHO_O[k] > P.rho_o_sen)
-    ]
+    tail = [k for k in _theorem_ticks() if T[k] >= T[-1] - window]
     return {
         "collisions": 2,
         "min_rho_o": min(r for r in RHO_O if r is not None),
@@ -155,7 +167,8 @@ def test_the_constructed_log_exercises_every_branch():
     """The hand-chosen values do what the test below relies on."""
     expected = _by_hand()
     assert 0 < expected["constraint_fraction"] < 1  # ticks 3 (rho) and 4 (alpha) leave (4)
-    assert expected["tail"]["samples"] == 4  # tick 8 has an obstacle within rho_o_sen
+    # tick 8 has an obstacle within rho_o_sen; 9-11 are no tracking
+    assert expected["tail"]["samples"] == 1
     assert expected["min_clearance_robots"] < expected["min_clearance_static"]
     assert expected["max_abs_v_raw"] > expected["max_abs_v"]
 
@@ -297,7 +310,8 @@ def test_the_tail_window_and_a_cut_log(tmp_path):
     log = _build(tmp_path / "hand.mcap")
     s = A.summarize(log, window_s=100.0)
     tail = s.followers["robot_1"].tail
-    clear = [k for k in range(N) if RHO_O[k] is None or RHO_O[k] > P.rho_o_sen]
+    clear = _theorem_ticks()
+    assert clear == [6, 7] and 2 not in clear  # tick 2: past rho_o_sen, in region TF still
     assert (tail.t_start_s, tail.samples) == (0.0, len(clear))
     with pytest.raises(ValueError):
         A.summarize(log, window_s=0.0)

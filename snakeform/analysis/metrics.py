@@ -47,8 +47,11 @@ def _abs_max(a: np.ndarray) -> float | None:
 @dataclass(frozen=True)
 class TailStats:
     """True rho (m) and alpha (rad) over the last ``window_s`` of a follower's truth
-    (``t_start_s`` to ``t_end_s``), on the ticks with no measured obstacle within rho_o_sen
-    (controller rho_o null or > rho_o_sen); ``samples`` of them (None values when 0)."""
+    (``t_start_s`` to ``t_end_s``), on the ticks where Theorem 1 makes its claim: tracking,
+    with Algorithm 1 idle (region none) and no measured obstacle within rho_o_sen (controller
+    rho_o null or > rho_o_sen); ``samples`` of them (None values when 0). Region TF holds
+    until rho_o passes rho_o_sen by the hysteresis (paper note 49): those ticks, avoidance's,
+    were counted, and a follower steering round an obstacle read as out of its ultimate set."""
 
     window_s: float
     t_start_s: float | None
@@ -124,7 +127,10 @@ def tail_stats(s: FollowerSeries, params: FollowerParams, window_s: float = 20.0
     has_ctrl[has_ctrl] = s.ctrl_t_ns[k[has_ctrl]] == s.t_ns[has_ctrl]
     rho_o = np.full(len(s.t), np.nan)
     rho_o[has_ctrl] = s.rho_o[k[has_ctrl]]
-    clear = has_ctrl & ~(rho_o <= params.rho_o_sen)  # NaN (no obstacle) counts as clear
+    idle = np.zeros(len(s.t), dtype=bool)
+    at = k[has_ctrl]
+    idle[has_ctrl] = (s.region[at] == "none") & (s.state[at] == "tracking")
+    clear = idle & ~(rho_o <= params.rho_o_sen)  # NaN (no obstacle) counts as clear
     sel = in_window & clear
     n = int(sel.sum())
     if not n:
