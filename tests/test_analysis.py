@@ -665,3 +665,32 @@ def test_export_writes_the_losses_and_the_blips(tmp_path):
     # the spans in whole nanoseconds, as the log's times are: 0.1, not 0.10000000000000009
     line = (tmp_path / "csv" / "blips.csv").read_text().splitlines()[1].split(",")
     assert line[3] == "0.1", line
+
+
+@pytest.mark.parametrize("blocked", [True, False])
+def test_a_leader_that_stands_still_short_of_its_route_is_reported_stalled(
+    blocked, make_scenario, make_world, tmp_path
+):
+    """A chain that blocks its leader stands still for good, and no collision, loss or give-up
+    said so: the report called it survived. A wall across the route does it here; without the
+    wall the leader drives its 10 m route to the end, and stands still there, done."""
+    from snakeform.report.text import text_table
+    from snakeform.sim import RunOptions, run
+
+    walls = [{"from": [3.0, -20.0], "to": [3.0, 20.0]}] if blocked else []
+    world = make_world({"floor": {"size": [40.0, 40.0]}, "walls": walls})
+    log = tmp_path / "l.mcap"
+    run(make_scenario(world=str(world), duration_s=45.0), RunOptions(out=log))
+    s = A.summarize(log)
+    lead = s.leader
+    assert lead.route_m == pytest.approx(10.0)
+    if blocked:  # stopped at its stop distance before the wall
+        assert lead.stalled and not lead.route_done and 1.5 < lead.driven_m < 3.0
+        assert 5.0 < lead.still_from_s < 15.0
+        assert "leader STALLED: still from" in text_table(s)
+    else:
+        assert lead.route_done and not lead.stalled
+        assert lead.driven_m == pytest.approx(10.0, abs=0.3)
+        assert lead.still_from_s < 45.0 - 5.0  # it stands at the end of its route
+        assert "STALLED" not in text_table(s)
+    assert orjson.loads(orjson.dumps(s.to_dict()))["leader"]["stalled"] is blocked

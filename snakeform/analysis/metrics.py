@@ -8,6 +8,7 @@ alpha come from another (scalar) computation, so reading them would change figur
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -223,3 +224,46 @@ def bounds(params: FollowerParams) -> dict[str, float]:
         "v_max": params.v_max,
         "omega_max": params.omega_max,
     }
+
+
+# The leader stays put while it keeps within STAY_M (m) of where it ends (turning in place, or
+# creeping, as it waits for a robot in its way), and is stalled when it stays put this long (s)
+# at the end of the log short of its route's end.
+STAY_M, STALL_S = 0.3, 5.0
+
+
+@dataclass(frozen=True)
+class LeaderSummary:
+    """How far the leader got: ``driven_m`` (m, its true path's length) of its route's
+    ``route_m`` (m, one lap of a looping route), ``route_done`` (it ended within its waypoint
+    tolerance of the route's end, having driven most of the route; False for a looping route),
+    and ``still_from_s`` (s: the time from which it stayed within STAY_M of where it ended, to
+    the end of the log). ``stalled``: it stayed put so for the last STALL_S or more, its route
+    not done (a chain that blocks its leader, as in a deadlock, and no collision nor loss says
+    so)."""
+
+    driven_m: float
+    route_m: float
+    route_done: bool
+    still_from_s: float
+    stalled: bool
+
+
+def leader_summary(run: Run) -> LeaderSummary:
+    """See :class:`LeaderSummary`; from the leader's truth and the scenario's route."""
+    leader = run.scenario.get("leader") or {}
+    route = np.asarray(leader.get("route") or [], dtype=float).reshape(-1, 2)
+    params = leader.get("params") or {}
+    route_m = float(np.hypot(*np.diff(route, axis=0).T).sum()) if len(route) > 1 else 0.0
+    truth = run.table(f"/{run.robots[0]}/truth")
+    if not len(truth):
+        return LeaderSummary(0.0, route_m, False, 0.0, False)
+    x, y, t = truth["pose_x"], truth["pose_y"], truth["time_s"]
+    driven = float(np.hypot(np.diff(x), np.diff(y)).sum())
+    away = np.flatnonzero(np.hypot(x - x[-1], y - y[-1]) > STAY_M)
+    still_from = float(t[away[-1] + 1]) if len(away) else float(t[0])
+    tolerance = float(params.get("waypoint_tolerance", 0.25))
+    at_end = len(route) > 0 and math.hypot(x[-1] - route[-1][0], y[-1] - route[-1][1]) <= tolerance
+    done = bool(at_end and not params.get("loop", False) and driven >= 0.5 * route_m)
+    stalled = not done and float(t[-1]) - still_from >= STALL_S
+    return LeaderSummary(driven, route_m, done, still_from, stalled)

@@ -15,7 +15,13 @@ import orjson
 
 from snakeform.analysis.cascades import CascadeMetrics, cascade_metrics
 from snakeform.analysis.events import BLIP_S, loss_intervals
-from snakeform.analysis.metrics import FollowerSummary, bounds, follower_summary
+from snakeform.analysis.metrics import (
+    FollowerSummary,
+    LeaderSummary,
+    bounds,
+    follower_summary,
+    leader_summary,
+)
 from snakeform.analysis.run import Run, as_run
 from snakeform.log.topics import METRICS_ROBOT_TOPICS, METRICS_RUN_TOPICS
 
@@ -108,13 +114,15 @@ class RunSummary:
     ``bounds`` (robot -> the constraints, ultimate bounds and input bounds it ran with, as
     drawn on the plots),
     ``followers`` (robot -> :class:`FollowerSummary`), ``cascades`` (:class:`CascadeMetrics`),
-    ``loss_intervals`` (robot -> list of losses) and ``blips`` (robot -> list)."""
+    ``loss_intervals`` (robot -> list of losses), ``blips`` (robot -> list) and ``leader``
+    (:class:`LeaderSummary`: how far it got, and whether it stalled short of its route's end)."""
 
     run: Mapping[str, Any]
     wall_s: float | None
     bounds: Mapping[str, Mapping[str, float]]
     followers: Mapping[str, FollowerSummary]
     cascades: CascadeMetrics
+    leader: LeaderSummary
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -127,6 +135,7 @@ class RunSummary:
                 r: [iv.to_dict() for iv in ivs] for r, ivs in self.cascades.intervals.items()
             },
             "blips": {r: [b.to_dict() for b in bs] for r, bs in self.cascades.blips.items()},
+            "leader": _jsonable(self.leader),
         }
 
 
@@ -180,4 +189,5 @@ def summarize(
         bounds={r: bounds(run.params_of(r)) for r in run.followers},
         followers=followers,
         cascades=cascade_metrics(run, cascade_window_s, intervals, blip_s),
+        leader=leader_summary(run),
     )

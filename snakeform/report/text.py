@@ -101,4 +101,10 @@ def text_table(summary: RunSummary) -> str:
         f"{c.coincident_max_depth}; {_all_tracking(c)}; collisions "
         f"{c.collisions}; gave up {c.gave_up}; survived {'yes' if c.survived else 'no'}"
     )
+    lead = summary.leader
+    if lead.stalled:  # no collision, loss or give-up says it: the formation stood still
+        lines.append(
+            f"leader STALLED: still from {lead.still_from_s:.1f} s to the end, short of its "
+            f"route's end ({lead.driven_m:.1f} m driven of its {lead.route_m:.1f} m route)"
+        )
     return "\n".join(lines)
