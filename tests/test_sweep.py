@@ -394,6 +394,15 @@ def test_an_edited_world_file_gives_its_runs_new_ids_so_a_resume_runs_them_again
     assert not set(after[2:]) & set(before)  # the edited world's runs are new runs
 
 
+def test_a_tree_axis_takes_its_size_from_its_edges(tmp_path):
+    """An edges axis over a base scenario with a chain's followers count was refused for the
+    count; a followers axis clears the base's edges, and an edges axis now sets the count."""
+    grid = "grid:\n  formation.edges: [[[0, 1], [0, 2]], [[0, 1], [1, 2], [1, 3]]]\n"
+    sweep = load_sweep(write_sweep(tmp_path / "t.yaml", f"base: {OPEN}\nseeds: 1\n{grid}"))
+    sizes = [dict(spec.overrides)["formation.followers"] for spec in expand(sweep)]
+    assert sizes == [2, 3]
+
+
 def test_keep_logs_on_a_resume_runs_again_the_done_runs_without_a_log(local_run, tmp_path):
     """--keep-logs added on a resume: the runs an earlier call did without it have no log, and
     the resume said '2 already done, 0 run now' and left logs/ without them."""

@@ -109,6 +109,11 @@ def overrides_from(args: argparse.Namespace, with_set: bool = True) -> dict:
                 raise InputError("--set", key, "is given twice: give it once")
             seen.add(key)
         o.update(given)
+        edges = o.get("formation.edges")
+        if isinstance(edges, list) and "formation.followers" not in o:
+            # A tree's size is its edges' count: the file's chain length no longer applies,
+            # as a followers count given clears the file's edges (sweep axes alike).
+            o["formation.followers"] = len(edges)
     return o
 
 

@@ -297,6 +297,9 @@ def _overrides(sweep: Sweep, combo: Sequence[tuple[str, Any]], seed: int):
     keys = {k for k, _ in out}
     if FOLLOWERS_AXIS in keys and "formation.edges" not in keys:
         out.append(("formation.edges", None))
+    edges = dict(out).get("formation.edges")
+    if isinstance(edges, list) and FOLLOWERS_AXIS not in keys:  # a tree's size is its edges'
+        out.append((FOLLOWERS_AXIS, len(edges)))
     if not any(_overlap(k, LIDAR_THREADS) for k in keys):
         out.append((LIDAR_THREADS, 1))
     if sweep.duration_s is not None:
