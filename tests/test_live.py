@@ -12,6 +12,7 @@ import contextlib
 import json
 import struct
 import threading
+import time
 from pathlib import Path
 
 import jsonschema
@@ -123,3 +124,29 @@ def test_a_run_without_scans_in_its_log_serves_no_scan_channel():
         live.close()
     assert channels == {topic for topic, _ in run_topics(2, scans=False)}
     assert not any(topic.endswith("/scan") for topic in channels)
+
+
+def test_realtime_holds_the_run_to_the_clock_up_to_its_last_tick(monkeypatch):
+    """--realtime paced each tick against its start, every fifth tick: a run ended up to five
+    ticks before the clock (0.3 s simulated in 0.2 s of wall time). On a clock that moves only
+    while the run sleeps, the wall time is the simulated time."""
+    import snakeform.sim.loop as loop
+
+    class Clock:
+        now = 0.0
+
+        def perf_counter(self) -> float:
+            return self.now
+
+        def sleep(self, seconds: float) -> None:
+            self.now += seconds
+
+        def __getattr__(self, name: str):
+            return getattr(time, name)
+
+    monkeypatch.setattr(loop, "time", Clock())
+    sc = load_scenario(
+        REPO / "scenarios" / "paper_two_rooms.yaml", {"mode": "kinematic", "duration_s": 0.3}
+    )
+    result = run(sc, RunOptions(realtime=True))
+    assert result.sim_s == pytest.approx(0.3) and result.wall_s == pytest.approx(0.3)

@@ -436,12 +436,14 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
                 options.observe(record)
             if overlay is not None and tick % GUI_EVERY == 0:  # pragma: no cover - display
                 overlay.update([s.pose for s in record.states], record.followers)
-            if (overlay is not None or options.realtime) and tick % GUI_EVERY == 0:
-                # A window is for watching: hold the run to real time.
+            sim.advance()
+            paced = tick % GUI_EVERY == 0 or tick == n_ticks - 1
+            if (overlay is not None or options.realtime) and paced:
+                # A window is for watching: hold the run to real time, up to the end of the
+                # tick just stepped (the tick's start let the run end a few ticks early).
                 ahead = sim.session.time_s - (time.perf_counter() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
-            sim.advance()
             if bar is not None and tick % 33 == 0:
                 bar.update(round(min(sim.session.time_s, total_s) - bar.n, 2))
         else:
