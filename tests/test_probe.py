@@ -98,7 +98,11 @@ def test_human_summary(world_file, capsys):
 @pytest.mark.parametrize(
     "argv, words",
     [
-        (["--at", "2.0", "0.3", "0"], ["--at", "inside boxes[0]"]),
+        (["--at", "2.0", "0.3", "0"], ["--at", "overlap boxes[0] (its centre inside it;"]),
+        # it said "inside" of a centre outside the box, within the robot's half width of it
+        (["--at", "1.6", "0.0", "0"], ["--at", "overlap boxes[0] (its centre 0.200 m from it;"]),
+        # the disc within the half width fits, a corner does not: it was accepted
+        (["--at", "4.7", "0", "45"], ["--at", "would stick out of the floor"]),
         (["--at", "1.55", "0.0", "45"], ["--at", "overlap boxes[0]"]),  # a corner in the box
         (["--at", "7", "0", "0"], ["--at", "outside the floor"]),
         (["--at", "4.85", "0", "0"], ["--at", "floor"]),
@@ -132,5 +136,5 @@ def test_exit_status_two_from_the_command_line(world_file):
         timeout=120,
     )
     assert proc.returncode == 2
-    assert "--at" in proc.stderr and "inside boxes[0]" in proc.stderr
+    assert "--at" in proc.stderr and "overlap boxes[0] (its centre inside it" in proc.stderr
     assert "Traceback" not in proc.stderr

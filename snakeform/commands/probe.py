@@ -84,14 +84,18 @@ def _check_placed(
     geo = spec.geometry
     x0, x1, y0, y1 = body_footprint(session, robot.body_id)
     inscribed = min(x1, -x0, y1, -y0)
-    if not geo.is_free(pose.x, pose.y, inscribed):
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    corners = [(pose.x + c * a - s * b, pose.y + s * a + c * b) for a in (x0, x1) for b in (y0, y1)]
+    on_floor = all(geo.inside_floor(x, y) for x, y in corners)  # a corner too, at any heading
+    if not on_floor or not geo.is_free(pose.x, pose.y, inscribed):
         label, dist = geo.nearest_obstacle(pose.x, pose.y)
         if dist <= inscribed:
+            where = "inside" if dist == 0.0 else f"{dist:.3f} m from"
             raise InputError(
                 flag,
                 "",
-                f"a robot at ({pose.x:g}, {pose.y:g}) m would be inside {label} "
-                f"(clearance {dist:.3f} m, the robot needs {inscribed:.3f} m)",
+                f"a robot at ({pose.x:g}, {pose.y:g}) m would overlap {label} (its centre "
+                f"{where} it; the robot needs {inscribed:.3f} m)",
             )
         raise InputError(
             flag, "", f"a robot at ({pose.x:g}, {pose.y:g}) m would stick out of the floor"
