@@ -148,3 +148,29 @@ def test_write_summary_states_the_method_and_writes_the_tables(tmp_path):
     with (tmp_path / "cells.csv").open() as fh:
         c = list(csv.DictReader(fh))
     assert len(c) == 4 and float(c[0]["max_cascade_depth_mean"]) == pytest.approx(22.0)
+
+
+def test_a_list_axis_reads_the_same_in_cells_csv_as_in_results_csv(tmp_path):
+    """cells.csv wrote a list value as Python prints it, `[[0, 1], [0, 2]]`, where results.csv
+    and results.parquet hold `[[0,1],[0,2]]`: a join of the two on the axis failed."""
+    from snakeform.sweep.results import plain_scalar
+
+    trees = {2: [[0, 1], [0, 2]], 4: [[0, 1], [1, 2]]}
+    sweep_file = tmp_path / "s.yaml"
+    sweep_file.write_text(
+        f"name: s\nbase: {REPO / 'scenarios' / 'open_square.yaml'}\nseeds: 5\n"
+        f"grid:\n  formation.edges: {list(trees.values())}\n  recovery: [paper, stop]\n"
+    )
+    sweep = load_sweep(sweep_file, check=False)
+    rows = []
+    for r in _table():
+        row = {k: v for k, v in r.items() if k != "formation.followers"}
+        rows.append(
+            dict(row, wall_s=2.0, cpu_s=1.5, **{"formation.edges": trees[r["formation.followers"]]})
+        )
+    write_summary(sweep, rows, [], tmp_path)
+    with (tmp_path / "cells.csv").open() as fh:
+        written = {r["formation.edges"] for r in csv.DictReader(fh)}
+    assert (
+        written == {plain_scalar(t) for t in trees.values()} == {"[[0,1],[0,2]]", "[[0,1],[1,2]]"}
+    )

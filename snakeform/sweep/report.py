@@ -10,6 +10,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from snakeform.sweep.results import plain_scalar
 from snakeform.sweep.stats import (
     CONFIDENCE,
     N_RESAMPLES,
@@ -136,7 +137,7 @@ def write_summary(
             *(f"{m}_{k}" for m in metrics for k in ("n", "mean", "lo", "hi")),
         ],
         [
-            [*(v for _, v in cell), n, failed]
+            [*(plain_scalar(v) for _, v in cell), n, failed]
             + [x for m in metrics for x in (e[m].n, e[m].mean, e[m].lo, e[m].hi)]
             for cell, n, failed, e in cells
         ],

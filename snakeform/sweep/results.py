@@ -43,13 +43,15 @@ def one_line(e: BaseException) -> str:
     return f"{type(e).__name__}: {text}"
 
 
-def _plain_scalar(value: Any) -> Any:
+def plain_scalar(value: Any) -> Any:
+    """A value as a table cell holds it: a scalar as it is (a non-finite float as None), any
+    other value (a list axis's, as formation.edges) as its compact JSON text."""
     if value is None or isinstance(value, bool | int | float | str):
         if isinstance(value, float) and not math.isfinite(value):
             return None
         return value
     if hasattr(value, "item"):  # numpy scalars
-        return _plain_scalar(value.item())
+        return plain_scalar(value.item())
     return orjson.dumps(value, option=orjson.OPT_SERIALIZE_NUMPY).decode()
 
 
@@ -58,11 +60,11 @@ def metric_values(m: Mapping[str, Any]) -> dict[str, Any]:
     for name, kind in METRICS:
         if name not in m:
             raise KeyError(f"run_metrics returned no {name!r}")
-        v = _plain_scalar(m[name])
+        v = plain_scalar(m[name])
         out[name] = None if v is None else kind(v)
     for name in sorted(m):
         if name not in out and name not in ROW_HEAD + ROW_TAIL and "." not in name:
-            out[name] = _plain_scalar(m[name])
+            out[name] = plain_scalar(m[name])
     out.update(derived_metrics(out))
     return out
 
