@@ -3,8 +3,10 @@
 ``make_scenario(**sections)`` builds a :class:`~snakeform.config.Scenario` through
 :func:`snakeform.config.scenario_from_mapping`, so every scenario a test builds is validated
 exactly as a YAML file would be. Its defaults: the open world (40 x 40 m, no obstacles), the
-kinematic mode, the paper's controller (``preset: paper``) and a light lidar (271 beams over
-270 degrees, 4 m range, 10 Hz) that keeps runs cheap on a floor without obstacles; the camera and
+kinematic mode, the paper's gains (``controller.preset: paper``; the collision monitor and the
+loss-handling fixes stay on, as the top-level ``preset: paper`` would not) and a light lidar
+(271 beams over 270 degrees, 4 m range, 10 Hz) that keeps runs cheap on a floor without
+obstacles; the camera and
 the odometry keep their realistic defaults. Keyword arguments are merged into the mapping,
 nested mappings key by key (``sensors={"camera": {...}}`` keeps the light lidar).
 
