@@ -209,7 +209,7 @@ def test_a_newline_in_a_path_is_shown_as_its_escape(argv, line, log, tmp_path, c
     path broke its line in two."""
     out = tmp_path / "two\nlines"
     args = [a.format(scenario=_scenario(tmp_path), log=log, out=out) for a in argv]
-    assert cli(args) in (0, 1)  # replay's 1: a follower differs
+    assert cli(args) == 0
     printed = capsys.readouterr().out
     shown = f"{tmp_path}/two\\nlines"
     assert any(line.format(shown=shown) in row for row in printed.splitlines()), printed
