@@ -326,7 +326,7 @@ def test_an_empty_path_is_refused_as_one(argv, what, capsys):
 def test_a_tree_given_by_set_takes_its_size_from_its_edges(tmp_path, capsys):
     """--set formation.edges on a scenario file whose followers count is a chain's was refused
     ("is 1 but formation.edges gives 2 followers"), blamed on --set, with no way to give one
-    of the two: a followers count given clears the file's edges, and edges now the count."""
+    of the two. Edges given now set the count, as a sweep's followers axis clears the edges."""
     scenario = tmp_path / "s.yaml"
     text = scenario_text("formation: {followers: 1}\n").replace("duration_s: 5", "duration_s: 0.03")
     scenario.write_text(text)
