@@ -126,12 +126,11 @@ def tail_stats(s: FollowerSeries, params: FollowerParams, window_s: float = 20.0
     k = np.searchsorted(s.ctrl_t_ns, s.t_ns)
     has_ctrl = k < len(s.ctrl_t_ns)
     has_ctrl[has_ctrl] = s.ctrl_t_ns[k[has_ctrl]] == s.t_ns[has_ctrl]
-    rho_o = np.full(len(s.t), np.nan)
-    rho_o[has_ctrl] = s.rho_o[k[has_ctrl]]
-    idle = np.zeros(len(s.t), dtype=bool)
-    at = k[has_ctrl]
-    idle[has_ctrl] = (s.region[at] == "none") & (s.state[at] == "tracking")
-    clear = idle & ~(rho_o <= params.rho_o_sen)  # NaN (no obstacle) counts as clear
+    at = k[has_ctrl]  # each truth tick's controller tick
+    clear = np.zeros(len(s.t), dtype=bool)
+    clear[has_ctrl] = (  # a NaN rho_o (no obstacle) counts as clear
+        (s.region[at] == "none") & (s.state[at] == "tracking") & ~(s.rho_o[at] <= params.rho_o_sen)
+    )
     sel = in_window & clear
     n = int(sel.sum())
     if not n:
