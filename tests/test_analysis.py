@@ -694,3 +694,6 @@ def test_a_leader_that_stands_still_short_of_its_route_is_reported_stalled(
         assert lead.still_from_s < 45.0 - 5.0  # it stands at the end of its route
         assert "STALLED" not in text_table(s)
     assert orjson.loads(orjson.dumps(s.to_dict()))["leader"]["stalled"] is blocked
+    row = A.run_metrics(log)  # a sweep's row says it too
+    assert row["leader_stalled"] is blocked and row["survived"]
+    assert row["leader_driven_m"] == pytest.approx(lead.driven_m)

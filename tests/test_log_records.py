@@ -296,11 +296,12 @@ def test_a_metrics_log_holds_the_full_logs_metrics_topics_message_for_message(
     full_and_metrics_logs,
 ):
     """RunLog content ``metrics`` (a sweep's log that is not kept) registers only the typed
-    events and the followers' detection and controller topics, writes each of their messages
-    as the full log does, and says so in its run record; its other metadata is the same."""
+    events, the followers' detection and controller topics and the leader's truth, writes each
+    of their messages as the full log does, and says so in its run record; its other metadata
+    is the same."""
     full, lean = full_and_metrics_logs
     full_d, lean_d = topic_digests(full), topic_digests(lean)
-    wanted = {"/events/typed"} | {
+    wanted = {"/events/typed", "/robot_0/truth"} | {
         f"/robot_{k}/{s}" for k in (1, 2, 3) for s in ("detection", "controller")
     }
     assert set(lean_d) == wanted

@@ -286,14 +286,16 @@ def test_outputs_have_one_row_per_run_and_the_metrics_of_the_logs(local_run):
         # the blips and the coincidence depth (issue 14's two counts) get their own columns
         assert float(c["blips_mean"]) == row["blips"]
         assert float(c["coincident_max_depth_mean"]) == row["coincident_max_depth"]
+        # whether the leader stalled short of its route: a cell's fraction of such runs
+        assert row["leader_stalled"] is False and float(c["leader_stalled_mean"]) == 0.0
 
 
 def test_a_run_whose_log_is_not_kept_writes_a_metrics_log_in_lz4_with_the_same_metrics(
     tmp_path, monkeypatch
 ):
-    """A sweep's log that is only read for its metrics is a metrics log (only the typed events
-    and the followers' detection and controller topics) in lz4 chunks; a kept log has every
-    topic, the scans too, in zstd chunks, and both give the same row."""
+    """A sweep's log that is only read for its metrics is a metrics log (only the typed events,
+    the followers' detection and controller topics and the leader's truth) in lz4 chunks; a
+    kept log has every topic, the scans too, in zstd chunks, and both give the same row."""
     import dataclasses
 
     from mcap.reader import make_reader
@@ -320,7 +322,7 @@ def test_a_run_whose_log_is_not_kept_writes_a_metrics_log_in_lz4_with_the_same_m
     for r in rows:
         assert r.pop("status") == "ok" and r.pop("wall_s") > 0 and r.pop("cpu_s") > 0
     assert rows[0] == rows[1] and rows[0]["loss_events"] > 0
-    lean = {"/events/typed"} | {
+    lean = {"/events/typed", "/robot_0/truth"} | {
         f"/robot_{k}/{s}" for k in (1, 2) for s in ("detection", "controller")
     }
     assert topics[0] == lean

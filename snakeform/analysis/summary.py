@@ -23,7 +23,7 @@ from snakeform.analysis.metrics import (
     leader_summary,
 )
 from snakeform.analysis.run import Run, as_run
-from snakeform.log.topics import METRICS_ROBOT_TOPICS, METRICS_RUN_TOPICS
+from snakeform.log.topics import METRICS_LEADER_TOPICS, METRICS_ROBOT_TOPICS, METRICS_RUN_TOPICS
 
 METRIC_COLUMNS = (
     "collisions",
@@ -50,17 +50,21 @@ def run_metrics(
     blips (int), loss_causes (JSON text, cause -> count), chain_cascades, chain_survived,
     chain_gave_up (int), chain_recovery_mean_s, chain_recovery_max_s (float s or None),
     coincident_max_depth, coincident_cascades (int: the issue 7 rule, to compare),
-    sim_s (float, s: the last log time of the topics read, i.e. the last control tick),
-    log_complete (bool: the log has its footer, and no span of it was lost to a damaged chunk,
-    skipped by a salvage or by this read).
+    leader_stalled (bool: the leader stood still for the last ``STALL_S`` or more short of its
+    route's end, :class:`~snakeform.analysis.metrics.LeaderSummary`), leader_driven_m (float, m:
+    the leader's true path length), sim_s (float, s: the last log time of the topics read, i.e.
+    the last control tick), log_complete (bool: the log has its footer, and no span of it was
+    lost to a damaged chunk, skipped by a salvage or by this read).
     """
     run = Run(path)
     # What a metrics log holds (a sweep's, RunLog content "metrics") is what is read here.
     run.tables(
         list(METRICS_RUN_TOPICS)
+        + [f"/{run.robots[0]}/{kind}" for kind in METRICS_LEADER_TOPICS]
         + [f"/{r}/{kind}" for r in run.followers for kind in METRICS_ROBOT_TOPICS]
     )
     m = cascade_metrics(run, window_s, blip_s=blip_s)
+    leader = leader_summary(run)
     row = {
         "collisions": m.collisions,
         "loss_events": m.loss_events,
@@ -85,6 +89,8 @@ def run_metrics(
         "chain_recovery_max_s": m.chain_recovery_max_s,
         "coincident_max_depth": m.coincident_max_depth,
         "coincident_cascades": m.coincident_cascades,
+        "leader_stalled": leader.stalled,
+        "leader_driven_m": leader.driven_m,
         "sim_s": run.tables_end_s(),
         "log_complete": run.complete and not run.lost and not run.damaged,
     }

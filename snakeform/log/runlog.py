@@ -187,6 +187,7 @@ class RunLog:
         lx, ly, lz = header.laser  # the mount's z is above the floor, the scan's in base_link
         self._scan = LaserScanEncoder((lx, ly, lz - header.axle_height))
         self._fixed = RobotMessageEncoder(self.names, header.axle_height)
+        self._leader_fixed = RobotMessageEncoder(self.names[:1], header.axle_height)
         self._followers = FollowerMessageEncoder(
             self.names, self._pred_names, header.control_period_s
         )
@@ -327,11 +328,14 @@ class RunLog:
         self._write(t, out)
 
     def _tick_metrics(self, record: TickRecord) -> None:
-        """:meth:`tick` for a metrics log: the followers' detections and controllers and the
-        typed events, each as the full log writes it, in the same order."""
+        """:meth:`tick` for a metrics log: the leader's truth, the followers' detections and
+        controllers and the typed events, each as the full log writes it, in the same order."""
         t = record.t_ns
-        out: list[tuple[int, bytes]] = []
         raw, sat, followers = record.raw, record.saturated, record.followers
+        leader = self._leader_fixed.encode(
+            t, record.states[:1], record.odometry[:1], raw[:1], sat[:1]
+        )
+        out: list[tuple[int, bytes]] = [(self._channels[0].truth, leader[0][0])]
         debug = {k: (f.debug, raw[k], sat[k]) for k, f in followers.items() if k}
         follower_msgs = self._followers.encode(t, record.detections, {}, debug)
         for k, name in enumerate(self.names):

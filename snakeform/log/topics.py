@@ -78,26 +78,30 @@ def robot_of_topic(topic: str) -> str | None:
 
 
 METRICS_ROBOT_TOPICS = ("detection", "controller")
+METRICS_LEADER_TOPICS = ("truth",)
 METRICS_RUN_TOPICS = ("/events/typed",)
 """What a log of ``content`` ``metrics`` holds (:func:`run_topics`): all that
-:func:`snakeform.analysis.run_metrics` reads, a sweep's log that is read once and deleted."""
+:func:`snakeform.analysis.run_metrics` reads, a sweep's log that is read once and deleted: the
+followers' :data:`METRICS_ROBOT_TOPICS`, the leader's :data:`METRICS_LEADER_TOPICS` (whether it
+stalled) and the run-wide :data:`METRICS_RUN_TOPICS`."""
 
 
 def run_topics(n_robots: int, scans: bool = True, content: str = "full") -> list[tuple[str, str]]:
     """Every (topic, schema) of a run of ``n_robots`` robots, in the order it registers them:
     each robot's topics in turn, then the run-wide ones; without ``/robot_K/scan`` when not
-    ``scans``; only :data:`METRICS_ROBOT_TOPICS` and :data:`METRICS_RUN_TOPICS` when
-    ``content`` is ``metrics`` (``full``: every topic)."""
+    ``scans``; only :data:`METRICS_ROBOT_TOPICS`, the leader's :data:`METRICS_LEADER_TOPICS`
+    and :data:`METRICS_RUN_TOPICS` when ``content`` is ``metrics`` (``full``: every topic)."""
     lean = content == "metrics"
     out = []
     for k in range(n_robots):
         name = robot_name(k)
+        lean_topics = METRICS_ROBOT_TOPICS if k else METRICS_LEADER_TOPICS
         out += [
             (robot_topic(name, t.suffix), t.schema)
             for t in ROBOT_TOPICS
             if (k > 0 or not t.followers_only)
             and (scans or t.suffix != "scan")
-            and (not lean or t.suffix in METRICS_ROBOT_TOPICS)
+            and (not lean or t.suffix in lean_topics)
         ]
     return out + [t for t in RUN_TOPICS if not lean or t[0] in METRICS_RUN_TOPICS]
 

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 # The metrics shown in summary.md's cell table (all of them go to cells.csv).
 CELL_COLUMNS = (
     "survived",
+    "leader_stalled",
     "max_cascade_depth",
     "coincident_max_depth",
     "loss_events",

@@ -48,6 +48,7 @@ STAT_METRICS = (
     "coincident_max_depth",
     "geometric_losses",
     "open_losses",
+    "leader_stalled",
 )
 
 
