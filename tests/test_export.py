@@ -199,6 +199,28 @@ def test_a_cut_log_exports_its_complete_chunks_with_a_warning(log, tables, tmp_p
     np.testing.assert_array_equal(back.column("pose_x").to_numpy(), full["pose_x"][: back.num_rows])
 
 
+def test_a_log_cut_before_its_first_chunk_is_refused_with_nothing_written(log, tmp_path, capsys):
+    """A log cut inside its first chunk holds no message: export wrote a file of no rows for
+    each topic and exited 0. It is now refused (exit 2), and the folder it made is gone; asked
+    for one topic, it still writes that topic's empty file."""
+    from mcap.reader import make_reader
+
+    from snakeform.cli import main
+
+    with open(log, "rb") as f:
+        first = make_reader(f).get_summary().chunk_indexes[0]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(log.read_bytes()[: first.chunk_start_offset + first.chunk_length // 2])
+    out = tmp_path / "out"
+    assert main(["export", str(cut), "--format", "csv", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {cut}: no messages: the log records no tick, nothing to export" in err
+    assert not out.exists()
+    with pytest.warns(TruncatedMcapWarning, match="0 message"):
+        result = A.export(cut, out, "csv", ["/robot_1/truth"])
+    assert [(f.topic, f.rows) for f in result.files] == [("/robot_1/truth", 0)]
+
+
 # --- memory ------------------------------------------------------------------------------------
 
 # The child's own peak RSS (kB), its high-water mark since exec. Not ru_maxrss: Linux folds the

@@ -257,8 +257,9 @@ def export(
     fmt: ``csv`` (arrays as one column per element), ``parquet`` (arrays as fixed-size lists,
     nulls as nulls, a row group per chunk, zstd) or ``npz`` (see :class:`_NpzWriter`). topics:
     the topics to write (default: every snakeform topic the log declares; a topic without
-    messages gives an empty file). Streams: memory is bounded by ``budget_bytes`` of buffered
-    rows plus one chunk per format writer, whatever the log's size. InputError for an unknown
+    messages gives an empty file, a log without any message an InputError). Streams: memory
+    is bounded by ``budget_bytes`` of buffered rows plus one chunk per format writer, whatever
+    the log's size. InputError for an unknown
     format or topic, or a bad log; a cut log is exported up to its last complete chunk, with
     a TruncatedMcapWarning. losses: also write ``losses.<fmt>`` and ``blips.<fmt>``, the run's
     losses and blips (:mod:`snakeform.analysis.loss_tables`, blip threshold ``blip_s``, s),
@@ -291,6 +292,8 @@ def export(
             ):
                 wanted.setdefault(chunk.topic, chunk.schema_name)
                 writer(chunk.topic).write(chunk)
+            if not writers and (topics is None or head.message_count == 0):
+                raise InputError(p, "", "no messages: the log records no tick, nothing to export")
             for topic in wanted:
                 writer(topic)
         except BaseException:
