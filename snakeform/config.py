@@ -114,9 +114,9 @@ class FormationConfig:
     edges for a tree. sibling_spread (rad; YAML sibling_spread_deg): the bearing between
     neighbouring followers that share one predecessor (see formation.setpoints). spawn: where
     the followers start: ``behind`` (the search around each predecessor, snakeform.spawn) or
-    ``along_route`` (a chain on a line, snakeform.spawn_route). spawn_path: along_route's line
-    behind the leader's start, waypoints in ``world`` (m); none: the route extended backwards
-    from the start."""
+    ``along_route`` (the chain 0 -> 1 -> ... -> N on a line, snakeform.spawn_route).
+    spawn_path: along_route's line behind the leader's start, waypoints in ``world`` (m);
+    none: the route extended backwards from the start."""
 
     followers: Followers = 1
     edges: tuple[tuple[RobotId, RobotId], ...] | None = None

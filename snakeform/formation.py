@@ -49,7 +49,7 @@ class Formation:
         return {
             "nodes": ",".join(str(n) for n in sorted(self.graph.nodes())),
             "edges": ";".join(f"{a}->{b}" for a, b in edges),
-            "kind": "chain" if is_chain(self) else "tree",
+            "kind": "chain" if max(dict(self.graph.out_degree()).values()) <= 1 else "tree",
         }
 
     @classmethod
@@ -67,6 +67,9 @@ class Formation:
 
 
 def is_chain(f: Formation) -> bool:
+    """Whether f is the chain numbered in order, 0 -> 1 -> ... -> N (what ``along_route``
+    places). The metadata's ``kind`` calls any formation in which no robot has two followers a
+    chain, whatever its numbering."""
     return all(f.predecessor[k] == k - 1 for k in range(1, f.size))
 
 

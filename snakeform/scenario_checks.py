@@ -101,8 +101,13 @@ def check_spawn(f: FormationKeys, world: WorldSpec, src: str) -> None:
         raise InputError(src, "formation.spawn", f"must be {known}, got {cut(f.spawn)}")
     if f.spawn_path is not None and f.spawn != "along_route":
         raise InputError(src, "formation.spawn_path", "goes with spawn: along_route")
-    if f.spawn == "along_route" and f.edges is not None and not is_chain(from_edges(f.edges, src)):
-        raise InputError(src, "formation.spawn", "along_route places a chain, not a tree")
+    if f.spawn == "along_route" and f.edges is not None:
+        formation = from_edges(f.edges, src)
+        if not is_chain(formation):
+            tree = formation.to_metadata()["kind"] == "tree"
+            what = "a tree" if tree else "a chain numbered otherwise"
+            reason = f"along_route places the chain 0 -> 1 -> ... -> N, not {what}"
+            raise InputError(src, "formation.spawn", reason)
     for i, (x, y) in enumerate(f.spawn_path or ()):
         if not world.geometry.inside_floor(x, y):
             raise InputError(src, f"formation.spawn_path[{i}]", f"({x}, {y}) is off the floor")

@@ -42,6 +42,13 @@ def test_tree():
     assert f.to_metadata()["kind"] == "tree"
 
 
+def test_a_chain_numbered_out_of_order_is_logged_as_a_chain():
+    """No robot of 0 -> 2 -> 1 has two followers: a chain, which the log called a tree."""
+    f = from_edges([[0, 2], [2, 1]], "c.yaml")
+    assert f.predecessor == (None, 2, 0) and f.order == (0, 2, 1)
+    assert f.to_metadata() == {"nodes": "0,1,2", "edges": "0->2;2->1", "kind": "chain"}
+
+
 @pytest.mark.parametrize(
     ("edges", "message"),
     [

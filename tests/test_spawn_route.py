@@ -138,7 +138,16 @@ def test_behind_search_refuses_a_spiral():
                 "formation.followers": 2,
             },
             "formation.spawn",
-            "a chain, not a tree",
+            "the chain 0 -> 1 -> ... -> N, not a tree",
+        ),
+        (  # a chain still, but robot_1 follows robot_2: along_route places robot_1 first
+            {
+                "formation.spawn": "along_route",
+                "formation.edges": [[0, 2], [2, 1]],
+                "formation.followers": 2,
+            },
+            "formation.spawn",
+            "the chain 0 -> 1 -> ... -> N, not a chain numbered otherwise",
         ),
         (
             {"formation.spawn": "along_route", "formation.spawn_path": [[0.0, 0.0], [0.0, 9.0]]},
