@@ -21,6 +21,7 @@ from hardening_cases import REPO, with_duration
 from logfixtures import rewritten
 from mcap.reader import make_reader
 
+from snakeform.analysis import summarize
 from snakeform.analysis.run import Run
 from snakeform.cli import main as cli
 from snakeform.log.reader import read_summary_info
@@ -419,6 +420,8 @@ def test_a_first_signal_in_the_loop_finishes_the_log_and_names_the_signal(
     assert "interrupted by SIGINT; the log is finished" in capsys.readouterr().err
     result = Run(out).metadata["result"]
     assert result["interrupted"] == "2" and result["signal"] == "SIGINT"
+    run = summarize(out).to_dict()["run"]  # summary.json names it too, not only its number
+    assert (run["interrupted"], run["signal"]) == (2, "SIGINT")
 
 
 def test_two_signals_exit_at_once_without_a_traceback(tmp_path, monkeypatch, capsys):

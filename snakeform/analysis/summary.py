@@ -23,6 +23,7 @@ from snakeform.analysis.metrics import (
     leader_summary,
 )
 from snakeform.analysis.run import Run, as_run
+from snakeform.log.signals import signal_name
 from snakeform.log.topics import METRICS_LEADER_TOPICS, METRICS_ROBOT_TOPICS, METRICS_RUN_TOPICS
 
 METRIC_COLUMNS = (
@@ -150,6 +151,7 @@ def run_info(run: Run) -> dict[str, Any]:
     sc = run.scenario
     rec = run.run_record
     result = run.result or {}
+    signum = result.get("interrupted")
     return {
         "log": str(run.path),
         "complete": run.complete,
@@ -171,7 +173,8 @@ def run_info(run: Run) -> dict[str, Any]:
         "versions": dict(rec.versions),
         "sim_s": result.get("sim_s"),
         "wall_s": result.get("wall_s"),
-        "interrupted": result.get("interrupted"),
+        "interrupted": signum,
+        "signal": None if signum is None else signal_name(signum),
         "log_end_s": run.end_time_s,
     }
 
