@@ -118,6 +118,20 @@ def test_bad_poses_raise_input_errors(world_file, argv, words):
         assert w in str(err.value)
 
 
+def test_an_overlap_names_the_obstacle_the_robot_is_deepest_in(tmp_path):
+    """Turned 45 degrees, the robot's front corner is 0.09 m into the wall of boxes[0] and its
+    back corner 0.04 m into boxes[1]: the refusal named the first contact Bullet listed
+    (boxes[1], by 0.042 m), not the overlap."""
+    import yaml
+
+    world = {**WORLD, "boxes": [*WORLD["boxes"], {"center": [1.05, 0.0], "size": [0.4, 0.3, 1.0]}]}
+    path = tmp_path / "two_boxes.yaml"
+    path.write_text(yaml.safe_dump(world))
+    with pytest.raises(InputError) as err:
+        main(run([str(path), "--at", "1.55", "0", "45"]))
+    assert "would overlap boxes[0] (by 0.092 m)" in str(err.value)
+
+
 def test_world_file_errors_raise_input_errors(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nfloor: {size: [10, -3]}\n")

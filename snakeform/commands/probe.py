@@ -100,19 +100,22 @@ def _check_placed(
         raise InputError(
             flag, "", f"a robot at ({pose.x:g}, {pose.y:g}) m would stick out of the floor"
         )
-    b = session.bullet
-    for c in b.getContactPoints(bodyA=robot.body_id):
+    deepest: dict[int, float] = {}  # body -> its deepest contact point's penetration (m)
+    for c in session.bullet.getContactPoints(bodyA=robot.body_id):
         other, depth = c[CONTACT_BODY_B], -c[CONTACT_DISTANCE]
         if other == world.floor_id or other == robot.body_id or depth <= 0.0:
             continue
         if other in others and flag == "--at":
             continue  # an overlap of the two robots is the target's fault
+        deepest[other] = max(depth, deepest.get(other, 0.0))
+    if deepest:
+        other = max(deepest, key=deepest.__getitem__)
         what = world.label_of(other) or others.get(other, f"body {other}")
         raise InputError(
             flag,
             "",
             f"a robot at ({pose.x:g}, {pose.y:g}) m, {math.degrees(pose.theta):g} deg "
-            f"would overlap {what} (by {depth:.3f} m)",
+            f"would overlap {what} (by {deepest[other]:.3f} m)",
         )
 
 
