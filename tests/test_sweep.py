@@ -10,6 +10,7 @@ import contextlib
 import csv
 import io
 import os
+import re
 import shutil
 import signal
 import socket
@@ -562,6 +563,14 @@ def test_summary_plots_use_the_named_axes_or_say_what_they_plot(tmp_path, keep_f
         for ax in fig.axes:
             lines = {c.get_label(): list(c.lines[0].get_ydata()) for c in ax.containers}
             assert lines == expected[fig, ax.get_title()], ax.get_title()
+    # one legend for the figure, whatever panel has runs: the first panel's legend was empty
+    # when its runs had all failed (and matplotlib warned of it on stderr)
+    assert [t.get_text() for t in depth.legends[0].get_texts()] == ["paper", "stop"]
+    assert depth.get_suptitle().split("\n")[0] == "Cascade depth"  # the rest was cut off
+    no_first = [r for r in rows if r["formation.followers"] == 4]
+    drawn.clear()
+    summary_plots(no_first, axes, tmp_path)
+    assert [t.get_text() for t in drawn[0].legends[0].get_texts()] == ["paper", "stop"]
     only_policy = (("recovery", ("paper", "stop")),)
     plots, notes = summary_plots(rows, only_policy, tmp_path)
     assert [p.name for p in plots] == ["cascade_depth_vs_recovery.png", "survival_vs_recovery.png"]
@@ -887,6 +896,12 @@ def test_a_missing_base_and_other_misuse_are_input_errors(tmp_path, capsys):
                 tmp_path / "u.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{recovery: [stop, stop]}}"
             )
         )
+    # two texts, one value: two run ids, and every row counted in both cells once read back
+    rate = "sensors.camera.dropout_rate"
+    for values, same in (("[0, 0.0]", "0.0 (equal to 0)"), ("[1, true]", "True (equal to 1)")):
+        text = f"base: {OPEN}\nseeds: 1\ngrid: {{{rate}: {values}}}"
+        with pytest.raises(InputError, match=re.escape(f"grid.{rate}: duplicate value {same}")):
+            load_sweep(write_sweep(tmp_path / "v.yaml", text))
     # a union's two failed branches in one reason, without pydantic's tags (list[any], ...)
     with pytest.raises(
         InputError, match=r"grid\.formation\.followers: must be a list or a mapping of keys, got 2$"
@@ -948,6 +963,31 @@ def test_runs_execute_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, m
         run_sweep(load_sweep(tmp_path / "o.yaml"), tmp_path / "out", progress=False)
     timing = [orjson.loads(x) for x in (tmp_path / "out" / "timing.jsonl").read_bytes().split()]
     assert [(t["executed"], t["interrupted"]) for t in timing] == [(6, False), (1, True)]
+
+
+def test_an_interrupted_sweep_writes_its_summary_of_what_finished(tmp_path, monkeypatch):
+    """A stopped sweep rewrote only results.csv and .parquet: summary.md, cells.csv and the
+    plots still showed the invocation before. The pooled table keeps the grid's order of the
+    policies (it sorted them by name)."""
+    from snakeform.sweep import driver, failed_row
+
+    def interrupted_backend(specs, workers):
+        yield failed_row(specs[0], "not run"), None
+        yield failed_row(specs[1], "not run"), None
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(driver, "local_backend", interrupted_backend)
+    text = f"base: {OPEN}\nseeds: 3\ngrid:\n  recovery: [stop, paper]\n"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(
+            load_sweep(write_sweep(tmp_path / "o.yaml", text)), tmp_path / "out", progress=False
+        )
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "2 of its 6 runs so far of open_square.yaml: 2 cells x 3 seeds" in summary
+    assert 0 < summary.index("| stop | 1 | 1 |") < summary.index("| paper | 1 | 1 |")
+    with (tmp_path / "out" / "cells.csv").open() as fh:
+        cells = [(c["recovery"], c["runs"], c["failed"]) for c in csv.DictReader(fh)]
+    assert cells == [("stop", "1", "1"), ("paper", "1", "1")]
 
 
 SHIPPED_SWEEPS = sorted((REPO / "scenarios" / "sweeps").glob("*.yaml"))

@@ -119,6 +119,10 @@ def test_cells_and_paired_comparison_on_a_constructed_table():
     within = compare_policies(rows, AXES, "recovery", ["max_cascade_depth"], 0,
                               within=(("formation.followers", 2),))[0]  # fmt: skip
     assert within.n == 4 and within.paired and within.p == pytest.approx(2 / 16)
+    # a policy without a run to compare: no estimate, and n = 0 (it gave the other group's n)
+    lone = [dict(r, status="failed") if r["recovery"] == "stop" else r for r in shuffled]
+    none = compare_policies(lone, AXES, "recovery", ["max_cascade_depth"], 0)[0]
+    assert none.n == 0 and math.isnan(none.diff.mean) and math.isnan(none.p)
 
 
 def test_write_summary_states_the_method_and_writes_the_tables(tmp_path):

@@ -67,8 +67,9 @@ over the same span), ``status`` (``ok`` or ``failed``) and ``error``
 
 Outputs in the out directory: ``results.jsonl`` (the journal: one line per finished run,
 appended as runs finish, so an interrupted sweep loses only the runs in flight), and, written
-from the journal at the end and at most every :data:`TABLE_PERIOD_S` seconds, ``results.csv``
-and ``results.parquet`` (one row per run of this sweep, in grid order), ``summary.md``,
+from the journal at the end (or when a signal stops the sweep), ``results.csv`` and
+``results.parquet`` (one row per run of this sweep, in grid order; these two also at most every
+:data:`TABLE_PERIOD_S` seconds while it runs), ``summary.md``,
 ``cells.csv`` (each cell's means with 95 % bootstrap intervals), ``compare.csv`` (each policy
 pair on each metric, pooled and per cell; see :mod:`snakeform.sweep.stats` for the method) and
 the summary plots (with interval error bars); ``timing.jsonl`` gets one line per invocation

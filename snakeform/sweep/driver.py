@@ -351,13 +351,16 @@ def run_sweep(
                         preload.join()  # started at the first row, before any table
                         write_tables(current_rows(), axis_names, out)
                         last_tables = time.monotonic()
-            except BaseException as exc:  # interrupted: the tables and timing show what finished
+            except BaseException as exc:  # interrupted: every output shows what finished
                 outcomes.close()  # stops and reaps the workers, so their CPU time is counted
                 with contextlib.suppress(Exception):
                     if preload is not None:
                         preload.join()
-                    write_tables(current_rows(), axis_names, out)
+                    rows = current_rows()
+                    write_tables(rows, axis_names, out)
                     record_timing(interrupted=True)
+                    _, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
+                    write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
                 signum = signalled()
                 if signum is not None and not isinstance(exc, SignalInterrupt):
                     raise SignalInterrupt(signum) from None

@@ -143,14 +143,16 @@ def write_summary(
             for cell, n, failed, e in cells
         ],
     )
+    total = sweep.combinations * len(sweep.seeds)
+    runs = f"{len(rows)} runs" if len(rows) == total else f"{len(rows)} of its {total} runs so far"
     text = [
         f"# Sweep {sweep.name}\n",
-        f"{len(rows)} runs of {sweep.base.name}: {sweep.combinations} cells x "
+        f"{runs} of {sweep.base.name}: {sweep.combinations} cells x "
         f"{len(sweep.seeds)} seeds ({sweep.seeds[0]} to {sweep.seeds[-1]}).\n",
         method_text(seed),
         _cost_text(timings, rows),
         "## By policy, pooled over the other axes\n",
-        summary_table(rows, names),
+        summary_table(rows, names, dict(sweep.axes)),
         f"## Per cell: mean [{CONFIDENCE:.0%} bootstrap interval]\n",
     ]
     shown = [m for m in CELL_COLUMNS if m in metrics]

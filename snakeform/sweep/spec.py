@@ -230,6 +230,10 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
         dup = [v for v, k in zip(values, keys, strict=True) if keys.count(k) > 1]
         if dup:
             raise InputError(path, where, f"duplicate value {dup[0]!r}")
+        # 0 and 0.0, or 1 and true: two runs ids, but one cell once read back
+        same = next(((v, w) for i, v in enumerate(values) for w in values[:i] if v == w), None)
+        if same:
+            raise InputError(path, where, f"duplicate value {same[0]!r} (equal to {same[1]!r})")
         for p in paths:
             for q, other in set_paths:
                 if _overlap(p, q):

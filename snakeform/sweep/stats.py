@@ -259,7 +259,8 @@ def compare_policies(
                 else:
                     xa = [r.get(m) for r in groups[a]]
                     xb = [r.get(m) for r in groups[b]]
-                    n = sum(x is not None for x in xa + xb)
+                    na, nb = (sum(x is not None for x in xs) for xs in (xa, xb))
+                    n = na + nb if na and nb else 0  # no estimate without both groups
                 diff, p = compare(xa, xb, paired, rng)
                 out.append(Comparison(str(a), str(b), m, n, paired, diff, p))
     return out

@@ -44,7 +44,9 @@ def _plot(
     numeric = _is_numeric(xs)
     if numeric:
         xs = sorted(xs)
-    fig = Figure(figsize=(3.6 * len(panels) + 0.6, 3.4), layout="constrained")
+    # room for the title's two lines beside one panel, and for the legend right of the panels
+    width = max(3.6 * len(panels) + 0.6, 4.6) + (1.0 if policy else 0.0)
+    fig = Figure(figsize=(width, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
     # lines of different policies are shifted a little sideways so that their error bars show
     span = (max(xs) - min(xs) if numeric and len(xs) > 1 else 1.0) * 0.015
@@ -86,8 +88,15 @@ def _plot(
             ax.set_title(f"{panel_axis.rsplit('.', 1)[-1]} = {pv}", fontsize=9)
         ax.grid(alpha=0.3)
     ax0.set_ylim(*ylim)
-    if policy:
-        ax0.legend(fontsize=7, title=policy, title_fontsize=7)
+    if policy:  # one legend for the figure: a panel may have no runs to plot
+        labelled = {}
+        for ax in fig.axes:
+            labelled.update(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
+        if labelled:
+            fig.legend(
+                list(labelled.values()), list(labelled), loc="outside right upper",
+                fontsize=7, title=policy, title_fontsize=7,
+            )  # fmt: skip
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=90)
 
@@ -136,18 +145,27 @@ def summary_plots(
         )
         label = x_axis.rsplit(".", 1)[-1]
         path = out_dir / f"{stem}_vs_{label}.png"
-        title = f"{title} ({len(ok)} runs; mean and 95 % bootstrap interval)"
+        title = f"{title}\n({len(ok)} runs; mean and 95 % bootstrap interval)"
         _plot(ok, axes, x_axis, metric, ylabel, panel, path, title, ylims[stem], seed)
         plots.append(path)
     return plots, notes
 
 
-def summary_table(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> str:
+def summary_table(
+    rows: Sequence[Mapping[str, Any]],
+    axes: Sequence[str],
+    values: Mapping[str, Sequence[Any]] | None = None,
+) -> str:
     """A markdown table per recovery policy (or for all runs): runs, failures, survival, mean
     and largest max cascade depth, mean loss events, give-ups and collisions, mean reacquire
-    time."""
+    time. values: each axis's values in the grid's order, which the policies then keep (else
+    they are sorted by name)."""
     policy = policy_axis(axes)
-    keys = sorted({r.get(policy) for r in rows}, key=str) if policy else [None]
+    keys: list[Any] = [None]
+    if policy and values is not None and policy in values:
+        keys = list(values[policy])
+    elif policy:
+        keys = sorted({r.get(policy) for r in rows}, key=str)
     lines = [
         f"| {policy or 'group'} | runs | failed | survived | mean max depth | largest depth | "
         "loss events/run | gave up/run | collisions/run | mean reacquire s |",
