@@ -991,22 +991,40 @@ def test_a_full_disk_under_a_reader_names_its_output(
     assert not out.exists()
 
 
-def test_a_record_of_an_unknown_opcode_is_reported_not_skipped_silently(log, tmp_path, capsys):
-    # The first chunk's opcode byte damaged: the record is skipped (MCAP's rule for unknown
-    # records), and its messages with it, without a word before.
+@pytest.mark.parametrize(
+    ("where", "flip", "why"),
+    [
+        (0, 0x79, "unknown opcode 0x7f, skipped"),
+        # a private opcode (MCAP lets a reader skip those silently; snakeform writes none)
+        (0, 0x80, "unknown opcode 0x86, skipped"),
+        # a message index's opcode: skipped as one, found missing by the summary's chunk index
+        (0, 0x01, "not found where the summary indexes it"),
+        # a byte of its compression's name (at 37: after the times, sizes and CRC): the scan
+        # stopped there as at a cut, and the report called the log complete up to that chunk
+        (37, 0x80, "unreadable CHUNK record, skipped"),
+    ],
+)
+def test_a_damaged_chunk_record_is_reported_not_skipped_silently(
+    where, flip, why, log, tmp_path, capsys
+):
+    """The first chunk's record damaged but its length whole: the chunk is skipped, and its
+    messages with it, said on stderr with its span; the rest of the log is read."""
     data = bytearray(log.read_bytes())
     offset = 8  # past the magic: walk the records to the first chunk
     while data[offset] != 0x06:
         offset += 9 + int.from_bytes(data[offset + 1 : offset + 9], "little")
-    data[offset] = 0x7F
+    data[offset + where] ^= flip
     bad = tmp_path / "opcode.mcap"
     bad.write_bytes(bytes(data))
-    args = ["--format", "csv", "--topics", "/robot_1/truth", "--out", str(tmp_path / "e")]
+    out = tmp_path / "e"
+    args = ["--format", "csv", "--topics", "/robot_1/truth", "--out", str(out)]
     assert cli(["export", str(bad), *args]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(
-        f"snakeform export: warning: {bad}: record at byte {offset}: unknown opcode 0x7f, skipped; "
+        f"snakeform export: warning: {bad}: chunk at byte {offset} (0.000-0.330 s): {why}; "
     ), err
+    times = [float(line.split(",")[0]) for line in list((out / "robot_1.truth.csv").open())[1:]]
+    assert times[0] == pytest.approx(0.36) and times[-1] > 0.4  # the chunks after it are read
 
 
 def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):

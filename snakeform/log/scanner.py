@@ -26,6 +26,7 @@ from mcap.records import (
     Attachment,
     Channel,
     Chunk,
+    ChunkIndex,
     Footer,
     Header,
     McapRecord,
@@ -79,7 +80,6 @@ _CONTENT = frozenset(
 
 
 _KNOWN = frozenset(int(o) for o in Opcode)
-PRIVATE_OPCODES = 0x80  # MCAP leaves 0x80-0xff to private records, which a reader skips
 MAX_UNKNOWN = 8  # unknown records in the data section past which the rest is taken as damage
 
 
@@ -166,62 +166,131 @@ def _chunk_records(data: bytes, skip: Container[int] = ()) -> Iterator[McapRecor
         offset += length
 
 
+class _Summary:
+    """What a scan learns of the summary section: its chunk indexes, and whether its CRC (the
+    footer's) holds, so that they can be trusted."""
+
+    def __init__(self) -> None:
+        self.crc = 0
+        self.chunks: list[ChunkIndex] = []
+        self.readable = True
+
+    def add(self, opcode: int, head: bytes, body: bytes) -> None:
+        self.crc = zlib.crc32(body, zlib.crc32(head, self.crc))
+        if opcode == Opcode.CHUNK_INDEX and self.readable:
+            try:
+                self.chunks.append(ChunkIndex.read(ReadDataStream(io.BytesIO(body))))
+            except Exception:
+                self.readable = False
+
+    def verified(self, footer_head: bytes, footer: bytes) -> bool:
+        """Whether the footer's summary CRC is given and matches the summary read."""
+        start, _, crc = struct.unpack("<QQI", footer)
+        computed = zlib.crc32(footer[:16], zlib.crc32(footer_head, self.crc))
+        return self.readable and start > 0 and crc != 0 and computed == crc
+
+
+def _unread_chunks(
+    summary: _Summary, read: set[int], unreadable: dict[int, str], status: ScanStatus
+) -> None:
+    """Note in status every chunk the verified summary indexes that the scan did not read: its
+    record's opcode or framing damaged, so that it was skipped as an unknown record, taken for
+    another, or did not parse. Nothing else says it is gone."""
+    for index in summary.chunks:
+        at = index.chunk_start_offset
+        if at in read:
+            continue
+        start, end = index.message_start_time, index.message_end_time
+        why = unreadable.pop(at, "not found where the summary indexes it")
+        status.damaged_chunks.append(
+            f"chunk at byte {at} ({start / 1e9:.3f}-{end / 1e9:.3f} s): {why}"
+        )
+        status.lost.append(LostChunk(start, end, frozenset(index.message_index_offsets)))
+
+
 def _top_records(
     f: io.BufferedReader, status: ScanStatus
 ) -> Iterator[tuple[int, McapRecord | int]]:
     """(byte offset, record) of the content records of the data section in file order, chunks
     still compressed, until the footer or the first incomplete record (noted in status). A
-    message index of the data section comes as the channel id it indexes (an int)."""
+    message index of the data section comes as the channel id it indexes (an int).
+
+    A whole record that cannot be read (an opcode no MCAP writer makes, private ones too, since
+    snakeform writes none; or a chunk that does not parse) is noted as damage and skipped: its
+    length holds, so the records after it are read. Any other record that does not parse stops
+    the scan there, as a cut does: what it held (the scenario, a channel) is not to be guessed.
+    When the footer's summary CRC holds, every chunk its index lists that the scan did not read
+    is noted too, with its span of log times (a chunk whose opcode became another record's)."""
     size = os.fstat(f.fileno()).st_size
     offset = len(MAGIC)
     in_summary = False
-    unknown = 0
-    while True:
-        head = f.read(9)
-        if len(head) < 9:
-            status.stop(offset, "cut inside a record header" if head else "no footer")
-            return
-        opcode, length = struct.unpack("<BQ", head)
-        if opcode == 0 and not in_summary:  # no record has opcode 0: a zero-filled tail
-            status.stop(offset, "zero bytes where a record should start")
-            return
-        if length > size - offset - 9:
-            status.stop(offset, f"cut inside a {_opcode_name(opcode)} record")
-            return
-        record_offset, offset = offset, offset + 9 + length
-        if opcode == Opcode.FOOTER:
-            f.read(length)
-            if f.read(len(MAGIC)) == MAGIC:
-                status.complete = True
-            else:
-                status.stop(offset, "cut inside the closing magic")
-            return
-        if opcode == Opcode.DATA_END:
-            in_summary = True
-        if opcode == Opcode.MESSAGE_INDEX and not in_summary and length >= 2:
-            (channel_id,) = struct.unpack("<H", f.read(2))
-            f.seek(length - 2, io.SEEK_CUR)
-            yield record_offset, channel_id
-            continue
-        if in_summary or opcode not in _CONTENT:
-            f.seek(length, io.SEEK_CUR)  # the summary, an unknown or private record
-            if not in_summary and opcode < PRIVATE_OPCODES and opcode not in _KNOWN:
-                # no MCAP writer makes one: a damaged opcode, whose record (a chunk, often)
-                # is lost; reported, where it was skipped silently
-                unknown += 1
-                if unknown > MAX_UNKNOWN:
-                    status.stop(record_offset, f"more than {MAX_UNKNOWN} unknown records")
+    summary = _Summary()
+    read: set[int] = set()
+    unreadable: dict[int, str] = {}  # byte offset -> why, of the records skipped
+
+    def skipped(at: int, why: str) -> bool:
+        """Note a skipped record; False when there have been too many to go on."""
+        unreadable[at] = why
+        if len(unreadable) > MAX_UNKNOWN:
+            status.stop(at, f"more than {MAX_UNKNOWN} unreadable records")
+            return False
+        return True
+
+    try:
+        while True:
+            head = f.read(9)
+            if len(head) < 9:
+                status.stop(offset, "cut inside a record header" if head else "no footer")
+                return
+            opcode, length = struct.unpack("<BQ", head)
+            if opcode == 0 and not in_summary:  # no record has opcode 0: a zero-filled tail
+                status.stop(offset, "zero bytes where a record should start")
+                return
+            if length > size - offset - 9:
+                status.stop(offset, f"cut inside {_opcode_name(opcode, article=True)} record")
+                return
+            record_offset, offset = offset, offset + 9 + length
+            if opcode == Opcode.FOOTER:
+                footer = f.read(length)
+                if f.read(len(MAGIC)) != MAGIC:
+                    status.stop(offset, "cut inside the closing magic")
                     return
-                status.damaged_chunks.append(
-                    f"record at byte {record_offset}: unknown opcode {opcode:#x}, skipped"
-                )
-            continue
-        try:
-            record = _read_body(opcode, f.read(length))
-        except Exception:  # a complete record that does not parse: stop as at a cut
-            status.stop(record_offset, f"unreadable {_opcode_name(opcode)} record")
-            return
-        yield record_offset, record
+                status.complete = True
+                if length == 20 and summary.verified(head, footer):
+                    _unread_chunks(summary, read, unreadable, status)
+                return
+            if in_summary:
+                summary.add(opcode, head, f.read(length))
+                continue
+            if opcode == Opcode.DATA_END:
+                in_summary = True
+            if opcode == Opcode.MESSAGE_INDEX and length >= 2:
+                (channel_id,) = struct.unpack("<H", f.read(2))
+                f.seek(length - 2, io.SEEK_CUR)
+                yield record_offset, channel_id
+                continue
+            if opcode not in _CONTENT:
+                f.seek(length, io.SEEK_CUR)
+                if opcode not in _KNOWN:  # a damaged opcode, whose record (a chunk, often) is lost
+                    if not skipped(record_offset, f"unknown opcode {opcode:#x}, skipped"):
+                        return
+                continue
+            try:
+                record = _read_body(opcode, f.read(length))
+            except Exception:  # a chunk is skipped; the rest holds what every reader needs
+                if opcode != Opcode.CHUNK:
+                    status.stop(record_offset, f"unreadable {_opcode_name(opcode)} record")
+                    return
+                if not skipped(record_offset, "unreadable CHUNK record, skipped"):
+                    return
+                continue
+            if isinstance(record, Chunk):
+                read.add(record_offset)
+            yield record_offset, record
+    finally:
+        status.damaged_chunks.extend(
+            f"record at byte {at}: {why}" for at, why in sorted(unreadable.items())
+        )
 
 
 # The most chunks merged in one run: a file whose every chunk overlaps the one before reads a
@@ -349,11 +418,16 @@ def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> I
         pool.shutdown(cancel_futures=True)
 
 
-def _opcode_name(opcode: int) -> str:
+def _opcode_name(opcode: int, article: bool = False) -> str:
+    """The record's name (``CHUNK``), with its article when asked (``a CHUNK``, ``an opcode
+    0x22``)."""
     try:
-        return Opcode(opcode).name
+        name = Opcode(opcode).name
     except ValueError:
-        return f"opcode {opcode:#x}"
+        name = f"opcode {opcode:#x}"
+    if not article:
+        return name
+    return ("an " if name[0] in "AEIOU" or name.startswith("opcode") else "a ") + name
 
 
 def has_footer(path: Path) -> bool:
