@@ -1027,6 +1027,36 @@ def test_a_damaged_chunk_record_is_reported_not_skipped_silently(
     assert times[0] == pytest.approx(0.36) and times[-1] > 0.4  # the chunks after it are read
 
 
+_BOMB = """
+import io, resource
+import zstandard
+from mcap.records import Chunk
+from snakeform.log.scanner import _decompress
+
+declared = 4 << 30
+buf = io.BytesIO()
+with zstandard.ZstdCompressor(level=1).stream_writer(buf, size=declared, closefd=False) as w:
+    for _ in range(declared >> 20):
+        w.write(bytes(1 << 20))
+resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
+chunk = Chunk(compression="zstd", data=buf.getvalue(), message_end_time=0,
+              message_start_time=0, uncompressed_crc=0, uncompressed_size=100)
+try:
+    _decompress(chunk)
+except ValueError as exc:
+    print("refused:", exc)
+"""
+
+
+def test_a_chunk_whose_frame_claims_gigabytes_is_refused_without_allocating_them():
+    """A 128 kB zstd frame that declares 4 GiB, in a chunk that says 100 bytes: zstd went by
+    the frame's own size, and a reader ran out of memory (here, under a 2 GiB limit)."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _BOMB], capture_output=True, text=True, cwd=REPO, timeout=120
+    )
+    assert proc.stdout.strip() == "refused: uncompressed size mismatch", proc.stderr[-500:]
+
+
 def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):
     # mcap's Writer puts Schema and Channel records inside chunks as they come; chunks that
     # overlap in time were merged by log time and a Channel could come before its Schema

@@ -119,13 +119,27 @@ def _read_body(opcode: int, body: bytes) -> McapRecord:
     return readers[opcode](stream)
 
 
+# The largest chunk a reader opens (bytes, uncompressed): snakeform writes chunks of 16 MB at
+# most (a tick past the limit), and a damaged size field must not make a read allocate 2^60.
+MAX_CHUNK_BYTES = 256 << 20
+
+
 def _decompress(chunk: Chunk) -> bytes:
+    """A chunk's records, uncompressed; ValueError for a damaged one. Memory is bounded by the
+    chunk's own uncompressed size, whatever its compressed frame claims (a frame declaring
+    2 GiB inside a chunk of 100 bytes was decompressed whole first)."""
+    size = chunk.uncompressed_size
+    if size > MAX_CHUNK_BYTES:
+        raise ValueError(f"uncompressed size {size} past the reader's {MAX_CHUNK_BYTES} bytes")
     if chunk.compression == "zstd":
-        data = zstandard.ZstdDecompressor().decompress(
-            chunk.data, max_output_size=chunk.uncompressed_size
-        )
+        if zstandard.frame_content_size(chunk.data) not in (size, -1):  # -1: not declared
+            raise ValueError("uncompressed size mismatch")
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=size)
     elif chunk.compression == "lz4":
-        data = lz4.frame.decompress(chunk.data)
+        lz4_frame = lz4.frame.LZ4FrameDecompressor()
+        data = lz4_frame.decompress(chunk.data, max_length=size)
+        if not lz4_frame.eof:
+            raise ValueError("uncompressed size mismatch")
     elif chunk.compression == "":
         data = chunk.data
     else:
