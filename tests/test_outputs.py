@@ -750,6 +750,31 @@ def test_a_damaged_byte_is_one_line_not_a_traceback(command, log, tmp_path, caps
         assert "Traceback" not in capsys.readouterr().err
 
 
+def test_an_attachment_whose_bytes_fail_its_crc_is_refused(log, tmp_path, capsys):
+    """One byte of the world.yaml attachment changed (a wall moved 2 m): every reader took the
+    altered world without a word, and a report drew and judged against it."""
+    world = read_summary_info(log).attachment_data["world.yaml"]
+    data = bytearray(log.read_bytes())
+    data[data.index(world) + len(world) // 2] ^= 0x02
+    bad = tmp_path / "world.mcap"
+    bad.write_bytes(bytes(data))
+    outs = {
+        "report": ["--out", str(tmp_path / "r")],
+        "export": ["--format", "csv", "--out", str(tmp_path / "e")],
+        "replay": ["--out", str(tmp_path / "p")],
+    }
+    for command, tail in outs.items():
+        msg = _refused([command, str(bad), *tail], capsys)
+        assert msg.endswith(
+            f"{bad}: attachment world.yaml: its bytes do not match its CRC: the file is damaged"
+        ), msg
+    # salvage scans: it stops at the attachment, before any message, and says so
+    msg = _refused(["salvage", str(bad), str(tmp_path / "s.mcap")], capsys)
+    assert "no message survives (its records stop at byte " in msg
+    assert msg.endswith(": an ATTACHMENT record whose CRC does not match)"), msg
+    assert not (tmp_path / "s.mcap").exists()
+
+
 def _with_params(log: Path, out: Path, **changes: float) -> Path:
     """A copy of log whose robot_1 controller parameters (its metadata) have ``changes``."""
 

@@ -7,22 +7,32 @@ and cut files alike.
 
 from __future__ import annotations
 
+import io
 import os
 import struct
 import warnings
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
 import orjson
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
+from mcap.records import Attachment, AttachmentIndex, Channel, Header, Message, Metadata, Schema
 
 from snakeform.errors import InputError
 from snakeform.log.salvage import LostSpan, spans_of
-from snakeform.log.scanner import ScanStatus, has_footer, open_mcap, require_footer, scan_records
+from snakeform.log.scanner import (
+    ScanStatus,
+    attachment_intact,
+    has_footer,
+    open_mcap,
+    require_footer,
+    scan_records,
+)
 from snakeform.log.schemas.catalogue import MESSAGE_ENCODING, PROTOBUF
 from snakeform.log.schemas.laser import decode_laser_scan
 from snakeform.log.shapes import Checker, shape_checker
@@ -270,10 +280,7 @@ def _summary_info(p: Path) -> McapInfo | None:
             )
             for c in summary.channels.values()
         )
-        try:
-            data = {a.name: bytes(a.data) for a in reader.iter_attachments()}
-        except Exception as exc:
-            raise InputError(p, "", f"unreadable MCAP attachments: {exc}") from None
+        data = _attachments(p, f, summary.attachment_indexes)
         return McapInfo(
             path=p,
             complete=True,
@@ -288,6 +295,26 @@ def _summary_info(p: Path) -> McapInfo | None:
             ),
             attachment_data=data,
         )
+
+
+def _attachments(p: Path, f: BinaryIO, indexes: Sequence[AttachmentIndex]) -> dict[str, bytes]:
+    """name -> data of the attachments the summary indexes, each checked against its CRC;
+    InputError naming the attachment for one whose bytes do not match it (a damaged byte: the
+    world a report draws came from it unchecked)."""
+    data = {}
+    for index in indexes:
+        f.seek(index.offset)
+        raw = f.read(index.length)
+        try:
+            if raw[:1] != bytes((Opcode.ATTACHMENT,)) or len(raw) != index.length:
+                raise ValueError("no ATTACHMENT record where the summary indexes it")
+            if not attachment_intact(raw[9:]):
+                raise ValueError("its bytes do not match its CRC: the file is damaged")
+            record = Attachment.read(ReadDataStream(io.BytesIO(raw[9:])))
+        except (ValueError, struct.error, UnicodeDecodeError, EOFError, McapError) as exc:
+            raise InputError(p, f"attachment {index.name}", str(exc) or "unreadable") from None
+        data[record.name] = bytes(record.data)
+    return data
 
 
 def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:

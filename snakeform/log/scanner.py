@@ -81,6 +81,7 @@ _CONTENT = frozenset(
 
 _KNOWN = frozenset(int(o) for o in Opcode)
 MAX_UNKNOWN = 8  # unknown records in the data section past which the rest is taken as damage
+ZEROS = "zero bytes where a record should start"  # the stop of a zero-filled tail
 
 
 def open_mcap(path: Path) -> io.BufferedReader:
@@ -101,6 +102,13 @@ def open_mcap(path: Path) -> io.BufferedReader:
         reason = "empty file, not an MCAP file" if not magic else "not an MCAP file (bad magic)"
         raise InputError(path, "", reason)
     return f
+
+
+def attachment_intact(body: bytes) -> bool:
+    """Whether an Attachment record's body (after its opcode and length) matches its CRC, the
+    CRC-32 of all that precedes it (0: none was written)."""
+    (crc,) = struct.unpack_from("<I", body, len(body) - 4)
+    return crc == 0 or zlib.crc32(memoryview(body)[:-4]) == crc
 
 
 def _read_body(opcode: int, body: bytes) -> McapRecord:
@@ -258,7 +266,7 @@ def _top_records(
                 return
             opcode, length = struct.unpack("<BQ", head)
             if opcode == 0 and not in_summary:  # no record has opcode 0: a zero-filled tail
-                status.stop(offset, "zero bytes where a record should start")
+                status.stop(offset, ZEROS)
                 return
             if length > size - offset - 9:
                 status.stop(offset, f"cut inside {_opcode_name(opcode, article=True)} record")
@@ -289,8 +297,12 @@ def _top_records(
                     if not skipped(record_offset, f"unknown opcode {opcode:#x}, skipped"):
                         return
                 continue
+            body = f.read(length)
+            if opcode == Opcode.ATTACHMENT and length >= 4 and not attachment_intact(body):
+                status.stop(record_offset, "an ATTACHMENT record whose CRC does not match")
+                return
             try:
-                record = _read_body(opcode, f.read(length))
+                record = _read_body(opcode, body)
             except Exception:  # a chunk is skipped; the rest holds what every reader needs
                 if opcode != Opcode.CHUNK:
                     status.stop(record_offset, f"unreadable {_opcode_name(opcode)} record")
