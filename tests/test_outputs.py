@@ -775,6 +775,32 @@ def test_an_attachment_whose_bytes_fail_its_crc_is_refused(log, tmp_path, capsys
     assert not (tmp_path / "s.mcap").exists()
 
 
+def test_a_damaged_summary_is_read_past_whole_and_said_once(log, tmp_path, capsys):
+    """The attachment index's offset of world.yaml damaged, in the summary of a whole file:
+    every reader refused it ("unreadable MCAP attachments: " and no reason), though no record
+    of the run is lost. It is read from its records, complete, with one line saying so; it was
+    read as a cut file, once its summary failed (the result record at its end unread)."""
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as f:
+        offset = make_reader(f).get_summary().attachment_indexes[-1].offset
+    data = bytearray(log.read_bytes())
+    at = data.rindex(offset.to_bytes(8, "little"))  # the summary's index, after the record
+    data[at] ^= 0xFF
+    bad = tmp_path / "summary.mcap"
+    bad.write_bytes(bytes(data))
+    out = tmp_path / "r"
+    assert cli(["report", str(bad), "--out", str(out), "--no-plots"]) == 0
+    std = capsys.readouterr()
+    assert std.err.strip() == (
+        f"snakeform report: warning: {bad}: its summary section does not parse: read from its "
+        "records instead"
+    )
+    assert "; log complete up to " in std.out
+    info = orjson.loads((out / "summary.json").read_bytes())["run"]
+    assert info["complete"] and info["run_ended"] and info["wall_s"] is not None
+
+
 def _with_params(log: Path, out: Path, **changes: float) -> Path:
     """A copy of log whose robot_1 controller parameters (its metadata) have ``changes``."""
 

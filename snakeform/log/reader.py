@@ -261,7 +261,9 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
             info, damaged = None, True
         if info is not None:
             return info
-    return _scan_info(p, scan_cut, damaged)
+    # a damaged summary in a file with its footer: the whole file is read, or its end (the
+    # result record, whether it is complete) would be unknown, and the log taken for a cut one
+    return _scan_info(p, scan_cut or damaged, damaged)
 
 
 def _summary_info(p: Path) -> McapInfo | None:
@@ -300,21 +302,34 @@ def _summary_info(p: Path) -> McapInfo | None:
 def _attachments(p: Path, f: BinaryIO, indexes: Sequence[AttachmentIndex]) -> dict[str, bytes]:
     """name -> data of the attachments the summary indexes, each checked against its CRC;
     InputError naming the attachment for one whose bytes do not match it (a damaged byte: the
-    world a report draws came from it unchecked)."""
+    world a report draws came from it unchecked). ValueError where the index points at no
+    attachment (a damaged summary: the caller scans the file instead)."""
     data = {}
     for index in indexes:
         f.seek(index.offset)
         raw = f.read(index.length)
-        try:
-            if raw[:1] != bytes((Opcode.ATTACHMENT,)) or len(raw) != index.length:
-                raise ValueError("no ATTACHMENT record where the summary indexes it")
-            if not attachment_intact(raw[9:]):
-                raise ValueError("its bytes do not match its CRC: the file is damaged")
-            record = Attachment.read(ReadDataStream(io.BytesIO(raw[9:])))
-        except (ValueError, struct.error, UnicodeDecodeError, EOFError, McapError) as exc:
-            raise InputError(p, f"attachment {index.name}", str(exc) or "unreadable") from None
+        if raw[:1] != bytes((Opcode.ATTACHMENT,)) or len(raw) != index.length or len(raw) < 13:
+            raise ValueError("no ATTACHMENT record where the summary indexes it")
+        if not attachment_intact(raw[9:]):
+            reason = "its bytes do not match its CRC: the file is damaged"
+            raise InputError(p, f"attachment {index.name}", reason)
+        record = Attachment.read(ReadDataStream(io.BytesIO(raw[9:])))
         data[record.name] = bytes(record.data)
     return data
+
+
+_SUMMARIES_WARNED: set[tuple[Path, int, int]] = set()  # (file, size, mtime) told of
+
+
+def _warn_summary_once(p: Path) -> None:
+    """Warn that the summary of a file with its footer does not parse, once a process for each
+    state of the file (a command reads its head more than once)."""
+    st = p.stat()
+    key = (p.resolve(), st.st_size, st.st_mtime_ns)
+    if key not in _SUMMARIES_WARNED:
+        _SUMMARIES_WARNED.add(key)
+        text = f"{p}: its summary section does not parse: read from its records instead"
+        warnings.warn(DamagedMcapWarning(text), stacklevel=4)
 
 
 def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
@@ -355,6 +370,8 @@ def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
             f"damaged: its summary does not parse, and its records stop at byte "
             f"{status.stopped_at} ({status.reason})",
         )
+    if damaged and status.complete:
+        _warn_summary_once(p)
     if whole:
         report_damage(p, status, True, sum(counts.values()))
     infos = tuple(
