@@ -392,10 +392,11 @@ def rel_polar(xf, yf, thf, xl, yl) -> tuple[float, float]:
     return math.hypot(dx, dy), math.atan2(by, bx)
 
 
-def rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None) -> Path:
+def rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None, drop=()) -> Path:
     """``log`` rewritten through a Recorder, its metadata passed through ``edit_meta`` (a
     mapping of records, changed in place) and each payload through ``edit_payload(topic,
-    log_time, data) -> data``."""
+    log_time, data) -> data``; the messages of the topics in ``drop`` left out (their channels
+    kept)."""
     with open(log, "rb") as f:
         meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
     if edit_meta is not None:
@@ -403,6 +404,8 @@ def rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None) -> Path:
     with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
         for schema, channel, msg in make_reader(f).iter_messages():
             rec.register(channel.topic, schema.name)
+            if channel.topic in drop:
+                continue
             data = (
                 msg.data
                 if edit_payload is None

@@ -801,6 +801,19 @@ def test_a_damaged_summary_is_read_past_whole_and_said_once(log, tmp_path, capsy
     assert info["complete"] and info["run_ended"] and info["wall_s"] is not None
 
 
+@pytest.mark.parametrize("kind", ["controller", "measurement"])
+def test_replay_refuses_a_follower_without_its_messages(kind, tmp_path, capsys):
+    """robot_1's controller (or measurement) messages gone, robot_2's there: replay said
+    robot_1's 0 ticks all agreed, then that the replay differed (exit 1)."""
+    log = tmp_path / "two.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--followers", "2", "--out", str(log)]) == 0
+    topic = f"/robot_1/{kind}"
+    bad = rewritten(log, tmp_path / "l.mcap", drop={topic})
+    capsys.readouterr()
+    msg = _refused(["replay", str(bad), "--out", str(tmp_path / "p")], capsys)
+    assert f"{bad}: {topic}: no {kind} messages: " in msg and "other followers have" in msg
+
+
 def _with_params(log: Path, out: Path, **changes: float) -> Path:
     """A copy of log whose robot_1 controller parameters (its metadata) have ``changes``."""
 

@@ -304,6 +304,14 @@ def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[Follo
             next(iter(ctrl_topics)),
             "no controller messages: no logged command to compare the replay with",
         )
+    # one follower without them 'agreed' on 0 ticks too, and the replay was said to differ
+    for topics, per_robot, what in (
+        (meas_topics, measured, "measurement messages: nothing of it to replay"),
+        (ctrl_topics, logged, "controller messages: no logged command to compare it with"),
+    ):
+        silent = next((t for t, r in topics.items() if not per_robot[r]), None)
+        if silent is not None:
+            raise InputError(run.path, silent, f"no {what}, where its other followers have")
     out = []
     for r in followers:
         memory = setup.memory
