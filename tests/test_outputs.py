@@ -1121,37 +1121,102 @@ def test_a_chunk_whose_frame_claims_gigabytes_is_refused_without_allocating_them
     assert proc.stdout.strip() == "refused: uncompressed size mismatch", proc.stderr[-500:]
 
 
-def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):
-    # mcap's Writer puts Schema and Channel records inside chunks as they come; chunks that
-    # overlap in time were merged by log time and a Channel could come before its Schema
-    # ("not a  message (cannot decode 'protobuf' messages of schema '')").
-    from mcap.writer import Writer
+def _mcap_copy(
+    log: Path, out: Path, encoding=None, extra_topic=None, keep=None, chunk_size=None
+) -> Path:
+    """``log`` copied by mcap's own writer: in zstd chunks of ``chunk_size`` bytes, or, without
+    one, uncompressed and without CRCs (so that its bytes can be edited). The channels' message
+    encodings go through ``encoding(topic, encoding)``; ``extra_topic`` (an existing topic, a
+    new name) adds a second channel of the first one's schema, with one message of its own; the
+    messages of the topics ``keep(topic)`` is false for are left out (their channels kept)."""
+    from mcap.writer import CompressionType, Writer
 
-    log = tmp_path / "four.mcap"  # several chunks in each of the two lanes
-    scenario = str(_scenario(tmp_path, duration="4"))
-    assert cli(["run", scenario, "--followers", "2", "--out", str(log)]) == 0
-    out = tmp_path / "rewritten.mcap"
     with open(log, "rb") as f:
         reader = make_reader(f)
         messages = list(reader.iter_messages())
         metadata = list(reader.iter_metadata())
         attachments = list(reader.iter_attachments())
     with open(out, "wb") as f:
-        w = Writer(f, chunk_size=64 * 1024)
+        if chunk_size is None:
+            w = Writer(f, compression=CompressionType.NONE, enable_crcs=False)
+        else:
+            w = Writer(f, chunk_size=chunk_size)
         w.start("", "rewriter")
         schemas, channels = {}, {}
         for s, c, m in messages:
             if s.id not in schemas:
                 schemas[s.id] = w.register_schema(s.name, s.encoding, s.data)
             if c.id not in channels:
-                channels[c.id] = w.register_channel(c.topic, c.message_encoding, schemas[s.id])
-            if not c.topic.startswith("/robot_1/"):
+                enc = (
+                    c.message_encoding
+                    if encoding is None
+                    else encoding(c.topic, c.message_encoding)
+                )
+                channels[c.id] = w.register_channel(c.topic, enc, schemas[s.id])
+                if extra_topic is not None and c.topic == extra_topic[0]:
+                    extra = w.register_channel(extra_topic[1], enc, schemas[s.id])
+                    w.add_message(extra, m.log_time, m.data, m.publish_time, 0)
+            if keep is None or keep(c.topic):
                 w.add_message(channels[c.id], m.log_time, m.data, m.publish_time, m.sequence)
         for md in metadata:
             w.add_metadata(md.name, dict(md.metadata))
         for a in attachments:
             w.add_attachment(a.log_time, a.create_time, a.name, a.media_type, a.data)
         w.finish()
+    return out
+
+
+@pytest.mark.parametrize("command", ["report", "export", "replay"])
+def test_a_snakeform_topic_in_an_encoding_it_cannot_decode_is_refused(
+    command, log, tmp_path, capsys
+):
+    """/robot_1/controller in CBOR: report left the channel out and judged the run without it
+    ("never saw its predecessor", exit 0), where export and replay refused it."""
+    topic = "/robot_1/controller"
+    bad = _mcap_copy(log, tmp_path / "cbor.mcap", lambda t, e: "cbor" if t == topic else e)
+    tail = {"report": ["--no-plots"], "export": ["--format", "csv"], "replay": []}[command]
+    msg = _refused([command, str(bad), "--out", str(tmp_path / "o"), *tail], capsys)
+    assert msg.endswith(
+        f"{bad}: {topic}: cannot decode its 'cbor' messages of snakeform.ControllerDebug"
+    ), msg
+
+
+def test_a_channel_id_given_to_two_topics_is_refused(log, tmp_path, capsys):
+    """A second Channel record with /robot_1/truth's id under another topic: its messages were
+    read as the other topic's without a word (export wrote robot_9.truth.csv and no
+    robot_1.truth.csv, report showed no clearance for robot_1)."""
+    copy = _mcap_copy(log, tmp_path / "copy.mcap", extra_topic=("/robot_1/truth", "/robot_9/truth"))
+    with open(copy, "rb") as f:
+        ids = {c.topic: c.id for c in make_reader(f).get_summary().channels.values()}
+    data = bytearray(copy.read_bytes())
+    # the new channel's record in the data section: its id and schema id (uint16 each) come
+    # before its topic (its length, uint32, then the text)
+    name = len("/robot_9/truth").to_bytes(4, "little") + b"/robot_9/truth"
+    at = data.index(name) - 4
+    assert int.from_bytes(data[at : at + 2], "little") == ids["/robot_9/truth"]
+    data[at : at + 2] = ids["/robot_1/truth"].to_bytes(2, "little")
+    bad = tmp_path / "dup.mcap"
+    bad.write_bytes(bytes(data))
+    out = tmp_path / "e"
+    msg = _refused(["export", str(bad), "--format", "csv", "--out", str(out)], capsys)
+    assert msg.endswith(
+        f"{bad}: /robot_9/truth: its channel id {ids['/robot_1/truth']} is /robot_1/truth's "
+        "too: damaged"
+    ), msg
+    assert not out.exists()
+
+
+def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):
+    # mcap's Writer puts Schema and Channel records inside chunks as they come; chunks that
+    # overlap in time were merged by log time and a Channel could come before its Schema
+    # ("not a  message (cannot decode 'protobuf' messages of schema '')").
+    log = tmp_path / "four.mcap"  # several chunks in each of the two lanes
+    scenario = str(_scenario(tmp_path, duration="4"))
+    assert cli(["run", scenario, "--followers", "2", "--out", str(log)]) == 0
+    out = tmp_path / "rewritten.mcap"
+    _mcap_copy(log, out, keep=lambda topic: not topic.startswith("/robot_1/"), chunk_size=1 << 16)
+    with open(log, "rb") as f:
+        messages = list(make_reader(f).iter_messages())
     counts = {}
     for _, c, _ in messages:
         counts[c.topic] = counts.get(c.topic, 0) + 1

@@ -109,10 +109,11 @@ def check_input_log(path: Path, command: str) -> None:
     """Check the log a command reads before it writes anything, so that a bad one is named
     first: InputError for a missing, empty or non-MCAP file, for a snakeform topic whose
     channel names another schema than the one a run writes there (its readers would take the
-    wrong columns), and for a metrics log (a sweep's, ``RunLog`` content ``metrics``), which
+    wrong columns) or has messages in an encoding snakeform does not decode, and for a metrics
+    log (a sweep's, ``RunLog`` content ``metrics``), which
     holds too little for ``command``."""
     from snakeform.log import metadata as md
-    from snakeform.log.reader import read_summary_info
+    from snakeform.log.reader import decodable, read_summary_info
     from snakeform.log.topics import schema_of
 
     info = read_summary_info(path, scan_cut=False)
@@ -123,6 +124,11 @@ def check_input_log(path: Path, command: str) -> None:
                 path,
                 c.topic,
                 f"has schema {c.schema_name or '(none)'!r}, where a snakeform log has {expected!r}",
+            )
+        if expected is not None and not decodable(c.message_encoding, c.schema_name):
+            # report left such a channel out, and judged the run without it
+            raise InputError(
+                path, c.topic, f"cannot decode its {c.message_encoding!r} messages of {expected}"
             )
     meta = info.metadata.get(md.RUN, {})
     if md.run_from_metadata(meta).content == "metrics":

@@ -168,6 +168,11 @@ def iter_messages(
         elif isinstance(record, Schema):
             schemas[record.id] = record
         elif isinstance(record, Channel):
+            known = channels.get(record.id)
+            if known is not None and known[0] != record.topic:  # its messages: whose?
+                raise InputError(
+                    p, record.topic, f"its channel id {record.id} is {known[0]}'s too: damaged"
+                )
             if wanted is not None and record.topic not in wanted:
                 unwanted.add(record.id)
             schema = schemas.get(record.schema_id)
