@@ -1122,13 +1122,14 @@ def test_a_chunk_whose_frame_claims_gigabytes_is_refused_without_allocating_them
 
 
 def _mcap_copy(
-    log: Path, out: Path, encoding=None, extra_topic=None, keep=None, chunk_size=None
+    log: Path, out: Path, encoding=None, extra_topic=None, keep=None, chunk_size=None, order=None
 ) -> Path:
     """``log`` copied by mcap's own writer: in zstd chunks of ``chunk_size`` bytes, or, without
     one, uncompressed and without CRCs (so that its bytes can be edited). The channels' message
     encodings go through ``encoding(topic, encoding)``; ``extra_topic`` (an existing topic, a
     new name) adds a second channel of the first one's schema, with one message of its own; the
-    messages of the topics ``keep(topic)`` is false for are left out (their channels kept)."""
+    messages of the topics ``keep(topic)`` is false for are left out (their channels kept), and
+    ``order(messages)`` gives the messages in the order they are written."""
     from mcap.writer import CompressionType, Writer
 
     with open(log, "rb") as f:
@@ -1136,6 +1137,8 @@ def _mcap_copy(
         messages = list(reader.iter_messages())
         metadata = list(reader.iter_metadata())
         attachments = list(reader.iter_attachments())
+    if order is not None:
+        messages = order(messages)
     with open(out, "wb") as f:
         if chunk_size is None:
             w = Writer(f, compression=CompressionType.NONE, enable_crcs=False)
@@ -1204,6 +1207,16 @@ def test_a_channel_id_given_to_two_topics_is_refused(log, tmp_path, capsys):
         "too: damaged"
     ), msg
     assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["report", "export", "replay"])
+def test_a_topic_whose_messages_are_out_of_time_order_is_refused(command, log, tmp_path, capsys):
+    """The log's messages written last first (still a valid MCAP): report read it as complete
+    up to its first tick, with empty tails, and replay found a differing tick."""
+    bad = _mcap_copy(log, tmp_path / "reversed.mcap", order=lambda ms: ms[::-1])
+    tail = {"report": ["--no-plots"], "export": ["--format", "csv"], "replay": []}[command]
+    msg = _refused([command, str(bad), "--out", str(tmp_path / "o"), *tail], capsys)
+    assert "s: its messages are out of time order" in msg and f"{bad}: /" in msg, msg
 
 
 def test_a_log_rewritten_by_mcaps_own_writer_reads(tmp_path, capsys):

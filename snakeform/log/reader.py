@@ -143,6 +143,7 @@ def iter_messages(
     # The channels of the topics not wanted: their messages are not even copied out of chunks
     # (a log's scans are most of its bytes, and most reads want other topics).
     unwanted: set[int] = set()
+    latest: dict[int, int] = {}  # channel id -> its last message's log time (ns)
     count = 0
     for record in scan_records(p, status, unwanted):
         if isinstance(record, Message):
@@ -155,6 +156,17 @@ def iter_messages(
                 raise InputError(
                     p, topic, f"a message's log time {record.log_time} ns is past 2^63 - 1"
                 )
+            # a run writes each topic in time order, and the readers' tables and replay's
+            # ticks take it so (a reversed log read as complete up to its first tick)
+            before = latest.get(record.channel_id, 0)
+            if record.log_time < before:
+                raise InputError(
+                    p,
+                    topic,
+                    f"its message at {record.log_time / 1e9:.3f} s comes after one at "
+                    f"{before / 1e9:.3f} s: its messages are out of time order",
+                )
+            latest[record.channel_id] = record.log_time
             try:
                 payload = decode_payload(encoding, schema_name, schema_data, record.data)
             except ValueError as exc:  # orjson's JSONDecodeError is a ValueError
