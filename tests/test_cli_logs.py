@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 from logfixtures import cut_copy, real_log
 
+from snakeform.log.reader import read_summary_info
 from snakeform.log.writer import Recorder
 
 CLI = [sys.executable, "-m", "snakeform.cli"]
@@ -53,8 +54,17 @@ def test_bad_input_is_one_clean_line_and_exit_2(log, tmp_path):
         rec.register("/robot_0/truth", "snakeform.Command")
         still = {"v": 0.0, "omega": 0.0}
         rec.write("/robot_0/truth", 0, {"robot": "robot_0", "raw": still, "saturated": still})
+    # A run's log cut inside its metadata, before any channel: it was "not a snakeform log"
+    headless = tmp_path / "headless.mcap"
+    headless.write_bytes(log.read_bytes()[:6000])
+    assert read_summary_info(headless, scan_cut=False).channels == ()
     out = str(tmp_path / "out")
     cases = {
+        "headless": (["report", str(headless), "--out", out], "cut before its channels"),
+        "headless_export": (
+            ["export", str(headless), "--format", "csv", "--out", out],
+            f"{headless}: cut before its channels: nothing to read",
+        ),
         "mislabelled": (
             ["report", str(mislabelled), "--out", out],
             "/robot_0/truth: has schema 'snakeform.Command', where a snakeform log has "

@@ -299,6 +299,8 @@ def snakeform_topics(head: McapInfo) -> dict[str, str]:
             )
             or "no channels"
         )
+        if not head.channels and not head.complete:  # a run's log, cut before its channels
+            raise InputError(head.path, "", "cut before its channels: nothing to read")
         raise InputError(
             head.path, "", f"not a snakeform log: no snakeform.* topic (found: {found})"
         )
