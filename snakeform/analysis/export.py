@@ -259,11 +259,11 @@ def export(
     the topics to write (default: every snakeform topic the log declares; a topic without
     messages gives an empty file, a log without any message an InputError). Streams: memory
     is bounded by ``budget_bytes`` of buffered rows plus one chunk per format writer, whatever
-    the log's size. InputError for an unknown
-    format or topic, or a bad log; a cut log is exported up to its last complete chunk, with
-    a TruncatedMcapWarning. losses: also write ``losses.<fmt>`` and ``blips.<fmt>``, the run's
-    losses and blips (:mod:`snakeform.analysis.loss_tables`, blip threshold ``blip_s``, s),
-    listed with the topics ``losses`` and ``blips``.
+    the log's size. InputError for an unknown format or topic, or a bad log; a cut log is
+    exported up to its last complete chunk, with a TruncatedMcapWarning. losses: also write
+    ``losses.<fmt>`` and ``blips.<fmt>``, the run's losses and blips
+    (:mod:`snakeform.analysis.loss_tables`, blip threshold ``blip_s``, s), listed with the
+    topics ``losses`` and ``blips``.
     """
     if fmt not in FORMATS:
         raise InputError("--format", "", f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")

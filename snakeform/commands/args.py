@@ -110,8 +110,7 @@ def check_input_log(path: Path, command: str) -> None:
     first: InputError for a missing, empty or non-MCAP file, for a snakeform topic whose
     channel names another schema than the one a run writes there (its readers would take the
     wrong columns) or has messages in an encoding snakeform does not decode, and for a metrics
-    log (a sweep's, ``RunLog`` content ``metrics``), which
-    holds too little for ``command``."""
+    log (a sweep's, ``RunLog`` content ``metrics``), which holds too little for ``command``."""
     from snakeform.log import metadata as md
     from snakeform.log.reader import decodable, read_summary_info
     from snakeform.log.topics import schema_of
