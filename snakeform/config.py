@@ -24,7 +24,7 @@ from typing import Annotated, Any
 
 import annotated_types as at
 
-from snakeform.agents.follower_config import TRACKING_LAWS, FollowerConfig
+from snakeform.agents.follower_config import ELSEWHERE, TRACKING_LAWS, FollowerConfig
 from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design, listed, sanity_violations
 from snakeform.agents.recovery import policy_names
@@ -321,12 +321,11 @@ def scenario_from_mapping(
     if formation.edges is not None:
         check_fan(tree, formation.sibling_spread, controller, src)
     follower_raw = data.get("follower")
-    elsewhere = {"tracking": "controller.tracking", "recovery": "the top-level recovery"}
     if isinstance(follower_raw, Mapping):  # one place for each, or a file's key hid the other
-        for key, where in elsewhere.items():
+        for key, where in ELSEWHERE.items():
             if key in follower_raw:
                 raise InputError(src, f"follower.{key}", f"is set as {where}")
-    follower = build_dataclass(FollowerConfig, follower_raw, src, "follower", elsewhere=elsewhere)
+    follower = build_dataclass(FollowerConfig, follower_raw, src, "follower", elsewhere=ELSEWHERE)
     follower = dataclasses.replace(follower, tracking=tracking)
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():

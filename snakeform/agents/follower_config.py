@@ -27,6 +27,10 @@ from snakeform.ranges import (
 TRACKING_LAWS = ("paper", "trail")
 """TRACKING's laws: the paper's law (9), or the trail of :mod:`snakeform.agents.trail`."""
 
+ELSEWHERE = {"tracking": "controller.tracking", "recovery": "the top-level recovery"}
+"""The fields of FollowerConfig a scenario sets under other keys, and where: a ``follower``
+section that gives them is refused, and its unknown-key errors do not list them."""
+
 FIXES = ("standoff", "look_back", "too_close", "sb_front", "hysteresis", "corner_trail")
 """The departures from the paper's loss handling, Algorithm 1 and law (9) at walls (paper notes
 45-49, 72), each switchable in ``follower.fixes``; all on by default, none for the paper's

@@ -22,7 +22,7 @@ import numpy as np
 
 import snakeform.log.metadata as md
 from snakeform.agents.follower import EventKind, FollowerMemory, follower_step
-from snakeform.agents.follower_config import TRACKING_LAWS, FollowerConfig
+from snakeform.agents.follower_config import ELSEWHERE, TRACKING_LAWS, FollowerConfig
 from snakeform.agents.params import FollowerParams
 from snakeform.agents.recovery import policy_names
 from snakeform.analysis.run import Run
@@ -183,9 +183,8 @@ def replay_setup(
     if ctrl:
         params = _overridden(run, params, ctrl)
     if foll:
-        elsewhere = ("tracking", "recovery")  # set as controller.tracking and recovery
         config = build_dataclass(
-            FollowerConfig, foll, "--set", "follower", base=config, elsewhere=elsewhere
+            FollowerConfig, foll, "--set", "follower", base=config, elsewhere=ELSEWHERE
         )
     changes = tuple(overrides) + tuple(
         f"{k}={v}" for k, v in (("recovery", policy), ("tracking", tracking)) if v is not None
