@@ -73,7 +73,7 @@ def main(args: argparse.Namespace) -> int:
     from snakeform.outputs import check_output_dir, safe_name
     from snakeform.sweep import load_sweep, run_sweep
     from snakeform.sweep.driver import (
-        OUTPUT_NAMES,
+        OUTPUT_PATTERNS,
         check_inputs_kept,
         check_options,
         default_workers,
@@ -104,8 +104,7 @@ def main(args: argparse.Namespace) -> int:
                 )
     check_inputs_kept(out, sweep)
     # a sweep resumes in its own folder, which has files
-    names = (*OUTPUT_NAMES, "*.png")
-    check_output_dir(out, "--out", force=args.force or owner is not None, names=names)
+    check_output_dir(out, "--out", force=args.force or owner is not None, names=OUTPUT_PATTERNS)
     cores = default_workers()  # after every check: bad input stays one line
     if args.backend == "local" and args.workers and args.workers > cores:
         print(

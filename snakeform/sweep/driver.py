@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any, Literal
 
@@ -164,6 +165,8 @@ OUTPUT_NAMES = frozenset(
      "compare.csv", TIMING, ".lock")
 )  # fmt: skip
 """The files a sweep writes in its folder, besides its plots (``*.png``) and ``logs/``."""
+OUTPUT_PATTERNS = (*sorted(OUTPUT_NAMES), "*.png")
+"""Every file a sweep writes in its folder, as glob patterns (what ``--force`` may replace)."""
 
 
 def check_inputs_kept(out_dir: Path, sweep: Sweep) -> None:
@@ -172,7 +175,7 @@ def check_inputs_kept(out_dir: Path, sweep: Sweep) -> None:
     out_dir under the name of one of its outputs (the sweep file may be the folder's own
     sweep.yaml: it is copied onto itself)."""
     try:
-        names = [n for n in os.listdir(out_dir) if n in OUTPUT_NAMES or n.endswith(".png")]
+        names = [n for n in os.listdir(out_dir) if any(fnmatchcase(n, p) for p in OUTPUT_PATTERNS)]
     except OSError:  # no folder yet, or not one: nothing in it to overwrite
         return
     for given in (sweep.path, sweep.base):
