@@ -227,13 +227,12 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
             keys = [_json(v) for v in values]
         except ValueError as e:
             raise InputError(path, where, str(e)) from None
-        dup = [v for v, k in zip(values, keys, strict=True) if keys.count(k) > 1]
-        if dup:
-            raise InputError(path, where, f"duplicate value {dup[0]!r}")
-        # 0 and 0.0, or 1 and true: two runs ids, but one cell once read back
-        same = next(((v, w) for i, v in enumerate(values) for w in values[:i] if v == w), None)
-        if same:
-            raise InputError(path, where, f"duplicate value {same[0]!r} (equal to {same[1]!r})")
+        # a value given twice, or 0 and 0.0, 1 and true: two run ids, one cell once read back
+        for i, (v, k) in enumerate(zip(values, keys, strict=True)):
+            twin = next((j for j in range(i) if keys[j] == k or values[j] == v), None)
+            if twin is not None:
+                equal = "" if keys[twin] == k else f" (equal to {values[twin]!r})"
+                raise InputError(path, where, f"duplicate value {v!r}{equal}")
         for p in paths:
             for q, other in set_paths:
                 if _overlap(p, q):
