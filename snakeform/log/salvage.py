@@ -15,7 +15,7 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from snakeform.errors import InputError
 from snakeform.log.format import DEFAULT_CHUNK_SIZE, LIBRARY, Compression
 from snakeform.log.mcap_writer import McapWriter
-from snakeform.log.scanner import ZEROS, LostChunk, ScanStatus, open_mcap, scan_records
+from snakeform.log.scanner import LostChunk, ScanStatus, open_mcap, scan_records
 from snakeform.log.schemas.catalogue import chunk_lane
 
 # The metadata record a salvaged file gets when damaged chunks were skipped: what is missing
@@ -216,8 +216,7 @@ def salvage(
         if not n_messages:
             # Every command refuses a log without messages, and would say less well why.
             why = "the run's first chunk of messages was never written whole"
-            cut = "cut" in status.reason or status.reason in ("no footer", ZEROS)
-            if status.stopped_at is not None and not cut:  # damage, not a cut
+            if status.damage:  # not a cut: a record it could not read
                 why = f"its records stop at byte {status.stopped_at}: {status.reason}"
             raise InputError(src, "", f"nothing to salvage: no message survives ({why})")
         os.replace(tmp, dst)

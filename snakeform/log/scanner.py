@@ -52,18 +52,21 @@ class LostChunk:
 
 @dataclass
 class ScanStatus:
-    """How a scan went: whether it met the footer, where and why it stopped before, and what it
-    skipped (damaged_chunks: a line each; lost: the damaged chunks' spans and channels)."""
+    """How a scan went: whether it met the footer, where and why it stopped before (``damage``:
+    at a record whose bytes are wrong, not where the file was cut), and what it skipped
+    (damaged_chunks: a line each; lost: the damaged chunks' spans and channels)."""
 
     complete: bool = False
     stopped_at: int | None = None
     reason: str = ""
+    damage: bool = False
     damaged_chunks: list[str] = field(default_factory=list)
     lost: list[LostChunk] = field(default_factory=list)
 
-    def stop(self, offset: int, reason: str) -> None:
+    def stop(self, offset: int, reason: str, damage: bool = False) -> None:
         self.stopped_at = offset
         self.reason = reason
+        self.damage = damage
 
 
 _CONTENT = frozenset(
@@ -81,7 +84,6 @@ _CONTENT = frozenset(
 
 _KNOWN = frozenset(int(o) for o in Opcode)
 MAX_UNKNOWN = 8  # unknown records in the data section past which the rest is taken as damage
-ZEROS = "zero bytes where a record should start"  # the stop of a zero-filled tail
 
 
 def open_mcap(path: Path) -> io.BufferedReader:
@@ -254,7 +256,7 @@ def _top_records(
         """Note a skipped record; False when there have been too many to go on."""
         unreadable[at] = why
         if len(unreadable) > MAX_UNKNOWN:
-            status.stop(at, f"more than {MAX_UNKNOWN} unreadable records")
+            status.stop(at, f"more than {MAX_UNKNOWN} unreadable records", damage=True)
             return False
         return True
 
@@ -266,7 +268,7 @@ def _top_records(
                 return
             opcode, length = struct.unpack("<BQ", head)
             if opcode == 0 and not in_summary:  # no record has opcode 0: a zero-filled tail
-                status.stop(offset, ZEROS)
+                status.stop(offset, "zero bytes where a record should start")
                 return
             if length > size - offset - 9:
                 status.stop(offset, f"cut inside {_opcode_name(opcode, article=True)} record")
@@ -299,13 +301,17 @@ def _top_records(
                 continue
             body = f.read(length)
             if opcode == Opcode.ATTACHMENT and length >= 4 and not attachment_intact(body):
-                status.stop(record_offset, "an ATTACHMENT record whose CRC does not match")
+                status.stop(
+                    record_offset, "an ATTACHMENT record whose CRC does not match", damage=True
+                )
                 return
             try:
                 record = _read_body(opcode, body)
             except Exception:  # a chunk is skipped; the rest holds what every reader needs
                 if opcode != Opcode.CHUNK:
-                    status.stop(record_offset, f"unreadable {_opcode_name(opcode)} record")
+                    status.stop(
+                        record_offset, f"unreadable {_opcode_name(opcode)} record", damage=True
+                    )
                     return
                 if not skipped(record_offset, "unreadable CHUNK record, skipped"):
                     return
