@@ -332,6 +332,15 @@ def test_a_damaged_chunk_is_refused_and_a_cut_log_replays(references, tmp_path, 
     from snakeform.analysis import run_metrics
 
     assert run_metrics(log)["log_complete"] and not run_metrics(salvaged)["log_complete"]
+    # Cut inside a measurement channel's record, after the follower record: a cut log, which
+    # was read as one written before replay.
+    among = tmp_path / "among.mcap"
+    among.write_bytes(data[: data.index(b"/robot_1/measurement")])
+    assert main(["replay", str(among), "--out", str(tmp_path / "a")]) == 2
+    assert capsys.readouterr().err == (
+        f"snakeform replay: error: {among}: cut before its /robot_1/measurement channel: "
+        "nothing to replay\n"
+    )
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(log.read_bytes()[: int(0.7 * len(data))])
     assert main(["replay", str(cut), "--out", str(tmp_path / "c"), "--tol", "0"]) == 0

@@ -256,8 +256,8 @@ def _transitions(logged_events, replayed_events, t_s, logged_region, replayed_re
 
 def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[FollowerReplay]:
     """Every follower of ``run`` replayed with ``setup`` (open-loop; see the module). InputError
-    for a log without measurements (written by an older snakeform, or none recorded: a log of
-    no tick), without a follower, or with a bad one."""
+    for a log without measurements (written by an older snakeform, cut before their channels,
+    or none recorded: a log of no tick), without a follower, or with a bad one."""
     followers = run.followers
     if not followers:
         raise InputError(
@@ -266,6 +266,8 @@ def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[Follo
     meas_topics = {robot_topic(r, "measurement"): r for r in followers}
     ctrl_topics = {robot_topic(r, "controller"): r for r in followers}
     missing = [t for t in meas_topics if t not in run.topics]
+    if missing and not run.complete:  # the measurement channels follow the run's metadata
+        raise InputError(run.path, "", f"cut before its {missing[0]} channel: nothing to replay")
     if missing:
         raise InputError(
             run.path, missing[0], "no measurements: the log was written before replay (re-run it)"
