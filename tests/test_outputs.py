@@ -843,6 +843,32 @@ def test_logged_parameters_without_bounds_are_one_line(
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(
+    ("start", "end", "shown"),
+    [
+        ('"nan"', "1.0", "nan-1.0"),  # float() reads the strings
+        ("0.0", '"inf"', "0.0-inf"),
+        ("1e300", "1e300", "1e+300-1e+300"),
+        ("2.0", "1.0", "2.0-1.0"),
+        ("-1.0", "0.5", "-1.0-0.5"),
+    ],
+)
+def test_a_salvage_record_whose_lost_span_is_no_log_time_is_one_line(
+    start, end, shown, log, tmp_path, capsys
+):
+    """A lost span of nan or inf s was taken as is, and one of 1e300 s printed 301 digits."""
+
+    def edit(meta: dict) -> None:
+        lost = f'[{{"start_s":{start},"end_s":{end},"topics":null}}]'
+        meta["salvage"] = {"input": "x.mcap", "lost": lost}
+
+    bad = rewritten(log, tmp_path / "bad.mcap", edit_meta=edit)
+    msg = _refused(["report", str(bad), "--out", str(tmp_path / "o")], capsys)
+    why = f"a lost span of {shown} s is not one of log times"
+    assert msg.startswith(f"snakeform report: error: {bad}: salvage: metadata 'salvage': {why}")
+    assert not (tmp_path / "o").exists()
+
+
 def test_force_never_overwrites_the_input(log, tmp_path, capsys):
     same = tmp_path / "same"
     same.mkdir()

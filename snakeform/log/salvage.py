@@ -21,6 +21,7 @@ from snakeform.log.schemas.catalogue import chunk_lane
 # The metadata record a salvaged file gets when damaged chunks were skipped: what is missing
 # inside it (a cut is seen without it: no footer, or no ``result`` record).
 SALVAGE = "salvage"
+_MAX_LOG_TIME_S = 2**64 / 1e9  # an MCAP log time is an unsigned 64-bit count of ns
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,7 +64,7 @@ def lost_spans(metadata: Mapping[str, Mapping[str, str]]) -> tuple[LostSpan, ...
         return ()
     try:
         spans = orjson.loads(record["lost"])
-        return tuple(
+        out = tuple(
             LostSpan(
                 float(x["start_s"]),
                 float(x["end_s"]),
@@ -73,6 +74,13 @@ def lost_spans(metadata: Mapping[str, Mapping[str, str]]) -> tuple[LostSpan, ...
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"metadata {SALVAGE!r}: not a list of lost spans ({exc})") from None
+    for x in out:  # nan fails every comparison
+        if not 0.0 <= x.start_s <= x.end_s <= _MAX_LOG_TIME_S:
+            raise ValueError(
+                f"metadata {SALVAGE!r}: a lost span of {x.start_s!r}-{x.end_s!r} s is not one of "
+                f"log times (0 <= start <= end <= {_MAX_LOG_TIME_S:.4g} s)"
+            )
+    return out
 
 
 def _salvage_record(source: Path, spans: list[LostSpan]) -> dict[str, str]:
