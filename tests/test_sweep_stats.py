@@ -139,6 +139,11 @@ def test_write_summary_states_the_method_and_writes_the_tables(tmp_path):
     write_summary(sweep, rows, [timing], tmp_path)
     text = (tmp_path / "summary.md").read_text()
     assert "**Statistics.**" in text and "percentile bootstrap" in text
+    # It said each mean had an interval, and the pooled table's have none.
+    pooled = text[text.index("## By policy") : text.index("## Per cell")]
+    assert "| paper | 10 | 0 |" in pooled and "[" not in pooled
+    assert "Each mean of a cell has a 95% percentile bootstrap interval" in text
+    assert "the pooled table's plain means have none" in text
     assert "| 2026-12-16T13:00:00Z | local | 2 | 20 | 21.0 | 30.0 | 33.0 |" in text
     assert "Per ok run: 2.0 s wall and 1.5 s CPU" in text
     assert "| followers=2, recovery=stop | 5 | 0 | 0.60 [" in text

@@ -44,8 +44,10 @@ def method_text(seed: int) -> str:
     pct = f"{CONFIDENCE:.0%}"
     return (
         f"**Statistics.** A cell is one combination of the grid's values; its seeds are "
-        f"independent runs. Each mean has a {pct} percentile bootstrap interval in brackets "
-        f"(scipy.stats.bootstrap, {N_RESAMPLES} resamples). The compare table gives, for each "
+        f"independent runs. Each mean of a cell has a {pct} percentile bootstrap interval in "
+        f"brackets (scipy.stats.bootstrap, {N_RESAMPLES} resamples); the pooled table's plain "
+        f"means have none, as they mix cells (the compare tables give the pooled differences "
+        f"theirs). The compare table gives, for each "
         f"pair of policies a and b, mean(a) - mean(b) with its bootstrap interval and a two-sided "
         f"permutation test's p-value (scipy.stats.permutation_test, {N_RESAMPLES} resamples, or "
         f"every permutation when there are fewer). Runs are paired by seed and the other axes' "
