@@ -678,6 +678,39 @@ def test_another_version_of_a_sweep_is_refused_its_folder_without_force(
     assert "2 already done, 0 run now" in capsys.readouterr().out
 
 
+def test_ray_auto_with_a_stale_record_of_a_cluster_is_one_line(tmp_path, capsys, monkeypatch):
+    """A cluster gone without `ray stop` leaves its address in Ray's temporary folder, and
+    `--address auto` waited on it for good; the address RAY_ADDRESS gives is checked too."""
+    from snakeform.cli import main
+
+    sweep = write_sweep(
+        tmp_path / "s.yaml", f"base: {OPEN}\nseeds: 1\ngrid: {{recovery: [stop]}}\n"
+    )
+    out = tmp_path / "out"
+    argv = ["sweep", str(sweep), "--backend", "ray", "--out", str(out), "--no-progress"]
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))
+    (tmp_path / "ray").mkdir()
+    port = _free_port()  # Ray names the loopback by this node's own address
+    (tmp_path / "ray" / "ray_current_cluster").write_text(f"127.0.0.1:{port}")
+    assert main([*argv, "--address", "auto"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("snakeform sweep: error: --address auto (Ray finds "), err
+    assert f":{port}: RAY_ADDRESS, or its record of a cluster, maybe stale): cannot" in err
+    assert err.count("\n") == 1 and "ray start --head" in err and not out.exists()
+    port = _free_port()
+    monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{port}")
+    assert main([*argv, "--address", "auto"]) == 2
+    assert f":{port}: RAY_ADDRESS, or its record " in capsys.readouterr().err
+    # no record at all: Ray's own one line
+    monkeypatch.delenv("RAY_ADDRESS")
+    (tmp_path / "ray" / "ray_current_cluster").unlink()
+    assert main([*argv, "--address", "auto"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("snakeform sweep: error: --address auto: cannot connect: ConnectionError")
+    assert err.count("\n") == 1 and not out.exists()
+
+
 def test_a_finished_sweep_resumed_on_ray_does_not_start_it(local_run, tmp_path, monkeypatch):
     from snakeform.sweep import driver
 

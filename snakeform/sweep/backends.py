@@ -203,9 +203,17 @@ RAY_CANCEL_WAIT_S = 10.0  # how long cancelled tasks get to remove their tempora
 
 def _check_reachable(address: str) -> None:
     """SweepError for a ``host:port`` address that takes no TCP connection (Ray would wait
-    for it for good); other forms (``auto``, ``ray://...``) are left to Ray."""
+    for it for good), ``auto`` included: the address Ray finds for it is checked; other forms
+    (``ray://...``) are left to Ray."""
     import socket
 
+    flag = address
+    if address == "auto":
+        found = _auto_address()
+        if found is None:  # Ray finds no cluster, and says so itself at once
+            return
+        flag = f"auto (Ray finds {found}: RAY_ADDRESS, or its record of a cluster, maybe stale)"
+        address = found
     host, sep, port = address.rpartition(":")
     if sep and not host.strip("[]") and "/" not in address:  # Ray's own traceback followed
         raise SweepError(f"--address {address}: no host: give HOST:PORT, auto or ray://HOST:PORT")
@@ -217,9 +225,21 @@ def _check_reachable(address: str) -> None:
     except (OSError, ValueError, OverflowError) as e:
         reason = "no answer" if isinstance(e, TimeoutError) else one_line(e)
         raise SweepError(
-            f"--address {address}: cannot connect: {reason} "
+            f"--address {flag}: cannot connect: {reason} "
             f"(within {RAY_CONNECT_TIMEOUT_S:g} s; is the head node up: ray start --head?)"
         ) from None
+
+
+def _auto_address() -> str | None:
+    """The host:port Ray's ``auto`` stands for: RAY_ADDRESS, else the cluster Ray recorded in
+    its temporary folder (``ray start`` writes it; a cluster gone without ``ray stop`` leaves
+    it behind), else a GCS process running here. None when Ray finds none."""
+    try:
+        from ray._private.services import canonicalize_bootstrap_address
+
+        return canonicalize_bootstrap_address("auto")
+    except Exception:  # none found (ConnectionError), or Ray's internals moved
+        return None
 
 
 @contextlib.contextmanager
