@@ -181,3 +181,27 @@ def test_salvage_of_a_log_with_nothing_after_its_header_is_refused(log, tmp_path
             "its header\n"
         ), err
         assert list(tmp_path.glob("fixed*")) == []  # no file no reader takes, no partial one
+
+
+def test_a_whole_log_with_bytes_after_its_closing_magic_reads_whole(log, tmp_path):
+    """Bytes appended after the closing magic made a whole log read as cut: 'log CUT up to
+    11.97 s; wall - s', its result record unread."""
+    extra = tmp_path / "extra.mcap"
+    extra.write_bytes(log.read_bytes() + bytes(70))
+    head = read_summary_info(extra, scan_cut=False)
+    assert head.complete and "result" in head.metadata
+    assert head.metadata == read_summary_info(log).metadata
+    done = _run_all(
+        {
+            "report": ["report", str(extra), "--out", str(tmp_path / "r"), "--no-plots"],
+            "export": ["export", str(extra), "--format", "csv", "--out", str(tmp_path / "e")],
+        }
+    )
+    for name, r in done.items():
+        assert r.returncode == 0, r.stderr
+        lines = _own_lines(r.stderr)
+        assert len(lines) == 1, lines
+        assert lines[0].startswith(f"snakeform {name}: warning: {extra}: 70 byte(s) after its ")
+    assert "log complete up to 11.97 s; wall " in done["report"].stdout
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["run"]["complete"] and summary["run"]["wall_s"] is not None

@@ -30,6 +30,7 @@ from snakeform.log.scanner import (
     attachment_intact,
     has_footer,
     open_mcap,
+    outer_records,
     require_footer,
     scan_records,
 )
@@ -61,6 +62,8 @@ def report_damage(
     path: Path, status: ScanStatus, allow_truncated: bool, messages: int, stacklevel: int = 3
 ) -> None:
     problems = list(status.damaged_chunks)
+    if status.trailing:
+        problems.append(f"{status.trailing} byte(s) after its closing magic, not read")
     if not status.complete:
         problems.append(f"truncated at byte {status.stopped_at} ({status.reason})")
     if not problems:
@@ -283,6 +286,24 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
     return _scan_info(p, scan_cut or damaged, damaged)
 
 
+def _outer_records(p: Path):
+    """Where a file without a summary ends (a ScanStatus), and its metadata (name -> record),
+    attachments ((name, media type, size) in file order) and attachment data (name -> bytes):
+    its records outside chunks, from a walk that passes over the chunks (a file whose bytes go
+    on past its closing magic is whole, and its result record follows its messages)."""
+    status = ScanStatus()
+    metadata: dict[str, dict[str, str]] = {}
+    attachments: list[tuple[str, str, int]] = []
+    data: dict[str, bytes] = {}
+    for record in outer_records(p, status):
+        if isinstance(record, Metadata):
+            metadata[record.name] = dict(record.metadata)
+        elif isinstance(record, Attachment):
+            attachments.append((record.name, record.media_type, len(record.data)))
+            data[record.name] = bytes(record.data)
+    return status, metadata, attachments, data
+
+
 def _summary_info(p: Path) -> McapInfo | None:
     with open(p, "rb") as f:
         reader = make_reader(f)
@@ -365,6 +386,7 @@ def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
     for record in scan_records(p, status):
         if isinstance(record, Message):
             if not whole:
+                status, metadata, attachments, data = _outer_records(p)
                 break
             counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
             start = record.log_time if start is None else min(start, record.log_time)

@@ -54,9 +54,11 @@ class LostChunk:
 class ScanStatus:
     """How a scan went: whether it met the footer, where and why it stopped before (``damage``:
     at a record whose bytes are wrong, not where the file was cut), and what it skipped
-    (damaged_chunks: a line each; lost: the damaged chunks' spans and channels)."""
+    (damaged_chunks: a line each; lost: the damaged chunks' spans and channels; trailing: the
+    bytes after the closing magic, which no MCAP holds)."""
 
     complete: bool = False
+    trailing: int = 0
     stopped_at: int | None = None
     reason: str = ""
     damage: bool = False
@@ -86,12 +88,13 @@ _KNOWN = frozenset(int(o) for o in Opcode)
 MAX_UNKNOWN = 8  # unknown records in the data section past which the rest is taken as damage
 
 
-def open_mcap(path: Path) -> io.BufferedReader:
-    """Open an MCAP for reading, past its magic; InputError if it is missing, empty or not MCAP."""
+def open_mcap(path: Path, buffering: int = 1 << 20) -> io.BufferedReader:
+    """Open an MCAP for reading, past its magic; InputError if it is missing, empty or not MCAP.
+    buffering (bytes): the reads' buffer (a read after a seek fills it)."""
     # a FIFO would block the open
     regular_file(path, "MCAP file", missing="file not found", article="an")
     try:
-        f = open(path, "rb", buffering=1 << 20)
+        f = open(path, "rb", buffering=buffering)
     except FileNotFoundError:
         raise InputError(path, "", "file not found") from None
     except IsADirectoryError:
@@ -233,11 +236,12 @@ def _unread_chunks(
 
 
 def _top_records(
-    f: io.BufferedReader, status: ScanStatus
+    f: io.BufferedReader, status: ScanStatus, chunks: bool = True
 ) -> Iterator[tuple[int, McapRecord | int]]:
     """(byte offset, record) of the content records of the data section in file order, chunks
-    still compressed, until the footer or the first incomplete record (noted in status). A
-    message index of the data section comes as the channel id it indexes (an int).
+    still compressed (``chunks=False``: passed over unread), until the footer or the first
+    incomplete record (noted in status). A message index of the data section comes as the
+    channel id it indexes (an int).
 
     A whole record that cannot be read (an opcode no MCAP writer makes, private ones too, since
     snakeform writes none; or a chunk that does not parse) is noted as damage and skipped: its
@@ -280,7 +284,8 @@ def _top_records(
                     status.stop(offset, "cut inside the closing magic")
                     return
                 status.complete = True
-                if length == 20 and summary.verified(head, footer):
+                status.trailing = size - offset - len(MAGIC)
+                if chunks and length == 20 and summary.verified(head, footer):
                     _unread_chunks(summary, read, unreadable, status)
                 return
             if in_summary:
@@ -298,6 +303,9 @@ def _top_records(
                 if opcode not in _KNOWN:  # a damaged opcode, whose record (a chunk, often) is lost
                     if not skipped(record_offset, f"unknown opcode {opcode:#x}, skipped"):
                         return
+                continue
+            if opcode == Opcode.CHUNK and not chunks:
+                f.seek(length, io.SEEK_CUR)
                 continue
             body = f.read(length)
             if opcode == Opcode.ATTACHMENT and length >= 4 and not attachment_intact(body):
@@ -375,6 +383,15 @@ def _run_records(run: list[_Pending], skip: Container[int], status: ScanStatus):
 
 
 _log_time = operator.attrgetter("log_time")
+
+
+def outer_records(path: Path, status: ScanStatus) -> Iterator[McapRecord]:
+    """The records of an MCAP outside its chunks in file order, each chunk passed over unread,
+    until its footer or the first incomplete record (noted in status): a seek per chunk."""
+    with open_mcap(path, buffering=4096) as f:
+        for _, record in _top_records(f, status, chunks=False):
+            if not isinstance(record, int):
+                yield record
 
 
 def scan_records(path: Path, status: ScanStatus, skip: Container[int] = ()) -> Iterator[McapRecord]:
