@@ -425,6 +425,7 @@ def test_the_figures_draw_the_series_they_name(real, tmp_path, keep_figures):
     drawn = keep_figures(plots, "save_png")
     run = A.Run(real)
     s = A.follower_series(run, "robot_1")
+    cl = A.clearance(run, "robot_1")
     bounds = A.summarize(real).bounds["robot_1"]
     plots.plot_follower(run, "robot_1", tmp_path / "f.png", [], bounds)
     plots.plot_trajectories(run, tmp_path / "t.png")
@@ -435,6 +436,8 @@ def test_the_figures_draw_the_series_they_name(real, tmp_path, keep_figures):
         (a_rho, "rho (true)", s.t, s.true_rho),
         (a_alpha, "alpha (true)", s.t, s.true_alpha * deg),
         (a_rho_o, "rho_o (lidar)", s.ctrl_t, s.rho_o),
+        # the robots but the predecessor too (it drew the world's alone, named as it)
+        (a_rho_o, "true clearance (world, other robots)", cl.t_ns / 1e9, cl.lidar_view),
         (a_v, "v_F (command)", s.cmd_t, s.cmd_v),
         (a_w, "omega_F (command)", s.cmd_t, s.cmd_omega),
     ]

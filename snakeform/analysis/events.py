@@ -58,7 +58,7 @@ def events(run: Run) -> tuple[Event, ...]:
 
 def collisions_of(evs: Iterable[Event], robot: str) -> list[Event]:
     """Collision events involving ``robot``: reported by it, or by another robot that touched
-    it (``details.other``); a robot-robot contact is logged once, by the higher index."""
+    it (``details.other``); a robot-robot contact is logged once, by the lower index."""
     return [
         e
         for e in evs

@@ -272,13 +272,18 @@ def plot_follower(
     a_alpha.set_ylabel("alpha [deg]")
     a_alpha.set_title(f"(b) bearing of {s.predecessor}", **_TITLE)
 
-    if len(cl.t_ns) and np.isfinite(cl.static).any():
-        a_rho_o.plot(cl.t_ns / 1e9, cl.static, color="0.6", lw=0.8, label="true clearance (world)")
+    top = max(2.0 * b["rho_o_sen"], float(np.nanmax(s.rho_o)) if np.isfinite(s.rho_o).any() else 0)
+    top = min(top, 4.0 * b["rho_o_sen"])
+    # What the lidar should see: the world and the robots but the predecessor (a tree's
+    # siblings, the robot behind). Where it stays above the panel, it is not listed.
+    view = cl.lidar_view
+    if len(cl.t_ns) and (view <= top).any():
+        label = "true clearance (world, other robots)"
+        a_rho_o.plot(cl.t_ns / 1e9, view, color="0.6", lw=0.8, label=label)
     a_rho_o.plot(s.ctrl_t, s.rho_o, color=colour, lw=1.1, label="rho_o (lidar)")
     a_rho_o.axhline(b["rho_o_safe"], color=BOUND_COLOUR, ls="--", lw=1.0, label="rho_o_safe")
     a_rho_o.axhline(b["rho_o_sen"], color=BOUND_COLOUR, ls="-.", lw=1.0, label="rho_o_sen")
-    top = max(2.0 * b["rho_o_sen"], float(np.nanmax(s.rho_o)) if np.isfinite(s.rho_o).any() else 0)
-    a_rho_o.set_ylim(0.0, min(top, 4.0 * b["rho_o_sen"]))
+    a_rho_o.set_ylim(0.0, top)
     a_rho_o.set_ylabel("rho_o [m]")
     a_rho_o.set_title("(c) nearest obstacle distance", **_TITLE)
 
