@@ -417,6 +417,27 @@ def test_a_failed_figure_stops_the_figures_not_started_and_is_raised(tmp_path):
     assert len(drawn) < 7  # those not started when the failure came back were dropped
 
 
+def test_a_report_over_an_earlier_ones_figures_names_those_it_did_not_draw(real, tmp_path):
+    """A report --forced into the folder of a longer chain's left its robot_7_fig3.png and
+    the rest beside its own, unsaid: two formations in one folder."""
+    out = tmp_path / "rep"
+    out.mkdir()
+    for name in ("robot_7_fig3.png", "robot_12_fig3.png", "notes.png", "robot_1_fig3.png"):
+        (out / name).write_bytes(b"earlier")
+    with pytest.warns(UserWarning) as caught:
+        write_report(real, out)
+    (warning,) = [w for w in caught if "earlier report" in str(w.message)]
+    assert str(warning.message) == (
+        f"{out} also holds 2 figure(s) of an earlier report that this one did not draw "
+        "(robot_7_fig3.png, robot_12_fig3.png); remove them, or report into a fresh --out"
+    )
+    assert (out / "robot_12_fig3.png").read_bytes() == b"earlier"  # the user's to remove
+    assert (out / "robot_1_fig3.png").read_bytes() != b"earlier"  # this report's own
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_report(real, tmp_path / "fresh")  # nothing to say of a fresh folder
+
+
 def test_the_figures_draw_the_series_they_name(real, tmp_path, keep_figures):
     """Fig. 3's curves are the follower's series, each on its own panel, and the map's paths
     are the robots' true poses (the files' names and sizes cannot tell a swapped axis)."""

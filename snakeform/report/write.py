@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 import signal
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -111,7 +113,34 @@ def write_report(
         path = out / "summary.json"
         path.write_bytes(orjson.dumps(summary.to_dict(), option=orjson.OPT_INDENT_2) + b"\n")
     files.insert(0, path)
+    _warn_stale_figures(out, files)
     return ReportResult(summary, tuple(files), text_table(summary))
+
+
+# The names of a report's figures, whichever formation it drew.
+_FIGURE = re.compile(r"robot_\d+_fig3\.png|trajectories\.png|timeline\.png")
+SHOWN_STALE = 4  # the stale figures a warning names
+
+
+def _warn_stale_figures(out: Path, files: Sequence[Path]) -> None:
+    """Warn of the report figures in out that this report did not write: an earlier report's,
+    of a longer chain or with plots, which --force let this one write beside (never removed:
+    they are the user's files)."""
+    written = {p.name for p in files}
+    try:
+        stale = sorted(
+            (n for n in os.listdir(out) if _FIGURE.fullmatch(n) and n not in written),
+            key=lambda n: [int(x) if x.isdigit() else x for x in re.split(r"(\d+)", n)],
+        )
+    except OSError:
+        return
+    if stale:
+        named = ", ".join(stale[:SHOWN_STALE]) + (", ..." if len(stale) > SHOWN_STALE else "")
+        warnings.warn(
+            f"{out} also holds {len(stale)} figure(s) of an earlier report that this one did not "
+            f"draw ({named}); remove them, or report into a fresh --out",
+            stacklevel=2,
+        )
 
 
 _Job = tuple[Callable[..., Path], tuple[Any, ...]]
