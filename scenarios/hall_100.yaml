@@ -1,6 +1,7 @@
 # A chain of 100 followers down the 400 m hall (worlds/hall.yaml), for scale (issue 12): the
 # leader starts at x = -40 heading east with the chain straight behind it (150 m, back to
-# x = -190), and drives 230 m along the clear lane with two gentle 2 m lane changes, at 0.3 m/s.
+# x = -190), and drives 230 m along the clear lane with three gentle lane changes (1 m, 2 m,
+# 1 m), at 0.3 m/s.
 # Kinematic: the chain's length, not its physics, is what this scenario exercises.
 name: hall_100
 world: ../worlds/hall.yaml
