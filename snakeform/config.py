@@ -29,9 +29,9 @@ from snakeform.agents.leader import LeaderParams
 from snakeform.agents.params import FollowerParams, check_design, listed, sanity_violations
 from snakeform.agents.recovery import policy_names
 from snakeform.agents.safety import SafetyParams
-from snakeform.errors import InputError
+from snakeform.errors import InputError, cut
 from snakeform.formation import from_edges
-from snakeform.inputs import check_kind, cut, named_path, read_yaml, require_mapping
+from snakeform.inputs import check_kind, named_path, read_yaml, require_mapping
 from snakeform.physics import Timing
 from snakeform.presets import apply_preset
 from snakeform.ranges import (
@@ -255,7 +255,7 @@ def scenario_from_mapping(
     world_ref = need("world", (str,))
     if not world_ref.strip():
         raise InputError(src, "world", "is empty: give a world file or a shipped world's name")
-    world_path = named_path(world_ref, src, "world", lambda text: resolve_world(text, base_dir))
+    world_path = named_path(world_ref, src, "world", lambda t: resolve_world(t, base_dir, src))
     if not os.path.lexists(world_path):  # the scenario's field, not the world's file, is wrong
         raise InputError(src, "world", f"{world_ref}: world file not found ({world_path})")
     world = load_world(world_path)
@@ -267,7 +267,7 @@ def scenario_from_mapping(
     try:
         mode = DriveMode(mode_s)
     except ValueError:
-        raise InputError(src, "mode", f"must be dynamic or kinematic, got {mode_s!r}") from None
+        raise InputError(src, "mode", f"must be dynamic or kinematic, got {cut(mode_s)}") from None
     tc = build_dataclass(TimingConfig, data.get("timing"), src, "timing")
     if tc.physics_substeps is not None and tc.physics_dt_s is not None:
         raise InputError(src, "timing", "give physics_substeps or physics_dt_s, not both")
@@ -330,7 +330,7 @@ def scenario_from_mapping(
     recovery = need("recovery", (str,), follower.recovery)
     if recovery not in policy_names():
         known = ", ".join(policy_names())
-        raise InputError(src, "recovery", f"unknown policy {recovery!r} (known: {known})")
+        raise InputError(src, "recovery", f"unknown policy {cut(recovery)} (known: {known})")
     follower = dataclasses.replace(follower, recovery=recovery)
     sens_raw = data.get("sensors")
     sens_raw = {} if sens_raw is None else sens_raw  # [], 0 or "" is no mapping either
@@ -386,7 +386,7 @@ def safety_params(value: Any, src: str) -> SafetyParams:
         return build_dataclass(SafetyParams, value, src, "safety")
     if isinstance(value, bool | str) and value in SAFETY_SWITCHES:
         return SafetyParams(enabled=SAFETY_SWITCHES[value])
-    raise InputError(src, "safety", f"must be on, off or a mapping, got {value!r}")
+    raise InputError(src, "safety", f"must be on, off or a mapping, got {cut(value)}")
 
 
 def _route(route_raw: Any, src: str) -> tuple[tuple[float, float], ...]:

@@ -15,6 +15,19 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def cut(value, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters (an error line stays one short line); a
+    tuple (a YAML list, as the validators hold it) is shown as the list it was written as."""
+    text = repr(_lists(value))
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return " ".join(text.split())
+
+
+def _lists(value):
+    return [_lists(v) for v in value] if isinstance(value, tuple) else value
+
+
 def counted(n: int, noun: str) -> str:
     """``n noun``, the noun in the plural (an added s) unless n is 1: '1 run', '8 runs'."""
     return f"{n} {noun}{'' if n == 1 else 's'}"

@@ -14,8 +14,8 @@ from typing import Annotated, Any, Union, get_args, get_origin
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
-from snakeform.errors import InputError
-from snakeform.inputs import cut, dotted
+from snakeform.errors import InputError, cut
+from snakeform.inputs import dotted
 from snakeform.ranges import describe
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from snakeform.errors import InputError
+from snakeform.errors import InputError, cut
 from snakeform.ranges import INT_MAX
 
 MERGE_TAG = "tag:yaml.org,2002:merge"
@@ -390,11 +390,3 @@ def check_kind(data: Mapping, source: str | Path, kind: str) -> None:
     for other, (_, other_key, what) in _KINDS.items():
         if other != kind and other_key in data:
             raise InputError(source, "", f"is {what}, not {name} (no {key}: key)")
-
-
-def cut(value: Any, limit: int = 80) -> str:
-    """``repr(value)`` cut to ``limit`` characters (an error line stays one short line)."""
-    text = repr(value)
-    if len(text) > limit:
-        text = text[: limit - 3] + "..."
-    return " ".join(text.split())

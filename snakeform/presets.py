@@ -12,8 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from snakeform.errors import InputError
-from snakeform.inputs import cut
+from snakeform.errors import InputError, cut
 
 PRESETS: Mapping[str, Mapping[str, Any]] = {
     "default": {},

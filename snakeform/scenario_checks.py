@@ -10,9 +10,8 @@ from collections.abc import Mapping
 from typing import Any, Protocol
 
 from snakeform.agents.params import FollowerParams
-from snakeform.errors import InputError, counted
+from snakeform.errors import InputError, counted, cut
 from snakeform.formation import Formation, from_edges, is_chain
-from snakeform.inputs import cut
 from snakeform.ranges import MAX_TICKS
 from snakeform.world import WorldSpec
 

@@ -122,9 +122,9 @@ def build_dataclass(
     for key, value in data.items():
         key = str(key)
         if key.endswith("_deg") and key[:-4] in angles:
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise InputError(source, dotted((key,), prefix), "must be a number of degrees")
-            values[key[:-4]] = math.radians(value)
+            # Not a number: the model refuses it as it is, with the range in degrees.
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            values[key[:-4]] = math.radians(value) if number else value
             renamed[key[:-4]] = key
         elif key in angles:
             raise InputError(

@@ -104,6 +104,17 @@ def test_the_shipped_scenario_resolves_every_default():
             "formation.edges",
             "give at most 1 follower per robot or",
         ),
+        # an angle of the wrong type gave neither the value nor the range
+        ({"leader__start__yaw_deg": "90"}, "leader.start.yaw_deg", "in [-360, 360], got '90'"),
+        ({"sensors__camera__half_fov_deg": True}, "half_fov_deg", "[0.0001, 180], got True"),
+        ({"controller__alpha_od_deg": [1]}, "controller.alpha_od_deg", "], got [1]"),
+        # a long value was echoed whole
+        ({"mode": "k" * 200}, "mode", f"dynamic or kinematic, got '{'k' * 76}..."),
+        ({"recovery": "k" * 200}, "recovery", f"unknown policy '{'k' * 76}... (known: "),
+        ({"safety": "k" * 200}, "safety", f"or a mapping, got '{'k' * 76}..."),
+        ({"follower": {"fixes": ["k" * 200]}}, "follower.fixes", f"got ['{'k' * 75}..."),
+        # a shipped world's name mistyped named neither the scenario nor its field
+        ({"world": "two_room"}, "world", "no shipped world named 'two_room'; shipped worlds: "),
         # checked, then replaced by the formation's setpoint without a word
         (
             {"controller__alpha_d_deg": 10, "controller__k_alpha": 0.25},

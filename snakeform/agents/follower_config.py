@@ -13,6 +13,7 @@ from typing import Annotated, Any
 import annotated_types as at
 
 from snakeform.agents.recovery import policy_names
+from snakeform.errors import cut
 from snakeform.ranges import (
     AngularSpeed,
     Count,
@@ -111,7 +112,7 @@ class FollowerConfig:
 
     def __post_init__(self) -> None:
         def bad(field: str, reason: str) -> ValueError:
-            return ValueError(f"FollowerConfig.{field}: {reason}, got {getattr(self, field)!r}")
+            return ValueError(f"FollowerConfig.{field}: {reason}, got {cut(getattr(self, field))}")
 
         def is_int(x: Any) -> bool:
             return isinstance(x, int) and not isinstance(x, bool)

@@ -419,7 +419,7 @@ class WorldHashes:
             return ""
         try:
             path = named_path(
-                ref, sweep.base, "world", lambda t: resolve_world(t, sweep.base.parent)
+                ref, sweep.base, "world", lambda t: resolve_world(t, sweep.base.parent, sweep.base)
             )
             if path not in self._seen:
                 self._seen[path] = hashlib.sha256(path.read_bytes()).hexdigest()

@@ -17,7 +17,7 @@ import shapely
 from pydantic import ValidationError
 from shapely.geometry.polygon import orient
 
-from snakeform.errors import InputError
+from snakeform.errors import InputError, cut
 from snakeform.input_errors import validation_error
 from snakeform.inputs import check_kind, read_yaml, require_mapping
 from snakeform.world.geometry import footprint
@@ -291,12 +291,17 @@ def shipped_worlds() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in WORLDS_DIR.glob("*.yaml")))
 
 
-def resolve_world(name_or_path: str | Path, base_dir: str | Path | None = None) -> Path:
+def resolve_world(
+    name_or_path: str | Path,
+    base_dir: str | Path | None = None,
+    source: str | Path | None = None,
+) -> Path:
     """A world file from a shipped world's name (``"two_rooms"``) or a path.
 
     Anything with a ``.yaml``/``.yml`` suffix or a path separator is a path, taken relative to
     ``base_dir`` when given (e.g. the scenario file's folder) and not absolute. Raises InputError
-    for an unknown name; a missing path is reported when the file is read.
+    for an unknown name (on ``source``'s ``world`` field, the file that named it, when given);
+    a missing path is reported when the file is read.
     """
     text = str(name_or_path)
     p = Path(text)
@@ -309,6 +314,9 @@ def resolve_world(name_or_path: str | Path, base_dir: str | Path | None = None) 
     candidate = WORLDS_DIR / f"{text}.yaml"
     if not candidate.is_file():
         names = ", ".join(shipped_worlds()) or "none"
+        if source is not None:
+            why = f"no shipped world named {cut(text)}; shipped worlds: {names}"
+            raise InputError(source, "world", why)
         raise InputError(text, "", f"no shipped world of that name; shipped worlds: {names}")
     return candidate
 
