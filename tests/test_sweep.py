@@ -592,6 +592,13 @@ BAD = {
         "seeds: 1\ngrid:\n  sensors.camera.dropout_rate: [0.1, 1.5]\n",
         "grid.sensors.camera.dropout_rate: must be a number in [0, 1], got 1.5",
     ),
+    # each value is good alone, one pair is not: the first axis alone was blamed
+    "invalid pair of values": (
+        "seeds: 1\ngrid:\n  controller.rho_o_safe: [0.5, 0.85]\n"
+        "  controller.rho_o_sen: [0.9, 0.8]\n",
+        "grid: the combination controller.rho_o_safe=0.85, controller.rho_o_sen=0.8 is refused: "
+        "controller: parameters the laws are undefined for: rho_o_safe_lt_rho_o_sen: ",
+    ),
 }
 
 
@@ -612,6 +619,33 @@ def test_bad_sweep_files_exit_2_with_one_line(case, tmp_path):
     assert lines[0].startswith(f"snakeform sweep: error: {sweep}: ")
     assert expected in lines[0]
     assert not (tmp_path / "results.jsonl").exists()  # nothing ran
+
+
+def test_a_fault_of_the_base_scenario_is_the_bases_not_the_first_combinations(tmp_path, capsys):
+    """A base without duration_s was 'the combination mode='kinematic' makes an invalid
+    scenario'; the same grid with the sweep's own duration_s runs."""
+    from snakeform.cli import main
+
+    base = tmp_path / "base.yaml"
+    base.write_text(
+        "".join(
+            x for x in OPEN.read_text().splitlines(True) if not x.startswith("duration_s")
+        ).replace("../worlds/", f"{REPO}/worlds/")
+    )
+    sweep = write_sweep(
+        tmp_path / "s.yaml", f"base: {base}\nseeds: 1\ngrid: {{mode: [kinematic]}}\n"
+    )
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert (
+        err
+        == f"snakeform sweep: error: {sweep}: base: {base}: duration_s: required key is missing\n"
+    )
+    # a fault only an axis's value makes is still the axis's
+    sweep.write_text(f"base: {base}\nseeds: 1\nduration_s: 1\ngrid: {{mode: [kinematic, fast]}}\n")
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{sweep}: grid.mode: must be dynamic or kinematic, got 'fast'" in err
 
 
 def _free_port() -> int:

@@ -368,6 +368,12 @@ def _check_combination(sweep: Sweep, combo: tuple[tuple[str, Any], ...]) -> None
     try:
         scenario_of(str(sweep.base), sweep.base_text, _overrides(sweep, combo, sweep.seeds[0]))
     except InputError as e:
+        # A fault of the whole section (the parameters' conditions) that two axes set: theirs.
+        both = [(a, v) for a, v in combo if not sweep.variant(a, v) and _concerns(a, e.field)]
+        if len(both) > 1 and e.field:
+            desc = ", ".join(f"{a}={v!r}" for a, v in both)
+            why = f"the combination {desc} is refused: {e.field}: {e.reason}"
+            raise InputError(sweep.path, "grid", why) from None
         for axis, value in combo:
             for dotted, v in sweep.variant(axis, value) or ():
                 if _concerns(dotted, e.field):
@@ -385,10 +391,22 @@ def _check_combination(sweep: Sweep, combo: tuple[tuple[str, Any], ...]) -> None
                 raise InputError(
                     sweep.path, f"overrides.{fixed}", f"{value!r}: {e.reason}"
                 ) from None
+        if _base_fault(sweep, e):
+            raise InputError(sweep.path, "base", str(e)) from None
         desc = ", ".join(f"{a}={v!r}" for a, v in combo)
         raise InputError(
             sweep.path, "grid", f"the combination {desc} makes an invalid scenario: {e}"
         ) from None
+
+
+def _base_fault(sweep: Sweep, e: InputError) -> bool:
+    """Whether the base scenario with the sweep's own settings alone (no axis) fails as e
+    does: a fault of the base, not of the combination that met it first."""
+    try:
+        scenario_of(str(sweep.base), sweep.base_text, _overrides(sweep, (), sweep.seeds[0]))
+    except InputError as again:
+        return (again.source, again.field, again.reason) == (e.source, e.field, e.reason)
+    return False
 
 
 def _short(value: Any) -> str:
