@@ -266,6 +266,40 @@ def dotted(loc: Sequence[int | str], prefix: str = "") -> str:
     return out
 
 
+def _field_at(loader: yaml.SafeLoader, root: yaml.Node, mark) -> str | None:
+    """The dotted field of the value that starts at ``mark`` below ``root`` (None: none, or a
+    key's own text)."""
+    if mark is None:
+        return None
+    stack: list[tuple[yaml.Node, str]] = [(root, "")]
+    seen: set[int] = set()
+    while stack:
+        node, at = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        start = node.start_mark
+        if (
+            at
+            and isinstance(node, yaml.ScalarNode)
+            and (start.line, start.column)
+            == (
+                mark.line,
+                mark.column,
+            )
+        ):
+            return at
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((item, f"{at}[{i}]") for i, item in enumerate(node.value))
+        elif isinstance(node, yaml.MappingNode):
+            for key_node, value_node in node.value:
+                if key_node.tag == MERGE_TAG:
+                    stack.append((value_node, at))
+                elif isinstance(key_node, yaml.ScalarNode):
+                    stack.append((value_node, dotted((key_node.value,), at)))
+    return None
+
+
 def _check_duplicates(loader: yaml.SafeLoader, node: yaml.Node, source: str, at: str) -> None:
     """Refuse a key given twice in any mapping below ``node`` (``at``: its dotted field)."""
     seen: set[int] = set()
@@ -344,7 +378,15 @@ def _parsed(text: str, source: str) -> Any:
                 return None
             _expanded_size(node, source)
             _check_duplicates(loader, node, source, "")
-            return loader.construct_document(node)
+            try:
+                return loader.construct_document(node)
+            except yaml.constructor.ConstructorError as exc:  # a value: named by its field
+                field = _field_at(loader, node, exc.problem_mark)
+                if field is None:
+                    raise
+                mark = exc.problem_mark
+                where = f" (line {mark.line + 1}, column {mark.column + 1})"
+                raise InputError(source, field, f"{exc.problem}{where}") from None
         finally:
             loader.dispose()
     except yaml.MarkedYAMLError as exc:

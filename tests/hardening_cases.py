@@ -123,12 +123,12 @@ SCENARIO_CASES: dict[str, tuple[str, str, str]] = {
         "at least one control period (0.03 s)",
     ),
     # tracebacks
-    "seed beyond 64 bits": (
+    "seed beyond 64 bits": (  # named by its line and column alone
         with_duration("seed: 18446744073709551616\n"),
-        "",
-        "line 7, column 7: integer 18446744073709551616 does not fit in 64 bits",
+        "seed",
+        "integer 18446744073709551616 does not fit in 64 bits (line 7, column 7)",
     ),
-    "seed 2^63": (with_duration("seed: 9223372036854775808\n"), "", "does not fit in 64 bits"),
+    "seed 2^63": (with_duration("seed: 9223372036854775808\n"), "seed", "does not fit in 64 bits"),
     "duration_s inf": (with_duration(duration=".inf"), "duration_s", "finite number"),
     "duration_s 1e308": (
         with_duration(duration="1e308"),
@@ -162,7 +162,7 @@ SCENARIO_CASES: dict[str, tuple[str, str, str]] = {
     ),
     "lidar.beams 10**30": (
         with_duration("sensors: {lidar: {beams: " + "1" + "0" * 30 + "}}\n"),
-        "",
+        "sensors.lidar.beams",
         "does not fit in 64 bits",
     ),
     "lidar.beams 1e6": (
@@ -271,7 +271,7 @@ WORLD_CASES: dict[str, tuple[str, str, str]] = {
     "random seed beyond 64 bits": (
         "floor: {size: [20, 20]}\nrandom_obstacles: {seed: 99999999999999999999, density: 0.1, "
         "region: [[-5, -5], [5, 5]], size_range: [0.2, 0.5]}\n",
-        "",
+        "random_obstacles.seed",
         "does not fit in 64 bits",
     ),
     "alias bomb in boxes": (bomb() + "floor: {size: [20, 20]}\nboxes: *a8\n", "", "aliases expand"),

@@ -135,8 +135,9 @@ def test_yaml_numbers_follow_yaml_1_2(text, value):
 def test_an_explicit_tag_on_a_value_it_does_not_fit_is_one_line(text, words, tmp_path):
     with pytest.raises(InputError) as info:
         parse_yaml(f"v: {text}\n", "x.yaml")
-    assert str(info.value).startswith("x.yaml: line 1, column 4: '"), str(info.value)
-    assert str(info.value).endswith(words), str(info.value)
+    # named by its field, where only its line and column were
+    assert str(info.value).startswith("x.yaml: v: '"), str(info.value)
+    assert str(info.value).endswith(f"{words} (line 1, column 4)"), str(info.value)
     assert parse_yaml("v: [!!int 8, !!float 2, !!bool yes, !!int 0x1F]\n", "x.yaml") == {
         "v": [8, 2.0, True, 31]
     }
