@@ -40,7 +40,7 @@ def check_ticks(duration: float, period: float, src: str) -> None:
         raise InputError(
             src,
             "duration_s",
-            f"{duration:g} s at {period:g} s a tick is {ticks:.3g} ticks, more than the limit "
+            f"{duration:g} s at {period:g} s a tick is {int(ticks)} ticks, more than the limit "
             f"of {MAX_TICKS} (raise timing.control_period_s or shorten the run)",
         )
 

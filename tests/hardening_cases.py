@@ -209,7 +209,13 @@ SCENARIO_CASES: dict[str, tuple[str, str, str]] = {
     "duration_s 86400 at 1e-4 s": (
         with_duration("timing: {control_period_s: 0.0001}\n", duration="86400"),
         "duration_s",
-        "more than the limit of 2000000",
+        "is 864000000 ticks, more than the limit of 2000000",
+    ),
+    # just past the limit, said as 2e+06 ticks: 'more than 2000000'
+    "duration_s 60001 at 0.03 s": (
+        with_duration(duration="60001"),
+        "duration_s",
+        "60001 s at 0.03 s a tick is 2000033 ticks, more than the limit of 2000000",
     ),
     "control_period_s 1e-7": (
         with_duration("timing: {control_period_s: 1e-7}\n"),
