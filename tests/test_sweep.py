@@ -592,6 +592,8 @@ BAD = {
         "seeds: 1\ngrid:\n  sensors.camera.dropout_rate: [0.1, 1.5]\n",
         "grid.sensors.camera.dropout_rate: must be a number in [0, 1], got 1.5",
     ),
+    "blank name": ('name: " "\nseeds: 1\ngrid:\n  recovery: [paper]\n', "name: is blank: "),
+    "empty name": ('name: ""\nseeds: 1\ngrid:\n  recovery: [paper]\n', "name: is blank: "),
     # each value is good alone, one pair is not: the first axis alone was blamed
     "invalid pair of values": (
         "seeds: 1\ngrid:\n  controller.rho_o_safe: [0.5, 0.85]\n"

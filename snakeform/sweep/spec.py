@@ -242,6 +242,8 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
                     raise InputError(path, where, f"overlaps overrides.{fixed}")
         set_paths.extend((p, axis) for p in paths)
         axes.append((axis, tuple(values)))
+    if f.name is not None and not f.name.strip():  # it was the file's name, or ' ' as given
+        raise InputError(path, "name", "is blank: give a name, or leave name out for the file's")
     for fixed, value in f.overrides.items():
         if fixed == "seed":
             raise InputError(path, f"overrides.{fixed}", "the seeds come from `seeds`")
@@ -255,7 +257,7 @@ def load_sweep(path: str | Path, check: bool = True, progress: bool = False) -> 
             raise InputError(path, f"overrides.{fixed}", str(e)) from None
     sweep = Sweep(
         path=path,
-        name=f.name or path.stem,
+        name=path.stem if f.name is None else f.name,
         base=base,
         base_text=base_text,
         base_sha=hashlib.sha256(base_text.encode()).hexdigest(),
