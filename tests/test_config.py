@@ -108,6 +108,12 @@ def test_the_shipped_scenario_resolves_every_default():
         ({"leader__start__yaw_deg": "90"}, "leader.start.yaw_deg", "in [-360, 360], got '90'"),
         ({"sensors__camera__half_fov_deg": True}, "half_fov_deg", "[0.0001, 180], got True"),
         ({"controller__alpha_od_deg": [1]}, "controller.alpha_od_deg", "], got [1]"),
+        # an angle's condition in radians alone, where the file gives degrees
+        (
+            {"controller__alpha_od_deg": 80},
+            "controller",
+            "got 1.39626 >= 1.5708 rad (80 >= 90 deg)",
+        ),
         # a long value was echoed whole
         ({"mode": "k" * 200}, "mode", f"dynamic or kinematic, got '{'k' * 76}..."),
         ({"recovery": "k" * 200}, "recovery", f"unknown policy '{'k' * 76}... (known: "),

@@ -382,17 +382,35 @@ def _design_conditions(p: FollowerParams) -> list[tuple[str, float, float, str, 
     ]
 
 
+# The conditions that compare angles (rad): their messages give the degrees the files use too.
+_ANGLE_CONDITIONS = frozenset(
+    {
+        "alpha_d_gt_alpha_min",
+        "alpha_d_lt_alpha_max",
+        "alpha_min_gt_minus_half_pi",
+        "alpha_max_lt_half_pi",
+        "alpha_od_ge_half_pi",
+        "alpha_od_le_pi",
+        "alpha_ultimate_lower",
+        "alpha_ultimate_upper",
+    }
+)
+
+
 def _violations(conditions) -> list[DesignViolation]:
     out = []
     for name, lhs, rhs, relation, what in conditions:
         if not _RELATIONS[relation](lhs, rhs):
+            got = f"{lhs:.6g} {relation} {rhs:.6g}"
+            if name in _ANGLE_CONDITIONS:
+                got += f" rad ({math.degrees(lhs):.6g} {relation} {math.degrees(rhs):.6g} deg)"
             out.append(
                 DesignViolation(
                     condition=name,
                     lhs=lhs,
                     rhs=rhs,
                     relation=relation,
-                    message=f"{name}: {what}; got {lhs:.6g} {relation} {rhs:.6g} false",
+                    message=f"{name}: {what}; got {got} false",
                 )
             )
     return out
