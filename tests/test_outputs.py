@@ -975,6 +975,29 @@ def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, 
     assert 0.5 < Run(tmp_path / "fixed.mcap").end_time_s < 30.0
 
 
+@pytest.mark.parametrize("room", [0, 20_000])  # no byte; the header, not all the channels
+def test_enospc_before_the_first_tick_is_one_line_and_leaves_no_file(
+    room, tmp_path, monkeypatch, capsys
+):
+    """A disk full as the log's channels were registered gave 'no space left on device', no
+    file named, and left a log of no tick; full at its first bytes, a 0-byte file that the
+    next run was refused against."""
+    from snakeform.log.mcap_writer import McapWriter
+
+    original = McapWriter._write
+
+    def write(self, data: bytes) -> None:
+        if self._offset + len(data) > room:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        original(self, data)
+
+    monkeypatch.setattr(McapWriter, "_write", write)
+    out = tmp_path / "full.mcap"
+    msg = _refused(["run", str(_scenario(tmp_path)), "--out", str(out)], capsys)
+    assert msg == f"snakeform run: error: {out}: cannot write: no space left on device", msg
+    assert not out.exists()
+
+
 def test_a_folder_that_refuses_files_is_named_before_any_work(log, tmp_path, monkeypatch, capsys):
     """What a read-only folder does (root ignores mode bits, so the refusal is simulated)."""
     import snakeform.outputs as outputs

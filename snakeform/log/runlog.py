@@ -37,6 +37,7 @@ odometry ``robot_K/odom -> robot_K/base_link``: composing the two gives the true
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -253,7 +254,12 @@ class RunLog:
             )
         except OSError as exc:
             raise OutputError(path, exc, None) from None
-        return cls(rec, header, scan_rate_hz, content)
+        try:
+            return cls(rec, header, scan_rate_hz, content)
+        except OSError as exc:  # registering the channels: a log without a tick, not kept
+            rec.abandon()
+            Path(os.path.realpath(path)).unlink(missing_ok=True)
+            raise OutputError(path, exc, None) from None
 
     # -- per tick ---------------------------------------------------------------------------
     def tick(self, record: TickRecord) -> None:

@@ -179,7 +179,10 @@ class Recorder:
             self._file.flush()
         except BaseException:
             self._closed = True
-            self._file.close()
+            with contextlib.suppress(OSError):  # a full disk: the header's bytes are lost too
+                self._file.close()
+            # this file held nothing yet: none is left (a link's target, not the link)
+            Path(os.path.realpath(self._path)).unlink(missing_ok=True)
             raise
 
     # properties
