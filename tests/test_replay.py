@@ -273,6 +273,13 @@ def test_commands_no_figure_can_show_are_one_error_without_numpys_warnings(tmp_p
             write_plot(png, [r], [], log)
     assert str(info.value).startswith(f"{log}: replay.png: cannot be drawn: ")
     assert caught == [] and not png.exists()
+    # An earlier replay's figure (replay --force into its folder) was removed, its tables
+    # left beside no figure: the folder is now as it was.
+    png.write_bytes(b"an earlier replay's figure")
+    with pytest.raises(InputError):
+        write_plot(png, [r], [], log)
+    assert png.read_bytes() == b"an earlier replay's figure"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["replay.png"]
 
 
 def test_replay_refuses_a_used_out_folder_without_force(case, tmp_path, capsys):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -59,12 +60,17 @@ def _figure(width: float, height: float, constrained: bool = True):
 
 
 def save_png(fig, path: Path, source: str | Path, dpi: int = DPI) -> Path:
-    """Write ``fig`` as a PNG at ``path``.
+    """Write ``fig`` as a PNG at ``path``, through a file beside it that replaces it whole.
     InputError naming ``source`` (the log) and the figure when the log's values are beyond
     what a figure can show (a pose of 1e308 m: matplotlib's transforms turn singular, or its
-    ticks overflow); no half-made file is left."""
-    with drawable(path, source):
-        fig.savefig(path, format="png", dpi=dpi)
+    ticks overflow); no half-made file is left, and a file at ``path`` before is kept."""
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        with drawable(path, source):
+            fig.savefig(partial, format="png", dpi=dpi)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
     return path
 
 
@@ -72,13 +78,13 @@ def save_png(fig, path: Path, source: str | Path, dpi: int = DPI) -> Path:
 def drawable(path: Path, source: str | Path) -> Iterator[None]:
     """Inside the block, numpy's and matplotlib's failures at values no figure can show (an
     overflow, a singular transform, an infinite axis limit) are an InputError naming
-    ``source`` and the figure at ``path``, whose half-made file is removed."""
+    ``source`` and the figure at ``path`` (which the block has not written: save_png writes
+    it whole or not at all)."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
             yield
     except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeWarning) as exc:
-        path.unlink(missing_ok=True)
         raise InputError(
             source,
             path.name,
