@@ -180,6 +180,8 @@ def test_no_override_on_the_constructed_case_agrees(case, tmp_path):
         (["--policy", "pray"], "replay: error: --policy: unknown policy 'pray' (known: "),
         (["--set", "recovery=pray"], "replay: error: --set: recovery: unknown policy 'pray'"),
         (["--set", "follower.recovery=stop"], "--set: follower.recovery: is set as recovery"),
+        # it named 'tracking', not the key given
+        (["--set", "controller.tracking=bogus"], "--set: controller.tracking: must be paper"),
         # a barrier divides by rho_d - rho_min: refused, where it raised ZeroDivisionError
         (
             ["--set", "controller.rho_min=1.6", "--set", "controller.rho_d=1.6"],
@@ -191,6 +193,27 @@ def test_bad_overrides_are_one_line_exit_2(case, tmp_path, capsys, argv, message
     assert main(["replay", str(case), "--out", str(tmp_path / "o"), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and message in err
+
+
+def test_overrides_that_break_the_design_conditions_are_replayed_and_said(case, tmp_path):
+    """v_follow = 5 (run refuses it without --allow-unsafe-params) was replayed in silence."""
+    import warnings
+
+    run = Run(case)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        setup = replay_setup(run, ["controller.v_follow=5"])
+    (w,) = caught
+    assert str(w.message).startswith(
+        "the overrides break the design conditions of robot_1: v_follow: (13): v_follow <= "
+    )
+    assert str(w.message).endswith(
+        "replayed all the same, as run --allow-unsafe-params would run them"
+    )
+    assert setup.params["robot_1"].v_follow == 5.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        replay_setup(run, ["controller.k_rho=0.006"])  # within the conditions: nothing to say
 
 
 def test_a_log_without_measurements_or_not_a_log_is_exit_2(tmp_path, capsys):

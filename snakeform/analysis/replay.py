@@ -14,6 +14,7 @@ is a pure function.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -23,11 +24,11 @@ import numpy as np
 import snakeform.log.metadata as md
 from snakeform.agents.follower import EventKind, FollowerMemory, follower_step
 from snakeform.agents.follower_config import ELSEWHERE, TRACKING_LAWS, FollowerConfig
-from snakeform.agents.params import FollowerParams
+from snakeform.agents.params import FollowerParams, check_design, listed
 from snakeform.agents.recovery import policy_names
 from snakeform.analysis.run import Run
 from snakeform.config import FormationConfig
-from snakeform.errors import InputError
+from snakeform.errors import InputError, counted
 from snakeform.formation import follower_params, setpoints
 from snakeform.inputs import parse_yaml
 from snakeform.log.reader import iter_messages
@@ -179,9 +180,11 @@ def replay_setup(
     if tracking is not None:
         foll["tracking"] = tracking
     if "tracking" in foll and foll["tracking"] not in TRACKING_LAWS:
-        raise InputError("--set", "tracking", f"must be {' | '.join(TRACKING_LAWS)}")
+        where = ("--tracking", "") if tracking is not None else ("--set", "controller.tracking")
+        raise InputError(*where, f"must be {' | '.join(TRACKING_LAWS)}")
     if ctrl:
         params = _overridden(run, params, ctrl)
+        _warn_unsafe(params)
     if foll:
         config = build_dataclass(
             FollowerConfig, foll, "--set", "follower", base=config, elsewhere=ELSEWHERE
@@ -190,6 +193,20 @@ def replay_setup(
         f"{k}={v}" for k, v in (("recovery", policy), ("tracking", tracking)) if v is not None
     )
     return ReplaySetup(params, config, memory, changes)
+
+
+def _warn_unsafe(params: Mapping[str, FollowerParams]) -> None:
+    """Warn, once, when overridden parameters break the design conditions: replay runs them
+    all the same, as ``run --allow-unsafe-params`` would (what would the change have done?)."""
+    broken = {r: v for r, p in params.items() if (v := check_design(p))}
+    if broken:
+        robot, violations = next(iter(broken.items()))
+        also = f" (and {counted(len(broken) - 1, 'more follower')})" if len(broken) > 1 else ""
+        warnings.warn(
+            f"the overrides break the design conditions of {robot}{also}: {listed(violations)}; "
+            "replayed all the same, as run --allow-unsafe-params would run them",
+            stacklevel=3,
+        )
 
 
 def _overridden(
