@@ -392,17 +392,19 @@ def rel_polar(xf, yf, thf, xl, yl) -> tuple[float, float]:
     return math.hypot(dx, dy), math.atan2(by, bx)
 
 
-def rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None, drop=()) -> Path:
+def rewritten(log: Path, out: Path, edit_meta=None, edit_payload=None, drop=(), without=()) -> Path:
     """``log`` rewritten through a Recorder, its metadata passed through ``edit_meta`` (a
     mapping of records, changed in place) and each payload through ``edit_payload(topic,
     log_time, data) -> data``; the messages of the topics in ``drop`` left out (their channels
-    kept)."""
+    kept), and the topics in ``without`` left out, channels too."""
     with open(log, "rb") as f:
         meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
     if edit_meta is not None:
         edit_meta(meta)
     with open(log, "rb") as f, Recorder(out, metadata=meta) as rec:
         for schema, channel, msg in make_reader(f).iter_messages():
+            if channel.topic in without:
+                continue
             rec.register(channel.topic, schema.name)
             if channel.topic in drop:
                 continue

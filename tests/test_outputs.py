@@ -814,6 +814,24 @@ def test_replay_refuses_a_follower_without_its_messages(kind, tmp_path, capsys):
     assert f"{bad}: {topic}: no {kind} messages: " in msg and "other followers have" in msg
 
 
+@pytest.mark.parametrize(
+    ("topic", "why"),
+    [
+        # read as a log from before replay, which has no follower's
+        ("/robot_1/measurement", "no channel, where its other followers have one"),
+        # replayed, each transition a false 'differ'
+        ("/events/typed", "no channel: no transition to compare with"),
+    ],
+)
+def test_replay_refuses_a_log_without_a_channel_it_reads(topic, why, tmp_path, capsys):
+    log = tmp_path / "two.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--followers", "2", "--out", str(log)]) == 0
+    bad = rewritten(log, tmp_path / "l.mcap", without={topic})
+    capsys.readouterr()
+    msg = _refused(["replay", str(bad), "--out", str(tmp_path / "p")], capsys)
+    assert msg == f"snakeform replay: error: {bad}: {topic}: {why}", msg
+
+
 def _with_params(log: Path, out: Path, **changes: float) -> Path:
     """A copy of log whose robot_1 controller parameters (its metadata) have ``changes``."""
 

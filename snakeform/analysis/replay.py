@@ -285,10 +285,14 @@ def replay(run: Run, setup: ReplaySetup, tol: float = DEFAULT_TOL) -> list[Follo
     missing = [t for t in meas_topics if t not in run.topics]
     if missing and not run.complete:  # the measurement channels follow the run's metadata
         raise InputError(run.path, "", f"cut before its {missing[0]} channel: nothing to replay")
+    if missing and len(missing) < len(meas_topics):  # not an older snakeform's log
+        raise InputError(run.path, missing[0], "no channel, where its other followers have one")
     if missing:
         raise InputError(
             run.path, missing[0], "no measurements: the log was written before replay (re-run it)"
         )
+    if "/events/typed" not in run.topics:  # every log has it: the transitions compared
+        raise InputError(run.path, "/events/typed", "no channel: no transition to compare with")
     logged: dict[str, dict[int, tuple]] = {r: {} for r in followers}
     measured: dict[str, list] = {r: [] for r in followers}
     events: dict[str, list[tuple[str, float]]] = {r: [] for r in followers}
