@@ -156,6 +156,23 @@ def test_a_dangling_link_under_force_is_written_through(tmp_path, capsys):
     msg = _refused(["run", str(_scenario(tmp_path)), "--out", str(bad), "--force"], capsys)
     assert msg.startswith(f"snakeform run: error: --out: cannot write {bad}: "), msg
     assert msg.endswith("not a directory"), msg
+    # salvage replaced the link with a file of its own, its target's folder never made
+    again = tmp_path / "again.mcap"
+    again.symlink_to(tmp_path / "gone2" / "y.mcap")
+    assert cli(["salvage", str(tmp_path / "gone" / "x.mcap"), str(again), "--force"]) == 0
+    assert again.is_symlink() and read_summary_info(tmp_path / "gone2" / "y.mcap").message_count
+    capsys.readouterr()
+
+
+def test_salvage_onto_a_hard_link_to_its_input_is_refused(log, tmp_path, capsys):
+    """It wrote the salvaged file over the link, exit 0 (the input was kept, by the rename)."""
+    source = tmp_path / "in.mcap"
+    source.write_bytes(log.read_bytes())
+    hard = tmp_path / "hard.mcap"
+    os.link(source, hard)
+    msg = _refused(["salvage", str(source), str(hard), "--force"], capsys)
+    assert msg == f"snakeform salvage: error: OUT: {hard} is the input {source}; write elsewhere"
+    assert hard.stat().st_ino == source.stat().st_ino
 
 
 def test_run_checks_out_before_reading_the_scenario(tmp_path, capsys):

@@ -26,7 +26,7 @@ def main(args: argparse.Namespace) -> int:
     open_mcap(args.cut).close()
     if args.out.exists() and args.out.resolve() == args.cut.resolve():
         raise InputError("OUT", "", f"{args.out} is the input; salvage writes a new file")
-    check_output_file(args.out, "OUT", args.force, ".mcap")
+    check_output_file(args.out, "OUT", args.force, ".mcap", inputs=(args.cut,))
 
     with writing_to(args.out):
         r = salvage(args.cut, args.out)

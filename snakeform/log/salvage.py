@@ -145,6 +145,7 @@ def salvage(
     open_mcap(src).close()
     if dst.exists() and dst.resolve() == src.resolve():
         raise InputError(dst, "", "salvage output must differ from its input")
+    dst = Path(os.path.realpath(dst))  # a link is written through, as run writes a log
     status = ScanStatus()
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
