@@ -102,6 +102,12 @@ class SweepError(SnakeformError):
     """A sweep cannot proceed (e.g. another sweep holds the out directory, Ray is missing)."""
 
 
+def salvage_hint(path: str | Path, sim_s: float | None) -> str:
+    """What recovers a log closed as it stands (a failed or torn write), up to sim_s (s)."""
+    upto = "its whole chunks" if sim_s is None else f"the log up to t = {sim_s:.2f} s"
+    return f"{upto} can be recovered with `snakeform salvage {path} FIXED.mcap`"
+
+
 class OutputError(SnakeformError):
     """A file could not be written (a full disk, a vanished folder): one line naming the file
     and the cause; what was written up to ``sim_s`` (s) can be recovered with ``salvage``
@@ -112,8 +118,5 @@ class OutputError(SnakeformError):
         reason = (exc.strerror or str(exc)).lower()
         text = f"{self.path}: cannot write: {reason}"
         if sim_s is not None:
-            text += (
-                f"; the log up to t = {sim_s:.2f} s can be recovered with "
-                f"`snakeform salvage {self.path} FIXED.mcap`"
-            )
+            text += f"; {salvage_hint(self.path, sim_s)}"
         super().__init__(one_line(text))

@@ -1010,6 +1010,33 @@ def test_enospc_mid_run_is_one_line_and_the_log_salvages(tmp_path, monkeypatch, 
     assert 0.5 < Run(tmp_path / "fixed.mcap").end_time_s < 30.0
 
 
+def test_a_second_signal_that_cuts_a_write_names_the_salvage(tmp_path, monkeypatch, capsys):
+    """A second SIGINT inside a write of the log's last records (its closing): the log is
+    closed as it stands, and the line said only 'interrupted by SIGINT', not that the log
+    needs a salvage."""
+    import signal
+
+    from snakeform.log.mcap_writer import McapWriter
+    from snakeform.log.signals import Interrupted
+
+    original = McapWriter._write
+
+    def write(self, data: bytes) -> None:
+        if self._offset + len(data) > 150_000:
+            original(self, data[: len(data) // 2])
+            raise Interrupted(signal.SIGINT)  # what the handler raises, here mid-write
+        original(self, data)
+
+    monkeypatch.setattr(McapWriter, "_write", write)
+    out = tmp_path / "torn.mcap"
+    assert cli(["run", str(_scenario(tmp_path, duration="30")), "--out", str(out)]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("snakeform run: interrupted by SIGINT; the log up to t = "), err
+    assert err.endswith(f" s can be recovered with `snakeform salvage {out} FIXED.mcap`"), err
+    monkeypatch.setattr(McapWriter, "_write", original)
+    assert cli(["salvage", str(out), str(tmp_path / "fixed.mcap")]) == 0
+
+
 @pytest.mark.parametrize("room", [0, 20_000])  # no byte; the header, not all the channels
 def test_enospc_before_the_first_tick_is_one_line_and_leaves_no_file(
     room, tmp_path, monkeypatch, capsys

@@ -46,7 +46,7 @@ from typing import Any
 from snakeform.agents.follower import FollowerMemory, FollowerState
 from snakeform.agents.follower_config import FollowerConfig
 from snakeform.agents.params import FollowerParams
-from snakeform.errors import OutputError
+from snakeform.errors import OutputError, salvage_hint
 from snakeform.formation import Formation
 from snakeform.log import metadata as M
 from snakeform.log.format import Compression, encode_payload
@@ -57,6 +57,7 @@ from snakeform.log.schemas import payloads as S
 from snakeform.log.schemas.fixed import RobotMessageEncoder
 from snakeform.log.schemas.followers import FollowerMessageEncoder, SonarEncoder
 from snakeform.log.schemas.laser import LaserScanEncoder
+from snakeform.log.signals import Interrupted
 from snakeform.log.topics import run_topics
 from snakeform.log.trails import TrailPublisher
 from snakeform.log.writer import Recorder
@@ -429,11 +430,18 @@ class RunLog:
             line = S.log_msg(level, text, "snakeform.sim")
             out.append((self._events_id, encode("/events", t, line)))
 
-    def close(self, wall_s: float, interrupted: int | None, sim_s: float) -> None:
+    def close(
+        self,
+        wall_s: float,
+        interrupted: int | None,
+        sim_s: float,
+        torn: BaseException | None = None,
+    ) -> None:
         """Finish the file: the run's wall-clock and simulated seconds (s) and the signal that
         interrupted it (None: it ran to its end) go into the ``result`` metadata. A log whose
-        writing failed (a full disk, a signal mid-write) is closed as it stands, for salvage;
-        a failure here is an OutputError."""
+        writing failed (a full disk, a signal mid-write) is closed as it stands, for salvage:
+        ``torn``, the second signal's exception, then says so. A failure here is an
+        OutputError."""
         try:
             if not self.rec.broken:
                 self.rec.add_metadata(M.RESULT, M.result_metadata(wall_s, interrupted, sim_s))
@@ -441,3 +449,11 @@ class RunLog:
         except OSError as exc:
             self.rec.abandon()
             raise OutputError(self.rec.path, exc, self.rec.saved_s) from None
+        except Interrupted as exc:  # a signal while it closes: the file as it stands
+            self.rec.abandon()
+            torn = exc
+            raise
+        finally:
+            if torn is not None and self.rec.broken:  # cut mid-write: closed as it stands
+                hint = salvage_hint(self.rec.path, self.rec.saved_s)
+                torn.args = (f"{torn.args[0]}; {hint}",)

@@ -416,6 +416,7 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
             sim.session, sim.robots, scenario.sensors.camera, sim.robots[0].geometry.laser[2]
         )
     interrupted = None
+    torn: Interrupted | None = None  # a second signal's, said with the salvage it may need
     tick = 0
     # The set-up's objects live as long as the run: frozen, the collector's full passes (90 ms at
     # N = 10) skip them; unfrozen at the end, so that a sweep's worker frees its past runs.
@@ -449,13 +450,13 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
         else:
             tick = n_ticks
     except Interrupted as exc:  # a second signal: the result record still names it
-        interrupted = exc.signum
+        interrupted, torn = exc.signum, exc
         raise
     except SystemError as exc:  # the second signal, raised inside a compiled kernel's call
         signalled = raised_by_signal(exc)
         if not isinstance(signalled, Interrupted):
             raise
-        interrupted = signalled.signum
+        interrupted, torn = signalled.signum, signalled
         raise signalled from None
     finally:
         wall = time.perf_counter() - wall0
@@ -464,7 +465,7 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
         if bar is not None:
             bar.close()
         if log is not None:
-            log.close(wall_s=wall, interrupted=interrupted, sim_s=sim.session.time_s)
+            log.close(wall_s=wall, interrupted=interrupted, sim_s=sim.session.time_s, torn=torn)
         sim.close()
     return RunResult(
         scenario=scenario.name,
