@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import io
 import os
 import re
@@ -726,6 +727,10 @@ def test_ray_auto_with_a_stale_record_of_a_cluster_is_one_line(tmp_path, capsys,
     argv = ["sweep", str(sweep), "--backend", "ray", "--out", str(out), "--no-progress"]
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))
+    # no Ray process of this machine's (a test's instance still stopping) for `auto` to find
+    import ray._private.services as services
+
+    monkeypatch.setattr(services, "find_gcs_addresses", functools.lru_cache(lambda: []))
     (tmp_path / "ray").mkdir()
     port = _free_port()  # Ray names the loopback by this node's own address
     (tmp_path / "ray" / "ray_current_cluster").write_text(f"127.0.0.1:{port}")
