@@ -493,6 +493,30 @@ def test_a_signal_raised_inside_a_compiled_kernel_is_still_one_line(tmp_path, mo
     assert capsys.readouterr().err.strip() == "snakeform run: interrupted"
 
 
+def test_a_signal_a_ctypes_callback_swallows_in_the_set_up_stops_it(tmp_path, monkeypatch, capfd):
+    """SIGTERM while numba compiled in the set-up: its handler's exception, raised inside a
+    ctypes callback (llvmlite's), was printed with its traceback and dropped, and the run went
+    on to write a log of no tick."""
+    import ctypes
+
+    import snakeform.sim.loop as loop
+
+    original = loop.place_followers
+
+    def place(*args, **kwargs):
+        swallowing = ctypes.CFUNCTYPE(None)(lambda: os.kill(os.getpid(), signal.SIGTERM))
+        swallowing()  # the handler raises inside the callback; ctypes drops it
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(loop, "place_followers", place)
+    out = tmp_path / "o.mcap"
+    assert cli(["run", str(_scenario(tmp_path)), "--out", str(out)]) == 143
+    err = capfd.readouterr().err.strip().splitlines()
+    assert err[-1] == "snakeform run: interrupted by SIGTERM", err
+    assert not any("Traceback" in line or "Exception ignored" in line for line in err), err
+    assert not out.exists()
+
+
 def _running(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
     """A `snakeform run` process of 120 simulated seconds, once its log holds 50 kB."""
     out = tmp_path / "o.mcap"

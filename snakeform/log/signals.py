@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
@@ -99,10 +100,18 @@ def graceful_signals(
             raise interrupt(signum)
         stop.signum = signum
 
+    def unraisable(info) -> None:
+        # A handler's exception raised inside a ctypes callback (numba's, as it compiles) is
+        # printed with its traceback and dropped; the request keeps the signal, said once.
+        if not isinstance(info.exc_value, Interrupted | KeyboardInterrupt):
+            hook(info)
+
     previous = {s: signal.signal(s, handler) for s in signums}
+    hook, sys.unraisablehook = sys.unraisablehook, unraisable
     try:
         yield stop
     finally:
+        sys.unraisablehook = hook
         for s, h in previous.items():
             signal.signal(s, h)
 

@@ -380,18 +380,14 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
     if options.stop is not None:
         options.stop.defer = True  # from here on a first signal finishes the log cleanly
     try:
-        log = (
-            RunLog.open(
-                options.out,
-                sim.header(),
-                options.overwrite,
-                options.scan_rate_hz,
-                options.log_compression,
-                options.log_content,
+        if options.stop is not None:  # a signal a ctypes callback swallowed in the set-up
+            options.stop.check()
+        log = None
+        if options.out is not None:
+            o = options
+            log = RunLog.open(
+                o.out, sim.header(), o.overwrite, o.scan_rate_hz, o.log_compression, o.log_content
             )
-            if options.out is not None
-            else None
-        )
     except BaseException:
         sim.close()
         raise
@@ -440,8 +436,7 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
             sim.advance()
             paced = tick % GUI_EVERY == 0 or tick == n_ticks - 1
             if (overlay is not None or options.realtime) and paced:
-                # A window is for watching: hold the run to real time, up to the end of the
-                # tick just stepped (the tick's start let the run end a few ticks early).
+                # Hold a watched run to real time, to the end of the tick just stepped.
                 ahead = sim.session.time_s - (time.perf_counter() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
