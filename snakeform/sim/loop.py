@@ -436,7 +436,7 @@ def _run(scenario: Scenario, options: RunOptions, collecting: bool) -> RunResult
             sim.advance()
             paced = tick % GUI_EVERY == 0 or tick == n_ticks - 1
             if (overlay is not None or options.realtime) and paced:
-                # Hold a watched run to real time, to the end of the tick just stepped.
+                # Held to the end of the tick just stepped: to its start, a run ended early.
                 ahead = sim.session.time_s - (time.perf_counter() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
