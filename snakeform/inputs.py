@@ -266,9 +266,9 @@ def dotted(loc: Sequence[int | str], prefix: str = "") -> str:
     return out
 
 
-def _field_at(loader: yaml.SafeLoader, root: yaml.Node, mark) -> str | None:
-    """The dotted field of the value that starts at ``mark`` below ``root`` (None: none, or a
-    key's own text)."""
+def _field_at(root: yaml.Node, mark) -> str | None:
+    """The dotted field of the scalar value that starts at ``mark`` below ``root`` (None:
+    none, or a key's own text)."""
     if mark is None:
         return None
     stack: list[tuple[yaml.Node, str]] = [(root, "")]
@@ -278,16 +278,8 @@ def _field_at(loader: yaml.SafeLoader, root: yaml.Node, mark) -> str | None:
         if id(node) in seen:
             continue
         seen.add(id(node))
-        start = node.start_mark
-        if (
-            at
-            and isinstance(node, yaml.ScalarNode)
-            and (start.line, start.column)
-            == (
-                mark.line,
-                mark.column,
-            )
-        ):
+        here = (node.start_mark.line, node.start_mark.column) == (mark.line, mark.column)
+        if at and here and isinstance(node, yaml.ScalarNode):
             return at
         if isinstance(node, yaml.SequenceNode):
             stack.extend((item, f"{at}[{i}]") for i, item in enumerate(node.value))
@@ -381,7 +373,7 @@ def _parsed(text: str, source: str) -> Any:
             try:
                 return loader.construct_document(node)
             except yaml.constructor.ConstructorError as exc:  # a value: named by its field
-                field = _field_at(loader, node, exc.problem_mark)
+                field = _field_at(node, exc.problem_mark)
                 if field is None:
                     raise
                 mark = exc.problem_mark
