@@ -286,22 +286,32 @@ def read_summary_info(path: str | os.PathLike[str], *, scan_cut: bool = True) ->
     return _scan_info(p, scan_cut or damaged, damaged)
 
 
-def _outer_records(p: Path):
-    """Where a file without a summary ends (a ScanStatus), and its metadata (name -> record),
-    attachments ((name, media type, size) in file order) and attachment data (name -> bytes):
-    its records outside chunks, from a walk that passes over the chunks (a file whose bytes go
-    on past its closing magic is whole, and its result record follows its messages)."""
-    status = ScanStatus()
-    metadata: dict[str, dict[str, str]] = {}
-    attachments: list[tuple[str, str, int]] = []
-    data: dict[str, bytes] = {}
-    for record in outer_records(p, status):
+class _Outer:
+    """A file's metadata (name -> record), attachments ((name, media type, size) in file order)
+    and attachment data (name -> bytes), from its records in file order."""
+
+    def __init__(self) -> None:
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: list[tuple[str, str, int]] = []
+        self.data: dict[str, bytes] = {}
+
+    def take(self, record) -> None:
+        """Keep the record if it is a Metadata or an Attachment one."""
         if isinstance(record, Metadata):
-            metadata[record.name] = dict(record.metadata)
+            self.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Attachment):
-            attachments.append((record.name, record.media_type, len(record.data)))
-            data[record.name] = bytes(record.data)
-    return status, metadata, attachments, data
+            self.attachments.append((record.name, record.media_type, len(record.data)))
+            self.data[record.name] = bytes(record.data)
+
+
+def _outer_records(p: Path) -> tuple[ScanStatus, _Outer]:
+    """Where a file without a summary ends, and what its records outside chunks hold, from a
+    walk that passes over the chunks (a file whose bytes go on past its closing magic is whole,
+    and its result record follows its messages)."""
+    status, outer = ScanStatus(), _Outer()
+    for record in outer_records(p, status):
+        outer.take(record)
+    return status, outer
 
 
 def _summary_info(p: Path) -> McapInfo | None:
@@ -379,14 +389,12 @@ def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
     schema_names: dict[int, str] = {}
     channels: dict[int, Channel] = {}
     counts: dict[int, int] = {}
-    metadata: dict[str, dict[str, str]] = {}
-    attachments: list[tuple[str, str, int]] = []
-    data: dict[str, bytes] = {}
+    outer = _Outer()
     start = end = None
     for record in scan_records(p, status):
         if isinstance(record, Message):
             if not whole:
-                status, metadata, attachments, data = _outer_records(p)
+                status, outer = _outer_records(p)
                 break
             counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
             start = record.log_time if start is None else min(start, record.log_time)
@@ -397,11 +405,8 @@ def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
             schema_names[record.id] = record.name
         elif isinstance(record, Channel):
             channels[record.id] = record
-        elif isinstance(record, Metadata):
-            metadata[record.name] = dict(record.metadata)
-        elif isinstance(record, Attachment):
-            attachments.append((record.name, record.media_type, len(record.data)))
-            data[record.name] = bytes(record.data)
+        else:
+            outer.take(record)
     if damaged and not channels and not status.complete:
         raise InputError(
             p,
@@ -422,5 +427,7 @@ def _scan_info(p: Path, whole: bool, damaged: bool = False) -> McapInfo:
         )
         for c in channels.values()
     )
-    n, attached = (sum(counts.values()) if whole else None), tuple(attachments)
-    return McapInfo(p, status.complete, profile, infos, n, start, end, metadata, attached, data)
+    n, attached = (sum(counts.values()) if whole else None), tuple(outer.attachments)
+    return McapInfo(
+        p, status.complete, profile, infos, n, start, end, outer.metadata, attached, outer.data
+    )
