@@ -325,6 +325,15 @@ def run_sweep(
                     fh.write(orjson.dumps(timing) + b"\n")
                 return timing
 
+            def write_outputs(interrupted: bool):
+                """Every output from the runs finished so far: (rows, timing, plots, notes)."""
+                rows = current_rows()
+                write_tables(rows, axis_names, out)
+                timing = record_timing(interrupted)
+                plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
+                write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
+                return rows, timing, plots, notes
+
             restore, signalled = _signals_as_interrupt()
             bar = tqdm(
                 total=len(pending),
@@ -359,11 +368,7 @@ def run_sweep(
                 with contextlib.suppress(Exception):
                     if preload is not None:
                         preload.join()
-                    rows = current_rows()
-                    write_tables(rows, axis_names, out)
-                    record_timing(interrupted=True)
-                    _, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
-                    write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
+                    write_outputs(interrupted=True)
                 signum = signalled()
                 if signum is not None and not isinstance(exc, SignalInterrupt):
                     raise SignalInterrupt(signum) from None
@@ -376,11 +381,7 @@ def run_sweep(
             ray_stack.close()  # the runs are done: Ray is not needed for the summary
             if preload is not None:
                 preload.join()
-            rows = current_rows()
-            write_tables(rows, axis_names, out)
-            timing = record_timing(interrupted=False)
-            plots, notes = summary_plots(rows, sweep.axes, out, seed=sweep.seed_base)
-            write_summary(sweep, rows, read_timings(out / TIMING), out, notes)
+            rows, timing, plots, notes = write_outputs(interrupted=False)
             if tmp_dir.is_dir():
                 with contextlib.suppress(OSError):
                     tmp_dir.rmdir()
