@@ -44,12 +44,17 @@ class Formation:
             d += 1
         return d
 
+    @property
+    def kind(self) -> str:
+        """``chain`` when no robot has two followers, whatever the numbering; else ``tree``."""
+        return "chain" if max(dict(self.graph.out_degree()).values()) <= 1 else "tree"
+
     def to_metadata(self) -> dict[str, str]:
         edges = sorted(self.graph.edges())
         return {
             "nodes": ",".join(str(n) for n in sorted(self.graph.nodes())),
             "edges": ";".join(f"{a}->{b}" for a, b in edges),
-            "kind": "chain" if max(dict(self.graph.out_degree()).values()) <= 1 else "tree",
+            "kind": self.kind,
         }
 
     @classmethod
@@ -68,7 +73,7 @@ class Formation:
 
 def is_chain(f: Formation) -> bool:
     """Whether f is the chain numbered in order, 0 -> 1 -> ... -> N (what ``along_route``
-    places). The metadata's ``kind`` calls any formation in which no robot has two followers a
+    places). :attr:`Formation.kind` calls any formation in which no robot has two followers a
     chain, whatever its numbering."""
     return all(f.predecessor[k] == k - 1 for k in range(1, f.size))
 

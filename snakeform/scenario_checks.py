@@ -103,8 +103,7 @@ def check_spawn(f: FormationKeys, world: WorldSpec, src: str) -> None:
     if f.spawn == "along_route" and f.edges is not None:
         formation = from_edges(f.edges, src)
         if not is_chain(formation):
-            tree = formation.to_metadata()["kind"] == "tree"
-            what = "a tree" if tree else "a chain numbered otherwise"
+            what = "a tree" if formation.kind == "tree" else "a chain numbered otherwise"
             reason = f"along_route places the chain 0 -> 1 -> ... -> N, not {what}"
             raise InputError(src, "formation.spawn", reason)
     for i, (x, y) in enumerate(f.spawn_path or ()):
